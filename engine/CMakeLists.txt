@@ -1,0 +1,10 @@
+# The engine library: pure stages over plain structs. No HTTP, no JSON, no globals, no printing.
+file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(bwthumb_engine STATIC ${BWTHUMB_ENGINE_SOURCES})
+target_include_directories(bwthumb_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                          PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(bwthumb_engine SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(bwthumb_engine
+  PUBLIC Threads::Threads
+  PRIVATE bwthumb_warnings embree TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
+          ${OpenCV_LIBS} bwthumb_potrace)

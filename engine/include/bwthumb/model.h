@@ -1,0 +1,56 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage 2: MeshSoup -> Model: welding by position, connected components by shared edges,
+// normalisation into [-1,1]^3 (paper §5.1) and an oriented bounding box per component.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "bwthumb/geometry.h"
+#include "bwthumb/gltf_loader.h"
+#include "bwthumb/result.h"
+
+namespace bwthumb::engine {
+
+struct ModelOptions {
+  // Weld tolerance as a fraction of the soup's bounding-box diagonal. Vertices of one mesh instance
+  // closer than this are merged (exporters split vertices at UV seams and hard edges).
+  double weld_tolerance = 1e-5;
+  // Drop triangles whose welded corners coincide or whose area is below this fraction of diag^2.
+  double degenerate_area = 1e-14;
+};
+
+struct Component {
+  uint32_t instance = 0;            // MeshSoup instance the component belongs to
+  int32_t mesh = -1;                // glTF mesh index (same mesh reused => congruent without test)
+  std::vector<uint32_t> triangles;  // indices into Model::triangles
+  std::vector<uint32_t> vertices;   // indices into Model::vertices, sorted, unique
+  Aabb bounds;                      // normalised space
+  Obb obb;                          // normalised space
+  double area = 0;                  // surface area, normalised space
+};
+
+struct Model {
+  // Welded geometry in normalised space: the soup's bounding box centred at the origin and scaled
+  // uniformly so that its longest side spans [-1, 1].
+  std::vector<Vec3f> vertices;
+  std::vector<std::array<uint32_t, 3>> triangles;
+  std::vector<uint32_t> triangle_source;     // soup triangle index per triangle
+  std::vector<uint32_t> triangle_component;  // component index per triangle
+  std::vector<Component> components;
+  std::vector<MeshInstance> instances;       // copied from the soup
+  Vec3 world_center;                         // normalised = (world - world_center) * world_scale
+  double world_scale = 1.0;
+  uint64_t degenerate_dropped = 0;
+  std::vector<std::string> warnings;
+};
+
+// Fails with kEmptyScene (no non-degenerate triangle) or kInvalidGeometry (zero extent).
+Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options);
+
+// Oriented bounding box of a point set by PCA of the convex-hull-free point cloud, refined by
+// trying the PCA axes and the axis-aligned frame and keeping the smaller volume.
+Obb computeObb(const std::vector<Vec3>& points);
+
+}  // namespace bwthumb::engine

@@ -1,0 +1,65 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage 5 (paper §5.2): pixel flooding into 2D patches and the directed patch graph.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "bwthumb/limits.h"
+#include "bwthumb/model.h"
+#include "bwthumb/render.h"
+#include "bwthumb/result.h"
+
+namespace bwthumb::engine {
+
+struct PatchOptions {
+  // Fragments smaller than this many pixels per (1600 px)^2 of analysis image are merged into the
+  // neighbour they share the longest boundary with (never dropped). Scaled with resolution.
+  double min_fragment_px_at_1600 = 12.0;
+  // Two patches are adjacent when they touch along at least this many pixel edges.
+  uint32_t min_boundary_px = 1;
+};
+
+constexpr int32_t kBackground = -1;
+
+struct Patch {
+  uint32_t component = 0;       // Model component index
+  uint64_t pixels = 0;          // area in analysis pixels
+  double area = 0;              // a(P): pixels / foreground pixels (resolution independent)
+  double max_dt_px = 0;         // D(P): largest Euclidean distance-transform value inside, in px
+  double perimeter_px = 0;      // boundary length in pixel edges (incl. background contact)
+  double background_px = 0;     // pixel edges shared with the background
+  double mean_depth = 0;        // mean linear depth of its pixels
+  std::array<int, 4> bbox{0, 0, 0, 0};  // x0, y0, x1, y1 (inclusive) in analysis pixels
+};
+
+// Boundary node B_ij between two neighbouring patches. `front` occludes `back` (smaller depth on
+// the shared boundary); the adjacency edges of §5.2 run front -> boundary -> back.
+struct Boundary {
+  uint32_t front = 0, back = 0;
+  double length_px = 0;         // shared pixel edges
+  double length = 0;            // b(P_i,P_j): length_px / min(perimeter_px of both)
+  double depth_diff = 0;        // d(B): mean |depth difference| across the boundary / depth range,
+                                // clamped to [0, 1] (resolution independent)
+};
+
+struct PatchGraph {
+  int width = 0, height = 0;
+  std::vector<int32_t> labels;                     // patch index per pixel, kBackground elsewhere
+  std::vector<Patch> patches;
+  std::vector<Boundary> boundaries;
+  std::vector<std::array<uint32_t, 2>> inclusions; // (encloser, enclosed): every neighbour of
+                                                   // `enclosed` is `encloser` (no background contact)
+  double depth_min = 0, depth_max = 0;             // over foreground pixels
+  uint64_t foreground_px = 0;
+  uint64_t fragments_merged = 0;
+};
+
+// Floods pixels: 4-neighbours join when their triangles are equal or share a welded vertex within
+// one component. Then merges tiny fragments, measures patches and boundaries (OpenCV distance
+// transform for D(P)), and builds inclusion edges. Fails with kEmptyScene when nothing was hit.
+Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
+                                   const PatchOptions& options, const Deadline& deadline);
+
+}  // namespace bwthumb::engine

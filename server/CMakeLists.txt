@@ -1,0 +1,8 @@
+file(GLOB BWTHUMB_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER BWTHUMB_SERVER_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
+add_library(bwthumb_server_lib STATIC ${BWTHUMB_SERVER_SOURCES})
+target_include_directories(bwthumb_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(bwthumb_server_lib PUBLIC bwthumb_api PkgConfig::HTTPLIB PRIVATE bwthumb_warnings)
+target_compile_definitions(bwthumb_server_lib PRIVATE BWTHUMB_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/config/bwthumb.json")
+add_executable(bwthumb-server ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
+target_link_libraries(bwthumb-server PRIVATE bwthumb_server_lib bwthumb_warnings)

@@ -1,0 +1,34 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Test support: synthetic model generation (tinygltf writer, Draco and meshopt encoders).
+file(GLOB BWTHUMB_TEST_SUPPORT CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
+add_library(bwthumb_test_support STATIC ${BWTHUMB_TEST_SUPPORT})
+target_include_directories(bwthumb_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_include_directories(bwthumb_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(bwthumb_test_support PUBLIC bwthumb_engine GTest::gtest ${OpenCV_LIBS}
+                      PRIVATE bwthumb_warnings TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
+                              nlohmann_json::nlohmann_json)
+target_compile_definitions(bwthumb_test_support PUBLIC
+  BWTHUMB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BWTHUMB_DEFAULT_CORPUS="${PROJECT_SOURCE_DIR}/../shared/corpus")
+
+# Unit tests: one binary, tests discovered into CTest.
+file(GLOB BWTHUMB_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
+add_executable(bwthumb_unit_tests ${BWTHUMB_UNIT_TESTS})
+target_link_libraries(bwthumb_unit_tests PRIVATE bwthumb_test_support bwthumb_api GTest::gtest_main bwthumb_warnings)
+gtest_discover_tests(bwthumb_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+# HTTP tests against a real server on loopback.
+file(GLOB BWTHUMB_HTTP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/http/*.cpp)
+if(BWTHUMB_HTTP_TESTS)
+  add_executable(bwthumb_http_tests ${BWTHUMB_HTTP_TESTS})
+  target_link_libraries(bwthumb_http_tests PRIVATE bwthumb_test_support bwthumb_server_lib GTest::gtest_main bwthumb_warnings)
+  target_compile_definitions(bwthumb_http_tests PRIVATE BWTHUMB_SERVER_BIN="$<TARGET_FILE:bwthumb-server>")
+  add_dependencies(bwthumb_http_tests bwthumb-server)
+  gtest_discover_tests(bwthumb_http_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS http)
+endif()
+
+if(BWTHUMB_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

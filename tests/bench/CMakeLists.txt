@@ -1,0 +1,6 @@
+find_package(benchmark REQUIRED)
+file(GLOB BWTHUMB_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(BWTHUMB_BENCH_SOURCES)
+  add_executable(bwthumb_bench ${BWTHUMB_BENCH_SOURCES})
+  target_link_libraries(bwthumb_bench PRIVATE bwthumb_test_support benchmark::benchmark bwthumb_warnings)
+endif()
