@@ -1,0 +1,288 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Welding, connected components, normalisation (§5.1) and oriented bounding boxes.
+#include "bwthumb/model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <unordered_map>
+
+namespace bwthumb::engine {
+
+namespace {
+
+// Union-find over indices with path halving and union by size.
+class DisjointSets {
+ public:
+  explicit DisjointSets(size_t n) : parent_(n), size_(n, 1) {
+    std::iota(parent_.begin(), parent_.end(), 0u);
+  }
+  uint32_t find(uint32_t a) {
+    while (parent_[a] != a) {
+      parent_[a] = parent_[parent_[a]];
+      a = parent_[a];
+    }
+    return a;
+  }
+  void unite(uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return;
+    if (size_[a] < size_[b]) std::swap(a, b);
+    parent_[b] = a;
+    size_[a] += size_[b];
+  }
+
+ private:
+  std::vector<uint32_t> parent_;
+  std::vector<uint32_t> size_;
+};
+
+struct CellKey {
+  uint32_t instance;
+  int64_t x, y, z;
+  bool operator==(const CellKey&) const = default;
+};
+struct CellHash {
+  size_t operator()(const CellKey& k) const {
+    uint64_t h = k.instance * 0x9E3779B97F4A7C15ull;
+    h ^= static_cast<uint64_t>(k.x) * 0xC2B2AE3D27D4EB4Full + (h << 6) + (h >> 2);
+    h ^= static_cast<uint64_t>(k.y) * 0x165667B19E3779F9ull + (h << 6) + (h >> 2);
+    h ^= static_cast<uint64_t>(k.z) * 0x27D4EB2F165667C5ull + (h << 6) + (h >> 2);
+    return static_cast<size_t>(h);
+  }
+};
+
+// Symmetric 3x3 eigen-decomposition by cyclic Jacobi rotations. Columns of `vectors` are the
+// eigenvectors.
+void jacobiEigen(double a[3][3], double values[3], double vectors[3][3]) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) vectors[i][j] = i == j ? 1.0 : 0.0;
+  for (int sweep = 0; sweep < 50; ++sweep) {
+    double off = std::abs(a[0][1]) + std::abs(a[0][2]) + std::abs(a[1][2]);
+    if (off < 1e-300) break;
+    for (int p = 0; p < 2; ++p)
+      for (int q = p + 1; q < 3; ++q) {
+        if (std::abs(a[p][q]) < 1e-300) continue;
+        double theta = (a[q][q] - a[p][p]) / (2 * a[p][q]);
+        double t = (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1));
+        double c = 1 / std::sqrt(t * t + 1), s = t * c;
+        for (int k = 0; k < 3; ++k) {
+          double akp = a[k][p], akq = a[k][q];
+          a[k][p] = c * akp - s * akq;
+          a[k][q] = s * akp + c * akq;
+        }
+        for (int k = 0; k < 3; ++k) {
+          double apk = a[p][k], aqk = a[q][k];
+          a[p][k] = c * apk - s * aqk;
+          a[q][k] = s * apk + c * aqk;
+        }
+        for (int k = 0; k < 3; ++k) {
+          double vkp = vectors[k][p], vkq = vectors[k][q];
+          vectors[k][p] = c * vkp - s * vkq;
+          vectors[k][q] = s * vkp + c * vkq;
+        }
+      }
+  }
+  for (int i = 0; i < 3; ++i) values[i] = a[i][i];
+}
+
+Obb fitToAxes(const std::vector<Vec3>& points, const std::array<Vec3, 3>& axes) {
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for (const Vec3& p : points)
+    for (int k = 0; k < 3; ++k) {
+      double d = dot(p, axes[k]);
+      lo[k] = std::min(lo[k], d);
+      hi[k] = std::max(hi[k], d);
+    }
+  Obb box;
+  Vec3 mid = (lo + hi) * 0.5;
+  box.center = axes[0] * mid.x + axes[1] * mid.y + axes[2] * mid.z;
+  box.axes = axes;
+  box.half_extents = (hi - lo) * 0.5;
+  // Sort axes by decreasing extent, then make the frame right-handed.
+  std::array<int, 3> order{0, 1, 2};
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return box.half_extents[a] > box.half_extents[b]; });
+  Obb sorted = box;
+  for (int k = 0; k < 3; ++k) {
+    sorted.axes[k] = box.axes[order[k]];
+    sorted.half_extents[k] = box.half_extents[order[k]];
+  }
+  if (dot(cross(sorted.axes[0], sorted.axes[1]), sorted.axes[2]) < 0) sorted.axes[2] = -sorted.axes[2];
+  return sorted;
+}
+
+double obbMeasure(const Obb& b, double eps) {
+  return (b.half_extents.x + eps) * (b.half_extents.y + eps) * (b.half_extents.z + eps);
+}
+
+}  // namespace
+
+Obb computeObb(const std::vector<Vec3>& points) {
+  if (points.empty()) return Obb{};
+  Vec3 mean;
+  for (const Vec3& p : points) mean += p;
+  mean = mean / static_cast<double>(points.size());
+  double cov[3][3] = {};
+  for (const Vec3& p : points) {
+    Vec3 d = p - mean;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) cov[i][j] += d[i] * d[j];
+  }
+  double values[3], vec[3][3];
+  jacobiEigen(cov, values, vec);
+  std::array<Vec3, 3> pca{Vec3{vec[0][0], vec[1][0], vec[2][0]}, Vec3{vec[0][1], vec[1][1], vec[2][1]},
+                          Vec3{vec[0][2], vec[1][2], vec[2][2]}};
+  for (auto& a : pca) a = normalize(a);
+  Obb by_pca = fitToAxes(points, pca);
+  Obb by_axes = fitToAxes(points, {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}});
+  double eps = 1e-6 * (by_axes.half_extents.x + by_axes.half_extents.y + by_axes.half_extents.z + 1e-30);
+  // Prefer the axis-aligned frame on ties: CAD parts are usually modelled aligned.
+  return obbMeasure(by_pca, eps) < obbMeasure(by_axes, eps) * (1 - 1e-6) ? by_pca : by_axes;
+}
+
+Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
+  const size_t tri_count = soup.triangles.size();
+  if (tri_count == 0) return makeError(ErrorCode::kEmptyScene, "the scene contains no triangles");
+  assert(soup.positions.size() == 3 * tri_count);
+
+  Aabb world;
+  for (const Vec3f& p : soup.positions) {
+    Vec3 d = p.toDouble();
+    if (!isFinite(d))
+      return makeError(ErrorCode::kInvalidGeometry, "the model has non-finite vertex positions");
+    world.extend(d);
+  }
+  const Vec3 extent = world.extent();
+  const double longest = std::max({extent.x, extent.y, extent.z});
+  if (!(longest > 0) || !std::isfinite(longest))
+    return makeError(ErrorCode::kInvalidGeometry, "the model's bounds have zero extent");
+
+  Model model;
+  model.instances = soup.instances;
+  model.world_center = world.center();
+  model.world_scale = 2.0 / longest;
+
+  // Weld within each mesh instance on a grid of cell size `tol`, looking at the 27 neighbouring
+  // cells so that vertices closer than tol always merge regardless of cell boundaries.
+  const double tol = std::max(options.weld_tolerance * world.diagonal(), 1e-30);
+  const double tol2 = tol * tol;
+  std::unordered_map<CellKey, std::vector<uint32_t>, CellHash> grid;
+  grid.reserve(soup.positions.size() / 2 + 16);
+  std::vector<Vec3> welded_world;
+  std::vector<uint32_t> corner_vertex(soup.positions.size());
+  for (size_t c = 0; c < soup.positions.size(); ++c) {
+    const uint32_t inst = soup.triangles[c / 3].instance;
+    const Vec3 p = soup.positions[c].toDouble();
+    const int64_t cx = static_cast<int64_t>(std::floor(p.x / tol));
+    const int64_t cy = static_cast<int64_t>(std::floor(p.y / tol));
+    const int64_t cz = static_cast<int64_t>(std::floor(p.z / tol));
+    uint32_t found = UINT32_MAX;
+    for (int64_t dx = -1; dx <= 1 && found == UINT32_MAX; ++dx)
+      for (int64_t dy = -1; dy <= 1 && found == UINT32_MAX; ++dy)
+        for (int64_t dz = -1; dz <= 1 && found == UINT32_MAX; ++dz) {
+          auto it = grid.find(CellKey{inst, cx + dx, cy + dy, cz + dz});
+          if (it == grid.end()) continue;
+          for (uint32_t v : it->second) {
+            Vec3 d = welded_world[v] - p;
+            if (dot(d, d) <= tol2) {
+              found = v;
+              break;
+            }
+          }
+        }
+    if (found == UINT32_MAX) {
+      found = static_cast<uint32_t>(welded_world.size());
+      welded_world.push_back(p);
+      grid[CellKey{inst, cx, cy, cz}].push_back(found);
+    }
+    corner_vertex[c] = found;
+  }
+  grid = {};
+
+  model.vertices.resize(welded_world.size());
+  for (size_t v = 0; v < welded_world.size(); ++v)
+    model.vertices[v] = Vec3f::from((welded_world[v] - model.world_center) * model.world_scale);
+
+  // Triangles, dropping the ones that welding or zero area made degenerate.
+  const double min_area2 = options.degenerate_area * 4.0;  // normalised diag^2 is ~4..12
+  model.triangles.reserve(tri_count);
+  model.triangle_source.reserve(tri_count);
+  for (size_t t = 0; t < tri_count; ++t) {
+    std::array<uint32_t, 3> tri{corner_vertex[3 * t], corner_vertex[3 * t + 1], corner_vertex[3 * t + 2]};
+    if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
+      ++model.degenerate_dropped;
+      continue;
+    }
+    Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
+         c = model.vertices[tri[2]].toDouble();
+    double area2 = length(cross(b - a, c - a));
+    if (!(area2 > min_area2)) {
+      ++model.degenerate_dropped;
+      continue;
+    }
+    model.triangles.push_back(tri);
+    model.triangle_source.push_back(static_cast<uint32_t>(t));
+  }
+  if (model.triangles.empty())
+    return makeError(ErrorCode::kEmptyScene, "every triangle of the model is degenerate");
+  if (model.degenerate_dropped > 0)
+    model.warnings.push_back(std::to_string(model.degenerate_dropped) + " degenerate triangles dropped");
+
+  // Connected components by shared edges: sort (edge, triangle) pairs and unite equal edges.
+  const auto kept = static_cast<uint32_t>(model.triangles.size());
+  std::vector<std::pair<uint64_t, uint32_t>> edges;
+  edges.reserve(3 * static_cast<size_t>(kept));
+  for (uint32_t t = 0; t < kept; ++t) {
+    const auto& tri = model.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      uint32_t a = tri[k], b = tri[(k + 1) % 3];
+      if (a > b) std::swap(a, b);
+      edges.emplace_back((static_cast<uint64_t>(a) << 32) | b, t);
+    }
+  }
+  std::sort(edges.begin(), edges.end());
+  DisjointSets sets(kept);
+  for (size_t i = 1; i < edges.size(); ++i)
+    if (edges[i].first == edges[i - 1].first) sets.unite(edges[i].second, edges[i - 1].second);
+  edges = {};
+
+  std::vector<uint32_t> root_to_component(kept, UINT32_MAX);
+  model.triangle_component.resize(kept);
+  for (uint32_t t = 0; t < kept; ++t) {
+    uint32_t r = sets.find(t);
+    if (root_to_component[r] == UINT32_MAX) {
+      root_to_component[r] = static_cast<uint32_t>(model.components.size());
+      Component comp;
+      comp.instance = soup.triangles[model.triangle_source[t]].instance;
+      comp.mesh = comp.instance < soup.instances.size() ? soup.instances[comp.instance].mesh : -1;
+      model.components.push_back(std::move(comp));
+    }
+    const uint32_t ci = root_to_component[r];
+    model.triangle_component[t] = ci;
+    model.components[ci].triangles.push_back(t);
+  }
+
+  std::vector<Vec3> points;
+  for (Component& comp : model.components) {
+    for (uint32_t t : comp.triangles) {
+      const auto& tri = model.triangles[t];
+      comp.vertices.insert(comp.vertices.end(), tri.begin(), tri.end());
+      Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
+           c = model.vertices[tri[2]].toDouble();
+      comp.area += 0.5 * length(cross(b - a, c - a));
+    }
+    std::sort(comp.vertices.begin(), comp.vertices.end());
+    comp.vertices.erase(std::unique(comp.vertices.begin(), comp.vertices.end()), comp.vertices.end());
+    points.clear();
+    for (uint32_t v : comp.vertices) {
+      points.push_back(model.vertices[v].toDouble());
+      comp.bounds.extend(points.back());
+    }
+    comp.obb = computeObb(points);
+  }
+  return model;
+}
+
+}  // namespace bwthumb::engine

@@ -1,0 +1,113 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "bwthumb/model.h"
+#include "scenes.h"
+
+namespace bwthumb::engine {
+namespace {
+
+TEST(Model, SplitCubeWeldsToEightVerticesOneComponent) {
+  test::SceneDesc s;
+  s.meshes.push_back(test::splitBoxMesh("b", {-1, -1, -1}, {1, 1, 1}));
+  s.nodes.push_back({"b", 0, Mat4::identity()});
+  auto model = buildModel(test::toSoup(s), {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(model->vertices.size(), 8u);
+  EXPECT_EQ(model->triangles.size(), 12u);
+  ASSERT_EQ(model->components.size(), 1u);
+  EXPECT_NEAR(model->components[0].area, 24.0, 1e-9);
+}
+
+TEST(Model, NormalisesLongestSideToMinusOneOne) {
+  test::SceneDesc s;
+  s.meshes.push_back(test::boxMesh("b", {10, 20, 30}, {14, 21, 31}));
+  s.nodes.push_back({"b", 0, Mat4::identity()});
+  auto model = buildModel(test::toSoup(s), {});
+  ASSERT_TRUE(model.ok());
+  Aabb box;
+  for (const auto& v : model->vertices) box.extend(v.toDouble());
+  EXPECT_NEAR(box.lo.x, -1, 1e-6);
+  EXPECT_NEAR(box.hi.x, 1, 1e-6);
+  EXPECT_NEAR(box.hi.y - box.lo.y, 0.5, 1e-6);
+  EXPECT_NEAR(box.center().z, 0, 1e-6);
+}
+
+TEST(Model, TableHasFiveComponentsAndLegsShareMesh) {
+  auto model = buildModel(test::toSoup(test::table()), {});
+  ASSERT_TRUE(model.ok());
+  ASSERT_EQ(model->components.size(), 5u);
+  int legs = 0;
+  for (const auto& c : model->components) legs += c.mesh == 1;
+  EXPECT_EQ(legs, 4);
+}
+
+TEST(Model, InstancesAreNotWeldedTogether) {
+  // Two boxes touching along a face stay two components: welding is per mesh instance.
+  test::SceneDesc s;
+  s.meshes.push_back(test::boxMesh("b", {0, 0, 0}, {1, 1, 1}));
+  s.nodes.push_back({"a", 0, Mat4::identity()});
+  s.nodes.push_back({"b", 0, test::translation({1, 0, 0})});
+  auto model = buildModel(test::toSoup(s), {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(model->components.size(), 2u);
+  EXPECT_EQ(model->vertices.size(), 16u);
+}
+
+TEST(Model, ComponentsJoinBySharedEdgesNotSharedVertices) {
+  // Two triangles sharing only a vertex are two components.
+  MeshSoup soup;
+  soup.instances.push_back({});
+  soup.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {-1, 0, 0}, {0, -1, 0}};
+  soup.triangles = {{0, 0}, {0, 0}};
+  auto model = buildModel(soup, {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(model->components.size(), 2u);
+}
+
+TEST(Model, DegenerateTrianglesAreDroppedAndCounted) {
+  MeshSoup soup;
+  soup.instances.push_back({});
+  soup.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
+  soup.triangles = {{0, 0}, {0, 0}};
+  auto model = buildModel(soup, {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(model->triangles.size(), 1u);
+  EXPECT_EQ(model->degenerate_dropped, 1u);
+}
+
+TEST(Model, RejectsNonFiniteAndZeroExtent) {
+  MeshSoup soup;
+  soup.instances.push_back({});
+  soup.positions = {{0, 0, 0}, {NAN, 0, 0}, {0, 1, 0}};
+  soup.triangles = {{0, 0}};
+  auto bad = buildModel(soup, {});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, ErrorCode::kInvalidGeometry);
+  soup.positions = {{1, 1, 1}, {1, 1, 1}, {1, 1, 1}};
+  auto point = buildModel(soup, {});
+  ASSERT_FALSE(point.ok());
+  EXPECT_EQ(point.error().code, ErrorCode::kInvalidGeometry);
+  EXPECT_EQ(buildModel(MeshSoup{}, {}).error().code, ErrorCode::kEmptyScene);
+}
+
+TEST(Obb, RotatedBoxIsRecovered) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Mat4 rot = test::rotationY(30) * test::rotationZ(20);
+  std::vector<Vec3> pts;
+  for (int i = 0; i < 2000; ++i) pts.push_back(rot.transformPoint({3 * u(rng), 1 * u(rng), 0.5 * u(rng)}));
+  for (int c = 0; c < 8; ++c)
+    pts.push_back(rot.transformPoint({(c & 1) ? 3.0 : -3.0, (c & 2) ? 1.0 : -1.0, (c & 4) ? 0.5 : -0.5}));
+  Obb box = computeObb(pts);
+  EXPECT_NEAR(box.half_extents.x, 3, 0.05);
+  EXPECT_NEAR(box.half_extents.y, 1, 0.05);
+  EXPECT_NEAR(box.half_extents.z, 0.5, 0.05);
+  EXPECT_NEAR(std::abs(dot(box.axes[0], normalize(rot.transformPoint({1, 0, 0})))), 1, 1e-3);
+  EXPECT_GT(dot(cross(box.axes[0], box.axes[1]), box.axes[2]), 0.999);
+}
+
+}  // namespace
+}  // namespace bwthumb::engine
