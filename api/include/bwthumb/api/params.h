@@ -1,0 +1,54 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Request parameters shared by the HTTP query string and the CLI options (same names, same
+// meanings): parsing, validation, expansion into engine requests, and a canonical form for ETags.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "bwthumb/engine.h"
+
+namespace bwthumb::api {
+
+using KeyValues = std::vector<std::pair<std::string, std::string>>;
+
+struct RenderParams {
+  std::vector<int> sizes;             // size=N[,N...]: square boxes
+  std::optional<int> width, height;   // width=W&height=H: one box
+  std::optional<double> scale;        // §6.3 scale s in [0,1]
+  double min_feature = 5.0;           // output pixels (§6.3's 5)
+  std::vector<engine::Format> formats;  // format=png[,svg...]; empty = let the caller choose
+  engine::ViewParams view;
+  std::optional<int> scene;
+  engine::Background background = engine::Background::kWhite;
+  bool invert = false;
+  std::map<uint32_t, engine::Color> fix;  // fix=COMPONENT=black|white (repeatable / comma list)
+  std::optional<uint32_t> resolution;     // analysis long side override (default: policy)
+};
+
+// Every key must be known; repeated keys are allowed only for list parameters (size, format, fix).
+// Errors are kInvalidParameter with a message naming the parameter and the accepted values.
+engine::Result<RenderParams> parseRenderParams(const KeyValues& kv);
+
+// Format names: png, gray, svg, json.
+std::optional<engine::Format> parseFormat(const std::string& name);
+const char* formatName(engine::Format f);
+const char* formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json
+
+// The names parseRenderParams accepts (documented in api/openapi.json; a test checks both agree).
+const std::vector<std::string>& renderParamNames();
+
+// The analysis resolution's long side for a request: `resolution` if given, else 1600 (§5.2).
+uint32_t internalLongSide(const RenderParams& p);
+
+// Expands into engine requests: one per (box, format). `formats` must be non-empty.
+std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);
+engine::AnalysisOptions analysisOptions(const RenderParams& p);
+
+// Canonical text of every parameter that changes the output (sorted, defaults filled) for ETags.
+std::string canonicalParams(const RenderParams& p);
+
+}  // namespace bwthumb::api

@@ -1,0 +1,85 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "model_files.h"
+
+#include <fstream>
+
+namespace bwthumb::cli {
+
+using engine::ErrorCode;
+using engine::makeError;
+
+namespace {
+
+std::string percentDecode(const std::string& s) {
+  std::string out;
+  for (size_t i = 0; i < s.size(); ++i) {
+    if (s[i] == '%' && i + 2 < s.size() && std::isxdigit(static_cast<unsigned char>(s[i + 1])) &&
+        std::isxdigit(static_cast<unsigned char>(s[i + 2]))) {
+      out += static_cast<char>(std::stoi(s.substr(i + 1, 2), nullptr, 16));
+      i += 2;
+    } else {
+      out += s[i];
+    }
+  }
+  return out;
+}
+
+bool readFile(const std::filesystem::path& p, uint64_t max_bytes, std::vector<uint8_t>* out, bool* too_big) {
+  std::error_code ec;
+  auto size = std::filesystem::file_size(p, ec);
+  if (ec) return false;
+  if (size > max_bytes) {
+    *too_big = true;
+    return false;
+  }
+  std::ifstream in(p, std::ios::binary);
+  if (!in) return false;
+  out->resize(size);
+  in.read(reinterpret_cast<char*>(out->data()), static_cast<std::streamsize>(size));
+  return static_cast<uint64_t>(in.gcount()) == size;
+}
+
+}  // namespace
+
+engine::ModelInput ModelFiles::input() const {
+  engine::ModelInput in;
+  in.model = engine::ByteView(model.data(), model.size());
+  for (const auto& [uri, bytes] : resources) in.resources[uri] = engine::ByteView(bytes.data(), bytes.size());
+  return in;
+}
+
+engine::Result<ModelFiles> readModelFiles(const std::filesystem::path& path, uint64_t max_bytes) {
+  ModelFiles f;
+  bool too_big = false;
+  if (!readFile(path, max_bytes, &f.model, &too_big)) {
+    if (too_big) return makeError(ErrorCode::kInputTooLarge, "the model file is larger than the input limit");
+    return makeError(ErrorCode::kMissingResource, "cannot read " + path.string());
+  }
+  f.total_bytes = f.model.size();
+  auto uris = engine::externalBufferUris(engine::ByteView(f.model.data(), f.model.size()));
+  if (!uris) return std::move(uris).error();
+  std::error_code ec;
+  const auto folder = std::filesystem::weakly_canonical(std::filesystem::absolute(path).parent_path(), ec);
+  for (const std::string& uri : *uris) {
+    const std::string decoded = percentDecode(uri);
+    const std::filesystem::path rel(decoded);
+    // Only plain relative names inside the model's folder; the loader reports anything else.
+    if (decoded.empty() || rel.is_absolute() || decoded.find("..") != std::string::npos ||
+        decoded.find(':') != std::string::npos || decoded.find('\\') != std::string::npos)
+      continue;
+    const auto full = std::filesystem::weakly_canonical(folder / rel, ec);
+    if (ec) continue;
+    auto [end, unused] = std::mismatch(folder.begin(), folder.end(), full.begin(), full.end());
+    if (end != folder.end()) continue;  // resolved (through a link) outside the folder
+    std::vector<uint8_t> bytes;
+    if (!readFile(full, max_bytes - std::min(max_bytes, f.total_bytes), &bytes, &too_big)) {
+      if (too_big) return makeError(ErrorCode::kInputTooLarge, "the model's buffers exceed the input limit");
+      continue;
+    }
+    f.total_bytes += bytes.size();
+    f.resources[uri] = std::move(bytes);
+  }
+  return f;
+}
+
+}  // namespace bwthumb::cli

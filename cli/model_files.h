@@ -1,0 +1,28 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Reads a model file and exactly the external buffers it names, never outside its folder.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "bwthumb/gltf_loader.h"
+
+namespace bwthumb::cli {
+
+struct ModelFiles {
+  std::vector<uint8_t> model;
+  std::map<std::string, std::vector<uint8_t>> resources;  // by URI as written in the model
+  uint64_t total_bytes = 0;
+
+  engine::ModelInput input() const;  // views into this object; keep it alive
+};
+
+// Fails with kMalformedModel (unparseable), kInputTooLarge (over max_bytes), or a message for an
+// unreadable model file (kMissingResource). Buffers that are missing on disk are simply not
+// supplied, so that the loader names them.
+engine::Result<ModelFiles> readModelFiles(const std::filesystem::path& path, uint64_t max_bytes);
+
+}  // namespace bwthumb::cli

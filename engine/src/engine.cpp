@@ -1,0 +1,217 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The pipeline, written out once. Each stage is timed and followed by a deadline check.
+#include "bwthumb/engine.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace bwthumb::engine {
+
+namespace {
+
+class StageClock {
+ public:
+  explicit StageClock(std::vector<StageTime>* out) : out_(out), start_(Clock::now()) {}
+  void lap(const char* name) {
+    auto now = Clock::now();
+    out_->push_back({name, std::chrono::duration<double, std::milli>(now - start_).count()});
+    start_ = now;
+  }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  std::vector<StageTime>* out_;
+  Clock::time_point start_;
+};
+
+Error deadlineError(const char* after_stage) {
+  return makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not finished within the deadline",
+                   std::string("deadline passed after stage ") + after_stage);
+}
+
+}  // namespace
+
+Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions& options,
+                                 const Limits& limits, const Deadline& deadline) {
+  if (options.internal_long_side < 16 || options.internal_long_side > limits.max_internal_side)
+    return makeError(ErrorCode::kTooManyPixels, "the analysis resolution is outside the allowed range");
+  if (!(options.aspect >= 1.0 / 64 && options.aspect <= 64))
+    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+
+  Analysis a;
+  StageClock clock(&a.timings);
+
+  auto soup = loadGltf(input, options.load, limits);
+  if (!soup) return std::move(soup).error();
+  a.report = soup->report;
+  clock.lap("load");
+  if (deadline.expired()) return deadlineError("load");
+
+  auto model = buildModel(*soup, options.model);
+  if (!model) return std::move(model).error();
+  soup = makeError(ErrorCode::kInternal, "released");  // free the soup early
+  a.model = std::move(model).value();
+  clock.lap("weld");
+  if (deadline.expired()) return deadlineError("weld");
+
+  a.shapes = findCongruentComponents(a.model, options.congruence, deadline);
+  clock.lap("congruence");
+  if (deadline.expired()) return deadlineError("congruence");
+
+  a.sharp_edges = findSharpEdges(a.model, options.sharp_edges);
+  clock.lap("sharp_edges");
+  if (deadline.expired()) return deadlineError("sharp_edges");
+
+  int width, height;
+  if (options.aspect >= 1) {
+    width = static_cast<int>(options.internal_long_side);
+    height = std::max(1, static_cast<int>(std::lround(options.internal_long_side / options.aspect)));
+  } else {
+    height = static_cast<int>(options.internal_long_side);
+    width = std::max(1, static_cast<int>(std::lround(options.internal_long_side * options.aspect)));
+  }
+  auto camera = makeCamera(options.view, a.model, width, height);
+  if (!camera) return std::move(camera).error();
+  a.camera = *camera;
+  auto buffers = renderBuffers(a.model, a.camera, options.render, deadline);
+  if (!buffers) return std::move(buffers).error();
+  a.buffers = std::move(buffers).value();
+  clock.lap("render");
+  if (deadline.expired()) return deadlineError("render");
+  if (a.buffers.hit_pixels == 0)
+    return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view");
+
+  auto graph = buildPatchGraph(a.model, a.buffers, options.patches, deadline);
+  if (!graph) return std::move(graph).error();
+  a.graph = std::move(graph).value();
+  clock.lap("patches");
+  if (deadline.expired()) return deadlineError("patches");
+  return a;
+}
+
+namespace {
+
+struct Realised {
+  Labels labels;
+  std::vector<FeatureLine> lines;
+  LayoutImage image;
+};
+
+Result<Realised> realise(const Analysis& a, const OutputRequest& req, std::vector<StageTime>* timings,
+                         const Deadline& deadline) {
+  StageClock clock(timings);
+  Realised r;
+  LayoutOptions lo = req.layout;
+  lo.width_px = req.width_px;
+  lo.fixed = req.fixed;
+  r.labels = optimizeLayout(a.graph, a.shapes, lo);
+  clock.lap("optimise");
+  if (deadline.expired()) return deadlineError("optimise");
+  r.lines = traceFeatureLines(a.model, a.camera, a.buffers, a.graph, a.sharp_edges, req.width_px,
+                              req.feature_lines);
+  r.image = realiseLayout(a.graph, r.labels, r.lines, req.width_px);
+  clock.lap("realise");
+  if (deadline.expired()) return deadlineError("realise");
+  return r;
+}
+
+Status encodeInto(const LayoutImage& image, const OutputRequest& req, Output* out,
+                  std::vector<StageTime>* timings) {
+  StageClock clock(timings);
+  EncodeOptions eo;
+  eo.width = req.width;
+  eo.height = req.height;
+  eo.background = req.background;
+  eo.invert = req.invert;
+  eo.width_px = req.width_px;
+  switch (req.format) {
+    case Format::kPng: {
+      auto bytes = encodePng(image, eo);
+      if (!bytes) return std::move(bytes).error();
+      out->bytes = std::move(bytes).value();
+      out->media_type = "image/png";
+      clock.lap("encode_png");
+      break;
+    }
+    case Format::kGray: {
+      auto bytes = encodeGray(image, eo);
+      if (!bytes) return std::move(bytes).error();
+      out->bytes = std::move(bytes).value();
+      out->media_type = "image/png";
+      clock.lap("encode_gray");
+      break;
+    }
+    case Format::kSvg: {
+      auto svg = encodeSvg(image, eo);
+      if (!svg) return std::move(svg).error();
+      out->bytes.assign(svg->begin(), svg->end());
+      out->media_type = "image/svg+xml";
+      clock.lap("encode_svg");
+      break;
+    }
+    case Format::kJson:
+      out->media_type = "application/json";
+      break;
+  }
+  return Ok{};
+}
+
+Status checkRequest(const OutputRequest& req, const Limits& limits) {
+  if (req.width < 1 || req.height < 1 || static_cast<uint32_t>(req.width) > limits.max_output_side ||
+      static_cast<uint32_t>(req.height) > limits.max_output_side)
+    return makeError(ErrorCode::kTooManyPixels,
+                     "output size must be between 1 and " + std::to_string(limits.max_output_side) + " px");
+  if (!(req.width_px > 0) || !std::isfinite(req.width_px))
+    return makeError(ErrorCode::kInvalidParameter, "the minimum feature width must be positive");
+  return Ok{};
+}
+
+}  // namespace
+
+Result<Output> Engine::renderOutput(const Analysis& analysis, const OutputRequest& request,
+                                    const Limits& limits, const Deadline& deadline) {
+  auto all = renderAll(analysis, {request}, limits, deadline);
+  if (!all) return std::move(all).error();
+  return std::move(all->front());
+}
+
+Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
+                                              const std::vector<OutputRequest>& requests,
+                                              const Limits& limits, const Deadline& deadline) {
+  if (requests.empty() || requests.size() > limits.max_outputs)
+    return makeError(ErrorCode::kInvalidParameter,
+                     "between 1 and " + std::to_string(limits.max_outputs) + " outputs may be requested");
+  for (const auto& r : requests) {
+    auto ok = checkRequest(r, limits);
+    if (!ok) return std::move(ok).error();
+  }
+  std::vector<Output> outputs(requests.size());
+  std::vector<bool> done(requests.size(), false);
+  for (size_t i = 0; i < requests.size(); ++i) {
+    if (done[i]) continue;
+    std::vector<StageTime> shared_timings;
+    auto realised = realise(analysis, requests[i], &shared_timings, deadline);
+    if (!realised) return std::move(realised).error();
+    // Every later request with the same Width and constraints reuses this layout (§6.3: the
+    // layout depends on Width, not on the output pixel size).
+    for (size_t j = i; j < requests.size(); ++j) {
+      if (done[j] || requests[j].width_px != requests[i].width_px || requests[j].fixed != requests[i].fixed)
+        continue;
+      Output& out = outputs[j];
+      out.request = requests[j];
+      out.labels = realised->labels;
+      out.feature_lines = realised->lines;
+      out.halos_drawn = realised->image.halos_drawn;
+      out.lines_drawn = realised->image.lines_drawn;
+      if (j == i) out.timings = shared_timings;
+      auto ok = encodeInto(realised->image, requests[j], &out, &out.timings);
+      if (!ok) return std::move(ok).error();
+      done[j] = true;
+    }
+    if (deadline.expired()) return deadlineError("encode");
+  }
+  return outputs;
+}
+
+}  // namespace bwthumb::engine

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages bwthumb builds, tests and benchmarks with. Idempotent: only calls
+# apt when something is missing. Keep in step with deploy/Dockerfile (a test checks).
+set -euo pipefail
+
+BUILD_PACKAGES=(
+  g++ cmake ninja-build pkg-config ca-certificates
+  libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev
+  libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  curl python3
+)
+# Optional extras for benchmarks and the gallery (peers, load generator); `--extras` adds them.
+EXTRA_PACKAGES=(f3d xvfb xauth wrk gnuplot-nox time)
+
+want=("${BUILD_PACKAGES[@]}")
+if [[ "${1:-}" == "--extras" ]]; then want+=("${EXTRA_PACKAGES[@]}"); fi
+
+missing=()
+for p in "${want[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+if ((${#missing[@]} == 0)); then
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}" >&2
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

@@ -1,0 +1,98 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include <gtest/gtest.h>
+
+#include "bwthumb/api/errors.h"
+#include "bwthumb/api/params.h"
+
+namespace bwthumb::api {
+namespace {
+
+TEST(Params, DefaultsGiveOne256Png) {
+  auto p = parseRenderParams({});
+  ASSERT_TRUE(p.ok());
+  p->formats = {engine::Format::kPng};
+  auto reqs = outputRequests(*p, 1600);
+  ASSERT_EQ(reqs.size(), 1u);
+  EXPECT_EQ(reqs[0].width, 256);
+  EXPECT_EQ(reqs[0].height, 256);
+  EXPECT_DOUBLE_EQ(reqs[0].width_px, 5.0 * 1600 / 256);  // §6.3: Width = 5*1600/N
+}
+
+TEST(Params, SizesTimesFormats) {
+  auto p = parseRenderParams({{"size", "64,256"}, {"format", "png,svg"}});
+  ASSERT_TRUE(p.ok());
+  auto reqs = outputRequests(*p, 1600);
+  ASSERT_EQ(reqs.size(), 4u);
+  EXPECT_DOUBLE_EQ(reqs[0].width_px, 125.0);  // 64 px: beyond 35, as §6.3 allows
+  EXPECT_EQ(reqs[3].format, engine::Format::kSvg);
+}
+
+TEST(Params, ScaleMapsLinearlyToWidth) {
+  for (auto [s, w] : {std::pair{0.0, 35.0}, {1.0, 5.0}, {0.5, 20.0}}) {
+    auto p = parseRenderParams({{"scale", std::to_string(s)}, {"format", "png"}});
+    ASSERT_TRUE(p.ok());
+    auto reqs = outputRequests(*p, 1600);
+    ASSERT_EQ(reqs.size(), 1u);
+    EXPECT_DOUBLE_EQ(reqs[0].width_px, w);
+    EXPECT_EQ(reqs[0].width, static_cast<int>(std::lround(5 * 1600 / w)));
+  }
+}
+
+TEST(Params, MinFeatureChangesWidth) {
+  auto p = parseRenderParams({{"size", "256"}, {"min_feature", "8"}, {"format", "png"}});
+  ASSERT_TRUE(p.ok());
+  EXPECT_DOUBLE_EQ(outputRequests(*p, 1600)[0].width_px, 50.0);
+}
+
+TEST(Params, RejectsUnknownAndOutOfRange) {
+  auto unknown = parseRenderParams({{"sise", "64"}});
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.error().public_message.find("sise"), std::string::npos);
+  for (KeyValues kv : {KeyValues{{"size", "0"}}, KeyValues{{"size", "abc"}}, KeyValues{{"scale", "1.5"}},
+                       KeyValues{{"elevation", "91"}}, KeyValues{{"format", "jpeg"}},
+                       KeyValues{{"projection", "fisheye"}}, KeyValues{{"width", "10"}},
+                       KeyValues{{"fix", "3=red"}}, KeyValues{{"azimuth", "nan"}},
+                       KeyValues{{"roll", "1"}, {"roll", "2"}}, KeyValues{{"size", "1e3"}}}) {
+    auto r = parseRenderParams(kv);
+    ASSERT_FALSE(r.ok()) << kv[0].first << "=" << kv[0].second;
+    EXPECT_EQ(r.error().code, engine::ErrorCode::kInvalidParameter);
+    EXPECT_NE(r.error().public_message.find(kv[0].first), std::string::npos) << r.error().public_message;
+  }
+}
+
+TEST(Params, FixAndViewParsed) {
+  auto p = parseRenderParams({{"fix", "3=white,5=black"}, {"azimuth", "-30"}, {"up", "z"},
+                              {"projection", "orthographic"}, {"invert", ""}, {"background", "transparent"}});
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(p->fix.at(3), engine::kWhite);
+  EXPECT_EQ(p->fix.at(5), engine::kBlack);
+  EXPECT_DOUBLE_EQ(p->view.azimuth_deg, -30);
+  EXPECT_EQ(p->view.up, engine::UpAxis::kZ);
+  EXPECT_EQ(p->view.projection, engine::Projection::kOrthographic);
+  EXPECT_TRUE(p->invert);
+  EXPECT_EQ(p->background, engine::Background::kTransparent);
+}
+
+TEST(Params, CanonicalFormIgnoresOrderOfKeys) {
+  auto a = parseRenderParams({{"size", "64"}, {"azimuth", "10"}});
+  auto b = parseRenderParams({{"azimuth", "10"}, {"size", "64"}});
+  auto c = parseRenderParams({{"azimuth", "11"}, {"size", "64"}});
+  EXPECT_EQ(canonicalParams(*a), canonicalParams(*b));
+  EXPECT_NE(canonicalParams(*a), canonicalParams(*c));
+}
+
+TEST(ErrorTable, EveryCodeMapsToA4xxOr5xx) {
+  for (int c = 0; c <= static_cast<int>(engine::ErrorCode::kInternal); ++c) {
+    const auto& m = mapError(static_cast<engine::ErrorCode>(c));
+    EXPECT_EQ(static_cast<int>(m.code), c);
+    EXPECT_GE(m.http_status, 400);
+    EXPECT_STREQ(m.problem_code, engine::errorCodeName(m.code));
+  }
+  EXPECT_EQ(mapError(engine::ErrorCode::kMalformedModel).http_status, 400);
+  EXPECT_EQ(mapError(engine::ErrorCode::kInputTooLarge).http_status, 413);
+  EXPECT_EQ(mapError(engine::ErrorCode::kEmptyScene).http_status, 422);
+  EXPECT_EQ(mapError(engine::ErrorCode::kDeadlineExceeded).http_status, 504);
+}
+
+}  // namespace
+}  // namespace bwthumb::api
