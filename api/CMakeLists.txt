@@ -3,4 +3,3 @@ file(GLOB BWTHUMB_API_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 add_library(bwthumb_api STATIC ${BWTHUMB_API_SOURCES})
 target_include_directories(bwthumb_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(bwthumb_api PUBLIC bwthumb_engine nlohmann_json::nlohmann_json PRIVATE bwthumb_warnings)
-target_compile_definitions(bwthumb_api PRIVATE BWTHUMB_OPENAPI_PATH="${CMAKE_CURRENT_SOURCE_DIR}/openapi.json")

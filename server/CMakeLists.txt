@@ -1,8 +1,14 @@
 file(GLOB BWTHUMB_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(FILTER BWTHUMB_SERVER_SOURCES EXCLUDE REGEX ".*/main\\.cpp$")
-add_library(bwthumb_server_lib STATIC ${BWTHUMB_SERVER_SOURCES})
+# api/openapi.json is embedded so the binary serves it without the source tree.
+set(BWTHUMB_OPENAPI_JSON ${PROJECT_SOURCE_DIR}/api/openapi.json)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${BWTHUMB_OPENAPI_JSON})
+file(READ ${BWTHUMB_OPENAPI_JSON} BWTHUMB_OPENAPI_TEXT)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/openapi_embed.cpp.tmp
+  "namespace bwthumb::server { extern const char* const kOpenApiText; const char* const kOpenApiText = R\"bwthumb_openapi(${BWTHUMB_OPENAPI_TEXT})bwthumb_openapi\"; }\n")
+configure_file(${CMAKE_CURRENT_BINARY_DIR}/openapi_embed.cpp.tmp ${CMAKE_CURRENT_BINARY_DIR}/openapi_embed.cpp COPYONLY)
+add_library(bwthumb_server_lib STATIC ${BWTHUMB_SERVER_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/openapi_embed.cpp)
 target_include_directories(bwthumb_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(bwthumb_server_lib PUBLIC bwthumb_api PkgConfig::HTTPLIB PRIVATE bwthumb_warnings)
-target_compile_definitions(bwthumb_server_lib PRIVATE BWTHUMB_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/config/bwthumb.json")
+target_link_libraries(bwthumb_server_lib PUBLIC bwthumb_api PkgConfig::HTTPLIB OpenSSL::Crypto PRIVATE bwthumb_warnings)
 add_executable(bwthumb-server ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
 target_link_libraries(bwthumb-server PRIVATE bwthumb_server_lib bwthumb_warnings)

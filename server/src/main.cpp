@@ -1,20 +1,60 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// bwthumb-server (foundation): answers GET /healthz. The full service lands with the HTTP issue.
-#include <httplib.h>
-
+// bwthumb-server: the HTTP thumbnail service. Configuration: embedded defaults < --config FILE
+// (or BWTHUMB_CONFIG) < BWTHUMB_* environment < --key=value flags. SIGTERM/SIGINT drain and exit 0.
+#include <csignal>
 #include <cstdio>
-#include <cstdlib>
-#include <string>
+#include <thread>
+
+#include "config.h"
+#include "service.h"
+
+extern char** environ;
 
 int main(int argc, char** argv) {
-  std::string host = "127.0.0.1";
-  int port = 8080;
-  if (const char* p = std::getenv("BWTHUMB_PORT")) port = std::atoi(p);
-  if (argc > 1) port = std::atoi(argv[1]);
-  httplib::Server server;
-  server.Get("/healthz", [](const httplib::Request&, httplib::Response& res) {
-    res.set_content("{\"status\":\"ok\"}", "application/json");
-  });
-  std::fprintf(stderr, "bwthumb-server listening on http://%s:%d\n", host.c_str(), port);
-  return server.listen(host, port) ? 0 : 1;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("usage: bwthumb-server [--config FILE] [--KEY=VALUE ...]\nkeys:");
+      for (const auto& k : bwthumb::server::configKeys()) std::printf(" %s", k.c_str());
+      std::printf("\n(each also as environment variable BWTHUMB_<KEY>)\n");
+      return 0;
+    }
+  }
+  auto config = bwthumb::server::loadConfig(argc, argv, environ);
+  if (!config) {
+    std::fprintf(stderr, "bwthumb-server: %s\n", config.error().public_message.c_str());
+    return 2;
+  }
+  // Signals are taken by a dedicated thread (sigwait), so handlers never run on worker threads.
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  try {
+    bwthumb::server::Service service(*config);
+    const int port = service.bind();
+    if (port < 0) {
+      std::fprintf(stderr, "bwthumb-server: cannot listen on %s:%d\n", config->host.c_str(), config->port);
+      return 1;
+    }
+    std::fprintf(stderr, "bwthumb-server listening on http://%s:%d (workers=%u, queue=%u, deadline=%llums, config: %s)\n",
+                 config->host.c_str(), port, config->effectiveWorkers(), config->queue,
+                 static_cast<unsigned long long>(config->deadline_ms), config->source.c_str());
+    std::thread signals([&service, set] {
+      int sig = 0;
+      sigwait(&set, &sig);
+      std::fprintf(stderr, "bwthumb-server: signal %d, draining\n", sig);
+      service.beginShutdown();
+    });
+    signals.detach();
+    const bool ok = service.serve();
+    std::fprintf(stderr, "bwthumb-server: stopped\n");
+    return ok ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bwthumb-server: %s\n", e.what());
+    return 1;
+  }
 }

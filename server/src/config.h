@@ -1,0 +1,52 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Server configuration: embedded defaults, overridden by a JSON file (config/bwthumb.json format),
+// then by BWTHUMB_* environment variables, then by --name=value flags. Validated at start-up.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "bwthumb/limits.h"
+#include "bwthumb/result.h"
+
+namespace bwthumb::server {
+
+struct ServerConfig {
+  std::string host = "127.0.0.1";
+  int port = 8080;
+  unsigned workers = 0;            // render workers; 0 = one per core
+  unsigned queue = 16;             // jobs waiting beyond the running ones; full -> 503
+  unsigned http_threads = 32;      // connection threads (receive, validate, respond)
+  uint64_t deadline_ms = 10'000;   // per job, from acceptance; past it -> 504
+  uint64_t max_body_bytes = 64ull << 20;  // request body, checked before buffering -> 413
+  unsigned max_parts = 64;         // multipart parts
+  uint64_t read_timeout_ms = 5'000;    // per socket read
+  uint64_t write_timeout_ms = 5'000;   // per socket write
+  uint64_t body_timeout_ms = 30'000;   // whole body must arrive within this
+  uint64_t cache_bytes = 64ull << 20;  // result cache (LRU) size; 0 disables
+  uint64_t drain_ms = 0;           // after SIGTERM, keep serving this long with /readyz = 503
+  uint32_t resolution = 1600;      // analysis long side (px) unless a request overrides it
+  unsigned render_threads = 1;     // Embree threads per job (workers already fill the cores)
+  std::vector<std::string> api_keys;  // when non-empty, /v1/* requires Authorization: Bearer KEY
+  bool log_requests = true;        // one JSON line per request on stdout
+  engine::Limits limits;           // triangles, nodes, decoded bytes, pixels, outputs
+  std::string source;              // where the config came from (for the start-up line)
+
+  unsigned effectiveWorkers() const;
+};
+
+// Every option's name (as in the JSON file; env is BWTHUMB_<NAME uppercased>, flag --name).
+const std::vector<std::string>& configKeys();
+
+// Applies one named value (from file, env or flag). Errors name the option and the problem.
+engine::Status applyConfigValue(ServerConfig* config, const std::string& key, const std::string& value);
+
+// Loads: defaults; then `file` (if non-empty; must exist); then the environment; then flags
+// (`--key=value` or `--key value`; `--config FILE` picks the file). Validates the result.
+engine::Result<ServerConfig> loadConfig(int argc, char** argv, char** envp);
+
+// Returns an empty string when valid, else a message naming the first bad option.
+std::string validateConfig(const ServerConfig& config);
+
+}  // namespace bwthumb::server

@@ -1,0 +1,37 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The HTTP service: routes, validation, the render worker pool, cache, metrics and logs.
+// HTTP threads only receive, validate and respond; rendering runs on WorkerPool threads.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+
+#include "config.h"
+
+namespace bwthumb::server {
+
+class Service {
+ public:
+  explicit Service(ServerConfig config);
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  // Binds the listening socket; returns the bound port (useful with port 0), or -1.
+  int bind();
+  // Serves until stop(); then finishes every accepted job. Returns true on a clean stop.
+  bool serve();
+  // SIGTERM path: /readyz turns 503, keeps serving drain_ms, then stops accepting; in-flight and
+  // queued jobs still complete and are answered. Safe to call from any thread, once or more.
+  void beginShutdown();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The OpenAPI 3.1 document served at /v1/openapi.json (api/openapi.json, embedded at build time).
+const std::string& openApiDocument();
+
+}  // namespace bwthumb::server

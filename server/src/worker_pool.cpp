@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "worker_pool.h"
+
+namespace bwthumb::server {
+
+using Clock = std::chrono::steady_clock;
+
+WorkerPool::WorkerPool(unsigned workers, unsigned queue_capacity)
+    : capacity_(queue_capacity), started_(workers, Clock::time_point::max()) {
+  threads_.reserve(workers);
+  for (unsigned i = 0; i < workers; ++i) threads_.emplace_back([this, i] { run(i); });
+}
+
+WorkerPool::~WorkerPool() { shutdown(); }
+
+bool WorkerPool::trySubmit(Task task) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stopping_) return false;
+    // Idle workers take tasks immediately; only tasks beyond them wait in the queue.
+    const size_t idle = threads_.size() - running_;
+    if (queue_.size() >= capacity_ + idle) return false;
+    queue_.push_back(std::move(task));
+  }
+  cv_.notify_one();
+  return true;
+}
+
+void WorkerPool::shutdown() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stopping_ && threads_.empty()) return;
+    stopping_ = true;
+  }
+  cv_.notify_all();
+  for (auto& t : threads_)
+    if (t.joinable()) t.join();
+}
+
+size_t WorkerPool::queued() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return queue_.size();
+}
+
+size_t WorkerPool::running() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return running_;
+}
+
+bool WorkerPool::wedged(std::chrono::milliseconds limit) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  const auto now = Clock::now();
+  for (const auto& s : started_)
+    if (s != Clock::time_point::max() && now - s > limit) return true;
+  return false;
+}
+
+void WorkerPool::run(size_t index) {
+  for (;;) {
+    Task task;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopping and drained
+      task = std::move(queue_.front());
+      queue_.pop_front();
+      ++running_;
+      started_[index] = Clock::now();
+    }
+    task();  // tasks catch their own exceptions
+    std::lock_guard<std::mutex> lock(mu_);
+    --running_;
+    started_[index] = Clock::time_point::max();
+  }
+}
+
+}  // namespace bwthumb::server
