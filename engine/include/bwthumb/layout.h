@@ -30,6 +30,12 @@ struct LayoutOptions {
   // over colours; halos are maximised out per boundary).
   uint32_t exact_max_variables = 22;
   bool force_bp = false;     // tests: run BP even where exact is cheap
+  // Consistency (Eq. 12) is dense within a class. BP uses one pairwise factor per pair for classes
+  // with at most this many free patches; larger classes link each free patch only to the
+  // `consistency_partners` largest-area free patches of its class (decision D-layout-2). The energy
+  // (layoutEnergy) and the final ICM pass always use every pair.
+  uint32_t consistency_dense_max = 256;
+  uint32_t consistency_partners = 32;
   std::map<uint32_t, Color> fixed;  // component index -> colour (§6.4)
 };
 
@@ -51,22 +57,36 @@ struct Labels {
   std::vector<uint8_t> color;  // per patch: kBlack / kWhite
   std::vector<uint8_t> halo;   // per boundary: 1 = halo enabled (Table 1)
   double energy = 0;           // f of Eq. 1
+  // Unweighted f_n, f_c, f_b (Eq. 10, 12, 13): energy = w_n*f_n + w_c*f_c + w_b*f_b.
   double energy_neighbor = 0, energy_consistency = 0, energy_background = 0;
   SolverStats stats;
 };
 
+// Eq. 2-9 for boundary `boundary` (front = P_i, back = P_j). Inclusion (Eq. 5) applies when the two
+// patches are joined by an inclusion edge in either direction (decision D-layout-3).
+// Precondition: boundary < graph.boundaries.size().
 TripletScores tripletScores(const PatchGraph& graph, uint32_t boundary, const LayoutOptions& options);
 
-// f of Eq. 1 for a complete labelling (halos as given).
+// f of Eq. 1 for a complete labelling (halos as given). Optional outputs receive the unweighted
+// f_n, f_c, f_b. Precondition: labels.color has one entry per patch, labels.halo one per boundary.
+// Consistency is summed over all unordered pairs of distinct patches of one class (O(n log n)).
+// Patches whose component has no entry in shapes.component_class are congruent only to patches
+// of their own component.
 double layoutEnergy(const PatchGraph& graph, const ShapeGraph& shapes, const Labels& labels,
                     const LayoutOptions& options, double* neighbor = nullptr,
                     double* consistency = nullptr, double* background = nullptr);
 
 // Maximises Eq. 1. Exact when small (or never when force_bp), otherwise max-product BP in the log
-// domain on the pairwise graph (halo labels maximised out per triplet, then read back).
+// domain on the pairwise graph (halo labels maximised out per triplet, then read back), followed by
+// a greedy single-flip (ICM) pass that only accepts energy increases. Without any interaction
+// between free patches the "trivial" solver picks each colour from its unary terms. Patches of a
+// component in options.fixed keep that colour (§6.4). Deterministic; ties prefer black.
+// Thread safety: pure function of its arguments.
 Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& options);
 
-// Exact maximiser (branch and bound). Precondition: free variables <= 40.
+// Exact maximiser (branch and bound over the free colours, halos maximised out, independent
+// sub-graphs solved separately). Among equal optima, black is tried first at every branch.
+// Precondition: free variables <= 40.
 Labels solveExact(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& options);
 
 }  // namespace bwthumb::engine
