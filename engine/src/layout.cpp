@@ -55,6 +55,10 @@ uint8_t bestHalo(const TripletScores& s, bool same) {
   return same ? (s.halo > s.merge ? 1 : 0) : (s.invalid > s.contrast ? 1 : 0);
 }
 
+// Solver-side guard: a non-finite term (never produced by a valid patch graph) must not disable
+// pruning or comparisons; it is treated as 0. layoutEnergy still reports the raw value.
+double finiteOr0(double v) { return std::isfinite(v) ? v : 0.0; }
+
 uint64_t pairKey(uint32_t a, uint32_t b) {
   if (a > b) std::swap(a, b);
   return (uint64_t{a} << 32) | b;
@@ -116,7 +120,9 @@ std::vector<std::vector<uint32_t>> classGroups(const PatchGraph& graph, const Sh
 // sum over unordered pairs of min(a_m, a_n): with areas sorted ascending, a_(k) is the minimum of
 // its pairs with every later element.
 double sumPairMin(std::vector<double>& areas) {
-  std::sort(areas.begin(), areas.end());
+  // NaNs (invalid input) sort last so that std::sort sees a strict weak order.
+  std::sort(areas.begin(), areas.end(),
+            [](double l, double r) { return std::isnan(r) ? !std::isnan(l) : l < r; });
   double sum = 0;
   const size_t n = areas.size();
   for (size_t k = 0; k + 1 < n; ++k) sum += areas[k] * static_cast<double>(n - 1 - k);
@@ -163,7 +169,7 @@ std::vector<PairTerm> mergePairs(std::vector<PairTerm> pairs) {
 
 Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& o) {
   Reduced r;
-  r.w_c = o.w_c;
+  r.w_c = finiteOr0(o.w_c);
   const uint32_t n = static_cast<uint32_t>(graph.patches.size());
   r.patch_var.assign(n, -1);
   r.fixed_color.assign(n, kBlack);
@@ -181,8 +187,8 @@ Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOp
   r.var_area.resize(nv);
   for (size_t v = 0; v < nv; ++v) {
     const Patch& patch = graph.patches[r.var_patch[v]];
-    r.var_area[v] = patch.area;
-    r.unary[v][kBlack] += o.w_b * backgroundRelative(patch);  // Eq. 13: XOR(c_k, white)
+    r.var_area[v] = finiteOr0(patch.area);
+    r.unary[v][kBlack] += finiteOr0(o.w_b * backgroundRelative(patch));  // Eq. 13: XOR(c_k, white)
   }
 
   // Eq. 10-11 with the halo maximised out.
@@ -194,8 +200,8 @@ Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOp
     const TripletScores s = boundaryScores(graph, inclusions, bi, o);
     r.scores[bi] = s;
     if (b.front == b.back) continue;  // constant
-    const double same = o.w_n * std::max(s.merge, s.halo);
-    const double diff = o.w_n * std::max(s.contrast, s.invalid);
+    const double same = finiteOr0(o.w_n * std::max(s.merge, s.halo));
+    const double diff = finiteOr0(o.w_n * std::max(s.contrast, s.invalid));
     const int32_t vf = r.patch_var[b.front], vb = r.patch_var[b.back];
     if (vf < 0 && vb < 0) continue;
     if (vf < 0 || vb < 0) {
@@ -217,7 +223,7 @@ Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOp
     std::vector<uint32_t> free_vars;
     for (uint32_t p : group) {
       if (r.patch_var[p] < 0) {
-        fixed_areas[r.fixed_color[p]].push_back(graph.patches[p].area);
+        fixed_areas[r.fixed_color[p]].push_back(finiteOr0(graph.patches[p].area));
       } else {
         free_vars.push_back(static_cast<uint32_t>(r.patch_var[p]));
       }
@@ -231,7 +237,7 @@ Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOp
       for (uint32_t v : free_vars) {
         const double a = r.var_area[v];
         const size_t le = static_cast<size_t>(std::upper_bound(fa.begin(), fa.end(), a) - fa.begin());
-        r.unary[v][c] += o.w_c * (prefix[le] + a * static_cast<double>(fa.size() - le));
+        r.unary[v][c] += finiteOr0(o.w_c * (prefix[le] + a * static_cast<double>(fa.size() - le)));
       }
     }
     if (free_vars.size() >= 2) {

@@ -366,6 +366,20 @@ TEST(LayoutOptimize, IsolatedPatchesUseTrivialSolver) {
   EXPECT_EQ(l.color[1], kBlack);  // no preference: black
 }
 
+TEST(LayoutOptimize, NonFiniteInputStillTerminates) {
+  PatchGraph g = bodyWithLegs();
+  g.patches[2].area = std::numeric_limits<double>::quiet_NaN();
+  g.boundaries[0].length = std::numeric_limits<double>::infinity();
+  const ShapeGraph s = shapesFromClasses({0, 1, 1, 1, 1});
+  for (bool force_bp : {false, true}) {
+    LayoutOptions o;
+    o.force_bp = force_bp;
+    const Labels l = optimizeLayout(g, s, o);
+    EXPECT_EQ(l.color.size(), 5u);
+    EXPECT_EQ(l.halo.size(), 4u);
+  }
+}
+
 // --- Solvers on random graphs ---------------------------------------------------------------------
 
 test::RandomGraph randomCase(uint32_t seed, uint32_t min_patches, uint32_t max_patches,
