@@ -38,8 +38,8 @@ TripletScores scoresFor(const Patch& pi, const Patch& pj, const Boundary& b, boo
   s.contrast = activation(o.width_px, 2.0 * min_d) * relative * (1.0 - d) *
                (inclusion ? o.w_inclusion : 1.0);
   s.halo = activation(o.width_px, min_d) * relative * d;  // Eq. 6, 7
-  s.merge = o.s_merge;                                     // Eq. 8
-  s.invalid = o.s_invalid;                                 // Eq. 9
+  s.merge = o.s_merge;                                    // Eq. 8
+  s.invalid = o.s_invalid;                                // Eq. 9
   return s;
 }
 
@@ -57,7 +57,9 @@ uint8_t bestHalo(const TripletScores& s, bool same) {
 
 // Solver-side guard: a non-finite term (never produced by a valid patch graph) must not disable
 // pruning or comparisons; it is treated as 0. layoutEnergy still reports the raw value.
-double finiteOr0(double v) { return std::isfinite(v) ? v : 0.0; }
+double finiteOr0(double v) {
+  return std::isfinite(v) ? v : 0.0;
+}
 
 uint64_t pairKey(uint32_t a, uint32_t b) {
   if (a > b) std::swap(a, b);
@@ -78,8 +80,8 @@ TripletScores boundaryScores(const PatchGraph& graph, const std::vector<uint64_t
                              uint32_t boundary, const LayoutOptions& o) {
   const Boundary& b = graph.boundaries[boundary];
   assert(b.front < graph.patches.size() && b.back < graph.patches.size());
-  const bool inclusion = std::binary_search(inclusions.begin(), inclusions.end(),
-                                            pairKey(b.front, b.back));
+  const bool inclusion =
+      std::binary_search(inclusions.begin(), inclusions.end(), pairKey(b.front, b.back));
   return scoresFor(graph.patches[b.front], graph.patches[b.back], b, inclusion, o);
 }
 
@@ -211,8 +213,8 @@ Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOp
       r.unary[v][1 - c] += diff;
       continue;
     }
-    pairs.push_back({static_cast<uint32_t>(std::min(vf, vb)), static_cast<uint32_t>(std::max(vf, vb)),
-                     same, diff});
+    pairs.push_back({static_cast<uint32_t>(std::min(vf, vb)),
+                     static_cast<uint32_t>(std::max(vf, vb)), same, diff});
   }
   r.boundary_pairs = mergePairs(std::move(pairs));
 
@@ -236,7 +238,8 @@ Reduced reduce(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOp
       for (size_t k = 0; k < fa.size(); ++k) prefix[k + 1] = prefix[k] + fa[k];
       for (uint32_t v : free_vars) {
         const double a = r.var_area[v];
-        const size_t le = static_cast<size_t>(std::upper_bound(fa.begin(), fa.end(), a) - fa.begin());
+        const size_t le =
+            static_cast<size_t>(std::upper_bound(fa.begin(), fa.end(), a) - fa.begin());
         r.unary[v][c] += finiteOr0(o.w_c * (prefix[le] + a * static_cast<double>(fa.size() - le)));
       }
     }
@@ -301,7 +304,9 @@ PairGraph makeGraph(size_t nv, const std::vector<PairTerm>& pairs) {
   return g;
 }
 
-uint8_t unaryChoice(const std::array<double, 2>& u) { return u[kWhite] > u[kBlack] ? kWhite : kBlack; }
+uint8_t unaryChoice(const std::array<double, 2>& u) {
+  return u[kWhite] > u[kBlack] ? kWhite : kBlack;
+}
 
 // --- Max-sum belief propagation -----------------------------------------------------------------
 
@@ -424,7 +429,8 @@ void greedyFlips(const Reduced& r, std::vector<uint8_t>& x) {
   for (const auto& u : r.unary) scale += std::abs(u[0]) + std::abs(u[1]);
   for (const PairTerm& p : r.boundary_pairs) scale += std::abs(p.same) + std::abs(p.diff);
   for (const auto& cls : r.class_vars) {
-    for (uint32_t v : cls) scale += std::abs(r.w_c) * r.var_area[v] * static_cast<double>(cls.size());
+    for (uint32_t v : cls)
+      scale += std::abs(r.w_c) * r.var_area[v] * static_cast<double>(cls.size());
   }
   const double threshold = 1e-13 * scale;
   constexpr int kMaxSweeps = 10000;
@@ -551,7 +557,8 @@ class BranchAndBound {
     for (size_t k = 0; k < m; ++k) {
       const uint32_t v = comp[k];
       weight[k] = std::abs(r_.unary[v][1] - r_.unary[v][0]);
-      for (uint32_t e = g_.offset[v]; e < g_.offset[v + 1]; ++e) weight[k] += std::abs(g_.coupling[e]);
+      for (uint32_t e = g_.offset[v]; e < g_.offset[v + 1]; ++e)
+        weight[k] += std::abs(g_.coupling[e]);
     }
     std::vector<uint8_t> used(m, 0);
     std::vector<uint32_t> order;
@@ -705,7 +712,8 @@ Labels exactFromReduced(const PatchGraph& graph, const ShapeGraph& shapes, const
 
 }  // namespace
 
-TripletScores tripletScores(const PatchGraph& graph, uint32_t boundary, const LayoutOptions& options) {
+TripletScores tripletScores(const PatchGraph& graph, uint32_t boundary,
+                            const LayoutOptions& options) {
   assert(boundary < graph.boundaries.size());
   const Boundary& b = graph.boundaries[boundary];
   bool inclusion = false;
@@ -730,7 +738,8 @@ double layoutEnergy(const PatchGraph& graph, const ShapeGraph& shapes, const Lab
   double fc = 0;  // Eq. 12: XNOR(c_m, c_n) * min(a(P_m), a(P_n)) over pairs within a class
   for (const std::vector<uint32_t>& group : classGroups(graph, shapes)) {
     std::array<std::vector<double>, 2> areas;
-    for (uint32_t p : group) areas[labels.color[p] == kWhite ? 1 : 0].push_back(graph.patches[p].area);
+    for (uint32_t p : group)
+      areas[labels.color[p] == kWhite ? 1 : 0].push_back(graph.patches[p].area);
     fc += sumPairMin(areas[0]);
     fc += sumPairMin(areas[1]);
   }
@@ -750,7 +759,8 @@ Labels solveExact(const PatchGraph& graph, const ShapeGraph& shapes, const Layou
   return exactFromReduced(graph, shapes, options, r);
 }
 
-Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& options) {
+Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes,
+                      const LayoutOptions& options) {
   const Reduced r = reduce(graph, shapes, options);
   const size_t nv = r.unary.size();
   std::vector<PairTerm> pairs = r.boundary_pairs;

@@ -24,7 +24,8 @@ void reportStats(benchmark::State& state, const Labels& l) {
 }
 
 void BM_LayoutBp(benchmark::State& state) {
-  const test::RandomGraph rg = benchGraph(static_cast<uint32_t>(state.range(0)), state.range(1) != 0);
+  const test::RandomGraph rg =
+      benchGraph(static_cast<uint32_t>(state.range(0)), state.range(1) != 0);
   LayoutOptions o;
   o.force_bp = true;
   Labels l;
@@ -43,7 +44,8 @@ BENCHMARK(BM_LayoutBp)
     ->Unit(benchmark::kMillisecond);
 
 void BM_LayoutExact(benchmark::State& state) {
-  const test::RandomGraph rg = benchGraph(static_cast<uint32_t>(state.range(0)), state.range(1) != 0);
+  const test::RandomGraph rg =
+      benchGraph(static_cast<uint32_t>(state.range(0)), state.range(1) != 0);
   const LayoutOptions o;
   Labels l;
   for (auto _ : state) {

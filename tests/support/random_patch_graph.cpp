@@ -41,14 +41,17 @@ RandomGraph makeRandomGraph(uint32_t seed, const RandomGraphOptions& options) {
     g.boundaries.push_back(bd);
     if (unit(rng) < options.inclusion_probability) g.inclusions.push_back({bd.front, bd.back});
   };
-  for (uint32_t i = 1; i < n; ++i) addBoundary(i, std::uniform_int_distribution<uint32_t>(0, i - 1)(rng));
+  for (uint32_t i = 1; i < n; ++i)
+    addBoundary(i, std::uniform_int_distribution<uint32_t>(0, i - 1)(rng));
   const uint32_t extra = static_cast<uint32_t>(n * options.extra_edge_ratio);
   std::uniform_int_distribution<uint32_t> pick_patch(0, n - 1);
   for (uint32_t e = 0; e < extra; ++e) addBoundary(pick_patch(rng), pick_patch(rng));
 
   engine::ShapeGraph& s = out.shapes;
   const uint32_t classes =
-      options.single_class ? 1 : std::max<uint32_t>(1, static_cast<uint32_t>(out.components * options.classes_ratio));
+      options.single_class
+          ? 1
+          : std::max<uint32_t>(1, static_cast<uint32_t>(out.components * options.classes_ratio));
   std::uniform_int_distribution<uint32_t> pick_class(0, classes - 1);
   s.component_class.resize(out.components);
   s.classes.assign(classes, {});

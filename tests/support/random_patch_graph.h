@@ -12,10 +12,10 @@ namespace bwthumb::test {
 
 struct RandomGraphOptions {
   uint32_t patches = 10;
-  double extra_edge_ratio = 0.6;   // extra boundaries per patch beyond a spanning tree
-  double components_ratio = 0.6;   // components per patch (several patches may share one)
-  double classes_ratio = 0.5;      // congruence classes per component
-  bool single_class = false;       // every component in one class (dense consistency)
+  double extra_edge_ratio = 0.6;        // extra boundaries per patch beyond a spanning tree
+  double components_ratio = 0.6;        // components per patch (several patches may share one)
+  double classes_ratio = 0.5;           // congruence classes per component
+  bool single_class = false;            // every component in one class (dense consistency)
   double inclusion_probability = 0.15;  // per boundary
   double background_probability = 0.5;  // per patch
 };

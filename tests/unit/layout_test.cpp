@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Layout stage (paper §6, Eq. 1-13, §6.4): hand-built patch graphs with exact expectations,
 // exact solver vs brute force, BP+ICM vs exact on seeded random graphs.
+#include "bwthumb/layout.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,7 +11,6 @@
 #include <limits>
 #include <random>
 
-#include "bwthumb/layout.h"
 #include "random_patch_graph.h"
 
 namespace bwthumb::engine {
@@ -85,14 +86,16 @@ double bruteForce(const PatchGraph& g, const ShapeGraph& s, const LayoutOptions&
     }
     for (size_t b = 0; b < g.boundaries.size(); ++b) {
       const bool same = labels.color[g.boundaries[b].front] == labels.color[g.boundaries[b].back];
-      labels.halo[b] = same ? scores[b].halo > scores[b].merge : scores[b].invalid > scores[b].contrast;
+      labels.halo[b] =
+          same ? scores[b].halo > scores[b].merge : scores[b].invalid > scores[b].contrast;
     }
     best = std::max(best, layoutEnergy(g, s, labels, o));
   }
   return best;
 }
 
-// --- Scores ---------------------------------------------------------------------------------------
+// --- Scores
+// ---------------------------------------------------------------------------------------
 
 TEST(LayoutScores, TripletScoresMatchEquations2To9) {
   PatchGraph g;
@@ -176,7 +179,8 @@ TEST(LayoutEnergy, ConsistencySumsAllPairsOfAClass) {
   const auto& ps = rg.graph.patches;
   for (size_t m = 0; m < ps.size(); ++m) {
     for (size_t n = m + 1; n < ps.size(); ++n) {
-      if (rg.shapes.component_class[ps[m].component] == rg.shapes.component_class[ps[n].component] &&
+      if (rg.shapes.component_class[ps[m].component] ==
+              rg.shapes.component_class[ps[n].component] &&
           l.color[m] == l.color[n]) {
         expected += std::min(ps[m].area, ps[n].area);
       }
@@ -192,7 +196,8 @@ TEST(LayoutEnergy, ConsistencySumsAllPairsOfAClass) {
   EXPECT_NEAR(fc, 0.2, 1e-15);
 }
 
-// --- Labelling of analytic scenes -----------------------------------------------------------------
+// --- Labelling of analytic scenes
+// -----------------------------------------------------------------
 
 TEST(LayoutOptimize, SinglePatchTouchingBackgroundIsBlack) {
   PatchGraph g;
@@ -380,7 +385,8 @@ TEST(LayoutOptimize, NonFiniteInputStillTerminates) {
   }
 }
 
-// --- Solvers on random graphs ---------------------------------------------------------------------
+// --- Solvers on random graphs
+// ---------------------------------------------------------------------
 
 test::RandomGraph randomCase(uint32_t seed, uint32_t min_patches, uint32_t max_patches,
                              LayoutOptions& o) {
@@ -476,7 +482,8 @@ TEST(LayoutSolvers, LargeGraphsAreDeterministicAndLocallyOptimal) {
       for (size_t k = 0; k < rg.graph.boundaries.size(); ++k) {
         const Boundary& bd = rg.graph.boundaries[k];
         const bool same = f.color[bd.front] == f.color[bd.back];
-        f.halo[k] = same ? scores[k].halo > scores[k].merge : scores[k].invalid > scores[k].contrast;
+        f.halo[k] =
+            same ? scores[k].halo > scores[k].merge : scores[k].invalid > scores[k].contrast;
       }
       EXPECT_LE(layoutEnergy(rg.graph, rg.shapes, f, o), a.energy + 1e-12) << "patch " << p;
     }
