@@ -162,9 +162,9 @@ engine::Status runJob(const Job& job, const api::RenderParams& params, unsigned 
     const std::string stem = job.model.stem().string();
     const auto& b = analysis->buffers;
     const std::pair<const char*, std::vector<uint8_t>> images[] = {
-        {"-triangles.png", engine::debugTriangleImage(b)},   {"-components.png", engine::debugComponentImage(b)},
-        {"-depth.png", engine::debugDepthImage(b)},          {"-normals.png", engine::debugNormalImage(b)},
-        {"-shaded.png", engine::debugShadedImage(b)},        {"-patches.png", engine::debugPatchImage(analysis->graph)},
+        {"-triangles.png", engine::triangleIdPng(b)}, {"-components.png", engine::componentIdPng(b)},
+        {"-depth.png", engine::depthPng(b)},          {"-normals.png", engine::normalPng(b)},
+        {"-shaded.png", engine::shadedPng(b, analysis->camera)}, {"-patches.png", engine::patchPng(analysis->graph)},
     };
     for (const auto& [suffix, png] : images)
       if (!writeBytes(dir / (stem + suffix), std::string(png.begin(), png.end())))

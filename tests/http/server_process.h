@@ -1,0 +1,98 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Starts the real bwthumb-server binary on a loopback port chosen by the kernel, for HTTP tests.
+#pragma once
+
+#include <httplib.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace bwthumb::test {
+
+class ServerProcess {
+ public:
+  // `args` are --key=value flags. Waits until /healthz answers.
+  explicit ServerProcess(std::vector<std::string> args) {
+    int out[2];
+    if (pipe(out) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(out[1], 2);
+      close(out[0]);
+      close(out[1]);
+      std::vector<std::string> all{BWTHUMB_SERVER_BIN, "--host=127.0.0.1", "--port=0", "--log_requests=false"};
+      all.insert(all.end(), args.begin(), args.end());
+      std::vector<char*> argv;
+      for (auto& a : all) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+    close(out[1]);
+    stderr_ = fdopen(out[0], "r");
+    char line[512];
+    while (stderr_ && std::fgets(line, sizeof line, stderr_)) {
+      std::string s(line);
+      log_ += s;
+      auto at = s.find("http://127.0.0.1:");
+      if (at != std::string::npos) {
+        port_ = std::stoi(s.substr(at + 17));
+        break;
+      }
+    }
+    // Keep draining stderr so the server never blocks on a full pipe.
+    drain_ = std::thread([this] {
+      char buf[512];
+      while (stderr_ && std::fgets(buf, sizeof buf, stderr_)) log_tail_ += buf;
+    });
+  }
+  ~ServerProcess() {
+    if (pid_ > 0 && !exited_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+    if (drain_.joinable()) drain_.join();
+    if (stderr_) std::fclose(stderr_);
+  }
+  int port() const { return port_; }
+  bool ok() const { return port_ > 0; }
+  std::string startLog() const { return log_; }
+  std::unique_ptr<httplib::Client> client(int timeout_s = 30) const {
+    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+    c->set_read_timeout(timeout_s, 0);
+    c->set_write_timeout(timeout_s, 0);
+    c->set_connection_timeout(5, 0);
+    return c;
+  }
+  void signal(int sig) { kill(pid_, sig); }
+  // Waits for exit; returns the exit status or -1 on timeout/abnormal exit.
+  int wait(std::chrono::seconds timeout) {
+    auto until = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < until) {
+      int status = 0;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int port_ = -1;
+  bool exited_ = false;
+  FILE* stderr_ = nullptr;
+  std::string log_, log_tail_;
+  std::thread drain_;
+};
+
+}  // namespace bwthumb::test
