@@ -23,6 +23,7 @@
 #include "bwthumb/api/params.h"
 #include "bwthumb/debug_images.h"
 #include "bwthumb/engine.h"
+#include "gallery.h"
 #include "model_files.h"
 
 namespace fs = std::filesystem;
@@ -37,7 +38,8 @@ constexpr const char* kUsage =
     "              [--roll D] [--projection perspective|orthographic] [--up y|z] [--scene N]\n"
     "              [--background white|transparent] [--invert] [--fix COMPONENT=black|white ...]\n"
     "              [--resolution PX] [--debug-buffers DIR]\n"
-    "       bwthumb batch INDIR|--list FILE OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [options]\n";
+    "       bwthumb batch INDIR|--list FILE OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [options]\n"
+    "       bwthumb gallery CORPUS OUTDIR [--sizes 64,128,256] [view options]\n";
 
 int fail(const std::string& message, int code = 2) {
   std::fprintf(stderr, "bwthumb: %s\n", message.c_str());
@@ -335,6 +337,18 @@ int cmdBatch(int argc, char** argv) {
   return failures.empty() ? 0 : 1;
 }
 
+int cmdGallery(int argc, char** argv) {
+  auto args = parseArgs(argc, argv, 2);
+  if (!args) return fail(args.error());
+  if (args->positional.size() != 2) return fail("gallery takes CORPUS OUTDIR");
+  auto params = api::parseRenderParams(args->params);
+  if (!params) return fail(params.error());
+  std::vector<int> sizes = params->sizes.empty() ? std::vector<int>{64, 128, 256} : params->sizes;
+  std::sort(sizes.begin(), sizes.end());
+  params->sizes.clear();
+  return cli::runGallery(args->positional[0], args->positional[1], sizes, *params);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -344,6 +358,7 @@ int main(int argc, char** argv) {
     if (cmd == "inspect") return cmdInspect(argc, argv);
     if (cmd == "render") return cmdRender(argc, argv);
     if (cmd == "batch") return cmdBatch(argc, argv);
+    if (cmd == "gallery") return cmdGallery(argc, argv);
     if (cmd == "--help" || cmd == "-h" || cmd == "help") {
       std::fputs(kUsage, stdout);
       return 0;
