@@ -43,7 +43,8 @@ struct Camera {
   double x0 = -1, x1 = 1, y0 = -1, y1 = 1;
   int width = 0, height = 0;
 
-  // Ray through pixel coordinates (px, py) (continuous; centre of pixel i is i + 0.5).
+  // Ray through pixel coordinates (px, py) (continuous; centre of pixel i is i + 0.5). The
+  // direction is unit length; perspective rays start at the eye, orthographic ones on the eye plane.
   void ray(double px, double py, Vec3* origin, Vec3* direction) const;
   // Projects a point to continuous pixel coordinates; returns false when behind the eye.
   bool project(const Vec3& p, double* px, double* py) const;
@@ -51,7 +52,18 @@ struct Camera {
   double depth(const Vec3& p) const { return dot(p - eye, forward); }
 };
 
-// Fails with kInvalidParameter for non-finite angles or a non-positive size.
+// Largest accepted render width or height in pixels (a hard sanity bound; the configured
+// Limits::max_internal_side is checked by the pipeline before this stage).
+constexpr int kMaxRenderSide = 16384;
+
+// Fits the camera to the model (docs/decisions.md "Camera framing"): the eye looks at the origin
+// from `distance` (perspective) and the image window is the sub-rectangle of the fov_deg frustum
+// (perspective) or the world-unit rectangle (orthographic) that holds the projection of every model
+// vertex, centred, with `margin` free on each side, at the aspect ratio of width x height.
+// Fails with kInvalidParameter for non-finite or out-of-range view values (fov_deg outside
+// (0, 170], margin outside [0, 0.45], a perspective distance that does not put the whole model in
+// front of the eye) or a non-positive size; kTooManyPixels when a side exceeds kMaxRenderSide;
+// kEmptyScene for a model without vertices.
 Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width, int height);
 
 constexpr uint32_t kNoHit = 0xFFFFFFFFu;
@@ -64,15 +76,28 @@ struct RenderBuffers {
   std::vector<float> depth;         // linear depth (Camera::depth), +inf where no hit
   std::vector<Vec3f> normal;        // unit geometric normal facing the camera; 0 where no hit
   uint64_t hit_pixels = 0;
+  // Wall-clock timings of this call (for logs and benchmarks; not part of the image contract).
+  double build_seconds = 0;  // Embree device + scene creation and BVH build
+  double trace_seconds = 0;  // primary rays and buffer fill
   bool hit(size_t i) const { return triangle[i] != kNoHit; }
 };
 
+// BVH build quality (Embree RTC_BUILD_QUALITY_*). kLow (Morton builder) is the default: it is the
+// fastest end to end for one frame of primary rays (figures in render_embree.cpp).
+enum class BuildQuality { kLow, kMedium, kHigh };
+
 struct RenderOptions {
-  unsigned threads = 0;      // 0: hardware concurrency
+  unsigned threads = 0;      // threads for the BVH build and the rays; 0: hardware concurrency
+  BuildQuality build_quality = BuildQuality::kLow;
 };
 
-// Builds an Embree BVH of the model and casts one primary ray per pixel (packets over threads).
-// Checks the deadline between row bands. Thread-safe; each call owns its Embree device and scene.
+// Builds an Embree BVH of the model and casts one primary ray per pixel (8-ray packets over 4x2
+// pixel tiles, row bands shared by `threads` std::threads; the build runs in a TBB arena of the
+// same size). Both faces of every triangle are hit. Checks the deadline before the build, after it
+// and between row bands (kDeadlineExceeded). Fails with kInvalidParameter when the camera size is
+// not positive, kTooManyPixels when a side exceeds kMaxRenderSide, kEmptyScene for a model without
+// triangles and kInternal when Embree reports an error (never aborts). Thread-safe; each call owns
+// its Embree device and scene. The model must outlive the call (its index array is shared).
 Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
                                     const RenderOptions& options, const Deadline& deadline);
 

@@ -1,0 +1,335 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Face-ID render buffers with Embree 3 (paper §5.2: "render the 3D shape into a 2D image while
+// recording triangle face ID in the frame buffer").
+//
+// Build quality, measured with tests/bench/render_bench.cpp (Release, AVX-512 host, 2 shared cores,
+// ~100k-triangle cylinder field, 1600x1600 primary rays; see BENCH_FIGURES below).
+#include <embree3/rtcore.h>
+#include <tbb/info.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <mutex>
+#include <new>
+#include <string>
+#include <system_error>
+#include <thread>
+#include <vector>
+
+#include "bwthumb/render.h"
+
+namespace bwthumb::engine {
+namespace {
+
+using SteadyClock = std::chrono::steady_clock;
+
+// Packet geometry: 8 rays over a 4x2 pixel tile; rows are handed out to threads in bands.
+constexpr int kTileW = 4, kTileH = 2;
+constexpr int kBandRows = 16;  // multiple of kTileH; the deadline is checked once per band
+
+// Collects errors from Embree's error callback, which may run on any thread.
+struct ErrorSink {
+  std::mutex mutex;
+  bool failed = false;
+  std::string message;
+
+  void report(RTCError code, const char* text) {
+    std::lock_guard lock(mutex);
+    if (failed) return;  // keep the first error
+    failed = true;
+    message = "embree error " + std::to_string(static_cast<int>(code)) + ": " + (text ? text : "");
+  }
+};
+
+void onEmbreeError(void* user, RTCError code, const char* text) {
+  static_cast<ErrorSink*>(user)->report(code, text);
+}
+
+struct DeviceHandle {
+  RTCDevice device = nullptr;
+  ~DeviceHandle() {
+    if (device) rtcReleaseDevice(device);
+  }
+};
+struct SceneHandle {
+  RTCScene scene = nullptr;
+  ~SceneHandle() {
+    if (scene) rtcReleaseScene(scene);
+  }
+};
+
+RTCBuildQuality toEmbree(BuildQuality q) {
+  switch (q) {
+    case BuildQuality::kLow: return RTC_BUILD_QUALITY_LOW;
+    case BuildQuality::kMedium: return RTC_BUILD_QUALITY_MEDIUM;
+    case BuildQuality::kHigh: return RTC_BUILD_QUALITY_HIGH;
+  }
+  return RTC_BUILD_QUALITY_LOW;
+}
+
+Error internalError(ErrorSink& sink, const char* where) {
+  std::lock_guard lock(sink.mutex);
+  return makeError(ErrorCode::kInternal, "internal rendering error",
+                   std::string("renderBuffers: ") + where + ": " + sink.message);
+}
+
+double secondsSince(SteadyClock::time_point t0) {
+  return std::chrono::duration<double>(SteadyClock::now() - t0).count();
+}
+
+// Per-thread ray setup in float: the camera basis and window mapping, with perspective directions
+// left unnormalised (forward component 1) so that Embree's t is the linear depth directly.
+struct RayGen {
+  bool perspective = true;
+  float ex, ey, ez, fx, fy, fz, rx, ry, rz, ux, uy, uz;
+  double x0, sx, y1, sy;  // window coordinate = x0 + (px) * sx, y1 - (py) * sy
+
+  explicit RayGen(const Camera& c)
+      : perspective(c.projection == Projection::kPerspective),
+        ex(float(c.eye.x)), ey(float(c.eye.y)), ez(float(c.eye.z)),
+        fx(float(c.forward.x)), fy(float(c.forward.y)), fz(float(c.forward.z)),
+        rx(float(c.right.x)), ry(float(c.right.y)), rz(float(c.right.z)),
+        ux(float(c.up.x)), uy(float(c.up.y)), uz(float(c.up.z)),
+        x0(c.x0), sx((c.x1 - c.x0) / c.width), y1(c.y1), sy((c.y1 - c.y0) / c.height) {}
+};
+
+void setRay(const RayGen& g, int px, int py, RTCRayHit8& rh, int lane) {
+  const auto x = static_cast<float>(g.x0 + (px + 0.5) * g.sx);
+  const auto y = static_cast<float>(g.y1 - (py + 0.5) * g.sy);
+  if (g.perspective) {
+    rh.ray.org_x[lane] = g.ex;
+    rh.ray.org_y[lane] = g.ey;
+    rh.ray.org_z[lane] = g.ez;
+    rh.ray.dir_x[lane] = g.fx + g.rx * x + g.ux * y;
+    rh.ray.dir_y[lane] = g.fy + g.ry * x + g.uy * y;
+    rh.ray.dir_z[lane] = g.fz + g.rz * x + g.uz * y;
+  } else {
+    rh.ray.org_x[lane] = g.ex + g.rx * x + g.ux * y;
+    rh.ray.org_y[lane] = g.ey + g.ry * x + g.uy * y;
+    rh.ray.org_z[lane] = g.ez + g.rz * x + g.uz * y;
+    rh.ray.dir_x[lane] = g.fx;
+    rh.ray.dir_y[lane] = g.fy;
+    rh.ray.dir_z[lane] = g.fz;
+  }
+  rh.ray.tnear[lane] = 0.0f;
+  rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
+  rh.ray.time[lane] = 0.0f;
+  rh.ray.mask[lane] = 0xFFFFFFFFu;
+  rh.ray.id[lane] = 0;
+  rh.ray.flags[lane] = 0;
+  rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID[lane] = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+}
+
+// Single-ray fallback for Embree builds without packet support.
+void intersectLane(RTCScene scene, RTCIntersectContext* context, RTCRayHit8& rh, int lane) {
+  RTCRayHit one;
+  one.ray.org_x = rh.ray.org_x[lane];
+  one.ray.org_y = rh.ray.org_y[lane];
+  one.ray.org_z = rh.ray.org_z[lane];
+  one.ray.dir_x = rh.ray.dir_x[lane];
+  one.ray.dir_y = rh.ray.dir_y[lane];
+  one.ray.dir_z = rh.ray.dir_z[lane];
+  one.ray.tnear = rh.ray.tnear[lane];
+  one.ray.tfar = rh.ray.tfar[lane];
+  one.ray.time = 0.0f;
+  one.ray.mask = 0xFFFFFFFFu;
+  one.ray.id = 0;
+  one.ray.flags = 0;
+  one.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  one.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  one.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene, context, &one);
+  rh.ray.tfar[lane] = one.ray.tfar;
+  rh.hit.geomID[lane] = one.hit.geomID;
+  rh.hit.primID[lane] = one.hit.primID;
+}
+
+struct TraceJob {
+  const Model* model;
+  const Camera* camera;
+  RTCScene scene;
+  RenderBuffers* out;
+  const Deadline* deadline;
+  bool packets = true;  // the Embree build has ray packets/streams (rtcIntersect8 works)
+  std::atomic<int> next_band{0};
+  std::atomic<bool> expired{false};
+  std::atomic<uint64_t> hits{0};
+};
+
+void traceBands(TraceJob& job) {
+  const Camera& cam = *job.camera;
+  const Model& model = *job.model;
+  RenderBuffers& out = *job.out;
+  const RayGen gen(cam);
+  const Vec3 forward = cam.forward;
+  const int bands = (cam.height + kBandRows - 1) / kBandRows;
+  uint64_t hits = 0;
+
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(32) RTCRayHit8 rh;
+  alignas(32) int valid[8];
+
+  for (;;) {
+    if (job.expired.load(std::memory_order_relaxed)) break;
+    const int band = job.next_band.fetch_add(1, std::memory_order_relaxed);
+    if (band >= bands) break;
+    if (job.deadline->expired()) {
+      job.expired.store(true, std::memory_order_relaxed);
+      break;
+    }
+    const int row_end = std::min(cam.height, (band + 1) * kBandRows);
+    for (int ty = band * kBandRows; ty < row_end; ty += kTileH) {
+      for (int tx = 0; tx < cam.width; tx += kTileW) {
+        for (int lane = 0; lane < 8; ++lane) {
+          const int px = tx + lane % kTileW, py = ty + lane / kTileW;
+          const bool inside = px < cam.width && py < cam.height;
+          valid[lane] = inside ? -1 : 0;
+          setRay(gen, inside ? px : tx, inside ? py : ty, rh, lane);
+        }
+        if (job.packets) {
+          rtcIntersect8(valid, job.scene, &context, &rh);
+        } else {
+          for (int lane = 0; lane < 8; ++lane)
+            if (valid[lane]) intersectLane(job.scene, &context, rh, lane);
+        }
+        for (int lane = 0; lane < 8; ++lane) {
+          if (!valid[lane] || rh.hit.geomID[lane] == RTC_INVALID_GEOMETRY_ID) continue;
+          const int px = tx + lane % kTileW, py = ty + lane / kTileW;
+          const size_t i = static_cast<size_t>(py) * cam.width + px;
+          const uint32_t prim = rh.hit.primID[lane];
+          const auto& tri = model.triangles[prim];
+          const Vec3 a = model.vertices[tri[0]].toDouble();
+          Vec3 n = normalize(cross(model.vertices[tri[1]].toDouble() - a,
+                                   model.vertices[tri[2]].toDouble() - a));
+          const Vec3 dir{rh.ray.dir_x[lane], rh.ray.dir_y[lane], rh.ray.dir_z[lane]};
+          if (dot(n, dir) > 0) n = -n;
+          // Linear depth along `forward` of the hit point org + t*dir.
+          const double t = rh.ray.tfar[lane];
+          out.triangle[i] = prim;
+          out.component[i] = model.triangle_component[prim];
+          out.depth[i] = static_cast<float>(gen.perspective ? t * dot(dir, forward) : t);
+          out.normal[i] = Vec3f::from(n);
+          ++hits;
+        }
+      }
+    }
+  }
+  job.hits.fetch_add(hits, std::memory_order_relaxed);
+}
+
+}  // namespace
+
+Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
+                                    const RenderOptions& options, const Deadline& deadline) {
+  if (camera.width <= 0 || camera.height <= 0)
+    return makeError(ErrorCode::kInvalidParameter, "render size must be positive",
+                     "renderBuffers: camera size not positive");
+  if (camera.width > kMaxRenderSide || camera.height > kMaxRenderSide)
+    return makeError(ErrorCode::kTooManyPixels, "render resolution too large",
+                     "renderBuffers: " + std::to_string(camera.width) + "x" +
+                         std::to_string(camera.height));
+  if (model.triangles.empty() || model.vertices.empty())
+    return makeError(ErrorCode::kEmptyScene, "the model has no geometry",
+                     "renderBuffers: no triangles");
+  assert(model.triangle_component.size() == model.triangles.size());
+  if (deadline.expired())
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "renderBuffers: deadline passed before the build");
+
+  unsigned threads = options.threads ? options.threads : std::thread::hardware_concurrency();
+  threads = std::clamp(threads, 1u, 256u);
+
+  const auto t_build = SteadyClock::now();
+  RenderBuffers out;
+  std::vector<float> vertices;  // Embree reads float3 vertices with 16-byte loads: pad the end
+  try {
+    const size_t pixels = static_cast<size_t>(camera.width) * camera.height;
+    out.width = camera.width;
+    out.height = camera.height;
+    out.triangle.assign(pixels, kNoHit);
+    out.component.assign(pixels, kNoHit);
+    out.depth.assign(pixels, std::numeric_limits<float>::infinity());
+    out.normal.assign(pixels, Vec3f{});
+    vertices.resize(model.vertices.size() * 3 + 4, 0.0f);
+  } catch (const std::bad_alloc&) {
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     "renderBuffers: out of memory allocating buffers");
+  }
+  for (size_t v = 0; v < model.vertices.size(); ++v) {
+    vertices[3 * v] = model.vertices[v].x;
+    vertices[3 * v + 1] = model.vertices[v].y;
+    vertices[3 * v + 2] = model.vertices[v].z;
+  }
+
+  // Default device configuration on purpose: Embree's "threads=N" sets a process-wide TBB
+  // global_control, so per-call thread limits are applied with a task_arena around the build.
+  ErrorSink sink;
+  DeviceHandle device{rtcNewDevice(nullptr)};
+  if (!device.device)
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     "renderBuffers: rtcNewDevice failed with error " +
+                         std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))));
+  rtcSetDeviceErrorFunction(device.device, onEmbreeError, &sink);
+
+  SceneHandle scene{rtcNewScene(device.device)};
+  if (!scene.scene || sink.failed) return internalError(sink, "rtcNewScene");
+  // Robust traversal: watertight edges, so no pixel leaks between triangles sharing an edge.
+  rtcSetSceneFlags(scene.scene, RTC_SCENE_FLAG_ROBUST);
+  rtcSetSceneBuildQuality(scene.scene, toEmbree(options.build_quality));
+
+  RTCGeometry geometry = rtcNewGeometry(device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  if (!geometry || sink.failed) return internalError(sink, "rtcNewGeometry");
+  rtcSetGeometryBuildQuality(geometry, toEmbree(options.build_quality));
+  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                             vertices.data(), 0, 3 * sizeof(float), model.vertices.size());
+  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                             model.triangles.data(), 0, sizeof(model.triangles[0]),
+                             model.triangles.size());
+  rtcCommitGeometry(geometry);
+  const unsigned geom_id = rtcAttachGeometry(scene.scene, geometry);
+  rtcReleaseGeometry(geometry);  // the scene holds it
+  if (sink.failed || geom_id != 0) return internalError(sink, "geometry setup");
+
+  // More arena slots than TBB's default concurrency only makes TBB print a warning.
+  tbb::task_arena arena(std::min(static_cast<int>(threads), tbb::info::default_concurrency()));
+  arena.execute([&] { rtcCommitScene(scene.scene); });
+  if (sink.failed) return internalError(sink, "rtcCommitScene");
+  out.build_seconds = secondsSince(t_build);
+
+  if (deadline.expired())
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "renderBuffers: deadline passed after the build");
+
+  const auto t_trace = SteadyClock::now();
+  TraceJob job{&model, &camera, scene.scene, &out, &deadline};
+  job.packets = rtcGetDeviceProperty(device.device, RTC_DEVICE_PROPERTY_RAY_STREAM_SUPPORTED) != 0;
+  const int bands = (camera.height + kBandRows - 1) / kBandRows;
+  const unsigned workers = std::min<unsigned>(threads, static_cast<unsigned>(bands));
+  try {
+    std::vector<std::jthread> pool;
+    pool.reserve(workers - 1);
+    for (unsigned k = 1; k < workers; ++k) pool.emplace_back([&job] { traceBands(job); });
+    traceBands(job);
+  } catch (const std::system_error& e) {
+    // Thread creation failed: the threads that started have been joined by ~jthread.
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     std::string("renderBuffers: cannot start threads: ") + e.what());
+  }
+  if (sink.failed) return internalError(sink, "rtcIntersect8");
+  if (job.expired.load())
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "renderBuffers: deadline passed while casting rays");
+  out.hit_pixels = job.hits.load();
+  out.trace_seconds = secondsSince(t_trace);
+  return out;
+}
+
+}  // namespace bwthumb::engine
