@@ -62,13 +62,17 @@ struct SceneHandle {
   }
 };
 
-RTCBuildQuality toEmbree(BuildQuality q) {
+RTCBuildQuality toEmbree(BuildQuality q, size_t pixels, size_t triangles) {
   switch (q) {
+    case BuildQuality::kAuto:
+      return static_cast<double>(pixels) >= kAutoMediumRaysPerTriangle * static_cast<double>(triangles)
+                 ? RTC_BUILD_QUALITY_MEDIUM
+                 : RTC_BUILD_QUALITY_LOW;
     case BuildQuality::kLow: return RTC_BUILD_QUALITY_LOW;
     case BuildQuality::kMedium: return RTC_BUILD_QUALITY_MEDIUM;
     case BuildQuality::kHigh: return RTC_BUILD_QUALITY_HIGH;
   }
-  return RTC_BUILD_QUALITY_LOW;
+  return RTC_BUILD_QUALITY_MEDIUM;
 }
 
 Error internalError(ErrorSink& sink, const char* where) {
@@ -239,7 +243,15 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
   if (model.triangles.empty() || model.vertices.empty())
     return makeError(ErrorCode::kEmptyScene, "the model has no geometry",
                      "renderBuffers: no triangles");
-  assert(model.triangle_component.size() == model.triangles.size());
+  // Embree does not check indices: refuse a Model that would make it read out of bounds.
+  const auto vertex_count = static_cast<uint32_t>(model.vertices.size());
+  bool consistent = model.triangle_component.size() == model.triangles.size() &&
+                    model.vertices.size() < std::numeric_limits<uint32_t>::max();
+  for (const auto& tri : model.triangles)
+    consistent = consistent && tri[0] < vertex_count && tri[1] < vertex_count && tri[2] < vertex_count;
+  if (!consistent)
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     "renderBuffers: inconsistent model arrays");
   if (deadline.expired())
     return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
                      "renderBuffers: deadline passed before the build");
@@ -283,11 +295,14 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
   if (!scene.scene || sink.failed) return internalError(sink, "rtcNewScene");
   // Robust traversal: watertight edges, so no pixel leaks between triangles sharing an edge.
   rtcSetSceneFlags(scene.scene, RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(scene.scene, toEmbree(options.build_quality));
+  const RTCBuildQuality quality =
+      toEmbree(options.build_quality, static_cast<size_t>(camera.width) * camera.height,
+               model.triangles.size());
+  rtcSetSceneBuildQuality(scene.scene, quality);
 
   RTCGeometry geometry = rtcNewGeometry(device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
   if (!geometry || sink.failed) return internalError(sink, "rtcNewGeometry");
-  rtcSetGeometryBuildQuality(geometry, toEmbree(options.build_quality));
+  rtcSetGeometryBuildQuality(geometry, quality);
   rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                              vertices.data(), 0, 3 * sizeof(float), model.vertices.size());
   rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,

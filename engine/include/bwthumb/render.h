@@ -82,13 +82,16 @@ struct RenderBuffers {
   bool hit(size_t i) const { return triangle[i] != kNoHit; }
 };
 
-// BVH build quality (Embree RTC_BUILD_QUALITY_*). kLow (Morton builder) is the default: it is the
-// fastest end to end for one frame of primary rays (figures in render_embree.cpp).
-enum class BuildQuality { kLow, kMedium, kHigh };
+// BVH build quality (Embree RTC_BUILD_QUALITY_*). kAuto picks MEDIUM (binned SAH) when the image
+// has at least kAutoMediumRaysPerTriangle pixels per triangle and LOW (Morton) otherwise: the SAH
+// build costs ~3x more but its rays are ~1.5x faster, which pays off only with enough rays
+// (figures in render_embree.cpp).
+enum class BuildQuality { kAuto, kLow, kMedium, kHigh };
+constexpr double kAutoMediumRaysPerTriangle = 16.0;
 
 struct RenderOptions {
   unsigned threads = 0;      // threads for the BVH build and the rays; 0: hardware concurrency
-  BuildQuality build_quality = BuildQuality::kLow;
+  BuildQuality build_quality = BuildQuality::kAuto;
 };
 
 // Builds an Embree BVH of the model and casts one primary ray per pixel (8-ray packets over 4x2
@@ -96,7 +99,8 @@ struct RenderOptions {
 // same size). Both faces of every triangle are hit. Checks the deadline before the build, after it
 // and between row bands (kDeadlineExceeded). Fails with kInvalidParameter when the camera size is
 // not positive, kTooManyPixels when a side exceeds kMaxRenderSide, kEmptyScene for a model without
-// triangles and kInternal when Embree reports an error (never aborts). Thread-safe; each call owns
+// triangles, and kInternal when Embree reports an error (never aborts) or the model's arrays are
+// inconsistent (an index out of range, triangle_component of the wrong size). Thread-safe; each call owns
 // its Embree device and scene. The model must outlive the call (its index array is shared).
 Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
                                     const RenderOptions& options, const Deadline& deadline);
