@@ -2,8 +2,23 @@
 // Face-ID render buffers with Embree 3 (paper §5.2: "render the 3D shape into a 2D image while
 // recording triangle face ID in the frame buffer").
 //
-// Build quality, measured with tests/bench/render_bench.cpp (Release, AVX-512 host, 2 shared cores,
-// ~100k-triangle cylinder field, 1600x1600 primary rays; see BENCH_FIGURES below).
+// Build quality, measured with tests/bench/render_bench.cpp (Release, Embree 3.13.5 + TBB, AVX-512
+// host with 2 cores shared with other jobs, load average 5-7, so wall times are inflated and noisy;
+// medians of 3, main-thread CPU time of the single-thread runs in brackets). Cylinder fields,
+// default view (35°, 25°), one primary ray per pixel:
+//
+//   model / image        quality   build ms     trace ms     total wall ms (1-thread CPU ms)
+//   102k tris / 1600^2   LOW          21           307          328 (150)
+//   102k tris / 1600^2   MEDIUM       67           200          266 (129)
+//   1.0M tris / 1600^2   LOW         301           741         1259 (416)
+//   1.0M tris / 1600^2   MEDIUM      865           523         1387 (456)
+//   102k tris / 1024^2   LOW / MED    22 / 57      166 / 96     CPU 75 / 75
+//   102k tris / 256^2    LOW / MED    18 / 57       23 / 13     CPU 16 / 33
+//   BVH build alone, 1 thread: 102k LOW 8 ms, MEDIUM 50 ms; 1M LOW 145 ms, MEDIUM 609 ms.
+//
+// MEDIUM's SAH build costs 3-6x LOW's Morton build and makes rays ~1.5x faster, so it wins only with
+// many rays per triangle: crossover near 10 pixels per triangle. BuildQuality::kAuto therefore takes
+// MEDIUM at >= 16 pixels per triangle (100k at 1600^2: 25) and LOW below (1M at 1600^2: 2.6).
 #include <embree3/rtcore.h>
 #include <tbb/info.h>
 #include <tbb/task_arena.h>

@@ -391,6 +391,40 @@ TEST(Render, ThreadCountDoesNotChangeTheBuffers) {
   EXPECT_EQ(a.buffers.hit_pixels, b.buffers.hit_pixels);
 }
 
+TEST(Render, BuildQualityDoesNotChangeTheImage) {
+  const Model model = modelOf(test::wheels(4));
+  auto cam = makeCamera(view(35, 25), model, 256, 192);
+  ASSERT_TRUE(cam.ok());
+  std::vector<RenderBuffers> results;
+  for (BuildQuality q : {BuildQuality::kLow, BuildQuality::kMedium, BuildQuality::kHigh,
+                         BuildQuality::kAuto}) {
+    RenderOptions options;
+    options.build_quality = q;
+    auto r = renderBuffers(model, *cam, options, Deadline::never());
+    ASSERT_TRUE(r.ok());
+    results.push_back(std::move(r).value());
+  }
+  for (const RenderBuffers& r : results) {
+    EXPECT_EQ(r.hit_pixels, results[0].hit_pixels);
+    uint64_t differ = 0;  // only rays through a shared edge may pick the other triangle
+    for (size_t i = 0; i < r.triangle.size(); ++i) {
+      EXPECT_EQ(r.hit(i), results[0].hit(i));
+      differ += r.triangle[i] != results[0].triangle[i];
+    }
+    EXPECT_LE(differ, r.hit_pixels / 1000);
+  }
+}
+
+TEST(Render, InconsistentModelIsAnInternalError) {
+  Model model = modelOf(test::unitCube());
+  auto cam = makeCamera({}, model, 32, 32);
+  ASSERT_TRUE(cam.ok());
+  model.triangles[3][1] = static_cast<uint32_t>(model.vertices.size());
+  auto r = renderBuffers(model, *cam, {}, Deadline::never());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kInternal);
+}
+
 TEST(Render, DeadlineInThePastFails) {
   const Model model = modelOf(test::unitCube());
   auto cam = makeCamera({}, model, 64, 64);
