@@ -11,6 +11,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "bwthumb/geometry.h"
@@ -77,6 +78,14 @@ Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options, c
 // URIs of the buffers a .gltf JSON names (not images), in file order, without data: URIs, so that a
 // front end (CLI) can read exactly those files. Fails with kMalformedModel when not parseable JSON.
 // For .glb input returns the external buffer URIs of its JSON chunk.
+// URIs are returned as written (use them as ModelInput::resources keys; percentDecode() gives the
+// file name to open). Also fails with kForbiddenUri when a buffer URI is absolute, parent-relative
+// or has a scheme, so that a front end never opens such a path. EXT_meshopt_compression fallback
+// buffers are not listed: the loader never needs them.
 Result<std::vector<std::string>> externalBufferUris(ByteView model);
+
+// RFC 3986 percent-decoding ("Box%20With%20Spaces.bin" -> "Box With Spaces.bin"). Malformed
+// escapes are kept literally. Pure function.
+std::string percentDecode(std::string_view uri);
 
 }  // namespace bwthumb::engine

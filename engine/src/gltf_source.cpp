@@ -1,0 +1,307 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Pre-pass of the glTF loader: GLB container, JSON nesting depth, buffer URIs and resources.
+// Runs before tinygltf so that no URI ever reaches a code path that could touch disk or network.
+#include <algorithm>
+#include <cctype>
+#include <cstring>
+#include <nlohmann/json.hpp>
+
+#include "gltf_internal.h"
+
+namespace bwthumb::engine {
+namespace gltf {
+namespace {
+
+using nlohmann::json;
+
+constexpr uint32_t kGlbMagic = 0x46546C67;      // "glTF"
+constexpr uint32_t kChunkJson = 0x4E4F534A;     // "JSON"
+constexpr uint32_t kChunkBin = 0x004E4942;      // "BIN\0"
+constexpr int kMaxJsonDepth = 128;              // glTF needs < 10; extras get generous room
+
+uint32_t readU32(const uint8_t* p) {
+  return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
+         (static_cast<uint32_t>(p[2]) << 16) | (static_cast<uint32_t>(p[3]) << 24);
+}
+
+Error malformed(std::string public_message, std::string internal = {}) {
+  return makeError(ErrorCode::kMalformedModel, std::move(public_message), std::move(internal));
+}
+
+struct Container {
+  std::string_view json;
+  std::optional<ByteView> bin;
+  bool glb = false;
+};
+
+bool isGlb(ByteView bytes) { return bytes.size() >= 4 && readU32(bytes.data()) == kGlbMagic; }
+
+Result<Container> splitContainer(ByteView bytes) {
+  Container c;
+  if (!isGlb(bytes)) {
+    c.json = std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    return c;
+  }
+  c.glb = true;
+  if (bytes.size() < 12) return malformed("GLB header is truncated");
+  const uint32_t version = readU32(bytes.data() + 4);
+  const uint64_t length = readU32(bytes.data() + 8);
+  if (version != 2) return malformed("GLB version " + std::to_string(version) + " is not 2");
+  if (length > bytes.size() || length < 12) return malformed("GLB length does not match the data");
+  uint64_t pos = 12;
+  bool have_json = false;
+  while (pos < length) {
+    if (length - pos < 8) return malformed("GLB chunk header is truncated");
+    const uint64_t chunk_len = readU32(bytes.data() + pos);
+    const uint32_t type = readU32(bytes.data() + pos + 4);
+    pos += 8;
+    if (chunk_len > length - pos) return malformed("GLB chunk extends past the end of the file");
+    ByteView data = bytes.subspan(pos, chunk_len);
+    if (!have_json) {
+      if (type != kChunkJson) return malformed("GLB does not start with a JSON chunk");
+      c.json = std::string_view(reinterpret_cast<const char*>(data.data()), data.size());
+      have_json = true;
+    } else if (type == kChunkBin) {
+      if (c.bin) return malformed("GLB has more than one BIN chunk");
+      c.bin = data;
+    } else if (type == kChunkJson) {
+      return malformed("GLB has more than one JSON chunk");
+    }  // other chunk types are skipped, as the specification requires
+    pos += chunk_len;
+  }
+  if (!have_json) return malformed("GLB has no JSON chunk");
+  return c;
+}
+
+// Rejects JSON nested deeper than kMaxJsonDepth (recursive parsers would exhaust the stack).
+bool depthWithinLimit(std::string_view text) {
+  int depth = 0;
+  bool in_string = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char ch = text[i];
+    if (in_string) {
+      if (ch == '\\') ++i;
+      else if (ch == '"') in_string = false;
+    } else if (ch == '"') {
+      in_string = true;
+    } else if (ch == '[' || ch == '{') {
+      if (++depth > kMaxJsonDepth) return false;
+    } else if (ch == ']' || ch == '}') {
+      --depth;
+    }
+  }
+  return true;
+}
+
+Result<json> parseJson(std::string_view text) {
+  if (!depthWithinLimit(text)) return malformed("model JSON is nested too deeply");
+  json doc = json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
+  if (doc.is_discarded()) return malformed("model is not valid JSON");
+  if (!doc.is_object()) return malformed("model JSON is not an object");
+  return doc;
+}
+
+bool getUnsigned(const json& j, uint64_t* out) {
+  if (j.is_number_unsigned()) {
+    *out = j.get<uint64_t>();
+    return true;
+  }
+  if (j.is_number_integer() && j.get<int64_t>() >= 0) {
+    *out = static_cast<uint64_t>(j.get<int64_t>());
+    return true;
+  }
+  return false;
+}
+
+bool startsWithNoCase(std::string_view s, std::string_view prefix) {
+  if (s.size() < prefix.size()) return false;
+  for (size_t i = 0; i < prefix.size(); ++i)
+    if (std::tolower(static_cast<unsigned char>(s[i])) != prefix[i]) return false;
+  return true;
+}
+
+// The data: URI prefixes tinygltf decodes (base64 only).
+constexpr std::string_view kDataPrefixes[] = {
+    "data:application/octet-stream;base64,", "data:application/gltf-buffer;base64,",
+    "data:text/plain;base64,",
+};
+
+bool isMeshoptFallback(const json& buffer) {
+  auto ext = buffer.find("extensions");
+  if (ext == buffer.end() || !ext->is_object()) return false;
+  auto m = ext->find("EXT_meshopt_compression");
+  if (m == ext->end() || !m->is_object()) return false;
+  auto f = m->find("fallback");
+  return f != m->end() && f->is_boolean() && f->get<bool>();
+}
+
+std::string shortUri(std::string_view uri) {
+  std::string s(uri.substr(0, 120));
+  for (char& ch : s)
+    if (static_cast<unsigned char>(ch) < 0x20) ch = '?';
+  return uri.size() > 120 ? s + "..." : s;
+}
+
+const ByteView* findResource(const ModelInput& input, const std::string& uri) {
+  if (auto it = input.resources.find(uri); it != input.resources.end()) return &it->second;
+  if (auto it = input.resources.find(percentDecode(uri)); it != input.resources.end())
+    return &it->second;
+  return nullptr;
+}
+
+}  // namespace
+
+std::string internalBufferName(size_t index) {
+  return "bwthumb-internal-buffer-" + std::to_string(index) + ".bin";
+}
+
+std::string forbiddenUriReason(std::string_view uri) {
+  const std::string decoded = percentDecode(uri);
+  for (std::string_view s : {uri, std::string_view(decoded)}) {
+    if (s.empty()) return "empty URI";
+    if (s.find('\0') != std::string_view::npos) return "URI contains a NUL byte";
+    if (s[0] == '/' || s[0] == '\\') return "absolute path";
+    // Scheme: ALPHA *( ALPHA / DIGIT / "+" / "-" / "." ) ":" (covers drive letters like C:).
+    if (std::isalpha(static_cast<unsigned char>(s[0]))) {
+      size_t i = 1;
+      while (i < s.size() && (std::isalnum(static_cast<unsigned char>(s[i])) || s[i] == '+' ||
+                              s[i] == '-' || s[i] == '.'))
+        ++i;
+      if (i < s.size() && s[i] == ':') return "URI scheme is not allowed";
+    }
+    // ".." as a path segment (either separator).
+    size_t start = 0;
+    while (start <= s.size()) {
+      size_t end = s.find_first_of("/\\", start);
+      if (end == std::string_view::npos) end = s.size();
+      if (s.substr(start, end - start) == "..") return "parent-relative path";
+      start = end + 1;
+    }
+  }
+  return {};
+}
+
+Result<PreparedModel> prepareModel(const ModelInput& input) {
+  auto container = splitContainer(input.model);
+  if (!container) return std::move(container).error();
+  auto parsed = parseJson(container->json);
+  if (!parsed) return std::move(parsed).error();
+  json& doc = *parsed;
+
+  PreparedModel out;
+  if (auto it = doc.find("buffers"); it != doc.end()) {
+    if (!it->is_array()) return malformed("'buffers' is not an array");
+    for (size_t i = 0; i < it->size(); ++i) {
+      json& b = (*it)[i];
+      const std::string name = "buffer " + std::to_string(i);
+      if (!b.is_object()) return malformed(name + " is not an object");
+      BufferSource src;
+      auto len = b.find("byteLength");
+      if (len == b.end() || !getUnsigned(*len, &src.byte_length))
+        return malformed(name + " has no valid byteLength");
+      src.meshopt_fallback = isMeshoptFallback(b);
+      auto uri_it = b.find("uri");
+      const bool has_uri = uri_it != b.end();
+      if (has_uri && !uri_it->is_string()) return malformed(name + " has a non-string uri");
+      if (has_uri) src.uri = uri_it->get<std::string>();
+
+      if (has_uri && startsWithNoCase(src.uri, "data:")) {
+        bool known = false;
+        size_t payload = 0;
+        for (auto prefix : kDataPrefixes)
+          if (std::string_view(src.uri).starts_with(prefix)) {
+            known = true;
+            payload = src.uri.size() - prefix.size();
+          }
+        if (!known) return malformed(name + " has an unsupported data URI (only base64 buffers)");
+        // Decoded size is at most 3/4 of the payload: a declared length above that is a lie
+        // (and must not make anything allocate it).
+        if (src.byte_length > payload / 4 * 3 + 3)
+          return malformed(name + " declares more bytes than its data URI holds");
+        src.kind = BufferSource::Kind::kDataUri;
+      } else if (has_uri) {
+        if (std::string why = forbiddenUriReason(src.uri); !why.empty())
+          return makeError(ErrorCode::kForbiddenUri,
+                           "forbidden buffer URI '" + shortUri(src.uri) + "' (" + why + ")");
+        const ByteView* res = findResource(input, src.uri);
+        if (res == nullptr && !src.meshopt_fallback)
+          return makeError(ErrorCode::kMissingResource,
+                           "missing resource for buffer URI '" + shortUri(src.uri) + "'");
+        if (res != nullptr) {
+          if (res->size() < src.byte_length)
+            return malformed("resource '" + shortUri(src.uri) + "' is shorter than " + name +
+                             "'s byteLength");
+          src.kind = BufferSource::Kind::kResource;
+          src.bytes = res->subspan(0, src.byte_length);
+        }
+      } else if (container->glb && i == 0 && container->bin) {
+        if (container->bin->size() < src.byte_length)
+          return malformed("GLB BIN chunk is shorter than buffer 0's byteLength");
+        src.kind = BufferSource::Kind::kGlbBin;
+        src.bytes = container->bin->subspan(0, src.byte_length);
+      } else if (!src.meshopt_fallback) {
+        return malformed(name + " has no data (no uri and no GLB BIN chunk)");
+      }
+      if (src.kind != BufferSource::Kind::kDataUri) {
+        // tinygltf only gets a one-byte placeholder; the loader reads `bytes` directly.
+        b["uri"] = internalBufferName(i);
+        b["byteLength"] = 1;
+      }
+      out.buffers.push_back(std::move(src));
+    }
+  }
+  // Never needed for geometry: dropping them keeps tinygltf from decoding or fetching anything.
+  doc.erase("images");
+  doc.erase("animations");
+  out.json = doc.dump(-1, ' ', false, json::error_handler_t::replace);
+  return out;
+}
+
+}  // namespace gltf
+
+std::string percentDecode(std::string_view uri) {
+  auto hex = [](char ch) -> int {
+    if (ch >= '0' && ch <= '9') return ch - '0';
+    if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
+    if (ch >= 'A' && ch <= 'F') return ch - 'A' + 10;
+    return -1;
+  };
+  std::string out;
+  out.reserve(uri.size());
+  for (size_t i = 0; i < uri.size(); ++i) {
+    if (uri[i] == '%' && i + 2 < uri.size() && hex(uri[i + 1]) >= 0 && hex(uri[i + 2]) >= 0) {
+      out.push_back(static_cast<char>(hex(uri[i + 1]) * 16 + hex(uri[i + 2])));
+      i += 2;
+    } else {
+      out.push_back(uri[i]);
+    }
+  }
+  return out;
+}
+
+Result<std::vector<std::string>> externalBufferUris(ByteView model) {
+  auto container = gltf::splitContainer(model);
+  if (!container) return std::move(container).error();
+  auto parsed = gltf::parseJson(container->json);
+  if (!parsed) return std::move(parsed).error();
+  std::vector<std::string> uris;
+  auto it = parsed->find("buffers");
+  if (it == parsed->end()) return uris;
+  if (!it->is_array()) return gltf::malformed("'buffers' is not an array");
+  for (const auto& b : *it) {
+    if (!b.is_object()) return gltf::malformed("a buffer is not an object");
+    auto u = b.find("uri");
+    if (u == b.end()) continue;
+    if (!u->is_string()) return gltf::malformed("a buffer has a non-string uri");
+    const std::string uri = u->get<std::string>();
+    if (gltf::startsWithNoCase(uri, "data:")) continue;
+    if (std::string why = gltf::forbiddenUriReason(uri); !why.empty())
+      return makeError(ErrorCode::kForbiddenUri,
+                       "forbidden buffer URI '" + gltf::shortUri(uri) + "' (" + why + ")");
+    if (gltf::isMeshoptFallback(b)) continue;  // never read: the meshopt data replaces it
+    uris.push_back(uri);
+  }
+  return uris;
+}
+
+}  // namespace bwthumb::engine
