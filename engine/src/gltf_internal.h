@@ -37,6 +37,9 @@ struct PreparedModel {
 // against input.resources. Fails with kMalformedModel, kMissingResource or kForbiddenUri.
 Result<PreparedModel> prepareModel(const ModelInput& input);
 
+// Primitive extension entry {"accessor": i} that carries the primitive's `indices` through tinygltf.
+inline constexpr const char* kIndicesKey = "BWTHUMB_internal_indices";
+
 // Name under which the pre-pass hands buffer `index` to tinygltf's (in-memory) file callbacks.
 std::string internalBufferName(size_t index);
 

@@ -146,10 +146,8 @@ double readComponent(const uint8_t* p, int type, bool normalized) {
   }
 }
 
-// Non-negative integer member of a tinygltf extension object.
-bool extUnsigned(const tinygltf::Value& obj, const char* key, uint64_t* out, bool required) {
-  if (!obj.Has(key)) return !required;
-  const tinygltf::Value& v = obj.Get(key);
+// A non-negative integer tinygltf value.
+bool valueUnsigned(const tinygltf::Value& v, uint64_t* out) {
   if (v.IsInt()) {
     if (v.GetNumberAsInt() < 0) return false;
     *out = static_cast<uint64_t>(v.GetNumberAsInt());
@@ -162,6 +160,12 @@ bool extUnsigned(const tinygltf::Value& obj, const char* key, uint64_t* out, boo
     return true;
   }
   return false;
+}
+
+// Non-negative integer member of a tinygltf extension object.
+bool extUnsigned(const tinygltf::Value& obj, const char* key, uint64_t* out, bool required) {
+  if (!obj.Has(key)) return !required;
+  return valueUnsigned(obj.Get(key), out);
 }
 
 std::string extString(const tinygltf::Value& obj, const char* key, const std::string& def) {
@@ -269,6 +273,7 @@ class Loader {
   std::map<int, std::vector<uint8_t>> meshopt_views_;
   std::map<std::tuple<int, int, std::vector<double>>, PrimitiveGeometry> geometry_;
   std::vector<std::vector<uint64_t>> declared_;  // per mesh, per primitive
+  std::vector<std::vector<int>> indices_;        // per mesh, per primitive: index accessor or -1
   std::vector<PlannedInstance> planned_;
 };
 
@@ -423,10 +428,18 @@ Result<uint64_t> Loader::declaredTriangles(int mesh, int prim) {
   const tinygltf::Primitive& p = m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
   const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(prim);
   if (p.mode < 0 || p.mode > TINYGLTF_MODE_TRIANGLE_FAN) return malformed(name + " has an invalid mode");
+  int indices = -1;
+  if (auto e = p.extensions.find(gltf::kIndicesKey); e != p.extensions.end()) {
+    uint64_t v = 0;
+    if (!e->second.IsObject() || !extUnsigned(e->second, "accessor", &v, true) || v >= m_.accessors.size())
+      return malformed(name + " refers to a missing indices accessor");
+    indices = static_cast<int>(v);
+  }
+  indices_[static_cast<size_t>(mesh)].push_back(indices);
   if (p.mode < TINYGLTF_MODE_TRIANGLES) return uint64_t{0};
   auto pos = p.attributes.find("POSITION");
   if (pos == p.attributes.end()) return uint64_t{0};
-  const int acc = p.indices >= 0 ? p.indices : pos->second;
+  const int acc = indices >= 0 ? indices : pos->second;
   if (acc < 0 || static_cast<size_t>(acc) >= m_.accessors.size())
     return malformed(name + " refers to a missing accessor");
   if (pos->second < 0 || static_cast<size_t>(pos->second) >= m_.accessors.size())
@@ -442,6 +455,7 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
   const tinygltf::Primitive& p = m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
   const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(prim);
   const uint64_t declared = declared_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
+  const int indices = indices_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
   PrimitiveGeometry g;
   if (p.mode < TINYGLTF_MODE_TRIANGLES) {
     static const char* const kModes[] = {"points", "lines", "line loop", "line strip"};
@@ -483,13 +497,13 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
     }
     const uint64_t vertices = g.positions.size() / 3;
     std::vector<uint32_t> idx;
-    if (p.indices >= 0) {
-      auto r = readAccessor<uint32_t>(p.indices, 1, true, name + " indices");
+    if (indices >= 0) {
+      auto r = readAccessor<uint32_t>(indices, 1, true, name + " indices");
       if (!r) return std::move(r).error();
       idx = std::move(r).value();
       for (uint32_t v : idx)
         if (v >= vertices)
-          return malformed("accessor " + std::to_string(p.indices) + ": index out of range (" + name + ")");
+          return malformed("accessor " + std::to_string(indices) + ": index out of range (" + name + ")");
     } else {
       if (vertices > std::numeric_limits<uint32_t>::max()) return malformed(name + " has too many vertices");
       idx.resize(static_cast<size_t>(vertices));
@@ -780,6 +794,7 @@ Result<MeshSoup> Loader::run(const LoadOptions& options) {
     return makeError(ErrorCode::kInternal, "model could not be read", "buffer count mismatch after pre-pass");
   if (auto st = checkExtensions(); !st) return std::move(st).error();
   declared_.resize(m_.meshes.size());
+  indices_.resize(m_.meshes.size());
   for (size_t mi = 0; mi < m_.meshes.size(); ++mi) {
     for (size_t k = 0; k < m_.meshes[mi].primitives.size(); ++k) {
       auto n = declaredTriangles(static_cast<int>(mi), static_cast<int>(k));

@@ -250,6 +250,25 @@ Result<PreparedModel> prepareModel(const ModelInput& input) {
       out.buffers.push_back(std::move(src));
     }
   }
+  // tinygltf 2.7 rejects index accessors without a bufferView (Draco primitives, sparse-only
+  // indices); the index accessor travels in a reserved extension entry instead.
+  if (auto it = doc.find("meshes"); it != doc.end() && it->is_array()) {
+    for (auto& mesh : *it) {
+      if (!mesh.is_object()) continue;
+      auto prims = mesh.find("primitives");
+      if (prims == mesh.end() || !prims->is_array()) continue;
+      for (auto& prim : *prims) {
+        if (!prim.is_object()) continue;
+        auto idx = prim.find("indices");
+        if (idx == prim.end()) continue;
+        json value = *idx;
+        prim.erase(idx);
+        auto ext = prim.find("extensions");
+        if (ext != prim.end() && !ext->is_object()) return malformed("primitive extensions is not an object");
+        prim["extensions"][kIndicesKey] = json{{"accessor", std::move(value)}};
+      }
+    }
+  }
   // Never needed for geometry: dropping them keeps tinygltf from decoding or fetching anything.
   doc.erase("images");
   doc.erase("animations");
