@@ -161,14 +161,11 @@ std::string forbiddenUriReason(std::string_view uri) {
     if (s.empty()) return "empty URI";
     if (s.find('\0') != std::string_view::npos) return "URI contains a NUL byte";
     if (s[0] == '/' || s[0] == '\\') return "absolute path";
-    // Scheme: ALPHA *( ALPHA / DIGIT / "+" / "-" / "." ) ":" (covers drive letters like C:).
-    if (std::isalpha(static_cast<unsigned char>(s[0]))) {
-      size_t i = 1;
-      while (i < s.size() && (std::isalnum(static_cast<unsigned char>(s[i])) || s[i] == '+' ||
-                              s[i] == '-' || s[i] == '.'))
-        ++i;
-      if (i < s.size() && s[i] == ':') return "URI scheme is not allowed";
-    }
+    // A ':' in the first path segment is a scheme ("file:", "http:", a drive letter "C:") or,
+    // per RFC 3986 §4.2, not a valid relative reference at all.
+    const size_t colon = s.find(':');
+    if (colon != std::string_view::npos && colon < s.find_first_of("/\\"))
+      return "URI scheme is not allowed";
     // ".." as a path segment (either separator).
     size_t start = 0;
     while (start <= s.size()) {
