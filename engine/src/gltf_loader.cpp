@@ -364,27 +364,33 @@ Result<std::vector<T>> Loader::readAccessor(int index, int components, bool indi
     return malformed(name + " has an invalid componentType for indices");
   const uint64_t count = a.count;
   const uint64_t elem = static_cast<uint64_t>(csize) * components;
+  const bool normalized = a.normalized && !indices;
+  // Dense part: the whole strided range must lie inside the bufferView (overflow-checked).
+  ByteView view;
+  uint64_t stride = elem;
+  if (a.bufferView >= 0 && count > 0) {
+    auto v = viewBytes(a.bufferView, name);
+    if (!v) return std::move(v).error();
+    view = *v;
+    const uint64_t declared_stride = m_.bufferViews[static_cast<size_t>(a.bufferView)].byteStride;
+    if (declared_stride) stride = declared_stride;
+    if (stride < elem) return malformed(name + ": byteStride is smaller than an element");
+    uint64_t last = 0, end = 0;
+    if (!mulAdd(count - 1, stride, a.byteOffset, &last) || !mulAdd(1, last, elem, &end) ||
+        end > view.size())
+      return malformed(name + " extends past the end of its bufferView");
+  }
   uint64_t out_bytes = 0;
   if (count > (1ull << 40) || !mulAdd(count * components, sizeof(T), 0, &out_bytes) ||
       out_bytes > limits_.max_decoded_bytes)
     return makeError(ErrorCode::kDecodedTooLarge, name + " is too large");
-  const bool normalized = a.normalized && !indices;
   if (a.bufferView < 0) {
     // Zero-initialised (sparse or not): no file bytes back it, so it counts as decoded data.
     if (auto st = charge(out_bytes, name); !st) return std::move(st).error();
   }
   std::vector<T> out(static_cast<size_t>(count * components), T{});
   if (a.bufferView >= 0 && count > 0) {
-    auto view = viewBytes(a.bufferView, name);
-    if (!view) return std::move(view).error();
-    const uint64_t declared_stride = m_.bufferViews[static_cast<size_t>(a.bufferView)].byteStride;
-    const uint64_t stride = declared_stride ? declared_stride : elem;
-    if (stride < elem) return malformed(name + ": byteStride is smaller than an element");
-    uint64_t last = 0, end = 0;
-    if (!mulAdd(count - 1, stride, a.byteOffset, &last) || !mulAdd(1, last, elem, &end) ||
-        end > view->size())
-      return malformed(name + " extends past the end of its bufferView");
-    const uint8_t* base = view->data() + a.byteOffset;
+    const uint8_t* base = view.data() + a.byteOffset;
     for (uint64_t i = 0; i < count; ++i) {
       const uint8_t* p = base + i * stride;
       for (int c = 0; c < components; ++c)
