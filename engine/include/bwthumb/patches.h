@@ -17,8 +17,17 @@ struct PatchOptions {
   // Fragments smaller than this many pixels per (1600 px)^2 of analysis image are merged into the
   // neighbour they share the longest boundary with (never dropped). Scaled with resolution.
   double min_fragment_px_at_1600 = 12.0;
+  // Slivers: fragments without a single interior pixel (every pixel has a 4-neighbour outside the
+  // fragment, i.e. at most ~2 px thick: glancing faces, raster noise along a boundary) are merged
+  // like tiny fragments while smaller than this many pixels per 1600 px of image side (scaled
+  // linearly with the side, as a line's pixel count is). 0 disables sliver merging.
+  double max_sliver_px_at_1600 = 48.0;
   // Two patches are adjacent when they touch along at least this many pixel edges.
   uint32_t min_boundary_px = 1;
+  // Floor of the depth range that normalises d(B), in normalised model units (the model's longest
+  // side spans 2). Keeps flat scenes seen face-on from turning tiny steps into d(B) ~ 1.
+  // docs/decisions.md D-patch-3.
+  double min_depth_range = 0.5;
 };
 
 constexpr int32_t kBackground = -1;
@@ -29,7 +38,8 @@ struct Patch {
   double area = 0;              // a(P): pixels / foreground pixels (resolution independent)
   double max_dt_px = 0;         // D(P): largest Euclidean distance-transform value inside, in px
   double perimeter_px = 0;      // boundary length in pixel edges (incl. background contact)
-  double background_px = 0;     // pixel edges shared with the background
+  double background_px = 0;     // pixel edges shared with the background, image border included
+  double border_px = 0;         // of those, pixel edges on the image border
   double mean_depth = 0;        // mean linear depth of its pixels
   std::array<int, 4> bbox{0, 0, 0, 0};  // x0, y0, x1, y1 (inclusive) in analysis pixels
 };
@@ -40,8 +50,8 @@ struct Boundary {
   uint32_t front = 0, back = 0;
   double length_px = 0;         // shared pixel edges
   double length = 0;            // b(P_i,P_j): length_px / min(perimeter_px of both)
-  double depth_diff = 0;        // d(B): mean |depth difference| across the boundary / depth range,
-                                // clamped to [0, 1] (resolution independent)
+  double depth_diff = 0;        // d(B): mean |depth jump| across the boundary / PatchGraph::
+                                // depth_scale, clamped to [0, 1] (resolution independent)
 };
 
 struct PatchGraph {
@@ -49,16 +59,24 @@ struct PatchGraph {
   std::vector<int32_t> labels;                     // patch index per pixel, kBackground elsewhere
   std::vector<Patch> patches;
   std::vector<Boundary> boundaries;
-  std::vector<std::array<uint32_t, 2>> inclusions; // (encloser, enclosed): every neighbour of
-                                                   // `enclosed` is `encloser` (no background contact)
+  // (encloser, enclosed), sorted: adjacent patches where `enclosed` lies in a hole of `encloser`,
+  // i.e. every path of touching patches from `enclosed` to the background or the image border
+  // passes through `encloser` (D-patch-5). Includes the direct case: every neighbour of `enclosed`
+  // is `encloser` and `enclosed` has no background contact.
+  std::vector<std::array<uint32_t, 2>> inclusions;
   double depth_min = 0, depth_max = 0;             // over foreground pixels
+  double depth_scale = 0;                          // d(B) denominator: max(depth range,
+                                                   // PatchOptions::min_depth_range)
   uint64_t foreground_px = 0;
   uint64_t fragments_merged = 0;
 };
 
 // Floods pixels: 4-neighbours join when their triangles are equal or share a welded vertex within
 // one component. Then merges tiny fragments, measures patches and boundaries (OpenCV distance
-// transform for D(P)), and builds inclusion edges. Fails with kEmptyScene when nothing was hit.
+// transform for D(P)), and builds inclusion edges. Patches are numbered in raster order of their
+// first pixel; boundaries are sorted by (min, max) patch index. Fails with kEmptyScene when nothing
+// was hit, kInvalidParameter when the buffers do not match the model (sizes, triangle or component
+// ids, non-finite depth on a hit), kDeadlineExceeded between phases. Thread-safe (no shared state).
 Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
                                    const PatchOptions& options, const Deadline& deadline);
 

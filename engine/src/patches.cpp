@@ -1,0 +1,643 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Rendering-based segmentation into 2D patches and the directed patch graph (paper §5.2), with the
+// per-patch and per-boundary measures that §6 Eq. 2-7 and 13 consume. Decisions: docs/decisions.md
+// D-patch-1..7.
+#include "bwthumb/patches.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <queue>
+#include <unordered_map>
+#include <utility>
+
+namespace bwthumb::engine {
+
+namespace {
+
+constexpr double kReferenceSide = 1600.0;
+constexpr uint32_t kNone = std::numeric_limits<uint32_t>::max();
+
+Error deadlineError(const char* phase) {
+  return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                   std::string("deadline expired in buildPatchGraph before ") + phase);
+}
+
+Error mismatchError(const std::string& detail) {
+  return makeError(ErrorCode::kInvalidParameter, "internal render buffers are inconsistent",
+                   "buildPatchGraph: " + detail);
+}
+
+// Union-find whose root is always the smallest member, so that roots come in raster order.
+class MinRootSets {
+ public:
+  uint32_t add() {
+    parent_.push_back(static_cast<uint32_t>(parent_.size()));
+    return parent_.back();
+  }
+  uint32_t find(uint32_t a) {
+    while (parent_[a] != a) {
+      parent_[a] = parent_[parent_[a]];
+      a = parent_[a];
+    }
+    return a;
+  }
+  void unite(uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a < b) parent_[b] = a;
+    else if (b < a) parent_[a] = b;
+  }
+  size_t size() const { return parent_.size(); }
+
+ private:
+  std::vector<uint32_t> parent_;
+};
+
+bool shareVertex(const std::array<uint32_t, 3>& a, const std::array<uint32_t, 3>& b) {
+  for (uint32_t v : a)
+    if (v == b[0] || v == b[1] || v == b[2]) return true;
+  return false;
+}
+
+uint64_t pairKey(uint32_t a, uint32_t b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<uint64_t>(a) << 32) | b;
+}
+
+// Measures of one region (raw flood region, later aggregated per patch).
+struct RegionStats {
+  uint64_t pixels = 0;
+  double depth_sum = 0;
+  uint32_t background = 0;  // pixel edges to background or the image border
+  uint32_t border = 0;      // pixel edges on the image border
+  uint32_t interior = 0;    // pixels whose four neighbours are all in the region
+  uint32_t component = 0;
+  int x0 = std::numeric_limits<int>::max(), y0 = std::numeric_limits<int>::max();
+  int x1 = -1, y1 = -1;
+};
+
+struct RegionPair {
+  uint32_t a = 0, b = 0;  // a < b
+  uint32_t edges = 0;
+};
+
+// One pixel edge between two regions: depth of side `a` minus side `b` (raw), and the magnitude of
+// the depth jump used for d(B) (D-patch-4).
+struct JumpSample {
+  uint32_t pair = 0;
+  float signed_jump = 0;
+  float magnitude = 0;
+};
+
+struct RawAnalysis {
+  std::vector<int32_t> labels;  // raw region per pixel or kBackground
+  std::vector<RegionStats> regions;
+  std::vector<RegionPair> pairs;
+  std::vector<JumpSample> samples;
+  double depth_min = std::numeric_limits<double>::infinity();
+  double depth_max = -std::numeric_limits<double>::infinity();
+  uint64_t foreground = 0;
+};
+
+// §5.2 flooding: 4-neighbours join when both hit, lie in one component and their triangles are
+// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels.
+// Validates the buffers against the model on the way.
+Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* out) {
+  const int w = buffers.width, h = buffers.height;
+  const uint32_t* tri = buffers.triangle.data();
+  const uint32_t* comp = buffers.component.data();
+  const float* depth = buffers.depth.data();
+  const auto& triangles = model.triangles;
+  const auto& tri_comp = model.triangle_component;
+  const size_t ntri = triangles.size();
+
+  auto joins = [&](uint32_t a, uint32_t b) {
+    return a == b || (tri_comp[a] == tri_comp[b] && shareVertex(triangles[a], triangles[b]));
+  };
+
+  std::vector<int32_t>& lab = out->labels;
+  lab.assign(static_cast<size_t>(w) * h, kBackground);
+  MinRootSets sets;
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x) {
+      const size_t i = row + x;
+      const uint32_t t = tri[i];
+      if (t == kNoHit) continue;
+      if (t >= ntri) return mismatchError("triangle id out of range");
+      if (comp[i] != tri_comp[t]) return mismatchError("component id does not match the model");
+      if (!std::isfinite(depth[i])) return mismatchError("non-finite depth on a hit pixel");
+      int32_t l = kBackground;
+      if (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1])) l = lab[i - 1];
+      if (y > 0 && lab[i - w] >= 0 && joins(t, tri[i - w])) {
+        const int32_t u = lab[i - w];
+        if (l < 0) l = u;
+        else if (l != u) sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+      }
+      if (l < 0) l = static_cast<int32_t>(sets.add());
+      lab[i] = l;
+    }
+  }
+  // Compact raw ids in raster order of first pixel (roots are the smallest provisional label).
+  std::vector<int32_t> compact(sets.size());
+  int32_t count = 0;
+  for (uint32_t l = 0; l < sets.size(); ++l) {
+    const uint32_t r = sets.find(l);
+    compact[l] = r == l ? count++ : compact[r];
+  }
+  for (auto& l : lab)
+    if (l >= 0) l = compact[l];
+  out->regions.assign(static_cast<size_t>(count), RegionStats{});
+  return Ok{};
+}
+
+// One pass over the raw labels: per-region measures, region pairs with their shared pixel edges,
+// and a depth-jump sample per shared edge.
+void measureRaw(const RenderBuffers& buffers, RawAnalysis* raw) {
+  const int w = buffers.width, h = buffers.height;
+  const float* depth = buffers.depth.data();
+  const int32_t* lab = raw->labels.data();
+  auto& regions = raw->regions;
+  auto& pairs = raw->pairs;
+  auto& samples = raw->samples;
+  std::unordered_map<uint64_t, uint32_t> pair_index;
+  pair_index.reserve(regions.size() * 4 + 16);
+  for (auto& r : regions) r.component = kNone;
+
+  uint64_t cache_key[2] = {~0ull, ~0ull};
+  uint32_t cache_val[2] = {0, 0};
+  // p, q: neighbouring pixels; pp / qq: the next pixels beyond p and q on the same line, or
+  // kNoPixel when off-image or in another region.
+  constexpr size_t kNoPixel = std::numeric_limits<size_t>::max();
+  auto edge = [&](int dir, size_t p, size_t q, size_t pp, size_t qq) {
+    const int32_t lp = lab[p], lq = lab[q];
+    if (lp == lq) return;
+    if (lp < 0) {
+      ++regions[lq].background;
+      return;
+    }
+    if (lq < 0) {
+      ++regions[lp].background;
+      return;
+    }
+    const uint64_t key = pairKey(static_cast<uint32_t>(lp), static_cast<uint32_t>(lq));
+    uint32_t k;
+    if (cache_key[dir] == key) {
+      k = cache_val[dir];
+    } else {
+      auto [it, inserted] = pair_index.try_emplace(key, static_cast<uint32_t>(pairs.size()));
+      if (inserted)
+        pairs.push_back({static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), 0});
+      k = it->second;
+      cache_key[dir] = key;
+      cache_val[dir] = k;
+    }
+    ++pairs[k].edges;
+    const double dp = depth[p], dq = depth[q];
+    const double jump = dp - dq;
+    // Extrapolate each side's surface half a pixel to the shared edge (D-patch-4).
+    const double ep = pp != kNoPixel && lab[pp] == lp ? dp + 0.5 * (dp - depth[pp]) : dp;
+    const double eq = qq != kNoPixel && lab[qq] == lq ? dq + 0.5 * (dq - depth[qq]) : dq;
+    const double magnitude = std::min(std::abs(jump), std::abs(ep - eq));
+    samples.push_back({k, static_cast<float>(lp < lq ? jump : -jump),
+                       static_cast<float>(magnitude)});
+  };
+
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x) {
+      const size_t i = row + x;
+      const int32_t a = lab[i];
+      if (a >= 0) {
+        RegionStats& r = regions[a];
+        if (r.component == kNone) r.component = buffers.component[i];
+        ++r.pixels;
+        const double d = depth[i];
+        r.depth_sum += d;
+        raw->depth_min = std::min(raw->depth_min, d);
+        raw->depth_max = std::max(raw->depth_max, d);
+        r.x0 = std::min(r.x0, x);
+        r.x1 = std::max(r.x1, x);
+        r.y0 = std::min(r.y0, y);
+        r.y1 = std::max(r.y1, y);
+        const uint32_t border = (x == 0) + (x == w - 1) + (y == 0) + (y == h - 1);
+        r.border += border;
+        r.background += border;
+        if (border == 0 && lab[i - 1] == a && lab[i + 1] == a && lab[i - w] == a && lab[i + w] == a)
+          ++r.interior;
+      }
+      if (x + 1 < w)
+        edge(0, i, i + 1, x > 0 ? i - 1 : kNoPixel, x + 2 < w ? i + 2 : kNoPixel);
+      if (y + 1 < h)
+        edge(1, i, i + w, y > 0 ? i - w : kNoPixel, y + 2 < h ? i + 2 * w : kNoPixel);
+    }
+  }
+  raw->foreground = 0;
+  for (const auto& r : regions) raw->foreground += r.pixels;
+}
+
+// Merges tiny fragments and slivers into the neighbour sharing the longest boundary, preferring
+// the same component (D-patch-2). Returns, per raw region, the root region it now belongs to.
+std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
+                                     uint64_t* merged) {
+  const size_t n = raw.regions.size();
+  // CSR adjacency between raw regions.
+  std::vector<uint32_t> offset(n + 1, 0);
+  for (const auto& p : raw.pairs) {
+    ++offset[p.a + 1];
+    ++offset[p.b + 1];
+  }
+  std::partial_sum(offset.begin(), offset.end(), offset.begin());
+  std::vector<std::pair<uint32_t, uint32_t>> adj(offset[n]);  // (neighbour, shared edges)
+  {
+    std::vector<uint32_t> fill(offset.begin(), offset.end() - 1);
+    for (const auto& p : raw.pairs) {
+      adj[fill[p.a]++] = {p.b, p.edges};
+      adj[fill[p.b]++] = {p.a, p.edges};
+    }
+  }
+
+  std::vector<uint32_t> parent(n), next(n, kNone), tail(n);
+  std::vector<uint64_t> size(n);
+  std::vector<uint8_t> sliver(n);
+  for (uint32_t r = 0; r < n; ++r) {
+    parent[r] = r;
+    tail[r] = r;
+    size[r] = raw.regions[r].pixels;
+    sliver[r] = raw.regions[r].interior == 0;
+  }
+  auto find = [&](uint32_t a) {
+    while (parent[a] != a) {
+      parent[a] = parent[parent[a]];
+      a = parent[a];
+    }
+    return a;
+  };
+  auto toMerge = [&](uint32_t r) {
+    const double s = static_cast<double>(size[r]);
+    return s < min_px || (sliver[r] && s < max_sliver_px);
+  };
+
+  using Entry = std::pair<uint64_t, uint32_t>;  // (size, region): smallest first, then raster order
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> queue;
+  for (uint32_t r = 0; r < n; ++r)
+    if (toMerge(r)) queue.push({size[r], r});
+
+  std::vector<uint64_t> shared(n, 0);
+  std::vector<uint32_t> touched;
+  while (!queue.empty()) {
+    const auto [s, f] = queue.top();
+    queue.pop();
+    if (parent[f] != f || s != size[f] || !toMerge(f)) continue;
+    touched.clear();
+    for (uint32_t m = f; m != kNone; m = next[m])
+      for (uint32_t e = offset[m]; e < offset[m + 1]; ++e) {
+        const uint32_t nb = find(adj[e].first);
+        if (nb == f) continue;
+        if (shared[nb] == 0) touched.push_back(nb);
+        shared[nb] += adj[e].second;
+      }
+    if (touched.empty()) continue;  // isolated: stays a patch, never dropped
+    const uint32_t comp = raw.regions[f].component;
+    auto better = [&](uint32_t a, uint32_t b) {  // is a a better target than b?
+      if (b == kNone) return true;
+      const bool sa = raw.regions[a].component == comp, sb = raw.regions[b].component == comp;
+      if (sa != sb) return sa;
+      if (shared[a] != shared[b]) return shared[a] > shared[b];
+      if (size[a] != size[b]) return size[a] > size[b];
+      return a < b;
+    };
+    uint32_t target = kNone;
+    for (uint32_t t : touched)
+      if (better(t, target)) target = t;
+    for (uint32_t t : touched) shared[t] = 0;
+
+    parent[f] = target;
+    size[target] += size[f];
+    next[tail[target]] = f;
+    tail[target] = tail[f];
+    ++*merged;
+    if (toMerge(target)) queue.push({size[target], target});
+  }
+  for (uint32_t r = 0; r < n; ++r) parent[r] = find(r);
+  return parent;
+}
+
+// D(P) per patch: maximum of the exact Euclidean distance transform (OpenCV, DIST_MASK_PRECISE) of
+// the patch mask, where everything outside the patch, the image border included, is zero. Domains
+// are the patch bounding boxes grown by one pixel (the nearest outside pixel always lies there);
+// if these overlap too much, patches are coloured so that touching patches differ and one
+// transform runs per colour class (exact too: a pixel next to a patch never shares its colour).
+void distanceMaxima(const std::vector<int32_t>& labels, int w, int h,
+                    const std::vector<std::vector<uint32_t>>& neighbours,
+                    std::vector<Patch>* patches) {
+  const size_t np = patches->size();
+  double per_patch_cost = 0;
+  for (const auto& p : *patches)
+    per_patch_cost += double(p.bbox[2] - p.bbox[0] + 3) * double(p.bbox[3] - p.bbox[1] + 3);
+  const double image_cost = double(w + 2) * double(h + 2);
+
+  std::vector<uint8_t> mask_store;
+  std::vector<float> dist_store;
+  // Runs the transform over columns [x0, x1], rows [y0, y1] (inclusive) for pixels accepted by
+  // `inside`, and feeds the result back per pixel.
+  auto run = [&](int x0, int y0, int x1, int y1, auto inside, auto take) {
+    const int bw = x1 - x0 + 3, bh = y1 - y0 + 3;
+    mask_store.assign(static_cast<size_t>(bw) * bh, 0);
+    dist_store.resize(mask_store.size());
+    for (int y = y0; y <= y1; ++y) {
+      const int32_t* row = labels.data() + static_cast<size_t>(y) * w;
+      uint8_t* m = mask_store.data() + static_cast<size_t>(y - y0 + 1) * bw + 1;
+      for (int x = x0; x <= x1; ++x) m[x - x0] = inside(row[x]) ? 1 : 0;
+    }
+    cv::Mat mask(bh, bw, CV_8U, mask_store.data());
+    cv::Mat dist(bh, bw, CV_32F, dist_store.data());
+    cv::distanceTransform(mask, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+    for (int y = y0; y <= y1; ++y) {
+      const int32_t* row = labels.data() + static_cast<size_t>(y) * w;
+      const float* d = dist_store.data() + static_cast<size_t>(y - y0 + 1) * bw + 1;
+      for (int x = x0; x <= x1; ++x)
+        if (d[x - x0] > 0) take(row[x], d[x - x0]);
+    }
+  };
+
+  if (per_patch_cost <= 4 * image_cost) {
+    for (uint32_t p = 0; p < np; ++p) {
+      Patch& patch = (*patches)[p];
+      const auto& b = patch.bbox;
+      const int32_t label = static_cast<int32_t>(p);
+      float best = 0;
+      run(
+          b[0], b[1], b[2], b[3], [label](int32_t l) { return l == label; },
+          [&best](int32_t, float d) { best = std::max(best, d); });
+      patch.max_dt_px = best;
+    }
+    return;
+  }
+  // Greedy colouring in patch order.
+  std::vector<uint32_t> colour(np, kNone);
+  uint32_t colours = 0;
+  std::vector<uint8_t> used;
+  for (uint32_t p = 0; p < np; ++p) {
+    used.assign(colours + 1, 0);
+    for (uint32_t q : neighbours[p])
+      if (colour[q] != kNone) used[colour[q]] = 1;
+    uint32_t c = 0;
+    while (used[c]) ++c;
+    colour[p] = c;
+    colours = std::max(colours, c + 1);
+  }
+  for (uint32_t c = 0; c < colours; ++c) {
+    int x0 = w, y0 = h, x1 = -1, y1 = -1;
+    for (uint32_t p = 0; p < np; ++p)
+      if (colour[p] == c) {
+        const auto& b = (*patches)[p].bbox;
+        x0 = std::min(x0, b[0]);
+        y0 = std::min(y0, b[1]);
+        x1 = std::max(x1, b[2]);
+        y1 = std::max(y1, b[3]);
+      }
+    run(
+        x0, y0, x1, y1, [&](int32_t l) { return l >= 0 && colour[l] == c; },
+        [&](int32_t l, float d) {
+          double& m = (*patches)[l].max_dt_px;
+          m = std::max(m, static_cast<double>(d));
+        });
+  }
+}
+
+// Inclusion edges (D-patch-5): `enclosed` is adjacent to `encloser` and removing `encloser` cuts
+// it off from the background. Articulation structure of the patch contact graph plus a background
+// node, by one iterative depth-first search from the background (Hopcroft-Tarjan low points).
+std::vector<std::array<uint32_t, 2>> findInclusions(
+    const std::vector<std::vector<uint32_t>>& neighbours, const std::vector<Patch>& patches,
+    const std::vector<Boundary>& boundaries) {
+  const uint32_t np = static_cast<uint32_t>(patches.size());
+  const uint32_t root = np;
+  std::vector<std::vector<uint32_t>> graph(np + 1);
+  for (uint32_t p = 0; p < np; ++p) {
+    graph[p] = neighbours[p];
+    if (patches[p].background_px > 0) {
+      graph[p].push_back(root);
+      graph[root].push_back(p);
+    }
+  }
+  std::vector<int64_t> disc(np + 1, -1), low(np + 1, 0), last(np + 1, 0);
+  std::vector<uint32_t> tree_parent(np + 1, kNone);
+  std::vector<std::vector<uint32_t>> children(np + 1);
+  int64_t time = 0;
+  std::vector<std::pair<uint32_t, size_t>> stack;  // (vertex, next neighbour position)
+  disc[root] = low[root] = time++;
+  stack.push_back({root, 0});
+  while (!stack.empty()) {
+    auto& [v, pos] = stack.back();
+    if (pos < graph[v].size()) {
+      const uint32_t u = graph[v][pos++];
+      if (disc[u] < 0) {
+        disc[u] = low[u] = time++;
+        tree_parent[u] = v;
+        children[v].push_back(u);
+        stack.push_back({u, 0});
+      } else if (u != tree_parent[v]) {
+        low[v] = std::min(low[v], disc[u]);
+      }
+    } else {
+      const uint32_t done = v;
+      last[done] = time - 1;  // largest discovery time in the subtree
+      stack.pop_back();
+      if (!stack.empty()) {
+        const uint32_t up = stack.back().first;
+        low[up] = std::min(low[up], low[done]);
+      }
+    }
+  }
+  // Is j cut off from the background by removing i?
+  auto separated = [&](uint32_t i, uint32_t j) {
+    if (disc[i] < 0 || disc[j] < 0 || !(disc[i] < disc[j] && disc[j] <= last[i])) return false;
+    const auto& ch = children[i];  // in increasing discovery order
+    auto it = std::upper_bound(ch.begin(), ch.end(), disc[j],
+                               [&](int64_t t, uint32_t c) { return t < disc[c]; });
+    const uint32_t c = *(it - 1);
+    return low[c] >= disc[i];
+  };
+  std::vector<std::array<uint32_t, 2>> inclusions;
+  for (const auto& b : boundaries) {
+    if (separated(b.front, b.back)) inclusions.push_back({b.front, b.back});
+    if (separated(b.back, b.front)) inclusions.push_back({b.back, b.front});
+  }
+  std::sort(inclusions.begin(), inclusions.end());
+  return inclusions;
+}
+
+}  // namespace
+
+Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
+                                   const PatchOptions& options, const Deadline& deadline) {
+  const int w = buffers.width, h = buffers.height;
+  if (w <= 0 || h <= 0) return mismatchError("non-positive buffer size");
+  const size_t npx = static_cast<size_t>(w) * static_cast<size_t>(h);
+  if (buffers.triangle.size() != npx || buffers.component.size() != npx ||
+      buffers.depth.size() != npx)
+    return mismatchError("buffer sizes differ from width * height");
+  if (model.triangle_component.size() != model.triangles.size())
+    return mismatchError("model without per-triangle components");
+  if (deadline.expired()) return deadlineError("flooding");
+
+  RawAnalysis raw;
+  if (auto flooded = flood(model, buffers, &raw); !flooded) return std::move(flooded).error();
+  if (raw.regions.empty())
+    return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
+                     "buildPatchGraph: no pixel hit the model");
+  if (deadline.expired()) return deadlineError("measuring");
+  measureRaw(buffers, &raw);
+  if (deadline.expired()) return deadlineError("fragment merging");
+
+  PatchGraph graph;
+  graph.width = w;
+  graph.height = h;
+  graph.foreground_px = raw.foreground;
+  graph.depth_min = raw.depth_min;
+  graph.depth_max = raw.depth_max;
+  graph.depth_scale = std::max(raw.depth_max - raw.depth_min, options.min_depth_range);
+
+  // Fragment thresholds scale with the analysis resolution (D-patch-2).
+  const double area_scale = static_cast<double>(npx) / (kReferenceSide * kReferenceSide);
+  // Single pixels are raster speckle at any resolution.
+  const double min_px = std::max(options.min_fragment_px_at_1600 * area_scale, 1.5);
+  const double max_sliver_px = options.max_sliver_px_at_1600 * std::sqrt(area_scale);
+  std::vector<uint32_t> root =
+      mergeFragments(raw, min_px, max_sliver_px, &graph.fragments_merged);
+  if (deadline.expired()) return deadlineError("patch measures");
+
+  // Final patch ids in raster order of first pixel (raw ids already are).
+  const size_t nraw = raw.regions.size();
+  std::vector<uint32_t> final_id(nraw, kNone);
+  uint32_t np = 0;
+  for (uint32_t r = 0; r < nraw; ++r)
+    if (final_id[root[r]] == kNone) final_id[root[r]] = np++;
+  std::vector<int32_t> raw_to_patch(nraw);
+  for (uint32_t r = 0; r < nraw; ++r) raw_to_patch[r] = static_cast<int32_t>(final_id[root[r]]);
+
+  graph.labels = std::move(raw.labels);
+  for (auto& l : graph.labels)
+    if (l >= 0) l = raw_to_patch[l];
+
+  auto& patches = graph.patches;
+  patches.resize(np);
+  std::vector<std::array<int, 4>> bbox(np, {std::numeric_limits<int>::max(),
+                                            std::numeric_limits<int>::max(), -1, -1});
+  std::vector<double> depth_sum(np, 0);
+  for (uint32_t r = 0; r < nraw; ++r) {
+    const RegionStats& s = raw.regions[r];
+    const uint32_t p = static_cast<uint32_t>(raw_to_patch[r]);
+    Patch& patch = patches[p];
+    if (root[r] == r) patch.component = s.component;
+    patch.pixels += s.pixels;
+    depth_sum[p] += s.depth_sum;
+    patch.background_px += s.background;
+    patch.border_px += s.border;
+    patch.perimeter_px += s.background;
+    bbox[p] = {std::min(bbox[p][0], s.x0), std::min(bbox[p][1], s.y0), std::max(bbox[p][2], s.x1),
+               std::max(bbox[p][3], s.y1)};
+  }
+
+  // Patch pairs: shared edges and their depth-jump samples.
+  std::unordered_map<uint64_t, uint32_t> boundary_index;
+  struct PatchPair {
+    uint32_t a, b;
+    uint64_t edges = 0;
+  };
+  std::vector<PatchPair> patch_pairs;
+  std::vector<uint32_t> raw_pair_target(raw.pairs.size(), kNone);
+  std::vector<uint8_t> raw_pair_flip(raw.pairs.size(), 0);
+  for (size_t k = 0; k < raw.pairs.size(); ++k) {
+    const RegionPair& rp = raw.pairs[k];
+    const uint32_t a = static_cast<uint32_t>(raw_to_patch[rp.a]);
+    const uint32_t b = static_cast<uint32_t>(raw_to_patch[rp.b]);
+    if (a == b) continue;
+    auto [it, inserted] =
+        boundary_index.try_emplace(pairKey(a, b), static_cast<uint32_t>(patch_pairs.size()));
+    if (inserted) patch_pairs.push_back({std::min(a, b), std::max(a, b), 0});
+    patch_pairs[it->second].edges += rp.edges;
+    patches[a].perimeter_px += rp.edges;
+    patches[b].perimeter_px += rp.edges;
+    raw_pair_target[k] = it->second;
+    raw_pair_flip[k] = a > b;
+  }
+  std::sort(patch_pairs.begin(), patch_pairs.end(),
+            [](const PatchPair& x, const PatchPair& y) { return std::pair(x.a, x.b) < std::pair(y.a, y.b); });
+  std::vector<uint32_t> sorted_position(patch_pairs.size());
+  for (uint32_t k = 0; k < patch_pairs.size(); ++k)
+    sorted_position[boundary_index[pairKey(patch_pairs[k].a, patch_pairs[k].b)]] = k;
+
+  // Bucket the samples per patch pair (counting sort).
+  std::vector<uint32_t> sample_offset(patch_pairs.size() + 1, 0);
+  for (const auto& s : raw.samples) {
+    const uint32_t t = raw_pair_target[s.pair];
+    if (t != kNone) ++sample_offset[sorted_position[t] + 1];
+  }
+  std::partial_sum(sample_offset.begin(), sample_offset.end(), sample_offset.begin());
+  std::vector<float> signed_jumps(sample_offset.back()), magnitudes(sample_offset.back());
+  {
+    std::vector<uint32_t> fill(sample_offset.begin(), sample_offset.end() - 1);
+    for (const auto& s : raw.samples) {
+      const uint32_t t = raw_pair_target[s.pair];
+      if (t == kNone) continue;
+      const uint32_t k = fill[sorted_position[t]]++;
+      signed_jumps[k] = raw_pair_flip[s.pair] ? -s.signed_jump : s.signed_jump;
+      magnitudes[k] = s.magnitude;
+    }
+  }
+  raw.samples = {};
+
+  std::vector<std::vector<uint32_t>> neighbours(np);
+  for (const auto& pp : patch_pairs) {
+    neighbours[pp.a].push_back(pp.b);
+    neighbours[pp.b].push_back(pp.a);
+  }
+
+  for (uint32_t p = 0; p < np; ++p) {
+    Patch& patch = patches[p];
+    patch.area = static_cast<double>(patch.pixels) / static_cast<double>(graph.foreground_px);
+    patch.mean_depth = depth_sum[p] / static_cast<double>(patch.pixels);
+    patch.bbox = bbox[p];
+  }
+
+  // Boundaries (§5.2 boundary nodes): front/back by the median signed depth difference,
+  // d(B) by the mean jump magnitude (D-patch-3, D-patch-4).
+  for (uint32_t k = 0; k < patch_pairs.size(); ++k) {
+    const PatchPair& pp = patch_pairs[k];
+    if (pp.edges < options.min_boundary_px) continue;
+    const auto first = signed_jumps.begin() + sample_offset[k];
+    const auto end = signed_jumps.begin() + sample_offset[k + 1];
+    const auto middle = first + (end - first) / 2;
+    std::nth_element(first, middle, end);
+    double median = *middle;
+    if ((end - first) % 2 == 0) median = 0.5 * (median + *std::max_element(first, middle));
+    double magnitude_sum = 0;
+    for (uint32_t s = sample_offset[k]; s < sample_offset[k + 1]; ++s) magnitude_sum += magnitudes[s];
+    Boundary b;
+    // signed jump = depth(a side) - depth(b side): negative => a is nearer => a is in front.
+    bool a_front = median < 0;
+    if (median == 0) a_front = patches[pp.a].mean_depth <= patches[pp.b].mean_depth;
+    b.front = a_front ? pp.a : pp.b;
+    b.back = a_front ? pp.b : pp.a;
+    b.length_px = static_cast<double>(pp.edges);
+    b.length = b.length_px / std::min(patches[pp.a].perimeter_px, patches[pp.b].perimeter_px);
+    const double mean_jump = magnitude_sum / static_cast<double>(pp.edges);
+    b.depth_diff = std::clamp(mean_jump / graph.depth_scale, 0.0, 1.0);
+    graph.boundaries.push_back(b);
+  }
+  if (deadline.expired()) return deadlineError("distance transforms");
+
+  distanceMaxima(graph.labels, w, h, neighbours, &patches);
+  if (deadline.expired()) return deadlineError("inclusion edges");
+
+  graph.inclusions = findInclusions(neighbours, patches, graph.boundaries);
+  return graph;
+}
+
+}  // namespace bwthumb::engine
