@@ -21,6 +21,18 @@ struct EncodeOptions {
   double width_px = 5.0;           // Width used for this layout (ties Potrace options, §6.3)
 };
 
+// Output sizes accepted by every encoder (each side); outside this range: kInvalidParameter.
+constexpr int kMinOutputSide = 1;
+constexpr int kMaxOutputSide = 16384;
+
+// Where the layout lands in the output box: scaled uniformly by min(out_w / w, out_h / h), each
+// fitted side rounded to whole pixels (at least 1), centred (left/top get the smaller half of the
+// slack). Shared by the raster encoders and the SVG so both formats place the drawing identically.
+struct FitRect {
+  int x = 0, y = 0, width = 0, height = 0;
+};
+FitRect fitLayout(int layout_width, int layout_height, int out_width, int out_height);
+
 // Down-samples the layout to the output box. Returns 8-bit coverage of "ink" (black) per output
 // pixel (0 = no ink, 255 = full ink) and 8-bit foreground coverage (for transparency).
 struct Downsampled {
@@ -28,14 +40,43 @@ struct Downsampled {
   std::vector<uint8_t> ink;        // fraction of black in the footprint, 0..255
   std::vector<uint8_t> cover;      // fraction of non-background in the footprint, 0..255
 };
+// Area-averaged (cv::resize INTER_AREA) into the FitRect; pixels outside it have ink = cover = 0.
+// Returns an empty Downsampled (width 0) for an empty layout or an output side outside
+// [kMinOutputSide, kMaxOutputSide].
 Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height);
 
-// png: 1-bit bilevel PNG (palette with transparency when background is transparent).
+// All encoders fail with kInvalidParameter for an output side outside [kMinOutputSide,
+// kMaxOutputSide] or an empty layout, and with kInternal when the codec fails.
+//
+// png: 1-bit bilevel PNG, ink thresholded at 50% of the output pixel. With a transparent
+// background OpenCV cannot write a 1-bit image with alpha (and libpng is not linked), so it is an
+// 8-bit RGBA PNG holding only opaque black, opaque white and fully transparent pixels (alpha
+// thresholded at 50% cover, colour by the ink share of the covered part); decision D-encode-1.
 Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOptions& options);
-// gray: 8-bit anti-aliased grayscale PNG at maximum compression (grey+alpha when transparent).
+// gray: 8-bit anti-aliased grayscale PNG at maximum compression (the smallest over the zlib
+// strategies). With a transparent background: RGBA with R = G = B = grey (un-premultiplied) and
+// alpha = cover, because OpenCV's PNG writer has no grey+alpha mode (D-encode-1).
 Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeOptions& options);
 // svg: Potrace over the full-resolution layout, scaled to the output box; turdsize and alphamax
-// derived from Width.
+// derived from Width (potraceParams, D-encode-3). White background: a white <rect> and one black
+// even-odd <path>. Transparent: no rect, a white even-odd <path> of the silhouette under the black
+// one. Coordinates are rounded to 2 decimals and written relative (exact: deltas of rounded
+// absolute points).
+struct SvgStats {
+  uint64_t paths = 0;     // closed Potrace curves written (all <path> elements)
+  uint64_t anchors = 0;   // on-curve nodes: 1 per Bezier segment, 2 per Potrace corner segment
+};
 Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& options);
+Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& options,
+                              SvgStats* stats);
+
+// The Potrace parameters encodeSvg uses for a layout traced at Width `width_px` and drawn at
+// `scale` output pixels per layout pixel.
+struct PotraceParams {
+  int turdsize = 2;          // paths of at most this area (layout px^2) are dropped
+  double alphamax = 1.0;     // corner threshold
+  double opttolerance = 0.2; // curve-merging tolerance, layout px
+};
+PotraceParams potraceParams(double width_px, double scale);
 
 }  // namespace bwthumb::engine

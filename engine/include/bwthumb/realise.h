@@ -14,6 +14,14 @@ namespace bwthumb::engine {
 
 struct FeatureLineOptions {
   double w_f = 10.0;  // §6.1: keep a line when Length > W_F * Width
+  // Visibility: an edge pixel is visible when |interpolated edge depth - RenderBuffers::depth| is
+  // at most this many pixel footprints (world size of one pixel at that depth). Covers the
+  // sub-pixel offset of the crease from the pixel centre on surfaces up to ~70° from frontal.
+  double depth_tolerance_px = 3.0;
+  // An edge pixel with another label (or the background) within this Chebyshev distance lies on a
+  // patch boundary or the silhouette, which is drawn already; it is not a feature-line pixel
+  // (decision D-realise-1).
+  int boundary_clearance_px = 1;
 };
 
 // A traced 2D feature line: a connected run of projected sharp-edge pixels inside one patch.
@@ -24,8 +32,38 @@ struct FeatureLine {
   bool kept = false;                    // passed Length > W_F*Width and D(P_L) > Width
 };
 
+// A sharp edge already projected into the analysis image (the part of traceFeatureLines that does
+// not need a Camera). Endpoints in continuous pixel coordinates (pixel centres at +0.5), depths as
+// Camera::depth of the 3D endpoints.
+struct ProjectedEdge {
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  double depth0 = 0, depth1 = 0;
+  uint32_t component = 0;
+};
+
+// How depth varies along a projected edge and how large a pixel is in world units.
+struct ProjectionInfo {
+  bool perspective = true;       // perspective: 1/depth is affine along the image segment
+  double pixel_size = 0;         // perspective: pixel footprint at unit depth; orthographic: world
+                                 // size of one pixel
+};
+
+// Rasterises the edges (8-connected DDA), keeps visible pixels (depth test against `buffers` and
+// pixel component == edge component), assigns them to the patch they lie in (dropping boundary
+// pixels, see FeatureLineOptions), and traces 8-connected runs per patch into lines. Length is
+// the minimum spanning tree of the run's pixel graph (axis steps 1, diagonal steps sqrt 2), i.e.
+// the traced length of a 1-pixel-wide run. Lines are returned sorted by (patch, first pixel), and
+// `kept` applies §6.1: Length > W_F * Width and D(P_L) = Patch::max_dt_px > Width.
+// Edges whose endpoints are not finite are skipped; segments are clipped to the image.
+std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedEdge>& edges,
+                                                    const ProjectionInfo& projection,
+                                                    const RenderBuffers& buffers,
+                                                    const PatchGraph& graph, double width_px,
+                                                    const FeatureLineOptions& options);
+
 // Projects the visible sharp edges into the patch image (depth-tested against the buffers), traces
-// them into lines per patch, and decides which are kept at `width_px`.
+// them into lines per patch, and decides which are kept at `width_px` (§6.1). Edges with an
+// endpoint behind the eye are skipped. See traceProjectedFeatureLines for the rules.
 std::vector<FeatureLine> traceFeatureLines(const Model& model, const Camera& camera,
                                            const RenderBuffers& buffers, const PatchGraph& graph,
                                            const std::vector<SharpEdge>& edges, double width_px,
@@ -44,6 +82,14 @@ struct LayoutImage {
 // Colours patches by their labels, sculpts halos (disk of radius Width on the occluded patch along
 // each enabled boundary) and feature lines (disk of radius Width/2), each in the colour opposite to
 // the patch they cut (§6.2).
+// Halo: the union of closed disks of radius Width centred at the `front` pixels 4-adjacent to the
+// `back` patch, restricted to the back patch; across a straight boundary the band is floor(Width)
+// pixels wide. Feature line: closed disks of radius Width/2 at the kept line's pixels, restricted
+// to its patch (2*floor(Width/2)+1 pixels wide). Work is done per source bounding box (cost scales
+// with boundary/line length, plus one pass over the image for the base colours). halos_drawn /
+// lines_drawn count enabled halos / kept lines that painted at least one pixel.
+// Preconditions (asserted): labels.color.size() == patches.size(), labels.halo.size() ==
+// boundaries.size(), graph.labels.size() == width * height, width_px > 0.
 LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
                           const std::vector<FeatureLine>& lines, double width_px);
 

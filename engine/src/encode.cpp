@@ -1,0 +1,340 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage 8: PNG (bilevel, grey) and SVG (Potrace, §8.1) encoders of a realised layout (§6.3, §8.2).
+#include "bwthumb/encode.h"
+
+#include <potracelib.h>
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace bwthumb::engine {
+namespace {
+
+bool validSide(int v) { return v >= kMinOutputSide && v <= kMaxOutputSide; }
+
+Status validate(const LayoutImage& layout, const EncodeOptions& options) {
+  if (!validSide(options.width) || !validSide(options.height)) {
+    return makeError(ErrorCode::kInvalidParameter, "output width and height must be 1..16384",
+                     "output " + std::to_string(options.width) + "x" + std::to_string(options.height));
+  }
+  if (layout.width <= 0 || layout.height <= 0 ||
+      layout.pixels.size() != static_cast<size_t>(layout.width) * layout.height) {
+    return makeError(ErrorCode::kInvalidParameter, "nothing to encode", "empty or inconsistent layout");
+  }
+  return Ok{};
+}
+
+// Black share of each output pixel after `invert`: the ink itself, or (inverted) the white part of
+// the foreground, cover - ink. Background never becomes ink.
+uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
+  return invert ? static_cast<uint8_t>(std::max(0, d.cover[i] - d.ink[i])) : d.ink[i];
+}
+
+// Encodes with every zlib strategy and keeps the smallest stream.
+Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
+  static constexpr int kStrategies[] = {cv::IMWRITE_PNG_STRATEGY_DEFAULT, cv::IMWRITE_PNG_STRATEGY_FILTERED,
+                                        cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv::IMWRITE_PNG_STRATEGY_RLE,
+                                        cv::IMWRITE_PNG_STRATEGY_FIXED};
+  std::vector<uint8_t> best;
+  for (int strategy : kStrategies) {
+    std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 9, cv::IMWRITE_PNG_STRATEGY, strategy};
+    if (bilevel) params.insert(params.end(), {cv::IMWRITE_PNG_BILEVEL, 1});
+    std::vector<uint8_t> bytes;
+    bool ok = false;
+    try {
+      ok = cv::imencode(".png", image, bytes, params);
+    } catch (const cv::Exception& e) {
+      return makeError(ErrorCode::kInternal, "image encoding failed", e.what());
+    }
+    if (!ok) return makeError(ErrorCode::kInternal, "image encoding failed", "cv::imencode(.png) false");
+    if (best.empty() || bytes.size() < best.size()) best = std::move(bytes);
+  }
+  return best;
+}
+
+}  // namespace
+
+FitRect fitLayout(int layout_width, int layout_height, int out_width, int out_height) {
+  assert(layout_width > 0 && layout_height > 0 && out_width > 0 && out_height > 0);
+  const double s = std::min(static_cast<double>(out_width) / layout_width,
+                            static_cast<double>(out_height) / layout_height);
+  FitRect r;
+  r.width = std::clamp(static_cast<int>(std::lround(layout_width * s)), 1, out_width);
+  r.height = std::clamp(static_cast<int>(std::lround(layout_height * s)), 1, out_height);
+  r.x = (out_width - r.width) / 2;
+  r.y = (out_height - r.height) / 2;
+  return r;
+}
+
+Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height) {
+  Downsampled d;
+  if (!validSide(out_width) || !validSide(out_height) || layout.width <= 0 || layout.height <= 0 ||
+      layout.pixels.size() != static_cast<size_t>(layout.width) * layout.height) {
+    return d;
+  }
+  const FitRect fit = fitLayout(layout.width, layout.height, out_width, out_height);
+  // const_cast: cv::Mat header over the caller's bytes, only read.
+  const cv::Mat src(layout.height, layout.width, CV_8U, const_cast<uint8_t*>(layout.pixels.data()));
+  cv::Mat ink_full, cover_full;
+  cv::compare(src, cv::Scalar(kPixBlack), ink_full, cv::CMP_EQ);          // 255 where black
+  cv::compare(src, cv::Scalar(kPixBackground), cover_full, cv::CMP_NE);   // 255 where foreground
+  d.width = out_width;
+  d.height = out_height;
+  d.ink.assign(static_cast<size_t>(out_width) * out_height, 0);
+  d.cover.assign(d.ink.size(), 0);
+  cv::Mat ink(out_height, out_width, CV_8U, d.ink.data());
+  cv::Mat cover(out_height, out_width, CV_8U, d.cover.data());
+  const cv::Rect roi(fit.x, fit.y, fit.width, fit.height);
+  cv::Mat ink_roi = ink(roi), cover_roi = cover(roi);
+  cv::resize(ink_full, ink_roi, roi.size(), 0, 0, cv::INTER_AREA);
+  cv::resize(cover_full, cover_roi, roi.size(), 0, 0, cv::INTER_AREA);
+  assert(ink_roi.data == ink.data + ink.step * fit.y + fit.x);  // wrote in place
+  return d;
+}
+
+Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOptions& options) {
+  if (Status s = validate(layout, options); !s) return Error(s.error());
+  const Downsampled d = downsampleLayout(layout, options.width, options.height);
+  if (options.background == Background::kWhite) {
+    cv::Mat grey(d.height, d.width, CV_8U);
+    for (int y = 0; y < d.height; ++y) {
+      uint8_t* row = grey.ptr<uint8_t>(y);
+      for (int x = 0; x < d.width; ++x) {
+        row[x] = blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert) >= 128 ? 0 : 255;
+      }
+    }
+    return smallestPng(grey, /*bilevel=*/true);
+  }
+  // Transparent: three states (black, white, transparent) in 8-bit RGBA (D-encode-1).
+  cv::Mat rgba(d.height, d.width, CV_8UC4);
+  for (int y = 0; y < d.height; ++y) {
+    cv::Vec4b* row = rgba.ptr<cv::Vec4b>(y);
+    for (int x = 0; x < d.width; ++x) {
+      const size_t i = static_cast<size_t>(y) * d.width + x;
+      if (d.cover[i] < 128) {
+        row[x] = cv::Vec4b(255, 255, 255, 0);
+        continue;
+      }
+      const bool black = 2 * static_cast<int>(blackShare(d, i, options.invert)) >= d.cover[i];
+      const uint8_t v = black ? 0 : 255;
+      row[x] = cv::Vec4b(v, v, v, 255);
+    }
+  }
+  return smallestPng(rgba, /*bilevel=*/false);
+}
+
+Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeOptions& options) {
+  if (Status s = validate(layout, options); !s) return Error(s.error());
+  const Downsampled d = downsampleLayout(layout, options.width, options.height);
+  if (options.background == Background::kWhite) {
+    cv::Mat grey(d.height, d.width, CV_8U);
+    for (int y = 0; y < d.height; ++y) {
+      uint8_t* row = grey.ptr<uint8_t>(y);
+      for (int x = 0; x < d.width; ++x) {
+        row[x] = static_cast<uint8_t>(255 - blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert));
+      }
+    }
+    return smallestPng(grey, /*bilevel=*/false);
+  }
+  cv::Mat rgba(d.height, d.width, CV_8UC4);
+  for (int y = 0; y < d.height; ++y) {
+    cv::Vec4b* row = rgba.ptr<cv::Vec4b>(y);
+    for (int x = 0; x < d.width; ++x) {
+      const size_t i = static_cast<size_t>(y) * d.width + x;
+      const int cover = d.cover[i];
+      if (cover == 0) {
+        row[x] = cv::Vec4b(255, 255, 255, 0);
+        continue;
+      }
+      // Un-premultiplied: the grey of the covered part.
+      const int black = std::min<int>(blackShare(d, i, options.invert), cover);
+      const uint8_t v = static_cast<uint8_t>(255 - (255 * black + cover / 2) / cover);
+      row[x] = cv::Vec4b(v, v, v, static_cast<uint8_t>(cover));
+    }
+  }
+  return smallestPng(rgba, /*bilevel=*/false);
+}
+
+PotraceParams potraceParams(double width_px, double scale) {
+  PotraceParams p;
+  const double w = std::max(1.0, width_px);
+  // §6.3: nothing narrower than Width is meant to survive; a blob that fits inside a square of side
+  // Width/2 is an aliasing speck (halo tips, corners of the disk union), not a feature.
+  p.turdsize = std::max(2, static_cast<int>(std::floor((w / 2) * (w / 2))));
+  // Potrace's corner test works on the pixel polygon and is already scale-free; our layouts have
+  // genuine corners (boxes, halo ends), so the default is kept at every Width.
+  p.alphamax = 1.0;
+  // Curve merging may deviate by a fifth of an output pixel, but never by more than Width/4 layout
+  // pixels (so no band of width Width loses more than half its width to merging).
+  const double per_output_px = scale > 0 ? 1.0 / scale : 1.0;
+  p.opttolerance = std::clamp(0.2 * per_output_px, 0.2, std::max(0.2, w / 4));
+  return p;
+}
+
+namespace {
+
+struct PotraceStateDeleter {
+  void operator()(potrace_state_t* s) const { potrace_state_free(s); }
+};
+struct PotraceParamDeleter {
+  void operator()(potrace_param_t* p) const { potrace_param_free(p); }
+};
+
+// Appends v rounded to 2 decimals, shortest form ("1.5", "-0.25", "3").
+void appendNumber(std::string* out, long hundredths) {
+  if (hundredths < 0) {
+    out->push_back('-');
+    hundredths = -hundredths;
+  }
+  *out += std::to_string(hundredths / 100);
+  const long frac = hundredths % 100;
+  if (frac != 0) {
+    out->push_back('.');
+    out->push_back(static_cast<char>('0' + frac / 10));
+    if (frac % 10 != 0) out->push_back(static_cast<char>('0' + frac % 10));
+  }
+}
+
+// Writes Potrace paths as SVG path data. Image rows are stored top-down in the potrace bitmap, so
+// potrace's y is the image row and maps straight to SVG y (orientation is irrelevant under the
+// even-odd rule).
+class PathWriter {
+ public:
+  PathWriter(double sx, double sy, double ox, double oy) : sx_(sx), sy_(sy), ox_(ox), oy_(oy) {}
+
+  void write(const potrace_path_t* list, std::string* d, SvgStats* stats) {
+    for (const potrace_path_t* p = list; p; p = p->next) {
+      const potrace_curve_t& c = p->curve;
+      if (c.n <= 0) continue;
+      ++stats->paths;
+      const Pt start = round(c.c[c.n - 1][2]);
+      d->push_back('M');
+      appendNumber(d, start.x);
+      d->push_back(' ');
+      appendNumber(d, start.y);
+      cur_ = start;
+      for (int i = 0; i < c.n; ++i) {
+        if (c.tag[i] == POTRACE_CORNER) {
+          d->push_back('l');
+          rel(d, round(c.c[i][1]));
+          d->push_back(' ');
+          rel(d, round(c.c[i][2]));
+          cur_ = round(c.c[i][2]);
+          stats->anchors += 2;
+        } else {
+          const Pt base = cur_;
+          d->push_back('c');
+          relFrom(d, base, round(c.c[i][0]));
+          d->push_back(' ');
+          relFrom(d, base, round(c.c[i][1]));
+          d->push_back(' ');
+          relFrom(d, base, round(c.c[i][2]));
+          cur_ = round(c.c[i][2]);
+          stats->anchors += 1;
+        }
+      }
+      d->push_back('z');
+    }
+  }
+
+ private:
+  struct Pt {
+    long x = 0, y = 0;  // hundredths of an output pixel
+  };
+  Pt round(const potrace_dpoint_t& p) const {
+    return {std::lround((ox_ + p.x * sx_) * 100.0), std::lround((oy_ + p.y * sy_) * 100.0)};
+  }
+  void relFrom(std::string* d, const Pt& base, const Pt& p) const {
+    appendNumber(d, p.x - base.x);
+    if (p.y - base.y >= 0) d->push_back(' ');  // a '-' separates by itself
+    appendNumber(d, p.y - base.y);
+  }
+  // Relative to the current point, advancing it (consecutive lineto pairs).
+  void rel(std::string* d, const Pt& p) {
+    relFrom(d, cur_, p);
+    cur_ = p;
+  }
+
+  double sx_, sy_, ox_, oy_;
+  Pt cur_;
+};
+
+// Traces the pixels for which `select` is true; returns SVG path data.
+template <class Select>
+Result<std::string> tracePixels(const LayoutImage& layout, const PotraceParams& params,
+                                const FitRect& fit, Select select, SvgStats* stats) {
+  constexpr int kBits = static_cast<int>(sizeof(potrace_word) * 8);
+  potrace_bitmap_t bm;
+  bm.w = layout.width;
+  bm.h = layout.height;
+  bm.dy = (layout.width + kBits - 1) / kBits;
+  std::vector<potrace_word> words(static_cast<size_t>(bm.dy) * bm.h, 0);
+  bool any = false;
+  for (int y = 0; y < layout.height; ++y) {
+    potrace_word* line = words.data() + static_cast<size_t>(y) * bm.dy;  // scanline y = image row y
+    const uint8_t* row = layout.pixels.data() + static_cast<size_t>(y) * layout.width;
+    for (int x = 0; x < layout.width; ++x) {
+      if (!select(row[x])) continue;
+      line[x / kBits] |= potrace_word{1} << (kBits - 1 - x % kBits);  // MSB = leftmost
+      any = true;
+    }
+  }
+  if (!any) return std::string();
+  bm.map = words.data();
+  std::unique_ptr<potrace_param_t, PotraceParamDeleter> param(potrace_param_default());
+  if (!param) return makeError(ErrorCode::kInternal, "vectorisation failed", "potrace_param_default");
+  param->turdsize = params.turdsize;
+  param->alphamax = params.alphamax;
+  param->opttolerance = params.opttolerance;
+  param->opticurve = 1;
+  std::unique_ptr<potrace_state_t, PotraceStateDeleter> state(potrace_trace(param.get(), &bm));
+  if (!state || state->status != POTRACE_STATUS_OK) {
+    return makeError(ErrorCode::kInternal, "vectorisation failed", "potrace_trace");
+  }
+  std::string d;
+  PathWriter writer(static_cast<double>(fit.width) / layout.width,
+                    static_cast<double>(fit.height) / layout.height, fit.x, fit.y);
+  writer.write(state->plist, &d, stats);
+  return d;
+}
+
+}  // namespace
+
+Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& options) {
+  return encodeSvg(layout, options, nullptr);
+}
+
+Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& options,
+                              SvgStats* stats) {
+  if (Status s = validate(layout, options); !s) return Error(s.error());
+  SvgStats local;
+  SvgStats* st = stats ? stats : &local;
+  *st = {};
+  const FitRect fit = fitLayout(layout.width, layout.height, options.width, options.height);
+  const PotraceParams params =
+      potraceParams(options.width_px, static_cast<double>(fit.width) / layout.width);
+  const uint8_t ink = options.invert ? kPixWhite : kPixBlack;
+
+  std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + std::to_string(options.width) +
+                    "\" height=\"" + std::to_string(options.height) + "\" viewBox=\"0 0 " +
+                    std::to_string(options.width) + " " + std::to_string(options.height) + "\">";
+  if (options.background == Background::kWhite) {
+    svg += "<rect width=\"100%\" height=\"100%\" fill=\"#fff\"/>";
+  } else {
+    auto silhouette = tracePixels(layout, params, fit, [](uint8_t v) { return v != kPixBackground; }, st);
+    if (!silhouette) return Error(silhouette.error());
+    if (!silhouette->empty()) svg += "<path fill=\"#fff\" fill-rule=\"evenodd\" d=\"" + *silhouette + "\"/>";
+  }
+  auto black = tracePixels(layout, params, fit, [ink](uint8_t v) { return v == ink; }, st);
+  if (!black) return Error(black.error());
+  if (!black->empty()) svg += "<path fill-rule=\"evenodd\" d=\"" + *black + "\"/>";
+  svg += "</svg>\n";
+  return svg;
+}
+
+}  // namespace bwthumb::engine

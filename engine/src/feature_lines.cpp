@@ -1,0 +1,34 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage 7 (§6.1): projection of sharp edges through the Camera. Kept apart from realise.cpp so that
+// the realisation does not pull the camera code into binaries that do not need it.
+#include <cassert>
+
+#include "bwthumb/realise.h"
+
+namespace bwthumb::engine {
+
+std::vector<FeatureLine> traceFeatureLines(const Model& model, const Camera& camera,
+                                           const RenderBuffers& buffers, const PatchGraph& graph,
+                                           const std::vector<SharpEdge>& edges, double width_px,
+                                           const FeatureLineOptions& options) {
+  std::vector<ProjectedEdge> projected;
+  projected.reserve(edges.size());
+  for (const SharpEdge& e : edges) {
+    assert(e.v0 < model.vertices.size() && e.v1 < model.vertices.size());
+    const Vec3 p0 = model.vertices[e.v0].toDouble();
+    const Vec3 p1 = model.vertices[e.v1].toDouble();
+    ProjectedEdge pe;
+    if (!camera.project(p0, &pe.x0, &pe.y0) || !camera.project(p1, &pe.x1, &pe.y1)) continue;
+    pe.depth0 = camera.depth(p0);
+    pe.depth1 = camera.depth(p1);
+    pe.component = e.component;
+    projected.push_back(pe);
+  }
+  ProjectionInfo info;
+  info.perspective = camera.projection == Projection::kPerspective;
+  // Pixel footprint: the image window spans x1 - x0 (tangent or world units) over `width` columns.
+  info.pixel_size = camera.width > 0 ? (camera.x1 - camera.x0) / camera.width : 0.0;
+  return traceProjectedFeatureLines(projected, info, buffers, graph, width_px, options);
+}
+
+}  // namespace bwthumb::engine

@@ -1,0 +1,315 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage 7: feature-line tracing (§6.1) and layout realisation (§6.2).
+#include "bwthumb/realise.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+
+namespace bwthumb::engine {
+namespace {
+
+// Inclusive pixel rectangle; empty when x0 > x1 or y0 > y1.
+struct Box {
+  int x0 = 0, y0 = 0, x1 = -1, y1 = -1;
+  bool empty() const { return x0 > x1 || y0 > y1; }
+  void extend(int x, int y) {
+    if (empty()) {
+      *this = {x, y, x, y};
+      return;
+    }
+    x0 = std::min(x0, x);
+    y0 = std::min(y0, y);
+    x1 = std::max(x1, x);
+    y1 = std::max(y1, y);
+  }
+  Box grown(int r) const { return empty() ? *this : Box{x0 - r, y0 - r, x1 + r, y1 + r}; }
+  Box clipped(const Box& o) const {
+    Box b{std::max(x0, o.x0), std::max(y0, o.y0), std::min(x1, o.x1), std::min(y1, o.y1)};
+    return b;
+  }
+  int width() const { return x1 - x0 + 1; }
+  int height() const { return y1 - y0 + 1; }
+};
+
+// Clips the parametric segment p0 + t (p1 - p0), t in [*ta, *tb], to [0,w] x [0,h] (Liang-Barsky).
+bool clipSegment(double x0, double y0, double x1, double y1, double w, double h, double* ta,
+                 double* tb) {
+  const double dx = x1 - x0, dy = y1 - y0;
+  const double p[4] = {-dx, dx, -dy, dy};
+  const double q[4] = {x0, w - x0, y0, h - y0};
+  for (int i = 0; i < 4; ++i) {
+    if (p[i] == 0) {
+      if (q[i] < 0) return false;
+      continue;
+    }
+    const double r = q[i] / p[i];
+    if (p[i] < 0) {
+      *ta = std::max(*ta, r);
+    } else {
+      *tb = std::min(*tb, r);
+    }
+  }
+  return *ta <= *tb;
+}
+
+// Union-find over dense local ids.
+struct DisjointSets {
+  std::vector<uint32_t> parent;
+  explicit DisjointSets(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t find(uint32_t a) {
+    while (parent[a] != a) {
+      parent[a] = parent[parent[a]];
+      a = parent[a];
+    }
+    return a;
+  }
+  bool unite(uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a == b) return false;
+    parent[std::max(a, b)] = std::min(a, b);
+    return true;
+  }
+};
+
+// True when a pixel with a label other than `label` (or the background) lies within Chebyshev
+// distance r of (x, y); pixels outside the image count as background.
+bool nearOtherLabel(const PatchGraph& g, int x, int y, int32_t label, int r) {
+  for (int yy = y - r; yy <= y + r; ++yy) {
+    for (int xx = x - r; xx <= x + r; ++xx) {
+      if (xx < 0 || yy < 0 || xx >= g.width || yy >= g.height) return true;
+      if (g.labels[static_cast<size_t>(yy) * g.width + xx] != label) return true;
+    }
+  }
+  return false;
+}
+
+// Paints, inside `region` (clipped to the image), every pixel of patch `patch` whose Euclidean
+// distance to the nearest source pixel is at most `radius`, with `colour`. Sources are given as
+// (x, y) pairs with bounding box `sources_box`. Returns the number of pixels painted.
+uint64_t sculpt(const PatchGraph& g, int32_t patch, const std::vector<cv::Point>& sources,
+                const Box& sources_box, const Box& patch_box, double radius, uint8_t colour,
+                std::vector<uint8_t>* pixels) {
+  const Box image{0, 0, g.width - 1, g.height - 1};
+  const int r = static_cast<int>(std::ceil(radius));
+  const Box band = sources_box.grown(r).clipped(patch_box).clipped(image);
+  if (band.empty() || sources.empty()) return 0;
+  // Every source within `radius` of a band pixel lies in `band` grown by r.
+  const Box dt_box = band.grown(r).clipped(image);
+  cv::Mat src(dt_box.height(), dt_box.width(), CV_8U, cv::Scalar(255));
+  for (const cv::Point& s : sources) {
+    if (s.x >= dt_box.x0 && s.x <= dt_box.x1 && s.y >= dt_box.y0 && s.y <= dt_box.y1) {
+      src.at<uint8_t>(s.y - dt_box.y0, s.x - dt_box.x0) = 0;
+    }
+  }
+  cv::Mat dist;
+  cv::distanceTransform(src, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  const float limit = static_cast<float>(radius) + 1e-4f;
+  uint64_t painted = 0;
+  for (int y = band.y0; y <= band.y1; ++y) {
+    const float* drow = dist.ptr<float>(y - dt_box.y0);
+    const size_t row = static_cast<size_t>(y) * g.width;
+    for (int x = band.x0; x <= band.x1; ++x) {
+      if (g.labels[row + x] != patch || drow[x - dt_box.x0] > limit) continue;
+      (*pixels)[row + x] = colour;
+      ++painted;
+    }
+  }
+  return painted;
+}
+
+}  // namespace
+
+std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedEdge>& edges,
+                                                    const ProjectionInfo& projection,
+                                                    const RenderBuffers& buffers,
+                                                    const PatchGraph& graph, double width_px,
+                                                    const FeatureLineOptions& options) {
+  assert(buffers.width == graph.width && buffers.height == graph.height);
+  const int w = graph.width, h = graph.height;
+  if (w <= 0 || h <= 0) return {};
+  assert(graph.labels.size() == static_cast<size_t>(w) * h);
+  assert(buffers.depth.size() == graph.labels.size() && buffers.component.size() == graph.labels.size());
+
+  // 1. Rasterise visible edge pixels (§6.1 "project sharp edges to 2D").
+  std::vector<uint32_t> line_pixels;
+  for (const ProjectedEdge& e : edges) {
+    const double vals[6] = {e.x0, e.y0, e.x1, e.y1, e.depth0, e.depth1};
+    if (!std::all_of(std::begin(vals), std::end(vals), [](double v) { return std::isfinite(v); })) {
+      continue;
+    }
+    if (projection.perspective && (e.depth0 <= 0 || e.depth1 <= 0)) continue;
+    double ta = 0, tb = 1;
+    if (!clipSegment(e.x0, e.y0, e.x1, e.y1, w, h, &ta, &tb)) continue;
+    const double dx = e.x1 - e.x0, dy = e.y1 - e.y0;
+    const double span = std::max(std::abs(dx), std::abs(dy)) * (tb - ta);
+    const int steps = std::max(1, static_cast<int>(std::ceil(span)));
+    int last_x = -1, last_y = -1;
+    for (int k = 0; k <= steps; ++k) {
+      const double t = ta + (tb - ta) * k / steps;
+      const int x = std::clamp(static_cast<int>(std::floor(e.x0 + t * dx)), 0, w - 1);
+      const int y = std::clamp(static_cast<int>(std::floor(e.y0 + t * dy)), 0, h - 1);
+      if (x == last_x && y == last_y) continue;
+      last_x = x;
+      last_y = y;
+      const size_t i = static_cast<size_t>(y) * w + x;
+      if (buffers.component[i] != e.component || graph.labels[i] == kBackground) continue;
+      // Perspective: 1/depth is affine in image space; orthographic: depth is.
+      const double depth = projection.perspective
+                               ? 1.0 / ((1.0 - t) / e.depth0 + t / e.depth1)
+                               : (1.0 - t) * e.depth0 + t * e.depth1;
+      const double footprint =
+          projection.perspective ? projection.pixel_size * depth : projection.pixel_size;
+      if (!(std::abs(static_cast<double>(buffers.depth[i]) - depth) <=
+            options.depth_tolerance_px * footprint)) {
+        continue;
+      }
+      const int32_t label = graph.labels[i];
+      if (nearOtherLabel(graph, x, y, label, options.boundary_clearance_px)) continue;
+      line_pixels.push_back(static_cast<uint32_t>(i));
+    }
+  }
+  std::sort(line_pixels.begin(), line_pixels.end());
+  line_pixels.erase(std::unique(line_pixels.begin(), line_pixels.end()), line_pixels.end());
+
+  // 2. Trace ("flood") 8-connected runs per patch. Kruskal with axis links (1) before diagonal
+  // links (sqrt 2) yields the minimum spanning tree, whose weight is the traced length.
+  const size_t n = line_pixels.size();
+  auto localId = [&](int x, int y) -> int64_t {
+    if (x < 0 || y < 0 || x >= w || y >= h) return -1;
+    const uint32_t idx = static_cast<uint32_t>(y) * static_cast<uint32_t>(w) + static_cast<uint32_t>(x);
+    auto it = std::lower_bound(line_pixels.begin(), line_pixels.end(), idx);
+    return (it != line_pixels.end() && *it == idx) ? it - line_pixels.begin() : -1;
+  };
+  DisjointSets sets(n);
+  std::vector<double> tree_length(n, 0.0);
+  const int axis[2][2] = {{1, 0}, {0, 1}};
+  const int diagonal[2][2] = {{1, 1}, {-1, 1}};
+  for (int pass = 0; pass < 2; ++pass) {
+    const auto& offsets = pass == 0 ? axis : diagonal;
+    const double step = pass == 0 ? 1.0 : std::sqrt(2.0);
+    for (size_t a = 0; a < n; ++a) {
+      const int x = static_cast<int>(line_pixels[a] % static_cast<uint32_t>(w));
+      const int y = static_cast<int>(line_pixels[a] / static_cast<uint32_t>(w));
+      for (const auto& o : offsets) {
+        const int64_t b = localId(x + o[0], y + o[1]);
+        if (b < 0 || graph.labels[line_pixels[a]] != graph.labels[line_pixels[b]]) continue;
+        const uint32_t ra = sets.find(static_cast<uint32_t>(a));
+        const uint32_t rb = sets.find(static_cast<uint32_t>(b));
+        if (ra == rb) continue;
+        const double merged = tree_length[ra] + tree_length[rb] + step;
+        sets.unite(ra, rb);
+        tree_length[sets.find(ra)] = merged;
+      }
+    }
+  }
+
+  std::vector<FeatureLine> lines;
+  std::vector<int64_t> line_of_root(n, -1);
+  for (size_t a = 0; a < n; ++a) {  // ascending pixel order: lines appear by first pixel
+    const uint32_t root = sets.find(static_cast<uint32_t>(a));
+    if (line_of_root[root] < 0) {
+      line_of_root[root] = static_cast<int64_t>(lines.size());
+      FeatureLine line;
+      line.patch = static_cast<uint32_t>(graph.labels[line_pixels[a]]);
+      line.length_px = tree_length[root];
+      lines.push_back(std::move(line));
+    }
+    lines[static_cast<size_t>(line_of_root[root])].pixels.push_back(line_pixels[a]);
+  }
+  for (FeatureLine& line : lines) {
+    assert(line.patch < graph.patches.size());
+    line.kept = line.length_px > options.w_f * width_px &&
+                graph.patches[line.patch].max_dt_px > width_px;
+  }
+  std::stable_sort(lines.begin(), lines.end(),
+                   [](const FeatureLine& a, const FeatureLine& b) { return a.patch < b.patch; });
+  return lines;
+}
+
+LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
+                          const std::vector<FeatureLine>& lines, double width_px) {
+  assert(width_px > 0);
+  assert(labels.color.size() == graph.patches.size());
+  assert(labels.halo.size() == graph.boundaries.size());
+  LayoutImage out;
+  out.width = graph.width;
+  out.height = graph.height;
+  const size_t count = static_cast<size_t>(std::max(0, graph.width)) * std::max(0, graph.height);
+  assert(graph.labels.size() == count);
+  out.pixels.assign(count, kPixBackground);
+  if (count == 0) return out;
+
+  // §6.2 step 1: patch colours. Bounding boxes are measured here rather than trusted.
+  std::vector<Box> boxes(graph.patches.size());
+  for (int y = 0; y < graph.height; ++y) {
+    const size_t row = static_cast<size_t>(y) * graph.width;
+    for (int x = 0; x < graph.width; ++x) {
+      const int32_t l = graph.labels[row + x];
+      if (l == kBackground) continue;
+      assert(l >= 0 && static_cast<size_t>(l) < graph.patches.size());
+      out.pixels[row + x] = labels.color[l] == kBlack ? kPixBlack : kPixWhite;
+      boxes[l].extend(x, y);
+    }
+  }
+  auto opposite = [&](uint32_t patch) -> uint8_t {
+    return labels.color[patch] == kBlack ? kPixWhite : kPixBlack;
+  };
+  const Box image{0, 0, graph.width - 1, graph.height - 1};
+
+  // §6.2 step 2: halos, disks of radius Width centred on the boundary, cut into the occluded patch.
+  // Every edit is restricted to the patch it cuts and coloured by that patch's label, so the
+  // result does not depend on the order of halos and lines.
+  std::vector<cv::Point> sources;
+  for (size_t b = 0; b < graph.boundaries.size(); ++b) {
+    if (!labels.halo[b]) continue;
+    const Boundary& bd = graph.boundaries[b];
+    assert(bd.front < graph.patches.size() && bd.back < graph.patches.size());
+    const int32_t front = static_cast<int32_t>(bd.front), back = static_cast<int32_t>(bd.back);
+    const Box scan = boxes[bd.front].clipped(boxes[bd.back].grown(1)).clipped(image);
+    sources.clear();
+    Box sources_box;
+    for (int y = scan.y0; y <= scan.y1 && !scan.empty(); ++y) {
+      const size_t row = static_cast<size_t>(y) * graph.width;
+      for (int x = scan.x0; x <= scan.x1; ++x) {
+        if (graph.labels[row + x] != front) continue;
+        const bool touches = (x > 0 && graph.labels[row + x - 1] == back) ||
+                             (x + 1 < graph.width && graph.labels[row + x + 1] == back) ||
+                             (y > 0 && graph.labels[row + x - graph.width] == back) ||
+                             (y + 1 < graph.height && graph.labels[row + x + graph.width] == back);
+        if (!touches) continue;
+        sources.emplace_back(x, y);
+        sources_box.extend(x, y);
+      }
+    }
+    if (sculpt(graph, back, sources, sources_box, boxes[bd.back], width_px, opposite(bd.back),
+               &out.pixels) > 0) {
+      ++out.halos_drawn;
+    }
+  }
+
+  // §6.1/§6.2: kept feature lines, disks of radius Width/2 (band width Width) inside their patch.
+  for (const FeatureLine& line : lines) {
+    if (!line.kept || line.pixels.empty()) continue;
+    assert(line.patch < graph.patches.size());
+    sources.clear();
+    Box sources_box;
+    for (uint32_t i : line.pixels) {
+      assert(i < count);
+      const int x = static_cast<int>(i % static_cast<uint32_t>(graph.width));
+      const int y = static_cast<int>(i / static_cast<uint32_t>(graph.width));
+      sources.emplace_back(x, y);
+      sources_box.extend(x, y);
+    }
+    if (sculpt(graph, static_cast<int32_t>(line.patch), sources, sources_box, boxes[line.patch],
+               width_px / 2.0, opposite(line.patch), &out.pixels) > 0) {
+      ++out.lines_drawn;
+    }
+  }
+  return out;
+}
+
+}  // namespace bwthumb::engine
