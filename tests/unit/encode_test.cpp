@@ -1,0 +1,427 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Encoders (§8): bilevel and grey PNG, Potrace SVG; sizes, bit depths, transparency, inversion.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <regex>
+
+#include "bwthumb/encode.h"
+#include "test_paths.h"
+
+namespace bwthumb::engine {
+namespace {
+
+// A sample layout, 800 x 600: a black back body with a white halo cut around a black front disk,
+// a white panel with a black feature-line-like bar, and background margins.
+LayoutImage sampleLayout() {
+  LayoutImage img;
+  img.width = 800;
+  img.height = 600;
+  img.pixels.assign(static_cast<size_t>(img.width) * img.height, kPixBackground);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      uint8_t v = kPixBackground;
+      if (x >= 100 && x < 700 && y >= 150 && y < 450) v = kPixBlack;
+      const double dx = x + 0.5 - 300, dy = y + 0.5 - 300, r2 = dx * dx + dy * dy;
+      if (r2 <= 120 * 120) v = kPixBlack;
+      else if (r2 <= 128 * 128 && v == kPixBlack) v = kPixWhite;  // halo
+      if (x >= 480 && x < 660 && y >= 200 && y < 400) v = (y >= 296 && y < 304) ? kPixBlack : kPixWhite;
+      img.pixels[static_cast<size_t>(y) * img.width + x] = v;
+    }
+  return img;
+}
+
+struct Bbox {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  void extend(double x, double y) {
+    x0 = std::min(x0, x);
+    y0 = std::min(y0, y);
+    x1 = std::max(x1, x);
+    y1 = std::max(y1, y);
+  }
+};
+
+// Pixel bbox of the layout's pixels equal to `value`, in layout coordinates [x0, x1+1).
+Bbox pixelBbox(const LayoutImage& img, uint8_t value) {
+  Bbox b;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      if (img.pixels[static_cast<size_t>(y) * img.width + x] == value) {
+        b.extend(x, y);
+        b.extend(x + 1, y + 1);
+      }
+  return b;
+}
+
+struct PngHeader {
+  int width = 0, height = 0, bit_depth = 0, colour_type = -1;
+};
+PngHeader pngHeader(const std::vector<uint8_t>& png) {
+  PngHeader h;
+  if (png.size() < 33) return h;
+  auto be32 = [&](size_t o) { return (png[o] << 24) | (png[o + 1] << 16) | (png[o + 2] << 8) | png[o + 3]; };
+  h.width = be32(16);
+  h.height = be32(20);
+  h.bit_depth = png[24];
+  h.colour_type = png[25];
+  return h;
+}
+
+cv::Mat decode(const std::vector<uint8_t>& png) { return cv::imdecode(png, cv::IMREAD_UNCHANGED); }
+
+EncodeOptions opts(int w, int h, Background bg = Background::kWhite, bool invert = false) {
+  EncodeOptions o;
+  o.width = w;
+  o.height = h;
+  o.background = bg;
+  o.invert = invert;
+  return o;
+}
+
+// Minimal reader of the SVGs we write: attributes and the points of every path.
+struct ParsedSvg {
+  int width = 0, height = 0;
+  std::string view_box;
+  bool has_rect = false;
+  std::vector<std::string> fills;  // per path: fill attribute ("" when absent = black)
+  std::vector<Bbox> bboxes;        // per path: over anchors and control points
+  size_t subpaths = 0;
+};
+
+ParsedSvg parseSvg(const std::string& svg) {
+  ParsedSvg p;
+  std::smatch m;
+  if (std::regex_search(svg, m, std::regex("<svg[^>]* width=\"(\\d+)\" height=\"(\\d+)\" viewBox=\"([^\"]*)\""))) {
+    p.width = std::stoi(m[1]);
+    p.height = std::stoi(m[2]);
+    p.view_box = m[3];
+  }
+  p.has_rect = svg.find("<rect") != std::string::npos;
+  const std::regex path_re("<path( fill=\"([^\"]*)\")? fill-rule=\"evenodd\" d=\"([^\"]*)\"/>");
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), path_re); it != std::sregex_iterator(); ++it) {
+    p.fills.push_back((*it)[2]);
+    const std::string d = (*it)[3];
+    Bbox b;
+    const char* s = d.c_str();
+    char cmd = 0;
+    double cx = 0, cy = 0, sx = 0, sy = 0;
+    auto number = [&]() {
+      char* end = nullptr;
+      const double v = std::strtod(s, &end);
+      EXPECT_NE(end, s) << "bad number at: " << s;
+      s = end;
+      return v;
+    };
+    while (*s) {
+      if (*s == ' ') {
+        ++s;
+        continue;
+      }
+      if (std::isalpha(static_cast<unsigned char>(*s))) {
+        cmd = *s++;
+        if (cmd == 'z') {
+          cx = sx;
+          cy = sy;
+        }
+        if (cmd == 'M') ++p.subpaths;
+        continue;
+      }
+      if (cmd == 'M') {
+        cx = sx = number();
+        cy = sy = number();
+        b.extend(cx, cy);
+      } else if (cmd == 'l') {
+        cx += number();
+        cy += number();
+        b.extend(cx, cy);
+      } else if (cmd == 'c') {
+        double pts[6];
+        for (double& v : pts) v = number();
+        for (int k = 0; k < 3; ++k) b.extend(cx + pts[2 * k], cy + pts[2 * k + 1]);
+        cx += pts[4];
+        cy += pts[5];
+      } else {
+        ADD_FAILURE() << "unexpected command " << cmd;
+        break;
+      }
+    }
+    p.bboxes.push_back(b);
+  }
+  return p;
+}
+
+const int kSizes[][2] = {{64, 64}, {256, 256}, {1024, 1024}, {100, 37}, {1, 1}, {37, 300}};
+
+TEST(EncodeFit, CentresAndPreservesAspect) {
+  const FitRect f = fitLayout(1600, 1200, 64, 64);
+  EXPECT_EQ(f.x, 0);
+  EXPECT_EQ(f.y, 8);
+  EXPECT_EQ(f.width, 64);
+  EXPECT_EQ(f.height, 48);
+  const FitRect g = fitLayout(100, 1000, 64, 64);
+  EXPECT_EQ(g.width, 6);
+  EXPECT_EQ(g.height, 64);
+  EXPECT_EQ(g.x, 29);
+  const FitRect tiny = fitLayout(1000, 10, 16, 16);
+  EXPECT_EQ(tiny.height, 1) << "never zero";
+}
+
+TEST(EncodeDownsample, AreaAveragesInkAndCover) {
+  LayoutImage img;
+  img.width = 4;
+  img.height = 2;
+  img.pixels = {kPixBlack, kPixBlack, kPixWhite, kPixBackground,  //
+                kPixBlack, kPixWhite, kPixWhite, kPixBackground};
+  const Downsampled d = downsampleLayout(img, 2, 2);
+  ASSERT_EQ(d.width, 2);
+  ASSERT_EQ(d.height, 2);
+  // Fitted into 2 x 1 at the top (slack 1 row: top gets 0).
+  EXPECT_NEAR(d.ink[0], 191, 1);    // 3 of 4 black
+  EXPECT_NEAR(d.cover[0], 255, 0);
+  EXPECT_NEAR(d.ink[1], 0, 0);
+  EXPECT_NEAR(d.cover[1], 128, 1);  // 2 of 4 foreground
+  EXPECT_EQ(d.ink[2], 0);
+  EXPECT_EQ(d.cover[2], 0);
+  EXPECT_EQ(downsampleLayout(img, 0, 5).width, 0);
+}
+
+TEST(Encode, RejectsOutputSizesOutOfRange) {
+  const LayoutImage img = sampleLayout();
+  for (auto [w, h] : {std::pair{0, 64}, {64, 0}, {-3, 64}, {16385, 64}, {64, 16385}}) {
+    auto png = encodePng(img, opts(w, h));
+    ASSERT_FALSE(png.ok());
+    EXPECT_EQ(png.error().code, ErrorCode::kInvalidParameter);
+    auto gray = encodeGray(img, opts(w, h));
+    ASSERT_FALSE(gray.ok());
+    EXPECT_EQ(gray.error().code, ErrorCode::kInvalidParameter);
+    auto svg = encodeSvg(img, opts(w, h));
+    ASSERT_FALSE(svg.ok());
+    EXPECT_EQ(svg.error().code, ErrorCode::kInvalidParameter);
+  }
+  EXPECT_TRUE(encodeSvg(img, opts(16384, 16384)).ok());
+  LayoutImage empty;
+  EXPECT_EQ(encodePng(empty, opts(64, 64)).error().code, ErrorCode::kInvalidParameter);
+}
+
+TEST(Encode, BilevelPngIsOneBitAtRequestedSize) {
+  const LayoutImage img = sampleLayout();
+  for (const auto& s : kSizes) {
+    auto png = encodePng(img, opts(s[0], s[1]));
+    ASSERT_TRUE(png.ok());
+    const PngHeader h = pngHeader(*png);
+    EXPECT_EQ(h.width, s[0]);
+    EXPECT_EQ(h.height, s[1]);
+    EXPECT_EQ(h.bit_depth, 1);
+    EXPECT_EQ(h.colour_type, 0);  // greyscale
+    const cv::Mat m = decode(*png);
+    ASSERT_FALSE(m.empty());
+    EXPECT_EQ(m.cols, s[0]);
+    EXPECT_EQ(m.rows, s[1]);
+    EXPECT_EQ(m.channels(), 1);
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x) {
+        const uint8_t v = m.at<uint8_t>(y, x);
+        ASSERT_TRUE(v == 0 || v == 255);
+      }
+  }
+  const cv::Mat m = decode(*encodePng(img, opts(256, 256)));
+  cv::imwrite((test::outputDir("realise") / "sample_bilevel_256.png").string(), m);
+  // 800x600 -> 256x192 at y = 32; the body centre (disk centre at 300,300 -> 96,128) is black.
+  EXPECT_EQ(m.at<uint8_t>(128, 96), 0);
+  EXPECT_EQ(m.at<uint8_t>(5, 5), 255);
+}
+
+TEST(Encode, GrayPngIsEightBitAntiAliased) {
+  const LayoutImage img = sampleLayout();
+  for (const auto& s : kSizes) {
+    auto png = encodeGray(img, opts(s[0], s[1]));
+    ASSERT_TRUE(png.ok());
+    const PngHeader h = pngHeader(*png);
+    EXPECT_EQ(h.width, s[0]);
+    EXPECT_EQ(h.height, s[1]);
+    EXPECT_EQ(h.bit_depth, 8);
+    EXPECT_EQ(h.colour_type, 0);
+    const cv::Mat m = decode(*png);
+    ASSERT_EQ(m.type(), CV_8UC1);
+    EXPECT_EQ(m.cols, s[0]);
+    EXPECT_EQ(m.rows, s[1]);
+  }
+  const cv::Mat m = decode(*encodeGray(img, opts(256, 256)));
+  cv::imwrite((test::outputDir("realise") / "sample_gray_256.png").string(), m);
+  int intermediate = 0;
+  for (int y = 0; y < m.rows; ++y)
+    for (int x = 0; x < m.cols; ++x) intermediate += m.at<uint8_t>(y, x) > 0 && m.at<uint8_t>(y, x) < 255;
+  EXPECT_GT(intermediate, 50) << "edges are anti-aliased";
+  EXPECT_EQ(m.at<uint8_t>(128, 96), 0);
+}
+
+TEST(Encode, TransparentBackgroundHasZeroAlphaOutsideTheModel) {
+  const LayoutImage img = sampleLayout();
+  for (bool gray : {false, true}) {
+    auto png = gray ? encodeGray(img, opts(256, 256, Background::kTransparent))
+                    : encodePng(img, opts(256, 256, Background::kTransparent));
+    ASSERT_TRUE(png.ok());
+    const cv::Mat m = decode(*png);
+    ASSERT_EQ(m.type(), CV_8UC4);
+    ASSERT_EQ(m.cols, 256);
+    ASSERT_EQ(m.rows, 256);
+    // Model footprint in the output: x in [32, 224), y in [32 + 48, 32 + 144) for the body.
+    for (int y = 0; y < 256; ++y)
+      for (int x = 0; x < 256; ++x) {
+        const bool outside = y < 32 + 36 || y >= 32 + 156 || x < 28 || x >= 228;
+        if (outside) {
+          ASSERT_EQ(m.at<cv::Vec4b>(y, x)[3], 0) << x << "," << y;
+        }
+      }
+    const cv::Vec4b centre = m.at<cv::Vec4b>(128, 96);
+    EXPECT_EQ(centre[3], 255);
+    EXPECT_EQ(centre[0], 0);
+    const cv::Vec4b panel = m.at<cv::Vec4b>(32 + 80, 180);  // white panel, layout (562, 250)
+    EXPECT_EQ(panel[3], 255);
+    EXPECT_EQ(panel[0], 255);
+    if (!gray) {
+      for (int y = 0; y < 256; ++y)
+        for (int x = 0; x < 256; ++x) {
+          const cv::Vec4b v = m.at<cv::Vec4b>(y, x);
+          ASSERT_TRUE(v[3] == 0 || v[3] == 255);
+          ASSERT_TRUE(v[0] == 0 || v[0] == 255);
+        }
+    }
+  }
+}
+
+TEST(Encode, InvertSwapsInkButNotBackground) {
+  const LayoutImage img = sampleLayout();
+  for (bool gray : {false, true}) {
+    auto normal = gray ? encodeGray(img, opts(256, 256)) : encodePng(img, opts(256, 256));
+    auto inverted = gray ? encodeGray(img, opts(256, 256, Background::kWhite, true))
+                         : encodePng(img, opts(256, 256, Background::kWhite, true));
+    ASSERT_TRUE(normal.ok() && inverted.ok());
+    const cv::Mat a = decode(*normal), b = decode(*inverted);
+    EXPECT_EQ(a.at<uint8_t>(128, 96), 0);
+    EXPECT_EQ(b.at<uint8_t>(128, 96), 255);
+    EXPECT_EQ(a.at<uint8_t>(32 + 80, 180), 255);
+    EXPECT_EQ(b.at<uint8_t>(32 + 80, 180), 0);
+    EXPECT_EQ(a.at<uint8_t>(5, 5), 255);
+    EXPECT_EQ(b.at<uint8_t>(5, 5), 255);
+  }
+  auto t = encodePng(img, opts(256, 256, Background::kTransparent, true));
+  ASSERT_TRUE(t.ok());
+  const cv::Mat m = decode(*t);
+  EXPECT_EQ(m.at<cv::Vec4b>(128, 96)[0], 255);
+  EXPECT_EQ(m.at<cv::Vec4b>(128, 96)[3], 255);
+  EXPECT_EQ(m.at<cv::Vec4b>(5, 5)[3], 0);
+}
+
+void expectBboxMatches(const Bbox& svg, const Bbox& layout, const LayoutImage& img, int w, int h) {
+  const FitRect f = fitLayout(img.width, img.height, w, h);
+  const double sx = static_cast<double>(f.width) / img.width, sy = static_cast<double>(f.height) / img.height;
+  // 2% of the box, but never below the 0.01 rounding of the coordinates (1-px boxes).
+  const double tx = std::max(0.02 * w, 0.05), ty = std::max(0.02 * h, 0.05);
+  EXPECT_NEAR(svg.x0, f.x + layout.x0 * sx, tx);
+  EXPECT_NEAR(svg.x1, f.x + layout.x1 * sx, tx);
+  EXPECT_NEAR(svg.y0, f.y + layout.y0 * sy, ty);
+  EXPECT_NEAR(svg.y1, f.y + layout.y1 * sy, ty);
+}
+
+TEST(Encode, SvgHasRequestedBoxAndPathMatchingInk) {
+  const LayoutImage img = sampleLayout();
+  const Bbox ink = pixelBbox(img, kPixBlack);
+  for (const auto& s : kSizes) {
+    SvgStats stats;
+    auto svg = encodeSvg(img, opts(s[0], s[1]), &stats);
+    ASSERT_TRUE(svg.ok());
+    const ParsedSvg p = parseSvg(*svg);
+    EXPECT_EQ(p.width, s[0]);
+    EXPECT_EQ(p.height, s[1]);
+    EXPECT_EQ(p.view_box, "0 0 " + std::to_string(s[0]) + " " + std::to_string(s[1]));
+    EXPECT_TRUE(p.has_rect);
+    ASSERT_EQ(p.fills.size(), 1u);
+    EXPECT_EQ(p.fills[0], "");
+    EXPECT_GE(p.subpaths, 3u) << "outer body, halo ring hole, disk, panel, bar";
+    EXPECT_EQ(stats.paths, p.subpaths);
+    EXPECT_GT(stats.anchors, 8u);
+    expectBboxMatches(p.bboxes[0], ink, img, s[0], s[1]);
+  }
+  test::writeFileBytes(test::outputDir("realise") / "sample_256.svg",
+                       [&] {
+                         auto svg = *encodeSvg(img, opts(256, 256));
+                         return std::vector<uint8_t>(svg.begin(), svg.end());
+                       }());
+}
+
+TEST(Encode, SvgInvertTracesWhiteAndTransparentAddsSilhouette) {
+  const LayoutImage img = sampleLayout();
+  auto inv = encodeSvg(img, opts(512, 512, Background::kWhite, true));
+  ASSERT_TRUE(inv.ok());
+  const ParsedSvg pi = parseSvg(*inv);
+  ASSERT_EQ(pi.bboxes.size(), 1u);
+  expectBboxMatches(pi.bboxes[0], pixelBbox(img, kPixWhite), img, 512, 512);
+
+  auto tr = encodeSvg(img, opts(512, 512, Background::kTransparent));
+  ASSERT_TRUE(tr.ok());
+  const ParsedSvg pt = parseSvg(*tr);
+  EXPECT_FALSE(pt.has_rect);
+  ASSERT_EQ(pt.fills.size(), 2u);
+  EXPECT_EQ(pt.fills[0], "#fff");
+  EXPECT_EQ(pt.fills[1], "");
+  Bbox fg;
+  for (uint8_t v : {kPixBlack, kPixWhite}) {
+    const Bbox b = pixelBbox(img, v);
+    fg.extend(b.x0, b.y0);
+    fg.extend(b.x1, b.y1);
+  }
+  expectBboxMatches(pt.bboxes[0], fg, img, 512, 512);
+  expectBboxMatches(pt.bboxes[1], pixelBbox(img, kPixBlack), img, 512, 512);
+}
+
+TEST(Encode, SvgDropsSpecksBelowTurdsize) {
+  EXPECT_EQ(potraceParams(5, 1).turdsize, 6);
+  EXPECT_EQ(potraceParams(35, 1).turdsize, 306);
+  EXPECT_DOUBLE_EQ(potraceParams(5, 1).opttolerance, 0.2);
+  EXPECT_DOUBLE_EQ(potraceParams(5, 0.04).opttolerance, 1.25);
+  LayoutImage img;
+  img.width = img.height = 100;
+  img.pixels.assign(100 * 100, kPixWhite);
+  auto set = [&](int x0, int y0, int x1, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) img.pixels[y * 100 + x] = kPixBlack;
+  };
+  set(10, 10, 12, 12);  // 4 px speck
+  set(40, 40, 70, 70);  // 30 x 30 square
+  SvgStats stats;
+  EncodeOptions o = opts(100, 100);
+  ASSERT_TRUE(encodeSvg(img, o, &stats).ok());
+  EXPECT_EQ(stats.paths, 1u);
+  o.width_px = 1;  // turdsize 2: the speck survives
+  ASSERT_TRUE(encodeSvg(img, o, &stats).ok());
+  EXPECT_EQ(stats.paths, 2u);
+  // An all-white layout has no black path at all.
+  img.pixels.assign(100 * 100, kPixWhite);
+  auto svg = encodeSvg(img, opts(100, 100), &stats);
+  ASSERT_TRUE(svg.ok());
+  EXPECT_EQ(stats.paths, 0u);
+  EXPECT_EQ(svg->find("<path"), std::string::npos);
+}
+
+TEST(Encode, SampleSizesPerFormat) {
+  const LayoutImage img = sampleLayout();
+  for (int s : {64, 256, 1024}) {
+    SvgStats stats;
+    const size_t png = encodePng(img, opts(s, s))->size();
+    const size_t gray = encodeGray(img, opts(s, s))->size();
+    const size_t svg = encodeSvg(img, opts(s, s), &stats)->size();
+    const size_t png_t = encodePng(img, opts(s, s, Background::kTransparent))->size();
+    const size_t gray_t = encodeGray(img, opts(s, s, Background::kTransparent))->size();
+    std::cout << "[ sizes    ] " << s << "px: png " << png << " B, gray " << gray << " B, svg " << svg
+              << " B (" << stats.anchors << " anchors), transparent png " << png_t << " B, gray "
+              << gray_t << " B\n";
+    EXPECT_LT(png, gray + 1) << "bilevel is never larger than grey";
+  }
+}
+
+}  // namespace
+}  // namespace bwthumb::engine

@@ -1,0 +1,396 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Layout realisation (§6.2) and feature-line tracing (§6.1) on hand-built patch graphs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <opencv2/imgcodecs.hpp>
+
+#include "bwthumb/realise.h"
+#include "test_paths.h"
+
+namespace bwthumb::engine {
+namespace {
+
+// A patch graph from a label function; D(P) is measured by brute force (tiny images only) unless
+// overridden by the caller afterwards.
+PatchGraph makeGraph(int w, int h, int patches, const std::function<int32_t(int, int)>& label) {
+  PatchGraph g;
+  g.width = w;
+  g.height = h;
+  g.labels.resize(static_cast<size_t>(w) * h);
+  g.patches.resize(patches);
+  for (auto& p : g.patches) p.bbox = {w, h, -1, -1};
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const int32_t l = label(x, y);
+      g.labels[static_cast<size_t>(y) * w + x] = l;
+      if (l < 0) continue;
+      Patch& p = g.patches[l];
+      ++p.pixels;
+      ++g.foreground_px;
+      p.bbox = {std::min(p.bbox[0], x), std::min(p.bbox[1], y), std::max(p.bbox[2], x),
+                std::max(p.bbox[3], y)};
+    }
+  }
+  for (auto& p : g.patches) p.max_dt_px = 1000;  // wide unless a test says otherwise
+  return g;
+}
+
+Labels makeLabels(const PatchGraph& g, std::vector<uint8_t> colours, std::vector<uint8_t> halos) {
+  Labels l;
+  l.color = std::move(colours);
+  l.halo = std::move(halos);
+  EXPECT_EQ(l.color.size(), g.patches.size());
+  EXPECT_EQ(l.halo.size(), g.boundaries.size());
+  return l;
+}
+
+uint8_t at(const LayoutImage& img, int x, int y) {
+  return img.pixels[static_cast<size_t>(y) * img.width + x];
+}
+
+// Writes the layout for eyeballing: black, white, background as light grey.
+void dump(const LayoutImage& img, const std::string& name) {
+  cv::Mat m(img.height, img.width, CV_8U);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      const uint8_t v = at(img, x, y);
+      m.at<uint8_t>(y, x) = v == kPixBlack ? 0 : (v == kPixWhite ? 255 : 200);
+    }
+  cv::imwrite((test::outputDir("realise") / (name + ".png")).string(), m);
+}
+
+// Two black patches side by side (front left, back right) inside a background margin.
+PatchGraph sideBySide() {
+  PatchGraph g = makeGraph(200, 100, 2, [](int x, int y) -> int32_t {
+    if (x < 10 || x >= 190 || y < 10 || y >= 90) return kBackground;
+    return x < 100 ? 0 : 1;
+  });
+  g.boundaries.push_back(Boundary{0, 1, 80, 0.5, 0.3});
+  return g;
+}
+
+class RealiseHaloWidth : public ::testing::TestWithParam<double> {};
+
+TEST_P(RealiseHaloWidth, BandAcrossStraightBoundaryIsWidthWideOnBackPatchInOppositeColour) {
+  const double width = GetParam();
+  PatchGraph g = sideBySide();
+  LayoutImage img = realiseLayout(g, makeLabels(g, {kBlack, kBlack}, {1}), {}, width);
+  EXPECT_EQ(img.halos_drawn, 1u);
+  EXPECT_EQ(img.lines_drawn, 0u);
+  for (int y = 10 + 15; y < 90 - 15; ++y) {  // away from the band's rounded ends
+    int band = 0, first = -1;
+    for (int x = 0; x < img.width; ++x) {
+      const uint8_t v = at(img, x, y);
+      if (x < 10 || x >= 190) {
+        ASSERT_EQ(v, kPixBackground);
+      } else if (x < 100) {
+        ASSERT_EQ(v, kPixBlack) << "front patch must not be touched at x=" << x;
+      } else if (v == kPixWhite) {
+        if (first < 0) first = x;
+        ++band;
+      }
+    }
+    EXPECT_EQ(first, 100) << "band starts at the boundary";
+    EXPECT_NEAR(band, width, 1.0) << "row " << y;
+    EXPECT_EQ(band, static_cast<int>(std::floor(width))) << "row " << y;
+  }
+  if (width == 5.0) dump(img, "halo_straight_w5");
+}
+
+INSTANTIATE_TEST_SUITE_P(Widths, RealiseHaloWidth, ::testing::Values(5.0, 8.0, 12.5, 35.0));
+
+TEST(Realise, HaloDisabledDrawsNoBand) {
+  PatchGraph g = sideBySide();
+  LayoutImage img = realiseLayout(g, makeLabels(g, {kBlack, kBlack}, {0}), {}, 5.0);
+  EXPECT_EQ(img.halos_drawn, 0u);
+  for (int y = 10; y < 90; ++y)
+    for (int x = 10; x < 190; ++x) ASSERT_EQ(at(img, x, y), kPixBlack);
+}
+
+TEST(Realise, ColoursPatchesAndKeepsBackground) {
+  PatchGraph g = sideBySide();
+  LayoutImage img = realiseLayout(g, makeLabels(g, {kWhite, kBlack}, {0}), {}, 5.0);
+  EXPECT_EQ(at(img, 0, 0), kPixBackground);
+  EXPECT_EQ(at(img, 50, 50), kPixWhite);
+  EXPECT_EQ(at(img, 150, 50), kPixBlack);
+}
+
+TEST(Realise, HaloOnWhiteBackPatchIsBlack) {
+  PatchGraph g = sideBySide();
+  LayoutImage img = realiseLayout(g, makeLabels(g, {kBlack, kWhite}, {1}), {}, 5.0);
+  EXPECT_EQ(at(img, 100, 50), kPixBlack);
+  EXPECT_EQ(at(img, 104, 50), kPixBlack);
+  EXPECT_EQ(at(img, 105, 50), kPixWhite);
+  EXPECT_EQ(at(img, 99, 50), kPixBlack);
+}
+
+// A disk (front, patch 1) over a rectangle (back, patch 0): the halo is
+// exactly the back pixels within Width of a front pixel that touches the back patch.
+TEST(Realise, HaloAroundDiskMatchesBruteForceAndStaysOnBackPatch) {
+  const int w = 160, h = 120;
+  const double width = 7.0;
+  PatchGraph g = makeGraph(w, h, 2, [](int x, int y) -> int32_t {
+    if (x < 8 || x >= 152 || y < 8 || y >= 112) return kBackground;
+    const double dx = x + 0.5 - 60, dy = y + 0.5 - 60;
+    return dx * dx + dy * dy <= 30 * 30 ? 1 : 0;
+  });
+  g.boundaries.push_back(Boundary{1, 0, 188, 0.5, 0.2});
+  LayoutImage img = realiseLayout(g, makeLabels(g, {kBlack, kBlack}, {1}), {}, width);
+  dump(img, "halo_disk_w7");
+  std::vector<std::pair<int, int>> sources;
+  auto label = [&](int x, int y) {
+    if (x < 0 || y < 0 || x >= w || y >= h) return kBackground;
+    return g.labels[static_cast<size_t>(y) * w + x];
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (label(x, y) == 1 && (label(x - 1, y) == 0 || label(x + 1, y) == 0 ||
+                               label(x, y - 1) == 0 || label(x, y + 1) == 0))
+        sources.emplace_back(x, y);
+  ASSERT_FALSE(sources.empty());
+  int band = 0;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int32_t l = label(x, y);
+      bool within = false;
+      for (const auto& [sx, sy] : sources)
+        within = within || (sx - x) * (sx - x) + (sy - y) * (sy - y) <= width * width;
+      const uint8_t expected = l == kBackground ? kPixBackground
+                               : (l == 0 && within) ? kPixWhite
+                                                    : kPixBlack;
+      ASSERT_EQ(at(img, x, y), expected) << x << "," << y;
+      band += expected == kPixWhite;
+    }
+  EXPECT_GT(band, 1000);
+}
+
+TEST(Realise, HaloClippedByBackgroundAndOtherPatches) {
+  // Back patch 1 is a thin strip (3 px) next to the front: the band cannot spill onto the
+  // background or onto patch 2 beyond it.
+  PatchGraph g = makeGraph(60, 40, 3, [](int x, int y) -> int32_t {
+    if (y < 5 || y >= 35) return kBackground;
+    if (x < 20) return 0;
+    if (x < 23) return 1;
+    if (x < 50) return 2;
+    return kBackground;
+  });
+  g.boundaries.push_back(Boundary{0, 1, 30, 0.5, 0.2});
+  g.boundaries.push_back(Boundary{1, 2, 30, 0.5, 0.2});
+  LayoutImage img = realiseLayout(g, makeLabels(g, {kBlack, kBlack, kWhite}, {1, 0}), {}, 5.0);
+  for (int y = 5; y < 35; ++y) {
+    for (int x = 20; x < 23; ++x) EXPECT_EQ(at(img, x, y), kPixWhite);
+    for (int x = 23; x < 50; ++x) EXPECT_EQ(at(img, x, y), kPixWhite);  // patch 2 is white anyway
+    EXPECT_EQ(at(img, 10, y), kPixBlack);
+  }
+  EXPECT_EQ(at(img, 21, 4), kPixBackground);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Feature lines (§6.1).
+
+// One big patch 0 (component 0) at constant depth 5, plus a thin strip patch 1 (component 1).
+struct FlatScene {
+  PatchGraph graph;
+  RenderBuffers buffers;
+};
+
+FlatScene flatScene() {
+  FlatScene s;
+  const int w = 320, h = 240;
+  s.graph = makeGraph(w, h, 2, [](int x, int y) -> int32_t {
+    if (x < 10 || x >= 310 || y < 10 || y >= 230) return kBackground;
+    if (y >= 200 && y < 208) return 1;  // an 8-px strip
+    return 0;
+  });
+  s.graph.patches[0].max_dt_px = 80;
+  s.graph.patches[1].max_dt_px = 4;
+  s.graph.patches[1].component = 1;
+  s.graph.boundaries.push_back(Boundary{1, 0, 300, 0.1, 0.1});
+  RenderBuffers& b = s.buffers;
+  b.width = w;
+  b.height = h;
+  const size_t n = static_cast<size_t>(w) * h;
+  b.triangle.assign(n, kNoHit);
+  b.component.assign(n, kNoHit);
+  b.depth.assign(n, std::numeric_limits<float>::infinity());
+  b.normal.assign(n, Vec3f{});
+  for (size_t i = 0; i < n; ++i) {
+    const int32_t l = s.graph.labels[i];
+    if (l == kBackground) continue;
+    b.triangle[i] = 0;
+    b.component[i] = static_cast<uint32_t>(l);
+    b.depth[i] = 5.0f;
+    ++b.hit_pixels;
+  }
+  return s;
+}
+
+ProjectionInfo flatProjection() { return ProjectionInfo{true, 0.002}; }
+
+ProjectedEdge edge(double x0, double y0, double x1, double y1, uint32_t component = 0,
+                   double depth = 5.0) {
+  return ProjectedEdge{x0, y0, x1, y1, depth, depth, component};
+}
+
+TEST(FeatureLines, LongLineInWidePatchIsKeptWithTracedLength) {
+  FlatScene s = flatScene();
+  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5)}, flatProjection(), s.buffers,
+                                          s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].patch, 0u);
+  EXPECT_EQ(lines[0].pixels.size(), 201u);
+  EXPECT_NEAR(lines[0].length_px, 200.0, 1e-9);
+  EXPECT_TRUE(lines[0].kept);
+}
+
+TEST(FeatureLines, DiagonalStepsCountAsSqrtTwo) {
+  FlatScene s = flatScene();
+  auto lines = traceProjectedFeatureLines({edge(50.5, 30.5, 150.5, 130.5)}, flatProjection(), s.buffers,
+                                          s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].pixels.size(), 101u);
+  EXPECT_NEAR(lines[0].length_px, 100.0 * std::sqrt(2.0), 1e-9);
+}
+
+TEST(FeatureLines, ShortLineIsDropped) {
+  FlatScene s = flatScene();
+  // 40 px < W_F * Width = 50.
+  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 80.5, 100.5)}, flatProjection(), s.buffers,
+                                          s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_NEAR(lines[0].length_px, 40.0, 1e-9);
+  EXPECT_FALSE(lines[0].kept);
+  // The same line is salient at a smaller Width.
+  lines = traceProjectedFeatureLines({edge(40.5, 100.5, 80.5, 100.5)}, flatProjection(), s.buffers,
+                                     s.graph, 3.0, {});
+  EXPECT_TRUE(lines[0].kept);
+}
+
+TEST(FeatureLines, LongLineInNarrowPatchIsDropped) {
+  FlatScene s = flatScene();
+  auto lines = traceProjectedFeatureLines({edge(20.5, 203.5, 300.5, 203.5, 1)}, flatProjection(),
+                                          s.buffers, s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].patch, 1u);
+  EXPECT_GT(lines[0].length_px, 250.0);
+  EXPECT_FALSE(lines[0].kept) << "D(P_L) = 4 is not above Width = 5";
+  lines = traceProjectedFeatureLines({edge(20.5, 203.5, 300.5, 203.5, 1)}, flatProjection(), s.buffers,
+                                     s.graph, 3.5, {});
+  EXPECT_TRUE(lines[0].kept) << "D(P_L) = 4 > Width = 3.5 and 279 > 35";
+}
+
+TEST(FeatureLines, OccludedOrForeignEdgesProduceNoPixels) {
+  FlatScene s = flatScene();
+  // Behind the surface (depth 6 vs 5; tolerance 3 px * 0.002 * 6 = 0.036).
+  EXPECT_TRUE(traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5, 0, 6.0)}, flatProjection(),
+                                         s.buffers, s.graph, 5.0, {})
+                  .empty());
+  // Within the tolerance: visible.
+  EXPECT_EQ(traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5, 0, 5.02)}, flatProjection(),
+                                       s.buffers, s.graph, 5.0, {})
+                .size(),
+            1u);
+  // An edge of component 1 over pixels of component 0.
+  EXPECT_TRUE(traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5, 1)}, flatProjection(),
+                                         s.buffers, s.graph, 5.0, {})
+                  .empty());
+  // Off-image and non-finite edges are ignored.
+  EXPECT_TRUE(traceProjectedFeatureLines({edge(-500, -10, 900, -10), edge(NAN, 1, 2, 3)}, flatProjection(),
+                                         s.buffers, s.graph, 5.0, {})
+                  .empty());
+}
+
+TEST(FeatureLines, DepthIsInterpolatedPerspectiveCorrectly) {
+  // Surface tilted in depth: buffer depth along x follows a plane seen in perspective, for which
+  // 1/depth is affine in x. A line on that plane must be visible along its whole length.
+  FlatScene s = flatScene();
+  const double d0 = 4.0, d1 = 6.0, xa = 10, xb = 310;
+  for (int y = 0; y < s.buffers.height; ++y)
+    for (int x = 0; x < s.buffers.width; ++x) {
+      const size_t i = static_cast<size_t>(y) * s.buffers.width + x;
+      if (!s.buffers.hit(i)) continue;
+      const double t = (x + 0.5 - xa) / (xb - xa);
+      s.buffers.depth[i] = static_cast<float>(1.0 / ((1 - t) / d0 + t / d1));
+    }
+  auto plane = [&](double x) {
+    const double t = (x - xa) / (xb - xa);
+    return 1.0 / ((1 - t) / d0 + t / d1);
+  };
+  ProjectedEdge e = edge(xa + 0.5, 100.5, xb - 0.5, 100.5);
+  e.depth0 = plane(xa + 0.5);
+  e.depth1 = plane(xb - 0.5);
+  // Linear interpolation would be off by up to ~0.2 in the middle; allow 0.05 px (0.0005).
+  FeatureLineOptions tight;
+  tight.depth_tolerance_px = 0.05;
+  auto lines = traceProjectedFeatureLines({e}, flatProjection(), s.buffers, s.graph, 5.0, tight);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].pixels.size(), 298u) << "all but the pixel next to each side";
+}
+
+TEST(FeatureLines, LinesOnPatchBoundariesAndSilhouetteAreNotFeatureLines) {
+  FlatScene s = flatScene();
+  // Along the top silhouette (row 10 is the first foreground row) and along the strip boundary
+  // (rows 199/200): within one pixel of another label, so dropped (D-realise-1).
+  auto lines = traceProjectedFeatureLines(
+      {edge(20.5, 10.2, 300.5, 10.2), edge(20.5, 199.5, 300.5, 199.5), edge(20.5, 200.5, 300.5, 200.5, 1)},
+      flatProjection(), s.buffers, s.graph, 5.0, {});
+  EXPECT_TRUE(lines.empty());
+  // Two pixels inside the silhouette it is a feature line again.
+  lines = traceProjectedFeatureLines({edge(20.5, 12.5, 300.5, 12.5)}, flatProjection(), s.buffers,
+                                     s.graph, 5.0, {});
+  EXPECT_EQ(lines.size(), 1u);
+}
+
+TEST(FeatureLines, JunctionTracesAsOneLineAndGapsSplitLines) {
+  FlatScene s = flatScene();
+  // A "Y" of three edges meeting at (150.5, 100.5) plus a separate segment.
+  auto lines = traceProjectedFeatureLines({edge(150.5, 100.5, 150.5, 30.5), edge(150.5, 100.5, 90.5, 160.5),
+                                           edge(150.5, 100.5, 210.5, 160.5), edge(250.5, 30.5, 250.5, 190.5)},
+                                          flatProjection(), s.buffers, s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_NEAR(lines[0].length_px, 70 + 2 * 60 * std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(lines[1].length_px, 160, 1e-9);
+}
+
+TEST(Realise, KeptFeatureLineIsWidthWideInOppositeColourInsideItsPatch) {
+  FlatScene s = flatScene();
+  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5), edge(40.5, 60.5, 70.5, 60.5),
+                                           edge(20.5, 203.5, 300.5, 203.5, 1)},
+                                          flatProjection(), s.buffers, s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 3u);
+  Labels labels = makeLabels(s.graph, {kWhite, kBlack}, {0});
+  LayoutImage img = realiseLayout(s.graph, labels, lines, 5.0);
+  dump(img, "feature_lines_w5");
+  EXPECT_EQ(img.lines_drawn, 1u);
+  for (int x = 45; x < 235; ++x) {
+    int band = 0;
+    for (int y = 10; y < 200; ++y) band += at(img, x, y) == kPixBlack;
+    ASSERT_EQ(band, 5) << "x=" << x;
+    EXPECT_EQ(at(img, x, 98), kPixBlack);
+    EXPECT_EQ(at(img, x, 102), kPixBlack);
+    EXPECT_EQ(at(img, x, 97), kPixWhite);
+    EXPECT_EQ(at(img, x, 60), kPixWhite) << "the short line is not drawn";
+  }
+  // The narrow strip keeps its colour (its line was dropped).
+  for (int x = 20; x < 300; ++x) EXPECT_EQ(at(img, x, 203), kPixBlack);
+}
+
+TEST(Realise, FeatureLineIsClippedToItsPatch) {
+  FlatScene s = flatScene();
+  // A line 3 px above the strip: its band (radius 2.5) stays in patch 0.
+  auto lines = traceProjectedFeatureLines({edge(40.5, 197.5, 240.5, 197.5)}, flatProjection(), s.buffers,
+                                          s.graph, 5.0, {});
+  ASSERT_EQ(lines.size(), 1u);
+  ASSERT_TRUE(lines[0].kept);
+  LayoutImage img = realiseLayout(s.graph, makeLabels(s.graph, {kBlack, kBlack}, {0}), lines, 5.0);
+  for (int x = 45; x < 235; ++x) {
+    EXPECT_EQ(at(img, x, 195), kPixWhite);
+    EXPECT_EQ(at(img, x, 199), kPixWhite);
+    EXPECT_EQ(at(img, x, 200), kPixBlack) << "strip untouched";
+  }
+}
+
+}  // namespace
+}  // namespace bwthumb::engine
