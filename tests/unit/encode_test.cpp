@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <regex>
 
 #include "bwthumb/encode.h"
@@ -88,6 +89,7 @@ struct ParsedSvg {
   bool has_rect = false;
   std::vector<std::string> fills;  // per path: fill attribute ("" when absent = black)
   std::vector<Bbox> bboxes;        // per path: over anchors and control points
+  std::vector<std::vector<std::vector<cv::Point2d>>> polygons;  // per path: flattened subpaths
   size_t subpaths = 0;
 };
 
@@ -105,6 +107,7 @@ ParsedSvg parseSvg(const std::string& svg) {
     p.fills.push_back((*it)[2]);
     const std::string d = (*it)[3];
     Bbox b;
+    std::vector<std::vector<cv::Point2d>> polys;
     const char* s = d.c_str();
     char cmd = 0;
     double cx = 0, cy = 0, sx = 0, sy = 0;
@@ -126,21 +129,32 @@ ParsedSvg parseSvg(const std::string& svg) {
           cx = sx;
           cy = sy;
         }
-        if (cmd == 'M') ++p.subpaths;
+        if (cmd == 'M') {
+          ++p.subpaths;
+          polys.emplace_back();
+        }
         continue;
       }
       if (cmd == 'M') {
         cx = sx = number();
         cy = sy = number();
         b.extend(cx, cy);
+        polys.back().emplace_back(cx, cy);
       } else if (cmd == 'l') {
         cx += number();
         cy += number();
         b.extend(cx, cy);
+        polys.back().emplace_back(cx, cy);
       } else if (cmd == 'c') {
         double pts[6];
         for (double& v : pts) v = number();
         for (int k = 0; k < 3; ++k) b.extend(cx + pts[2 * k], cy + pts[2 * k + 1]);
+        for (int k = 1; k <= 16; ++k) {  // flatten the cubic
+          const double t = k / 16.0, u = 1 - t;
+          const double bx = 3 * u * u * t * pts[0] + 3 * u * t * t * pts[2] + t * t * t * pts[4];
+          const double by = 3 * u * u * t * pts[1] + 3 * u * t * t * pts[3] + t * t * t * pts[5];
+          polys.back().emplace_back(cx + bx, cy + by);
+        }
         cx += pts[4];
         cy += pts[5];
       } else {
@@ -149,8 +163,29 @@ ParsedSvg parseSvg(const std::string& svg) {
       }
     }
     p.bboxes.push_back(b);
+    p.polygons.push_back(std::move(polys));
   }
   return p;
+}
+
+// Rasterises path `index` of a parsed SVG (even-odd, as cv::fillPoly fills) into 255-on-0: drawn
+// 4x supersampled, area-averaged and thresholded at half coverage like the bilevel PNG.
+cv::Mat rasterisePath(const ParsedSvg& p, size_t index) {
+  constexpr int kSuper = 4;
+  cv::Mat big(p.height * kSuper, p.width * kSuper, CV_8U, cv::Scalar(0));
+  std::vector<std::vector<cv::Point>> contours;
+  for (const auto& poly : p.polygons[index]) {
+    std::vector<cv::Point> c;
+    for (const auto& q : poly) {
+      c.emplace_back(cvRound((q.x * kSuper - 0.5) * 16), cvRound((q.y * kSuper - 0.5) * 16));
+    }
+    contours.push_back(std::move(c));
+  }
+  cv::fillPoly(big, contours, cv::Scalar(255), cv::LINE_8, 4);
+  cv::Mat small, out;
+  cv::resize(big, small, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
+  cv::threshold(small, out, 127, 255, cv::THRESH_BINARY);
+  return out;
 }
 
 const int kSizes[][2] = {{64, 64}, {256, 256}, {1024, 1024}, {100, 37}, {1, 1}, {37, 300}};
@@ -351,6 +386,31 @@ TEST(Encode, SvgHasRequestedBoxAndPathMatchingInk) {
                          auto svg = *encodeSvg(img, opts(256, 256));
                          return std::vector<uint8_t>(svg.begin(), svg.end());
                        }());
+}
+
+TEST(Encode, SvgRendersLikeTheBilevelPng) {
+  const LayoutImage img = sampleLayout();
+  for (int size : {256, 1024}) {
+    auto svg = encodeSvg(img, opts(size, size));
+    auto png = encodePng(img, opts(size, size));
+    ASSERT_TRUE(svg.ok() && png.ok());
+    const ParsedSvg p = parseSvg(*svg);
+    ASSERT_EQ(p.polygons.size(), 1u);
+    const cv::Mat drawn = rasterisePath(p, 0);
+    cv::Mat ink, inter, uni, diff;
+    cv::compare(decode(*png), cv::Scalar(0), ink, cv::CMP_EQ);
+    cv::bitwise_and(drawn, ink, inter);
+    cv::bitwise_or(drawn, ink, uni);
+    cv::bitwise_xor(drawn, ink, diff);
+    const double iou = static_cast<double>(cv::countNonZero(inter)) / cv::countNonZero(uni);
+    EXPECT_GT(iou, 0.97) << size;
+    if (size == 256) {
+      cv::Mat view;
+      cv::bitwise_not(drawn, view);
+      cv::imwrite((test::outputDir("realise") / "sample_svg_rendered_256.png").string(), view);
+      cv::imwrite((test::outputDir("realise") / "sample_svg_xor_256.png").string(), diff);
+    }
+  }
 }
 
 TEST(Encode, SvgInvertTracesWhiteAndTransparentAddsSilhouette) {
