@@ -35,13 +35,15 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
   return invert ? static_cast<uint8_t>(std::max(0, d.cover[i] - d.ink[i])) : d.ink[i];
 }
 
-// Encodes with every zlib strategy and keeps the smallest stream.
+// Encodes at zlib level 9 with each candidate strategy and keeps the smallest stream (D-encode-2).
+// HUFFMAN_ONLY is never tried (never smaller than RLE on our layouts); FIXED (static Huffman codes)
+// only wins on tiny images, where the dynamic-table overhead dominates, so it is tried only there.
 Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
-  static constexpr int kStrategies[] = {cv::IMWRITE_PNG_STRATEGY_DEFAULT, cv::IMWRITE_PNG_STRATEGY_FILTERED,
-                                        cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv::IMWRITE_PNG_STRATEGY_RLE,
-                                        cv::IMWRITE_PNG_STRATEGY_FIXED};
+  std::vector<int> strategies = {cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_DEFAULT,
+                                 cv::IMWRITE_PNG_STRATEGY_FILTERED};
+  if (image.total() <= 128 * 128) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FIXED);
   std::vector<uint8_t> best;
-  for (int strategy : kStrategies) {
+  for (int strategy : strategies) {
     std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 9, cv::IMWRITE_PNG_STRATEGY, strategy};
     if (bilevel) params.insert(params.end(), {cv::IMWRITE_PNG_BILEVEL, 1});
     std::vector<uint8_t> bytes;

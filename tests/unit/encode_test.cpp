@@ -293,6 +293,21 @@ TEST(Encode, GrayPngIsEightBitAntiAliased) {
   EXPECT_EQ(m.at<uint8_t>(128, 96), 0);
 }
 
+TEST(Encode, GrayPngIsTheSmallestOverZlibStrategies) {
+  const LayoutImage img = sampleLayout();
+  for (int size : {64, 256}) {
+    auto png = encodeGray(img, opts(size, size));
+    ASSERT_TRUE(png.ok());
+    const cv::Mat m = decode(*png);
+    for (int strategy : {cv::IMWRITE_PNG_STRATEGY_DEFAULT, cv::IMWRITE_PNG_STRATEGY_FILTERED,
+                         cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY}) {
+      std::vector<uint8_t> other;
+      ASSERT_TRUE(cv::imencode(".png", m, other, {cv::IMWRITE_PNG_COMPRESSION, 9, cv::IMWRITE_PNG_STRATEGY, strategy}));
+      EXPECT_LE(png->size(), other.size()) << "strategy " << strategy << " at " << size;
+    }
+  }
+}
+
 TEST(Encode, TransparentBackgroundHasZeroAlphaOutsideTheModel) {
   const LayoutImage img = sampleLayout();
   for (bool gray : {false, true}) {
