@@ -13,13 +13,22 @@
 namespace bwthumb::engine {
 
 struct CongruenceOptions {
-  // Relative OBB extent mismatch allowed before the shape test is even tried.
+  // Relative OBB extent mismatch allowed before the shape test is even tried: half-extent k of two
+  // components may differ by extent_tolerance * max(a_k, b_k, 0.05 * longest half-extent).
   double extent_tolerance = 0.05;
-  // Shape test: after aligning OBB frames (all 4 proper axis flips, plus the 4 mirrored ones),
-  // the RMS/maximum nearest-point distance, relative to the component's OBB diagonal, must be below
-  // this.
+  // Shape test (D-congruence-2): after aligning OBB frames by the 4 proper axis flips (and the
+  // axis permutations / in-plane rotations among near-equal extents, then ICP), the RMS
+  // point-to-surface distance, both directions, relative to the larger OBB diagonal, must be below
+  // shape_tolerance, and the maximum below 3 * shape_tolerance. Mirrored alignments (determinant
+  // -1) are never tried: reflective symmetry does not make parts congruent (§5.1, Fig. 12;
+  // D-congruence-1).
   double shape_tolerance = 0.02;
-  uint32_t max_sample_points = 256;   // points sampled per component for the shape test
+  uint32_t max_sample_points = 256;   // points sampled per component for the shape test (>= 8 used)
+  // Loose pre-filter (D-congruence-3): vertex and triangle counts may differ by this factor
+  // (tessellations of the same shape differ), surface areas by area_tolerance (relative).
+  double max_count_ratio = 2.0;
+  double area_tolerance = 0.1;
+  uint32_t icp_iterations = 8;        // refinement steps when no OBB alignment passes directly
 };
 
 // Undirected shape graph G_s of §5.1, stored as equivalence classes (congruence is treated as
@@ -29,10 +38,22 @@ struct ShapeGraph {
   std::vector<std::vector<uint32_t>> classes;          // components per class, sorted
   std::vector<std::array<uint32_t, 2>> edges;          // pairwise congruent components (i < j)
   uint64_t shape_tests = 0;                            // geometric tests performed (statistics)
+  uint64_t candidate_pairs = 0;   // pairs that passed the OBB/count pre-filter (statistics)
+  uint64_t instanced = 0;         // components joined by the reused-mesh rule (statistics)
 };
 
-ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& options,
-                                   const Deadline& deadline);
+// Congruence classes of the model's components (§5.1, following Yang et al. 2015):
+//  - components that are the same local component of the same glTF mesh, placed by transforms
+//    that differ by a rigid motion (no mirroring, no scaling), are congruent without a test; the
+//    class lists them as a chain of edges (D-congruence-4);
+//  - other components are compared by OBB extents, counts and area, then by the shape test above,
+//    against one representative per existing class (greedy leader clustering over components
+//    sorted by extent; D-congruence-3), so the number of shape tests grows with n times the number
+//    of classes of similar size, not with n^2.
+// Fails with kDeadlineExceeded when `deadline` expires (checked every few tests); a partial graph
+// is never returned. Deterministic (seeded sampling). Thread-safe (no shared state).
+Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceOptions& options,
+                                           const Deadline& deadline);
 
 // §6.1 calls an edge sharp when its two faces meet at an "acute dihedral angle (< 80°)". Read
 // literally (interior angle) that excludes right angles, the commonest feature of man-made shapes,
@@ -51,6 +72,9 @@ struct SharpEdge {
 
 // Sharp edges of every component: manifold edges (exactly two faces) meeting at a sharp angle.
 // Boundary and non-manifold edges are not sharp. Sorted by (component, v0, v1), v0 < v1.
+// An edge with a degenerate face (normal not computable) is not sharp; when the two faces traverse
+// the edge in the same direction (inconsistent winding) one normal is flipped before comparing.
+// Vertex indices are Model::vertices indices (the welded mesh). Thread-safe.
 std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions& options);
 
 }  // namespace bwthumb::engine

@@ -1,0 +1,748 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage 4: congruent components (§5.1, after Yang et al. 2015) and sharp edges (§6.1).
+// Decisions D5 and D-congruence-1..5 in docs/decisions.md.
+#include "bwthumb/shape_analysis.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <numeric>
+#include <tuple>
+#include <utility>
+
+namespace bwthumb::engine {
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Small linear algebra: row-major 3x3 rotations.
+
+struct Mat3 {
+  std::array<double, 9> m{1, 0, 0, 0, 1, 0, 0, 0, 1};
+  double operator()(int r, int c) const { return m[r * 3 + c]; }
+  double& operator()(int r, int c) { return m[r * 3 + c]; }
+  Vec3 operator*(const Vec3& v) const {
+    return {m[0] * v.x + m[1] * v.y + m[2] * v.z, m[3] * v.x + m[4] * v.y + m[5] * v.z,
+            m[6] * v.x + m[7] * v.y + m[8] * v.z};
+  }
+  Mat3 operator*(const Mat3& o) const {
+    Mat3 r;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        double s = 0;
+        for (int k = 0; k < 3; ++k) s += (*this)(i, k) * o(k, j);
+        r(i, j) = s;
+      }
+    return r;
+  }
+  Mat3 transposed() const {
+    Mat3 r;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) r(i, j) = (*this)(j, i);
+    return r;
+  }
+  Vec3 transposedTimes(const Vec3& v) const {
+    return {m[0] * v.x + m[3] * v.y + m[6] * v.z, m[1] * v.x + m[4] * v.y + m[7] * v.z,
+            m[2] * v.x + m[5] * v.y + m[8] * v.z};
+  }
+  double det() const {
+    return m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+           m[2] * (m[3] * m[7] - m[4] * m[6]);
+  }
+};
+
+// Rotation by `degrees` about local axis `axis` (0, 1, 2).
+Mat3 axisRotation(int axis, double degrees) {
+  const double a = degrees * std::numbers::pi / 180, c = std::cos(a), s = std::sin(a);
+  const int i = (axis + 1) % 3, j = (axis + 2) % 3;
+  Mat3 r;
+  r(i, i) = c;
+  r(i, j) = -s;
+  r(j, i) = s;
+  r(j, j) = c;
+  return r;
+}
+
+// Largest eigenvector of a symmetric 4x4 matrix by cyclic Jacobi rotations.
+std::array<double, 4> largestEigenvector4(std::array<std::array<double, 4>, 4> a) {
+  std::array<std::array<double, 4>, 4> v{};
+  for (int i = 0; i < 4; ++i) v[i][i] = 1;
+  for (int sweep = 0; sweep < 60; ++sweep) {
+    double off = 0;
+    for (int p = 0; p < 4; ++p)
+      for (int q = p + 1; q < 4; ++q) off += std::abs(a[p][q]);
+    if (off < 1e-300) break;
+    for (int p = 0; p < 3; ++p)
+      for (int q = p + 1; q < 4; ++q) {
+        if (std::abs(a[p][q]) < 1e-300) continue;
+        const double theta = (a[q][q] - a[p][p]) / (2 * a[p][q]);
+        const double t =
+            (theta >= 0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1));
+        const double c = 1 / std::sqrt(t * t + 1), s = t * c;
+        for (int k = 0; k < 4; ++k) {
+          const double akp = a[k][p], akq = a[k][q];
+          a[k][p] = c * akp - s * akq;
+          a[k][q] = s * akp + c * akq;
+        }
+        for (int k = 0; k < 4; ++k) {
+          const double apk = a[p][k], aqk = a[q][k];
+          a[p][k] = c * apk - s * aqk;
+          a[q][k] = s * apk + c * aqk;
+        }
+        for (int k = 0; k < 4; ++k) {
+          const double vkp = v[k][p], vkq = v[k][q];
+          v[k][p] = c * vkp - s * vkq;
+          v[k][q] = s * vkp + c * vkq;
+        }
+      }
+  }
+  int best = 0;
+  for (int i = 1; i < 4; ++i)
+    if (a[i][i] > a[best][best]) best = i;
+  return {v[0][best], v[1][best], v[2][best], v[3][best]};
+}
+
+// Proper rotation R and translation t minimising sum |R p_i + t - q_i|^2 (Horn's closed form by
+// unit quaternions, which never yields a reflection).
+void fitRigid(const std::vector<Vec3>& p, const std::vector<Vec3>& q, Mat3& rot, Vec3& trans) {
+  Vec3 pc, qc;
+  for (size_t i = 0; i < p.size(); ++i) {
+    pc += p[i];
+    qc += q[i];
+  }
+  pc = pc / static_cast<double>(p.size());
+  qc = qc / static_cast<double>(q.size());
+  double s[3][3] = {};
+  for (size_t i = 0; i < p.size(); ++i) {
+    const Vec3 a = p[i] - pc, b = q[i] - qc;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) s[r][c] += a[r] * b[c];
+  }
+  const double sxx = s[0][0], sxy = s[0][1], sxz = s[0][2], syx = s[1][0], syy = s[1][1],
+               syz = s[1][2], szx = s[2][0], szy = s[2][1], szz = s[2][2];
+  std::array<std::array<double, 4>, 4> n{{
+      {sxx + syy + szz, syz - szy, szx - sxz, sxy - syx},
+      {syz - szy, sxx - syy - szz, sxy + syx, szx + sxz},
+      {szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy},
+      {sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz},
+  }};
+  const auto e = largestEigenvector4(n);
+  const double w = e[0], x = e[1], y = e[2], z = e[3];
+  const double norm2 = w * w + x * x + y * y + z * z;
+  if (!(norm2 > 0)) {
+    rot = Mat3{};
+    trans = qc - pc;
+    return;
+  }
+  const double k = 2 / norm2;
+  rot.m = {1 - k * (y * y + z * z), k * (x * y - w * z),     k * (x * z + w * y),
+           k * (x * y + w * z),     1 - k * (x * x + z * z), k * (y * z - w * x),
+           k * (x * z - w * y),     k * (y * z + w * x),     1 - k * (x * x + y * y)};
+  trans = qc - rot * pc;
+}
+
+// Closest point to p on triangle (a, b, c), by the Voronoi regions of its vertices and edges.
+Vec3 closestOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Vec3 bp = p - b;
+  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
+  const Vec3 cp = p - c;
+  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+  const double denom = va + vb + vc;
+  if (!(std::abs(denom) > 0)) return a;  // degenerate triangle: fall back to a vertex
+  const double v = vb / denom, w = vc / denom;
+  return a + ab * v + ac * w;
+}
+
+// Deterministic RNG (splitmix64): the same samples on every platform.
+class SplitMix {
+ public:
+  explicit SplitMix(uint64_t seed) : state_(seed) {}
+  uint64_t next() {
+    uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double uniform() { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
+
+ private:
+  uint64_t state_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Per-component shape data in the component's own OBB frame (origin at the OBB centre, axes in
+// order of decreasing extent): sample points and a uniform grid of triangles for bounded
+// point-to-surface distance queries.
+
+class ShapeData {
+ public:
+  ShapeData(const Model& model, uint32_t component, uint32_t max_samples, double cell_hint) {
+    const Component& comp = model.components[component];
+    const Obb& obb = comp.obb;
+    auto toLocal = [&](const Vec3f& v) {
+      const Vec3 d = v.toDouble() - obb.center;
+      return Vec3{dot(d, obb.axes[0]), dot(d, obb.axes[1]), dot(d, obb.axes[2])};
+    };
+    triangles_.reserve(comp.triangles.size());
+    for (uint32_t t : comp.triangles) {
+      const auto& tri = model.triangles[t];
+      triangles_.push_back(
+          {toLocal(model.vertices[tri[0]]), toLocal(model.vertices[tri[1]]),
+           toLocal(model.vertices[tri[2]])});
+    }
+    buildSamples(model, comp, component, std::max<uint32_t>(max_samples, 8), toLocal);
+    buildGrid(obb.half_extents, cell_hint);
+    stamp_.assign(triangles_.size(), 0);
+  }
+
+  const std::vector<Vec3>& samples() const { return samples_; }
+
+  // Distance from local point p to the surface, or +inf when farther than `radius`. When
+  // `closest` is given it receives the closest surface point found.
+  double distance(const Vec3& p, double radius, Vec3* closest = nullptr) {
+    int lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = cellOf(p[k] - radius, k);
+      hi[k] = cellOf(p[k] + radius, k);
+      if (lo[k] > hi[k]) return std::numeric_limits<double>::infinity();
+    }
+    if (++query_ == 0) {
+      std::fill(stamp_.begin(), stamp_.end(), 0);
+      query_ = 1;
+    }
+    double best2 = radius * radius;
+    bool found = false;
+    for (int z = lo[2]; z <= hi[2]; ++z)
+      for (int y = lo[1]; y <= hi[1]; ++y)
+        for (int x = lo[0]; x <= hi[0]; ++x) {
+          const size_t cell = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
+          for (uint32_t i = cell_start_[cell]; i < cell_start_[cell + 1]; ++i) {
+            const uint32_t t = cell_items_[i];
+            if (stamp_[t] == query_) continue;
+            stamp_[t] = query_;
+            const auto& tri = triangles_[t];
+            const Vec3 q = closestOnTriangle(p, tri[0], tri[1], tri[2]);
+            const Vec3 d = q - p;
+            const double d2 = dot(d, d);
+            if (d2 <= best2) {
+              best2 = d2;
+              found = true;
+              if (closest) *closest = q;
+            }
+          }
+        }
+    return found ? std::sqrt(best2) : std::numeric_limits<double>::infinity();
+  }
+
+ private:
+  template <class ToLocal>
+  void buildSamples(const Model& model, const Component& comp, uint32_t component, uint32_t budget,
+                    const ToLocal& toLocal) {
+    SplitMix rng(0xB3D5'6A11'0000'0000ull ^ (static_cast<uint64_t>(component) * 0x100000001B3ull));
+    // Up to half the budget on vertices (all when few, else a seeded subset), the rest
+    // area-weighted on the surface.
+    const uint32_t vertex_budget = budget / 2;
+    if (comp.vertices.size() <= vertex_budget) {
+      for (uint32_t v : comp.vertices) samples_.push_back(toLocal(model.vertices[v]));
+    } else {
+      for (uint32_t i = 0; i < vertex_budget; ++i)
+        samples_.push_back(
+            toLocal(model.vertices[comp.vertices[rng.next() % comp.vertices.size()]]));
+    }
+    std::vector<double> cumulative(triangles_.size());
+    double total = 0;
+    for (size_t t = 0; t < triangles_.size(); ++t) {
+      const auto& tri = triangles_[t];
+      total += 0.5 * length(cross(tri[1] - tri[0], tri[2] - tri[0]));
+      cumulative[t] = total;
+    }
+    if (!(total > 0)) return;
+    while (samples_.size() < budget) {
+      const double r = rng.uniform() * total;
+      const size_t t = std::min<size_t>(
+          static_cast<size_t>(std::upper_bound(cumulative.begin(), cumulative.end(), r) -
+                              cumulative.begin()),
+          triangles_.size() - 1);
+      double u = rng.uniform(), v = rng.uniform();
+      if (u + v > 1) {
+        u = 1 - u;
+        v = 1 - v;
+      }
+      const auto& tri = triangles_[t];
+      samples_.push_back(tri[0] + (tri[1] - tri[0]) * u + (tri[2] - tri[0]) * v);
+    }
+  }
+
+  void buildGrid(const Vec3& half, double cell_hint) {
+    Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+    for (const auto& tri : triangles_)
+      for (const Vec3& p : tri)
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = std::min(lo[k], p[k]);
+          hi[k] = std::max(hi[k], p[k]);
+        }
+    const double diag = 2 * length(half);
+    // About one triangle per cell, cells no smaller than the query scale, at most 64 per axis.
+    const double pad = 1e-9 * (diag + 1e-30);
+    Vec3 ext;
+    for (int k = 0; k < 3; ++k) {
+      lo[k] -= pad;
+      hi[k] += pad;
+      ext[k] = hi[k] - lo[k];
+    }
+    const double vol = std::max(ext.x * ext.y * ext.z, 1e-30);
+    double cell_size = std::cbrt(vol / std::max<size_t>(triangles_.size(), 1));
+    cell_size = std::max(cell_size, cell_hint);
+    for (int k = 0; k < 3; ++k) {
+      origin_[k] = lo[k];
+      dims_[k] = std::clamp(static_cast<int>(std::ceil(ext[k] / cell_size)), 1, 64);
+      inv_cell_[k] = dims_[k] / ext[k];
+    }
+    const size_t cells = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
+    // Counting sort of (cell, triangle) by cell: two passes over the triangles' cell ranges.
+    cell_start_.assign(cells + 1, 0);
+    std::vector<uint32_t> fill;
+    for (int pass = 0; pass < 2; ++pass) {
+      if (pass == 1) {
+        std::partial_sum(cell_start_.begin(), cell_start_.end(), cell_start_.begin());
+        cell_items_.resize(cell_start_[cells]);
+        fill.assign(cell_start_.begin(), cell_start_.end() - 1);
+      }
+      for (size_t t = 0; t < triangles_.size(); ++t) {
+        int a[3], b[3];
+        for (int k = 0; k < 3; ++k) {
+          const auto& tri = triangles_[t];
+          const double mn = std::min({tri[0][k], tri[1][k], tri[2][k]});
+          const double mx = std::max({tri[0][k], tri[1][k], tri[2][k]});
+          a[k] = cellOf(mn, k);
+          b[k] = cellOf(mx, k);
+        }
+        for (int z = a[2]; z <= b[2]; ++z)
+          for (int y = a[1]; y <= b[1]; ++y)
+            for (int x = a[0]; x <= b[0]; ++x) {
+              const size_t cell = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
+              if (pass == 0)
+                ++cell_start_[cell + 1];
+              else
+                cell_items_[fill[cell]++] = static_cast<uint32_t>(t);
+            }
+      }
+    }
+  }
+
+  // Cell index along axis k, clamped to the grid (queries outside clamp to the border cells,
+  // which is conservative for the bounded search).
+  int cellOf(double x, int k) const {
+    const double c = std::floor((x - origin_[k]) * inv_cell_[k]);
+    if (!(c >= 0)) return 0;
+    return static_cast<int>(std::min(c, static_cast<double>(dims_[k] - 1)));
+  }
+
+  std::vector<std::array<Vec3, 3>> triangles_;
+  std::vector<Vec3> samples_;
+  Vec3 origin_;
+  int dims_[3] = {1, 1, 1};
+  double inv_cell_[3] = {1, 1, 1};
+  std::vector<uint32_t> cell_start_;
+  std::vector<uint32_t> cell_items_;
+  std::vector<uint32_t> stamp_;
+  uint32_t query_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------------
+// The shape test of §5.1: does a rigid motion (no reflection) map A onto B within tolerance?
+
+struct Thresholds {
+  double rms = 0;  // absolute, normalised space
+  double max = 0;
+};
+
+// One-directional fit of `from` samples, mapped by x -> rot * x + trans, onto `to`. Returns
+// false as soon as a sample is farther than th.max.
+bool fitsOneWay(const std::vector<Vec3>& from, ShapeData& to, const Mat3& rot, const Vec3& trans,
+                const Thresholds& th, double* sum2) {
+  for (const Vec3& p : from) {
+    const double d = to.distance(rot * p + trans, th.max);
+    if (!(d <= th.max)) return false;
+    *sum2 += d * d;
+  }
+  return true;
+}
+
+bool fitsBothWays(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans,
+                  const Thresholds& th) {
+  double sum_ab = 0, sum_ba = 0;
+  if (!fitsOneWay(a.samples(), b, rot, trans, th, &sum_ab)) return false;
+  if (sum_ab > th.rms * th.rms * static_cast<double>(a.samples().size())) return false;
+  // Inverse motion: x -> rot^T (x - trans).
+  const Mat3 inv = rot.transposed();
+  const Vec3 inv_trans = -(inv * trans);
+  if (!fitsOneWay(b.samples(), a, inv, inv_trans, th, &sum_ba)) return false;
+  return sum_ba <= th.rms * th.rms * static_cast<double>(b.samples().size());
+}
+
+// Candidate rotations from A's OBB frame to B's (D-congruence-2): the proper signed permutations
+// that map each A axis onto a B axis of compatible extent (only the identity permutation when the
+// extents are distinct, giving the 4 proper flips), and, when exactly two extents are near-equal
+// (a body of revolution or a square section, whose PCA axes in that plane are arbitrary), also
+// rotations about the third axis in 15° steps.
+std::vector<Mat3> candidateRotations(const Vec3& ha, const Vec3& hb, double degenerate_tol) {
+  auto near = [&](double x, double y) {
+    return std::abs(x - y) <= degenerate_tol * std::max({x, y, 1e-12});
+  };
+  std::vector<Mat3> out;
+  std::array<int, 3> perm{0, 1, 2};
+  do {
+    bool ok = true;
+    for (int k = 0; k < 3; ++k) ok = ok && (perm[k] == k || near(ha[k], hb[perm[k]]));
+    if (!ok) continue;
+    for (int signs = 0; signs < 8; ++signs) {
+      Mat3 m;
+      m.m.fill(0);
+      // B coordinate perm[k] receives +-A coordinate k.
+      for (int k = 0; k < 3; ++k) m(perm[k], k) = (signs >> k) & 1 ? -1.0 : 1.0;
+      if (m.det() > 0) out.push_back(m);  // reflections are never congruent (D-congruence-1)
+    }
+  } while (std::next_permutation(perm.begin(), perm.end()));
+  const bool n01 = near(hb[0], hb[1]), n12 = near(hb[1], hb[2]);
+  if (n01 != n12) {
+    const int axis = n01 ? 2 : 0;
+    const size_t base = out.size();
+    for (int step = 1; step < 6; ++step) {
+      const Mat3 r = axisRotation(axis, 15.0 * step);
+      for (size_t i = 0; i < base; ++i) out.push_back(r * out[i]);
+    }
+  }
+  return out;
+}
+
+// Rigid ICP of A onto B from an initial motion; returns the refined motion.
+void refineIcp(ShapeData& a, ShapeData& b, Mat3& rot, Vec3& trans, double radius,
+               uint32_t iterations) {
+  std::vector<Vec3> src, dst;
+  for (uint32_t it = 0; it < iterations; ++it) {
+    src.clear();
+    dst.clear();
+    for (const Vec3& p : a.samples()) {
+      Vec3 q;
+      if (b.distance(rot * p + trans, radius, &q) <= radius) {
+        src.push_back(p);
+        dst.push_back(q);
+      }
+    }
+    // Also pull from B's side so that a partial overlap cannot shrink onto a sub-part.
+    const Mat3 inv = rot.transposed();
+    const Vec3 inv_trans = -(inv * trans);
+    for (const Vec3& q : b.samples()) {
+      Vec3 p;
+      if (a.distance(inv * q + inv_trans, radius, &p) <= radius) {
+        src.push_back(p);
+        dst.push_back(q);
+      }
+    }
+    if (src.size() < 4) return;
+    fitRigid(src, dst, rot, trans);
+  }
+}
+
+// Fraction of A's samples that land within `radius` of B (used to rank ICP starting points).
+double coverage(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans, double radius) {
+  size_t hits = 0;
+  for (const Vec3& p : a.samples()) hits += b.distance(rot * p + trans, radius) <= radius;
+  return static_cast<double>(hits) / std::max<size_t>(a.samples().size(), 1);
+}
+
+bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
+                 const CongruenceOptions& options) {
+  const double diag = 2 * std::max(length(ha), length(hb));
+  Thresholds th;
+  th.rms = options.shape_tolerance * diag;
+  th.max = 3 * options.shape_tolerance * diag;
+  const std::vector<Mat3> rotations = candidateRotations(ha, hb, 2 * options.extent_tolerance);
+  const Vec3 zero;
+  for (const Mat3& r : rotations)
+    if (fitsBothWays(a, b, r, zero, th)) return true;
+  if (options.icp_iterations == 0) return false;
+  // No OBB alignment fits directly: refine the two best-covering ones by ICP (PCA frames of
+  // near-symmetric parts are noisy; D-congruence-2).
+  const double radius = 4 * th.max;
+  std::vector<std::pair<double, size_t>> ranked;
+  for (size_t i = 0; i < rotations.size(); ++i)
+    ranked.emplace_back(-coverage(a, b, rotations[i], zero, radius), i);
+  std::sort(ranked.begin(), ranked.end());
+  for (size_t k = 0; k < std::min<size_t>(2, ranked.size()); ++k) {
+    if (-ranked[k].first < 0.5) break;
+    Mat3 rot = rotations[ranked[k].second];
+    Vec3 trans;
+    refineIcp(a, b, rot, trans, radius, options.icp_iterations);
+    if (fitsBothWays(a, b, rot, trans, th)) return true;
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Grouping.
+
+class DisjointSets {
+ public:
+  explicit DisjointSets(size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), 0u); }
+  uint32_t find(uint32_t a) {
+    while (parent_[a] != a) {
+      parent_[a] = parent_[parent_[a]];
+      a = parent_[a];
+    }
+    return a;
+  }
+  void unite(uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+  }
+
+ private:
+  std::vector<uint32_t> parent_;
+};
+
+bool extentsCompatible(const Vec3& a, const Vec3& b, double tol) {
+  const double floor = 0.05 * std::max(a[0], b[0]);
+  for (int k = 0; k < 3; ++k)
+    if (std::abs(a[k] - b[k]) > tol * std::max({a[k], b[k], floor})) return false;
+  return true;
+}
+
+bool countsCompatible(size_t a, size_t b, double ratio) {
+  const double lo = static_cast<double>(std::min(a, b)), hi = static_cast<double>(std::max(a, b));
+  return hi <= ratio * lo;
+}
+
+// Linear part of an instance's world matrix.
+Mat3 linearPart(const Mat4& w) {
+  Mat3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = w(i, j);
+  return r;
+}
+
+// True when two placements of the same mesh differ by a rigid motion: equal metric tensors
+// L^T L (so the relative transform is orthogonal) and the same handedness (D-congruence-4).
+bool rigidlyRelated(const Mat4& wa, const Mat4& wb) {
+  const Mat3 la = linearPart(wa), lb = linearPart(wb);
+  if (la.det() * lb.det() <= 0) return false;
+  const Mat3 ga = la.transposed() * la, gb = lb.transposed() * lb;
+  double scale = 0, diff = 0;
+  for (int i = 0; i < 9; ++i) {
+    scale = std::max(scale, std::abs(ga.m[i]));
+    diff = std::max(diff, std::abs(ga.m[i] - gb.m[i]));
+  }
+  return diff <= 1e-5 * scale;
+}
+
+}  // namespace
+
+Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceOptions& options,
+                                           const Deadline& deadline) {
+  const auto n = static_cast<uint32_t>(model.components.size());
+  auto expired = [] {
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "deadline expired during congruence detection");
+  };
+  ShapeGraph graph;
+  DisjointSets sets(n);
+  std::vector<std::array<uint32_t, 2>> edges;
+
+  // 1. Reused meshes: the k-th component of one instance of mesh m matches the k-th component of
+  //    every other rigidly related instance of m with the same triangle count.
+  std::vector<uint32_t> local_index(n, 0);
+  {
+    std::vector<uint32_t> per_instance(model.instances.size() + 1, 0);
+    for (uint32_t c = 0; c < n; ++c) {
+      const uint32_t inst = std::min<uint32_t>(model.components[c].instance,
+                                               static_cast<uint32_t>(model.instances.size()));
+      local_index[c] = per_instance[inst]++;
+    }
+  }
+  std::vector<uint32_t> by_mesh;
+  for (uint32_t c = 0; c < n; ++c)
+    if (model.components[c].mesh >= 0 && model.components[c].instance < model.instances.size())
+      by_mesh.push_back(c);
+  std::sort(by_mesh.begin(), by_mesh.end(), [&](uint32_t a, uint32_t b) {
+    const Component &ca = model.components[a], &cb = model.components[b];
+    return std::tie(ca.mesh, local_index[a], a) < std::tie(cb.mesh, local_index[b], b);
+  });
+  std::vector<bool> is_unit_head(n, true);
+  for (size_t begin = 0; begin < by_mesh.size();) {
+    size_t end = begin + 1;
+    const Component& first = model.components[by_mesh[begin]];
+    while (end < by_mesh.size() && model.components[by_mesh[end]].mesh == first.mesh &&
+           local_index[by_mesh[end]] == local_index[by_mesh[begin]])
+      ++end;
+    // Heads: one per distinct placement kind; each member chains to the last member of its head.
+    std::vector<std::pair<uint32_t, uint32_t>> heads;  // (head, last member)
+    for (size_t i = begin; i < end; ++i) {
+      const uint32_t c = by_mesh[i];
+      const Component& comp = model.components[c];
+      bool joined = false;
+      for (auto& [head, last] : heads) {
+        const Component& h = model.components[head];
+        if (h.triangles.size() == comp.triangles.size() &&
+            rigidlyRelated(model.instances[h.instance].world,
+                           model.instances[comp.instance].world)) {
+          sets.unite(head, c);
+          edges.push_back({std::min(last, c), std::max(last, c)});
+          last = c;
+          is_unit_head[c] = false;
+          ++graph.instanced;
+          joined = true;
+          break;
+        }
+      }
+      if (!joined) heads.emplace_back(c, c);
+    }
+    begin = end;
+  }
+  if (deadline.expired()) return expired();
+
+  // 2. Geometric test between unit heads, in order of increasing longest half-extent, against
+  //    the representatives of classes of similar extent (greedy leader clustering).
+  std::vector<uint32_t> order;
+  for (uint32_t c = 0; c < n; ++c)
+    if (is_unit_head[c]) order.push_back(c);
+  auto longest = [&](uint32_t c) { return model.components[c].obb.half_extents[0]; };
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    return std::make_pair(longest(a), a) < std::make_pair(longest(b), b);
+  });
+  std::vector<std::unique_ptr<ShapeData>> shapes(n);
+  auto shapeOf = [&](uint32_t c) -> ShapeData& {
+    if (!shapes[c]) {
+      const double diag = 2 * length(model.components[c].obb.half_extents);
+      shapes[c] = std::make_unique<ShapeData>(model, c, options.max_sample_points,
+                                              3 * options.shape_tolerance * diag);
+    }
+    return *shapes[c];
+  };
+  std::vector<uint32_t> reps;  // sorted by longest half-extent (appended in that order)
+  uint64_t checks = 0;
+  for (uint32_t c : order) {
+    const Component& comp = model.components[c];
+    const Vec3& hc = comp.obb.half_extents;
+    const double lower = hc[0] - options.extent_tolerance * hc[0];
+    auto first = std::lower_bound(reps.begin(), reps.end(), lower,
+                                  [&](uint32_t r, double v) { return longest(r) < v; });
+    bool matched = false;
+    for (auto it = first; it != reps.end(); ++it) {
+      const uint32_t r = *it;
+      if ((++checks & 255) == 0 && deadline.expired()) return expired();
+      if (sets.find(r) == sets.find(c)) continue;
+      const Component& rep = model.components[r];
+      if (!extentsCompatible(hc, rep.obb.half_extents, options.extent_tolerance)) continue;
+      if (!countsCompatible(comp.vertices.size(), rep.vertices.size(), options.max_count_ratio) ||
+          !countsCompatible(comp.triangles.size(), rep.triangles.size(), options.max_count_ratio))
+        continue;
+      if (std::abs(comp.area - rep.area) >
+          options.area_tolerance * std::max(comp.area, rep.area))
+        continue;
+      ++graph.candidate_pairs;
+      ++graph.shape_tests;
+      if ((graph.shape_tests & 15) == 0 && deadline.expired()) return expired();
+      if (shapesAlign(shapeOf(c), shapeOf(r), hc, rep.obb.half_extents, options)) {
+        sets.unite(c, r);
+        edges.push_back({std::min(c, r), std::max(c, r)});
+        matched = true;
+      }
+    }
+    if (!matched) {
+      reps.push_back(c);
+    } else {
+      shapes[c].reset();  // never queried again: only representatives are
+    }
+  }
+  if (deadline.expired()) return expired();
+
+  // 3. Classes numbered by their smallest component.
+  graph.component_class.assign(n, UINT32_MAX);
+  std::vector<uint32_t> root_class(n, UINT32_MAX);
+  for (uint32_t c = 0; c < n; ++c) {
+    const uint32_t root = sets.find(c);
+    if (root_class[root] == UINT32_MAX) {
+      root_class[root] = static_cast<uint32_t>(graph.classes.size());
+      graph.classes.emplace_back();
+    }
+    graph.component_class[c] = root_class[root];
+    graph.classes[root_class[root]].push_back(c);
+  }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  graph.edges = std::move(edges);
+  return graph;
+}
+
+// §6.1 sharp edges with the D5 reading of the 80° threshold (angle between face normals).
+std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions& options) {
+  const double cos_limit = std::cos(options.min_normal_angle_deg * std::numbers::pi / 180);
+  const size_t tri_count = model.triangles.size();
+  std::vector<Vec3> normals(tri_count);
+  std::vector<bool> valid(tri_count, false);
+  for (size_t t = 0; t < tri_count; ++t) {
+    const auto& tri = model.triangles[t];
+    const Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
+               c = model.vertices[tri[2]].toDouble();
+    const Vec3 e0 = b - a, e1 = c - a;
+    const Vec3 nrm = cross(e0, e1);
+    const double len = length(nrm);
+    // Degenerate when the normal is tiny relative to the edge lengths (needle or sliver).
+    const double scale = std::max(dot(e0, e0), dot(e1, e1));
+    if (isFinite(nrm) && len > 1e-10 * scale && len > 0) {
+      normals[t] = nrm / len;
+      valid[t] = true;
+    }
+  }
+  // (edge key, triangle, direction) sorted so that the faces of one edge are adjacent. The key
+  // includes the component so that edges never pair across components.
+  struct EdgeUse {
+    uint32_t component, v0, v1, triangle;
+    bool forward;  // the triangle traverses the edge v0 -> v1
+  };
+  std::vector<EdgeUse> uses;
+  uses.reserve(3 * tri_count);
+  for (size_t t = 0; t < tri_count; ++t) {
+    const auto& tri = model.triangles[t];
+    const uint32_t comp = t < model.triangle_component.size() ? model.triangle_component[t] : 0;
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = tri[k], b = tri[(k + 1) % 3];
+      uses.push_back({comp, std::min(a, b), std::max(a, b), static_cast<uint32_t>(t), a < b});
+    }
+  }
+  std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
+    return std::tie(x.component, x.v0, x.v1, x.triangle) <
+           std::tie(y.component, y.v0, y.v1, y.triangle);
+  });
+  std::vector<SharpEdge> out;
+  for (size_t i = 0; i < uses.size();) {
+    size_t j = i + 1;
+    while (j < uses.size() && uses[j].component == uses[i].component && uses[j].v0 == uses[i].v0 &&
+           uses[j].v1 == uses[i].v1)
+      ++j;
+    if (j - i == 2 && valid[uses[i].triangle] && valid[uses[i + 1].triangle]) {
+      Vec3 n0 = normals[uses[i].triangle], n1 = normals[uses[i + 1].triangle];
+      if (uses[i].forward == uses[i + 1].forward) n1 = -n1;  // inconsistent winding
+      if (dot(n0, n1) < cos_limit) out.push_back({uses[i].v0, uses[i].v1, uses[i].component});
+    }
+    i = j;
+  }
+  return out;  // already in (component, v0, v1) order
+}
+
+}  // namespace bwthumb::engine
