@@ -1,0 +1,460 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Congruent components (§5.1) and sharp edges (§6.1) on analytic scenes.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include "bwthumb/model.h"
+#include "bwthumb/shape_analysis.h"
+#include "scenes.h"
+
+namespace bwthumb::engine {
+namespace {
+
+using test::SceneDesc;
+using test::SceneMesh;
+
+Model build(const SceneDesc& scene) {
+  auto model = buildModel(test::toSoup(scene), {});
+  EXPECT_TRUE(model.ok());
+  return std::move(model).value();
+}
+
+ShapeGraph congruence(const Model& model, const CongruenceOptions& options = {}) {
+  auto graph = findCongruentComponents(model, options, Deadline::never());
+  EXPECT_TRUE(graph.ok());
+  return std::move(graph).value();
+}
+
+// Component indices of each node (one component per node in these scenes).
+std::vector<uint32_t> componentsOfInstance(const Model& model, uint32_t instance) {
+  std::vector<uint32_t> out;
+  for (uint32_t c = 0; c < model.components.size(); ++c)
+    if (model.components[c].instance == instance) out.push_back(c);
+  return out;
+}
+
+bool sameClass(const ShapeGraph& g, uint32_t a, uint32_t b) {
+  return g.component_class[a] == g.component_class[b];
+}
+
+// Checks the structural invariants every graph must satisfy.
+void expectConsistent(const ShapeGraph& g, size_t n) {
+  ASSERT_EQ(g.component_class.size(), n);
+  size_t total = 0;
+  for (size_t k = 0; k < g.classes.size(); ++k) {
+    EXPECT_TRUE(std::is_sorted(g.classes[k].begin(), g.classes[k].end()));
+    for (uint32_t c : g.classes[k]) EXPECT_EQ(g.component_class[c], k);
+    total += g.classes[k].size();
+  }
+  EXPECT_EQ(total, n);
+  EXPECT_TRUE(std::is_sorted(g.edges.begin(), g.edges.end()));
+  for (const auto& e : g.edges) {
+    EXPECT_LT(e[0], e[1]);
+    EXPECT_TRUE(sameClass(g, e[0], e[1]));
+  }
+}
+
+// A mesh with its vertices and triangles permuted (same geometry, different order) and every
+// triangle's corners rotated.
+SceneMesh shuffled(SceneMesh mesh, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<uint32_t> perm(mesh.positions.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) perm[i] = i;
+  std::shuffle(perm.begin(), perm.end(), rng);
+  std::vector<Vec3> positions(mesh.positions.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) positions[perm[i]] = mesh.positions[i];
+  for (auto& t : mesh.triangles) {
+    t = {perm[t[1]], perm[t[2]], perm[t[0]]};
+  }
+  std::shuffle(mesh.triangles.begin(), mesh.triangles.end(), rng);
+  mesh.positions = positions;
+  return mesh;
+}
+
+// Straight prism over a 2D polygon (CCW) with a given cap triangulation, z in [-h, h].
+SceneMesh prismMesh(const std::string& name, const std::vector<std::array<double, 2>>& polygon,
+                    const std::vector<std::array<uint32_t, 3>>& cap, double h) {
+  SceneMesh m;
+  m.name = name;
+  const auto n = static_cast<uint32_t>(polygon.size());
+  for (const auto& p : polygon) m.positions.push_back({p[0], p[1], -h});
+  for (const auto& p : polygon) m.positions.push_back({p[0], p[1], h});
+  for (const auto& t : cap) {
+    m.triangles.push_back({t[0] + n, t[1] + n, t[2] + n});
+    m.triangles.push_back({t[0], t[2], t[1]});
+  }
+  for (uint32_t i = 0; i < n; ++i) {
+    const uint32_t j = (i + 1) % n;
+    m.triangles.push_back({i, j, j + n});
+    m.triangles.push_back({i, j + n, i + n});
+  }
+  return m;
+}
+
+// An L-shaped section with arms of different lengths; the prism is mirror-symmetric about z = 0.
+SceneMesh lPrism() {
+  return prismMesh("L", {{0, 0}, {1, 0}, {1, 0.3}, {0.3, 0.3}, {0.3, 0.6}, {0, 0.6}},
+                   {{3, 4, 5}, {3, 5, 0}, {3, 0, 1}, {3, 1, 2}}, 0.1);
+}
+
+// A box of three different extents with one corner pulled inwards along x: no mirror symmetry
+// (chiral), and the same OBB as the plain box.
+SceneMesh chiralBlock() {
+  SceneMesh m = test::boxMesh("chiral", {-0.3, -0.15, -0.1}, {0.3, 0.15, 0.1});
+  m.positions[7].x -= 0.25;  // corner (hi, hi, hi)
+  return m;
+}
+
+Mat4 rotationAxisAngle(Vec3 axis, double degrees) {
+  axis = normalize(axis);
+  const double a = degrees * std::numbers::pi / 180, c = std::cos(a), s = std::sin(a);
+  Mat4 m;
+  const double x = axis.x, y = axis.y, z = axis.z;
+  m(0, 0) = c + x * x * (1 - c);
+  m(0, 1) = x * y * (1 - c) - z * s;
+  m(0, 2) = x * z * (1 - c) + y * s;
+  m(1, 0) = y * x * (1 - c) + z * s;
+  m(1, 1) = c + y * y * (1 - c);
+  m(1, 2) = y * z * (1 - c) - x * s;
+  m(2, 0) = z * x * (1 - c) - y * s;
+  m(2, 1) = z * y * (1 - c) + x * s;
+  m(2, 2) = c + z * z * (1 - c);
+  return m;
+}
+
+// Two parts as separate meshes: `a` at the origin side, `b` placed by `world_b`.
+SceneDesc pair(const SceneMesh& a, const SceneMesh& b, const Mat4& world_b) {
+  SceneDesc s;
+  s.meshes = {a, b};
+  s.nodes.push_back({"a", 0, test::translation({-2, 0, 0})});
+  s.nodes.push_back({"b", 1, test::translation({2, 0, 0}) * world_b});
+  return s;
+}
+
+// ------------------------------------------------------------------------------------------------
+
+TEST(Congruence, TableLegsOneClassTopAlone) {
+  const Model model = build(test::table());
+  ASSERT_EQ(model.components.size(), 5u);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 5);
+  ASSERT_EQ(g.classes.size(), 2u);
+  const uint32_t top = componentsOfInstance(model, 0)[0];
+  std::vector<uint32_t> legs;
+  for (uint32_t i = 1; i <= 4; ++i) legs.push_back(componentsOfInstance(model, i)[0]);
+  for (uint32_t leg : legs) EXPECT_TRUE(sameClass(g, legs[0], leg));
+  EXPECT_FALSE(sameClass(g, top, legs[0]));
+  EXPECT_EQ(g.classes[g.component_class[top]].size(), 1u);
+  // Reused mesh: joined without any geometric test, as a chain of 3 edges.
+  EXPECT_EQ(g.instanced, 3u);
+  EXPECT_EQ(g.edges.size(), 3u);
+  EXPECT_EQ(g.shape_tests, 0u);
+}
+
+SceneDesc separateLegs() {
+  const SceneMesh leg = test::splitBoxMesh("leg", {-0.05, 0, -0.05}, {0.05, 0.8, 0.05});
+  SceneDesc s;
+  s.meshes.push_back(test::splitBoxMesh("top", {-1, 0.8, -0.6}, {1, 0.9, 0.6}));
+  for (int k = 0; k < 4; ++k) s.meshes.push_back(leg);
+  s.meshes[4] = shuffled(leg, 7);
+  s.meshes[4].name = "leg-shuffled";
+  s.nodes.push_back({"top", 0, Mat4::identity()});
+  s.nodes.push_back({"leg0", 1, test::translation({-0.85, 0, -0.45})});
+  s.nodes.push_back({"leg1", 2, test::translation({0.85, 0, -0.45}) * test::rotationY(90)});
+  s.nodes.push_back({"leg2", 3, test::translation({-0.85, 0, 0.45}) * test::rotationY(180)});
+  s.nodes.push_back({"leg3", 4, test::translation({0.85, 0, 0.45}) * test::rotationY(270)});
+  return s;
+}
+
+TEST(Congruence, SeparateRotatedShuffledLegsJoinByGeometry) {
+  const Model model = build(separateLegs());
+  ASSERT_EQ(model.components.size(), 5u);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 5);
+  EXPECT_EQ(g.classes.size(), 2u);
+  EXPECT_EQ(g.instanced, 0u);
+  EXPECT_GE(g.shape_tests, 3u);
+  const uint32_t leg0 = componentsOfInstance(model, 1)[0];
+  for (uint32_t i = 2; i <= 4; ++i)
+    EXPECT_TRUE(sameClass(g, leg0, componentsOfInstance(model, i)[0])) << "leg " << i - 1;
+  EXPECT_FALSE(sameClass(g, leg0, componentsOfInstance(model, 0)[0]));
+}
+
+TEST(Congruence, LegScaledAlongItsLengthIsNotCongruent) {
+  SceneDesc s = separateLegs();
+  // Separate mesh, 1.3x along Y.
+  for (auto& p : s.meshes[3].positions) p.y *= 1.3;
+  const Model model = build(s);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 5);
+  EXPECT_EQ(g.classes.size(), 3u);
+  EXPECT_FALSE(sameClass(g, componentsOfInstance(model, 1)[0], componentsOfInstance(model, 3)[0]));
+  EXPECT_TRUE(sameClass(g, componentsOfInstance(model, 1)[0], componentsOfInstance(model, 4)[0]));
+}
+
+TEST(Congruence, ReusedMeshUnderScalingIsNotJoinedByTheMeshRule) {
+  SceneDesc s = test::table();
+  s.nodes[2].world = s.nodes[2].world * test::scaling({1, 1.3, 1});  // same mesh, scaled node
+  const Model model = build(s);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 5);
+  EXPECT_EQ(g.classes.size(), 3u);
+  EXPECT_FALSE(sameClass(g, componentsOfInstance(model, 1)[0], componentsOfInstance(model, 2)[0]));
+  EXPECT_EQ(g.instanced, 2u);
+}
+
+TEST(Congruence, MirroredChiralPartIsNotCongruent) {
+  // D-congruence-1: reflective symmetry does not count (§5.1, Fig. 12).
+  const SceneMesh block = chiralBlock();
+  const Model mirrored = build(pair(block, block, test::scaling({-1, 1, 1})));
+  const ShapeGraph gm = congruence(mirrored);
+  expectConsistent(gm, 2);
+  EXPECT_EQ(gm.classes.size(), 2u);
+  EXPECT_EQ(gm.instanced, 0u);  // the mirrored placement of the same mesh is not rigid
+  EXPECT_GE(gm.shape_tests, 1u);
+
+  // Control: the same chiral part rotated (proper motion) is congruent.
+  const Model rotated = build(pair(block, shuffled(block, 3), test::rotationY(180)));
+  EXPECT_EQ(congruence(rotated).classes.size(), 1u);
+}
+
+TEST(Congruence, MirroredPartWithAMirrorPlaneIsCongruent) {
+  // The L prism is symmetric about z = 0, so its mirror image in X is the original turned 180°
+  // about Y: congruent by a proper motion.
+  const SceneMesh l = lPrism();
+  SceneMesh other = l;
+  other.name = "L2";
+  const Model model = build(pair(l, other, test::scaling({-1, 1, 1})));
+  const ShapeGraph g = congruence(model);
+  EXPECT_EQ(g.classes.size(), 1u);
+  EXPECT_GE(g.shape_tests, 1u);
+}
+
+TEST(Congruence, SameObbDifferentShapeIsNotCongruent) {
+  const SceneMesh box = test::boxMesh("box", {-0.3, -0.15, -0.1}, {0.3, 0.15, 0.1});
+  const Model model = build(pair(box, chiralBlock(), Mat4::identity()));
+  ASSERT_EQ(model.components.size(), 2u);
+  // The pre-filter lets the pair through only when areas are close enough; loosen it so that the
+  // geometric test itself has to reject.
+  CongruenceOptions options;
+  options.area_tolerance = 1.0;
+  const ShapeGraph g = congruence(model, options);
+  EXPECT_EQ(g.classes.size(), 2u);
+  EXPECT_EQ(g.shape_tests, 1u);
+}
+
+TEST(Congruence, WheelsReusedMeshAreCongruent) {
+  const Model model = build(test::wheels(4));
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, model.components.size());
+  EXPECT_EQ(g.classes.size(), 2u);
+  const uint32_t w0 = componentsOfInstance(model, 1)[0];
+  for (uint32_t i = 2; i <= 4; ++i) EXPECT_TRUE(sameClass(g, w0, componentsOfInstance(model, i)[0]));
+  EXPECT_FALSE(sameClass(g, w0, componentsOfInstance(model, 0)[0]));
+}
+
+TEST(Congruence, WheelsAsSeparateMeshesTurnedAboutTheirAxis) {
+  // Cylinders: the two radial OBB extents are equal, so PCA axes are arbitrary in that plane.
+  SceneDesc s = test::wheels(4);
+  const SceneMesh wheel = s.meshes[1];
+  const double turns[4] = {0, 7, 22, 45};
+  for (int i = 0; i < 4; ++i) {
+    s.meshes.push_back(i == 3 ? shuffled(wheel, 11) : wheel);
+    s.nodes[1 + i].mesh = 2 + i;
+    s.nodes[1 + i].world = s.nodes[1 + i].world * test::rotationY(turns[i]);
+  }
+  const Model model = build(s);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, model.components.size());
+  EXPECT_EQ(g.instanced, 0u);
+  EXPECT_EQ(g.classes.size(), 2u);
+  const uint32_t w0 = componentsOfInstance(model, 1)[0];
+  for (uint32_t i = 2; i <= 4; ++i)
+    EXPECT_TRUE(sameClass(g, w0, componentsOfInstance(model, i)[0])) << "wheel " << i - 1;
+}
+
+TEST(Congruence, CubesTurnedByQuarterTurnsAboutEveryAxis) {
+  // All three extents equal: every axis permutation must be tried.
+  const SceneMesh cube = test::boxMesh("cube", {-0.2, -0.2, -0.2}, {0.2, 0.2, 0.2});
+  SceneDesc s;
+  const Mat4 turns[4] = {Mat4::identity(), test::rotationZ(90), test::rotationY(90) * test::rotationZ(90),
+                         test::rotationY(270)};
+  for (int i = 0; i < 4; ++i) {
+    s.meshes.push_back(shuffled(cube, 20 + i));
+    s.nodes.push_back({"c", i, test::translation({i * 1.0, 0, 0}) * turns[i]});
+  }
+  const ShapeGraph g = congruence(build(s));
+  EXPECT_EQ(g.classes.size(), 1u);
+}
+
+TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
+  const Vec3 sizes[5] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10},
+                         {0.30, 0.20, 0.15}, {0.50, 0.35, 0.12}};
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<double> pos(-10, 10), unit(-1, 1), angle(0, 360);
+  SceneDesc s;
+  const int n = 2000;
+  std::vector<int> size_of(n);
+  for (int i = 0; i < n; ++i) {
+    size_of[i] = static_cast<int>(rng() % 5);
+    const Vec3 h = sizes[size_of[i]] * 0.5;
+    s.meshes.push_back(test::boxMesh("b", -h, h));
+    const Mat4 world = test::translation({pos(rng), pos(rng), pos(rng)}) *
+                       rotationAxisAngle({unit(rng), unit(rng), unit(rng) + 1e-3}, angle(rng));
+    s.nodes.push_back({"b" + std::to_string(i), i, world});
+  }
+  const Model model = build(s);
+  ASSERT_EQ(model.components.size(), static_cast<size_t>(n));
+  const auto start = std::chrono::steady_clock::now();
+  const ShapeGraph g = congruence(model);
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  expectConsistent(g, n);
+  EXPECT_EQ(g.classes.size(), 5u);
+  for (int i = 0; i < n; ++i)
+    for (int j : {0, i / 2}) EXPECT_EQ(sameClass(g, i, j), size_of[i] == size_of[j]);
+  const uint64_t all_pairs = static_cast<uint64_t>(n) * (n - 1) / 2;
+  std::cout << "[ shape    ] " << n << " components: " << g.shape_tests << " shape tests ("
+            << g.candidate_pairs << " candidate pairs) vs " << all_pairs << " pairs, " << ms
+            << " ms (informative, not asserted)\n";
+  RecordProperty("shape_tests", static_cast<int>(g.shape_tests));
+  EXPECT_LT(g.shape_tests, all_pairs / 100);
+}
+
+TEST(Congruence, ExpiredDeadlineFailsInsteadOfReturningPartialClasses) {
+  const Model model = build(separateLegs());
+  auto g = findCongruentComponents(model, {}, Deadline(Deadline::Clock::now() - std::chrono::seconds(1)));
+  ASSERT_FALSE(g.ok());
+  EXPECT_EQ(g.error().code, ErrorCode::kDeadlineExceeded);
+}
+
+TEST(Congruence, DeterministicAcrossRuns) {
+  const Model model = build(separateLegs());
+  const ShapeGraph a = congruence(model), b = congruence(model);
+  EXPECT_EQ(a.component_class, b.component_class);
+  EXPECT_EQ(a.edges, b.edges);
+  EXPECT_EQ(a.shape_tests, b.shape_tests);
+}
+
+// ------------------------------------------------------------------------------------------------
+
+void expectSortedUnique(const std::vector<SharpEdge>& edges) {
+  for (size_t i = 0; i < edges.size(); ++i) {
+    EXPECT_LT(edges[i].v0, edges[i].v1);
+    if (i > 0) {
+      const auto& p = edges[i - 1];
+      const auto& e = edges[i];
+      EXPECT_TRUE(std::tie(p.component, p.v0, p.v1) < std::tie(e.component, e.v0, e.v1));
+    }
+  }
+}
+
+SceneDesc single(const SceneMesh& mesh) {
+  SceneDesc s;
+  s.meshes.push_back(mesh);
+  s.nodes.push_back({mesh.name, 0, Mat4::identity()});
+  return s;
+}
+
+TEST(SharpEdges, CubeHasTwelve) {
+  const Model model = build(test::unitCube());
+  const auto edges = findSharpEdges(model, {});
+  EXPECT_EQ(edges.size(), 12u);
+  expectSortedUnique(edges);
+}
+
+TEST(SharpEdges, SplitVertexBoxGivesTheSameTwelveAfterWelding) {
+  const Model split = build(single(test::splitBoxMesh("b", {-1, -0.5, -0.3}, {1, 0.5, 0.3})));
+  const Model shared = build(single(test::boxMesh("b", {-1, -0.5, -0.3}, {1, 0.5, 0.3})));
+  const auto a = findSharpEdges(split, {});
+  const auto b = findSharpEdges(shared, {});
+  ASSERT_EQ(a.size(), 12u);
+  ASSERT_EQ(b.size(), 12u);
+  // Same geometric edges (compare endpoint positions, vertex numbering differs).
+  auto keys = [](const Model& m, const std::vector<SharpEdge>& es) {
+    std::set<std::array<float, 6>> out;
+    for (const auto& e : es) {
+      Vec3f p = m.vertices[e.v0], q = m.vertices[e.v1];
+      if (std::tie(q.x, q.y, q.z) < std::tie(p.x, p.y, p.z)) std::swap(p, q);
+      out.insert({p.x, p.y, p.z, q.x, q.y, q.z});
+    }
+    return out;
+  };
+  EXPECT_EQ(keys(split, a), keys(shared, b));
+}
+
+TEST(SharpEdges, FineCylinderHasOnlyTheRimEdges) {
+  const int segments = 64;
+  const Model model = build(single(test::cylinderMesh("cyl", 0.5, 1.0, segments)));
+  const auto edges = findSharpEdges(model, {});
+  EXPECT_EQ(edges.size(), static_cast<size_t>(2 * segments));
+  expectSortedUnique(edges);
+  for (const auto& e : edges)  // rim edges join two vertices at the same height, |y| = 0.5 scale
+    EXPECT_FLOAT_EQ(model.vertices[e.v0].y, model.vertices[e.v1].y);
+}
+
+TEST(SharpEdges, FlatSubdividedPlaneHasNone) {
+  SceneMesh plane;
+  plane.name = "plane";
+  const int k = 10;
+  for (int j = 0; j <= k; ++j)
+    for (int i = 0; i <= k; ++i) plane.positions.push_back({i / 10.0, 0, j / 10.0});
+  for (int j = 0; j < k; ++j)
+    for (int i = 0; i < k; ++i) {
+      const uint32_t a = j * (k + 1) + i, b = a + 1, c = a + k + 1, d = c + 1;
+      plane.triangles.push_back({a, c, d});
+      plane.triangles.push_back({a, d, b});
+    }
+  EXPECT_TRUE(findSharpEdges(build(single(plane)), {}).empty());
+}
+
+TEST(SharpEdges, InconsistentWindingDoesNotCreateSharpEdges) {
+  SceneMesh box = test::boxMesh("b", {-1, -1, -1}, {1, 1, 1});
+  std::swap(box.triangles[0][1], box.triangles[0][2]);  // one face triangle flipped
+  EXPECT_EQ(findSharpEdges(build(single(box)), {}).size(), 12u);
+}
+
+TEST(SharpEdges, BoundaryAndNonManifoldEdgesAreNotSharp) {
+  // Open box (no top): the 4 rim edges are boundary edges.
+  SceneMesh box = test::boxMesh("b", {-1, -1, -1}, {1, 1, 1});
+  box.triangles.erase(box.triangles.begin() + 6, box.triangles.begin() + 8);  // +y face
+  EXPECT_EQ(findSharpEdges(build(single(box)), {}).size(), 8u);
+
+  // Three perpendicular fins on one edge: non-manifold, not sharp; their other edges are boundary.
+  SceneMesh fins;
+  fins.name = "fins";
+  fins.positions = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0.5}, {0, 1, 0.5}, {-1, 0, 0.5}};
+  fins.triangles = {{0, 1, 2}, {0, 1, 3}, {0, 1, 4}};
+  EXPECT_TRUE(findSharpEdges(build(single(fins)), {}).empty());
+}
+
+TEST(SharpEdges, ThresholdIsTheAngleBetweenNormals) {
+  // D5: a 90° box corner is sharp with the default 80°, and not sharp when the threshold is 95°.
+  const Model model = build(test::unitCube());
+  SharpEdgeOptions options;
+  options.min_normal_angle_deg = 95;
+  EXPECT_TRUE(findSharpEdges(model, options).empty());
+  options.min_normal_angle_deg = 85;
+  EXPECT_EQ(findSharpEdges(model, options).size(), 12u);
+}
+
+TEST(SharpEdges, EdgesNeverPairAcrossComponents) {
+  const Model model = build(test::table());
+  const auto edges = findSharpEdges(model, {});
+  EXPECT_EQ(edges.size(), 5u * 12u);
+  expectSortedUnique(edges);
+  for (const auto& e : edges) {
+    EXPECT_TRUE(std::binary_search(model.components[e.component].vertices.begin(),
+                                   model.components[e.component].vertices.end(), e.v0));
+  }
+}
+
+}  // namespace
+}  // namespace bwthumb::engine
