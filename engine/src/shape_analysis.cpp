@@ -183,15 +183,146 @@ class SplitMix {
 };
 
 // ---------------------------------------------------------------------------------------------
+// Congruence frame (D-congruence-2). Model::obb comes from PCA, whose axes are arbitrary in any
+// plane where two eigenvalues coincide (square or n-fold sections, bodies of revolution), and then
+// the box is neither tight nor reproducible across copies. We refine it by coordinate descent:
+// for each axis in turn, the other two axes are replaced by the minimum-area rectangle of the
+// points projected on their plane (2D convex hull + rotating calipers). The minimum-area
+// rectangle depends only on the shape, not on its placement, so congruent copies get congruent
+// frames (up to the shape's own symmetries and the axis flips tried later).
+
+using Vec2 = std::array<double, 2>;
+
+double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
+  return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+}
+
+// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
+std::vector<Vec2> convexHull(std::vector<Vec2> pts) {
+  std::sort(pts.begin(), pts.end());
+  pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
+  if (pts.size() < 3) return pts;
+  std::vector<Vec2> hull(2 * pts.size());
+  size_t k = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    while (k >= 2 && cross2(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
+    hull[k++] = pts[i];
+  }
+  for (size_t i = pts.size() - 1, lower = k + 1; i-- > 0;) {
+    while (k >= lower && cross2(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
+    hull[k++] = pts[i];
+  }
+  hull.resize(k - 1);
+  return hull;
+}
+
+// Direction (unit 2D vector) of one side of the minimum-area enclosing rectangle, and its area.
+// Rotating calipers over the hull edges: the three supporting points only move forward.
+std::pair<Vec2, double> minAreaRectangle(const std::vector<Vec2>& hull) {
+  const size_t h = hull.size();
+  if (h < 3) return {{1, 0}, 0};
+  auto along = [&](size_t i, const Vec2& u) { return hull[i % h][0] * u[0] + hull[i % h][1] * u[1]; };
+  Vec2 best_dir{1, 0};
+  double best_area = std::numeric_limits<double>::infinity();
+  size_t far_u = 1, far_v = 1, near_u = 1;
+  for (size_t i = 0; i < h; ++i) {
+    const Vec2& a = hull[i];
+    const Vec2& b = hull[(i + 1) % h];
+    const double len = std::hypot(b[0] - a[0], b[1] - a[1]);
+    if (!(len > 0)) continue;
+    const Vec2 u{(b[0] - a[0]) / len, (b[1] - a[1]) / len};
+    const Vec2 v{-u[1], u[0]};  // inward for a CCW hull
+    if (i == 0) {
+      far_u = far_v = near_u = 0;
+      for (size_t j = 1; j < h; ++j) {
+        if (along(j, u) > along(far_u, u)) far_u = j;
+        if (along(j, v) > along(far_v, v)) far_v = j;
+        if (along(j, u) < along(near_u, u)) near_u = j;
+      }
+    } else {
+      for (size_t guard = 0; guard < h && along(far_u + 1, u) >= along(far_u, u); ++guard) ++far_u;
+      for (size_t guard = 0; guard < h && along(far_v + 1, v) >= along(far_v, v); ++guard) ++far_v;
+      for (size_t guard = 0; guard < h && along(near_u + 1, u) <= along(near_u, u); ++guard)
+        ++near_u;
+    }
+    const double width = along(far_u, u) - along(near_u, u);
+    const double height = along(far_v, v) - (a[0] * v[0] + a[1] * v[1]);
+    const double area = width * height;
+    if (area < best_area) {
+      best_area = area;
+      best_dir = u;
+    }
+  }
+  return {best_dir, best_area};
+}
+
+// Tight box of `points` in the frame `axes` (orthonormal), sorted by decreasing extent and made
+// right-handed, as Model::obb is.
+Obb boxInFrame(const std::vector<Vec3>& points, std::array<Vec3, 3> axes) {
+  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+  for (const Vec3& p : points)
+    for (int k = 0; k < 3; ++k) {
+      const double d = dot(p, axes[k]);
+      lo[k] = std::min(lo[k], d);
+      hi[k] = std::max(hi[k], d);
+    }
+  std::array<int, 3> order{0, 1, 2};
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return hi[a] - lo[a] > hi[b] - lo[b]; });
+  Obb box;
+  const Vec3 mid = (lo + hi) * 0.5;
+  box.center = axes[0] * mid.x + axes[1] * mid.y + axes[2] * mid.z;
+  for (int k = 0; k < 3; ++k) {
+    box.axes[k] = axes[order[k]];
+    box.half_extents[k] = 0.5 * (hi[order[k]] - lo[order[k]]);
+  }
+  if (dot(cross(box.axes[0], box.axes[1]), box.axes[2]) < 0) box.axes[2] = -box.axes[2];
+  return box;
+}
+
+Obb congruenceFrame(const Model& model, const Component& comp) {
+  std::vector<Vec3> points;
+  points.reserve(comp.vertices.size());
+  for (uint32_t v : comp.vertices) points.push_back(model.vertices[v].toDouble());
+  if (points.size() < 3) return comp.obb;
+  Obb box = boxInFrame(points, comp.obb.axes);
+  auto volume = [](const Obb& b) {
+    const double s = 1e-9 * (b.half_extents[0] + 1e-300);  // flat parts: compare areas
+    return (b.half_extents[0] + s) * (b.half_extents[1] + s) * (b.half_extents[2] + s);
+  };
+  std::vector<Vec2> projected(points.size());
+  for (int round = 0; round < 2; ++round) {
+    bool improved = false;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 ai = box.axes[(k + 1) % 3], aj = box.axes[(k + 2) % 3];
+      for (size_t p = 0; p < points.size(); ++p)
+        projected[p] = {dot(points[p], ai), dot(points[p], aj)};
+      const auto [dir, area] = minAreaRectangle(convexHull(projected));
+      if (!(area > 0)) continue;
+      std::array<Vec3, 3> axes = box.axes;
+      axes[(k + 1) % 3] = normalize(ai * dir[0] + aj * dir[1]);
+      axes[(k + 2) % 3] = normalize(ai * -dir[1] + aj * dir[0]);
+      const Obb candidate = boxInFrame(points, axes);
+      if (volume(candidate) < volume(box) * (1 - 1e-9)) {
+        box = candidate;
+        improved = true;
+      }
+    }
+    if (!improved) break;
+  }
+  return box;
+}
+
+// ---------------------------------------------------------------------------------------------
 // Per-component shape data in the component's own OBB frame (origin at the OBB centre, axes in
 // order of decreasing extent): sample points and a uniform grid of triangles for bounded
 // point-to-surface distance queries.
 
 class ShapeData {
  public:
-  ShapeData(const Model& model, uint32_t component, uint32_t max_samples, double cell_hint) {
+  ShapeData(const Model& model, uint32_t component, const Obb& obb, uint32_t max_samples,
+            double cell_hint) {
     const Component& comp = model.components[component];
-    const Obb& obb = comp.obb;
     auto toLocal = [&](const Vec3f& v) {
       const Vec3 d = v.toDouble() - obb.center;
       return Vec3{dot(d, obb.axes[0]), dot(d, obb.axes[1]), dot(d, obb.axes[2])};
@@ -620,15 +751,20 @@ Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceO
   std::vector<uint32_t> order;
   for (uint32_t c = 0; c < n; ++c)
     if (is_unit_head[c]) order.push_back(c);
-  auto longest = [&](uint32_t c) { return model.components[c].obb.half_extents[0]; };
+  std::vector<Obb> frames(n);
+  for (size_t i = 0; i < order.size(); ++i) {
+    if ((i & 255) == 255 && deadline.expired()) return expired();
+    frames[order[i]] = congruenceFrame(model, model.components[order[i]]);
+  }
+  auto longest = [&](uint32_t c) { return frames[c].half_extents[0]; };
   std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
     return std::make_pair(longest(a), a) < std::make_pair(longest(b), b);
   });
   std::vector<std::unique_ptr<ShapeData>> shapes(n);
   auto shapeOf = [&](uint32_t c) -> ShapeData& {
     if (!shapes[c]) {
-      const double diag = 2 * length(model.components[c].obb.half_extents);
-      shapes[c] = std::make_unique<ShapeData>(model, c, options.max_sample_points,
+      const double diag = 2 * length(frames[c].half_extents);
+      shapes[c] = std::make_unique<ShapeData>(model, c, frames[c], options.max_sample_points,
                                               3 * options.shape_tolerance * diag);
     }
     return *shapes[c];
@@ -637,7 +773,7 @@ Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceO
   uint64_t checks = 0;
   for (uint32_t c : order) {
     const Component& comp = model.components[c];
-    const Vec3& hc = comp.obb.half_extents;
+    const Vec3& hc = frames[c].half_extents;
     const double lower = hc[0] - options.extent_tolerance * hc[0];
     auto first = std::lower_bound(reps.begin(), reps.end(), lower,
                                   [&](uint32_t r, double v) { return longest(r) < v; });
@@ -647,7 +783,8 @@ Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceO
       if ((++checks & 255) == 0 && deadline.expired()) return expired();
       if (sets.find(r) == sets.find(c)) continue;
       const Component& rep = model.components[r];
-      if (!extentsCompatible(hc, rep.obb.half_extents, options.extent_tolerance)) continue;
+      const Vec3& hr = frames[r].half_extents;
+      if (!extentsCompatible(hc, hr, options.extent_tolerance)) continue;
       if (!countsCompatible(comp.vertices.size(), rep.vertices.size(), options.max_count_ratio) ||
           !countsCompatible(comp.triangles.size(), rep.triangles.size(), options.max_count_ratio))
         continue;
@@ -657,7 +794,7 @@ Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceO
       ++graph.candidate_pairs;
       ++graph.shape_tests;
       if ((graph.shape_tests & 15) == 0 && deadline.expired()) return expired();
-      if (shapesAlign(shapeOf(c), shapeOf(r), hc, rep.obb.half_extents, options)) {
+      if (shapesAlign(shapeOf(c), shapeOf(r), hc, hr, options)) {
         sets.unite(c, r);
         edges.push_back({std::min(c, r), std::max(c, r)});
         matched = true;

@@ -280,6 +280,42 @@ TEST(Congruence, WheelsAsSeparateMeshesTurnedAboutTheirAxis) {
     EXPECT_TRUE(sameClass(g, w0, componentsOfInstance(model, i)[0])) << "wheel " << i - 1;
 }
 
+TEST(Congruence, TriangularPrismsTurnedAboutTheirAxis) {
+  // A 3-fold section: the two radial PCA eigenvalues are equal, so the PCA frame in that plane is
+  // arbitrary and an arbitrary frame changes the box extents by up to 13%. The congruence frame
+  // (D-congruence-2) must still line the copies up.
+  const double r = 0.12;
+  std::vector<std::array<double, 2>> tri;
+  for (int k = 0; k < 3; ++k) {
+    const double a = std::numbers::pi / 2 + 2 * std::numbers::pi * k / 3;
+    tri.push_back({r * std::cos(a), r * std::sin(a)});
+  }
+  const SceneMesh prism = prismMesh("prism", tri, {{0, 1, 2}}, 0.4);
+  SceneDesc s;
+  const double turns[4] = {0, 20, 50, 97};
+  for (int i = 0; i < 4; ++i) {
+    s.meshes.push_back(i == 3 ? shuffled(prism, 5) : prism);
+    s.meshes.back().name = "prism" + std::to_string(i);
+    // Prism axis along Z in the mesh; turned about it, then laid along X.
+    s.nodes.push_back({"p", i,
+                       test::translation({0, i * 0.5, 0}) * test::rotationY(90) *
+                           rotationAxisAngle({0, 0, 1}, turns[i])});
+  }
+  const Model model = build(s);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 4);
+  EXPECT_EQ(g.classes.size(), 1u);
+}
+
+TEST(Congruence, SquareLegTurnedAboutItsAxisBy30Degrees) {
+  SceneDesc s = separateLegs();
+  s.nodes[3].world = test::translation({-0.85, 0, 0.45}) * test::rotationY(30);
+  const Model model = build(s);
+  const ShapeGraph g = congruence(model);
+  EXPECT_EQ(g.classes.size(), 2u);
+  EXPECT_TRUE(sameClass(g, componentsOfInstance(model, 1)[0], componentsOfInstance(model, 3)[0]));
+}
+
 TEST(Congruence, CubesTurnedByQuarterTurnsAboutEveryAxis) {
   // All three extents equal: every axis permutation must be tried.
   const SceneMesh cube = test::boxMesh("cube", {-0.2, -0.2, -0.2}, {0.2, 0.2, 0.2});
