@@ -530,7 +530,8 @@ bool fitsBothWays(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans
 // extents are distinct, giving the 4 proper flips), and, when exactly two extents are near-equal
 // (a body of revolution or a square section, whose PCA axes in that plane are arbitrary), also
 // rotations about the third axis in 15° steps.
-std::vector<Mat3> candidateRotations(const Vec3& ha, const Vec3& hb, double degenerate_tol) {
+std::vector<Mat3> candidateRotations(const Vec3& ha, const Vec3& hb, double degenerate_tol,
+                                     double step_deg) {
   auto near = [&](double x, double y) {
     return std::abs(x - y) <= degenerate_tol * std::max({x, y, 1e-12});
   };
@@ -549,11 +550,12 @@ std::vector<Mat3> candidateRotations(const Vec3& ha, const Vec3& hb, double dege
     }
   } while (std::next_permutation(perm.begin(), perm.end()));
   const bool n01 = near(hb[0], hb[1]), n12 = near(hb[1], hb[2]);
-  if (n01 != n12) {
+  if (n01 != n12 && step_deg > 0) {
     const int axis = n01 ? 2 : 0;
     const size_t base = out.size();
-    for (int step = 1; step < 6; ++step) {
-      const Mat3 r = axisRotation(axis, 15.0 * step);
+    // Flips and swaps already give every 90°; sweep the first quarter turn.
+    for (double angle = step_deg; angle < 90.0 - 1e-9; angle += step_deg) {
+      const Mat3 r = axisRotation(axis, angle);
       for (size_t i = 0; i < base; ++i) out.push_back(r * out[i]);
     }
   }
@@ -602,7 +604,8 @@ bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
   Thresholds th;
   th.rms = options.shape_tolerance * diag;
   th.max = 3 * options.shape_tolerance * diag;
-  const std::vector<Mat3> rotations = candidateRotations(ha, hb, 2 * options.extent_tolerance);
+  const std::vector<Mat3> rotations = candidateRotations(ha, hb, 2 * options.extent_tolerance,
+                                                             options.sweep_step_deg);
   const Vec3 zero;
   for (const Mat3& r : rotations)
     if (fitsBothWays(a, b, r, zero, th)) return true;

@@ -316,6 +316,54 @@ TEST(Congruence, SquareLegTurnedAboutItsAxisBy30Degrees) {
   EXPECT_TRUE(sameClass(g, componentsOfInstance(model, 1)[0], componentsOfInstance(model, 3)[0]));
 }
 
+// A 64-sided cylinder with an off-centre conical dent in its top cap: its outline (hence its
+// congruence frame) is round, so the frame's angle about the axis is arbitrary, while the dent is
+// not; turned copies line up only through the rotation sweep about the axis.
+SceneMesh dentedDrum(uint32_t seed) {
+  SceneMesh m = test::cylinderMesh("drum", 0.3, 0.2, 64);
+  m.positions[129] = {0.15, 0.0, 0.0};  // top centre, pulled down and sideways
+  // Radial noise of 0.2% on the rim (re-exported or scanned copies are never bit-identical), which
+  // makes the minimum-area rectangle pick an arbitrary one of the 64 nearly tied sides.
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> noise(0.998, 1.002);
+  for (uint32_t v = 0; v < 128; v += 2) {
+    const double f = noise(rng);
+    m.positions[v].x *= f;
+    m.positions[v].z *= f;
+    m.positions[v + 1].x *= f;
+    m.positions[v + 1].z *= f;
+  }
+  if (seed == 101) {  // a burr: one rim edge 2% out (copies within tolerance, not identical)
+    m.positions[0].x *= 1.02;
+    m.positions[1].x *= 1.02;
+  }
+  return m;
+}
+
+SceneDesc turnedDrums(const std::vector<double>& turns) {
+  SceneDesc s;
+  for (size_t i = 0; i < turns.size(); ++i) {
+    s.meshes.push_back(dentedDrum(static_cast<uint32_t>(100 + i)));
+    s.meshes.back().name = "drum" + std::to_string(i);
+    s.nodes.push_back({"d", static_cast<int>(i),
+                       test::translation({i * 1.0, 0, 0}) * test::rotationY(turns[i])});
+  }
+  return s;
+}
+
+TEST(Congruence, TurnedDentedDrumsNeedTheSweep) {
+  const Model model = build(turnedDrums({0, 37, 101.3, 200}));
+  ASSERT_EQ(model.components.size(), 4u);
+  EXPECT_EQ(congruence(model).classes.size(), 1u);
+  CongruenceOptions options;
+  options.shape_tolerance = 0.004;  // tight: a few degrees of misalignment move the dent too far
+  EXPECT_EQ(congruence(model, options).classes.size(), 1u);
+  // Without the sweep, flips and quarter-turn swaps leave up to 45° of misalignment, which the
+  // dent does not tolerate and ICP (a local refinement) cannot undo on a round outline.
+  options.sweep_step_deg = 0;
+  EXPECT_GT(congruence(model, options).classes.size(), 1u);
+}
+
 TEST(Congruence, CubesTurnedByQuarterTurnsAboutEveryAxis) {
   // All three extents equal: every axis permutation must be tried.
   const SceneMesh cube = test::boxMesh("cube", {-0.2, -0.2, -0.2}, {0.2, 0.2, 0.2});

@@ -28,6 +28,9 @@ struct CongruenceOptions {
   // (tessellations of the same shape differ), surface areas by area_tolerance (relative).
   double max_count_ratio = 2.0;
   double area_tolerance = 0.1;
+  // When exactly two extents are near-equal, also try rotations about the third axis in steps of
+  // this many degrees (0 disables; D-congruence-2).
+  double sweep_step_deg = 15.0;
   uint32_t icp_iterations = 8;        // refinement steps when no OBB alignment passes directly
 };
 
