@@ -197,8 +197,34 @@ double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
   return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
 }
 
+// Drops points strictly inside the polygon of the extreme points in 8 directions (Akl-Toussaint):
+// exact for the hull, and removes most points of dense meshes before the O(n log n) sort.
+void dropInteriorPoints(std::vector<Vec2>& pts) {
+  if (pts.size() < 64) return;
+  static constexpr double kDirs[8][2] = {{1, 0},  {1, 1},   {0, 1},  {-1, 1},
+                                         {-1, 0}, {-1, -1}, {0, -1}, {1, -1}};
+  std::array<Vec2, 8> poly;
+  for (int d = 0; d < 8; ++d) {
+    double best = -std::numeric_limits<double>::infinity();
+    for (const Vec2& p : pts) {
+      const double v = p[0] * kDirs[d][0] + p[1] * kDirs[d][1];
+      if (v > best) {
+        best = v;
+        poly[d] = p;
+      }
+    }
+  }
+  auto inside = [&](const Vec2& p) {
+    for (int d = 0; d < 8; ++d)
+      if (!(cross2(poly[d], poly[(d + 1) % 8], p) > 0)) return false;
+    return true;
+  };
+  pts.erase(std::remove_if(pts.begin(), pts.end(), inside), pts.end());
+}
+
 // Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 std::vector<Vec2> convexHull(std::vector<Vec2> pts) {
+  dropInteriorPoints(pts);
   std::sort(pts.begin(), pts.end());
   pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
   if (pts.size() < 3) return pts;
@@ -221,7 +247,9 @@ std::vector<Vec2> convexHull(std::vector<Vec2> pts) {
 std::pair<Vec2, double> minAreaRectangle(const std::vector<Vec2>& hull) {
   const size_t h = hull.size();
   if (h < 3) return {{1, 0}, 0};
-  auto along = [&](size_t i, const Vec2& u) { return hull[i % h][0] * u[0] + hull[i % h][1] * u[1]; };
+  auto along = [&](size_t i, const Vec2& u) {
+    return hull[i % h][0] * u[0] + hull[i % h][1] * u[1];
+  };
   Vec2 best_dir{1, 0};
   double best_area = std::numeric_limits<double>::infinity();
   size_t far_u = 1, far_v = 1, near_u = 1;
@@ -330,9 +358,8 @@ class ShapeData {
     triangles_.reserve(comp.triangles.size());
     for (uint32_t t : comp.triangles) {
       const auto& tri = model.triangles[t];
-      triangles_.push_back(
-          {toLocal(model.vertices[tri[0]]), toLocal(model.vertices[tri[1]]),
-           toLocal(model.vertices[tri[2]])});
+      triangles_.push_back({toLocal(model.vertices[tri[0]]), toLocal(model.vertices[tri[1]]),
+                            toLocal(model.vertices[tri[2]])});
     }
     buildSamples(model, comp, component, std::max<uint32_t>(max_samples, 8), toLocal);
     buildGrid(obb.half_extents, cell_hint);
@@ -604,8 +631,8 @@ bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
   Thresholds th;
   th.rms = options.shape_tolerance * diag;
   th.max = 3 * options.shape_tolerance * diag;
-  const std::vector<Mat3> rotations = candidateRotations(ha, hb, 2 * options.extent_tolerance,
-                                                             options.sweep_step_deg);
+  const std::vector<Mat3> rotations =
+      candidateRotations(ha, hb, 2 * options.extent_tolerance, options.sweep_step_deg);
   const Vec3 zero;
   for (const Mat3& r : rotations)
     if (fitsBothWays(a, b, r, zero, th)) return true;
@@ -791,8 +818,7 @@ Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceO
       if (!countsCompatible(comp.vertices.size(), rep.vertices.size(), options.max_count_ratio) ||
           !countsCompatible(comp.triangles.size(), rep.triangles.size(), options.max_count_ratio))
         continue;
-      if (std::abs(comp.area - rep.area) >
-          options.area_tolerance * std::max(comp.area, rep.area))
+      if (std::abs(comp.area - rep.area) > options.area_tolerance * std::max(comp.area, rep.area))
         continue;
       ++graph.candidate_pairs;
       ++graph.shape_tests;
@@ -849,40 +875,60 @@ std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions
       valid[t] = true;
     }
   }
-  // (edge key, triangle, direction) sorted so that the faces of one edge are adjacent. The key
-  // includes the component so that edges never pair across components.
+  // Edge uses bucketed by their smaller vertex (counting sort, linear time); within a bucket a
+  // short insertion sort by the larger vertex puts the faces of one edge next to each other. An
+  // edge cannot be shared across components (components are edge-connected), so the component is
+  // not part of the key.
   struct EdgeUse {
-    uint32_t component, v0, v1, triangle;
-    bool forward;  // the triangle traverses the edge v0 -> v1
+    uint32_t v1, triangle;
+    bool forward;  // the triangle traverses the edge v0 -> v1 (smaller to larger vertex)
   };
-  std::vector<EdgeUse> uses;
-  uses.reserve(3 * tri_count);
-  for (size_t t = 0; t < tri_count; ++t) {
-    const auto& tri = model.triangles[t];
-    const uint32_t comp = t < model.triangle_component.size() ? model.triangle_component[t] : 0;
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t a = tri[k], b = tri[(k + 1) % 3];
-      uses.push_back({comp, std::min(a, b), std::max(a, b), static_cast<uint32_t>(t), a < b});
+  const size_t vertex_count = model.vertices.size();
+  std::vector<uint32_t> start(vertex_count + 1, 0);
+  for (const auto& tri : model.triangles)
+    for (int k = 0; k < 3; ++k) ++start[std::min(tri[k], tri[(k + 1) % 3]) + 1];
+  std::partial_sum(start.begin(), start.end(), start.begin());
+  std::vector<EdgeUse> uses(start[vertex_count]);
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (size_t t = 0; t < tri_count; ++t) {
+      const auto& tri = model.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        uses[fill[std::min(a, b)]++] = {std::max(a, b), static_cast<uint32_t>(t), a < b};
+      }
     }
   }
-  std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
-    return std::tie(x.component, x.v0, x.v1, x.triangle) <
-           std::tie(y.component, y.v0, y.v1, y.triangle);
-  });
   std::vector<SharpEdge> out;
-  for (size_t i = 0; i < uses.size();) {
-    size_t j = i + 1;
-    while (j < uses.size() && uses[j].component == uses[i].component && uses[j].v0 == uses[i].v0 &&
-           uses[j].v1 == uses[i].v1)
-      ++j;
-    if (j - i == 2 && valid[uses[i].triangle] && valid[uses[i + 1].triangle]) {
-      Vec3 n0 = normals[uses[i].triangle], n1 = normals[uses[i + 1].triangle];
-      if (uses[i].forward == uses[i + 1].forward) n1 = -n1;  // inconsistent winding
-      if (dot(n0, n1) < cos_limit) out.push_back({uses[i].v0, uses[i].v1, uses[i].component});
+  for (uint32_t v0 = 0; v0 < vertex_count; ++v0) {
+    const auto first = uses.begin() + start[v0], last = uses.begin() + start[v0 + 1];
+    for (auto it = first + (first != last); it < last; ++it)  // insertion sort by (v1, triangle)
+      for (auto jt = it; jt > first && std::tie(jt->v1, jt->triangle) <
+                                           std::tie((jt - 1)->v1, (jt - 1)->triangle);
+           --jt)
+        std::iter_swap(jt, jt - 1);
+    for (auto it = first; it < last;) {
+      auto end = it + 1;
+      while (end < last && end->v1 == it->v1) ++end;
+      if (end - it == 2 && valid[it->triangle] && valid[(it + 1)->triangle]) {
+        const EdgeUse& e0 = *it;
+        const EdgeUse& e1 = *(it + 1);
+        Vec3 n0 = normals[e0.triangle], n1 = normals[e1.triangle];
+        if (e0.forward == e1.forward) n1 = -n1;  // inconsistent winding
+        if (dot(n0, n1) < cos_limit) {
+          const uint32_t comp = e0.triangle < model.triangle_component.size()
+                                    ? model.triangle_component[e0.triangle]
+                                    : 0;
+          out.push_back({v0, e0.v1, comp});
+        }
+      }
+      it = end;
     }
-    i = j;
   }
-  return out;  // already in (component, v0, v1) order
+  std::sort(out.begin(), out.end(), [](const SharpEdge& x, const SharpEdge& y) {
+    return std::tie(x.component, x.v0, x.v1) < std::tie(y.component, y.v0, y.v1);
+  });
+  return out;
 }
 
 }  // namespace bwthumb::engine

@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 4 speed: congruence detection (§5.1) on many components, sharp edges (§6.1) on 1M triangles.
+// Stage 4 speed: congruence detection (§5.1) on many components, sharp edges (§6.1) on 1M
+// triangles.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -18,7 +19,8 @@ Mat4 randomRotation(std::mt19937& rng) {
   std::uniform_real_distribution<double> u(0, 1);
   const double u1 = u(rng), u2 = 2 * std::numbers::pi * u(rng), u3 = 2 * std::numbers::pi * u(rng);
   const double a = std::sqrt(1 - u1), b = std::sqrt(u1);
-  const double w = a * std::sin(u2), x = a * std::cos(u2), y = b * std::sin(u3), z = b * std::cos(u3);
+  const double w = a * std::sin(u2), x = a * std::cos(u2), y = b * std::sin(u3),
+               z = b * std::cos(u3);
   Mat4 m;
   m(0, 0) = 1 - 2 * (y * y + z * z);
   m(0, 1) = 2 * (x * y - w * z);
@@ -35,8 +37,11 @@ Mat4 randomRotation(std::mt19937& rng) {
 // n parts as separate meshes (no reuse, so every class needs geometric tests): boxes of 5 sizes
 // and 24-sided cylinders of 2 sizes, randomly placed and rotated.
 Model manyParts(int n) {
-  const Vec3 sizes[5] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10},
-                         {0.30, 0.20, 0.15}, {0.50, 0.35, 0.12}};
+  const Vec3 sizes[5] = {{0.30, 0.20, 0.10},
+                         {0.40, 0.20, 0.10},
+                         {0.30, 0.25, 0.10},
+                         {0.30, 0.20, 0.15},
+                         {0.50, 0.35, 0.12}};
   std::mt19937 rng(4242);
   std::uniform_real_distribution<double> pos(-10, 10);
   test::SceneDesc s;
@@ -46,7 +51,8 @@ Model manyParts(int n) {
       s.meshes.push_back(test::boxMesh("b", sizes[kind] * -0.5, sizes[kind] * 0.5));
     else
       s.meshes.push_back(test::cylinderMesh("c", kind == 5 ? 0.2 : 0.3, 0.1, 24));
-    s.nodes.push_back({"n", i, test::translation({pos(rng), pos(rng), pos(rng)}) * randomRotation(rng)});
+    s.nodes.push_back(
+        {"n", i, test::translation({pos(rng), pos(rng), pos(rng)}) * randomRotation(rng)});
   }
   return std::move(buildModel(test::toSoup(s), {})).value();
 }

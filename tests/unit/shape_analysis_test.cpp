@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Congruent components (§5.1) and sharp edges (§6.1) on analytic scenes.
+#include "bwthumb/shape_analysis.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 #include <set>
 
 #include "bwthumb/model.h"
-#include "bwthumb/shape_analysis.h"
 #include "scenes.h"
 
 namespace bwthumb::engine {
@@ -256,7 +257,8 @@ TEST(Congruence, WheelsReusedMeshAreCongruent) {
   expectConsistent(g, model.components.size());
   EXPECT_EQ(g.classes.size(), 2u);
   const uint32_t w0 = componentsOfInstance(model, 1)[0];
-  for (uint32_t i = 2; i <= 4; ++i) EXPECT_TRUE(sameClass(g, w0, componentsOfInstance(model, i)[0]));
+  for (uint32_t i = 2; i <= 4; ++i)
+    EXPECT_TRUE(sameClass(g, w0, componentsOfInstance(model, i)[0]));
   EXPECT_FALSE(sameClass(g, w0, componentsOfInstance(model, 0)[0]));
 }
 
@@ -345,8 +347,8 @@ SceneDesc turnedDrums(const std::vector<double>& turns) {
   for (size_t i = 0; i < turns.size(); ++i) {
     s.meshes.push_back(dentedDrum(static_cast<uint32_t>(100 + i)));
     s.meshes.back().name = "drum" + std::to_string(i);
-    s.nodes.push_back({"d", static_cast<int>(i),
-                       test::translation({i * 1.0, 0, 0}) * test::rotationY(turns[i])});
+    s.nodes.push_back(
+        {"d", static_cast<int>(i), test::translation({i * 1.0, 0, 0}) * test::rotationY(turns[i])});
   }
   return s;
 }
@@ -368,8 +370,8 @@ TEST(Congruence, CubesTurnedByQuarterTurnsAboutEveryAxis) {
   // All three extents equal: every axis permutation must be tried.
   const SceneMesh cube = test::boxMesh("cube", {-0.2, -0.2, -0.2}, {0.2, 0.2, 0.2});
   SceneDesc s;
-  const Mat4 turns[4] = {Mat4::identity(), test::rotationZ(90), test::rotationY(90) * test::rotationZ(90),
-                         test::rotationY(270)};
+  const Mat4 turns[4] = {Mat4::identity(), test::rotationZ(90),
+                         test::rotationY(90) * test::rotationZ(90), test::rotationY(270)};
   for (int i = 0; i < 4; ++i) {
     s.meshes.push_back(shuffled(cube, 20 + i));
     s.nodes.push_back({"c", i, test::translation({i * 1.0, 0, 0}) * turns[i]});
@@ -379,8 +381,11 @@ TEST(Congruence, CubesTurnedByQuarterTurnsAboutEveryAxis) {
 }
 
 TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
-  const Vec3 sizes[5] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10},
-                         {0.30, 0.20, 0.15}, {0.50, 0.35, 0.12}};
+  const Vec3 sizes[5] = {{0.30, 0.20, 0.10},
+                         {0.40, 0.20, 0.10},
+                         {0.30, 0.25, 0.10},
+                         {0.30, 0.20, 0.15},
+                         {0.50, 0.35, 0.12}};
   std::mt19937 rng(12345);
   std::uniform_real_distribution<double> pos(-10, 10), unit(-1, 1), angle(0, 360);
   SceneDesc s;
@@ -414,7 +419,8 @@ TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
 
 TEST(Congruence, ExpiredDeadlineFailsInsteadOfReturningPartialClasses) {
   const Model model = build(separateLegs());
-  auto g = findCongruentComponents(model, {}, Deadline(Deadline::Clock::now() - std::chrono::seconds(1)));
+  auto g = findCongruentComponents(model, {},
+                                   Deadline(Deadline::Clock::now() - std::chrono::seconds(1)));
   ASSERT_FALSE(g.ok());
   EXPECT_EQ(g.error().code, ErrorCode::kDeadlineExceeded);
 }

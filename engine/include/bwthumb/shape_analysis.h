@@ -23,7 +23,7 @@ struct CongruenceOptions {
   // -1) are never tried: reflective symmetry does not make parts congruent (§5.1, Fig. 12;
   // D-congruence-1).
   double shape_tolerance = 0.02;
-  uint32_t max_sample_points = 256;   // points sampled per component for the shape test (>= 8 used)
+  uint32_t max_sample_points = 256;  // points sampled per component for the shape test (>= 8 used)
   // Loose pre-filter (D-congruence-3): vertex and triangle counts may differ by this factor
   // (tessellations of the same shape differ), surface areas by area_tolerance (relative).
   double max_count_ratio = 2.0;
@@ -31,18 +31,18 @@ struct CongruenceOptions {
   // When exactly two extents are near-equal, also try rotations about the third axis in steps of
   // this many degrees (0 disables; D-congruence-2).
   double sweep_step_deg = 15.0;
-  uint32_t icp_iterations = 8;        // refinement steps when no OBB alignment passes directly
+  uint32_t icp_iterations = 8;  // refinement steps when no OBB alignment passes directly
 };
 
 // Undirected shape graph G_s of §5.1, stored as equivalence classes (congruence is treated as
 // transitive: connected components of the pairwise-congruent graph).
 struct ShapeGraph {
-  std::vector<uint32_t> component_class;               // class id per component
-  std::vector<std::vector<uint32_t>> classes;          // components per class, sorted
-  std::vector<std::array<uint32_t, 2>> edges;          // pairwise congruent components (i < j)
-  uint64_t shape_tests = 0;                            // geometric tests performed (statistics)
-  uint64_t candidate_pairs = 0;   // pairs that passed the OBB/count pre-filter (statistics)
-  uint64_t instanced = 0;         // components joined by the reused-mesh rule (statistics)
+  std::vector<uint32_t> component_class;       // class id per component
+  std::vector<std::vector<uint32_t>> classes;  // components per class, sorted
+  std::vector<std::array<uint32_t, 2>> edges;  // pairwise congruent components (i < j)
+  uint64_t shape_tests = 0;                    // geometric tests performed (statistics)
+  uint64_t candidate_pairs = 0;  // pairs that passed the OBB/count pre-filter (statistics)
+  uint64_t instanced = 0;        // components joined by the reused-mesh rule (statistics)
 };
 
 // Congruence classes of the model's components (§5.1, following Yang et al. 2015):
