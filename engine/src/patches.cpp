@@ -73,7 +73,7 @@ struct RegionStats {
   double depth_sum = 0;
   uint32_t background = 0;  // pixel edges to background or the image border
   uint32_t border = 0;      // pixel edges on the image border
-  uint32_t interior = 0;    // pixels whose four neighbours are all in the region
+  uint32_t interior = 0;    // 1 when some pixel has all four neighbours in the region
   uint32_t component = 0;
   int x0 = std::numeric_limits<int>::max(), y0 = std::numeric_limits<int>::max();
   int x1 = -1, y1 = -1;
@@ -103,9 +103,11 @@ struct RawAnalysis {
 };
 
 // §5.2 flooding: 4-neighbours join when both hit, lie in one component and their triangles are
-// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels.
+// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels; the
+// provisional labels are left in out->labels and resolved by measureRaw through `compact`.
 // Validates the buffers against the model on the way.
-Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* out) {
+Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* out,
+                 std::vector<int32_t>* compact) {
   const int w = buffers.width, h = buffers.height;
   const uint32_t* tri = buffers.triangle.data();
   const uint32_t* comp = buffers.component.data();
@@ -121,45 +123,62 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* 
   std::vector<int32_t>& lab = out->labels;
   lab.assign(static_cast<size_t>(w) * h, kBackground);
   MinRootSets sets;
+  uint32_t checked = kNoHit, checked_comp = kNoHit;  // last validated triangle and its component
   for (int y = 0; y < h; ++y) {
     const size_t row = static_cast<size_t>(y) * w;
+    bool prev_up_joined = false;  // pixel x-1 joined its upper neighbour
     for (int x = 0; x < w; ++x) {
       const size_t i = row + x;
       const uint32_t t = tri[i];
-      if (t == kNoHit) continue;
-      if (t >= ntri) return mismatchError("triangle id out of range");
-      if (comp[i] != tri_comp[t]) return mismatchError("component id does not match the model");
-      if (!std::isfinite(depth[i])) return mismatchError("non-finite depth on a hit pixel");
-      int32_t l = kBackground;
-      if (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1])) l = lab[i - 1];
-      if (y > 0 && lab[i - w] >= 0 && joins(t, tri[i - w])) {
-        const int32_t u = lab[i - w];
-        if (l < 0) l = u;
-        else if (l != u) sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+      if (t == kNoHit) {
+        prev_up_joined = false;
+        continue;
       }
+      if (t != checked) {
+        if (t >= ntri) return mismatchError("triangle id out of range");
+        checked = t;
+        checked_comp = tri_comp[t];
+      }
+      if (comp[i] != checked_comp) return mismatchError("component id does not match the model");
+      if (!std::isfinite(depth[i])) return mismatchError("non-finite depth on a hit pixel");
+      const bool same_left = x > 0 && tri[i - 1] == t;
+      int32_t l = kBackground;
+      if (same_left || (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1]))) l = lab[i - 1];
+      bool up_joined = false;
+      if (y > 0 && tri[i - w] != kNoHit) {
+        if (same_left && prev_up_joined && tri[i - w] == tri[i - w - 1]) {
+          up_joined = true;  // the same pair as at x-1: already united
+        } else if (joins(t, tri[i - w])) {
+          up_joined = true;
+          const int32_t u = lab[i - w];
+          if (l < 0) l = u;
+          else if (l != u) sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+        }
+      }
+      prev_up_joined = up_joined;
       if (l < 0) l = static_cast<int32_t>(sets.add());
       lab[i] = l;
     }
   }
   // Compact raw ids in raster order of first pixel (roots are the smallest provisional label).
-  std::vector<int32_t> compact(sets.size());
+  compact->resize(sets.size());
   int32_t count = 0;
   for (uint32_t l = 0; l < sets.size(); ++l) {
     const uint32_t r = sets.find(l);
-    compact[l] = r == l ? count++ : compact[r];
+    (*compact)[l] = r == l ? count++ : (*compact)[r];
   }
-  for (auto& l : lab)
-    if (l >= 0) l = compact[l];
   out->regions.assign(static_cast<size_t>(count), RegionStats{});
   return Ok{};
 }
 
-// One pass over the raw labels: per-region measures, region pairs with their shared pixel edges,
-// and a depth-jump sample per shared edge.
-void measureRaw(const RenderBuffers& buffers, RawAnalysis* raw) {
+// One pass over the labels, resolving provisional labels two rows ahead: per-region measures,
+// region pairs with their shared pixel edges, and a depth-jump sample per shared edge. Rows are
+// walked as runs of one label, so per-pixel work is a few comparisons.
+void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compact,
+                RawAnalysis* raw) {
   const int w = buffers.width, h = buffers.height;
   const float* depth = buffers.depth.data();
-  const int32_t* lab = raw->labels.data();
+  int32_t* lab = raw->labels.data();
   auto& regions = raw->regions;
   auto& pairs = raw->pairs;
   auto& samples = raw->samples;
@@ -167,14 +186,19 @@ void measureRaw(const RenderBuffers& buffers, RawAnalysis* raw) {
   pair_index.reserve(regions.size() * 4 + 16);
   for (auto& r : regions) r.component = kNone;
 
+  auto resolveRow = [&](int y) {
+    int32_t* l = lab + static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x)
+      if (l[x] >= 0) l[x] = compact[l[x]];
+  };
+
   uint64_t cache_key[2] = {~0ull, ~0ull};
   uint32_t cache_val[2] = {0, 0};
-  // p, q: neighbouring pixels; pp / qq: the next pixels beyond p and q on the same line, or
-  // kNoPixel when off-image or in another region.
+  // p, q: neighbouring pixels with different labels; pp / qq: the next pixels beyond p and q on
+  // the same line, or kNoPixel when off-image.
   constexpr size_t kNoPixel = std::numeric_limits<size_t>::max();
   auto edge = [&](int dir, size_t p, size_t q, size_t pp, size_t qq) {
     const int32_t lp = lab[p], lq = lab[q];
-    if (lp == lq) return;
     if (lp < 0) {
       ++regions[lq].background;
       return;
@@ -206,35 +230,64 @@ void measureRaw(const RenderBuffers& buffers, RawAnalysis* raw) {
                        static_cast<float>(magnitude)});
   };
 
+  double depth_min = std::numeric_limits<double>::infinity();
+  double depth_max = -std::numeric_limits<double>::infinity();
+  for (int y = 0; y < std::min(h, 2); ++y) resolveRow(y);
   for (int y = 0; y < h; ++y) {
+    if (y + 2 < h) resolveRow(y + 2);
     const size_t row = static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x) {
-      const size_t i = row + x;
-      const int32_t a = lab[i];
+    const int32_t* l = lab + row;
+    for (int x = 0; x < w;) {
+      const int32_t a = l[x];
+      int xe = x + 1;
+      while (xe < w && l[xe] == a) ++xe;
       if (a >= 0) {
         RegionStats& r = regions[a];
-        if (r.component == kNone) r.component = buffers.component[i];
-        ++r.pixels;
-        const double d = depth[i];
-        r.depth_sum += d;
-        raw->depth_min = std::min(raw->depth_min, d);
-        raw->depth_max = std::max(raw->depth_max, d);
+        if (r.component == kNone) r.component = buffers.component[row + x];
+        const int len = xe - x;
+        r.pixels += len;
+        const float* d = depth + row;
+        double sum = 0;
+        float lo = d[x], hi = d[x];
+        for (int k = x; k < xe; ++k) {
+          sum += d[k];
+          lo = std::min(lo, d[k]);
+          hi = std::max(hi, d[k]);
+        }
+        r.depth_sum += sum;
+        depth_min = std::min(depth_min, static_cast<double>(lo));
+        depth_max = std::max(depth_max, static_cast<double>(hi));
         r.x0 = std::min(r.x0, x);
-        r.x1 = std::max(r.x1, x);
+        r.x1 = std::max(r.x1, xe - 1);
         r.y0 = std::min(r.y0, y);
         r.y1 = std::max(r.y1, y);
-        const uint32_t border = (x == 0) + (x == w - 1) + (y == 0) + (y == h - 1);
+        const uint32_t border = (x == 0) + (xe == w) + (y == 0 ? len : 0) + (y == h - 1 ? len : 0);
         r.border += border;
         r.background += border;
-        if (border == 0 && lab[i - 1] == a && lab[i + 1] == a && lab[i - w] == a && lab[i + w] == a)
-          ++r.interior;
+        if (r.interior == 0 && y > 0 && y + 1 < h)
+          for (int k = x + 1; k + 1 < xe; ++k)
+            if (l[k - w] == a && l[k + w] == a) {
+              r.interior = 1;
+              break;
+            }
       }
-      if (x + 1 < w)
-        edge(0, i, i + 1, x > 0 ? i - 1 : kNoPixel, x + 2 < w ? i + 2 : kNoPixel);
-      if (y + 1 < h)
-        edge(1, i, i + w, y > 0 ? i - w : kNoPixel, y + 2 < h ? i + 2 * w : kNoPixel);
+      if (xe < w) {
+        const size_t p = row + xe - 1;
+        edge(0, p, p + 1, xe >= 2 ? p - 1 : kNoPixel, xe + 1 < w ? p + 2 : kNoPixel);
+      }
+      x = xe;
+    }
+    if (y + 1 < h) {
+      const int32_t* below = l + w;
+      for (int x = 0; x < w; ++x)
+        if (l[x] != below[x]) {
+          const size_t p = row + x;
+          edge(1, p, p + w, y > 0 ? p - w : kNoPixel, y + 2 < h ? p + 2 * w : kNoPixel);
+        }
     }
   }
+  raw->depth_min = depth_min;
+  raw->depth_max = depth_max;
   raw->foreground = 0;
   for (const auto& r : regions) raw->foreground += r.pixels;
 }
@@ -327,56 +380,94 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
 }
 
 // D(P) per patch: maximum of the exact Euclidean distance transform (OpenCV, DIST_MASK_PRECISE) of
-// the patch mask, where everything outside the patch, the image border included, is zero. Domains
-// are the patch bounding boxes grown by one pixel (the nearest outside pixel always lies there);
-// if these overlap too much, patches are coloured so that touching patches differ and one
-// transform runs per colour class (exact too: a pixel next to a patch never shares its colour).
+// the patch mask, where everything outside the patch, the image border included, is zero. The
+// nearest outside pixel always lies in the patch's bounding box grown by one pixel, so each patch
+// only needs that window. The windows are packed side by side into one atlas (their zero rims keep
+// them independent) and transformed in a single call. If the windows add up to much more than the
+// image, patches are instead coloured so that touching patches differ and one transform runs per
+// colour class over the image (exact too: a pixel next to a patch never shares its colour).
 void distanceMaxima(const std::vector<int32_t>& labels, int w, int h,
                     const std::vector<std::vector<uint32_t>>& neighbours,
                     std::vector<Patch>* patches) {
   const size_t np = patches->size();
-  double per_patch_cost = 0;
-  for (const auto& p : *patches)
-    per_patch_cost += double(p.bbox[2] - p.bbox[0] + 3) * double(p.bbox[3] - p.bbox[1] + 3);
-  const double image_cost = double(w + 2) * double(h + 2);
+  auto& ps = *patches;
+  auto windowW = [&](uint32_t p) { return ps[p].bbox[2] - ps[p].bbox[0] + 3; };
+  auto windowH = [&](uint32_t p) { return ps[p].bbox[3] - ps[p].bbox[1] + 3; };
+  double window_area = 0;
+  int widest = 0;
+  for (uint32_t p = 0; p < np; ++p) {
+    window_area += double(windowW(p)) * double(windowH(p));
+    widest = std::max(widest, windowW(p));
+  }
+  const double image_area = double(w + 2) * double(h + 2);
 
-  std::vector<uint8_t> mask_store;
-  std::vector<float> dist_store;
+  if (window_area <= 4 * image_area) {
+    // Shelf packing, tallest windows first.
+    std::vector<uint32_t> order(np);
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+      return windowH(a) != windowH(b) ? windowH(a) > windowH(b) : a < b;
+    });
+    const int atlas_w = std::max(widest, w + 2);
+    std::vector<std::array<int, 2>> origin(np);
+    int x = 0, y = 0, shelf = 0;
+    for (uint32_t p : order) {
+      if (x + windowW(p) > atlas_w) {
+        y += shelf;
+        x = 0;
+        shelf = 0;
+      }
+      origin[p] = {x, y};
+      x += windowW(p);
+      shelf = std::max(shelf, windowH(p));
+    }
+    const int atlas_h = y + shelf;
+    cv::Mat mask = cv::Mat::zeros(atlas_h, atlas_w, CV_8U);
+    for (uint32_t p = 0; p < np; ++p) {
+      const auto& b = ps[p].bbox;
+      for (int yy = b[1]; yy <= b[3]; ++yy) {
+        const int32_t* row = labels.data() + static_cast<size_t>(yy) * w;
+        uint8_t* m = mask.ptr<uint8_t>(origin[p][1] + 1 + yy - b[1]) + origin[p][0] + 1 - b[0];
+        for (int xx = b[0]; xx <= b[2]; ++xx) m[xx] = row[xx] == static_cast<int32_t>(p) ? 1 : 0;
+      }
+    }
+    cv::Mat dist;
+    cv::distanceTransform(mask, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+    for (uint32_t p = 0; p < np; ++p) {
+      float best = 0;
+      for (int yy = 0; yy < windowH(p); ++yy) {
+        const float* d = dist.ptr<float>(origin[p][1] + yy) + origin[p][0];
+        for (int xx = 0; xx < windowW(p); ++xx) best = std::max(best, d[xx]);
+      }
+      ps[p].max_dt_px = best;
+    }
+    return;
+  }
+
   // Runs the transform over columns [x0, x1], rows [y0, y1] (inclusive) for pixels accepted by
   // `inside`, and feeds the result back per pixel.
+  std::vector<uint8_t> mask_store;
+  std::vector<float> dist_store;
   auto run = [&](int x0, int y0, int x1, int y1, auto inside, auto take) {
     const int bw = x1 - x0 + 3, bh = y1 - y0 + 3;
     mask_store.assign(static_cast<size_t>(bw) * bh, 0);
     dist_store.resize(mask_store.size());
-    for (int y = y0; y <= y1; ++y) {
-      const int32_t* row = labels.data() + static_cast<size_t>(y) * w;
-      uint8_t* m = mask_store.data() + static_cast<size_t>(y - y0 + 1) * bw + 1;
-      for (int x = x0; x <= x1; ++x) m[x - x0] = inside(row[x]) ? 1 : 0;
+    for (int yy = y0; yy <= y1; ++yy) {
+      const int32_t* row = labels.data() + static_cast<size_t>(yy) * w;
+      uint8_t* m = mask_store.data() + static_cast<size_t>(yy - y0 + 1) * bw + 1;
+      for (int xx = x0; xx <= x1; ++xx) m[xx - x0] = inside(row[xx]) ? 1 : 0;
     }
     cv::Mat mask(bh, bw, CV_8U, mask_store.data());
     cv::Mat dist(bh, bw, CV_32F, dist_store.data());
     cv::distanceTransform(mask, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-    for (int y = y0; y <= y1; ++y) {
-      const int32_t* row = labels.data() + static_cast<size_t>(y) * w;
-      const float* d = dist_store.data() + static_cast<size_t>(y - y0 + 1) * bw + 1;
-      for (int x = x0; x <= x1; ++x)
-        if (d[x - x0] > 0) take(row[x], d[x - x0]);
+    for (int yy = y0; yy <= y1; ++yy) {
+      const int32_t* row = labels.data() + static_cast<size_t>(yy) * w;
+      const float* d = dist_store.data() + static_cast<size_t>(yy - y0 + 1) * bw + 1;
+      for (int xx = x0; xx <= x1; ++xx)
+        if (d[xx - x0] > 0) take(row[xx], d[xx - x0]);
     }
   };
 
-  if (per_patch_cost <= 4 * image_cost) {
-    for (uint32_t p = 0; p < np; ++p) {
-      Patch& patch = (*patches)[p];
-      const auto& b = patch.bbox;
-      const int32_t label = static_cast<int32_t>(p);
-      float best = 0;
-      run(
-          b[0], b[1], b[2], b[3], [label](int32_t l) { return l == label; },
-          [&best](int32_t, float d) { best = std::max(best, d); });
-      patch.max_dt_px = best;
-    }
-    return;
-  }
   // Greedy colouring in patch order.
   std::vector<uint32_t> colour(np, kNone);
   uint32_t colours = 0;
@@ -487,12 +578,15 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   if (deadline.expired()) return deadlineError("flooding");
 
   RawAnalysis raw;
-  if (auto flooded = flood(model, buffers, &raw); !flooded) return std::move(flooded).error();
+  std::vector<int32_t> compact;
+  if (auto flooded = flood(model, buffers, &raw, &compact); !flooded)
+    return std::move(flooded).error();
   if (raw.regions.empty())
     return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
                      "buildPatchGraph: no pixel hit the model");
   if (deadline.expired()) return deadlineError("measuring");
-  measureRaw(buffers, &raw);
+  measureRaw(buffers, compact, &raw);
+  compact = {};
   if (deadline.expired()) return deadlineError("fragment merging");
 
   PatchGraph graph;
