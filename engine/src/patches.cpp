@@ -47,8 +47,10 @@ class MinRootSets {
   void unite(uint32_t a, uint32_t b) {
     a = find(a);
     b = find(b);
-    if (a < b) parent_[b] = a;
-    else if (b < a) parent_[a] = b;
+    if (a < b)
+      parent_[b] = a;
+    else if (b < a)
+      parent_[a] = b;
   }
   size_t size() const { return parent_.size(); }
 
@@ -79,24 +81,21 @@ struct RegionStats {
   int x1 = -1, y1 = -1;
 };
 
+// Two touching regions and the depth samples of their shared pixel edges (D-patch-4): how often
+// each side is the nearer one (the sign of the median signed difference is the majority), and
+// sums of the signed raw differences (side a minus side b) and of the jump magnitudes.
 struct RegionPair {
   uint32_t a = 0, b = 0;  // a < b
-  uint32_t edges = 0;
-};
-
-// One pixel edge between two regions: depth of side `a` minus side `b` (raw), and the magnitude of
-// the depth jump used for d(B) (D-patch-4).
-struct JumpSample {
-  uint32_t pair = 0;
-  float signed_jump = 0;
-  float magnitude = 0;
+  uint64_t edges = 0;
+  uint64_t a_nearer = 0, b_nearer = 0;
+  double signed_sum = 0;
+  double magnitude_sum = 0;
 };
 
 struct RawAnalysis {
   std::vector<int32_t> labels;  // raw region per pixel or kBackground
   std::vector<RegionStats> regions;
   std::vector<RegionPair> pairs;
-  std::vector<JumpSample> samples;
   double depth_min = std::numeric_limits<double>::infinity();
   double depth_max = -std::numeric_limits<double>::infinity();
   uint64_t foreground = 0;
@@ -151,8 +150,10 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* 
         } else if (joins(t, tri[i - w])) {
           up_joined = true;
           const int32_t u = lab[i - w];
-          if (l < 0) l = u;
-          else if (l != u) sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+          if (l < 0)
+            l = u;
+          else if (l != u)
+            sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
         }
       }
       prev_up_joined = up_joined;
@@ -181,7 +182,6 @@ void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compac
   int32_t* lab = raw->labels.data();
   auto& regions = raw->regions;
   auto& pairs = raw->pairs;
-  auto& samples = raw->samples;
   std::unordered_map<uint64_t, uint32_t> pair_index;
   pair_index.reserve(regions.size() * 4 + 16);
   for (auto& r : regions) r.component = kNone;
@@ -213,21 +213,27 @@ void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compac
       k = cache_val[dir];
     } else {
       auto [it, inserted] = pair_index.try_emplace(key, static_cast<uint32_t>(pairs.size()));
-      if (inserted)
-        pairs.push_back({static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), 0});
+      if (inserted) {
+        pairs.emplace_back();
+        pairs.back().a = static_cast<uint32_t>(key >> 32);
+        pairs.back().b = static_cast<uint32_t>(key);
+      }
       k = it->second;
       cache_key[dir] = key;
       cache_val[dir] = k;
     }
-    ++pairs[k].edges;
+    RegionPair& pair = pairs[k];
+    ++pair.edges;
     const double dp = depth[p], dq = depth[q];
     const double jump = dp - dq;
     // Extrapolate each side's surface half a pixel to the shared edge (D-patch-4).
     const double ep = pp != kNoPixel && lab[pp] == lp ? dp + 0.5 * (dp - depth[pp]) : dp;
     const double eq = qq != kNoPixel && lab[qq] == lq ? dq + 0.5 * (dq - depth[qq]) : dq;
-    const double magnitude = std::min(std::abs(jump), std::abs(ep - eq));
-    samples.push_back({k, static_cast<float>(lp < lq ? jump : -jump),
-                       static_cast<float>(magnitude)});
+    const double signed_ab = lp < lq ? jump : -jump;
+    pair.a_nearer += signed_ab < 0;
+    pair.b_nearer += signed_ab > 0;
+    pair.signed_sum += signed_ab;
+    pair.magnitude_sum += std::min(std::abs(jump), std::abs(ep - eq));
   };
 
   double depth_min = std::numeric_limits<double>::infinity();
@@ -308,8 +314,8 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
   {
     std::vector<uint32_t> fill(offset.begin(), offset.end() - 1);
     for (const auto& p : raw.pairs) {
-      adj[fill[p.a]++] = {p.b, p.edges};
-      adj[fill[p.b]++] = {p.a, p.edges};
+      adj[fill[p.a]++] = {p.b, static_cast<uint32_t>(p.edges)};
+      adj[fill[p.b]++] = {p.a, static_cast<uint32_t>(p.edges)};
     }
   }
 
@@ -602,8 +608,7 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   // Single pixels are raster speckle at any resolution.
   const double min_px = std::max(options.min_fragment_px_at_1600 * area_scale, 1.5);
   const double max_sliver_px = options.max_sliver_px_at_1600 * std::sqrt(area_scale);
-  std::vector<uint32_t> root =
-      mergeFragments(raw, min_px, max_sliver_px, &graph.fragments_merged);
+  std::vector<uint32_t> root = mergeFragments(raw, min_px, max_sliver_px, &graph.fragments_merged);
   if (deadline.expired()) return deadlineError("patch measures");
 
   // Final patch ids in raster order of first pixel (raw ids already are).
@@ -621,8 +626,8 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
 
   auto& patches = graph.patches;
   patches.resize(np);
-  std::vector<std::array<int, 4>> bbox(np, {std::numeric_limits<int>::max(),
-                                            std::numeric_limits<int>::max(), -1, -1});
+  std::vector<std::array<int, 4>> bbox(
+      np, {std::numeric_limits<int>::max(), std::numeric_limits<int>::max(), -1, -1});
   std::vector<double> depth_sum(np, 0);
   for (uint32_t r = 0; r < nraw; ++r) {
     const RegionStats& s = raw.regions[r];
@@ -638,54 +643,34 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
                std::max(bbox[p][3], s.y1)};
   }
 
-  // Patch pairs: shared edges and their depth-jump samples.
+  // Patch pairs: raw pairs between different patches, summed (oriented to a < b).
   std::unordered_map<uint64_t, uint32_t> boundary_index;
-  struct PatchPair {
-    uint32_t a, b;
-    uint64_t edges = 0;
-  };
-  std::vector<PatchPair> patch_pairs;
-  std::vector<uint32_t> raw_pair_target(raw.pairs.size(), kNone);
-  std::vector<uint8_t> raw_pair_flip(raw.pairs.size(), 0);
-  for (size_t k = 0; k < raw.pairs.size(); ++k) {
-    const RegionPair& rp = raw.pairs[k];
+  std::vector<RegionPair> patch_pairs;
+  for (const RegionPair& rp : raw.pairs) {
     const uint32_t a = static_cast<uint32_t>(raw_to_patch[rp.a]);
     const uint32_t b = static_cast<uint32_t>(raw_to_patch[rp.b]);
     if (a == b) continue;
     auto [it, inserted] =
         boundary_index.try_emplace(pairKey(a, b), static_cast<uint32_t>(patch_pairs.size()));
-    if (inserted) patch_pairs.push_back({std::min(a, b), std::max(a, b), 0});
-    patch_pairs[it->second].edges += rp.edges;
-    patches[a].perimeter_px += rp.edges;
-    patches[b].perimeter_px += rp.edges;
-    raw_pair_target[k] = it->second;
-    raw_pair_flip[k] = a > b;
-  }
-  std::sort(patch_pairs.begin(), patch_pairs.end(),
-            [](const PatchPair& x, const PatchPair& y) { return std::pair(x.a, x.b) < std::pair(y.a, y.b); });
-  std::vector<uint32_t> sorted_position(patch_pairs.size());
-  for (uint32_t k = 0; k < patch_pairs.size(); ++k)
-    sorted_position[boundary_index[pairKey(patch_pairs[k].a, patch_pairs[k].b)]] = k;
-
-  // Bucket the samples per patch pair (counting sort).
-  std::vector<uint32_t> sample_offset(patch_pairs.size() + 1, 0);
-  for (const auto& s : raw.samples) {
-    const uint32_t t = raw_pair_target[s.pair];
-    if (t != kNone) ++sample_offset[sorted_position[t] + 1];
-  }
-  std::partial_sum(sample_offset.begin(), sample_offset.end(), sample_offset.begin());
-  std::vector<float> signed_jumps(sample_offset.back()), magnitudes(sample_offset.back());
-  {
-    std::vector<uint32_t> fill(sample_offset.begin(), sample_offset.end() - 1);
-    for (const auto& s : raw.samples) {
-      const uint32_t t = raw_pair_target[s.pair];
-      if (t == kNone) continue;
-      const uint32_t k = fill[sorted_position[t]]++;
-      signed_jumps[k] = raw_pair_flip[s.pair] ? -s.signed_jump : s.signed_jump;
-      magnitudes[k] = s.magnitude;
+    if (inserted) {
+      patch_pairs.emplace_back();
+      patch_pairs.back().a = std::min(a, b);
+      patch_pairs.back().b = std::max(a, b);
     }
+    RegionPair& pp = patch_pairs[it->second];
+    const bool flip = a > b;
+    pp.edges += rp.edges;
+    pp.a_nearer += flip ? rp.b_nearer : rp.a_nearer;
+    pp.b_nearer += flip ? rp.a_nearer : rp.b_nearer;
+    pp.signed_sum += flip ? -rp.signed_sum : rp.signed_sum;
+    pp.magnitude_sum += rp.magnitude_sum;
+    patches[a].perimeter_px += static_cast<double>(rp.edges);
+    patches[b].perimeter_px += static_cast<double>(rp.edges);
   }
-  raw.samples = {};
+  raw.pairs = {};
+  std::sort(patch_pairs.begin(), patch_pairs.end(), [](const RegionPair& x, const RegionPair& y) {
+    return std::pair(x.a, x.b) < std::pair(y.a, y.b);
+  });
 
   std::vector<std::vector<uint32_t>> neighbours(np);
   for (const auto& pp : patch_pairs) {
@@ -700,28 +685,21 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
     patch.bbox = bbox[p];
   }
 
-  // Boundaries (§5.2 boundary nodes): front/back by the median signed depth difference,
-  // d(B) by the mean jump magnitude (D-patch-3, D-patch-4).
-  for (uint32_t k = 0; k < patch_pairs.size(); ++k) {
-    const PatchPair& pp = patch_pairs[k];
+  // Boundaries (§5.2 boundary nodes): front/back by the sign of the median signed depth
+  // difference (the side nearer on most shared edges), d(B) by the mean jump magnitude
+  // (D-patch-3, D-patch-4).
+  for (const RegionPair& pp : patch_pairs) {
     if (pp.edges < options.min_boundary_px) continue;
-    const auto first = signed_jumps.begin() + sample_offset[k];
-    const auto end = signed_jumps.begin() + sample_offset[k + 1];
-    const auto middle = first + (end - first) / 2;
-    std::nth_element(first, middle, end);
-    double median = *middle;
-    if ((end - first) % 2 == 0) median = 0.5 * (median + *std::max_element(first, middle));
-    double magnitude_sum = 0;
-    for (uint32_t s = sample_offset[k]; s < sample_offset[k + 1]; ++s) magnitude_sum += magnitudes[s];
     Boundary b;
-    // signed jump = depth(a side) - depth(b side): negative => a is nearer => a is in front.
-    bool a_front = median < 0;
-    if (median == 0) a_front = patches[pp.a].mean_depth <= patches[pp.b].mean_depth;
+    bool a_front = pp.a_nearer > pp.b_nearer;
+    if (pp.a_nearer == pp.b_nearer)
+      a_front = pp.signed_sum != 0 ? pp.signed_sum < 0
+                                   : patches[pp.a].mean_depth <= patches[pp.b].mean_depth;
     b.front = a_front ? pp.a : pp.b;
     b.back = a_front ? pp.b : pp.a;
     b.length_px = static_cast<double>(pp.edges);
     b.length = b.length_px / std::min(patches[pp.a].perimeter_px, patches[pp.b].perimeter_px);
-    const double mean_jump = magnitude_sum / static_cast<double>(pp.edges);
+    const double mean_jump = pp.magnitude_sum / static_cast<double>(pp.edges);
     b.depth_diff = std::clamp(mean_jump / graph.depth_scale, 0.0, 1.0);
     graph.boundaries.push_back(b);
   }

@@ -71,11 +71,11 @@ Canvas voronoiCanvas(int width, int height, int cells_per_side, uint32_t seed, i
   const int n = cells_per_side;
   const double cw = double(width) / n, ch = double(height) / n;
   struct Cell {
-    double sx, sy;           // seed
-    bool on;                 // cell centre inside the disc
-    uint32_t left, right;    // two triangles sharing a vertex
-    uint32_t speckle;        // unconnected triangle of the same component
-    double depth, gx, gy;    // depth plane
+    double sx, sy;         // seed
+    bool on;               // cell centre inside the disc
+    uint32_t left, right;  // two triangles sharing a vertex
+    uint32_t speckle;      // unconnected triangle of the same component
+    double depth, gx, gy;  // depth plane
   };
   std::vector<Cell> cells(static_cast<size_t>(n) * n);
   const double cx = width / 2.0, cy = height / 2.0, radius = 0.48 * std::min(width, height);

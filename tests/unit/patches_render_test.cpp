@@ -71,13 +71,20 @@ test::SceneDesc uShape() {
     for (const auto& p : px) m.positions.push_back({p[0], p[1], double(z)});
   auto cap = [&](int z, std::array<uint32_t, 3> t) {
     const uint32_t o = 10 * z;
-    if (z == 0) m.triangles.push_back({o + t[0], o + t[2], o + t[1]});
-    else m.triangles.push_back({o + t[0], o + t[1], o + t[2]});
+    if (z == 0)
+      m.triangles.push_back({o + t[0], o + t[2], o + t[1]});
+    else
+      m.triangles.push_back({o + t[0], o + t[1], o + t[2]});
   };
   const std::array<std::array<uint32_t, 3>, 8> caps{{
-      {0, 1, 7}, {0, 7, 8}, {0, 8, 9},  // left arm (fan, with the T-vertex 7 on its edge)
-      {1, 2, 6}, {1, 6, 7},             // base between the arms
-      {3, 4, 5}, {3, 5, 6}, {3, 6, 2},  // right arm
+      {0, 1, 7},
+      {0, 7, 8},
+      {0, 8, 9},  // left arm (fan, with the T-vertex 7 on its edge)
+      {1, 2, 6},
+      {1, 6, 7},  // base between the arms
+      {3, 4, 5},
+      {3, 5, 6},
+      {3, 6, 2},  // right arm
   }};
   for (int z = 0; z < 2; ++z)
     for (const auto& t : caps) cap(z, t);
@@ -221,8 +228,8 @@ void expectResolutionIndependent(const test::SceneDesc& scene, const ViewParams&
     ASSERT_NE(b, nullptr) << "boundary " << a.front << "->" << a.back << " changed";
     // 3%, plus the raster quantisation of a short boundary: about one pixel edge at each end, in
     // each direction, at the lower resolution.
-    const double quantum = 4.0 / std::min(lo.patches[a.front].perimeter_px,
-                                          lo.patches[a.back].perimeter_px);
+    const double quantum =
+        4.0 / std::min(lo.patches[a.front].perimeter_px, lo.patches[a.back].perimeter_px);
     EXPECT_NEAR(a.length, b->length, 0.03 * b->length + quantum);
     if (a.length_px >= 100) {
       EXPECT_NEAR(a.length, b->length, 0.03 * b->length);

@@ -1,11 +1,12 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Patch graph (§5.2) on hand-made face-ID buffers with exact expectations.
+#include "bwthumb/patches.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 
-#include "bwthumb/patches.h"
 #include "canvas.h"
 
 namespace bwthumb::engine {
@@ -124,8 +125,10 @@ TEST(PatchGraph, CreaseBetweenTouchingSurfacesHasNoDepthJump) {
   for (int y = 0; y < 20; ++y)
     for (int x = 0; x < 40; ++x) {
       const double px = x + 0.5;
-      if (x < 20) c.set(x, y, a, static_cast<float>(1.0 + 0.05 * px));
-      else c.set(x, y, b, static_cast<float>(2.0 - 0.03 * (px - 20)));
+      if (x < 20)
+        c.set(x, y, a, static_cast<float>(1.0 + 0.05 * px));
+      else
+        c.set(x, y, b, static_cast<float>(2.0 - 0.03 * (px - 20)));
     }
   const PatchGraph g = build(c);
   ASSERT_EQ(g.boundaries.size(), 1u);
@@ -173,11 +176,11 @@ TEST(PatchGraph, NestedHolesAndStraddlingPatches) {
   const uint32_t cc = c.addTriangle(2, {6, 7, 8});
   const uint32_t w = c.addTriangle(3, {9, 10, 11});
   const uint32_t x = c.addTriangle(4, {12, 13, 14});
-  c.fill(0, 0, 80, 60, a, 9.0f);     // touches the image border
+  c.fill(0, 0, 80, 60, a, 9.0f);  // touches the image border
   c.fill(5, 5, 35, 35, b, 8.0f);
   c.fill(15, 15, 25, 25, cc, 7.0f);
   c.fill(45, 10, 70, 40, w, 8.0f);
-  c.fill(40, 20, 50, 25, x, 7.0f);   // half in A, half in W
+  c.fill(40, 20, 50, 25, x, 7.0f);  // half in A, half in W
   const PatchGraph g = build(c);
   ASSERT_EQ(g.patches.size(), 5u);
   auto id = [&](int px, int py) { return static_cast<uint32_t>(g.labels[py * 80 + px]); };
