@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
+#include <vector>
 
 #include "canvas.h"
 
@@ -510,6 +512,90 @@ TEST(PatchGraph, VoronoiInvariants) {
     const auto& y = g.boundaries[i];
     EXPECT_LT(std::pair(std::min(x.front, x.back), std::max(x.front, x.back)),
               std::pair(std::min(y.front, y.back), std::max(y.front, y.back)));
+  }
+}
+
+// Flooding agrees with a plain breadth-first search over the join rule on random 2x2-block noise
+// (no fragment is small enough to merge), and the graph invariants hold.
+TEST(PatchGraph, RandomNoiseMatchesReferenceFlood) {
+  std::mt19937 rng(12345);
+  for (int round = 0; round < 20; ++round) {
+    const int w = 64, h = 48;
+    Canvas c(w, h);
+    std::uniform_int_distribution<uint32_t> vertex(0, 29), comp(0, 2);
+    const int ntri = 40;
+    for (int t = 0; t < ntri; ++t)
+      c.addTriangle(comp(rng), {vertex(rng), vertex(rng), vertex(rng)});
+    std::uniform_int_distribution<int> pick(-8, ntri - 1);  // negative: background
+    std::uniform_real_distribution<float> depth(1.0f, 3.0f);
+    for (int by = 0; by < h; by += 2)
+      for (int bx = 0; bx < w; bx += 2) {
+        const int t = pick(rng);
+        if (t >= 0) c.fill(bx, by, bx + 2, by + 2, static_cast<uint32_t>(t), depth(rng));
+      }
+    PatchOptions o;
+    o.min_fragment_px_at_1600 = 0;
+    o.max_sliver_px_at_1600 = 0;
+    auto result = buildPatchGraph(c.model(), c.buffers(), o, Deadline::never());
+    if (c.buffers().hit_pixels == 0) continue;
+    ASSERT_TRUE(result.ok());
+    const PatchGraph& g = *result;
+    EXPECT_EQ(g.fragments_merged, 0u);
+
+    // Reference: BFS with the join rule.
+    const auto& tri = c.buffers().triangle;
+    const auto& m = c.model();
+    auto joins = [&](uint32_t a, uint32_t b) {
+      if (a == b) return true;
+      if (m.triangle_component[a] != m.triangle_component[b]) return false;
+      for (uint32_t va : m.triangles[a])
+        for (uint32_t vb : m.triangles[b])
+          if (va == vb) return true;
+      return false;
+    };
+    std::vector<int> ref(static_cast<size_t>(w) * h, -1);
+    int regions = 0;
+    for (size_t s0 = 0; s0 < ref.size(); ++s0) {
+      if (tri[s0] == kNoHit || ref[s0] >= 0) continue;
+      std::vector<size_t> stack{s0};
+      ref[s0] = regions;
+      while (!stack.empty()) {
+        const size_t i = stack.back();
+        stack.pop_back();
+        const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+        const int dx[4] = {1, -1, 0, 0}, dy[4] = {0, 0, 1, -1};
+        for (int k = 0; k < 4; ++k) {
+          const int nx = x + dx[k], ny = y + dy[k];
+          if (nx < 0 || ny < 0 || nx >= w || ny >= h) continue;
+          const size_t j = static_cast<size_t>(ny) * w + nx;
+          if (tri[j] == kNoHit || ref[j] >= 0 || !joins(tri[i], tri[j])) continue;
+          ref[j] = regions;
+          stack.push_back(j);
+        }
+      }
+      ++regions;
+    }
+    ASSERT_EQ(g.patches.size(), static_cast<size_t>(regions)) << "round " << round;
+    // Same partition: labels map one to one.
+    std::vector<int> map(regions, -1);
+    for (size_t i = 0; i < ref.size(); ++i) {
+      ASSERT_EQ(ref[i] < 0, g.labels[i] < 0);
+      if (ref[i] < 0) continue;
+      if (map[ref[i]] < 0) map[ref[i]] = g.labels[i];
+      ASSERT_EQ(map[ref[i]], g.labels[i]);
+    }
+    // Invariants.
+    std::vector<double> shared(g.patches.size(), 0);
+    for (const auto& b : g.boundaries) {
+      shared[b.front] += b.length_px;
+      shared[b.back] += b.length_px;
+    }
+    for (size_t p = 0; p < g.patches.size(); ++p)
+      EXPECT_DOUBLE_EQ(g.patches[p].perimeter_px, g.patches[p].background_px + shared[p]);
+    for (const auto& inc : g.inclusions) {
+      EXPECT_EQ(g.patches[inc[1]].background_px, 0);
+      EXPECT_NE(findBoundary(g, inc[0], inc[1]), nullptr);
+    }
   }
 }
 
