@@ -189,6 +189,21 @@ TEST(PatchRender, SelfOcclusionSplitsAComponent) {
   EXPECT_GT(g.boundaries[0].depth_diff, 0.2);
 }
 
+TEST(PatchRender, WheelsSplitTheAxleAndEncloseItsEnd) {
+  // Three wheels on an axle: the wheels occlude the axle, which shows as three pieces; the piece
+  // sticking out of the near wheel is enclosed by it. Cylinder caps (fans) are one patch each.
+  const Model model = modelOf(test::wheels(3));
+  const PatchGraph g = analyse(model, view(60, 20), 800, 600, "wheels");
+  std::vector<int> per_component(model.components.size(), 0);
+  for (const auto& p : g.patches) ++per_component[p.component];
+  EXPECT_EQ(per_component[0], 3);  // the axle
+  for (size_t c = 1; c < per_component.size(); ++c) EXPECT_EQ(per_component[c], 1);
+  ASSERT_EQ(g.inclusions.size(), 1u);
+  EXPECT_NE(g.patches[g.inclusions[0][0]].component, 0u);
+  EXPECT_EQ(g.patches[g.inclusions[0][1]].component, 0u);
+  EXPECT_EQ(g.patches[g.inclusions[0][1]].background_px, 0);
+}
+
 // Patch index -> (component, rank among that component's patches in raster order).
 std::vector<std::pair<uint32_t, int>> keys(const PatchGraph& g) {
   std::vector<std::pair<uint32_t, int>> k;
@@ -203,7 +218,7 @@ void expectResolutionIndependent(const test::SceneDesc& scene, const ViewParams&
                                  const char* name) {
   SCOPED_TRACE(name);
   const Model model = modelOf(scene);
-  const PatchGraph lo = analyse(model, v, 800, 600);
+  const PatchGraph lo = analyse(model, v, 800, 600, std::string(name) + "_800");
   const PatchGraph hi = analyse(model, v, 1600, 1200);
   ASSERT_EQ(lo.patches.size(), hi.patches.size());
   ASSERT_EQ(lo.boundaries.size(), hi.boundaries.size());
