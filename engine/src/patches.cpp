@@ -10,7 +10,6 @@
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <queue>
-#include <unordered_map>
 #include <utility>
 
 namespace bwthumb::engine {
@@ -69,6 +68,57 @@ uint64_t pairKey(uint32_t a, uint32_t b) {
   return (static_cast<uint64_t>(a) << 32) | b;
 }
 
+// Open-addressing map from pair keys to dense indices (linear probing, load <= 1/2). Noisy renders
+// produce millions of region pairs; a node-based map spends most of its time allocating.
+class PairIndex {
+ public:
+  explicit PairIndex(size_t expected) {
+    size_t capacity = 1024;
+    while (capacity < 2 * expected) capacity *= 2;
+    slots_.assign(capacity, Slot{});
+  }
+  // Returns the index stored for `key`, inserting `next` when absent (then *inserted = true).
+  uint32_t findOrInsert(uint64_t key, uint32_t next, bool* inserted) {
+    if (2 * (size_ + 1) > slots_.size()) grow();
+    const size_t mask = slots_.size() - 1;
+    for (size_t i = slot(key) & mask;; i = (i + 1) & mask) {
+      if (slots_[i].key == key) {
+        *inserted = false;
+        return slots_[i].value;
+      }
+      if (slots_[i].key == kEmpty) {
+        slots_[i] = {key, next};
+        ++size_;
+        *inserted = true;
+        return next;
+      }
+    }
+  }
+
+ private:
+  static constexpr uint64_t kEmpty = ~0ull;  // never a key: region ids are < 2^32 - 1
+  struct Slot {
+    uint64_t key = kEmpty;
+    uint32_t value = 0;
+  };
+  static size_t slot(uint64_t key) {
+    return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> 20);
+  }
+  void grow() {
+    std::vector<Slot> old(slots_.size() * 2, Slot{});
+    old.swap(slots_);
+    const size_t mask = slots_.size() - 1;
+    for (const Slot& e : old) {
+      if (e.key == kEmpty) continue;
+      size_t i = slot(e.key) & mask;
+      while (slots_[i].key != kEmpty) i = (i + 1) & mask;
+      slots_[i] = e;
+    }
+  }
+  std::vector<Slot> slots_;
+  size_t size_ = 0;
+};
+
 // Measures of one region (raw flood region, later aggregated per patch).
 struct RegionStats {
   uint64_t pixels = 0;
@@ -104,9 +154,9 @@ struct RawAnalysis {
 // §5.2 flooding: 4-neighbours join when both hit, lie in one component and their triangles are
 // equal or share a welded vertex. Two-pass labelling with union-find over provisional labels; the
 // provisional labels are left in out->labels and resolved by measureRaw through `compact`.
-// Validates the buffers against the model on the way.
-Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* out,
-                 std::vector<int32_t>* compact) {
+// Validates the buffers against the model on the way. Checks the deadline every 64 rows.
+Result<Ok> flood(const Model& model, const RenderBuffers& buffers, const Deadline& deadline,
+                 RawAnalysis* out, std::vector<int32_t>* compact) {
   const int w = buffers.width, h = buffers.height;
   const uint32_t* tri = buffers.triangle.data();
   const uint32_t* comp = buffers.component.data();
@@ -124,6 +174,7 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* 
   MinRootSets sets;
   uint32_t checked = kNoHit, checked_comp = kNoHit;  // last validated triangle and its component
   for (int y = 0; y < h; ++y) {
+    if (y % 64 == 63 && deadline.expired()) return deadlineError("the end of flooding");
     const size_t row = static_cast<size_t>(y) * w;
     bool prev_up_joined = false;  // pixel x-1 joined its upper neighbour
     for (int x = 0; x < w; ++x) {
@@ -174,16 +225,17 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* 
 
 // One pass over the labels, resolving provisional labels two rows ahead: per-region measures,
 // region pairs with their shared pixel edges, and a depth-jump sample per shared edge. Rows are
-// walked as runs of one label, so per-pixel work is a few comparisons.
-void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compact,
-                RawAnalysis* raw) {
+// walked as runs of one label, so per-pixel work is a few comparisons. Returns false when the
+// deadline expired (checked every 64 rows).
+bool measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compact,
+                const Deadline& deadline, RawAnalysis* raw) {
   const int w = buffers.width, h = buffers.height;
   const float* depth = buffers.depth.data();
   int32_t* lab = raw->labels.data();
   auto& regions = raw->regions;
   auto& pairs = raw->pairs;
-  std::unordered_map<uint64_t, uint32_t> pair_index;
-  pair_index.reserve(regions.size() * 4 + 16);
+  PairIndex pair_index(regions.size() + 16);
+  pairs.reserve(regions.size() + 16);
   for (auto& r : regions) r.component = kNone;
 
   auto resolveRow = [&](int y) {
@@ -212,13 +264,13 @@ void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compac
     if (cache_key[dir] == key) {
       k = cache_val[dir];
     } else {
-      auto [it, inserted] = pair_index.try_emplace(key, static_cast<uint32_t>(pairs.size()));
+      bool inserted;
+      k = pair_index.findOrInsert(key, static_cast<uint32_t>(pairs.size()), &inserted);
       if (inserted) {
         pairs.emplace_back();
         pairs.back().a = static_cast<uint32_t>(key >> 32);
         pairs.back().b = static_cast<uint32_t>(key);
       }
-      k = it->second;
       cache_key[dir] = key;
       cache_val[dir] = k;
     }
@@ -240,6 +292,7 @@ void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compac
   double depth_max = -std::numeric_limits<double>::infinity();
   for (int y = 0; y < std::min(h, 2); ++y) resolveRow(y);
   for (int y = 0; y < h; ++y) {
+    if (y % 64 == 63 && deadline.expired()) return false;
     if (y + 2 < h) resolveRow(y + 2);
     const size_t row = static_cast<size_t>(y) * w;
     const int32_t* l = lab + row;
@@ -296,12 +349,14 @@ void measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compac
   raw->depth_max = depth_max;
   raw->foreground = 0;
   for (const auto& r : regions) raw->foreground += r.pixels;
+  return true;
 }
 
 // Merges tiny fragments and slivers into the neighbour sharing the longest boundary, preferring
-// the same component (D-patch-2). Returns, per raw region, the root region it now belongs to.
-std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
-                                     uint64_t* merged) {
+// the same component (D-patch-2). Sets, per raw region, the root region it now belongs to.
+// Returns false when the deadline expired (checked every 16384 steps).
+bool mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
+                    const Deadline& deadline, std::vector<uint32_t>* root, uint64_t* merged) {
   const size_t n = raw.regions.size();
   // CSR adjacency between raw regions.
   std::vector<uint32_t> offset(n + 1, 0);
@@ -347,7 +402,8 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
 
   std::vector<uint64_t> shared(n, 0);
   std::vector<uint32_t> touched;
-  while (!queue.empty()) {
+  for (uint64_t step = 1; !queue.empty(); ++step) {
+    if (step % 16384 == 0 && deadline.expired()) return false;
     const auto [s, f] = queue.top();
     queue.pop();
     if (parent[f] != f || s != size[f] || !toMerge(f)) continue;
@@ -382,7 +438,8 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
     if (toMerge(target)) queue.push({size[target], target});
   }
   for (uint32_t r = 0; r < n; ++r) parent[r] = find(r);
-  return parent;
+  *root = std::move(parent);
+  return true;
 }
 
 // D(P) per patch: maximum of the exact Euclidean distance transform (OpenCV, DIST_MASK_PRECISE) of
@@ -585,15 +642,15 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
 
   RawAnalysis raw;
   std::vector<int32_t> compact;
-  if (auto flooded = flood(model, buffers, &raw, &compact); !flooded)
+  if (auto flooded = flood(model, buffers, deadline, &raw, &compact); !flooded)
     return std::move(flooded).error();
   if (raw.regions.empty())
     return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
                      "buildPatchGraph: no pixel hit the model");
   if (deadline.expired()) return deadlineError("measuring");
-  measureRaw(buffers, compact, &raw);
+  if (!measureRaw(buffers, compact, deadline, &raw) || deadline.expired())
+    return deadlineError("fragment merging");
   compact = {};
-  if (deadline.expired()) return deadlineError("fragment merging");
 
   PatchGraph graph;
   graph.width = w;
@@ -608,8 +665,10 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   // Single pixels are raster speckle at any resolution.
   const double min_px = std::max(options.min_fragment_px_at_1600 * area_scale, 1.5);
   const double max_sliver_px = options.max_sliver_px_at_1600 * std::sqrt(area_scale);
-  std::vector<uint32_t> root = mergeFragments(raw, min_px, max_sliver_px, &graph.fragments_merged);
-  if (deadline.expired()) return deadlineError("patch measures");
+  std::vector<uint32_t> root;
+  if (!mergeFragments(raw, min_px, max_sliver_px, deadline, &root, &graph.fragments_merged) ||
+      deadline.expired())
+    return deadlineError("patch measures");
 
   // Final patch ids in raster order of first pixel (raw ids already are).
   const size_t nraw = raw.regions.size();
@@ -644,20 +703,21 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   }
 
   // Patch pairs: raw pairs between different patches, summed (oriented to a < b).
-  std::unordered_map<uint64_t, uint32_t> boundary_index;
+  PairIndex boundary_index(np + 16);
   std::vector<RegionPair> patch_pairs;
   for (const RegionPair& rp : raw.pairs) {
     const uint32_t a = static_cast<uint32_t>(raw_to_patch[rp.a]);
     const uint32_t b = static_cast<uint32_t>(raw_to_patch[rp.b]);
     if (a == b) continue;
-    auto [it, inserted] =
-        boundary_index.try_emplace(pairKey(a, b), static_cast<uint32_t>(patch_pairs.size()));
+    bool inserted;
+    const uint32_t k = boundary_index.findOrInsert(
+        pairKey(a, b), static_cast<uint32_t>(patch_pairs.size()), &inserted);
     if (inserted) {
       patch_pairs.emplace_back();
       patch_pairs.back().a = std::min(a, b);
       patch_pairs.back().b = std::max(a, b);
     }
-    RegionPair& pp = patch_pairs[it->second];
+    RegionPair& pp = patch_pairs[k];
     const bool flip = a > b;
     pp.edges += rp.edges;
     pp.a_nearer += flip ? rp.b_nearer : rp.a_nearer;
