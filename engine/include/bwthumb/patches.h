@@ -76,7 +76,9 @@ struct PatchGraph {
 // transform for D(P)), and builds inclusion edges. Patches are numbered in raster order of their
 // first pixel; boundaries are sorted by (min, max) patch index. Fails with kEmptyScene when nothing
 // was hit, kInvalidParameter when the buffers do not match the model (sizes, triangle or component
-// ids, non-finite depth on a hit), kDeadlineExceeded between phases. Thread-safe (no shared state).
+// ids, non-finite depth on a hit), kDeadlineExceeded between phases and at coarse intervals inside
+// the long ones (every 64 rows, every 16384 merge steps). Thread-safe (no shared state). Cost on
+// 1600 x 1600 buffers: ~20 ms for a handful of patches, ~60 ms for ~500 (tests/bench).
 Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
                                    const PatchOptions& options, const Deadline& deadline);
 
