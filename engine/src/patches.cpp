@@ -10,7 +10,6 @@
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <queue>
-#include <unordered_map>
 #include <utility>
 
 namespace bwthumb::engine {
@@ -47,8 +46,10 @@ class MinRootSets {
   void unite(uint32_t a, uint32_t b) {
     a = find(a);
     b = find(b);
-    if (a < b) parent_[b] = a;
-    else if (b < a) parent_[a] = b;
+    if (a < b)
+      parent_[b] = a;
+    else if (b < a)
+      parent_[a] = b;
   }
   size_t size() const { return parent_.size(); }
 
@@ -67,45 +68,95 @@ uint64_t pairKey(uint32_t a, uint32_t b) {
   return (static_cast<uint64_t>(a) << 32) | b;
 }
 
+// Open-addressing map from pair keys to dense indices (linear probing, load <= 1/2). Noisy renders
+// produce millions of region pairs; a node-based map spends most of its time allocating.
+class PairIndex {
+ public:
+  explicit PairIndex(size_t expected) {
+    size_t capacity = 1024;
+    while (capacity < 2 * expected) capacity *= 2;
+    slots_.assign(capacity, Slot{});
+  }
+  // Returns the index stored for `key`, inserting `next` when absent (then *inserted = true).
+  uint32_t findOrInsert(uint64_t key, uint32_t next, bool* inserted) {
+    if (2 * (size_ + 1) > slots_.size()) grow();
+    const size_t mask = slots_.size() - 1;
+    for (size_t i = slot(key) & mask;; i = (i + 1) & mask) {
+      if (slots_[i].key == key) {
+        *inserted = false;
+        return slots_[i].value;
+      }
+      if (slots_[i].key == kEmpty) {
+        slots_[i] = {key, next};
+        ++size_;
+        *inserted = true;
+        return next;
+      }
+    }
+  }
+
+ private:
+  static constexpr uint64_t kEmpty = ~0ull;  // never a key: region ids are < 2^32 - 1
+  struct Slot {
+    uint64_t key = kEmpty;
+    uint32_t value = 0;
+  };
+  static size_t slot(uint64_t key) {
+    return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> 20);
+  }
+  void grow() {
+    std::vector<Slot> old(slots_.size() * 2, Slot{});
+    old.swap(slots_);
+    const size_t mask = slots_.size() - 1;
+    for (const Slot& e : old) {
+      if (e.key == kEmpty) continue;
+      size_t i = slot(e.key) & mask;
+      while (slots_[i].key != kEmpty) i = (i + 1) & mask;
+      slots_[i] = e;
+    }
+  }
+  std::vector<Slot> slots_;
+  size_t size_ = 0;
+};
+
 // Measures of one region (raw flood region, later aggregated per patch).
 struct RegionStats {
   uint64_t pixels = 0;
   double depth_sum = 0;
   uint32_t background = 0;  // pixel edges to background or the image border
   uint32_t border = 0;      // pixel edges on the image border
-  uint32_t interior = 0;    // pixels whose four neighbours are all in the region
+  uint32_t interior = 0;    // 1 when some pixel has all four neighbours in the region
   uint32_t component = 0;
   int x0 = std::numeric_limits<int>::max(), y0 = std::numeric_limits<int>::max();
   int x1 = -1, y1 = -1;
 };
 
+// Two touching regions and the depth samples of their shared pixel edges (D-patch-4): how often
+// each side is the nearer one (the sign of the median signed difference is the majority), and
+// sums of the signed raw differences (side a minus side b) and of the jump magnitudes.
 struct RegionPair {
   uint32_t a = 0, b = 0;  // a < b
-  uint32_t edges = 0;
-};
-
-// One pixel edge between two regions: depth of side `a` minus side `b` (raw), and the magnitude of
-// the depth jump used for d(B) (D-patch-4).
-struct JumpSample {
-  uint32_t pair = 0;
-  float signed_jump = 0;
-  float magnitude = 0;
+  uint64_t edges = 0;
+  uint64_t a_nearer = 0, b_nearer = 0;
+  double signed_sum = 0;
+  double magnitude_sum = 0;
 };
 
 struct RawAnalysis {
   std::vector<int32_t> labels;  // raw region per pixel or kBackground
   std::vector<RegionStats> regions;
   std::vector<RegionPair> pairs;
-  std::vector<JumpSample> samples;
   double depth_min = std::numeric_limits<double>::infinity();
   double depth_max = -std::numeric_limits<double>::infinity();
   uint64_t foreground = 0;
 };
 
 // §5.2 flooding: 4-neighbours join when both hit, lie in one component and their triangles are
-// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels.
-// Validates the buffers against the model on the way.
-Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* out) {
+// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels; the
+// provisional labels are left in out->labels and resolved by measureRaw through `compact`.
+// Validates the buffers against the model on the way. Checks the deadline every 64 rows.
+Result<Ok> flood(const Model& model, const RenderBuffers& buffers, const Deadline& deadline,
+                 RawAnalysis* out, std::vector<int32_t>* compact) {
   const int w = buffers.width, h = buffers.height;
   const uint32_t* tri = buffers.triangle.data();
   const uint32_t* comp = buffers.component.data();
@@ -121,60 +172,85 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, RawAnalysis* 
   std::vector<int32_t>& lab = out->labels;
   lab.assign(static_cast<size_t>(w) * h, kBackground);
   MinRootSets sets;
+  uint32_t checked = kNoHit, checked_comp = kNoHit;  // last validated triangle and its component
   for (int y = 0; y < h; ++y) {
+    if (y % 64 == 63 && deadline.expired()) return deadlineError("the end of flooding");
     const size_t row = static_cast<size_t>(y) * w;
+    bool prev_up_joined = false;  // pixel x-1 joined its upper neighbour
     for (int x = 0; x < w; ++x) {
       const size_t i = row + x;
       const uint32_t t = tri[i];
-      if (t == kNoHit) continue;
-      if (t >= ntri) return mismatchError("triangle id out of range");
-      if (comp[i] != tri_comp[t]) return mismatchError("component id does not match the model");
-      if (!std::isfinite(depth[i])) return mismatchError("non-finite depth on a hit pixel");
-      int32_t l = kBackground;
-      if (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1])) l = lab[i - 1];
-      if (y > 0 && lab[i - w] >= 0 && joins(t, tri[i - w])) {
-        const int32_t u = lab[i - w];
-        if (l < 0) l = u;
-        else if (l != u) sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+      if (t == kNoHit) {
+        prev_up_joined = false;
+        continue;
       }
+      if (t != checked) {
+        if (t >= ntri) return mismatchError("triangle id out of range");
+        checked = t;
+        checked_comp = tri_comp[t];
+      }
+      if (comp[i] != checked_comp) return mismatchError("component id does not match the model");
+      if (!std::isfinite(depth[i])) return mismatchError("non-finite depth on a hit pixel");
+      const bool same_left = x > 0 && tri[i - 1] == t;
+      int32_t l = kBackground;
+      if (same_left || (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1]))) l = lab[i - 1];
+      bool up_joined = false;
+      if (y > 0 && tri[i - w] != kNoHit) {
+        if (same_left && prev_up_joined && tri[i - w] == tri[i - w - 1]) {
+          up_joined = true;  // the same pair as at x-1: already united
+        } else if (joins(t, tri[i - w])) {
+          up_joined = true;
+          const int32_t u = lab[i - w];
+          if (l < 0)
+            l = u;
+          else if (l != u)
+            sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+        }
+      }
+      prev_up_joined = up_joined;
       if (l < 0) l = static_cast<int32_t>(sets.add());
       lab[i] = l;
     }
   }
   // Compact raw ids in raster order of first pixel (roots are the smallest provisional label).
-  std::vector<int32_t> compact(sets.size());
+  compact->resize(sets.size());
   int32_t count = 0;
   for (uint32_t l = 0; l < sets.size(); ++l) {
     const uint32_t r = sets.find(l);
-    compact[l] = r == l ? count++ : compact[r];
+    (*compact)[l] = r == l ? count++ : (*compact)[r];
   }
-  for (auto& l : lab)
-    if (l >= 0) l = compact[l];
   out->regions.assign(static_cast<size_t>(count), RegionStats{});
   return Ok{};
 }
 
-// One pass over the raw labels: per-region measures, region pairs with their shared pixel edges,
-// and a depth-jump sample per shared edge.
-void measureRaw(const RenderBuffers& buffers, RawAnalysis* raw) {
+// One pass over the labels, resolving provisional labels two rows ahead: per-region measures,
+// region pairs with their shared pixel edges, and a depth-jump sample per shared edge. Rows are
+// walked as runs of one label, so per-pixel work is a few comparisons. Returns false when the
+// deadline expired (checked every 64 rows).
+bool measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compact,
+                const Deadline& deadline, RawAnalysis* raw) {
   const int w = buffers.width, h = buffers.height;
   const float* depth = buffers.depth.data();
-  const int32_t* lab = raw->labels.data();
+  int32_t* lab = raw->labels.data();
   auto& regions = raw->regions;
   auto& pairs = raw->pairs;
-  auto& samples = raw->samples;
-  std::unordered_map<uint64_t, uint32_t> pair_index;
-  pair_index.reserve(regions.size() * 4 + 16);
+  PairIndex pair_index(regions.size() + 16);
+  pairs.reserve(regions.size() + 16);
   for (auto& r : regions) r.component = kNone;
+
+  auto resolveRow = [&](int y) {
+    int32_t* l = lab + static_cast<size_t>(y) * w;
+    for (int x = 0; x < w; ++x)
+      if (l[x] >= 0) l[x] = compact[l[x]];
+  };
 
   uint64_t cache_key[2] = {~0ull, ~0ull};
   uint32_t cache_val[2] = {0, 0};
-  // p, q: neighbouring pixels; pp / qq: the next pixels beyond p and q on the same line, or
-  // kNoPixel when off-image or in another region.
+  // p, q: neighbouring pixels with different labels; pp / qq: the next pixels beyond p and q on
+  // the same line, or kNoPixel when off-image.
   constexpr size_t kNoPixel = std::numeric_limits<size_t>::max();
   auto edge = [&](int dir, size_t p, size_t q, size_t pp, size_t qq) {
     const int32_t lp = lab[p], lq = lab[q];
-    if (lp == lq) return;
     if (lp < 0) {
       ++regions[lq].background;
       return;
@@ -188,61 +264,99 @@ void measureRaw(const RenderBuffers& buffers, RawAnalysis* raw) {
     if (cache_key[dir] == key) {
       k = cache_val[dir];
     } else {
-      auto [it, inserted] = pair_index.try_emplace(key, static_cast<uint32_t>(pairs.size()));
-      if (inserted)
-        pairs.push_back({static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), 0});
-      k = it->second;
+      bool inserted;
+      k = pair_index.findOrInsert(key, static_cast<uint32_t>(pairs.size()), &inserted);
+      if (inserted) {
+        pairs.emplace_back();
+        pairs.back().a = static_cast<uint32_t>(key >> 32);
+        pairs.back().b = static_cast<uint32_t>(key);
+      }
       cache_key[dir] = key;
       cache_val[dir] = k;
     }
-    ++pairs[k].edges;
+    RegionPair& pair = pairs[k];
+    ++pair.edges;
     const double dp = depth[p], dq = depth[q];
     const double jump = dp - dq;
     // Extrapolate each side's surface half a pixel to the shared edge (D-patch-4).
     const double ep = pp != kNoPixel && lab[pp] == lp ? dp + 0.5 * (dp - depth[pp]) : dp;
     const double eq = qq != kNoPixel && lab[qq] == lq ? dq + 0.5 * (dq - depth[qq]) : dq;
-    const double magnitude = std::min(std::abs(jump), std::abs(ep - eq));
-    samples.push_back({k, static_cast<float>(lp < lq ? jump : -jump),
-                       static_cast<float>(magnitude)});
+    const double signed_ab = lp < lq ? jump : -jump;
+    pair.a_nearer += signed_ab < 0;
+    pair.b_nearer += signed_ab > 0;
+    pair.signed_sum += signed_ab;
+    pair.magnitude_sum += std::min(std::abs(jump), std::abs(ep - eq));
   };
 
+  double depth_min = std::numeric_limits<double>::infinity();
+  double depth_max = -std::numeric_limits<double>::infinity();
+  for (int y = 0; y < std::min(h, 2); ++y) resolveRow(y);
   for (int y = 0; y < h; ++y) {
+    if (y % 64 == 63 && deadline.expired()) return false;
+    if (y + 2 < h) resolveRow(y + 2);
     const size_t row = static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x) {
-      const size_t i = row + x;
-      const int32_t a = lab[i];
+    const int32_t* l = lab + row;
+    for (int x = 0; x < w;) {
+      const int32_t a = l[x];
+      int xe = x + 1;
+      while (xe < w && l[xe] == a) ++xe;
       if (a >= 0) {
         RegionStats& r = regions[a];
-        if (r.component == kNone) r.component = buffers.component[i];
-        ++r.pixels;
-        const double d = depth[i];
-        r.depth_sum += d;
-        raw->depth_min = std::min(raw->depth_min, d);
-        raw->depth_max = std::max(raw->depth_max, d);
+        if (r.component == kNone) r.component = buffers.component[row + x];
+        const int len = xe - x;
+        r.pixels += len;
+        const float* d = depth + row;
+        double sum = 0;
+        float lo = d[x], hi = d[x];
+        for (int k = x; k < xe; ++k) {
+          sum += d[k];
+          lo = std::min(lo, d[k]);
+          hi = std::max(hi, d[k]);
+        }
+        r.depth_sum += sum;
+        depth_min = std::min(depth_min, static_cast<double>(lo));
+        depth_max = std::max(depth_max, static_cast<double>(hi));
         r.x0 = std::min(r.x0, x);
-        r.x1 = std::max(r.x1, x);
+        r.x1 = std::max(r.x1, xe - 1);
         r.y0 = std::min(r.y0, y);
         r.y1 = std::max(r.y1, y);
-        const uint32_t border = (x == 0) + (x == w - 1) + (y == 0) + (y == h - 1);
+        const uint32_t border = (x == 0) + (xe == w) + (y == 0 ? len : 0) + (y == h - 1 ? len : 0);
         r.border += border;
         r.background += border;
-        if (border == 0 && lab[i - 1] == a && lab[i + 1] == a && lab[i - w] == a && lab[i + w] == a)
-          ++r.interior;
+        if (r.interior == 0 && y > 0 && y + 1 < h)
+          for (int k = x + 1; k + 1 < xe; ++k)
+            if (l[k - w] == a && l[k + w] == a) {
+              r.interior = 1;
+              break;
+            }
       }
-      if (x + 1 < w)
-        edge(0, i, i + 1, x > 0 ? i - 1 : kNoPixel, x + 2 < w ? i + 2 : kNoPixel);
-      if (y + 1 < h)
-        edge(1, i, i + w, y > 0 ? i - w : kNoPixel, y + 2 < h ? i + 2 * w : kNoPixel);
+      if (xe < w) {
+        const size_t p = row + xe - 1;
+        edge(0, p, p + 1, xe >= 2 ? p - 1 : kNoPixel, xe + 1 < w ? p + 2 : kNoPixel);
+      }
+      x = xe;
+    }
+    if (y + 1 < h) {
+      const int32_t* below = l + w;
+      for (int x = 0; x < w; ++x)
+        if (l[x] != below[x]) {
+          const size_t p = row + x;
+          edge(1, p, p + w, y > 0 ? p - w : kNoPixel, y + 2 < h ? p + 2 * w : kNoPixel);
+        }
     }
   }
+  raw->depth_min = depth_min;
+  raw->depth_max = depth_max;
   raw->foreground = 0;
   for (const auto& r : regions) raw->foreground += r.pixels;
+  return true;
 }
 
 // Merges tiny fragments and slivers into the neighbour sharing the longest boundary, preferring
-// the same component (D-patch-2). Returns, per raw region, the root region it now belongs to.
-std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
-                                     uint64_t* merged) {
+// the same component (D-patch-2). Sets, per raw region, the root region it now belongs to.
+// Returns false when the deadline expired (checked every 16384 steps).
+bool mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
+                    const Deadline& deadline, std::vector<uint32_t>* root, uint64_t* merged) {
   const size_t n = raw.regions.size();
   // CSR adjacency between raw regions.
   std::vector<uint32_t> offset(n + 1, 0);
@@ -255,8 +369,8 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
   {
     std::vector<uint32_t> fill(offset.begin(), offset.end() - 1);
     for (const auto& p : raw.pairs) {
-      adj[fill[p.a]++] = {p.b, p.edges};
-      adj[fill[p.b]++] = {p.a, p.edges};
+      adj[fill[p.a]++] = {p.b, static_cast<uint32_t>(p.edges)};
+      adj[fill[p.b]++] = {p.a, static_cast<uint32_t>(p.edges)};
     }
   }
 
@@ -288,7 +402,8 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
 
   std::vector<uint64_t> shared(n, 0);
   std::vector<uint32_t> touched;
-  while (!queue.empty()) {
+  for (uint64_t step = 1; !queue.empty(); ++step) {
+    if (step % 16384 == 0 && deadline.expired()) return false;
     const auto [s, f] = queue.top();
     queue.pop();
     if (parent[f] != f || s != size[f] || !toMerge(f)) continue;
@@ -323,60 +438,99 @@ std::vector<uint32_t> mergeFragments(const RawAnalysis& raw, double min_px, doub
     if (toMerge(target)) queue.push({size[target], target});
   }
   for (uint32_t r = 0; r < n; ++r) parent[r] = find(r);
-  return parent;
+  *root = std::move(parent);
+  return true;
 }
 
 // D(P) per patch: maximum of the exact Euclidean distance transform (OpenCV, DIST_MASK_PRECISE) of
-// the patch mask, where everything outside the patch, the image border included, is zero. Domains
-// are the patch bounding boxes grown by one pixel (the nearest outside pixel always lies there);
-// if these overlap too much, patches are coloured so that touching patches differ and one
-// transform runs per colour class (exact too: a pixel next to a patch never shares its colour).
+// the patch mask, where everything outside the patch, the image border included, is zero. The
+// nearest outside pixel always lies in the patch's bounding box grown by one pixel, so each patch
+// only needs that window. The windows are packed side by side into one atlas (their zero rims keep
+// them independent) and transformed in a single call. If the windows add up to much more than the
+// image, patches are instead coloured so that touching patches differ and one transform runs per
+// colour class over the image (exact too: a pixel next to a patch never shares its colour).
 void distanceMaxima(const std::vector<int32_t>& labels, int w, int h,
                     const std::vector<std::vector<uint32_t>>& neighbours,
                     std::vector<Patch>* patches) {
   const size_t np = patches->size();
-  double per_patch_cost = 0;
-  for (const auto& p : *patches)
-    per_patch_cost += double(p.bbox[2] - p.bbox[0] + 3) * double(p.bbox[3] - p.bbox[1] + 3);
-  const double image_cost = double(w + 2) * double(h + 2);
+  auto& ps = *patches;
+  auto windowW = [&](uint32_t p) { return ps[p].bbox[2] - ps[p].bbox[0] + 3; };
+  auto windowH = [&](uint32_t p) { return ps[p].bbox[3] - ps[p].bbox[1] + 3; };
+  double window_area = 0;
+  int widest = 0;
+  for (uint32_t p = 0; p < np; ++p) {
+    window_area += double(windowW(p)) * double(windowH(p));
+    widest = std::max(widest, windowW(p));
+  }
+  const double image_area = double(w + 2) * double(h + 2);
 
-  std::vector<uint8_t> mask_store;
-  std::vector<float> dist_store;
+  if (window_area <= 4 * image_area) {
+    // Shelf packing, tallest windows first.
+    std::vector<uint32_t> order(np);
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+      return windowH(a) != windowH(b) ? windowH(a) > windowH(b) : a < b;
+    });
+    const int atlas_w = std::max(widest, w + 2);
+    std::vector<std::array<int, 2>> origin(np);
+    int x = 0, y = 0, shelf = 0;
+    for (uint32_t p : order) {
+      if (x + windowW(p) > atlas_w) {
+        y += shelf;
+        x = 0;
+        shelf = 0;
+      }
+      origin[p] = {x, y};
+      x += windowW(p);
+      shelf = std::max(shelf, windowH(p));
+    }
+    const int atlas_h = y + shelf;
+    cv::Mat mask = cv::Mat::zeros(atlas_h, atlas_w, CV_8U);
+    for (uint32_t p = 0; p < np; ++p) {
+      const auto& b = ps[p].bbox;
+      for (int yy = b[1]; yy <= b[3]; ++yy) {
+        const int32_t* row = labels.data() + static_cast<size_t>(yy) * w;
+        uint8_t* m = mask.ptr<uint8_t>(origin[p][1] + 1 + yy - b[1]) + origin[p][0] + 1 - b[0];
+        for (int xx = b[0]; xx <= b[2]; ++xx) m[xx] = row[xx] == static_cast<int32_t>(p) ? 1 : 0;
+      }
+    }
+    cv::Mat dist;
+    cv::distanceTransform(mask, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+    for (uint32_t p = 0; p < np; ++p) {
+      float best = 0;
+      for (int yy = 0; yy < windowH(p); ++yy) {
+        const float* d = dist.ptr<float>(origin[p][1] + yy) + origin[p][0];
+        for (int xx = 0; xx < windowW(p); ++xx) best = std::max(best, d[xx]);
+      }
+      ps[p].max_dt_px = best;
+    }
+    return;
+  }
+
   // Runs the transform over columns [x0, x1], rows [y0, y1] (inclusive) for pixels accepted by
   // `inside`, and feeds the result back per pixel.
+  std::vector<uint8_t> mask_store;
+  std::vector<float> dist_store;
   auto run = [&](int x0, int y0, int x1, int y1, auto inside, auto take) {
     const int bw = x1 - x0 + 3, bh = y1 - y0 + 3;
     mask_store.assign(static_cast<size_t>(bw) * bh, 0);
     dist_store.resize(mask_store.size());
-    for (int y = y0; y <= y1; ++y) {
-      const int32_t* row = labels.data() + static_cast<size_t>(y) * w;
-      uint8_t* m = mask_store.data() + static_cast<size_t>(y - y0 + 1) * bw + 1;
-      for (int x = x0; x <= x1; ++x) m[x - x0] = inside(row[x]) ? 1 : 0;
+    for (int yy = y0; yy <= y1; ++yy) {
+      const int32_t* row = labels.data() + static_cast<size_t>(yy) * w;
+      uint8_t* m = mask_store.data() + static_cast<size_t>(yy - y0 + 1) * bw + 1;
+      for (int xx = x0; xx <= x1; ++xx) m[xx - x0] = inside(row[xx]) ? 1 : 0;
     }
     cv::Mat mask(bh, bw, CV_8U, mask_store.data());
     cv::Mat dist(bh, bw, CV_32F, dist_store.data());
     cv::distanceTransform(mask, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-    for (int y = y0; y <= y1; ++y) {
-      const int32_t* row = labels.data() + static_cast<size_t>(y) * w;
-      const float* d = dist_store.data() + static_cast<size_t>(y - y0 + 1) * bw + 1;
-      for (int x = x0; x <= x1; ++x)
-        if (d[x - x0] > 0) take(row[x], d[x - x0]);
+    for (int yy = y0; yy <= y1; ++yy) {
+      const int32_t* row = labels.data() + static_cast<size_t>(yy) * w;
+      const float* d = dist_store.data() + static_cast<size_t>(yy - y0 + 1) * bw + 1;
+      for (int xx = x0; xx <= x1; ++xx)
+        if (d[xx - x0] > 0) take(row[xx], d[xx - x0]);
     }
   };
 
-  if (per_patch_cost <= 4 * image_cost) {
-    for (uint32_t p = 0; p < np; ++p) {
-      Patch& patch = (*patches)[p];
-      const auto& b = patch.bbox;
-      const int32_t label = static_cast<int32_t>(p);
-      float best = 0;
-      run(
-          b[0], b[1], b[2], b[3], [label](int32_t l) { return l == label; },
-          [&best](int32_t, float d) { best = std::max(best, d); });
-      patch.max_dt_px = best;
-    }
-    return;
-  }
   // Greedy colouring in patch order.
   std::vector<uint32_t> colour(np, kNone);
   uint32_t colours = 0;
@@ -487,13 +641,16 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   if (deadline.expired()) return deadlineError("flooding");
 
   RawAnalysis raw;
-  if (auto flooded = flood(model, buffers, &raw); !flooded) return std::move(flooded).error();
+  std::vector<int32_t> compact;
+  if (auto flooded = flood(model, buffers, deadline, &raw, &compact); !flooded)
+    return std::move(flooded).error();
   if (raw.regions.empty())
     return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
                      "buildPatchGraph: no pixel hit the model");
   if (deadline.expired()) return deadlineError("measuring");
-  measureRaw(buffers, &raw);
-  if (deadline.expired()) return deadlineError("fragment merging");
+  if (!measureRaw(buffers, compact, deadline, &raw) || deadline.expired())
+    return deadlineError("fragment merging");
+  compact = {};
 
   PatchGraph graph;
   graph.width = w;
@@ -508,9 +665,10 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   // Single pixels are raster speckle at any resolution.
   const double min_px = std::max(options.min_fragment_px_at_1600 * area_scale, 1.5);
   const double max_sliver_px = options.max_sliver_px_at_1600 * std::sqrt(area_scale);
-  std::vector<uint32_t> root =
-      mergeFragments(raw, min_px, max_sliver_px, &graph.fragments_merged);
-  if (deadline.expired()) return deadlineError("patch measures");
+  std::vector<uint32_t> root;
+  if (!mergeFragments(raw, min_px, max_sliver_px, deadline, &root, &graph.fragments_merged) ||
+      deadline.expired())
+    return deadlineError("patch measures");
 
   // Final patch ids in raster order of first pixel (raw ids already are).
   const size_t nraw = raw.regions.size();
@@ -527,8 +685,8 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
 
   auto& patches = graph.patches;
   patches.resize(np);
-  std::vector<std::array<int, 4>> bbox(np, {std::numeric_limits<int>::max(),
-                                            std::numeric_limits<int>::max(), -1, -1});
+  std::vector<std::array<int, 4>> bbox(
+      np, {std::numeric_limits<int>::max(), std::numeric_limits<int>::max(), -1, -1});
   std::vector<double> depth_sum(np, 0);
   for (uint32_t r = 0; r < nraw; ++r) {
     const RegionStats& s = raw.regions[r];
@@ -544,54 +702,35 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
                std::max(bbox[p][3], s.y1)};
   }
 
-  // Patch pairs: shared edges and their depth-jump samples.
-  std::unordered_map<uint64_t, uint32_t> boundary_index;
-  struct PatchPair {
-    uint32_t a, b;
-    uint64_t edges = 0;
-  };
-  std::vector<PatchPair> patch_pairs;
-  std::vector<uint32_t> raw_pair_target(raw.pairs.size(), kNone);
-  std::vector<uint8_t> raw_pair_flip(raw.pairs.size(), 0);
-  for (size_t k = 0; k < raw.pairs.size(); ++k) {
-    const RegionPair& rp = raw.pairs[k];
+  // Patch pairs: raw pairs between different patches, summed (oriented to a < b).
+  PairIndex boundary_index(np + 16);
+  std::vector<RegionPair> patch_pairs;
+  for (const RegionPair& rp : raw.pairs) {
     const uint32_t a = static_cast<uint32_t>(raw_to_patch[rp.a]);
     const uint32_t b = static_cast<uint32_t>(raw_to_patch[rp.b]);
     if (a == b) continue;
-    auto [it, inserted] =
-        boundary_index.try_emplace(pairKey(a, b), static_cast<uint32_t>(patch_pairs.size()));
-    if (inserted) patch_pairs.push_back({std::min(a, b), std::max(a, b), 0});
-    patch_pairs[it->second].edges += rp.edges;
-    patches[a].perimeter_px += rp.edges;
-    patches[b].perimeter_px += rp.edges;
-    raw_pair_target[k] = it->second;
-    raw_pair_flip[k] = a > b;
-  }
-  std::sort(patch_pairs.begin(), patch_pairs.end(),
-            [](const PatchPair& x, const PatchPair& y) { return std::pair(x.a, x.b) < std::pair(y.a, y.b); });
-  std::vector<uint32_t> sorted_position(patch_pairs.size());
-  for (uint32_t k = 0; k < patch_pairs.size(); ++k)
-    sorted_position[boundary_index[pairKey(patch_pairs[k].a, patch_pairs[k].b)]] = k;
-
-  // Bucket the samples per patch pair (counting sort).
-  std::vector<uint32_t> sample_offset(patch_pairs.size() + 1, 0);
-  for (const auto& s : raw.samples) {
-    const uint32_t t = raw_pair_target[s.pair];
-    if (t != kNone) ++sample_offset[sorted_position[t] + 1];
-  }
-  std::partial_sum(sample_offset.begin(), sample_offset.end(), sample_offset.begin());
-  std::vector<float> signed_jumps(sample_offset.back()), magnitudes(sample_offset.back());
-  {
-    std::vector<uint32_t> fill(sample_offset.begin(), sample_offset.end() - 1);
-    for (const auto& s : raw.samples) {
-      const uint32_t t = raw_pair_target[s.pair];
-      if (t == kNone) continue;
-      const uint32_t k = fill[sorted_position[t]]++;
-      signed_jumps[k] = raw_pair_flip[s.pair] ? -s.signed_jump : s.signed_jump;
-      magnitudes[k] = s.magnitude;
+    bool inserted;
+    const uint32_t k = boundary_index.findOrInsert(
+        pairKey(a, b), static_cast<uint32_t>(patch_pairs.size()), &inserted);
+    if (inserted) {
+      patch_pairs.emplace_back();
+      patch_pairs.back().a = std::min(a, b);
+      patch_pairs.back().b = std::max(a, b);
     }
+    RegionPair& pp = patch_pairs[k];
+    const bool flip = a > b;
+    pp.edges += rp.edges;
+    pp.a_nearer += flip ? rp.b_nearer : rp.a_nearer;
+    pp.b_nearer += flip ? rp.a_nearer : rp.b_nearer;
+    pp.signed_sum += flip ? -rp.signed_sum : rp.signed_sum;
+    pp.magnitude_sum += rp.magnitude_sum;
+    patches[a].perimeter_px += static_cast<double>(rp.edges);
+    patches[b].perimeter_px += static_cast<double>(rp.edges);
   }
-  raw.samples = {};
+  raw.pairs = {};
+  std::sort(patch_pairs.begin(), patch_pairs.end(), [](const RegionPair& x, const RegionPair& y) {
+    return std::pair(x.a, x.b) < std::pair(y.a, y.b);
+  });
 
   std::vector<std::vector<uint32_t>> neighbours(np);
   for (const auto& pp : patch_pairs) {
@@ -606,28 +745,21 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
     patch.bbox = bbox[p];
   }
 
-  // Boundaries (§5.2 boundary nodes): front/back by the median signed depth difference,
-  // d(B) by the mean jump magnitude (D-patch-3, D-patch-4).
-  for (uint32_t k = 0; k < patch_pairs.size(); ++k) {
-    const PatchPair& pp = patch_pairs[k];
+  // Boundaries (§5.2 boundary nodes): front/back by the sign of the median signed depth
+  // difference (the side nearer on most shared edges), d(B) by the mean jump magnitude
+  // (D-patch-3, D-patch-4).
+  for (const RegionPair& pp : patch_pairs) {
     if (pp.edges < options.min_boundary_px) continue;
-    const auto first = signed_jumps.begin() + sample_offset[k];
-    const auto end = signed_jumps.begin() + sample_offset[k + 1];
-    const auto middle = first + (end - first) / 2;
-    std::nth_element(first, middle, end);
-    double median = *middle;
-    if ((end - first) % 2 == 0) median = 0.5 * (median + *std::max_element(first, middle));
-    double magnitude_sum = 0;
-    for (uint32_t s = sample_offset[k]; s < sample_offset[k + 1]; ++s) magnitude_sum += magnitudes[s];
     Boundary b;
-    // signed jump = depth(a side) - depth(b side): negative => a is nearer => a is in front.
-    bool a_front = median < 0;
-    if (median == 0) a_front = patches[pp.a].mean_depth <= patches[pp.b].mean_depth;
+    bool a_front = pp.a_nearer > pp.b_nearer;
+    if (pp.a_nearer == pp.b_nearer)
+      a_front = pp.signed_sum != 0 ? pp.signed_sum < 0
+                                   : patches[pp.a].mean_depth <= patches[pp.b].mean_depth;
     b.front = a_front ? pp.a : pp.b;
     b.back = a_front ? pp.b : pp.a;
     b.length_px = static_cast<double>(pp.edges);
     b.length = b.length_px / std::min(patches[pp.a].perimeter_px, patches[pp.b].perimeter_px);
-    const double mean_jump = magnitude_sum / static_cast<double>(pp.edges);
+    const double mean_jump = pp.magnitude_sum / static_cast<double>(pp.edges);
     b.depth_diff = std::clamp(mean_jump / graph.depth_scale, 0.0, 1.0);
     graph.boundaries.push_back(b);
   }

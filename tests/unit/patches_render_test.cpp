@@ -71,13 +71,20 @@ test::SceneDesc uShape() {
     for (const auto& p : px) m.positions.push_back({p[0], p[1], double(z)});
   auto cap = [&](int z, std::array<uint32_t, 3> t) {
     const uint32_t o = 10 * z;
-    if (z == 0) m.triangles.push_back({o + t[0], o + t[2], o + t[1]});
-    else m.triangles.push_back({o + t[0], o + t[1], o + t[2]});
+    if (z == 0)
+      m.triangles.push_back({o + t[0], o + t[2], o + t[1]});
+    else
+      m.triangles.push_back({o + t[0], o + t[1], o + t[2]});
   };
   const std::array<std::array<uint32_t, 3>, 8> caps{{
-      {0, 1, 7}, {0, 7, 8}, {0, 8, 9},  // left arm (fan, with the T-vertex 7 on its edge)
-      {1, 2, 6}, {1, 6, 7},             // base between the arms
-      {3, 4, 5}, {3, 5, 6}, {3, 6, 2},  // right arm
+      {0, 1, 7},
+      {0, 7, 8},
+      {0, 8, 9},  // left arm (fan, with the T-vertex 7 on its edge)
+      {1, 2, 6},
+      {1, 6, 7},  // base between the arms
+      {3, 4, 5},
+      {3, 5, 6},
+      {3, 6, 2},  // right arm
   }};
   for (int z = 0; z < 2; ++z)
     for (const auto& t : caps) cap(z, t);
@@ -182,6 +189,21 @@ TEST(PatchRender, SelfOcclusionSplitsAComponent) {
   EXPECT_GT(g.boundaries[0].depth_diff, 0.2);
 }
 
+TEST(PatchRender, WheelsSplitTheAxleAndEncloseItsEnd) {
+  // Three wheels on an axle: the wheels occlude the axle, which shows as three pieces; the piece
+  // sticking out of the near wheel is enclosed by it. Cylinder caps (fans) are one patch each.
+  const Model model = modelOf(test::wheels(3));
+  const PatchGraph g = analyse(model, view(60, 20), 800, 600, "wheels");
+  std::vector<int> per_component(model.components.size(), 0);
+  for (const auto& p : g.patches) ++per_component[p.component];
+  EXPECT_EQ(per_component[0], 3);  // the axle
+  for (size_t c = 1; c < per_component.size(); ++c) EXPECT_EQ(per_component[c], 1);
+  ASSERT_EQ(g.inclusions.size(), 1u);
+  EXPECT_NE(g.patches[g.inclusions[0][0]].component, 0u);
+  EXPECT_EQ(g.patches[g.inclusions[0][1]].component, 0u);
+  EXPECT_EQ(g.patches[g.inclusions[0][1]].background_px, 0);
+}
+
 // Patch index -> (component, rank among that component's patches in raster order).
 std::vector<std::pair<uint32_t, int>> keys(const PatchGraph& g) {
   std::vector<std::pair<uint32_t, int>> k;
@@ -196,7 +218,7 @@ void expectResolutionIndependent(const test::SceneDesc& scene, const ViewParams&
                                  const char* name) {
   SCOPED_TRACE(name);
   const Model model = modelOf(scene);
-  const PatchGraph lo = analyse(model, v, 800, 600);
+  const PatchGraph lo = analyse(model, v, 800, 600, std::string(name) + "_800");
   const PatchGraph hi = analyse(model, v, 1600, 1200);
   ASSERT_EQ(lo.patches.size(), hi.patches.size());
   ASSERT_EQ(lo.boundaries.size(), hi.boundaries.size());
@@ -221,8 +243,8 @@ void expectResolutionIndependent(const test::SceneDesc& scene, const ViewParams&
     ASSERT_NE(b, nullptr) << "boundary " << a.front << "->" << a.back << " changed";
     // 3%, plus the raster quantisation of a short boundary: about one pixel edge at each end, in
     // each direction, at the lower resolution.
-    const double quantum = 4.0 / std::min(lo.patches[a.front].perimeter_px,
-                                          lo.patches[a.back].perimeter_px);
+    const double quantum =
+        4.0 / std::min(lo.patches[a.front].perimeter_px, lo.patches[a.back].perimeter_px);
     EXPECT_NEAR(a.length, b->length, 0.03 * b->length + quantum);
     if (a.length_px >= 100) {
       EXPECT_NEAR(a.length, b->length, 0.03 * b->length);
