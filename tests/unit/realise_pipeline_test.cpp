@@ -1,0 +1,141 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Feature lines (§6.1) and realisation (§6.2) on real renders of the synthetic scenes: model ->
+// camera -> Embree buffers -> patch graph -> sharp edges -> labels -> layout.
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "bwthumb/encode.h"
+#include "bwthumb/layout.h"
+#include "bwthumb/patches.h"
+#include "bwthumb/realise.h"
+#include "bwthumb/render.h"
+#include "bwthumb/shape_analysis.h"
+#include "scenes.h"
+#include "test_paths.h"
+
+namespace bwthumb::engine {
+namespace {
+
+struct Pipeline {
+  Model model;
+  Camera camera;
+  RenderBuffers buffers;
+  PatchGraph graph;
+  std::vector<SharpEdge> edges;
+  Labels labels;
+  std::vector<FeatureLine> lines;
+  LayoutImage image;
+};
+
+Pipeline run(const test::SceneDesc& scene, int side, double width_px, const std::string& name) {
+  Pipeline p;
+  auto model = buildModel(test::toSoup(scene), {});
+  EXPECT_TRUE(model.ok());
+  p.model = std::move(model).value();
+  auto camera = makeCamera(ViewParams{}, p.model, side, side);
+  EXPECT_TRUE(camera.ok());
+  p.camera = *camera;
+  auto buffers = renderBuffers(p.model, p.camera, {}, Deadline::never());
+  EXPECT_TRUE(buffers.ok());
+  p.buffers = std::move(buffers).value();
+  auto graph = buildPatchGraph(p.model, p.buffers, {}, Deadline::never());
+  EXPECT_TRUE(graph.ok());
+  p.graph = std::move(graph).value();
+  p.edges = findSharpEdges(p.model, {});
+  auto shapes_r = findCongruentComponents(p.model, {}, Deadline::never());
+  EXPECT_TRUE(shapes_r.ok());
+  const ShapeGraph shapes = shapes_r.ok() ? *shapes_r : ShapeGraph{};
+  LayoutOptions lo;
+  lo.width_px = width_px;
+  p.labels = optimizeLayout(p.graph, shapes, lo);
+  p.lines = traceFeatureLines(p.model, p.camera, p.buffers, p.graph, p.edges, width_px, {});
+  p.image = realiseLayout(p.graph, p.labels, p.lines, width_px);
+  cv::Mat m(p.image.height, p.image.width, CV_8U);
+  for (size_t i = 0; i < p.image.pixels.size(); ++i)
+    m.data[i] = p.image.pixels[i] == kPixBlack ? 0 : (p.image.pixels[i] == kPixWhite ? 255 : 200);
+  cv::imwrite((test::outputDir("realise") / (name + ".png")).string(), m);
+  return p;
+}
+
+TEST(FeatureLinesPipeline, CubeShowsItsThreeInnerEdgesAsOneLine) {
+  const Pipeline p = run(test::unitCube(), 400, 5.0, "pipeline_cube_w5");
+  ASSERT_EQ(p.graph.patches.size(), 1u) << "one component, welded: one patch";
+  // The three visible inner edges meet at the front corner: one traced line; the silhouette
+  // edges lie on the background boundary and are not feature lines.
+  size_t kept = 0;
+  for (const auto& l : p.lines) kept += l.kept;
+  ASSERT_EQ(kept, 1u);
+  EXPECT_EQ(p.image.lines_drawn, 1u);
+  double longest = 0;
+  for (const auto& l : p.lines) longest = std::max(longest, l.length_px);
+  EXPECT_GT(longest, 200.0);
+  // The line pixels all lie inside the silhouette, at least 2 px from the background.
+  for (const auto& l : p.lines)
+    for (uint32_t i : l.pixels) {
+      const int x = static_cast<int>(i % 400), y = static_cast<int>(i / 400);
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          ASSERT_NE(p.graph.labels[static_cast<size_t>(y + dy) * 400 + x + dx], kBackground);
+    }
+}
+
+TEST(FeatureLinesPipeline, HiddenEdgesAreNotTraced) {
+  const Pipeline p = run(test::unitCube(), 400, 5.0, "pipeline_cube_hidden");
+  // The cube has 12 sharp edges; from a three-quarter view 3 are hidden, 6 on the silhouette,
+  // 3 inner. Total traced pixels are about the projected length of the 3 inner edges.
+  size_t pixels = 0;
+  for (const auto& l : p.lines) pixels += l.pixels.size();
+  double inner = 0;
+  // Inner edges: those whose midpoint is not near the background.
+  for (const SharpEdge& e : p.edges) {
+    const Vec3 a = p.model.vertices[e.v0].toDouble(), b = p.model.vertices[e.v1].toDouble();
+    double ax, ay, bx, by;
+    ASSERT_TRUE(p.camera.project(a, &ax, &ay) && p.camera.project(b, &bx, &by));
+    const Vec3 mid = (a + b) * 0.5;
+    double mx, my;
+    ASSERT_TRUE(p.camera.project(mid, &mx, &my));
+    // Visible and interior: the depth at the midpoint pixel matches.
+    const size_t i = static_cast<size_t>(my) * 400 + static_cast<size_t>(mx);
+    if (!p.buffers.hit(i) || std::abs(p.buffers.depth[i] - p.camera.depth(mid)) > 0.05) continue;
+    bool near_bg = false;
+    for (int d = -3; d <= 3; ++d)
+      for (int k = -3; k <= 3; ++k)
+        near_bg = near_bg || p.graph.labels[(static_cast<size_t>(my) + d) * 400 + static_cast<size_t>(mx) + k] == kBackground;
+    if (!near_bg) inner += std::max(std::abs(ax - bx), std::abs(ay - by));
+  }
+  EXPECT_GT(inner, 150.0);
+  EXPECT_NEAR(static_cast<double>(pixels), inner, 0.15 * inner);
+}
+
+TEST(RealisePipeline, TableAndBoxOnBoxRealiseAndEncode) {
+  for (const auto& [scene, name] : {std::pair{test::table(), "pipeline_table_w5"},
+                                    std::pair{test::boxOnBox(), "pipeline_box_on_box_w5"},
+                                    std::pair{test::wheels(4), "pipeline_wheels_w5"}}) {
+    const Pipeline p = run(scene, 600, 5.0, name);
+    uint64_t fg = 0;
+    for (size_t i = 0; i < p.image.pixels.size(); ++i) {
+      ASSERT_EQ(p.image.pixels[i] == kPixBackground, p.graph.labels[i] == kBackground);
+      fg += p.image.pixels[i] != kPixBackground;
+    }
+    EXPECT_EQ(fg, p.graph.foreground_px);
+    uint32_t halos = 0;
+    for (uint8_t h : p.labels.halo) halos += h;
+    EXPECT_LE(p.image.halos_drawn, halos);
+    for (int side : {64, 256}) {
+      EncodeOptions o;
+      o.width = o.height = side;
+      EXPECT_TRUE(encodePng(p.image, o).ok());
+      EXPECT_TRUE(encodeGray(p.image, o).ok());
+      auto svg = encodeSvg(p.image, o);
+      ASSERT_TRUE(svg.ok());
+      if (side == 256) {
+        test::writeFileBytes(test::outputDir("realise") / (std::string(name) + ".svg"),
+                             std::vector<uint8_t>(svg->begin(), svg->end()));
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace bwthumb::engine
