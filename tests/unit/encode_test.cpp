@@ -16,7 +16,8 @@ namespace bwthumb::engine {
 namespace {
 
 // A sample layout, 800 x 600: a black back body with a white halo cut around a black front disk,
-// a white panel with a black feature-line-like bar, and background margins.
+// a white panel with a black feature-line-like bar, a white block near the top-left corner (so that
+// flips show), and background margins.
 LayoutImage sampleLayout() {
   LayoutImage img;
   img.width = 800;
@@ -30,6 +31,7 @@ LayoutImage sampleLayout() {
       if (r2 <= 120 * 120) v = kPixBlack;
       else if (r2 <= 128 * 128 && v == kPixBlack) v = kPixWhite;  // halo
       if (x >= 480 && x < 660 && y >= 200 && y < 400) v = (y >= 296 && y < 304) ? kPixBlack : kPixWhite;
+      if (x >= 120 && x < 180 && y >= 160 && y < 200) v = kPixWhite;  // breaks the vertical symmetry
       img.pixels[static_cast<size_t>(y) * img.width + x] = v;
     }
   return img;
