@@ -36,11 +36,11 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
 }
 
 // Encodes at zlib level 9 with each candidate strategy and keeps the smallest stream (D-encode-2).
-// HUFFMAN_ONLY is never tried (never smaller than RLE on our layouts); FIXED (static Huffman codes)
-// only wins on tiny images, where the dynamic-table overhead dominates, so it is tried only there.
+// HUFFMAN_ONLY never wins on our layouts; FILTERED never wins on RGBA; FIXED (static Huffman codes)
+// only wins on tiny images, where the dynamic-table overhead dominates.
 Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
-  std::vector<int> strategies = {cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_DEFAULT,
-                                 cv::IMWRITE_PNG_STRATEGY_FILTERED};
+  std::vector<int> strategies = {cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_DEFAULT};
+  if (image.channels() == 1) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FILTERED);
   if (image.total() <= 128 * 128) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FIXED);
   std::vector<uint8_t> best;
   for (int strategy : strategies) {
@@ -80,22 +80,32 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
     return d;
   }
   const FitRect fit = fitLayout(layout.width, layout.height, out_width, out_height);
-  // const_cast: cv::Mat header over the caller's bytes, only read.
-  const cv::Mat src(layout.height, layout.width, CV_8U, const_cast<uint8_t*>(layout.pixels.data()));
-  cv::Mat ink_full, cover_full;
-  cv::compare(src, cv::Scalar(kPixBlack), ink_full, cv::CMP_EQ);          // 255 where black
-  cv::compare(src, cv::Scalar(kPixBackground), cover_full, cv::CMP_NE);   // 255 where foreground
+  // One 2-channel plane (ink, cover) in one pass, then a single area resize.
+  static constexpr uint8_t kInk[3] = {255, 0, 0}, kCover[3] = {255, 255, 0};  // by Pixel value
+  cv::Mat planes(layout.height, layout.width, CV_8UC2);
+  for (int y = 0; y < layout.height; ++y) {
+    const uint8_t* src = layout.pixels.data() + static_cast<size_t>(y) * layout.width;
+    uint8_t* dst = planes.ptr<uint8_t>(y);
+    for (int x = 0; x < layout.width; ++x) {
+      const uint8_t v = std::min<uint8_t>(src[x], kPixBackground);
+      dst[2 * x] = kInk[v];
+      dst[2 * x + 1] = kCover[v];
+    }
+  }
+  cv::Mat fitted;
+  cv::resize(planes, fitted, cv::Size(fit.width, fit.height), 0, 0, cv::INTER_AREA);
   d.width = out_width;
   d.height = out_height;
   d.ink.assign(static_cast<size_t>(out_width) * out_height, 0);
   d.cover.assign(d.ink.size(), 0);
-  cv::Mat ink(out_height, out_width, CV_8U, d.ink.data());
-  cv::Mat cover(out_height, out_width, CV_8U, d.cover.data());
-  const cv::Rect roi(fit.x, fit.y, fit.width, fit.height);
-  cv::Mat ink_roi = ink(roi), cover_roi = cover(roi);
-  cv::resize(ink_full, ink_roi, roi.size(), 0, 0, cv::INTER_AREA);
-  cv::resize(cover_full, cover_roi, roi.size(), 0, 0, cv::INTER_AREA);
-  assert(ink_roi.data == ink.data + ink.step * fit.y + fit.x);  // wrote in place
+  for (int y = 0; y < fit.height; ++y) {
+    const uint8_t* src = fitted.ptr<uint8_t>(y);
+    const size_t row = static_cast<size_t>(y + fit.y) * out_width + fit.x;
+    for (int x = 0; x < fit.width; ++x) {
+      d.ink[row + x] = src[2 * x];
+      d.cover[row + x] = src[2 * x + 1];
+    }
+  }
   return d;
 }
 
