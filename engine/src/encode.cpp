@@ -15,16 +15,20 @@
 namespace bwthumb::engine {
 namespace {
 
-bool validSide(int v) { return v >= kMinOutputSide && v <= kMaxOutputSide; }
+bool validSide(int v) {
+  return v >= kMinOutputSide && v <= kMaxOutputSide;
+}
 
 Status validate(const LayoutImage& layout, const EncodeOptions& options) {
   if (!validSide(options.width) || !validSide(options.height)) {
-    return makeError(ErrorCode::kInvalidParameter, "output width and height must be 1..16384",
-                     "output " + std::to_string(options.width) + "x" + std::to_string(options.height));
+    return makeError(
+        ErrorCode::kInvalidParameter, "output width and height must be 1..16384",
+        "output " + std::to_string(options.width) + "x" + std::to_string(options.height));
   }
   if (layout.width <= 0 || layout.height <= 0 ||
       layout.pixels.size() != static_cast<size_t>(layout.width) * layout.height) {
-    return makeError(ErrorCode::kInvalidParameter, "nothing to encode", "empty or inconsistent layout");
+    return makeError(ErrorCode::kInvalidParameter, "nothing to encode",
+                     "empty or inconsistent layout");
   }
   return Ok{};
 }
@@ -53,7 +57,8 @@ Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
     } catch (const cv::Exception& e) {
       return makeError(ErrorCode::kInternal, "image encoding failed", e.what());
     }
-    if (!ok) return makeError(ErrorCode::kInternal, "image encoding failed", "cv::imencode(.png) false");
+    if (!ok)
+      return makeError(ErrorCode::kInternal, "image encoding failed", "cv::imencode(.png) false");
     if (best.empty() || bytes.size() < best.size()) best = std::move(bytes);
   }
   return best;
@@ -117,7 +122,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
     for (int y = 0; y < d.height; ++y) {
       uint8_t* row = grey.ptr<uint8_t>(y);
       for (int x = 0; x < d.width; ++x) {
-        row[x] = blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert) >= 128 ? 0 : 255;
+        row[x] =
+            blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert) >= 128 ? 0 : 255;
       }
     }
     return smallestPng(grey, /*bilevel=*/true);
@@ -148,7 +154,8 @@ Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeO
     for (int y = 0; y < d.height; ++y) {
       uint8_t* row = grey.ptr<uint8_t>(y);
       for (int x = 0; x < d.width; ++x) {
-        row[x] = static_cast<uint8_t>(255 - blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert));
+        row[x] = static_cast<uint8_t>(
+            255 - blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert));
       }
     }
     return smallestPng(grey, /*bilevel=*/false);
@@ -299,7 +306,8 @@ Result<std::string> tracePixels(const LayoutImage& layout, const PotraceParams& 
   if (!any) return std::string();
   bm.map = words.data();
   std::unique_ptr<potrace_param_t, PotraceParamDeleter> param(potrace_param_default());
-  if (!param) return makeError(ErrorCode::kInternal, "vectorisation failed", "potrace_param_default");
+  if (!param)
+    return makeError(ErrorCode::kInternal, "vectorisation failed", "potrace_param_default");
   param->turdsize = params.turdsize;
   param->alphamax = params.alphamax;
   param->opttolerance = params.opttolerance;
@@ -332,17 +340,21 @@ Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& op
       potraceParams(options.width_px, static_cast<double>(fit.width) / layout.width);
   const uint8_t ink = options.invert ? kPixWhite : kPixBlack;
 
-  std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + std::to_string(options.width) +
-                    "\" height=\"" + std::to_string(options.height) + "\" viewBox=\"0 0 " +
+  std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" +
+                    std::to_string(options.width) + "\" height=\"" +
+                    std::to_string(options.height) + "\" viewBox=\"0 0 " +
                     std::to_string(options.width) + " " + std::to_string(options.height) + "\">";
   if (options.background == Background::kWhite) {
     svg += "<rect width=\"100%\" height=\"100%\" fill=\"#fff\"/>";
   } else {
-    auto silhouette = tracePixels(layout, params, fit, [](uint8_t v) { return v != kPixBackground; }, st);
+    auto silhouette = tracePixels(
+        layout, params, fit, [](uint8_t v) { return v != kPixBackground; }, st);
     if (!silhouette) return Error(silhouette.error());
-    if (!silhouette->empty()) svg += "<path fill=\"#fff\" fill-rule=\"evenodd\" d=\"" + *silhouette + "\"/>";
+    if (!silhouette->empty())
+      svg += "<path fill=\"#fff\" fill-rule=\"evenodd\" d=\"" + *silhouette + "\"/>";
   }
-  auto black = tracePixels(layout, params, fit, [ink](uint8_t v) { return v == ink; }, st);
+  auto black = tracePixels(
+      layout, params, fit, [ink](uint8_t v) { return v == ink; }, st);
   if (!black) return Error(black.error());
   if (!black->empty()) svg += "<path fill-rule=\"evenodd\" d=\"" + *black + "\"/>";
   svg += "</svg>\n";

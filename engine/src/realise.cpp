@@ -132,7 +132,8 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
   const int w = graph.width, h = graph.height;
   if (w <= 0 || h <= 0) return {};
   assert(graph.labels.size() == static_cast<size_t>(w) * h);
-  assert(buffers.depth.size() == graph.labels.size() && buffers.component.size() == graph.labels.size());
+  assert(buffers.depth.size() == graph.labels.size() &&
+         buffers.component.size() == graph.labels.size());
 
   // 1. Rasterise visible edge pixels (§6.1 "project sharp edges to 2D").
   std::vector<uint32_t> line_pixels;
@@ -158,9 +159,8 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
       const size_t i = static_cast<size_t>(y) * w + x;
       if (buffers.component[i] != e.component || graph.labels[i] == kBackground) continue;
       // Perspective: 1/depth is affine in image space; orthographic: depth is.
-      const double depth = projection.perspective
-                               ? 1.0 / ((1.0 - t) / e.depth0 + t / e.depth1)
-                               : (1.0 - t) * e.depth0 + t * e.depth1;
+      const double depth = projection.perspective ? 1.0 / ((1.0 - t) / e.depth0 + t / e.depth1)
+                                                  : (1.0 - t) * e.depth0 + t * e.depth1;
       const double footprint =
           projection.perspective ? projection.pixel_size * depth : projection.pixel_size;
       if (!(std::abs(static_cast<double>(buffers.depth[i]) - depth) <=
@@ -180,7 +180,8 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
   const size_t n = line_pixels.size();
   auto localId = [&](int x, int y) -> int64_t {
     if (x < 0 || y < 0 || x >= w || y >= h) return -1;
-    const uint32_t idx = static_cast<uint32_t>(y) * static_cast<uint32_t>(w) + static_cast<uint32_t>(x);
+    const uint32_t idx =
+        static_cast<uint32_t>(y) * static_cast<uint32_t>(w) + static_cast<uint32_t>(x);
     auto it = std::lower_bound(line_pixels.begin(), line_pixels.end(), idx);
     return (it != line_pixels.end() && *it == idx) ? it - line_pixels.begin() : -1;
   };
@@ -222,8 +223,8 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
   }
   for (FeatureLine& line : lines) {
     assert(line.patch < graph.patches.size());
-    line.kept = line.length_px > options.w_f * width_px &&
-                graph.patches[line.patch].max_dt_px > width_px;
+    line.kept =
+        line.length_px > options.w_f * width_px && graph.patches[line.patch].max_dt_px > width_px;
   }
   std::stable_sort(lines.begin(), lines.end(),
                    [](const FeatureLine& a, const FeatureLine& b) { return a.patch < b.patch; });

@@ -37,14 +37,16 @@ Scene makeScene(int side = 1600, int fronts = 50) {
     for (int y = std::max(m, cy - r); y < std::min(side - m, cy + r); ++y)
       for (int x = std::max(m, cx - r); x < std::min(side - m, cx + r); ++x) {
         const double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
-        if (!disk || dx * dx + dy * dy <= double(r) * r) g.labels[static_cast<size_t>(y) * side + x] = f;
+        if (!disk || dx * dx + dy * dy <= double(r) * r)
+          g.labels[static_cast<size_t>(y) * side + x] = f;
       }
   }
   for (auto& p : g.patches) {
     p.max_dt_px = 100;
     p.bbox = {0, 0, side - 1, side - 1};
   }
-  for (int f = 1; f <= fronts; ++f) g.boundaries.push_back(Boundary{static_cast<uint32_t>(f), 0, 100, 0.1, 0.2});
+  for (int f = 1; f <= fronts; ++f)
+    g.boundaries.push_back(Boundary{static_cast<uint32_t>(f), 0, 100, 0.1, 0.2});
   s.labels.color.assign(g.patches.size(), kBlack);
   for (size_t i = 1; i < g.patches.size(); i += 2) s.labels.color[i] = kWhite;
   s.labels.halo.assign(g.boundaries.size(), 1);

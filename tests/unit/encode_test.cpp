@@ -1,5 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Encoders (§8): bilevel and grey PNG, Potrace SVG; sizes, bit depths, transparency, inversion.
+#include "bwthumb/encode.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,7 +11,6 @@
 #include <opencv2/imgproc.hpp>
 #include <regex>
 
-#include "bwthumb/encode.h"
 #include "test_paths.h"
 
 namespace bwthumb::engine {
@@ -28,10 +29,14 @@ LayoutImage sampleLayout() {
       uint8_t v = kPixBackground;
       if (x >= 100 && x < 700 && y >= 150 && y < 450) v = kPixBlack;
       const double dx = x + 0.5 - 300, dy = y + 0.5 - 300, r2 = dx * dx + dy * dy;
-      if (r2 <= 120 * 120) v = kPixBlack;
-      else if (r2 <= 128 * 128 && v == kPixBlack) v = kPixWhite;  // halo
-      if (x >= 480 && x < 660 && y >= 200 && y < 400) v = (y >= 296 && y < 304) ? kPixBlack : kPixWhite;
-      if (x >= 120 && x < 180 && y >= 160 && y < 200) v = kPixWhite;  // breaks the vertical symmetry
+      if (r2 <= 120 * 120)
+        v = kPixBlack;
+      else if (r2 <= 128 * 128 && v == kPixBlack)
+        v = kPixWhite;  // halo
+      if (x >= 480 && x < 660 && y >= 200 && y < 400)
+        v = (y >= 296 && y < 304) ? kPixBlack : kPixWhite;
+      if (x >= 120 && x < 180 && y >= 160 && y < 200)
+        v = kPixWhite;  // breaks the vertical symmetry
       img.pixels[static_cast<size_t>(y) * img.width + x] = v;
     }
   return img;
@@ -65,7 +70,9 @@ struct PngHeader {
 PngHeader pngHeader(const std::vector<uint8_t>& png) {
   PngHeader h;
   if (png.size() < 33) return h;
-  auto be32 = [&](size_t o) { return (png[o] << 24) | (png[o + 1] << 16) | (png[o + 2] << 8) | png[o + 3]; };
+  auto be32 = [&](size_t o) {
+    return (png[o] << 24) | (png[o + 1] << 16) | (png[o + 2] << 8) | png[o + 3];
+  };
   h.width = be32(16);
   h.height = be32(20);
   h.bit_depth = png[24];
@@ -73,7 +80,9 @@ PngHeader pngHeader(const std::vector<uint8_t>& png) {
   return h;
 }
 
-cv::Mat decode(const std::vector<uint8_t>& png) { return cv::imdecode(png, cv::IMREAD_UNCHANGED); }
+cv::Mat decode(const std::vector<uint8_t>& png) {
+  return cv::imdecode(png, cv::IMREAD_UNCHANGED);
+}
 
 EncodeOptions opts(int w, int h, Background bg = Background::kWhite, bool invert = false) {
   EncodeOptions o;
@@ -98,14 +107,17 @@ struct ParsedSvg {
 ParsedSvg parseSvg(const std::string& svg) {
   ParsedSvg p;
   std::smatch m;
-  if (std::regex_search(svg, m, std::regex("<svg[^>]* width=\"(\\d+)\" height=\"(\\d+)\" viewBox=\"([^\"]*)\""))) {
+  if (std::regex_search(
+          svg, m,
+          std::regex("<svg[^>]* width=\"(\\d+)\" height=\"(\\d+)\" viewBox=\"([^\"]*)\""))) {
     p.width = std::stoi(m[1]);
     p.height = std::stoi(m[2]);
     p.view_box = m[3];
   }
   p.has_rect = svg.find("<rect") != std::string::npos;
   const std::regex path_re("<path( fill=\"([^\"]*)\")? fill-rule=\"evenodd\" d=\"([^\"]*)\"/>");
-  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), path_re); it != std::sregex_iterator(); ++it) {
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), path_re);
+       it != std::sregex_iterator(); ++it) {
     p.fills.push_back((*it)[2]);
     const std::string d = (*it)[3];
     Bbox b;
@@ -216,7 +228,7 @@ TEST(EncodeDownsample, AreaAveragesInkAndCover) {
   ASSERT_EQ(d.width, 2);
   ASSERT_EQ(d.height, 2);
   // Fitted into 2 x 1 at the top (slack 1 row: top gets 0).
-  EXPECT_NEAR(d.ink[0], 191, 1);    // 3 of 4 black
+  EXPECT_NEAR(d.ink[0], 191, 1);  // 3 of 4 black
   EXPECT_NEAR(d.cover[0], 255, 0);
   EXPECT_NEAR(d.ink[1], 0, 0);
   EXPECT_NEAR(d.cover[1], 128, 1);  // 2 of 4 foreground
@@ -290,7 +302,8 @@ TEST(Encode, GrayPngIsEightBitAntiAliased) {
   cv::imwrite((test::outputDir("realise") / "sample_gray_256.png").string(), m);
   int intermediate = 0;
   for (int y = 0; y < m.rows; ++y)
-    for (int x = 0; x < m.cols; ++x) intermediate += m.at<uint8_t>(y, x) > 0 && m.at<uint8_t>(y, x) < 255;
+    for (int x = 0; x < m.cols; ++x)
+      intermediate += m.at<uint8_t>(y, x) > 0 && m.at<uint8_t>(y, x) < 255;
   EXPECT_GT(intermediate, 50) << "edges are anti-aliased";
   EXPECT_EQ(m.at<uint8_t>(128, 96), 0);
 }
@@ -304,7 +317,8 @@ TEST(Encode, GrayPngIsTheSmallestOverZlibStrategies) {
     for (int strategy : {cv::IMWRITE_PNG_STRATEGY_DEFAULT, cv::IMWRITE_PNG_STRATEGY_FILTERED,
                          cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY}) {
       std::vector<uint8_t> other;
-      ASSERT_TRUE(cv::imencode(".png", m, other, {cv::IMWRITE_PNG_COMPRESSION, 9, cv::IMWRITE_PNG_STRATEGY, strategy}));
+      ASSERT_TRUE(cv::imencode(
+          ".png", m, other, {cv::IMWRITE_PNG_COMPRESSION, 9, cv::IMWRITE_PNG_STRATEGY, strategy}));
       EXPECT_LE(png->size(), other.size()) << "strategy " << strategy << " at " << size;
     }
   }
@@ -370,7 +384,8 @@ TEST(Encode, InvertSwapsInkButNotBackground) {
 
 void expectBboxMatches(const Bbox& svg, const Bbox& layout, const LayoutImage& img, int w, int h) {
   const FitRect f = fitLayout(img.width, img.height, w, h);
-  const double sx = static_cast<double>(f.width) / img.width, sy = static_cast<double>(f.height) / img.height;
+  const double sx = static_cast<double>(f.width) / img.width,
+               sy = static_cast<double>(f.height) / img.height;
   // 2% of the box, but never below the 0.01 rounding of the coordinates (1-px boxes).
   const double tx = std::max(0.02 * w, 0.05), ty = std::max(0.02 * h, 0.05);
   EXPECT_NEAR(svg.x0, f.x + layout.x0 * sx, tx);
@@ -398,11 +413,10 @@ TEST(Encode, SvgHasRequestedBoxAndPathMatchingInk) {
     EXPECT_GT(stats.anchors, 8u);
     expectBboxMatches(p.bboxes[0], ink, img, s[0], s[1]);
   }
-  test::writeFileBytes(test::outputDir("realise") / "sample_256.svg",
-                       [&] {
-                         auto svg = *encodeSvg(img, opts(256, 256));
-                         return std::vector<uint8_t>(svg.begin(), svg.end());
-                       }());
+  test::writeFileBytes(test::outputDir("realise") / "sample_256.svg", [&] {
+    auto svg = *encodeSvg(img, opts(256, 256));
+    return std::vector<uint8_t>(svg.begin(), svg.end());
+  }());
 }
 
 TEST(Encode, SvgRendersLikeTheBilevelPng) {
@@ -493,9 +507,9 @@ TEST(Encode, SampleSizesPerFormat) {
     const size_t svg = encodeSvg(img, opts(s, s), &stats)->size();
     const size_t png_t = encodePng(img, opts(s, s, Background::kTransparent))->size();
     const size_t gray_t = encodeGray(img, opts(s, s, Background::kTransparent))->size();
-    std::cout << "[ sizes    ] " << s << "px: png " << png << " B, gray " << gray << " B, svg " << svg
-              << " B (" << stats.anchors << " anchors), transparent png " << png_t << " B, gray "
-              << gray_t << " B\n";
+    std::cout << "[ sizes    ] " << s << "px: png " << png << " B, gray " << gray << " B, svg "
+              << svg << " B (" << stats.anchors << " anchors), transparent png " << png_t
+              << " B, gray " << gray_t << " B\n";
     EXPECT_LT(png, gray + 1) << "bilevel is never larger than grey";
   }
 }

@@ -101,7 +101,10 @@ TEST(FeatureLinesPipeline, HiddenEdgesAreNotTraced) {
     bool near_bg = false;
     for (int d = -3; d <= 3; ++d)
       for (int k = -3; k <= 3; ++k)
-        near_bg = near_bg || p.graph.labels[(static_cast<size_t>(my) + d) * 400 + static_cast<size_t>(mx) + k] == kBackground;
+        near_bg =
+            near_bg ||
+            p.graph.labels[(static_cast<size_t>(my) + d) * 400 + static_cast<size_t>(mx) + k] ==
+                kBackground;
     if (!near_bg) inner += std::max(std::abs(ax - bx), std::abs(ay - by));
   }
   EXPECT_GT(inner, 150.0);

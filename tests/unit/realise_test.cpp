@@ -1,12 +1,13 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Layout realisation (§6.2) and feature-line tracing (§6.1) on hand-built patch graphs.
+#include "bwthumb/realise.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <functional>
 #include <opencv2/imgcodecs.hpp>
 
-#include "bwthumb/realise.h"
 #include "test_paths.h"
 
 namespace bwthumb::engine {
@@ -157,7 +158,7 @@ TEST(Realise, HaloAroundDiskMatchesBruteForceAndStaysOnBackPatch) {
       bool within = false;
       for (const auto& [sx, sy] : sources)
         within = within || (sx - x) * (sx - x) + (sy - y) * (sy - y) <= width * width;
-      const uint8_t expected = l == kBackground ? kPixBackground
+      const uint8_t expected = l == kBackground     ? kPixBackground
                                : (l == 0 && within) ? kPixWhite
                                                     : kPixBlack;
       ASSERT_EQ(at(img, x, y), expected) << x << "," << y;
@@ -227,7 +228,9 @@ FlatScene flatScene() {
   return s;
 }
 
-ProjectionInfo flatProjection() { return ProjectionInfo{true, 0.002}; }
+ProjectionInfo flatProjection() {
+  return ProjectionInfo{true, 0.002};
+}
 
 ProjectedEdge edge(double x0, double y0, double x1, double y1, uint32_t component = 0,
                    double depth = 5.0) {
@@ -236,8 +239,8 @@ ProjectedEdge edge(double x0, double y0, double x1, double y1, uint32_t componen
 
 TEST(FeatureLines, LongLineInWidePatchIsKeptWithTracedLength) {
   FlatScene s = flatScene();
-  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5)}, flatProjection(), s.buffers,
-                                          s.graph, 5.0, {});
+  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5)}, flatProjection(),
+                                          s.buffers, s.graph, 5.0, {});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].patch, 0u);
   EXPECT_EQ(lines[0].pixels.size(), 201u);
@@ -247,8 +250,8 @@ TEST(FeatureLines, LongLineInWidePatchIsKeptWithTracedLength) {
 
 TEST(FeatureLines, DiagonalStepsCountAsSqrtTwo) {
   FlatScene s = flatScene();
-  auto lines = traceProjectedFeatureLines({edge(50.5, 30.5, 150.5, 130.5)}, flatProjection(), s.buffers,
-                                          s.graph, 5.0, {});
+  auto lines = traceProjectedFeatureLines({edge(50.5, 30.5, 150.5, 130.5)}, flatProjection(),
+                                          s.buffers, s.graph, 5.0, {});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(lines[0].pixels.size(), 101u);
   EXPECT_NEAR(lines[0].length_px, 100.0 * std::sqrt(2.0), 1e-9);
@@ -257,8 +260,8 @@ TEST(FeatureLines, DiagonalStepsCountAsSqrtTwo) {
 TEST(FeatureLines, ShortLineIsDropped) {
   FlatScene s = flatScene();
   // 40 px < W_F * Width = 50.
-  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 80.5, 100.5)}, flatProjection(), s.buffers,
-                                          s.graph, 5.0, {});
+  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 80.5, 100.5)}, flatProjection(),
+                                          s.buffers, s.graph, 5.0, {});
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_NEAR(lines[0].length_px, 40.0, 1e-9);
   EXPECT_FALSE(lines[0].kept);
@@ -276,16 +279,16 @@ TEST(FeatureLines, LongLineInNarrowPatchIsDropped) {
   EXPECT_EQ(lines[0].patch, 1u);
   EXPECT_GT(lines[0].length_px, 250.0);
   EXPECT_FALSE(lines[0].kept) << "D(P_L) = 4 is not above Width = 5";
-  lines = traceProjectedFeatureLines({edge(20.5, 203.5, 300.5, 203.5, 1)}, flatProjection(), s.buffers,
-                                     s.graph, 3.5, {});
+  lines = traceProjectedFeatureLines({edge(20.5, 203.5, 300.5, 203.5, 1)}, flatProjection(),
+                                     s.buffers, s.graph, 3.5, {});
   EXPECT_TRUE(lines[0].kept) << "D(P_L) = 4 > Width = 3.5 and 279 > 35";
 }
 
 TEST(FeatureLines, OccludedOrForeignEdgesProduceNoPixels) {
   FlatScene s = flatScene();
   // Behind the surface (depth 6 vs 5; tolerance 3 px * 0.002 * 6 = 0.036).
-  EXPECT_TRUE(traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5, 0, 6.0)}, flatProjection(),
-                                         s.buffers, s.graph, 5.0, {})
+  EXPECT_TRUE(traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5, 0, 6.0)},
+                                         flatProjection(), s.buffers, s.graph, 5.0, {})
                   .empty());
   // Within the tolerance: visible.
   EXPECT_EQ(traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5, 0, 5.02)}, flatProjection(),
@@ -297,8 +300,8 @@ TEST(FeatureLines, OccludedOrForeignEdgesProduceNoPixels) {
                                          s.buffers, s.graph, 5.0, {})
                   .empty());
   // Off-image and non-finite edges are ignored.
-  EXPECT_TRUE(traceProjectedFeatureLines({edge(-500, -10, 900, -10), edge(NAN, 1, 2, 3)}, flatProjection(),
-                                         s.buffers, s.graph, 5.0, {})
+  EXPECT_TRUE(traceProjectedFeatureLines({edge(-500, -10, 900, -10), edge(NAN, 1, 2, 3)},
+                                         flatProjection(), s.buffers, s.graph, 5.0, {})
                   .empty());
 }
 
@@ -333,9 +336,10 @@ TEST(FeatureLines, LinesOnPatchBoundariesAndSilhouetteAreNotFeatureLines) {
   FlatScene s = flatScene();
   // Along the top silhouette (row 10 is the first foreground row) and along the strip boundary
   // (rows 199/200): within one pixel of another label, so dropped (D-realise-1).
-  auto lines = traceProjectedFeatureLines(
-      {edge(20.5, 10.2, 300.5, 10.2), edge(20.5, 199.5, 300.5, 199.5), edge(20.5, 200.5, 300.5, 200.5, 1)},
-      flatProjection(), s.buffers, s.graph, 5.0, {});
+  auto lines =
+      traceProjectedFeatureLines({edge(20.5, 10.2, 300.5, 10.2), edge(20.5, 199.5, 300.5, 199.5),
+                                  edge(20.5, 200.5, 300.5, 200.5, 1)},
+                                 flatProjection(), s.buffers, s.graph, 5.0, {});
   EXPECT_TRUE(lines.empty());
   // Two pixels inside the silhouette it is a feature line again.
   lines = traceProjectedFeatureLines({edge(20.5, 12.5, 300.5, 12.5)}, flatProjection(), s.buffers,
@@ -346,9 +350,10 @@ TEST(FeatureLines, LinesOnPatchBoundariesAndSilhouetteAreNotFeatureLines) {
 TEST(FeatureLines, JunctionTracesAsOneLineAndGapsSplitLines) {
   FlatScene s = flatScene();
   // A "Y" of three edges meeting at (150.5, 100.5) plus a separate segment.
-  auto lines = traceProjectedFeatureLines({edge(150.5, 100.5, 150.5, 30.5), edge(150.5, 100.5, 90.5, 160.5),
-                                           edge(150.5, 100.5, 210.5, 160.5), edge(250.5, 30.5, 250.5, 190.5)},
-                                          flatProjection(), s.buffers, s.graph, 5.0, {});
+  auto lines = traceProjectedFeatureLines(
+      {edge(150.5, 100.5, 150.5, 30.5), edge(150.5, 100.5, 90.5, 160.5),
+       edge(150.5, 100.5, 210.5, 160.5), edge(250.5, 30.5, 250.5, 190.5)},
+      flatProjection(), s.buffers, s.graph, 5.0, {});
   ASSERT_EQ(lines.size(), 2u);
   EXPECT_NEAR(lines[0].length_px, 70 + 2 * 60 * std::sqrt(2.0), 1e-9);
   EXPECT_NEAR(lines[1].length_px, 160, 1e-9);
@@ -356,9 +361,10 @@ TEST(FeatureLines, JunctionTracesAsOneLineAndGapsSplitLines) {
 
 TEST(Realise, KeptFeatureLineIsWidthWideInOppositeColourInsideItsPatch) {
   FlatScene s = flatScene();
-  auto lines = traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5), edge(40.5, 60.5, 70.5, 60.5),
-                                           edge(20.5, 203.5, 300.5, 203.5, 1)},
-                                          flatProjection(), s.buffers, s.graph, 5.0, {});
+  auto lines =
+      traceProjectedFeatureLines({edge(40.5, 100.5, 240.5, 100.5), edge(40.5, 60.5, 70.5, 60.5),
+                                  edge(20.5, 203.5, 300.5, 203.5, 1)},
+                                 flatProjection(), s.buffers, s.graph, 5.0, {});
   ASSERT_EQ(lines.size(), 3u);
   Labels labels = makeLabels(s.graph, {kWhite, kBlack}, {0});
   LayoutImage img = realiseLayout(s.graph, labels, lines, 5.0);
@@ -380,8 +386,8 @@ TEST(Realise, KeptFeatureLineIsWidthWideInOppositeColourInsideItsPatch) {
 TEST(Realise, FeatureLineIsClippedToItsPatch) {
   FlatScene s = flatScene();
   // A line 3 px above the strip: its band (radius 2.5) stays in patch 0.
-  auto lines = traceProjectedFeatureLines({edge(40.5, 197.5, 240.5, 197.5)}, flatProjection(), s.buffers,
-                                          s.graph, 5.0, {});
+  auto lines = traceProjectedFeatureLines({edge(40.5, 197.5, 240.5, 197.5)}, flatProjection(),
+                                          s.buffers, s.graph, 5.0, {});
   ASSERT_EQ(lines.size(), 1u);
   ASSERT_TRUE(lines[0].kept);
   LayoutImage img = realiseLayout(s.graph, makeLabels(s.graph, {kBlack, kBlack}, {0}), lines, 5.0);

@@ -63,8 +63,8 @@ Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeO
 // one. Coordinates are rounded to 2 decimals and written relative (exact: deltas of rounded
 // absolute points).
 struct SvgStats {
-  uint64_t paths = 0;     // closed Potrace curves written (all <path> elements)
-  uint64_t anchors = 0;   // on-curve nodes: 1 per Bezier segment, 2 per Potrace corner segment
+  uint64_t paths = 0;    // closed Potrace curves written (all <path> elements)
+  uint64_t anchors = 0;  // on-curve nodes: 1 per Bezier segment, 2 per Potrace corner segment
 };
 Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& options);
 Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& options,
@@ -73,9 +73,9 @@ Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& op
 // The Potrace parameters encodeSvg uses for a layout traced at Width `width_px` and drawn at
 // `scale` output pixels per layout pixel.
 struct PotraceParams {
-  int turdsize = 2;          // paths of at most this area (layout px^2) are dropped
-  double alphamax = 1.0;     // corner threshold
-  double opttolerance = 0.2; // curve-merging tolerance, layout px
+  int turdsize = 2;           // paths of at most this area (layout px^2) are dropped
+  double alphamax = 1.0;      // corner threshold
+  double opttolerance = 0.2;  // curve-merging tolerance, layout px
 };
 PotraceParams potraceParams(double width_px, double scale);
 

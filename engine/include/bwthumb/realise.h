@@ -43,9 +43,9 @@ struct ProjectedEdge {
 
 // How depth varies along a projected edge and how large a pixel is in world units.
 struct ProjectionInfo {
-  bool perspective = true;       // perspective: 1/depth is affine along the image segment
-  double pixel_size = 0;         // perspective: pixel footprint at unit depth; orthographic: world
-                                 // size of one pixel
+  bool perspective = true;  // perspective: 1/depth is affine along the image segment
+  double pixel_size = 0;    // perspective: pixel footprint at unit depth; orthographic: world
+                            // size of one pixel
 };
 
 // Rasterises the edges (8-connected DDA), keeps visible pixels (depth test against `buffers` and
