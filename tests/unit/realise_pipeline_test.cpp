@@ -3,6 +3,7 @@
 // camera -> Embree buffers -> patch graph -> sharp edges -> labels -> layout.
 #include <gtest/gtest.h>
 
+#include <iostream>
 #include <opencv2/imgcodecs.hpp>
 
 #include "bwthumb/encode.h"
@@ -125,13 +126,17 @@ TEST(RealisePipeline, TableAndBoxOnBoxRealiseAndEncode) {
     uint32_t halos = 0;
     for (uint8_t h : p.labels.halo) halos += h;
     EXPECT_LE(p.image.halos_drawn, halos);
-    for (int side : {64, 256}) {
+    for (int side : {64, 256, 1024}) {
       EncodeOptions o;
       o.width = o.height = side;
-      EXPECT_TRUE(encodePng(p.image, o).ok());
-      EXPECT_TRUE(encodeGray(p.image, o).ok());
-      auto svg = encodeSvg(p.image, o);
-      ASSERT_TRUE(svg.ok());
+      auto png = encodePng(p.image, o);
+      auto gray = encodeGray(p.image, o);
+      SvgStats stats;
+      auto svg = encodeSvg(p.image, o, &stats);
+      ASSERT_TRUE(png.ok() && gray.ok() && svg.ok());
+      std::cout << "[ sizes    ] " << name << " " << side << "px: png " << png->size() << " B, gray "
+                << gray->size() << " B, svg " << svg->size() << " B (" << stats.anchors
+                << " anchors)\n";
       if (side == 256) {
         test::writeFileBytes(test::outputDir("realise") / (std::string(name) + ".svg"),
                              std::vector<uint8_t>(svg->begin(), svg->end()));

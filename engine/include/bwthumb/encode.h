@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 8: encoders of a realised layout into bytes.
+// Stage 8: encoders of a realised layout into bytes. All functions are pure (OpenCV and potracelib
+// keep no shared state per call) and safe to call concurrently.
 #pragma once
 
 #include <cstdint>

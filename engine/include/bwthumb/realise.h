@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage 7 (paper §6.1, §6.2): feature lines and the realised black-and-white raster.
+// All functions are pure (no shared state) and safe to call concurrently.
 #pragma once
 
 #include <cstdint>
