@@ -15,16 +15,20 @@
 namespace bwthumb::engine {
 namespace {
 
-bool validSide(int v) { return v >= kMinOutputSide && v <= kMaxOutputSide; }
+bool validSide(int v) {
+  return v >= kMinOutputSide && v <= kMaxOutputSide;
+}
 
 Status validate(const LayoutImage& layout, const EncodeOptions& options) {
   if (!validSide(options.width) || !validSide(options.height)) {
-    return makeError(ErrorCode::kInvalidParameter, "output width and height must be 1..16384",
-                     "output " + std::to_string(options.width) + "x" + std::to_string(options.height));
+    return makeError(
+        ErrorCode::kInvalidParameter, "output width and height must be 1..16384",
+        "output " + std::to_string(options.width) + "x" + std::to_string(options.height));
   }
   if (layout.width <= 0 || layout.height <= 0 ||
       layout.pixels.size() != static_cast<size_t>(layout.width) * layout.height) {
-    return makeError(ErrorCode::kInvalidParameter, "nothing to encode", "empty or inconsistent layout");
+    return makeError(ErrorCode::kInvalidParameter, "nothing to encode",
+                     "empty or inconsistent layout");
   }
   return Ok{};
 }
@@ -36,11 +40,11 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
 }
 
 // Encodes at zlib level 9 with each candidate strategy and keeps the smallest stream (D-encode-2).
-// HUFFMAN_ONLY is never tried (never smaller than RLE on our layouts); FIXED (static Huffman codes)
-// only wins on tiny images, where the dynamic-table overhead dominates, so it is tried only there.
+// HUFFMAN_ONLY never wins on our layouts; FILTERED never wins on RGBA; FIXED (static Huffman codes)
+// only wins on tiny images, where the dynamic-table overhead dominates.
 Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
-  std::vector<int> strategies = {cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_DEFAULT,
-                                 cv::IMWRITE_PNG_STRATEGY_FILTERED};
+  std::vector<int> strategies = {cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_DEFAULT};
+  if (image.channels() == 1) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FILTERED);
   if (image.total() <= 128 * 128) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FIXED);
   std::vector<uint8_t> best;
   for (int strategy : strategies) {
@@ -53,7 +57,8 @@ Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
     } catch (const cv::Exception& e) {
       return makeError(ErrorCode::kInternal, "image encoding failed", e.what());
     }
-    if (!ok) return makeError(ErrorCode::kInternal, "image encoding failed", "cv::imencode(.png) false");
+    if (!ok)
+      return makeError(ErrorCode::kInternal, "image encoding failed", "cv::imencode(.png) false");
     if (best.empty() || bytes.size() < best.size()) best = std::move(bytes);
   }
   return best;
@@ -80,22 +85,32 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
     return d;
   }
   const FitRect fit = fitLayout(layout.width, layout.height, out_width, out_height);
-  // const_cast: cv::Mat header over the caller's bytes, only read.
-  const cv::Mat src(layout.height, layout.width, CV_8U, const_cast<uint8_t*>(layout.pixels.data()));
-  cv::Mat ink_full, cover_full;
-  cv::compare(src, cv::Scalar(kPixBlack), ink_full, cv::CMP_EQ);          // 255 where black
-  cv::compare(src, cv::Scalar(kPixBackground), cover_full, cv::CMP_NE);   // 255 where foreground
+  // One 2-channel plane (ink, cover) in one pass, then a single area resize.
+  static constexpr uint8_t kInk[3] = {255, 0, 0}, kCover[3] = {255, 255, 0};  // by Pixel value
+  cv::Mat planes(layout.height, layout.width, CV_8UC2);
+  for (int y = 0; y < layout.height; ++y) {
+    const uint8_t* src = layout.pixels.data() + static_cast<size_t>(y) * layout.width;
+    uint8_t* dst = planes.ptr<uint8_t>(y);
+    for (int x = 0; x < layout.width; ++x) {
+      const uint8_t v = std::min<uint8_t>(src[x], kPixBackground);
+      dst[2 * x] = kInk[v];
+      dst[2 * x + 1] = kCover[v];
+    }
+  }
+  cv::Mat fitted;
+  cv::resize(planes, fitted, cv::Size(fit.width, fit.height), 0, 0, cv::INTER_AREA);
   d.width = out_width;
   d.height = out_height;
   d.ink.assign(static_cast<size_t>(out_width) * out_height, 0);
   d.cover.assign(d.ink.size(), 0);
-  cv::Mat ink(out_height, out_width, CV_8U, d.ink.data());
-  cv::Mat cover(out_height, out_width, CV_8U, d.cover.data());
-  const cv::Rect roi(fit.x, fit.y, fit.width, fit.height);
-  cv::Mat ink_roi = ink(roi), cover_roi = cover(roi);
-  cv::resize(ink_full, ink_roi, roi.size(), 0, 0, cv::INTER_AREA);
-  cv::resize(cover_full, cover_roi, roi.size(), 0, 0, cv::INTER_AREA);
-  assert(ink_roi.data == ink.data + ink.step * fit.y + fit.x);  // wrote in place
+  for (int y = 0; y < fit.height; ++y) {
+    const uint8_t* src = fitted.ptr<uint8_t>(y);
+    const size_t row = static_cast<size_t>(y + fit.y) * out_width + fit.x;
+    for (int x = 0; x < fit.width; ++x) {
+      d.ink[row + x] = src[2 * x];
+      d.cover[row + x] = src[2 * x + 1];
+    }
+  }
   return d;
 }
 
@@ -107,7 +122,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
     for (int y = 0; y < d.height; ++y) {
       uint8_t* row = grey.ptr<uint8_t>(y);
       for (int x = 0; x < d.width; ++x) {
-        row[x] = blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert) >= 128 ? 0 : 255;
+        row[x] =
+            blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert) >= 128 ? 0 : 255;
       }
     }
     return smallestPng(grey, /*bilevel=*/true);
@@ -138,7 +154,8 @@ Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeO
     for (int y = 0; y < d.height; ++y) {
       uint8_t* row = grey.ptr<uint8_t>(y);
       for (int x = 0; x < d.width; ++x) {
-        row[x] = static_cast<uint8_t>(255 - blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert));
+        row[x] = static_cast<uint8_t>(
+            255 - blackShare(d, static_cast<size_t>(y) * d.width + x, options.invert));
       }
     }
     return smallestPng(grey, /*bilevel=*/false);
@@ -289,7 +306,8 @@ Result<std::string> tracePixels(const LayoutImage& layout, const PotraceParams& 
   if (!any) return std::string();
   bm.map = words.data();
   std::unique_ptr<potrace_param_t, PotraceParamDeleter> param(potrace_param_default());
-  if (!param) return makeError(ErrorCode::kInternal, "vectorisation failed", "potrace_param_default");
+  if (!param)
+    return makeError(ErrorCode::kInternal, "vectorisation failed", "potrace_param_default");
   param->turdsize = params.turdsize;
   param->alphamax = params.alphamax;
   param->opttolerance = params.opttolerance;
@@ -322,17 +340,21 @@ Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& op
       potraceParams(options.width_px, static_cast<double>(fit.width) / layout.width);
   const uint8_t ink = options.invert ? kPixWhite : kPixBlack;
 
-  std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + std::to_string(options.width) +
-                    "\" height=\"" + std::to_string(options.height) + "\" viewBox=\"0 0 " +
+  std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" +
+                    std::to_string(options.width) + "\" height=\"" +
+                    std::to_string(options.height) + "\" viewBox=\"0 0 " +
                     std::to_string(options.width) + " " + std::to_string(options.height) + "\">";
   if (options.background == Background::kWhite) {
     svg += "<rect width=\"100%\" height=\"100%\" fill=\"#fff\"/>";
   } else {
-    auto silhouette = tracePixels(layout, params, fit, [](uint8_t v) { return v != kPixBackground; }, st);
+    auto silhouette = tracePixels(
+        layout, params, fit, [](uint8_t v) { return v != kPixBackground; }, st);
     if (!silhouette) return Error(silhouette.error());
-    if (!silhouette->empty()) svg += "<path fill=\"#fff\" fill-rule=\"evenodd\" d=\"" + *silhouette + "\"/>";
+    if (!silhouette->empty())
+      svg += "<path fill=\"#fff\" fill-rule=\"evenodd\" d=\"" + *silhouette + "\"/>";
   }
-  auto black = tracePixels(layout, params, fit, [ink](uint8_t v) { return v == ink; }, st);
+  auto black = tracePixels(
+      layout, params, fit, [ink](uint8_t v) { return v == ink; }, st);
   if (!black) return Error(black.error());
   if (!black->empty()) svg += "<path fill-rule=\"evenodd\" d=\"" + *black + "\"/>";
   svg += "</svg>\n";
