@@ -222,9 +222,39 @@ void dropInteriorPoints(std::vector<Vec2>& pts) {
   pts.erase(std::remove_if(pts.begin(), pts.end(), inside), pts.end());
 }
 
+// For very large point sets: keep, per 1024 bins along each axis, the points with the smallest
+// and largest other coordinate. Hull vertices are missed by at most one bin width (0.1% of the
+// extent), which is far below the congruence tolerance; small sets stay exact.
+void keepBinExtremes(std::vector<Vec2>& pts) {
+  constexpr size_t kBins = 1024;
+  if (pts.size() <= 8 * kBins) return;
+  std::vector<Vec2> kept;
+  for (int axis = 0; axis < 2; ++axis) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const Vec2& p : pts) {
+      lo = std::min(lo, p[axis]);
+      hi = std::max(hi, p[axis]);
+    }
+    const double scale = hi > lo ? (kBins - 1) / (hi - lo) : 0.0;
+    std::vector<int64_t> low(kBins, -1), high(kBins, -1);
+    const int other = 1 - axis;
+    for (size_t i = 0; i < pts.size(); ++i) {
+      const auto b = static_cast<size_t>((pts[i][axis] - lo) * scale);
+      if (low[b] < 0 || pts[i][other] < pts[low[b]][other]) low[b] = static_cast<int64_t>(i);
+      if (high[b] < 0 || pts[i][other] > pts[high[b]][other]) high[b] = static_cast<int64_t>(i);
+    }
+    for (size_t b = 0; b < kBins; ++b) {
+      if (low[b] >= 0) kept.push_back(pts[low[b]]);
+      if (high[b] >= 0) kept.push_back(pts[high[b]]);
+    }
+  }
+  pts = std::move(kept);
+}
+
 // Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 std::vector<Vec2> convexHull(std::vector<Vec2> pts) {
   dropInteriorPoints(pts);
+  keepBinExtremes(pts);
   std::sort(pts.begin(), pts.end());
   pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
   if (pts.size() < 3) return pts;
@@ -382,26 +412,41 @@ class ShapeData {
       query_ = 1;
     }
     double best2 = radius * radius;
+    // A hit this close cannot change the RMS or max tests measurably: stop searching.
+    const double exact2 = 1e-8 * best2;
     bool found = false;
-    for (int z = lo[2]; z <= hi[2]; ++z)
-      for (int y = lo[1]; y <= hi[1]; ++y)
-        for (int x = lo[0]; x <= hi[0]; ++x) {
-          const size_t cell = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
-          for (uint32_t i = cell_start_[cell]; i < cell_start_[cell + 1]; ++i) {
-            const uint32_t t = cell_items_[i];
-            if (stamp_[t] == query_) continue;
-            stamp_[t] = query_;
-            const auto& tri = triangles_[t];
-            const Vec3 q = closestOnTriangle(p, tri[0], tri[1], tri[2]);
-            const Vec3 d = q - p;
-            const double d2 = dot(d, d);
-            if (d2 <= best2) {
-              best2 = d2;
-              found = true;
-              if (closest) *closest = q;
-            }
-          }
+    auto scan = [&](size_t cell) {
+      for (uint32_t i = cell_start_[cell]; i < cell_start_[cell + 1]; ++i) {
+        const uint32_t t = cell_items_[i];
+        if (stamp_[t] == query_) continue;
+        stamp_[t] = query_;
+        const auto& tri = triangles_[t];
+        const Vec3 q = closestOnTriangle(p, tri[0], tri[1], tri[2]);
+        const Vec3 d = q - p;
+        const double d2 = dot(d, d);
+        if (d2 <= best2) {
+          best2 = d2;
+          found = true;
+          if (closest) *closest = q;
+          if (d2 <= exact2) return true;
         }
+      }
+      return false;
+    };
+    auto index = [&](int x, int y, int z) {
+      return (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
+    };
+    // The point's own cell first: on congruent parts it almost always holds the closest point.
+    const size_t own = index(cellOf(p[0], 0), cellOf(p[1], 1), cellOf(p[2], 2));
+    if (!scan(own)) {
+      bool done = false;
+      for (int z = lo[2]; z <= hi[2] && !done; ++z)
+        for (int y = lo[1]; y <= hi[1] && !done; ++y)
+          for (int x = lo[0]; x <= hi[0] && !done; ++x) {
+            const size_t cell = index(x, y, z);
+            if (cell != own) done = scan(cell);
+          }
+    }
     return found ? std::sqrt(best2) : std::numeric_limits<double>::infinity();
   }
 
