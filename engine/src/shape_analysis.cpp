@@ -391,7 +391,7 @@ class ShapeData {
       triangles_.push_back({toLocal(model.vertices[tri[0]]), toLocal(model.vertices[tri[1]]),
                             toLocal(model.vertices[tri[2]])});
     }
-    buildSamples(model, comp, component, std::max<uint32_t>(max_samples, 8), toLocal);
+    buildSamples(model, comp, component, std::clamp<uint32_t>(max_samples, 8, 1u << 16), toLocal);
     buildGrid(obb.half_extents, cell_hint);
     stamp_.assign(triangles_.size(), 0);
   }

@@ -23,7 +23,8 @@ struct CongruenceOptions {
   // -1) are never tried: reflective symmetry does not make parts congruent (§5.1, Fig. 12;
   // D-congruence-1).
   double shape_tolerance = 0.02;
-  uint32_t max_sample_points = 256;  // points sampled per component for the shape test (>= 8 used)
+  uint32_t max_sample_points =
+      256;  // points per component for the shape test (clamped to 8..65536)
   // Loose pre-filter (D-congruence-3): vertex and triangle counts may differ by this factor
   // (tessellations of the same shape differ), surface areas by area_tolerance (relative).
   double max_count_ratio = 2.0;
