@@ -758,12 +758,13 @@ bool rigidlyRelated(const Mat4& wa, const Mat4& wb) {
 
 }  // namespace
 
-Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceOptions& options,
-                                           const Deadline& deadline) {
+ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& options,
+                                   const Deadline& deadline) {
   const auto n = static_cast<uint32_t>(model.components.size());
   auto expired = [] {
-    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
-                     "deadline expired during congruence detection");
+    ShapeGraph incomplete;
+    incomplete.complete = false;
+    return incomplete;
   };
   ShapeGraph graph;
   DisjointSets sets(n);

@@ -63,8 +63,8 @@ void BM_Congruence(benchmark::State& state) {
   size_t classes = 0;
   for (auto _ : state) {
     auto graph = findCongruentComponents(model, {}, Deadline::never());
-    tests = graph->shape_tests;
-    classes = graph->classes.size();
+    tests = graph.shape_tests;
+    classes = graph.classes.size();
     benchmark::DoNotOptimize(graph);
   }
   const auto n = static_cast<double>(model.components.size());

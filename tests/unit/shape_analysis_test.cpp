@@ -28,9 +28,9 @@ Model build(const SceneDesc& scene) {
 }
 
 ShapeGraph congruence(const Model& model, const CongruenceOptions& options = {}) {
-  auto graph = findCongruentComponents(model, options, Deadline::never());
-  EXPECT_TRUE(graph.ok());
-  return std::move(graph).value();
+  ShapeGraph graph = findCongruentComponents(model, options, Deadline::never());
+  EXPECT_TRUE(graph.complete);
+  return graph;
 }
 
 // Component indices of each node (one component per node in these scenes).
@@ -417,12 +417,14 @@ TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
   EXPECT_LT(g.shape_tests, all_pairs / 100);
 }
 
-TEST(Congruence, ExpiredDeadlineFailsInsteadOfReturningPartialClasses) {
+TEST(Congruence, ExpiredDeadlineGivesNoPartialClasses) {
   const Model model = build(separateLegs());
-  auto g = findCongruentComponents(model, {},
-                                   Deadline(Deadline::Clock::now() - std::chrono::seconds(1)));
-  ASSERT_FALSE(g.ok());
-  EXPECT_EQ(g.error().code, ErrorCode::kDeadlineExceeded);
+  const ShapeGraph g = findCongruentComponents(
+      model, {}, Deadline(Deadline::Clock::now() - std::chrono::seconds(1)));
+  EXPECT_FALSE(g.complete);
+  EXPECT_TRUE(g.component_class.empty());
+  EXPECT_TRUE(g.classes.empty());
+  EXPECT_TRUE(g.edges.empty());
 }
 
 TEST(Congruence, DeterministicAcrossRuns) {

@@ -44,6 +44,9 @@ struct ShapeGraph {
   uint64_t shape_tests = 0;                    // geometric tests performed (statistics)
   uint64_t candidate_pairs = 0;  // pairs that passed the OBB/count pre-filter (statistics)
   uint64_t instanced = 0;        // components joined by the reused-mesh rule (statistics)
+  // False when the deadline expired during the stage: then component_class, classes and edges are
+  // empty (never a partial answer) and the caller must abandon the job (D-congruence-5).
+  bool complete = true;
 };
 
 // Congruence classes of the model's components (§5.1, following Yang et al. 2015):
@@ -54,10 +57,11 @@ struct ShapeGraph {
 //    against one representative per existing class (greedy leader clustering over components
 //    sorted by extent; D-congruence-3), so the number of shape tests grows with n times the number
 //    of classes of similar size, not with n^2.
-// Fails with kDeadlineExceeded when `deadline` expires (checked every few tests); a partial graph
-// is never returned. Deterministic (seeded sampling). Thread-safe (no shared state).
-Result<ShapeGraph> findCongruentComponents(const Model& model, const CongruenceOptions& options,
-                                           const Deadline& deadline);
+// When `deadline` expires (checked every few tests) returns a graph with complete == false and no
+// classes; a partial graph is never returned. Deterministic (seeded sampling). Thread-safe (no
+// shared state).
+ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& options,
+                                   const Deadline& deadline);
 
 // §6.1 calls an edge sharp when its two faces meet at an "acute dihedral angle (< 80°)". Read
 // literally (interior angle) that excludes right angles, the commonest feature of man-made shapes,
