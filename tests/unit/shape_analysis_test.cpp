@@ -139,6 +139,8 @@ SceneDesc pair(const SceneMesh& a, const SceneMesh& b, const Mat4& world_b) {
   return s;
 }
 
+void expectSortedUnique(const std::vector<SharpEdge>& edges);
+
 // ------------------------------------------------------------------------------------------------
 
 TEST(Congruence, TableLegsOneClassTopAlone) {
@@ -415,6 +417,58 @@ TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
             << " ms (informative, not asserted)\n";
   RecordProperty("shape_tests", static_cast<int>(g.shape_tests));
   EXPECT_LT(g.shape_tests, all_pairs / 100);
+}
+
+TEST(Congruence, ThousandsOfReusedMeshInstancesNeedNoShapeTest) {
+  SceneDesc s;
+  s.meshes.push_back(test::cylinderMesh("bolt", 0.1, 0.3, 12));
+  for (int i = 0; i < 3000; ++i)
+    s.nodes.push_back(
+        {"bolt", 0,
+         test::translation({(i % 60) * 0.5, (i / 60) * 0.5, 0}) * test::rotationY(7.0 * i)});
+  const Model model = build(s);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 3000);
+  EXPECT_EQ(g.classes.size(), 1u);
+  EXPECT_EQ(g.shape_tests, 0u);
+  EXPECT_EQ(g.edges.size(), 2999u);  // a chain, not all pairs (D-congruence-4)
+}
+
+// Invariants on arbitrary input: random triangles in random meshes, some reused and mirrored.
+TEST(Congruence, RandomSoupKeepsInvariants) {
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> coord(-1, 1);
+  SceneDesc s;
+  for (int m = 0; m < 12; ++m) {
+    SceneMesh mesh;
+    mesh.name = "r" + std::to_string(m);
+    const int verts = 3 + static_cast<int>(rng() % 20);
+    for (int v = 0; v < verts; ++v) mesh.positions.push_back({coord(rng), coord(rng), coord(rng)});
+    const int tris = 1 + static_cast<int>(rng() % 30);
+    for (int t = 0; t < tris; ++t)
+      mesh.triangles.push_back({static_cast<uint32_t>(rng() % verts),
+                                static_cast<uint32_t>(rng() % verts),
+                                static_cast<uint32_t>(rng() % verts)});
+    s.meshes.push_back(mesh);
+  }
+  for (int n = 0; n < 40; ++n) {
+    Mat4 w = test::translation({coord(rng) * 5, coord(rng) * 5, coord(rng) * 5}) *
+             test::rotationY(coord(rng) * 180);
+    if (n % 7 == 0) w = w * test::scaling({-1, 1, 1});
+    s.nodes.push_back({"n", static_cast<int>(rng() % 12), w});
+  }
+  auto model = buildModel(test::toSoup(s), {});
+  ASSERT_TRUE(model.ok());
+  const ShapeGraph g = congruence(*model);
+  expectConsistent(g, model->components.size());
+  const auto edges = findSharpEdges(*model, {});
+  expectSortedUnique(edges);
+  for (const auto& e : edges) {
+    ASSERT_LT(e.component, model->components.size());
+    const auto& verts = model->components[e.component].vertices;
+    EXPECT_TRUE(std::binary_search(verts.begin(), verts.end(), e.v0));
+    EXPECT_TRUE(std::binary_search(verts.begin(), verts.end(), e.v1));
+  }
 }
 
 TEST(Congruence, ExpiredDeadlineGivesNoPartialClasses) {
