@@ -601,7 +601,7 @@ bool fitsBothWays(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans
 // that map each A axis onto a B axis of compatible extent (only the identity permutation when the
 // extents are distinct, giving the 4 proper flips), and, when exactly two extents are near-equal
 // (a body of revolution or a square section, whose PCA axes in that plane are arbitrary), also
-// rotations about the third axis in 15° steps.
+// rotations about the third axis in steps of `step_deg` (15° by default).
 std::vector<Mat3> candidateRotations(const Vec3& ha, const Vec3& hb, double degenerate_tol,
                                      double step_deg) {
   auto near = [&](double x, double y) {
