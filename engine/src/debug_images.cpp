@@ -105,4 +105,27 @@ std::vector<uint8_t> shadedPng(const RenderBuffers& buffers, const Camera& camer
   });
 }
 
+std::vector<uint8_t> patchPng(const PatchGraph& graph) {
+  cv::Mat image(graph.height, graph.width, CV_8UC3, cv::Scalar(255, 255, 255));
+  for (int y = 0; y < graph.height; ++y) {
+    auto* row = image.ptr<cv::Vec3b>(y);
+    for (int x = 0; x < graph.width; ++x) {
+      const size_t i = static_cast<size_t>(y) * graph.width + x;
+      const int32_t label = graph.labels[i];
+      if (label == kBackground) continue;
+      const bool edge = (x + 1 < graph.width && graph.labels[i + 1] != label) ||
+                        (y + 1 < graph.height && graph.labels[i + graph.width] != label);
+      const Bgr c = edge ? Bgr{0, 0, 0} : idColour(static_cast<uint32_t>(label) * 104729u + 7u);
+      row[x] = cv::Vec3b(c.b, c.g, c.r);
+    }
+  }
+  std::vector<uint8_t> png;
+  try {
+    if (!cv::imencode(".png", image, png)) png.clear();
+  } catch (const cv::Exception&) {
+    png.clear();
+  }
+  return png;
+}
+
 }  // namespace bwthumb::engine

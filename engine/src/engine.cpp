@@ -57,7 +57,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
 
   a.shapes = findCongruentComponents(a.model, options.congruence, deadline);
   clock.lap("congruence");
-  if (deadline.expired()) return deadlineError("congruence");
+  if (deadline.expired() || !a.shapes.complete) return deadlineError("congruence");
 
   a.sharp_edges = findSharpEdges(a.model, options.sharp_edges);
   clock.lap("sharp_edges");

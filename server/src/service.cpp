@@ -176,11 +176,21 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
   const auto started = Clock::now();
   const auto body_deadline = started + std::chrono::milliseconds(config.body_timeout_ms);
   std::optional<ProblemInfo> refused;
+  const ProblemInfo too_large{413, "input_too_large", "The upload is too large",
+                              "the request body exceeds " + std::to_string(config.max_body_bytes) + " bytes"};
+  // Refuse by the declared length before reading a byte.
+  if (req.has_header("Content-Length")) {
+    const std::string declared = req.get_header_value("Content-Length");
+    uint64_t n = 0;
+    bool digits = !declared.empty() && declared.size() <= 19;
+    for (char c : declared) digits = digits && std::isdigit(static_cast<unsigned char>(c));
+    if (digits) n = std::stoull(declared);
+    if (!digits || n > config.max_body_bytes) return too_large;
+  }
   auto over = [&](size_t more) {
     up->bytes += more;
     if (up->bytes > config.max_body_bytes) {
-      refused = ProblemInfo{413, "input_too_large", "The upload is too large",
-                            "the request body exceeds " + std::to_string(config.max_body_bytes) + " bytes"};
+      refused = too_large;
       return true;
     }
     if (Clock::now() > body_deadline) {

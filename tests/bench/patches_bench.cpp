@@ -51,4 +51,3 @@ BENCHMARK(BM_PatchGraphTable1600)->Unit(benchmark::kMillisecond)->MeasureProcess
 }  // namespace
 }  // namespace bwthumb::engine
 
-BENCHMARK_MAIN();

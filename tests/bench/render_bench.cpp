@@ -95,4 +95,3 @@ BENCHMARK(BM_Render)
 }  // namespace
 }  // namespace bwthumb::engine
 
-BENCHMARK_MAIN();

@@ -303,10 +303,8 @@ TEST_F(Http, CorpusModelsRenderInEveryUploadForm) {
     const std::string variant = entry.path().parent_path().filename().string();
     if (variant != "glTF" && variant != "glTF-Binary" && variant != "glTF-Embedded") continue;
     std::string bytes = toString(readFileBytes(entry.path()));
-    httplib::Result r;
-    if (ext == ".glb") {
-      r = server_->client(60)->Post("/v1/thumbnails?size=128", bytes, "model/gltf-binary");
-    } else {
+    auto post = [&]() -> httplib::Result {
+    if (ext == ".glb") return server_->client(60)->Post("/v1/thumbnails?size=128", bytes, "model/gltf-binary");
       auto j = json::parse(bytes);
       httplib::MultipartFormDataItems items{{"model", bytes, entry.path().filename().string(), "model/gltf+json"}};
       for (const auto& b : j.value("buffers", json::array())) {
@@ -323,8 +321,9 @@ TEST_F(Http, CorpusModelsRenderInEveryUploadForm) {
         }
         items.push_back({uri, toString(readFileBytes(entry.path().parent_path() / decoded)), uri, ""});
       }
-      r = server_->client(60)->Post("/v1/thumbnails?size=128", items);
-    }
+      return server_->client(60)->Post("/v1/thumbnails?size=128", items);
+    };
+    auto r = post();
     ASSERT_TRUE(r) << entry.path();
     EXPECT_EQ(r->status, 200) << entry.path() << ": " << r->body;
     ++tried;

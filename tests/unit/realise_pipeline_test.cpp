@@ -44,9 +44,8 @@ Pipeline run(const test::SceneDesc& scene, int side, double width_px, const std:
   EXPECT_TRUE(graph.ok());
   p.graph = std::move(graph).value();
   p.edges = findSharpEdges(p.model, {});
-  auto shapes_r = findCongruentComponents(p.model, {}, Deadline::never());
-  EXPECT_TRUE(shapes_r.ok());
-  const ShapeGraph shapes = shapes_r.ok() ? *shapes_r : ShapeGraph{};
+  const ShapeGraph shapes = findCongruentComponents(p.model, {}, Deadline::never());
+  EXPECT_TRUE(shapes.complete);
   LayoutOptions lo;
   lo.width_px = width_px;
   p.labels = optimizeLayout(p.graph, shapes, lo);

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "bwthumb/patches.h"
 #include "bwthumb/render.h"
 
 namespace bwthumb::engine {
@@ -22,5 +23,7 @@ std::vector<uint8_t> normalPng(const RenderBuffers& buffers);
 // Grey Lambert shading with a head light (light along each pixel's view ray) plus a little
 // ambient: intensity 0.15 + 0.85 |n . v|, mapped into [30, 225] so that no hit is pure white.
 std::vector<uint8_t> shadedPng(const RenderBuffers& buffers, const Camera& camera);
+// Patches (§5.2) each in its hashed colour, patch boundaries in black, background white.
+std::vector<uint8_t> patchPng(const PatchGraph& graph);
 
 }  // namespace bwthumb::engine
