@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <set>
+#include <utility>
 #include <sstream>
 
 namespace bwthumb::api {
@@ -204,7 +205,25 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
   return p;
 }
 
-uint32_t internalLongSide(const RenderParams& p) { return p.resolution.value_or(1600); }
+uint32_t defaultInternalLongSide(uint32_t output_long_side) {
+  // {largest output long side, analysis long side}, from the agreement table of D-perf-1.
+  static constexpr std::pair<uint32_t, uint32_t> kTable[] = {
+      {64, 400}, {128, 640}, {256, 800}, {512, 1200},
+  };
+  for (const auto& [out, internal] : kTable)
+    if (output_long_side <= out) return internal;
+  return kPaperInternalLongSide;
+}
+
+uint32_t internalLongSide(const RenderParams& p) {
+  if (p.resolution) return *p.resolution;
+  if (p.scale) return kPaperInternalLongSide;
+  int longest = 0;
+  if (p.width) longest = std::max(*p.width, *p.height);
+  for (int s : p.sizes) longest = std::max(longest, s);
+  if (longest <= 0) longest = 256;
+  return defaultInternalLongSide(static_cast<uint32_t>(longest));
+}
 
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side) {
   struct Box {

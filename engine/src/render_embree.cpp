@@ -176,6 +176,9 @@ struct TraceJob {
   RenderBuffers* out;
   const Deadline* deadline;
   bool packets = true;  // the Embree build has ray packets/streams (rtcIntersect8 works)
+  // Pixel rectangle [x0, x1) x [y0, y1) that can contain the model (its projected bounds); rays
+  // are cast only there, everything outside stays background.
+  int x0 = 0, x1 = 0, y0 = 0, y1 = 0;
   std::atomic<int> next_band{0};
   std::atomic<bool> expired{false};
   std::atomic<uint64_t> hits{0};
@@ -187,7 +190,7 @@ void traceBands(TraceJob& job) {
   RenderBuffers& out = *job.out;
   const RayGen gen(cam);
   const Vec3 forward = cam.forward;
-  const int bands = (cam.height + kBandRows - 1) / kBandRows;
+  const int bands = (job.y1 - job.y0 + kBandRows - 1) / kBandRows;
   uint64_t hits = 0;
 
   RTCIntersectContext context;
@@ -204,12 +207,12 @@ void traceBands(TraceJob& job) {
       job.expired.store(true, std::memory_order_relaxed);
       break;
     }
-    const int row_end = std::min(cam.height, (band + 1) * kBandRows);
-    for (int ty = band * kBandRows; ty < row_end; ty += kTileH) {
-      for (int tx = 0; tx < cam.width; tx += kTileW) {
+    const int row_end = std::min(job.y1, job.y0 + (band + 1) * kBandRows);
+    for (int ty = job.y0 + band * kBandRows; ty < row_end; ty += kTileH) {
+      for (int tx = job.x0; tx < job.x1; tx += kTileW) {
         for (int lane = 0; lane < 8; ++lane) {
           const int px = tx + lane % kTileW, py = ty + lane / kTileW;
-          const bool inside = px < cam.width && py < cam.height;
+          const bool inside = px < job.x1 && py < row_end;
           valid[lane] = inside ? -1 : 0;
           setRay(gen, inside ? px : tx, inside ? py : ty, rh, lane);
         }
@@ -242,6 +245,26 @@ void traceBands(TraceJob& job) {
     }
   }
   job.hits.fetch_add(hits, std::memory_order_relaxed);
+}
+
+// The pixel rectangle covering the projections of all vertices, one pixel of margin, clipped to
+// the image. The whole image when a vertex is behind the eye (the projection is then unbounded).
+void projectedBounds(const Model& model, const Camera& cam, int* x0, int* x1, int* y0, int* y1) {
+  *x0 = 0, *x1 = cam.width, *y0 = 0, *y1 = cam.height;
+  double lo_x = std::numeric_limits<double>::infinity(), lo_y = lo_x, hi_x = -lo_x, hi_y = -lo_x;
+  for (const auto& v : model.vertices) {
+    double px, py;
+    if (!cam.project(v.toDouble(), &px, &py) || !std::isfinite(px) || !std::isfinite(py)) return;
+    lo_x = std::min(lo_x, px), hi_x = std::max(hi_x, px);
+    lo_y = std::min(lo_y, py), hi_y = std::max(hi_y, py);
+  }
+  if (!(lo_x <= hi_x)) return;
+  auto clampTo = [](double v, int hi) {
+    return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(hi)));
+  };
+  *x0 = clampTo(std::floor(lo_x) - 1, cam.width), *x1 = clampTo(std::ceil(hi_x) + 1, cam.width);
+  *y0 = clampTo(std::floor(lo_y) - 1, cam.height), *y1 = clampTo(std::ceil(hi_y) + 1, cam.height);
+  if (*x0 >= *x1 || *y0 >= *y1) *x0 = *x1 = *y0 = *y1 = 0;  // nothing projects into the image
 }
 
 }  // namespace
@@ -341,7 +364,8 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
   const auto t_trace = SteadyClock::now();
   TraceJob job{&model, &camera, scene.scene, &out, &deadline};
   job.packets = rtcGetDeviceProperty(device.device, RTC_DEVICE_PROPERTY_RAY_STREAM_SUPPORTED) != 0;
-  const int bands = (camera.height + kBandRows - 1) / kBandRows;
+  projectedBounds(model, camera, &job.x0, &job.x1, &job.y0, &job.y1);
+  const int bands = std::max(1, (job.y1 - job.y0 + kBandRows - 1) / kBandRows);
   const unsigned workers = std::min<unsigned>(threads, static_cast<unsigned>(bands));
   try {
     std::vector<std::jthread> pool;

@@ -69,7 +69,7 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "body_timeout_ms") return num(&c->body_timeout_ms, 10, 3'600'000);
   if (key == "cache_bytes") return num(&c->cache_bytes, 0, kMax);
   if (key == "drain_ms") return num(&c->drain_ms, 0, 3'600'000);
-  if (key == "resolution") return num(&c->resolution, 64, 16384);
+  if (key == "resolution") return num(&c->resolution, 0, 16384);
   if (key == "render_threads") return num(&c->render_threads, 0, 256);
   if (key == "log_requests") {
     if (value == "true" || value == "1") c->log_requests = true;
@@ -107,6 +107,7 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
 std::string validateConfig(const ServerConfig& c) {
   if (auto l = c.limits.validate(); !l.empty()) return "config option " + l;
   if (c.resolution > c.limits.max_internal_side) return "config option 'resolution' exceeds 'max_internal_side'";
+  if (c.resolution != 0 && c.resolution < 64) return "config option 'resolution' must be 0 (policy) or at least 64";
   if (c.limits.max_input_bytes > c.max_body_bytes)
     return "config option 'max_input_bytes' must not exceed 'max_body_bytes'";
   if (c.http_threads < 2) return "config option 'http_threads' must be at least 2";

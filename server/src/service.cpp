@@ -391,7 +391,7 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
                          "Accept must allow image/png, image/svg+xml or application/json (or use format=)"});
     params->formats.push_back(*f);
   }
-  if (!params->resolution) params->resolution = config.resolution;
+  if (!params->resolution && config.resolution != 0) params->resolution = config.resolution;
 
   std::string ctype = req.get_header_value("Content-Type");
   std::string base_type = ctype.substr(0, ctype.find(';'));

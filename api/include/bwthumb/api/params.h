@@ -41,8 +41,16 @@ const char* formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json
 // The names parseRenderParams accepts (documented in api/openapi.json; a test checks both agree).
 const std::vector<std::string>& renderParamNames();
 
-// The analysis resolution's long side for a request: `resolution` if given, else 1600 (§5.2).
+// The analysis resolution's long side for a request (docs/decisions.md D-perf-1): `resolution` if
+// given; 1600 (§5.2) when `scale` is given (Width = 35 - 30 s is defined at 1600 px); otherwise
+// defaultInternalLongSide of the largest requested output side (256 when no size is given).
 uint32_t internalLongSide(const RenderParams& p);
+
+// The resolution policy: the lowest analysis long side whose layout agreed with the 1600-px layout
+// on at least 99% of output pixels on every corpus model (scripts/bench.sh, agreement table), for
+// an output long side in pixels. Never more than 1600; monotone in the output side.
+uint32_t defaultInternalLongSide(uint32_t output_long_side);
+inline constexpr uint32_t kPaperInternalLongSide = 1600;
 
 // Expands into engine requests: one per (box, format). `formats` must be non-empty.
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);

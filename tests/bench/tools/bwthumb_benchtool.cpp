@@ -1,0 +1,242 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Measurement helpers for scripts/bench.sh (not part of the product):
+//
+//   bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS
+//       The hardware floor for one thumbnail: an Embree BVH build of the welded model plus one
+//       primary ray per pixel of a LONG_SIDE image (8-ray packets, THREADS threads), nothing
+//       else. Prints JSON {triangles, width, height, build_ms, trace_ms, floor_ms} (medians; the
+//       build is the faster of Embree's LOW and MEDIUM qualities). Loading is not timed.
+//   bwthumb_benchtool agree A.png B.png
+//       Fraction of pixels with equal grey value (both images must have the same size).
+//   bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg
+//       The vector baseline of §8.1: a difference-of-Gaussians edge image of a normal map resized
+//       to SIZE (long side), traced by Potrace with its default parameters. Prints JSON {anchors,
+//       paths, bytes}; anchors count like engine::SvgStats (1 per Bezier, 2 per corner segment).
+#include <embree3/rtcore.h>
+#include <potracelib.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "../../../cli/model_files.h"
+#include "bwthumb/gltf_loader.h"
+#include "bwthumb/model.h"
+#include "bwthumb/render.h"
+
+namespace {
+
+using namespace bwthumb;
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+int usage() {
+  std::fprintf(stderr,
+               "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
+               "       bwthumb_benchtool agree A.png B.png\n"
+               "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n");
+  return 2;
+}
+
+// One BVH build at `quality` plus one packet ray per pixel; returns {build_ms, trace_ms}.
+std::pair<double, double> buildAndTrace(const engine::Model& model, const engine::Camera& cam,
+                                        RTCBuildQuality quality, unsigned threads) {
+  const auto t0 = Clock::now();
+  const std::string cfg = "threads=" + std::to_string(threads);
+  RTCDevice device = rtcNewDevice(cfg.c_str());
+  RTCScene scene = rtcNewScene(device);
+  rtcSetSceneBuildQuality(scene, quality);
+  RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  rtcSetGeometryBuildQuality(geom, quality);
+  std::vector<float> verts(model.vertices.size() * 3 + 4, 0.0f);
+  for (size_t i = 0; i < model.vertices.size(); ++i) {
+    verts[3 * i] = model.vertices[i].x;
+    verts[3 * i + 1] = model.vertices[i].y;
+    verts[3 * i + 2] = model.vertices[i].z;
+  }
+  rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, verts.data(), 0,
+                             3 * sizeof(float), model.vertices.size());
+  rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, model.triangles.data(),
+                             0, sizeof(model.triangles[0]), model.triangles.size());
+  rtcCommitGeometry(geom);
+  rtcAttachGeometry(scene, geom);
+  rtcReleaseGeometry(geom);
+  rtcCommitScene(scene);
+  const double build_ms = msSince(t0);
+
+  const auto t1 = Clock::now();
+  std::vector<uint32_t> prim(static_cast<size_t>(cam.width) * cam.height);
+  std::atomic<int> next_row{0};
+  auto work = [&] {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    alignas(32) RTCRayHit8 rh;
+    alignas(32) int valid[8];
+    for (;;) {
+      const int ty = next_row.fetch_add(2);
+      if (ty >= cam.height) break;
+      for (int tx = 0; tx < cam.width; tx += 4) {
+        for (int l = 0; l < 8; ++l) {
+          const int px = tx + l % 4, py = ty + l / 4;
+          valid[l] = (px < cam.width && py < cam.height) ? -1 : 0;
+          engine::Vec3 o, d;
+          cam.ray(px + 0.5, py + 0.5, &o, &d);
+          rh.ray.org_x[l] = float(o.x), rh.ray.org_y[l] = float(o.y), rh.ray.org_z[l] = float(o.z);
+          rh.ray.dir_x[l] = float(d.x), rh.ray.dir_y[l] = float(d.y), rh.ray.dir_z[l] = float(d.z);
+          rh.ray.tnear[l] = 0, rh.ray.tfar[l] = std::numeric_limits<float>::infinity();
+          rh.ray.time[l] = 0, rh.ray.mask[l] = 0xFFFFFFFFu, rh.ray.id[l] = 0, rh.ray.flags[l] = 0;
+          rh.hit.geomID[l] = RTC_INVALID_GEOMETRY_ID;
+          rh.hit.instID[0][l] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect8(valid, scene, &ctx, &rh);
+        for (int l = 0; l < 8; ++l)
+          if (valid[l])
+            prim[static_cast<size_t>(ty + l / 4) * cam.width + tx + l % 4] = rh.hit.primID[l];
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned k = 1; k < threads; ++k) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  const double trace_ms = msSince(t1);
+  rtcReleaseScene(scene);
+  rtcReleaseDevice(device);
+  return {build_ms, trace_ms};
+}
+
+int cmdFloor(int argc, char** argv) {
+  if (argc != 6) return usage();
+  const int long_side = std::atoi(argv[3]);
+  unsigned threads = static_cast<unsigned>(std::atoi(argv[4]));
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  const int repeats = std::max(1, std::atoi(argv[5]));
+  engine::Limits limits;
+  auto files = cli::readModelFiles(argv[2], limits.max_input_bytes);
+  if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[2]), 1;
+  auto soup = engine::loadGltf(files->input(), {}, limits);
+  if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[2]), 1;
+  auto model = engine::buildModel(*soup, {});
+  if (!model) return std::fprintf(stderr, "cannot build %s\n", argv[2]), 1;
+  auto cam = engine::makeCamera({}, *model, long_side, long_side);
+  if (!cam) return std::fprintf(stderr, "no camera for %s\n", argv[2]), 1;
+  std::vector<double> build, trace, total;
+  for (int r = 0; r < repeats; ++r) {
+    double best = std::numeric_limits<double>::infinity(), b = 0, t = 0;
+    for (RTCBuildQuality q : {RTC_BUILD_QUALITY_LOW, RTC_BUILD_QUALITY_MEDIUM}) {
+      auto [bm, tm] = buildAndTrace(*model, *cam, q, threads);
+      if (bm + tm < best) best = bm + tm, b = bm, t = tm;
+    }
+    build.push_back(b), trace.push_back(t), total.push_back(best);
+  }
+  std::printf("{\"triangles\": %zu, \"width\": %d, \"height\": %d, \"build_ms\": %.3f, "
+              "\"trace_ms\": %.3f, \"floor_ms\": %.3f}\n",
+              model->triangles.size(), cam->width, cam->height, median(build), median(trace),
+              median(total));
+  return 0;
+}
+
+int cmdAgree(int argc, char** argv) {
+  if (argc != 4) return usage();
+  cv::Mat a = cv::imread(argv[2], cv::IMREAD_GRAYSCALE), b = cv::imread(argv[3], cv::IMREAD_GRAYSCALE);
+  if (a.empty() || b.empty() || a.size() != b.size())
+    return std::fprintf(stderr, "images missing or of different sizes\n"), 1;
+  const double equal = static_cast<double>(a.total() - cv::countNonZero(a != b));
+  std::printf("%.6f\n", equal / static_cast<double>(a.total()));
+  return 0;
+}
+
+int cmdDogSvg(int argc, char** argv) {
+  if (argc != 5) return usage();
+  cv::Mat normals = cv::imread(argv[2], cv::IMREAD_COLOR);
+  const int size = std::atoi(argv[3]);
+  if (normals.empty() || size < 8) return std::fprintf(stderr, "bad normal map or size\n"), 1;
+  const double f = static_cast<double>(size) / std::max(normals.cols, normals.rows);
+  cv::Mat small;
+  if (f != 1.0) cv::resize(normals, small, cv::Size(), f, f, cv::INTER_AREA);
+  else small = normals;
+  // DoG per channel (sigma 1 and 1.6, the usual Marr-Hildreth ratio), edge strength = max channel.
+  cv::Mat fl, g1, g2;
+  small.convertTo(fl, CV_32FC3, 1.0 / 255);
+  cv::GaussianBlur(fl, g1, cv::Size(0, 0), 1.0);
+  cv::GaussianBlur(fl, g2, cv::Size(0, 0), 1.6);
+  cv::Mat dog = cv::abs(g1 - g2);
+  std::vector<cv::Mat> ch;
+  cv::split(dog, ch);
+  cv::Mat edge = cv::max(cv::max(ch[0], ch[1]), ch[2]);
+  cv::Mat mask = edge > 0.02f;
+  potrace_bitmap_t bm;
+  constexpr int kBits = static_cast<int>(sizeof(potrace_word) * 8);
+  bm.w = mask.cols, bm.h = mask.rows, bm.dy = (mask.cols + kBits - 1) / kBits;
+  std::vector<potrace_word> words(static_cast<size_t>(bm.dy) * bm.h, 0);
+  for (int y = 0; y < mask.rows; ++y)
+    for (int x = 0; x < mask.cols; ++x)
+      if (mask.at<uint8_t>(y, x))
+        words[static_cast<size_t>(y) * bm.dy + x / kBits] |= potrace_word{1} << (kBits - 1 - x % kBits);
+  bm.map = words.data();
+  potrace_param_t* param = potrace_param_default();
+  potrace_state_t* st = potrace_trace(param, &bm);
+  if (!st || st->status != POTRACE_STATUS_OK) return std::fprintf(stderr, "potrace failed\n"), 1;
+  uint64_t anchors = 0, paths = 0;
+  std::string d;
+  char buf[160];
+  for (const potrace_path_t* p = st->plist; p; p = p->next) {
+    const potrace_curve_t& c = p->curve;
+    if (c.n <= 0) continue;
+    ++paths;
+    std::snprintf(buf, sizeof buf, "M%.2f %.2f", c.c[c.n - 1][2].x, c.c[c.n - 1][2].y);
+    d += buf;
+    for (int i = 0; i < c.n; ++i) {
+      if (c.tag[i] == POTRACE_CORNER) {
+        std::snprintf(buf, sizeof buf, "L%.2f %.2f %.2f %.2f", c.c[i][1].x, c.c[i][1].y, c.c[i][2].x,
+                      c.c[i][2].y);
+        anchors += 2;
+      } else {
+        std::snprintf(buf, sizeof buf, "C%.2f %.2f %.2f %.2f %.2f %.2f", c.c[i][0].x, c.c[i][0].y,
+                      c.c[i][1].x, c.c[i][1].y, c.c[i][2].x, c.c[i][2].y);
+        anchors += 1;
+      }
+      d += buf;
+    }
+    d += 'z';
+  }
+  potrace_state_free(st);
+  potrace_param_free(param);
+  const std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + std::to_string(mask.cols) +
+                          "\" height=\"" + std::to_string(mask.rows) + "\"><path fill-rule=\"evenodd\" d=\"" +
+                          d + "\"/></svg>\n";
+  std::ofstream(argv[4], std::ios::binary) << svg;
+  std::printf("{\"anchors\": %llu, \"paths\": %llu, \"bytes\": %zu}\n",
+              static_cast<unsigned long long>(anchors), static_cast<unsigned long long>(paths), svg.size());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) return usage();
+  const std::string cmd = argv[1];
+  if (cmd == "floor") return cmdFloor(argc, argv);
+  if (cmd == "agree") return cmdAgree(argc, argv);
+  if (cmd == "dog-svg") return cmdDogSvg(argc, argv);
+  return usage();
+}
