@@ -1,4 +1,6 @@
 file(GLOB BWTHUMB_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(bwthumb ${BWTHUMB_CLI_SOURCES})
 target_include_directories(bwthumb SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-target_link_libraries(bwthumb PRIVATE bwthumb_api bwthumb_warnings ${OpenCV_LIBS})
+find_package(PNG REQUIRED)
+# OpenCV core/imgproc only (the gallery montage); PNG via libpng, not imgcodecs (engine/src/png_io.h).
+target_link_libraries(bwthumb PRIVATE bwthumb_api bwthumb_warnings opencv_core opencv_imgproc PNG::PNG)

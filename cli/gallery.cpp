@@ -8,8 +8,8 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <png.h>
 
 #include "bwthumb/api/errors.h"
 #include "bwthumb/api/params.h"
@@ -44,9 +44,29 @@ std::vector<fs::path> pickModels(const fs::path& root) {
   return out;
 }
 
+// PNG through libpng's simplified API (not OpenCV imgcodecs, whose dependencies slow every start-up).
 cv::Mat decodePng(const std::vector<uint8_t>& bytes) {
-  cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
+  png_image image{};
+  image.version = PNG_IMAGE_VERSION;
+  if (!png_image_begin_read_from_memory(&image, bytes.data(), bytes.size())) return {};
+  image.format = PNG_FORMAT_BGR;
+  cv::Mat img(static_cast<int>(image.height), static_cast<int>(image.width), CV_8UC3);
+  png_color white{255, 255, 255};
+  if (!png_image_finish_read(&image, &white, img.data, static_cast<png_int_32>(img.step[0]), nullptr)) {
+    png_image_free(&image);
+    return {};
+  }
   return img;
+}
+
+bool writePng(const std::string& path, const cv::Mat& bgr) {
+  png_image image{};
+  image.version = PNG_IMAGE_VERSION;
+  image.width = static_cast<png_uint_32>(bgr.cols);
+  image.height = static_cast<png_uint_32>(bgr.rows);
+  image.format = PNG_FORMAT_BGR;
+  return png_image_write_to_file(&image, path.c_str(), 0, bgr.data, static_cast<png_int_32>(bgr.step[0]),
+                                 nullptr) != 0;
 }
 
 void pasteCentred(cv::Mat& canvas, const cv::Mat& img, int x, int y, int cell) {
@@ -153,7 +173,7 @@ int runGallery(const fs::path& corpus, const fs::path& out_dir, const std::vecto
   }
   html += "</table>\n";
   std::ofstream(out_dir / "index.html") << html;
-  cv::imwrite((out_dir / "montage.png").string(), montage);
+  writePng((out_dir / "montage.png").string(), montage);
   std::fprintf(stderr, "gallery: %zu models, %d failed -> %s/index.html, %s/montage.png\n", models.size(), failures,
                out_dir.string().c_str(), out_dir.string().c_str());
   return failures == 0 ? 0 : 1;

@@ -37,7 +37,7 @@ constexpr const char* kUsage =
     "              [--min-feature PX] [--format png|gray|svg|json[,..]] [--azimuth D] [--elevation D]\n"
     "              [--roll D] [--projection perspective|orthographic] [--up y|z] [--scene N]\n"
     "              [--background white|transparent] [--invert] [--fix COMPONENT=black|white ...]\n"
-    "              [--resolution PX] [--debug-buffers DIR]\n"
+    "              [--resolution PX] [--debug-buffers DIR] [--timings]\n"
     "       bwthumb batch INDIR|--list FILE OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [options]\n"
     "       bwthumb gallery CORPUS OUTDIR [--sizes 64,128,256] [view options]\n";
 
@@ -55,9 +55,10 @@ struct Args {
   std::string debug_dir;       // --debug-buffers
   std::string list_file;       // --list (batch)
   int jobs = 1;                // -j (batch)
+  bool timings = false;        // --timings (render): one JSON line of stage times on stderr
 };
 
-bool takesNoValue(const std::string& name) { return name == "invert"; }
+bool takesNoValue(const std::string& name) { return name == "invert" || name == "timings"; }
 
 // Maps --kebab-case options to the parameter names of api/params.h.
 engine::Result<Args> parseArgs(int argc, char** argv, int first) {
@@ -105,6 +106,7 @@ engine::Result<Args> parseArgs(int argc, char** argv, int first) {
       value = *v;
     }
     if (name == "debug_buffers") a.debug_dir = value;
+    else if (name == "timings") a.timings = true;
     else if (name == "list") a.list_file = value;
     else a.params.emplace_back(name, value);
   }
@@ -142,6 +144,13 @@ std::string outputBytes(const engine::Analysis& analysis, const engine::Output& 
   return std::string(out.bytes.begin(), out.bytes.end());
 }
 
+// What --timings reports about one job.
+struct JobStats {
+  std::vector<engine::StageTime> timings;
+  size_t triangles = 0, patches = 0;
+  int internal_width = 0, internal_height = 0;
+};
+
 struct Job {
   fs::path model;
   std::vector<engine::OutputRequest> requests;
@@ -150,7 +159,7 @@ struct Job {
 
 // Loads, analyses and writes every output of one model. Returns an error for the model.
 engine::Status runJob(const Job& job, const api::RenderParams& params, unsigned render_threads,
-                      const std::string& debug_dir, std::vector<engine::StageTime>* timings) {
+                      const std::string& debug_dir, JobStats* stats) {
   engine::Limits limits;
   auto files = cli::readModelFiles(job.model, limits.max_input_bytes);
   if (!files) return std::move(files).error();
@@ -175,9 +184,13 @@ engine::Status runJob(const Job& job, const api::RenderParams& params, unsigned 
   if (job.requests.empty()) return engine::Ok{};
   auto outputs = engine::Engine::renderAll(*analysis, job.requests, limits, engine::Deadline::never());
   if (!outputs) return std::move(outputs).error();
-  if (timings) {
-    *timings = analysis->timings;
-    for (const auto& o : *outputs) timings->insert(timings->end(), o.timings.begin(), o.timings.end());
+  if (stats) {
+    stats->timings = analysis->timings;
+    for (const auto& o : *outputs) stats->timings.insert(stats->timings.end(), o.timings.begin(), o.timings.end());
+    stats->triangles = analysis->model.triangles.size();
+    stats->patches = analysis->graph.patches.size();
+    stats->internal_width = analysis->buffers.width;
+    stats->internal_height = analysis->buffers.height;
   }
   for (size_t i = 0; i < outputs->size(); ++i)
     if (!writeBytes(job.outputs[i], outputBytes(*analysis, (*outputs)[i])))
@@ -241,8 +254,22 @@ int cmdRender(int argc, char** argv) {
     for (const auto& r : job.requests)
       job.outputs.push_back(numberedOutput(args->output, r, job.requests.size() > 1));
   }
-  auto ok = runJob(job, *params, 0, args->debug_dir, nullptr);
+  JobStats stats;
+  auto ok = runJob(job, *params, 0, args->debug_dir, args->timings ? &stats : nullptr);
   if (!ok) return fail(ok.error());
+  if (args->timings) {
+    std::string line = "{\"triangles\": " + std::to_string(stats.triangles) +
+                       ", \"patches\": " + std::to_string(stats.patches) + ", \"internal\": [" +
+                       std::to_string(stats.internal_width) + ", " + std::to_string(stats.internal_height) +
+                       "], \"timings_ms\": {";
+    char buf[64];
+    for (size_t i = 0; i < stats.timings.size(); ++i) {
+      std::snprintf(buf, sizeof buf, "%s\"%s\": %.3f", i ? ", " : "", stats.timings[i].name.c_str(),
+                    stats.timings[i].ms);
+      line += buf;
+    }
+    std::fprintf(stderr, "%s}}\n", line.c_str());
+  }
   return 0;
 }
 

@@ -1,6 +1,7 @@
 # The engine library: pure stages over plain structs. No HTTP, no JSON, no globals, no printing.
 # TBB: Embree's tasking system; the renderer bounds its BVH build with a tbb::task_arena.
 find_package(TBB REQUIRED)
+find_package(PNG REQUIRED)
 file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(bwthumb_engine STATIC ${BWTHUMB_ENGINE_SOURCES})
 target_include_directories(bwthumb_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
@@ -9,4 +10,5 @@ target_include_directories(bwthumb_engine SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(bwthumb_engine
   PUBLIC Threads::Threads
   PRIVATE bwthumb_warnings embree TBB::tbb TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
-          ${OpenCV_LIBS} bwthumb_potrace)
+          opencv_core opencv_imgproc PNG::PNG bwthumb_potrace)
+# Not OpenCV's imgcodecs: its dependencies cost every process ~0.4 s and ~40 MB (src/png_io.h).

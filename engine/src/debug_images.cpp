@@ -5,7 +5,8 @@
 #include <cassert>
 #include <cmath>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
+
+#include "png_io.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -52,11 +53,7 @@ std::vector<uint8_t> encode(const RenderBuffers& buffers, PixelFn pixel) {
     }
   }
   std::vector<uint8_t> png;
-  try {
-    if (!cv::imencode(".png", image, png)) png.clear();
-  } catch (const cv::Exception&) {
-    png.clear();
-  }
+  if (!encodePngMat(image, 1, kPngRle, false, &png)) png.clear();
   return png;
 }
 
@@ -120,11 +117,7 @@ std::vector<uint8_t> patchPng(const PatchGraph& graph) {
     }
   }
   std::vector<uint8_t> png;
-  try {
-    if (!cv::imencode(".png", image, png)) png.clear();
-  } catch (const cv::Exception&) {
-    png.clear();
-  }
+  if (!encodePngMat(image, 1, kPngRle, false, &png)) png.clear();
   return png;
 }
 

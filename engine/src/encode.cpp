@@ -9,8 +9,9 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "png_io.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -43,22 +44,14 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
 // HUFFMAN_ONLY never wins on our layouts; FILTERED never wins on RGBA; FIXED (static Huffman codes)
 // only wins on tiny images, where the dynamic-table overhead dominates.
 Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
-  std::vector<int> strategies = {cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_DEFAULT};
-  if (image.channels() == 1) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FILTERED);
-  if (image.total() <= 128 * 128) strategies.push_back(cv::IMWRITE_PNG_STRATEGY_FIXED);
+  std::vector<int> strategies = {kPngRle, kPngDefault};
+  if (image.channels() == 1) strategies.push_back(kPngFiltered);
+  if (image.total() <= 128 * 128) strategies.push_back(kPngFixed);
   std::vector<uint8_t> best;
   for (int strategy : strategies) {
-    std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, 9, cv::IMWRITE_PNG_STRATEGY, strategy};
-    if (bilevel) params.insert(params.end(), {cv::IMWRITE_PNG_BILEVEL, 1});
     std::vector<uint8_t> bytes;
-    bool ok = false;
-    try {
-      ok = cv::imencode(".png", image, bytes, params);
-    } catch (const cv::Exception& e) {
-      return makeError(ErrorCode::kInternal, "image encoding failed", e.what());
-    }
-    if (!ok)
-      return makeError(ErrorCode::kInternal, "image encoding failed", "cv::imencode(.png) false");
+    if (!encodePngMat(image, 9, strategy, bilevel, &bytes))
+      return makeError(ErrorCode::kInternal, "image encoding failed", "libpng write failed");
     if (best.empty() || bytes.size() < best.size()) best = std::move(bytes);
   }
   return best;

@@ -148,10 +148,22 @@ int cmdFloor(int argc, char** argv) {
     }
     build.push_back(b), trace.push_back(t), total.push_back(best);
   }
+  // The engine's own stage on the same camera, for comparison.
+  std::vector<double> eb, et, ea;
+  engine::RenderOptions ro;
+  ro.threads = threads;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = Clock::now();
+    auto buffers = engine::renderBuffers(*model, *cam, ro, engine::Deadline::never());
+    ea.push_back(msSince(t0));
+    if (!buffers) return std::fprintf(stderr, "renderBuffers failed\n"), 1;
+    eb.push_back(buffers->build_seconds * 1e3), et.push_back(buffers->trace_seconds * 1e3);
+  }
   std::printf("{\"triangles\": %zu, \"width\": %d, \"height\": %d, \"build_ms\": %.3f, "
-              "\"trace_ms\": %.3f, \"floor_ms\": %.3f}\n",
+              "\"trace_ms\": %.3f, \"floor_ms\": %.3f, \"engine_build_ms\": %.3f, "
+              "\"engine_trace_ms\": %.3f, \"engine_render_ms\": %.3f}\n",
               model->triangles.size(), cam->width, cam->height, median(build), median(trace),
-              median(total));
+              median(total), median(eb), median(et), median(ea));
   return 0;
 }
 

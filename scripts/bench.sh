@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The performance benchmark: builds Release into build-release/ (or $BWTHUMB_BENCH_BUILD_DIR), runs
+# the Google Benchmark stage suites and the end-to-end tables (corpus stages, Embree floor, f3d
+# peer, bytes and SVG anchors, resolution agreement, service under load, growth plot), and writes
+# build/bench/*.md, build/bench/growth.png and build/bench/results.json.
+#
+#   bash scripts/bench.sh            # everything (about 30-60 min on 2 shared cores)
+#   bash scripts/bench.sh --quick    # a few models, shorter load runs, smaller growth sweep
+#   bash scripts/bench.sh --no-stages  # skip the Google Benchmark suites
+# Peers and tools that are not installed (f3d, Xvfb, wrk, gnuplot) are skipped with a message;
+# `bash scripts/install-deps.sh --extras` installs them.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build_dir="${BWTHUMB_BENCH_BUILD_DIR:-build-release}"
+out_dir="${BWTHUMB_BENCH_OUT:-build/bench}"
+quick=() stages=1
+for a in "$@"; do
+  case "$a" in
+    --quick) quick=(--quick) ;;
+    --no-stages) stages=0 ;;
+    *) echo "bench.sh: unknown option $a" >&2; exit 2 ;;
+  esac
+done
+bash scripts/install-deps.sh
+cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=Release -DBWTHUMB_BUILD_TESTS=ON >/dev/null
+cmake --build "$build_dir" -j2 --target bwthumb bwthumb-server bwthumb_bench bwthumb_benchtool
+mkdir -p "$out_dir"
+if ((stages)); then
+  filter='.*'
+  if ((${#quick[@]})); then filter='Load/2/20|WeldComponents/20|DistanceTransform/800|EndToEnd/.*/8|EncodePng/256|RenderBuildOnly'; fi
+  "$build_dir/bin/bwthumb_bench" --benchmark_filter="$filter" --benchmark_min_time=0.2 \
+    --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
+    --benchmark_out="$out_dir/stages.json" --benchmark_out_format=json | tee "$out_dir/stages.txt"
+fi
+python3 scripts/bench.py --bin "$build_dir/bin" --out "$out_dir" "${quick[@]}" | tee "$out_dir/report.md"
