@@ -300,17 +300,20 @@ def bench_agreement(bw, models, tmp):
 
 
 def choose_policy(agree):
-    chosen = {}
+    """Per output size: the lowest analysis side >= the size (and >= the choice for smaller sizes)
+    whose layouts agree with the 1600-px ones on >= 99% of all output pixels of the corpus."""
+    chosen, floor_res = {}, 0
     for s in AGREE_SIZES:
         pick = 1600
         for res in AGREE_RES:
-            if res < s or res == 1600:
+            if res < s or res < floor_res or res == 1600:
                 continue
             vals = [v for _, v in agree.get((s, res), [])]
-            if vals and min(vals) >= 0.99:
+            if vals and statistics.mean(vals) >= 0.99:
                 pick = res
                 break
         chosen[s] = pick
+        floor_res = pick
     return chosen
 
 
@@ -322,12 +325,16 @@ def agreement_table(agree, chosen):
         for res in AGREE_RES:
             if res == 1600:
                 continue
-            vals = agree.get((s, res), [])
-            row.append(f"{100 * min(v for _, v in vals):.2f}" if vals else "–")
+            vals = [v for _, v in agree.get((s, res), [])]
+            row.append(f"{100 * statistics.mean(vals):.2f} / {100 * min(vals):.1f} / {sum(v < 0.99 for v in vals)}"
+                       if vals else "–")
         row.append(str(chosen[s]))
         t.append(row)
-    return ("Worst model's share of output pixels (%) equal to the 1600-px layout, per analysis long "
-            "side (columns); chosen = lowest side with ≥ 99.00 on every model.\n\n" + md_table(head, t))
+    n = max((len(v) for v in agree.values()), default=0)
+    return (f"Share of output pixels (%) equal to the 1600-px layout over {n} corpus models, per analysis "
+            "long side (columns): corpus mean / worst model / models below 99%. Chosen = lowest side ≥ the "
+            "output size, non-decreasing, with a corpus mean ≥ 99.00 (the default of "
+            "`api::defaultInternalLongSide`).\n\n" + md_table(head, t))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -208,7 +208,7 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
 uint32_t defaultInternalLongSide(uint32_t output_long_side) {
   // {largest output long side, analysis long side}, from the agreement table of D-perf-1.
   static constexpr std::pair<uint32_t, uint32_t> kTable[] = {
-      {64, 400}, {128, 640}, {256, 800}, {512, 1200},
+      {64, 320}, {128, 640}, {256, 640}, {512, 640}, {1024, 1024},
   };
   for (const auto& [out, internal] : kTable)
     if (output_long_side <= out) return internal;

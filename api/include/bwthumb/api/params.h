@@ -46,9 +46,10 @@ const std::vector<std::string>& renderParamNames();
 // defaultInternalLongSide of the largest requested output side (256 when no size is given).
 uint32_t internalLongSide(const RenderParams& p);
 
-// The resolution policy: the lowest analysis long side whose layout agreed with the 1600-px layout
-// on at least 99% of output pixels on every corpus model (scripts/bench.sh, agreement table), for
-// an output long side in pixels. Never more than 1600; monotone in the output side.
+// The resolution policy for an output long side in pixels: the lowest analysis long side (at least
+// the output side, non-decreasing in it) whose layouts agreed with the 1600-px layouts on at least
+// 99% of all output pixels of the corpus (scripts/bench.sh, agreement table): 320 up to 64 px, 640
+// up to 512 px, 1024 up to 1024 px, 1600 above.
 uint32_t defaultInternalLongSide(uint32_t output_long_side);
 inline constexpr uint32_t kPaperInternalLongSide = 1600;
 
