@@ -7,7 +7,6 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
-#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -15,34 +14,13 @@
 #include "bwthumb/api/params.h"
 #include "bwthumb/debug_images.h"
 #include "bwthumb/engine.h"
-#include "model_files.h"
+#include "bwthumb/api/model_files.h"
 
 namespace bwthumb::cli {
 
 namespace fs = std::filesystem;
 
 namespace {
-
-// One file per model: the first variant found in this order of preference.
-std::vector<fs::path> pickModels(const fs::path& root) {
-  static const std::vector<std::string> kPreference{"glTF-Binary", "glTF", "glTF-Embedded", "glTF-Draco",
-                                                    "glTF-Quantized"};
-  std::map<std::string, std::pair<size_t, fs::path>> best;  // model name -> (rank, file)
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(root, ec); !ec && it != fs::recursive_directory_iterator();
-       it.increment(ec)) {
-    const auto ext = it->path().extension();
-    if (!it->is_regular_file() || (ext != ".glb" && ext != ".gltf")) continue;
-    const std::string variant = it->path().parent_path().filename().string();
-    const std::string model = it->path().parent_path().parent_path().filename().string();
-    auto rank = static_cast<size_t>(std::find(kPreference.begin(), kPreference.end(), variant) - kPreference.begin());
-    auto found = best.find(model);
-    if (found == best.end() || rank < found->second.first) best[model] = {rank, it->path()};
-  }
-  std::vector<fs::path> out;
-  for (const auto& [name, v] : best) out.push_back(v.second);
-  return out;
-}
 
 cv::Mat decodePng(const std::vector<uint8_t>& bytes) {
   cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
@@ -76,7 +54,7 @@ std::string htmlEscape(const std::string& s) {
 
 int runGallery(const fs::path& corpus, const fs::path& out_dir, const std::vector<int>& sizes,
                const api::RenderParams& params) {
-  const auto models = pickModels(corpus);
+  const auto models = api::pickModelVariants(corpus);
   if (models.empty()) {
     std::fprintf(stderr, "bwthumb: no .gltf/.glb models under %s\n", corpus.string().c_str());
     return 2;
@@ -103,7 +81,7 @@ int runGallery(const fs::path& corpus, const fs::path& out_dir, const std::vecto
     html += "<tr><td>" + htmlEscape(name) + "<br><small>" + htmlEscape(path.parent_path().filename().string()) +
             "</small></td>";
     engine::Limits limits;
-    auto files = readModelFiles(path, limits.max_input_bytes);
+    auto files = api::readModelFiles(path, limits.max_input_bytes);
     engine::Result<engine::Analysis> analysis =
         files ? engine::Engine::analyse(files->input(), api::analysisOptions(params), limits, engine::Deadline::never())
               : engine::Result<engine::Analysis>(files.error());

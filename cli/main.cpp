@@ -24,7 +24,7 @@
 #include "bwthumb/debug_images.h"
 #include "bwthumb/engine.h"
 #include "gallery.h"
-#include "model_files.h"
+#include "bwthumb/api/model_files.h"
 
 namespace fs = std::filesystem;
 using namespace bwthumb;
@@ -152,7 +152,7 @@ struct Job {
 engine::Status runJob(const Job& job, const api::RenderParams& params, unsigned render_threads,
                       const std::string& debug_dir, std::vector<engine::StageTime>* timings) {
   engine::Limits limits;
-  auto files = cli::readModelFiles(job.model, limits.max_input_bytes);
+  auto files = api::readModelFiles(job.model, limits.max_input_bytes);
   if (!files) return std::move(files).error();
   engine::AnalysisOptions options = api::analysisOptions(params);
   options.render.threads = render_threads;
@@ -204,7 +204,7 @@ int cmdInspect(int argc, char** argv) {
   auto params = api::parseRenderParams(args->params);
   if (!params) return fail(params.error());
   engine::Limits limits;
-  auto files = cli::readModelFiles(args->positional[0], limits.max_input_bytes);
+  auto files = api::readModelFiles(args->positional[0], limits.max_input_bytes);
   if (!files) return fail(files.error());
   engine::LoadOptions lo;
   lo.scene = params->scene;

@@ -212,7 +212,7 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
   };
   std::vector<Box> boxes;
   std::optional<double> width_from_scale;
-  if (p.scale) width_from_scale = engine::widthForScale(*p.scale, p.min_feature);
+  if (p.scale) width_from_scale = engine::widthForScale(*p.scale, p.min_feature, internal_long_side);
   if (p.width) {
     boxes.push_back({*p.width, *p.height});
   } else if (!p.sizes.empty()) {

@@ -38,6 +38,15 @@ TEST(Params, ScaleMapsLinearlyToWidth) {
   }
 }
 
+TEST(Params, ScaleGivesTheSameOutputAtAnyAnalysisResolution) {
+  auto p = parseRenderParams({{"scale", "0"}, {"format", "png"}});
+  ASSERT_TRUE(p.ok());
+  auto at1600 = outputRequests(*p, 1600)[0];
+  auto at800 = outputRequests(*p, 800)[0];
+  EXPECT_DOUBLE_EQ(at800.width_px, 17.5);
+  EXPECT_EQ(at800.width, at1600.width);
+}
+
 TEST(Params, MinFeatureChangesWidth) {
   auto p = parseRenderParams({{"size", "256"}, {"min_feature", "8"}, {"format", "png"}});
   ASSERT_TRUE(p.ok());

@@ -61,9 +61,11 @@ struct Analysis {
 };
 
 // The minimum recognisable width (§6.3). Width is in analysis pixels; min_feature in output pixels.
-//  - from a scale s in [0,1]: Width = 35 - 30 s (for min_feature 5; Width scales with min_feature/5)
+//  - from a scale s in [0,1]: Width = (35 - 30 s) at 1600 px for min_feature 5; Width scales with
+//    min_feature / 5 and with internal_long_side / 1600 (so the output size does not depend on the
+//    analysis resolution).
 //  - from an output long side N: Width = min_feature * internal_long_side / N (may exceed 35).
-double widthForScale(double scale, double min_feature);
+double widthForScale(double scale, double min_feature, uint32_t internal_long_side = 1600);
 double widthForSize(uint32_t output_long_side, uint32_t internal_long_side, double min_feature);
 // The output long side that a Width maps to: round(min_feature * internal_long_side / Width).
 uint32_t sizeForWidth(double width_px, uint32_t internal_long_side, double min_feature);

@@ -10,7 +10,7 @@
 
 #include "bwthumb/gltf_loader.h"
 
-namespace bwthumb::cli {
+namespace bwthumb::api {
 
 struct ModelFiles {
   std::vector<uint8_t> model;
@@ -25,4 +25,8 @@ struct ModelFiles {
 // supplied, so that the loader names them.
 engine::Result<ModelFiles> readModelFiles(const std::filesystem::path& path, uint64_t max_bytes);
 
-}  // namespace bwthumb::cli
+// One model file per model folder under `root` (Khronos layout MODEL/VARIANT/file), preferring
+// glTF-Binary, glTF, glTF-Embedded, glTF-Draco, glTF-Quantized, then any other; sorted by model name.
+std::vector<std::filesystem::path> pickModelVariants(const std::filesystem::path& root);
+
+}  // namespace bwthumb::api

@@ -1,9 +1,10 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "model_files.h"
+#include "bwthumb/api/model_files.h"
 
+#include <algorithm>
 #include <fstream>
 
-namespace bwthumb::cli {
+namespace bwthumb::api {
 
 using engine::ErrorCode;
 using engine::makeError;
@@ -82,4 +83,25 @@ engine::Result<ModelFiles> readModelFiles(const std::filesystem::path& path, uin
   return f;
 }
 
-}  // namespace bwthumb::cli
+// One file per model: the first variant found in this order of preference.
+std::vector<std::filesystem::path> pickModelVariants(const std::filesystem::path& root) {
+  static const std::vector<std::string> kPreference{"glTF-Binary", "glTF", "glTF-Embedded", "glTF-Draco",
+                                                    "glTF-Quantized"};
+  std::map<std::string, std::pair<size_t, std::filesystem::path>> best;  // model name -> (rank, file)
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(root, ec); !ec && it != std::filesystem::recursive_directory_iterator();
+       it.increment(ec)) {
+    const auto ext = it->path().extension();
+    if (!it->is_regular_file() || (ext != ".glb" && ext != ".gltf")) continue;
+    const std::string variant = it->path().parent_path().filename().string();
+    const std::string model = it->path().parent_path().parent_path().filename().string();
+    auto rank = static_cast<size_t>(std::find(kPreference.begin(), kPreference.end(), variant) - kPreference.begin());
+    auto found = best.find(model);
+    if (found == best.end() || rank < found->second.first) best[model] = {rank, it->path()};
+  }
+  std::vector<std::filesystem::path> out;
+  for (const auto& [name, v] : best) out.push_back(v.second);
+  return out;
+}
+
+}  // namespace bwthumb::api
