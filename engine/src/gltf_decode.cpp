@@ -35,6 +35,13 @@ Result<std::vector<uint8_t>> decodeMeshopt(const MeshoptView& v, const std::stri
     if (f != "OCTAHEDRAL" && f != "QUATERNION" && f != "EXPONENTIAL")
       return malformed(what, "unknown meshopt filter");
   }
+  // Best-case ratios of the codecs bound the output by the input before allocating it: a vertex
+  // block spends at least 2 header bits per 16 bytes of a byte lane (64:1), the index codec at
+  // least one code byte per triangle, the sequence codec one varint byte per index.
+  const uint64_t size = v.source.size();
+  if ((attributes && v.count * v.stride > size * 64 + 256) || (triangles && v.count / 3 > size) ||
+      (indices && v.count > size))
+    return malformed(what, "meshopt count does not fit the compressed size");
   std::vector<uint8_t> out(static_cast<size_t>(v.count * v.stride));
   if (v.count == 0) return out;
   const auto count = static_cast<size_t>(v.count);

@@ -217,9 +217,10 @@ bool geometryNeutral(const std::string& e) {
   return kNames.count(e) > 0;
 }
 
-const std::set<std::string> kSupportedExtensions = {
-    "KHR_draco_mesh_compression", "KHR_mesh_quantization", "EXT_meshopt_compression",
-    "EXT_mesh_gpu_instancing"};
+bool supportedExtension(const std::string& e) {
+  return e == "KHR_draco_mesh_compression" || e == "KHR_mesh_quantization" ||
+         e == "EXT_meshopt_compression" || e == "EXT_mesh_gpu_instancing";
+}
 
 // ---- The loader proper. ------------------------------------------------------------------------
 
@@ -279,7 +280,7 @@ class Loader {
 
 Status Loader::checkExtensions() {
   for (const std::string& e : m_.extensionsRequired) {
-    if (kSupportedExtensions.count(e)) continue;
+    if (supportedExtension(e)) continue;
     if (geometryNeutral(e)) {
       warn("ignoring required extension " + clip(e) + " (does not affect geometry)");
       continue;

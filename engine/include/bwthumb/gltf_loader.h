@@ -54,12 +54,14 @@ struct LoadReport {
   uint64_t triangles_in_meshes = 0;   // triangles counted once per glTF mesh (before instancing)
   uint64_t triangles_in_scene = 0;    // triangles emitted into the soup (after instancing)
   uint64_t nodes_in_file = 0;
-  uint64_t node_instances = 0;        // node visits from the chosen scene (with GPU instances)
+  uint64_t node_instances = 0;        // node visits from the chosen scene; a node with
+                                      // EXT_mesh_gpu_instancing counts as its instance count
   int scene = 0;                      // the scene that was loaded
   uint64_t scenes_in_file = 0;
   std::vector<std::string> extensions_used;
   std::vector<std::string> extensions_required;
-  std::vector<std::string> warnings;  // human-readable, one line each, safe for clients
+  std::vector<std::string> warnings;  // human-readable, one line each, safe for clients;
+                                      // deduplicated, at most 32 (docs/decisions.md D-load-9)
 };
 
 struct MeshSoup {
@@ -72,7 +74,13 @@ struct MeshSoup {
 };
 
 // Parses and flattens the model. Thread-safe (no shared state). Fails with kMalformedModel,
-// kUnsupportedModel, kMissingResource, kForbiddenUri, kInvalidGeometry, kEmptyScene, or a limit code.
+// kUnsupportedModel, kMissingResource, kForbiddenUri, kInvalidGeometry, kEmptyScene, or a limit code
+// (kInputTooLarge, kTooManyTriangles, kTooManyNodes, kDecodedTooLarge), and with kInvalidParameter
+// when options.scene does not exist. Limits are checked before the allocations they bound.
+// Triangles keep the file's winding; under a mirroring world matrix (det < 0) two corners are
+// swapped so that front faces stay front faces. Instances appear in depth-first scene order, soup
+// triangles grouped by instance, then primitive, then file order. Tolerated spec violations and
+// all other choices: docs/decisions.md D-load-1..9.
 Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options, const Limits& limits);
 
 // URIs of the buffers a .gltf JSON names (not images), in file order, without data: URIs, so that a
