@@ -429,6 +429,98 @@ TEST(GltfSecurity, MeshoptFallbackUriNeedNotBeSupplied) {
   EXPECT_EQ(*uris, std::vector<std::string>{"scene.bin"});
 }
 
+// KHR_mesh_quantization: positions as (u)int8/(u)int16, normalized or not, padded to 4-byte strides.
+TEST(GltfFeatures, QuantizedIntegerPositions) {
+  struct Case {
+    int component;
+    bool normalized;
+    std::vector<uint8_t> bytes;  // 3 vertices, stride 4 (8 for shorts)
+    float x1;                    // expected x of vertex 1
+  };
+  const int16_t s[12] = {0, 0, 0, 0, 16384, 0, 0, 0, 0, 32767, 0, 0};
+  std::vector<uint8_t> shorts(reinterpret_cast<const uint8_t*>(s), reinterpret_cast<const uint8_t*>(s) + 24);
+  const std::vector<Case> cases = {
+      {5121, false, {0, 0, 0, 0, 200, 0, 0, 0, 0, 1, 0, 0}, 200.0f},
+      {5121, true, {0, 0, 0, 0, 255, 0, 0, 0, 0, 255, 0, 0}, 1.0f},
+      {5120, true, {0, 0, 0, 0, 0x81, 0, 0, 0, 0, 127, 0, 0}, -1.0f},  // -127 -> -1
+      {5120, false, {0, 0, 0, 0, 0xfe, 0, 0, 0, 0, 1, 0, 0}, -2.0f},
+      {5122, true, shorts, 16384 / 32767.0f},
+      {5122, false, shorts, 16384.0f},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.component);
+    HandMade h = triangle();
+    std::vector<uint8_t> bin = c.bytes;
+    const size_t at = bin.size();
+    const uint16_t idx[4] = {0, 1, 2, 0};
+    bin.resize(at + 8);
+    std::memcpy(bin.data() + at, idx, 8);
+    h.files["tri.bin"] = bin;
+    h.doc["buffers"][0]["byteLength"] = bin.size();
+    const int stride = c.component == 5122 ? 8 : 4;
+    h.doc["bufferViews"][0] = {{"buffer", 0}, {"byteLength", at}, {"byteStride", stride}};
+    h.doc["bufferViews"][1] = {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}};
+    h.doc["accessors"][0] = {{"bufferView", 0}, {"componentType", c.component}, {"normalized", c.normalized},
+                             {"count", 3}, {"type", "VEC3"}};
+    h.doc["extensionsRequired"] = {"KHR_mesh_quantization"};
+    h.doc["extensionsUsed"] = {"KHR_mesh_quantization"};
+    auto r = load(h);
+    ASSERT_TRUE(r.ok()) << r.error().public_message;
+    EXPECT_FLOAT_EQ(r->positions[1].x, c.x1);
+  }
+}
+
+// EXT_mesh_gpu_instancing with a normalized int16 ROTATION and no SCALE.
+TEST(GltfFeatures, GpuInstancingWithQuantizedRotation) {
+  HandMade h = triangle();
+  std::vector<uint8_t>& bin = h.files["tri.bin"];
+  const size_t t_at = (bin.size() + 3) / 4 * 4;
+  const float t[6] = {0, 0, 0, 10, 0, 0};
+  const int16_t q[8] = {0, 0, 0, 32767, 0, 0, 32767, 0};  // identity, 180 degrees about z
+  bin.resize(t_at + 24 + 16);
+  std::memcpy(bin.data() + t_at, t, 24);
+  std::memcpy(bin.data() + t_at + 24, q, 16);
+  h.doc["buffers"][0]["byteLength"] = bin.size();
+  h.doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", t_at}, {"byteLength", 24}});
+  h.doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", t_at + 24}, {"byteLength", 16}});
+  h.doc["accessors"].push_back({{"bufferView", 2}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
+  h.doc["accessors"].push_back(
+      {{"bufferView", 3}, {"componentType", 5122}, {"normalized", true}, {"count", 2}, {"type", "VEC4"}});
+  h.doc["nodes"][0]["extensions"] = {{"EXT_mesh_gpu_instancing", {{"attributes", {{"TRANSLATION", 2}, {"ROTATION", 3}}}}}};
+  h.doc["extensionsUsed"] = {"EXT_mesh_gpu_instancing"};
+  auto r = load(h);
+  ASSERT_TRUE(r.ok()) << r.error().public_message;
+  ASSERT_EQ(r->triangleCount(), 2u);
+  ASSERT_EQ(r->instances.size(), 2u);
+  EXPECT_EQ(r->instances[1].gpu_instance, 1);
+  EXPECT_EQ(r->report.node_instances, 2u);
+  // Vertex 1 (1,0,0) of instance 1: rotated to (-1,0,0), then translated by 10.
+  EXPECT_NEAR(r->positions[4].x, 9.0f, 1e-4);
+  EXPECT_NEAR(r->positions[4].y, 0.0f, 1e-4);
+}
+
+TEST(GltfFeatures, TriangleStripAndFanOrder) {
+  // Four vertices of a unit square; strip 0 1 2 3 and fan 0 1 2 3 both give two CCW triangles.
+  for (int mode : {5, 6}) {
+    HandMade h = triangle({0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0});
+    std::vector<uint8_t>& bin = h.files["tri.bin"];
+    const uint16_t idx[4] = {0, 1, 2, 3};
+    const uint16_t fan[4] = {0, 1, 3, 2};
+    std::memcpy(bin.data() + 48, mode == 5 ? idx : fan, 8);
+    h.doc["bufferViews"][1]["byteLength"] = 8;
+    h.doc["accessors"][1]["count"] = 4;
+    h.doc["meshes"][0]["primitives"][0]["mode"] = mode;
+    auto r = load(h);
+    ASSERT_TRUE(r.ok()) << r.error().public_message;
+    ASSERT_EQ(r->triangleCount(), 2u);
+    for (int t = 0; t < 2; ++t) {
+      const Vec3 a = r->positions[t * 3].toDouble(), b = r->positions[t * 3 + 1].toDouble(),
+                 c = r->positions[t * 3 + 2].toDouble();
+      EXPECT_GT(cross(b - a, c - a).z, 0) << "mode " << mode << " triangle " << t;
+    }
+  }
+}
+
 // Seeded corruption of every synthetic encoding: each variant loads or fails cleanly.
 TEST(GltfSecurity, RandomCorruptionNeverCrashes) {
   std::mt19937 rng(1234);
