@@ -7,7 +7,6 @@
 #include <fstream>
 #include <map>
 #include <optional>
-#include <regex>
 #include <sstream>
 
 #include "bwthumb/gltf_loader.h"
@@ -69,17 +68,34 @@ bool isModelFile(const std::string& p) {
 TEST(GltfCorpus, ValidModelsLoadWithManifestTriangleCounts) {
   BWTHUMB_REQUIRE_CORPUS(corpus);
   // Draco variants whose decoded triangle count differs from the accessor count in the JSON
-  // (the MANIFEST count): path -> triangles actually decoded in the scene.
+  // (the MANIFEST count): path -> triangles actually decoded in the scene. None in this corpus:
+  // every Draco file decodes to exactly its accessor counts.
   const std::map<std::string, uint64_t> kDracoDifferences = {};
-  const std::regex scene_re(R"(as instanced in default scene: (\d+))");
+  // Triangles (in the scene) that Draco variants lost against the uncompressed variant of the same
+  // model: the encoder dropped degenerate triangles before writing the accessor counts.
+  struct DracoLoss {
+    std::string draco, plain;
+    uint64_t lost;
+  };
+  const std::vector<DracoLoss> kDracoLosses = {
+      {"valid/2CylinderEngine/glTF-Draco/2CylinderEngine.gltf", "valid/2CylinderEngine/glTF/2CylinderEngine.gltf",
+       11'160},  // 121,496 -> 110,336 (meshes: 75,730 -> 65,311)
+      {"valid/Box/glTF-Draco/Box.gltf", "valid/Box/glTF/Box.gltf", 0},
+      {"valid/CesiumMilkTruck/glTF-Draco/CesiumMilkTruck.gltf", "valid/CesiumMilkTruck/glTF/CesiumMilkTruck.gltf", 0},
+      {"valid/Duck/glTF-Draco/Duck.gltf", "valid/Duck/glTF/Duck.gltf", 0},
+      {"valid/RiggedFigure/glTF-Draco/RiggedFigure.gltf", "valid/RiggedFigure/glTF-Binary/RiggedFigure.glb", 0},
+      {"valid/VC/glTF-Draco/VC.gltf", "valid/VC/glTF-Binary/VC.glb", 0},
+  };
+  std::map<std::string, uint64_t> loaded;
+  const std::string kSceneKey = "as instanced in default scene: ";
   int checked = 0;
   std::printf("%-70s %10s %9s\n", "model", "triangles", "ms");
   for (const auto& e : readManifest(corpus)) {
     if (!e.path.starts_with("valid/") || !isModelFile(e.path)) continue;
     SCOPED_TRACE(e.path);
-    std::smatch match;
-    ASSERT_TRUE(std::regex_search(e.note, match, scene_re)) << e.note;
-    const uint64_t manifest = std::stoull(match[1]);
+    const size_t at = e.note.find(kSceneKey);
+    ASSERT_NE(at, std::string::npos) << e.note;
+    const uint64_t manifest = std::stoull(e.note.substr(at + kSceneKey.size()));
     const DiskModel model = readModel(corpus / fs::u8path(e.path));
     const auto t0 = std::chrono::steady_clock::now();
     auto soup = loadGltf(model.input(), {}, {});
@@ -91,9 +107,15 @@ TEST(GltfCorpus, ValidModelsLoadWithManifestTriangleCounts) {
     EXPECT_EQ(soup->report.triangles_in_scene, diff == kDracoDifferences.end() ? manifest : diff->second);
     EXPECT_EQ(soup->triangleCount(), soup->report.triangles_in_scene);
     for (const auto& w : soup->report.warnings) std::printf("    warning: %s\n", w.c_str());
+    loaded[e.path] = soup->report.triangles_in_scene;
     ++checked;
   }
   EXPECT_GE(checked, 60);
+  for (const auto& d : kDracoLosses) {
+    SCOPED_TRACE(d.draco);
+    ASSERT_TRUE(loaded.count(d.draco) && loaded.count(d.plain));
+    EXPECT_EQ(loaded[d.draco] + d.lost, loaded[d.plain]);
+  }
 }
 
 // Expected outcome of every invalid corpus file: rejected with a code, or loaded with a warning.
