@@ -24,7 +24,8 @@ Result<std::vector<uint8_t>> decodeMeshopt(const MeshoptView& v, const std::stri
     return malformed(what, "invalid meshopt byteStride for ATTRIBUTES");
   if ((triangles || indices) && v.stride != 2 && v.stride != 4)
     return malformed(what, "invalid meshopt byteStride for indices");
-  if (triangles && v.count % 3 != 0) return malformed(what, "meshopt TRIANGLES count is not a multiple of 3");
+  if (triangles && v.count % 3 != 0)
+    return malformed(what, "meshopt TRIANGLES count is not a multiple of 3");
   const std::string& f = v.filter;
   if (!f.empty() && f != "NONE") {
     if (!attributes) return malformed(what, "meshopt filter on index data");

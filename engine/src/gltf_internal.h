@@ -18,10 +18,10 @@ namespace bwthumb::engine::gltf {
 struct BufferSource {
   enum class Kind { kResource, kGlbBin, kDataUri, kAbsent };
   Kind kind = Kind::kAbsent;
-  ByteView bytes;             // kResource / kGlbBin: exactly byte_length bytes of caller memory
-  uint64_t byte_length = 0;   // as declared in the file
+  ByteView bytes;            // kResource / kGlbBin: exactly byte_length bytes of caller memory
+  uint64_t byte_length = 0;  // as declared in the file
   bool meshopt_fallback = false;
-  std::string uri;            // as written (empty for the GLB BIN chunk)
+  std::string uri;  // as written (empty for the GLB BIN chunk)
 };
 
 // Result of the pre-pass: a rewritten JSON document that tinygltf may parse without any file
@@ -37,7 +37,8 @@ struct PreparedModel {
 // against input.resources. Fails with kMalformedModel, kMissingResource or kForbiddenUri.
 Result<PreparedModel> prepareModel(const ModelInput& input);
 
-// Primitive extension entry {"accessor": i} that carries the primitive's `indices` through tinygltf.
+// Primitive extension entry {"accessor": i} that carries the primitive's `indices` through
+// tinygltf.
 inline constexpr const char* kIndicesKey = "BWTHUMB_internal_indices";
 
 // Name under which the pre-pass hands buffer `index` to tinygltf's (in-memory) file callbacks.
@@ -49,7 +50,7 @@ std::string forbiddenUriReason(std::string_view uri);
 
 // Meshopt-decoded bufferView bytes (EXT_meshopt_compression), validated parameters.
 struct MeshoptView {
-  ByteView source;     // compressed bytes
+  ByteView source;  // compressed bytes
   uint64_t count = 0;
   uint64_t stride = 0;
   std::string mode;    // ATTRIBUTES, TRIANGLES, INDICES
@@ -61,8 +62,8 @@ Result<std::vector<uint8_t>> decodeMeshopt(const MeshoptView& view, const std::s
 
 // A Draco-decoded triangle mesh: positions of the POSITION attribute, faces as point indices.
 struct DracoMesh {
-  std::vector<float> positions;  // 3 per point
-  std::vector<uint32_t> indices; // 3 per face
+  std::vector<float> positions;   // 3 per point
+  std::vector<uint32_t> indices;  // 3 per face
 };
 // Decodes `data` and extracts the attribute with unique id `position_id`. Fails with
 // kMalformedModel on corrupt data or a missing attribute, kDecodedTooLarge when the decoded

@@ -41,7 +41,8 @@ std::optional<ByteView> serve(const std::string& path, const FsContext& ctx) {
     if (path == gltf::internalBufferName(i)) return ByteView(&kPlaceholderByte, 1);
   // Defence in depth: only caller-supplied resources, and only under a safe relative name.
   if (!gltf::forbiddenUriReason(path).empty()) return std::nullopt;
-  if (auto it = ctx.input->resources.find(path); it != ctx.input->resources.end()) return it->second;
+  if (auto it = ctx.input->resources.find(path); it != ctx.input->resources.end())
+    return it->second;
   if (auto it = ctx.input->resources.find(percentDecode(path)); it != ctx.input->resources.end())
     return it->second;
   return std::nullopt;
@@ -50,7 +51,9 @@ std::optional<ByteView> serve(const std::string& path, const FsContext& ctx) {
 bool fsFileExists(const std::string& path, void* user) {
   return serve(path, *static_cast<const FsContext*>(user)).has_value();
 }
-std::string fsExpandFilePath(const std::string& path, void*) { return path; }
+std::string fsExpandFilePath(const std::string& path, void*) {
+  return path;
+}
 bool fsReadWholeFile(std::vector<unsigned char>* out, std::string* err, const std::string& path,
                      void* user) {
   auto bytes = serve(path, *static_cast<const FsContext*>(user));
@@ -73,7 +76,9 @@ bool ignoreImage(tinygltf::Image*, const int, std::string*, std::string*, int, i
 
 // ---- Small helpers. ---------------------------------------------------------------------------
 
-Error malformed(std::string msg) { return makeError(ErrorCode::kMalformedModel, std::move(msg)); }
+Error malformed(std::string msg) {
+  return makeError(ErrorCode::kMalformedModel, std::move(msg));
+}
 
 std::string clip(const std::string& s) {
   std::string out = s.substr(0, 80);
@@ -92,25 +97,37 @@ bool mulAdd(uint64_t a, uint64_t b, uint64_t c, uint64_t* out) {
 int componentSize(int type) {
   switch (type) {
     case TINYGLTF_COMPONENT_TYPE_BYTE:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return 1;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      return 1;
     case TINYGLTF_COMPONENT_TYPE_SHORT:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: return 2;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+      return 2;
     case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
-    case TINYGLTF_COMPONENT_TYPE_FLOAT: return 4;
-    default: return 0;
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+      return 4;
+    default:
+      return 0;
   }
 }
 
 int componentCount(int type) {
   switch (type) {
-    case TINYGLTF_TYPE_SCALAR: return 1;
-    case TINYGLTF_TYPE_VEC2: return 2;
-    case TINYGLTF_TYPE_VEC3: return 3;
-    case TINYGLTF_TYPE_VEC4: return 4;
-    case TINYGLTF_TYPE_MAT2: return 4;
-    case TINYGLTF_TYPE_MAT3: return 9;
-    case TINYGLTF_TYPE_MAT4: return 16;
-    default: return 0;
+    case TINYGLTF_TYPE_SCALAR:
+      return 1;
+    case TINYGLTF_TYPE_VEC2:
+      return 2;
+    case TINYGLTF_TYPE_VEC3:
+      return 3;
+    case TINYGLTF_TYPE_VEC4:
+      return 4;
+    case TINYGLTF_TYPE_MAT2:
+      return 4;
+    case TINYGLTF_TYPE_MAT3:
+      return 9;
+    case TINYGLTF_TYPE_MAT4:
+      return 16;
+    default:
+      return 0;
   }
 }
 
@@ -122,7 +139,8 @@ double readComponent(const uint8_t* p, int type, bool normalized) {
       std::memcpy(&v, p, 1);
       return normalized ? std::max(v / 127.0, -1.0) : v;
     }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return normalized ? p[0] / 255.0 : p[0];
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      return normalized ? p[0] / 255.0 : p[0];
     case TINYGLTF_COMPONENT_TYPE_SHORT: {
       int16_t v;
       std::memcpy(&v, p, 2);
@@ -206,14 +224,15 @@ bool finiteMatrix(const Mat4& m) {
 
 // Required extensions that cannot change the triangles we draw (D-load-4).
 bool geometryNeutral(const std::string& e) {
-  static const char* const kPrefixes[] = {"KHR_materials_", "KHR_texture_", "EXT_texture_",
-                                          "MSFT_texture_", "EXT_materials_", "ADOBE_materials_"};
+  static const char* const kPrefixes[] = {"KHR_materials_", "KHR_texture_",   "EXT_texture_",
+                                          "MSFT_texture_",  "EXT_materials_", "ADOBE_materials_"};
   for (const char* p : kPrefixes)
     if (e.rfind(p, 0) == 0) return true;
-  static const std::set<std::string> kNames = {
-      "KHR_lights_punctual", "EXT_lights_image_based", "KHR_xmp_json_ld", "KHR_xmp",
-      "KHR_techniques_webgl", "KHR_interactivity", "KHR_node_selectability",
-      "KHR_node_hoverability", "KHR_animation_pointer", "MSFT_lod"};
+  static const std::set<std::string> kNames = {"KHR_lights_punctual",    "EXT_lights_image_based",
+                                               "KHR_xmp_json_ld",        "KHR_xmp",
+                                               "KHR_techniques_webgl",   "KHR_interactivity",
+                                               "KHR_node_selectability", "KHR_node_hoverability",
+                                               "KHR_animation_pointer",  "MSFT_lod"};
   return kNames.count(e) > 0;
 }
 
@@ -257,7 +276,8 @@ class Loader {
   Result<ByteView> bufferBytes(int index, const std::string& what);
   Result<ByteView> viewBytes(int index, const std::string& what);
   template <class T>
-  Result<std::vector<T>> readAccessor(int index, int components, bool indices, const std::string& what);
+  Result<std::vector<T>> readAccessor(int index, int components, bool indices,
+                                      const std::string& what);
   Result<uint64_t> declaredTriangles(int mesh, int prim);
   Result<const PrimitiveGeometry*> geometry(int mesh, int prim, const std::vector<double>& weights);
   Result<Mat4> localMatrix(int node);
@@ -285,7 +305,8 @@ Status Loader::checkExtensions() {
       warn("ignoring required extension " + clip(e) + " (does not affect geometry)");
       continue;
     }
-    return makeError(ErrorCode::kUnsupportedModel, "required extension " + clip(e) + " is not supported");
+    return makeError(ErrorCode::kUnsupportedModel,
+                     "required extension " + clip(e) + " is not supported");
   }
   return Ok{};
 }
@@ -296,13 +317,16 @@ Result<ByteView> Loader::bufferBytes(int index, const std::string& what) {
   const BufferSource& src = prepared_.buffers[static_cast<size_t>(index)];
   switch (src.kind) {
     case BufferSource::Kind::kResource:
-    case BufferSource::Kind::kGlbBin: return src.bytes;
+    case BufferSource::Kind::kGlbBin:
+      return src.bytes;
     case BufferSource::Kind::kDataUri: {
       const auto& data = m_.buffers[static_cast<size_t>(index)].data;
-      if (data.size() < src.byte_length) return malformed("buffer " + std::to_string(index) + " is truncated");
+      if (data.size() < src.byte_length)
+        return malformed("buffer " + std::to_string(index) + " is truncated");
       return ByteView(data.data(), static_cast<size_t>(src.byte_length));
     }
-    case BufferSource::Kind::kAbsent: break;
+    case BufferSource::Kind::kAbsent:
+      break;
   }
   return malformed(what + " reads buffer " + std::to_string(index) + ", which has no data");
 }
@@ -318,7 +342,8 @@ Result<ByteView> Loader::viewBytes(int index, const std::string& what) {
     const tinygltf::Value& e = ext->second;
     uint64_t buffer = 0, offset = 0, length = 0, stride = 0, count = 0;
     if (!e.IsObject() || !extUnsigned(e, "buffer", &buffer, true) ||
-        !extUnsigned(e, "byteOffset", &offset, false) || !extUnsigned(e, "byteLength", &length, true) ||
+        !extUnsigned(e, "byteOffset", &offset, false) ||
+        !extUnsigned(e, "byteLength", &length, true) ||
         !extUnsigned(e, "byteStride", &stride, true) || !extUnsigned(e, "count", &count, true) ||
         buffer > static_cast<uint64_t>(std::numeric_limits<int>::max()))
       return malformed(name + " has an invalid EXT_meshopt_compression object");
@@ -415,13 +440,16 @@ Result<std::vector<T>> Loader::readAccessor(int index, int components, bool indi
     if (!vview) return std::move(vview).error();
     const uint64_t n = static_cast<uint64_t>(sp.count);
     uint64_t iend = 0, vend = 0;
-    if (!mulAdd(n, isize, static_cast<uint64_t>(sp.indices.byteOffset), &iend) || iend > iview->size() ||
-        !mulAdd(n, elem, static_cast<uint64_t>(sp.values.byteOffset), &vend) || vend > vview->size())
+    if (!mulAdd(n, isize, static_cast<uint64_t>(sp.indices.byteOffset), &iend) ||
+        iend > iview->size() ||
+        !mulAdd(n, elem, static_cast<uint64_t>(sp.values.byteOffset), &vend) ||
+        vend > vview->size())
       return malformed(name + ": sparse data extends past its bufferView");
     const uint8_t* ip = iview->data() + sp.indices.byteOffset;
     const uint8_t* vp = vview->data() + sp.values.byteOffset;
     for (uint64_t k = 0; k < n; ++k) {
-      const auto target = static_cast<uint64_t>(readComponent(ip + k * isize, sp.indices.componentType, false));
+      const auto target =
+          static_cast<uint64_t>(readComponent(ip + k * isize, sp.indices.componentType, false));
       if (target >= count) return malformed(name + ": sparse index out of range");
       for (int c = 0; c < components; ++c)
         out[static_cast<size_t>(target * components + c)] =
@@ -432,13 +460,16 @@ Result<std::vector<T>> Loader::readAccessor(int index, int components, bool indi
 }
 
 Result<uint64_t> Loader::declaredTriangles(int mesh, int prim) {
-  const tinygltf::Primitive& p = m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
+  const tinygltf::Primitive& p =
+      m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
   const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(prim);
-  if (p.mode < 0 || p.mode > TINYGLTF_MODE_TRIANGLE_FAN) return malformed(name + " has an invalid mode");
+  if (p.mode < 0 || p.mode > TINYGLTF_MODE_TRIANGLE_FAN)
+    return malformed(name + " has an invalid mode");
   int indices = -1;
   if (auto e = p.extensions.find(gltf::kIndicesKey); e != p.extensions.end()) {
     uint64_t v = 0;
-    if (!e->second.IsObject() || !extUnsigned(e->second, "accessor", &v, true) || v >= m_.accessors.size())
+    if (!e->second.IsObject() || !extUnsigned(e->second, "accessor", &v, true) ||
+        v >= m_.accessors.size())
       return malformed(name + " refers to a missing indices accessor");
     indices = static_cast<int>(v);
   }
@@ -456,10 +487,12 @@ Result<uint64_t> Loader::declaredTriangles(int mesh, int prim) {
   return n >= 3 ? n - 2 : 0;
 }
 
-Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std::vector<double>& weights) {
+Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
+                                                  const std::vector<double>& weights) {
   auto key = std::make_tuple(mesh, prim, weights);
   if (auto it = geometry_.find(key); it != geometry_.end()) return &it->second;
-  const tinygltf::Primitive& p = m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
+  const tinygltf::Primitive& p =
+      m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
   const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(prim);
   const uint64_t declared = declared_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
   const int indices = indices_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
@@ -469,11 +502,13 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
     warn("skipped " + std::string(kModes[p.mode]) + " primitive (" + name + ")");
   } else if (p.attributes.find("POSITION") == p.attributes.end()) {
     warn("skipped primitive without POSITION (" + name + ")");
-  } else if (auto draco = p.extensions.find("KHR_draco_mesh_compression"); draco != p.extensions.end()) {
+  } else if (auto draco = p.extensions.find("KHR_draco_mesh_compression");
+             draco != p.extensions.end()) {
     const tinygltf::Value& e = draco->second;
     uint64_t view = 0, pos_id = 0;
     if (!e.IsObject() || !extUnsigned(e, "bufferView", &view, true) || !e.Has("attributes") ||
-        !e.Get("attributes").IsObject() || !extUnsigned(e.Get("attributes"), "POSITION", &pos_id, true) ||
+        !e.Get("attributes").IsObject() ||
+        !extUnsigned(e.Get("attributes"), "POSITION", &pos_id, true) ||
         view > static_cast<uint64_t>(std::numeric_limits<int>::max()) ||
         pos_id > static_cast<uint64_t>(std::numeric_limits<int>::max()))
       return malformed(name + " has an invalid KHR_draco_mesh_compression object");
@@ -486,7 +521,8 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
       return malformed(name + ": Draco data has more triangles than its accessors declare");
     g.positions = std::move(dm->positions);
     g.corners = std::move(dm->indices);
-    if (!p.targets.empty() && std::any_of(weights.begin(), weights.end(), [](double w) { return w != 0; }))
+    if (!p.targets.empty() &&
+        std::any_of(weights.begin(), weights.end(), [](double w) { return w != 0; }))
       warn("morph targets of a Draco-compressed primitive are ignored (" + name + ")");
   } else {
     auto pos = readAccessor<float>(p.attributes.at("POSITION"), 3, false, name + " POSITION");
@@ -510,9 +546,11 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
       idx = std::move(r).value();
       for (uint32_t v : idx)
         if (v >= vertices)
-          return malformed("accessor " + std::to_string(indices) + ": index out of range (" + name + ")");
+          return malformed("accessor " + std::to_string(indices) + ": index out of range (" + name +
+                           ")");
     } else {
-      if (vertices > std::numeric_limits<uint32_t>::max()) return malformed(name + " has too many vertices");
+      if (vertices > std::numeric_limits<uint32_t>::max())
+        return malformed(name + " has too many vertices");
       idx.resize(static_cast<size_t>(vertices));
       for (uint32_t i = 0; i < idx.size(); ++i) idx[i] = i;
     }
@@ -525,14 +563,17 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
       for (size_t i = 0; i + 2 < n; ++i) {
         if (p.mode == TINYGLTF_MODE_TRIANGLE_STRIP) {  // glTF 2.0 §3.7.2.1: keep orientation
           const bool odd = i % 2 != 0;
-          g.corners.insert(g.corners.end(), {idx[i], idx[odd ? i + 2 : i + 1], idx[odd ? i + 1 : i + 2]});
+          g.corners.insert(g.corners.end(),
+                           {idx[i], idx[odd ? i + 2 : i + 1], idx[odd ? i + 1 : i + 2]});
         } else {
           g.corners.insert(g.corners.end(), {idx[i + 1], idx[i + 2], idx[0]});
         }
       }
     }
   }
-  if (auto st = charge(g.positions.size() * sizeof(float) + g.corners.size() * sizeof(uint32_t), name); !st)
+  if (auto st =
+          charge(g.positions.size() * sizeof(float) + g.corners.size() * sizeof(uint32_t), name);
+      !st)
     return std::move(st).error();
   auto [it, inserted] = geometry_.emplace(std::move(key), std::move(g));
   return &it->second;
@@ -541,7 +582,8 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim, const std:
 Result<Mat4> Loader::localMatrix(int index) {
   const tinygltf::Node& n = m_.nodes[static_cast<size_t>(index)];
   const std::string name = "node " + std::to_string(index);
-  if (!allFinite(n.matrix) || !allFinite(n.translation) || !allFinite(n.rotation) || !allFinite(n.scale))
+  if (!allFinite(n.matrix) || !allFinite(n.translation) || !allFinite(n.rotation) ||
+      !allFinite(n.scale))
     return makeError(ErrorCode::kInvalidGeometry, name + " has a non-finite transform");
   if (n.matrix.size() == 16) {
     Mat4 m;
@@ -552,8 +594,8 @@ Result<Mat4> Loader::localMatrix(int index) {
       (!n.rotation.empty() && n.rotation.size() != 4) || (!n.scale.empty() && n.scale.size() != 3))
     return malformed(name + " has a transform of the wrong size");
   const double t0[3] = {0, 0, 0}, r0[4] = {0, 0, 0, 1}, s0[3] = {1, 1, 1};
-  return trs(n.translation.empty() ? t0 : n.translation.data(), n.rotation.empty() ? r0 : n.rotation.data(),
-             n.scale.empty() ? s0 : n.scale.data());
+  return trs(n.translation.empty() ? t0 : n.translation.data(),
+             n.rotation.empty() ? r0 : n.rotation.data(), n.scale.empty() ? s0 : n.scale.data());
 }
 
 Status Loader::validateNodes() {
@@ -578,7 +620,8 @@ Status Loader::validateNodes() {
       const auto& children = m_.nodes[node].children;
       if (next < children.size()) {
         const auto c = static_cast<size_t>(children[next++]);
-        if (colour[c] == 1) return malformed("node " + std::to_string(c) + " is its own ancestor (cycle)");
+        if (colour[c] == 1)
+          return malformed("node " + std::to_string(c) + " is its own ancestor (cycle)");
         if (colour[c] == 0) {
           colour[c] = 1;
           stack.push_back({c, 0});
@@ -646,11 +689,13 @@ Status Loader::plan(const LoadOptions& options) {
   std::vector<std::pair<int, Mat4>> stack;
   for (auto r = roots.rbegin(); r != roots.rend(); ++r) {
     if (below[static_cast<size_t>(*r)]) {
-      warn("node " + std::to_string(*r) + " is listed in the scene but is a child of another node; drawn once");
+      warn("node " + std::to_string(*r) +
+           " is listed in the scene but is a child of another node; drawn once");
       continue;
     }
     if (parents[static_cast<size_t>(*r)] > 0)
-      warn("node " + std::to_string(*r) + " is listed in the scene but is a child of another node; drawn as a root");
+      warn("node " + std::to_string(*r) +
+           " is listed in the scene but is a child of another node; drawn as a root");
     stack.push_back({*r, Mat4::identity()});
   }
   uint64_t triangles = 0;
@@ -667,13 +712,14 @@ Status Loader::plan(const LoadOptions& options) {
     if (!local) return std::move(local).error();
     const Mat4 world = parent * *local;
     if (!finiteMatrix(world))
-      return makeError(ErrorCode::kInvalidGeometry, "node " + std::to_string(index) + " has a non-finite world transform");
+      return makeError(ErrorCode::kInvalidGeometry,
+                       "node " + std::to_string(index) + " has a non-finite world transform");
 
     std::vector<Mat4> placements;  // world matrices of this node's mesh (gpu instances or one)
     bool instanced = false;
     auto gi = node.extensions.find("EXT_mesh_gpu_instancing");
-    if (node.mesh >= 0 && gi != node.extensions.end() && gi->second.IsObject() && gi->second.Has("attributes") &&
-        gi->second.Get("attributes").IsObject()) {
+    if (node.mesh >= 0 && gi != node.extensions.end() && gi->second.IsObject() &&
+        gi->second.Has("attributes") && gi->second.Get("attributes").IsObject()) {
       const tinygltf::Value& attrs = gi->second.Get("attributes");
       const std::string name = "node " + std::to_string(index) + " EXT_mesh_gpu_instancing";
       int acc[3] = {-1, -1, -1};
@@ -711,7 +757,8 @@ Status Loader::plan(const LoadOptions& options) {
           }
           for (int c = 0; c < 4 && !r.empty(); ++c) rr[c] = r[i * 4 + c];
           const Mat4 w = world * trs(tt, rr, ss);
-          if (!finiteMatrix(w)) return makeError(ErrorCode::kInvalidGeometry, name + " has a non-finite transform");
+          if (!finiteMatrix(w))
+            return makeError(ErrorCode::kInvalidGeometry, name + " has a non-finite transform");
           placements.push_back(w);
         }
       } else {
@@ -738,10 +785,12 @@ Status Loader::plan(const LoadOptions& options) {
         p.instance.world = placements[i];
         p.weights = node.weights.empty() ? mesh.weights : node.weights;
         if (!allFinite(p.weights))
-          return makeError(ErrorCode::kInvalidGeometry, "node " + std::to_string(index) + " has non-finite morph weights");
+          return makeError(ErrorCode::kInvalidGeometry,
+                           "node " + std::to_string(index) + " has non-finite morph weights");
         if (mesh_tris > limits_.max_triangles || triangles > limits_.max_triangles - mesh_tris)
-          return makeError(ErrorCode::kTooManyTriangles, "the scene has more triangles than allowed (" +
-                                                             std::to_string(limits_.max_triangles) + ")");
+          return makeError(ErrorCode::kTooManyTriangles,
+                           "the scene has more triangles than allowed (" +
+                               std::to_string(limits_.max_triangles) + ")");
         triangles += mesh_tris;
         planned_.push_back(std::move(p));
       }
@@ -750,7 +799,8 @@ Status Loader::plan(const LoadOptions& options) {
     for (auto c = children.rbegin(); c != children.rend(); ++c) stack.push_back({*c, world});
   }
   // Soup memory (positions + sources) is decoded data too.
-  if (auto st = charge(triangles * (3 * sizeof(Vec3f) + sizeof(TriangleSource)), "scene"); !st) return st;
+  if (auto st = charge(triangles * (3 * sizeof(Vec3f) + sizeof(TriangleSource)), "scene"); !st)
+    return st;
   return Ok{};
 }
 
@@ -758,7 +808,8 @@ Status Loader::emit() {
   uint64_t total = 0;
   for (const auto& p : planned_) {
     const auto& mesh = m_.meshes[static_cast<size_t>(p.instance.mesh)];
-    for (size_t k = 0; k < mesh.primitives.size(); ++k) total += declared_[static_cast<size_t>(p.instance.mesh)][k];
+    for (size_t k = 0; k < mesh.primitives.size(); ++k)
+      total += declared_[static_cast<size_t>(p.instance.mesh)][k];
   }
   soup_.positions.reserve(static_cast<size_t>(total * 3));
   soup_.triangles.reserve(static_cast<size_t>(total));
@@ -778,10 +829,11 @@ Status Loader::emit() {
         for (uint32_t v : tri) {
           const Vec3 local{pos[v * 3ull], pos[v * 3ull + 1], pos[v * 3ull + 2]};
           const Vec3 world = w.transformPoint(local);
-          if (!isFinite(world) || std::abs(world.x) > kMaxCoordinate || std::abs(world.y) > kMaxCoordinate ||
-              std::abs(world.z) > kMaxCoordinate)
-            return makeError(ErrorCode::kInvalidGeometry, "mesh " + std::to_string(p.instance.mesh) +
-                                                              " has non-finite or out-of-range positions");
+          if (!isFinite(world) || std::abs(world.x) > kMaxCoordinate ||
+              std::abs(world.y) > kMaxCoordinate || std::abs(world.z) > kMaxCoordinate)
+            return makeError(ErrorCode::kInvalidGeometry,
+                             "mesh " + std::to_string(p.instance.mesh) +
+                                 " has non-finite or out-of-range positions");
           soup_.positions.push_back(Vec3f::from(world));
         }
         soup_.triangles.push_back({id, static_cast<uint32_t>(k)});
@@ -798,7 +850,8 @@ Result<MeshSoup> Loader::run(const LoadOptions& options) {
   report.extensions_required = m_.extensionsRequired;
   for (const auto& w : prepared_.warnings) warn(w);
   if (prepared_.buffers.size() != m_.buffers.size())
-    return makeError(ErrorCode::kInternal, "model could not be read", "buffer count mismatch after pre-pass");
+    return makeError(ErrorCode::kInternal, "model could not be read",
+                     "buffer count mismatch after pre-pass");
   if (auto st = checkExtensions(); !st) return std::move(st).error();
   declared_.resize(m_.meshes.size());
   indices_.resize(m_.meshes.size());
@@ -812,17 +865,20 @@ Result<MeshSoup> Loader::run(const LoadOptions& options) {
   }
   if (auto st = plan(options); !st) return std::move(st).error();
   if (auto st = emit(); !st) return std::move(st).error();
-  if (soup_.triangles.empty()) return makeError(ErrorCode::kEmptyScene, "the scene has no triangles");
+  if (soup_.triangles.empty())
+    return makeError(ErrorCode::kEmptyScene, "the scene has no triangles");
   return std::move(soup_);
 }
 
 }  // namespace
 
-Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options, const Limits& limits) {
+Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options,
+                          const Limits& limits) {
   uint64_t input_bytes = input.model.size();
   for (const auto& [uri, bytes] : input.resources) input_bytes += bytes.size();
   if (input_bytes > limits.max_input_bytes)
-    return makeError(ErrorCode::kInputTooLarge, "input is larger than " + std::to_string(limits.max_input_bytes) + " bytes");
+    return makeError(ErrorCode::kInputTooLarge,
+                     "input is larger than " + std::to_string(limits.max_input_bytes) + " bytes");
   try {
     auto prepared = gltf::prepareModel(input);
     if (!prepared) return std::move(prepared).error();
@@ -831,7 +887,8 @@ Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options, c
 
     FsContext ctx{&input, prepared->buffers.size()};
     tinygltf::TinyGLTF parser;
-    parser.SetFsCallbacks({&fsFileExists, &fsExpandFilePath, &fsReadWholeFile, &fsWriteWholeFile, &ctx});
+    parser.SetFsCallbacks(
+        {&fsFileExists, &fsExpandFilePath, &fsReadWholeFile, &fsWriteWholeFile, &ctx});
     parser.SetImageLoader(&ignoreImage, nullptr);
     tinygltf::Model model;
     std::string err, warn;

@@ -14,10 +14,10 @@ namespace {
 
 using nlohmann::json;
 
-constexpr uint32_t kGlbMagic = 0x46546C67;      // "glTF"
-constexpr uint32_t kChunkJson = 0x4E4F534A;     // "JSON"
-constexpr uint32_t kChunkBin = 0x004E4942;      // "BIN\0"
-constexpr int kMaxJsonDepth = 128;              // glTF needs < 10; extras get generous room
+constexpr uint32_t kGlbMagic = 0x46546C67;   // "glTF"
+constexpr uint32_t kChunkJson = 0x4E4F534A;  // "JSON"
+constexpr uint32_t kChunkBin = 0x004E4942;   // "BIN\0"
+constexpr int kMaxJsonDepth = 128;           // glTF needs < 10; extras get generous room
 
 uint32_t readU32(const uint8_t* p) {
   return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
@@ -34,7 +34,9 @@ struct Container {
   bool glb = false;
 };
 
-bool isGlb(ByteView bytes) { return bytes.size() >= 4 && readU32(bytes.data()) == kGlbMagic; }
+bool isGlb(ByteView bytes) {
+  return bytes.size() >= 4 && readU32(bytes.data()) == kGlbMagic;
+}
 
 Result<Container> splitContainer(ByteView bytes) {
   Container c;
@@ -80,8 +82,10 @@ bool depthWithinLimit(std::string_view text) {
   for (size_t i = 0; i < text.size(); ++i) {
     const char ch = text[i];
     if (in_string) {
-      if (ch == '\\') ++i;
-      else if (ch == '"') in_string = false;
+      if (ch == '\\')
+        ++i;
+      else if (ch == '"')
+        in_string = false;
     } else if (ch == '"') {
       in_string = true;
     } else if (ch == '[' || ch == '{') {
@@ -122,7 +126,8 @@ bool startsWithNoCase(std::string_view s, std::string_view prefix) {
 
 // The data: URI prefixes tinygltf decodes (base64 only).
 constexpr std::string_view kDataPrefixes[] = {
-    "data:application/octet-stream;base64,", "data:application/gltf-buffer;base64,",
+    "data:application/octet-stream;base64,",
+    "data:application/gltf-buffer;base64,",
     "data:text/plain;base64,",
 };
 
@@ -261,7 +266,8 @@ Result<PreparedModel> prepareModel(const ModelInput& input) {
         json value = *idx;
         prim.erase(idx);
         auto ext = prim.find("extensions");
-        if (ext != prim.end() && !ext->is_object()) return malformed("primitive extensions is not an object");
+        if (ext != prim.end() && !ext->is_object())
+          return malformed("primitive extensions is not an object");
         prim["extensions"][kIndicesKey] = json{{"accessor", std::move(value)}};
       }
     }

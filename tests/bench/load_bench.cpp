@@ -35,8 +35,8 @@ void loadBench(benchmark::State& state, GltfEncoding encoding) {
     benchmark::DoNotOptimize(soup->positions.data());
   }
   state.counters["triangles"] = static_cast<double>(triangles);
-  state.counters["file_bytes"] = static_cast<double>(file.model.size() +
-                                                     (file.resources.empty() ? 0 : file.resources.begin()->second.size()));
+  state.counters["file_bytes"] = static_cast<double>(
+      file.model.size() + (file.resources.empty() ? 0 : file.resources.begin()->second.size()));
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * triangles));
 }
 

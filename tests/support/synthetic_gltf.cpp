@@ -84,7 +84,9 @@ std::vector<std::vector<uint32_t>> primitiveLists(const SceneMesh& m, GltfTopolo
   return out;
 }
 
-int modeOf(GltfTopology t) { return t == GltfTopology::kTriangles ? 4 : t == GltfTopology::kStrips ? 5 : 6; }
+int modeOf(GltfTopology t) {
+  return t == GltfTopology::kTriangles ? 4 : t == GltfTopology::kStrips ? 5 : 6;
+}
 
 // Uniform dequantisation transform T(center) * S(half) of a mesh's bounding box.
 Mat4 quantFrame(const SceneMesh& m, Vec3* center, double* half) {
@@ -106,14 +108,17 @@ int writeIndices(Writer& w, const std::vector<uint32_t>& list, GltfIndices type)
       comp = kUByte;
     } else if (type == GltfIndices::kU16) {
       const auto s = static_cast<uint16_t>(v);
-      raw.insert(raw.end(), reinterpret_cast<const uint8_t*>(&s), reinterpret_cast<const uint8_t*>(&s) + 2);
+      raw.insert(raw.end(), reinterpret_cast<const uint8_t*>(&s),
+                 reinterpret_cast<const uint8_t*>(&s) + 2);
       comp = kUShort;
     } else {
-      raw.insert(raw.end(), reinterpret_cast<const uint8_t*>(&v), reinterpret_cast<const uint8_t*>(&v) + 4);
+      raw.insert(raw.end(), reinterpret_cast<const uint8_t*>(&v),
+                 reinterpret_cast<const uint8_t*>(&v) + 4);
     }
   }
   const int view = w.view(raw.data(), raw.size(), 0, 34963);
-  return w.accessor({{"bufferView", view}, {"componentType", comp}, {"count", list.size()}, {"type", "SCALAR"}});
+  return w.accessor(
+      {{"bufferView", view}, {"componentType", comp}, {"count", list.size()}, {"type", "SCALAR"}});
 }
 
 // POSITION accessor for the given vertex positions (already quantised if requested).
@@ -127,11 +132,18 @@ int writePositions(Writer& w, const std::vector<Vec3>& pts, const GltfWriteOptio
       q.insert(q.end(), {int16_t(std::lround(p.x * 32767)), int16_t(std::lround(p.y * 32767)),
                          int16_t(std::lround(p.z * 32767)), 0});
     const int view = w.view(q.data(), q.size() * 2, 8, 34962);
-    return w.accessor({{"bufferView", view}, {"componentType", kShort}, {"normalized", true}, {"count", n},
-                       {"type", "VEC3"}, {"min", json::array({-32767, -32767, -32767})},
+    return w.accessor({{"bufferView", view},
+                       {"componentType", kShort},
+                       {"normalized", true},
+                       {"count", n},
+                       {"type", "VEC3"},
+                       {"min", json::array({-32767, -32767, -32767})},
                        {"max", json::array({32767, 32767, 32767})}});
   }
-  json acc = {{"componentType", kFloat}, {"count", n}, {"type", "VEC3"}, {"min", minMax(f, false)},
+  json acc = {{"componentType", kFloat},
+              {"count", n},
+              {"type", "VEC3"},
+              {"min", minMax(f, false)},
               {"max", minMax(f, true)}};
   if (o.encoding == GltfEncoding::kSparse || o.encoding == GltfEncoding::kSparseNoView) {
     std::vector<float> base = f;
@@ -146,7 +158,8 @@ int writePositions(Writer& w, const std::vector<Vec3>& pts, const GltfWriteOptio
       vals.insert(vals.end(), {f[i * 3], f[i * 3 + 1], f[i * 3 + 2]});
       for (int c = 0; c < 3; ++c) base[i * 3 + c] = 1000.0f;  // wrong unless substituted
     }
-    if (o.encoding == GltfEncoding::kSparse) acc["bufferView"] = w.view(base.data(), base.size() * 4, 0, 34962);
+    if (o.encoding == GltfEncoding::kSparse)
+      acc["bufferView"] = w.view(base.data(), base.size() * 4, 0, 34962);
     const int iv = w.view(idx.data(), idx.size() * 4);
     const int vv = w.view(vals.data(), vals.size() * 4);
     acc["sparse"] = {{"count", idx.size()},
@@ -156,24 +169,30 @@ int writePositions(Writer& w, const std::vector<Vec3>& pts, const GltfWriteOptio
   }
   if (o.interleaved) {
     std::vector<float> inter;
-    for (size_t i = 0; i < n; ++i) inter.insert(inter.end(), {f[i * 3], f[i * 3 + 1], f[i * 3 + 2], 0.f, 1.f, 0.f});
+    for (size_t i = 0; i < n; ++i)
+      inter.insert(inter.end(), {f[i * 3], f[i * 3 + 1], f[i * 3 + 2], 0.f, 1.f, 0.f});
     const int view = w.view(inter.data(), inter.size() * 4, 24, 34962);
     acc["bufferView"] = view;
     const int pos = w.accessor(acc);
-    w.accessor({{"bufferView", view}, {"byteOffset", 12}, {"componentType", kFloat}, {"count", n}, {"type", "VEC3"}});
+    w.accessor({{"bufferView", view},
+                {"byteOffset", 12},
+                {"componentType", kFloat},
+                {"count", n},
+                {"type", "VEC3"}});
     return pos;  // the NORMAL accessor is pos + 1
   }
   acc["bufferView"] = w.view(f.data(), f.size() * 4, 0, 34962);
   return w.accessor(acc);
 }
 
-json plainMesh(Writer& w, const SceneMesh& m, const std::vector<Vec3>& pts, const GltfWriteOptions& o) {
+json plainMesh(Writer& w, const SceneMesh& m, const std::vector<Vec3>& pts,
+               const GltfWriteOptions& o) {
   json prims = json::array();
   const auto lists = primitiveLists(m, o.topology);
   auto attributes = [&](int pos) {
     json a = {{"POSITION", pos}};
-    if (o.interleaved && o.encoding != GltfEncoding::kQuantized && o.encoding != GltfEncoding::kSparse &&
-        o.encoding != GltfEncoding::kSparseNoView)
+    if (o.interleaved && o.encoding != GltfEncoding::kQuantized &&
+        o.encoding != GltfEncoding::kSparse && o.encoding != GltfEncoding::kSparseNoView)
       a["NORMAL"] = pos + 1;
     return a;
   };
@@ -181,12 +200,14 @@ json plainMesh(Writer& w, const SceneMesh& m, const std::vector<Vec3>& pts, cons
     for (const auto& list : lists) {
       std::vector<Vec3> expanded;
       for (uint32_t v : list) expanded.push_back(pts[v]);
-      prims.push_back({{"attributes", attributes(writePositions(w, expanded, o))}, {"mode", modeOf(o.topology)}});
+      prims.push_back({{"attributes", attributes(writePositions(w, expanded, o))},
+                       {"mode", modeOf(o.topology)}});
     }
   } else {
     const int pos = writePositions(w, pts, o);
     for (const auto& list : lists)
-      prims.push_back({{"attributes", attributes(pos)}, {"indices", writeIndices(w, list, o.indices)},
+      prims.push_back({{"attributes", attributes(pos)},
+                       {"indices", writeIndices(w, list, o.indices)},
                        {"mode", modeOf(o.topology)}});
   }
   return {{"name", m.name}, {"primitives", prims}};
@@ -213,12 +234,19 @@ json dracoMesh(Writer& w, const SceneMesh& m) {
   const int view = w.view(buf.data(), buf.size());
   std::vector<float> f;
   for (const auto& p : m.positions) f.insert(f.end(), {float(p.x), float(p.y), float(p.z)});
-  const int pos = w.accessor({{"componentType", kFloat}, {"count", n}, {"type", "VEC3"},
-                              {"min", minMax(f, false)}, {"max", minMax(f, true)}});
-  const int idx = w.accessor({{"componentType", kUInt}, {"count", m.triangles.size() * 3}, {"type", "SCALAR"}});
-  json ext = {{"bufferView", view}, {"attributes", {{"POSITION", mesh.attribute(att)->unique_id()}}}};
+  const int pos = w.accessor({{"componentType", kFloat},
+                              {"count", n},
+                              {"type", "VEC3"},
+                              {"min", minMax(f, false)},
+                              {"max", minMax(f, true)}});
+  const int idx =
+      w.accessor({{"componentType", kUInt}, {"count", m.triangles.size() * 3}, {"type", "SCALAR"}});
+  json ext = {{"bufferView", view},
+              {"attributes", {{"POSITION", mesh.attribute(att)->unique_id()}}}};
   return {{"name", m.name},
-          {"primitives", json::array({{{"attributes", {{"POSITION", pos}}}, {"indices", idx}, {"mode", 4},
+          {"primitives", json::array({{{"attributes", {{"POSITION", pos}}},
+                                       {"indices", idx},
+                                       {"mode", 4},
                                        {"extensions", {{"KHR_draco_mesh_compression", ext}}}}})}};
 }
 
@@ -232,14 +260,22 @@ json meshoptMesh(Writer& w, const SceneMesh& m, uint64_t* fallback_size) {
   vb.resize(meshopt_encodeVertexBuffer(vb.data(), vb.size(), f.data(), n, 12));
   std::vector<uint8_t> ib(meshopt_encodeIndexBufferBound(idx.size(), n));
   ib.resize(meshopt_encodeIndexBuffer(ib.data(), ib.size(), idx.data(), idx.size()));
-  auto add = [&](const std::vector<uint8_t>& data, uint64_t count, int stride, const char* mode, int target) {
+  auto add = [&](const std::vector<uint8_t>& data, uint64_t count, int stride, const char* mode,
+                 int target) {
     const size_t at = w.bin.append(data.data(), data.size());
     *fallback_size = (*fallback_size + 3) / 4 * 4;
-    json v = {{"buffer", 1}, {"byteOffset", *fallback_size}, {"byteLength", count * stride}, {"target", target},
+    json v = {{"buffer", 1},
+              {"byteOffset", *fallback_size},
+              {"byteLength", count * stride},
+              {"target", target},
               {"extensions",
                {{"EXT_meshopt_compression",
-                 {{"buffer", 0}, {"byteOffset", at}, {"byteLength", data.size()}, {"byteStride", stride},
-                  {"count", count}, {"mode", mode}}}}}};
+                 {{"buffer", 0},
+                  {"byteOffset", at},
+                  {"byteLength", data.size()},
+                  {"byteStride", stride},
+                  {"count", count},
+                  {"mode", mode}}}}}};
     if (target == 34962) v["byteStride"] = stride;
     *fallback_size += count * stride;
     w.doc["bufferViews"].push_back(v);
@@ -247,11 +283,17 @@ json meshoptMesh(Writer& w, const SceneMesh& m, uint64_t* fallback_size) {
   };
   const int pv = add(vb, n, 12, "ATTRIBUTES", 34962);
   const int iv = add(ib, idx.size(), 4, "TRIANGLES", 34963);
-  const int pos = w.accessor({{"bufferView", pv}, {"componentType", kFloat}, {"count", n}, {"type", "VEC3"},
-                              {"min", minMax(f, false)}, {"max", minMax(f, true)}});
-  const int ia = w.accessor({{"bufferView", iv}, {"componentType", kUInt}, {"count", idx.size()}, {"type", "SCALAR"}});
+  const int pos = w.accessor({{"bufferView", pv},
+                              {"componentType", kFloat},
+                              {"count", n},
+                              {"type", "VEC3"},
+                              {"min", minMax(f, false)},
+                              {"max", minMax(f, true)}});
+  const int ia = w.accessor(
+      {{"bufferView", iv}, {"componentType", kUInt}, {"count", idx.size()}, {"type", "SCALAR"}});
   return {{"name", m.name},
-          {"primitives", json::array({{{"attributes", {{"POSITION", pos}}}, {"indices", ia}, {"mode", 4}}})}};
+          {"primitives",
+           json::array({{{"attributes", {{"POSITION", pos}}}, {"indices", ia}, {"mode", 4}}})}};
 }
 
 void writeTransform(json& node, const Mat4& m, bool matrices) {
@@ -348,7 +390,8 @@ std::vector<uint8_t> packGlb(const std::string& json_text, const std::vector<uin
 engine::ModelInput GltfFile::input() const {
   engine::ModelInput in;
   in.model = engine::ByteView(model.data(), model.size());
-  for (const auto& [uri, bytes] : resources) in.resources[uri] = engine::ByteView(bytes.data(), bytes.size());
+  for (const auto& [uri, bytes] : resources)
+    in.resources[uri] = engine::ByteView(bytes.data(), bytes.size());
   return in;
 }
 
@@ -400,11 +443,16 @@ GltfFile writeGltf(const SceneDesc& scene, const GltfWriteOptions& o) {
       }
       const size_t count = t.size() / 3;
       auto acc = [&](const std::vector<float>& v, const char* type) {
-        return w.accessor({{"bufferView", w.view(v.data(), v.size() * 4)}, {"componentType", kFloat},
-                           {"count", count}, {"type", type}});
+        return w.accessor({{"bufferView", w.view(v.data(), v.size() * 4)},
+                           {"componentType", kFloat},
+                           {"count", count},
+                           {"type", type}});
       };
-      json attrs = {{"TRANSLATION", acc(t, "VEC3")}, {"ROTATION", acc(r, "VEC4")}, {"SCALE", acc(s, "VEC3")}};
-      nodes.push_back({{"name", n.name}, {"mesh", n.mesh}, {"extensions", {{"EXT_mesh_gpu_instancing", {{"attributes", attrs}}}}}});
+      json attrs = {
+          {"TRANSLATION", acc(t, "VEC3")}, {"ROTATION", acc(r, "VEC4")}, {"SCALE", acc(s, "VEC3")}};
+      nodes.push_back({{"name", n.name},
+                       {"mesh", n.mesh},
+                       {"extensions", {{"EXT_mesh_gpu_instancing", {{"attributes", attrs}}}}}});
       continue;
     }
     json node = {{"name", n.name}, {"mesh", n.mesh}};
@@ -441,7 +489,8 @@ GltfFile writeGltf(const SceneDesc& scene, const GltfWriteOptions& o) {
   }
   buffers.push_back(main);
   if (o.encoding == GltfEncoding::kMeshopt)
-    buffers.push_back({{"byteLength", fallback_size}, {"extensions", {{"EXT_meshopt_compression", {{"fallback", true}}}}}});
+    buffers.push_back({{"byteLength", fallback_size},
+                       {"extensions", {{"EXT_meshopt_compression", {{"fallback", true}}}}}});
   w.doc["buffers"] = buffers;
   const std::string text = w.doc.dump();
   if (glb) {

@@ -30,12 +30,13 @@ enum class GltfTopology { kTriangles, kStrips, kFans };
 
 struct GltfWriteOptions {
   GltfEncoding encoding = GltfEncoding::kGlb;
-  GltfIndices indices = GltfIndices::kU32;     // kU8 needs meshes with <= 255 vertices
-  GltfTopology topology = GltfTopology::kTriangles;  // strips/fans: one primitive per edge-
-                                               // sharing triangle pair (same triangles, rotated)
-  bool interleaved = false;     // POSITION and a dummy NORMAL interleaved, byteStride 24
-  bool matrices = false;        // node `matrix` instead of translation/rotation/scale
-  bool gpu_instancing = false;  // nodes sharing a mesh become one EXT_mesh_gpu_instancing node
+  GltfIndices indices = GltfIndices::kU32;  // kU8 needs meshes with <= 255 vertices
+  GltfTopology topology =
+      GltfTopology::kTriangles;  // strips/fans: one primitive per edge-
+                                 // sharing triangle pair (same triangles, rotated)
+  bool interleaved = false;      // POSITION and a dummy NORMAL interleaved, byteStride 24
+  bool matrices = false;         // node `matrix` instead of translation/rotation/scale
+  bool gpu_instancing = false;   // nodes sharing a mesh become one EXT_mesh_gpu_instancing node
 };
 
 struct GltfFile {

@@ -45,27 +45,38 @@ HandMade triangle(const std::vector<float>& positions = {0, 0, 0, 1, 0, 0, 0, 1,
   const size_t at = h.bin.size();
   h.bin.resize(at + 8);
   std::memcpy(h.bin.data() + at, idx, 8);
-  h.doc = {{"asset", {{"version", "2.0"}}},
-           {"buffers", {{{"uri", "tri.bin"}, {"byteLength", h.bin.size()}}}},
-           {"bufferViews", {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", at}},
-                            {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}}}},
-           {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", positions.size() / 3}, {"type", "VEC3"}},
-                          {{"bufferView", 1}, {"componentType", 5123}, {"count", 3}, {"type", "SCALAR"}}}},
-           {"meshes", {{{"name", "tri"}, {"primitives", {{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}}}}}},
-           {"nodes", {{{"name", "n"}, {"mesh", 0}}}},
-           {"scenes", {{{"nodes", {0}}}}},
-           {"scene", 0}};
+  h.doc = {
+      {"asset", {{"version", "2.0"}}},
+      {"buffers", {{{"uri", "tri.bin"}, {"byteLength", h.bin.size()}}}},
+      {"bufferViews",
+       {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", at}},
+        {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}}}},
+      {"accessors",
+       {{{"bufferView", 0},
+         {"componentType", 5126},
+         {"count", positions.size() / 3},
+         {"type", "VEC3"}},
+        {{"bufferView", 1}, {"componentType", 5123}, {"count", 3}, {"type", "SCALAR"}}}},
+      {"meshes",
+       {{{"name", "tri"}, {"primitives", {{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}}}}}},
+      {"nodes", {{{"name", "n"}, {"mesh", 0}}}},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"scene", 0}};
   h.files["tri.bin"] = h.bin;
   return h;
 }
 
-Result<MeshSoup> load(HandMade& h, const Limits& limits = {}) { return loadGltf(h.input(), {}, limits); }
+Result<MeshSoup> load(HandMade& h, const Limits& limits = {}) {
+  return loadGltf(h.input(), {}, limits);
+}
 
 void expectError(const Result<MeshSoup>& r, ErrorCode code, const std::string& in_message = {}) {
   ASSERT_FALSE(r.ok()) << "loaded, expected " << errorCodeName(code);
-  EXPECT_EQ(errorCodeName(r.error().code), std::string(errorCodeName(code))) << r.error().public_message;
+  EXPECT_EQ(errorCodeName(r.error().code), std::string(errorCodeName(code)))
+      << r.error().public_message;
   if (!in_message.empty()) {
-    EXPECT_NE(r.error().public_message.find(in_message), std::string::npos) << r.error().public_message;
+    EXPECT_NE(r.error().public_message.find(in_message), std::string::npos)
+        << r.error().public_message;
   }
 }
 
@@ -103,10 +114,22 @@ TEST(GltfSecurity, ForbiddenUrisAreRefusedWithoutFileAccess) {
   const auto secret = dir / "secret.bin";
   test::writeFileBytes(secret, triangle().bin);
   const std::string abs = secret.string();
-  const std::vector<std::string> uris = {
-      "../../etc/passwd", "../secret.bin", "a/../../secret.bin", "%2e%2e/secret.bin", "..\\secret.bin",
-      abs, "file://" + abs, "file:secret.bin", "http://example.com/tri.bin", "https://example.com/tri.bin",
-      "C:/secret.bin", "c:secret.bin", "\\\\server\\share\\x.bin", "//server/x.bin", "%2Fetc%2Fpasswd", ":"};
+  const std::vector<std::string> uris = {"../../etc/passwd",
+                                         "../secret.bin",
+                                         "a/../../secret.bin",
+                                         "%2e%2e/secret.bin",
+                                         "..\\secret.bin",
+                                         abs,
+                                         "file://" + abs,
+                                         "file:secret.bin",
+                                         "http://example.com/tri.bin",
+                                         "https://example.com/tri.bin",
+                                         "C:/secret.bin",
+                                         "c:secret.bin",
+                                         "\\\\server\\share\\x.bin",
+                                         "//server/x.bin",
+                                         "%2Fetc%2Fpasswd",
+                                         ":"};
   for (const auto& uri : uris) {
     SCOPED_TRACE(uri);
     FileWatch watch(secret);
@@ -133,7 +156,8 @@ TEST(GltfSecurity, ImageUrisAreNeverOpened) {
   FileWatch watch(secret);
   ASSERT_TRUE(watch.ok());
   HandMade h = triangle();
-  h.doc["images"] = {{{"uri", secret.string()}}, {{"uri", "../../etc/passwd"}}, {{"uri", "missing.png"}}};
+  h.doc["images"] = {
+      {{"uri", secret.string()}}, {{"uri", "../../etc/passwd"}}, {{"uri", "missing.png"}}};
   h.doc["textures"] = {{{"source", 0}}};
   auto r = load(h);
   ASSERT_TRUE(r.ok()) << r.error().public_message;
@@ -161,8 +185,9 @@ TEST(GltfSecurity, ShortResourceIsMalformed) {
 
 TEST(GltfSecurity, DataUriDeclaringHugeLength) {
   HandMade h = triangle();
-  h.doc["buffers"][0] = {{"uri", "data:application/octet-stream;base64," + test::base64Encode(h.bin)},
-                         {"byteLength", 1ull << 50}};
+  h.doc["buffers"][0] = {
+      {"uri", "data:application/octet-stream;base64," + test::base64Encode(h.bin)},
+      {"byteLength", 1ull << 50}};
   expectError(load(h), ErrorCode::kMalformedModel, "buffer 0");
   h.doc["buffers"][0]["byteLength"] = h.bin.size();
   EXPECT_TRUE(load(h).ok());
@@ -314,8 +339,9 @@ TEST(GltfSecurity, LimitsGiveTheirCodes) {
   l.max_input_bytes = sep.model.size() + 10;
   expectError(loadGltf(sep.input(), {}, l), ErrorCode::kInputTooLarge);
   // GPU instances count as node instances.
-  const test::GltfFile inst = test::writeGltf(
-      test::wheels(4), {test::GltfEncoding::kGlb, test::GltfIndices::kU32, test::GltfTopology::kTriangles, false, false, true});
+  const test::GltfFile inst =
+      test::writeGltf(test::wheels(4), {test::GltfEncoding::kGlb, test::GltfIndices::kU32,
+                                        test::GltfTopology::kTriangles, false, false, true});
   l = {};
   l.max_nodes = 4;  // axle + 4 wheel instances = 5
   expectError(loadGltf(inst.input(), {}, l), ErrorCode::kTooManyNodes);
@@ -330,7 +356,8 @@ TEST(GltfSecurity, ZeroAccessorWithHugeCountIsBounded) {
 
 TEST(GltfSecurity, RequiredExtensions) {
   HandMade h = triangle();
-  h.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "KHR_texture_basisu", "KHR_lights_punctual"};
+  h.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "KHR_texture_basisu",
+                                 "KHR_lights_punctual"};
   auto r = load(h);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->report.warnings.size(), 3u);
@@ -429,7 +456,8 @@ TEST(GltfSecurity, MeshoptFallbackUriNeedNotBeSupplied) {
   EXPECT_EQ(*uris, std::vector<std::string>{"scene.bin"});
 }
 
-// KHR_mesh_quantization: positions as (u)int8/(u)int16, normalized or not, padded to 4-byte strides.
+// KHR_mesh_quantization: positions as (u)int8/(u)int16, normalized or not, padded to 4-byte
+// strides.
 TEST(GltfFeatures, QuantizedIntegerPositions) {
   struct Case {
     int component;
@@ -438,7 +466,8 @@ TEST(GltfFeatures, QuantizedIntegerPositions) {
     float x1;                    // expected x of vertex 1
   };
   const int16_t s[12] = {0, 0, 0, 0, 16384, 0, 0, 0, 0, 32767, 0, 0};
-  std::vector<uint8_t> shorts(reinterpret_cast<const uint8_t*>(s), reinterpret_cast<const uint8_t*>(s) + 24);
+  std::vector<uint8_t> shorts(reinterpret_cast<const uint8_t*>(s),
+                              reinterpret_cast<const uint8_t*>(s) + 24);
   const std::vector<Case> cases = {
       {5121, false, {0, 0, 0, 0, 200, 0, 0, 0, 0, 1, 0, 0}, 200.0f},
       {5121, true, {0, 0, 0, 0, 255, 0, 0, 0, 0, 255, 0, 0}, 1.0f},
@@ -460,8 +489,11 @@ TEST(GltfFeatures, QuantizedIntegerPositions) {
     const int stride = c.component == 5122 ? 8 : 4;
     h.doc["bufferViews"][0] = {{"buffer", 0}, {"byteLength", at}, {"byteStride", stride}};
     h.doc["bufferViews"][1] = {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}};
-    h.doc["accessors"][0] = {{"bufferView", 0}, {"componentType", c.component}, {"normalized", c.normalized},
-                             {"count", 3}, {"type", "VEC3"}};
+    h.doc["accessors"][0] = {{"bufferView", 0},
+                             {"componentType", c.component},
+                             {"normalized", c.normalized},
+                             {"count", 3},
+                             {"type", "VEC3"}};
     h.doc["extensionsRequired"] = {"KHR_mesh_quantization"};
     h.doc["extensionsUsed"] = {"KHR_mesh_quantization"};
     auto r = load(h);
@@ -483,10 +515,15 @@ TEST(GltfFeatures, GpuInstancingWithQuantizedRotation) {
   h.doc["buffers"][0]["byteLength"] = bin.size();
   h.doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", t_at}, {"byteLength", 24}});
   h.doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", t_at + 24}, {"byteLength", 16}});
-  h.doc["accessors"].push_back({{"bufferView", 2}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
   h.doc["accessors"].push_back(
-      {{"bufferView", 3}, {"componentType", 5122}, {"normalized", true}, {"count", 2}, {"type", "VEC4"}});
-  h.doc["nodes"][0]["extensions"] = {{"EXT_mesh_gpu_instancing", {{"attributes", {{"TRANSLATION", 2}, {"ROTATION", 3}}}}}};
+      {{"bufferView", 2}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
+  h.doc["accessors"].push_back({{"bufferView", 3},
+                                {"componentType", 5122},
+                                {"normalized", true},
+                                {"count", 2},
+                                {"type", "VEC4"}});
+  h.doc["nodes"][0]["extensions"] = {
+      {"EXT_mesh_gpu_instancing", {{"attributes", {{"TRANSLATION", 2}, {"ROTATION", 3}}}}}};
   h.doc["extensionsUsed"] = {"EXT_mesh_gpu_instancing"};
   auto r = load(h);
   ASSERT_TRUE(r.ok()) << r.error().public_message;
@@ -524,9 +561,9 @@ TEST(GltfFeatures, TriangleStripAndFanOrder) {
 // Seeded corruption of every synthetic encoding: each variant loads or fails cleanly.
 TEST(GltfSecurity, RandomCorruptionNeverCrashes) {
   std::mt19937 rng(1234);
-  const test::GltfEncoding encodings[] = {test::GltfEncoding::kGlb, test::GltfEncoding::kSeparate,
-                                          test::GltfEncoding::kDraco, test::GltfEncoding::kMeshopt,
-                                          test::GltfEncoding::kSparse, test::GltfEncoding::kQuantized};
+  const test::GltfEncoding encodings[] = {
+      test::GltfEncoding::kGlb,     test::GltfEncoding::kSeparate, test::GltfEncoding::kDraco,
+      test::GltfEncoding::kMeshopt, test::GltfEncoding::kSparse,   test::GltfEncoding::kQuantized};
   int ok = 0, failed = 0;
   for (auto enc : encodings) {
     const test::GltfFile base = test::writeGltf(test::wheels(2), {enc});
@@ -538,7 +575,8 @@ TEST(GltfSecurity, RandomCorruptionNeverCrashes) {
         target.resize(rng() % target.size());  // truncate
       } else {
         const int flips = 1 + static_cast<int>(rng() % 8);
-        for (int k = 0; k < flips && !target.empty(); ++k) target[rng() % target.size()] ^= uint8_t(1u << (rng() % 8));
+        for (int k = 0; k < flips && !target.empty(); ++k)
+          target[rng() % target.size()] ^= uint8_t(1u << (rng() % 8));
       }
       Limits l;
       l.max_decoded_bytes = 64ull << 20;

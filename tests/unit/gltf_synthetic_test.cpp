@@ -24,11 +24,15 @@ struct NamedScene {
 };
 
 std::vector<NamedScene> allScenes() {
-  return {{"unitCube", test::unitCube()}, {"boxOnBox", test::boxOnBox()}, {"table", test::table()},
+  return {{"unitCube", test::unitCube()},
+          {"boxOnBox", test::boxOnBox()},
+          {"table", test::table()},
           {"wheels4", test::wheels(4)}};
 }
 
-double dist(const Vec3f& a, const Vec3f& b) { return length(a.toDouble() - b.toDouble()); }
+double dist(const Vec3f& a, const Vec3f& b) {
+  return length(a.toDouble() - b.toDouble());
+}
 
 // Same triangles in the same order per instance; corners may be cyclically rotated (strips, fans,
 // meshopt index coding) but never mirrored.
@@ -47,7 +51,8 @@ void expectSameSoup(const MeshSoup& got, const MeshSoup& want, double tol) {
     for (int rot = 0; rot < 3 && !match; ++rot) {
       match = true;
       for (int k = 0; k < 3; ++k)
-        match = match && dist(got.positions[t * 3 + (k + rot) % 3], want.positions[t * 3 + k]) <= tol;
+        match =
+            match && dist(got.positions[t * 3 + (k + rot) % 3], want.positions[t * 3 + k]) <= tol;
     }
     if (!match) {
       ++bad;
@@ -69,12 +74,16 @@ struct Variant {
 
 std::vector<Variant> allVariants() {
   std::vector<Variant> v;
-  auto add = [&](const char* name, GltfWriteOptions o, double tol = 1e-5) { v.push_back({name, o, tol}); };
+  auto add = [&](const char* name, GltfWriteOptions o, double tol = 1e-5) {
+    v.push_back({name, o, tol});
+  };
   add("separate", {GltfEncoding::kSeparate});
   add("embedded", {GltfEncoding::kEmbedded});
   add("glb", {GltfEncoding::kGlb});
   add("quantized", {GltfEncoding::kQuantized}, 1e-4);
-  add("quantizedInstanced", {GltfEncoding::kQuantized, GltfIndices::kU16, GltfTopology::kTriangles, false, false, true}, 1e-4);
+  add("quantizedInstanced",
+      {GltfEncoding::kQuantized, GltfIndices::kU16, GltfTopology::kTriangles, false, false, true},
+      1e-4);
   add("draco", {GltfEncoding::kDraco}, 1e-4);
   add("meshopt", {GltfEncoding::kMeshopt});
   add("sparse", {GltfEncoding::kSparse});
@@ -86,9 +95,11 @@ std::vector<Variant> allVariants() {
   add("stripsNonIndexed", {GltfEncoding::kSeparate, GltfIndices::kNone, GltfTopology::kStrips});
   add("fans", {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kFans});
   add("interleaved", {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, true});
-  add("interleavedNonIndexed", {GltfEncoding::kEmbedded, GltfIndices::kNone, GltfTopology::kTriangles, true});
+  add("interleavedNonIndexed",
+      {GltfEncoding::kEmbedded, GltfIndices::kNone, GltfTopology::kTriangles, true});
   add("matrices", {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, true});
-  add("gpuInstancing", {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, false, true});
+  add("gpuInstancing",
+      {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, false, true});
   return v;
 }
 
@@ -99,7 +110,8 @@ TEST(GltfSynthetic, EveryEncodingMatchesToSoup) {
       SCOPED_TRACE(std::string(s.name) + " / " + v.name);
       const test::GltfFile file = test::writeGltf(s.scene, v.options);
       auto soup = loadGltf(file.input(), {}, {});
-      ASSERT_TRUE(soup.ok()) << soup.error().public_message << " | " << soup.error().internal_message;
+      ASSERT_TRUE(soup.ok()) << soup.error().public_message << " | "
+                             << soup.error().internal_message;
       expectSameSoup(*soup, want, v.tol);
       EXPECT_EQ(soup->report.scenes_in_file, 1u);
       EXPECT_EQ(soup->report.scene, 0);
@@ -116,8 +128,9 @@ TEST(GltfSynthetic, EveryEncodingMatchesToSoup) {
 }
 
 TEST(GltfSynthetic, GpuInstancesAreNumbered) {
-  const test::GltfFile file =
-      test::writeGltf(test::table(), {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, false, true});
+  const test::GltfFile file = test::writeGltf(
+      test::table(),
+      {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, false, true});
   auto soup = loadGltf(file.input(), {}, {});
   ASSERT_TRUE(soup.ok()) << soup.error().public_message;
   ASSERT_EQ(soup->instances.size(), 5u);
@@ -136,7 +149,8 @@ TEST(GltfSynthetic, ReportsExtensions) {
   const test::GltfFile file = test::writeGltf(test::unitCube(), {GltfEncoding::kDraco});
   auto soup = loadGltf(file.input(), {}, {});
   ASSERT_TRUE(soup.ok()) << soup.error().public_message;
-  EXPECT_EQ(soup->report.extensions_required, std::vector<std::string>{"KHR_draco_mesh_compression"});
+  EXPECT_EQ(soup->report.extensions_required,
+            std::vector<std::string>{"KHR_draco_mesh_compression"});
   EXPECT_EQ(soup->report.extensions_used, std::vector<std::string>{"KHR_draco_mesh_compression"});
   EXPECT_TRUE(soup->report.warnings.empty());
 }
@@ -148,8 +162,8 @@ TEST(GltfSynthetic, NegativeScaleFlipsWinding) {
   s.nodes.push_back({"plain", 0, Mat4::identity()});
   const MeshSoup want = test::toSoup(s);
   for (bool matrices : {false, true}) {
-    const test::GltfFile file =
-        test::writeGltf(s, {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, matrices});
+    const test::GltfFile file = test::writeGltf(
+        s, {GltfEncoding::kGlb, GltfIndices::kU32, GltfTopology::kTriangles, false, matrices});
     auto soup = loadGltf(file.input(), {}, {});
     ASSERT_TRUE(soup.ok()) << soup.error().public_message;
     expectSameSoup(*soup, want, 1e-6);

@@ -24,10 +24,10 @@ namespace bwthumb::engine {
 using ByteView = std::span<const uint8_t>;
 
 struct ModelInput {
-  ByteView model;                              // .glb or .gltf (JSON) bytes; format is sniffed
-  std::map<std::string, ByteView> resources;   // external resources keyed by the URI exactly as
-                                               // written in the model (and also its percent-decoded
-                                               // form is accepted by the loader)
+  ByteView model;                             // .glb or .gltf (JSON) bytes; format is sniffed
+  std::map<std::string, ByteView> resources;  // external resources keyed by the URI exactly as
+                                              // written in the model (and also its percent-decoded
+                                              // form is accepted by the loader)
 };
 
 struct LoadOptions {
@@ -47,16 +47,16 @@ struct MeshInstance {
   int32_t gpu_instance = -1;  // index within EXT_mesh_gpu_instancing, -1 when not instanced
   std::string node_name;
   std::string mesh_name;
-  Mat4 world;                 // node world matrix (times instance TRS)
+  Mat4 world;  // node world matrix (times instance TRS)
 };
 
 struct LoadReport {
-  uint64_t triangles_in_meshes = 0;   // triangles counted once per glTF mesh (before instancing)
-  uint64_t triangles_in_scene = 0;    // triangles emitted into the soup (after instancing)
+  uint64_t triangles_in_meshes = 0;  // triangles counted once per glTF mesh (before instancing)
+  uint64_t triangles_in_scene = 0;   // triangles emitted into the soup (after instancing)
   uint64_t nodes_in_file = 0;
-  uint64_t node_instances = 0;        // node visits from the chosen scene; a node with
-                                      // EXT_mesh_gpu_instancing counts as its instance count
-  int scene = 0;                      // the scene that was loaded
+  uint64_t node_instances = 0;  // node visits from the chosen scene; a node with
+                                // EXT_mesh_gpu_instancing counts as its instance count
+  int scene = 0;                // the scene that was loaded
   uint64_t scenes_in_file = 0;
   std::vector<std::string> extensions_used;
   std::vector<std::string> extensions_required;
@@ -74,14 +74,15 @@ struct MeshSoup {
 };
 
 // Parses and flattens the model. Thread-safe (no shared state). Fails with kMalformedModel,
-// kUnsupportedModel, kMissingResource, kForbiddenUri, kInvalidGeometry, kEmptyScene, or a limit code
-// (kInputTooLarge, kTooManyTriangles, kTooManyNodes, kDecodedTooLarge), and with kInvalidParameter
-// when options.scene does not exist. Limits are checked before the allocations they bound.
-// Triangles keep the file's winding; under a mirroring world matrix (det < 0) two corners are
-// swapped so that front faces stay front faces. Instances appear in depth-first scene order, soup
-// triangles grouped by instance, then primitive, then file order. Tolerated spec violations and
-// all other choices: docs/decisions.md D-load-1..9.
-Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options, const Limits& limits);
+// kUnsupportedModel, kMissingResource, kForbiddenUri, kInvalidGeometry, kEmptyScene, or a limit
+// code (kInputTooLarge, kTooManyTriangles, kTooManyNodes, kDecodedTooLarge), and with
+// kInvalidParameter when options.scene does not exist. Limits are checked before the allocations
+// they bound. Triangles keep the file's winding; under a mirroring world matrix (det < 0) two
+// corners are swapped so that front faces stay front faces. Instances appear in depth-first scene
+// order, soup triangles grouped by instance, then primitive, then file order. Tolerated spec
+// violations and all other choices: docs/decisions.md D-load-1..9.
+Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options,
+                          const Limits& limits);
 
 // URIs of the buffers a .gltf JSON names (not images), in file order, without data: URIs, so that a
 // front end (CLI) can read exactly those files. Fails with kMalformedModel when not parseable JSON.
