@@ -515,6 +515,11 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
     auto bytes = viewBytes(static_cast<int>(view), name);
     if (!bytes) return std::move(bytes).error();
     const uint64_t remaining = limits_.max_decoded_bytes - decoded_;
+    // The accessors declare what the Draco data decodes to: refuse before decoding when even that
+    // does not fit (decodeDraco checks the real sizes again afterwards).
+    const uint64_t points = m_.accessors[static_cast<size_t>(p.attributes.at("POSITION"))].count;
+    if (points > remaining / 12 || declared > (remaining - points * 12) / 12)
+      return makeError(ErrorCode::kDecodedTooLarge, name + ": decoded Draco mesh is too large");
     auto dm = gltf::decodeDraco(*bytes, static_cast<int>(pos_id), remaining, name);
     if (!dm) return std::move(dm).error();
     if (dm->indices.size() / 3 > declared)

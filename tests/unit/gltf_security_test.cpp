@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -556,6 +557,77 @@ TEST(GltfFeatures, TriangleStripAndFanOrder) {
       EXPECT_GT(cross(b - a, c - a).z, 0) << "mode " << mode << " triangle " << t;
     }
   }
+}
+
+TEST(GltfSecurity, WarningsAreCappedAndDeduplicated) {
+  HandMade h = triangle();
+  json prims = json::array();
+  for (int i = 0; i < 200; ++i)
+    prims.push_back({{"attributes", {{"POSITION", 0}}}, {"mode", i % 2 ? 0 : 1}});
+  prims.push_back({{"attributes", {{"POSITION", 0}}}, {"indices", 1}});
+  h.doc["meshes"][0]["primitives"] = prims;
+  auto r = load(h);
+  ASSERT_TRUE(r.ok()) << r.error().public_message;
+  EXPECT_EQ(r->triangleCount(), 1u);
+  EXPECT_LE(r->report.warnings.size(), 32u);
+  EXPECT_GE(r->report.warnings.size(), 2u);
+  for (const auto& w : r->report.warnings) EXPECT_EQ(w.find('\n'), std::string::npos);
+}
+
+TEST(GltfSecurity, ExternalBufferUrisOfGlb) {
+  HandMade h = triangle();
+  h.doc["buffers"].push_back({{"uri", "extra%20file.bin"}, {"byteLength", 4}});
+  h.doc["buffers"].push_back(
+      {{"uri", "data:application/octet-stream;base64,AAAA"}, {"byteLength", 3}});
+  const std::string text = h.doc.dump();
+  const std::vector<uint8_t> glb = test::packGlb(text, {});
+  auto uris = externalBufferUris(ByteView(glb.data(), glb.size()));
+  ASSERT_TRUE(uris.ok()) << uris.error().public_message;
+  EXPECT_EQ(*uris, (std::vector<std::string>{"tri.bin", "extra%20file.bin"}));
+  const std::vector<uint8_t> junk = {'n', 'o', 't', ' ', 'j', 's', 'o', 'n'};
+  auto bad = externalBufferUris(ByteView(junk.data(), junk.size()));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, ErrorCode::kMalformedModel);
+}
+
+TEST(GltfSecurity, MeshoptRangesAreChecked) {
+  test::GltfFile f = test::writeGltf(test::unitCube(), {test::GltfEncoding::kMeshopt});
+  const json original = json::parse(f.model.begin(), f.model.end());
+  auto run = [&](const std::function<void(json&)>& edit) {
+    json doc = original;
+    edit(doc);
+    const std::string s = doc.dump();
+    f.model.assign(s.begin(), s.end());
+    return loadGltf(f.input(), {}, {});
+  };
+  auto& ext0 = original["bufferViews"][0]["extensions"]["EXT_meshopt_compression"];
+  ASSERT_TRUE(ext0.is_object());
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["byteOffset"] = 1u
+                                                                                             << 30;
+              }),
+              ErrorCode::kMalformedModel, "bufferView 0");
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["count"] = 100000;
+              }),
+              ErrorCode::kMalformedModel);  // cannot come from so few compressed bytes
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["count"] = 1u << 30;
+              }),
+              ErrorCode::kDecodedTooLarge);
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["byteStride"] = 6;
+              }),
+              ErrorCode::kMalformedModel);
+  expectError(run([](json& d) {
+                d["bufferViews"][1]["extensions"]["EXT_meshopt_compression"]["mode"] = "BOGUS";
+              }),
+              ErrorCode::kMalformedModel);
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["buffer"] = 1;
+              }),
+              ErrorCode::kMalformedModel);  // the fallback buffer has no data
+  EXPECT_TRUE(run([](json&) {}).ok());
 }
 
 // Seeded corruption of every synthetic encoding: each variant loads or fails cleanly.

@@ -121,7 +121,8 @@ TEST(GltfSynthetic, EveryEncodingMatchesToSoup) {
           EXPECT_EQ(soup->instances[i].node, want.instances[i].node);
           EXPECT_EQ(soup->instances[i].node_name, want.instances[i].node_name);
           EXPECT_EQ(soup->instances[i].gpu_instance, -1);
-          if (v.options.encoding != GltfEncoding::kQuantized) {  // else world includes dequantisation
+          if (v.options.encoding !=
+              GltfEncoding::kQuantized) {  // else world includes dequantisation
             for (int k = 0; k < 16; ++k)
               EXPECT_NEAR(soup->instances[i].world.m[k], want.instances[i].world.m[k], 1e-9);
           }
