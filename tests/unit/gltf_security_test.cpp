@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -45,27 +46,38 @@ HandMade triangle(const std::vector<float>& positions = {0, 0, 0, 1, 0, 0, 0, 1,
   const size_t at = h.bin.size();
   h.bin.resize(at + 8);
   std::memcpy(h.bin.data() + at, idx, 8);
-  h.doc = {{"asset", {{"version", "2.0"}}},
-           {"buffers", {{{"uri", "tri.bin"}, {"byteLength", h.bin.size()}}}},
-           {"bufferViews", {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", at}},
-                            {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}}}},
-           {"accessors", {{{"bufferView", 0}, {"componentType", 5126}, {"count", positions.size() / 3}, {"type", "VEC3"}},
-                          {{"bufferView", 1}, {"componentType", 5123}, {"count", 3}, {"type", "SCALAR"}}}},
-           {"meshes", {{{"name", "tri"}, {"primitives", {{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}}}}}},
-           {"nodes", {{{"name", "n"}, {"mesh", 0}}}},
-           {"scenes", {{{"nodes", {0}}}}},
-           {"scene", 0}};
+  h.doc = {
+      {"asset", {{"version", "2.0"}}},
+      {"buffers", {{{"uri", "tri.bin"}, {"byteLength", h.bin.size()}}}},
+      {"bufferViews",
+       {{{"buffer", 0}, {"byteOffset", 0}, {"byteLength", at}},
+        {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}}}},
+      {"accessors",
+       {{{"bufferView", 0},
+         {"componentType", 5126},
+         {"count", positions.size() / 3},
+         {"type", "VEC3"}},
+        {{"bufferView", 1}, {"componentType", 5123}, {"count", 3}, {"type", "SCALAR"}}}},
+      {"meshes",
+       {{{"name", "tri"}, {"primitives", {{{"attributes", {{"POSITION", 0}}}, {"indices", 1}}}}}}},
+      {"nodes", {{{"name", "n"}, {"mesh", 0}}}},
+      {"scenes", {{{"nodes", {0}}}}},
+      {"scene", 0}};
   h.files["tri.bin"] = h.bin;
   return h;
 }
 
-Result<MeshSoup> load(HandMade& h, const Limits& limits = {}) { return loadGltf(h.input(), {}, limits); }
+Result<MeshSoup> load(HandMade& h, const Limits& limits = {}) {
+  return loadGltf(h.input(), {}, limits);
+}
 
 void expectError(const Result<MeshSoup>& r, ErrorCode code, const std::string& in_message = {}) {
   ASSERT_FALSE(r.ok()) << "loaded, expected " << errorCodeName(code);
-  EXPECT_EQ(errorCodeName(r.error().code), std::string(errorCodeName(code))) << r.error().public_message;
+  EXPECT_EQ(errorCodeName(r.error().code), std::string(errorCodeName(code)))
+      << r.error().public_message;
   if (!in_message.empty()) {
-    EXPECT_NE(r.error().public_message.find(in_message), std::string::npos) << r.error().public_message;
+    EXPECT_NE(r.error().public_message.find(in_message), std::string::npos)
+        << r.error().public_message;
   }
 }
 
@@ -103,10 +115,22 @@ TEST(GltfSecurity, ForbiddenUrisAreRefusedWithoutFileAccess) {
   const auto secret = dir / "secret.bin";
   test::writeFileBytes(secret, triangle().bin);
   const std::string abs = secret.string();
-  const std::vector<std::string> uris = {
-      "../../etc/passwd", "../secret.bin", "a/../../secret.bin", "%2e%2e/secret.bin", "..\\secret.bin",
-      abs, "file://" + abs, "file:secret.bin", "http://example.com/tri.bin", "https://example.com/tri.bin",
-      "C:/secret.bin", "c:secret.bin", "\\\\server\\share\\x.bin", "//server/x.bin", "%2Fetc%2Fpasswd", ":"};
+  const std::vector<std::string> uris = {"../../etc/passwd",
+                                         "../secret.bin",
+                                         "a/../../secret.bin",
+                                         "%2e%2e/secret.bin",
+                                         "..\\secret.bin",
+                                         abs,
+                                         "file://" + abs,
+                                         "file:secret.bin",
+                                         "http://example.com/tri.bin",
+                                         "https://example.com/tri.bin",
+                                         "C:/secret.bin",
+                                         "c:secret.bin",
+                                         "\\\\server\\share\\x.bin",
+                                         "//server/x.bin",
+                                         "%2Fetc%2Fpasswd",
+                                         ":"};
   for (const auto& uri : uris) {
     SCOPED_TRACE(uri);
     FileWatch watch(secret);
@@ -133,7 +157,8 @@ TEST(GltfSecurity, ImageUrisAreNeverOpened) {
   FileWatch watch(secret);
   ASSERT_TRUE(watch.ok());
   HandMade h = triangle();
-  h.doc["images"] = {{{"uri", secret.string()}}, {{"uri", "../../etc/passwd"}}, {{"uri", "missing.png"}}};
+  h.doc["images"] = {
+      {{"uri", secret.string()}}, {{"uri", "../../etc/passwd"}}, {{"uri", "missing.png"}}};
   h.doc["textures"] = {{{"source", 0}}};
   auto r = load(h);
   ASSERT_TRUE(r.ok()) << r.error().public_message;
@@ -161,8 +186,9 @@ TEST(GltfSecurity, ShortResourceIsMalformed) {
 
 TEST(GltfSecurity, DataUriDeclaringHugeLength) {
   HandMade h = triangle();
-  h.doc["buffers"][0] = {{"uri", "data:application/octet-stream;base64," + test::base64Encode(h.bin)},
-                         {"byteLength", 1ull << 50}};
+  h.doc["buffers"][0] = {
+      {"uri", "data:application/octet-stream;base64," + test::base64Encode(h.bin)},
+      {"byteLength", 1ull << 50}};
   expectError(load(h), ErrorCode::kMalformedModel, "buffer 0");
   h.doc["buffers"][0]["byteLength"] = h.bin.size();
   EXPECT_TRUE(load(h).ok());
@@ -314,8 +340,9 @@ TEST(GltfSecurity, LimitsGiveTheirCodes) {
   l.max_input_bytes = sep.model.size() + 10;
   expectError(loadGltf(sep.input(), {}, l), ErrorCode::kInputTooLarge);
   // GPU instances count as node instances.
-  const test::GltfFile inst = test::writeGltf(
-      test::wheels(4), {test::GltfEncoding::kGlb, test::GltfIndices::kU32, test::GltfTopology::kTriangles, false, false, true});
+  const test::GltfFile inst =
+      test::writeGltf(test::wheels(4), {test::GltfEncoding::kGlb, test::GltfIndices::kU32,
+                                        test::GltfTopology::kTriangles, false, false, true});
   l = {};
   l.max_nodes = 4;  // axle + 4 wheel instances = 5
   expectError(loadGltf(inst.input(), {}, l), ErrorCode::kTooManyNodes);
@@ -330,7 +357,8 @@ TEST(GltfSecurity, ZeroAccessorWithHugeCountIsBounded) {
 
 TEST(GltfSecurity, RequiredExtensions) {
   HandMade h = triangle();
-  h.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "KHR_texture_basisu", "KHR_lights_punctual"};
+  h.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "KHR_texture_basisu",
+                                 "KHR_lights_punctual"};
   auto r = load(h);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->report.warnings.size(), 3u);
@@ -429,12 +457,185 @@ TEST(GltfSecurity, MeshoptFallbackUriNeedNotBeSupplied) {
   EXPECT_EQ(*uris, std::vector<std::string>{"scene.bin"});
 }
 
+// KHR_mesh_quantization: positions as (u)int8/(u)int16, normalized or not, padded to 4-byte
+// strides.
+TEST(GltfFeatures, QuantizedIntegerPositions) {
+  struct Case {
+    int component;
+    bool normalized;
+    std::vector<uint8_t> bytes;  // 3 vertices, stride 4 (8 for shorts)
+    float x1;                    // expected x of vertex 1
+  };
+  const int16_t s[12] = {0, 0, 0, 0, 16384, 0, 0, 0, 0, 32767, 0, 0};
+  std::vector<uint8_t> shorts(reinterpret_cast<const uint8_t*>(s),
+                              reinterpret_cast<const uint8_t*>(s) + 24);
+  const std::vector<Case> cases = {
+      {5121, false, {0, 0, 0, 0, 200, 0, 0, 0, 0, 1, 0, 0}, 200.0f},
+      {5121, true, {0, 0, 0, 0, 255, 0, 0, 0, 0, 255, 0, 0}, 1.0f},
+      {5120, true, {0, 0, 0, 0, 0x81, 0, 0, 0, 0, 127, 0, 0}, -1.0f},  // -127 -> -1
+      {5120, false, {0, 0, 0, 0, 0xfe, 0, 0, 0, 0, 1, 0, 0}, -2.0f},
+      {5122, true, shorts, 16384 / 32767.0f},
+      {5122, false, shorts, 16384.0f},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.component);
+    HandMade h = triangle();
+    std::vector<uint8_t> bin = c.bytes;
+    const size_t at = bin.size();
+    const uint16_t idx[4] = {0, 1, 2, 0};
+    bin.resize(at + 8);
+    std::memcpy(bin.data() + at, idx, 8);
+    h.files["tri.bin"] = bin;
+    h.doc["buffers"][0]["byteLength"] = bin.size();
+    const int stride = c.component == 5122 ? 8 : 4;
+    h.doc["bufferViews"][0] = {{"buffer", 0}, {"byteLength", at}, {"byteStride", stride}};
+    h.doc["bufferViews"][1] = {{"buffer", 0}, {"byteOffset", at}, {"byteLength", 6}};
+    h.doc["accessors"][0] = {{"bufferView", 0},
+                             {"componentType", c.component},
+                             {"normalized", c.normalized},
+                             {"count", 3},
+                             {"type", "VEC3"}};
+    h.doc["extensionsRequired"] = {"KHR_mesh_quantization"};
+    h.doc["extensionsUsed"] = {"KHR_mesh_quantization"};
+    auto r = load(h);
+    ASSERT_TRUE(r.ok()) << r.error().public_message;
+    EXPECT_FLOAT_EQ(r->positions[1].x, c.x1);
+  }
+}
+
+// EXT_mesh_gpu_instancing with a normalized int16 ROTATION and no SCALE.
+TEST(GltfFeatures, GpuInstancingWithQuantizedRotation) {
+  HandMade h = triangle();
+  std::vector<uint8_t>& bin = h.files["tri.bin"];
+  const size_t t_at = (bin.size() + 3) / 4 * 4;
+  const float t[6] = {0, 0, 0, 10, 0, 0};
+  const int16_t q[8] = {0, 0, 0, 32767, 0, 0, 32767, 0};  // identity, 180 degrees about z
+  bin.resize(t_at + 24 + 16);
+  std::memcpy(bin.data() + t_at, t, 24);
+  std::memcpy(bin.data() + t_at + 24, q, 16);
+  h.doc["buffers"][0]["byteLength"] = bin.size();
+  h.doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", t_at}, {"byteLength", 24}});
+  h.doc["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", t_at + 24}, {"byteLength", 16}});
+  h.doc["accessors"].push_back(
+      {{"bufferView", 2}, {"componentType", 5126}, {"count", 2}, {"type", "VEC3"}});
+  h.doc["accessors"].push_back({{"bufferView", 3},
+                                {"componentType", 5122},
+                                {"normalized", true},
+                                {"count", 2},
+                                {"type", "VEC4"}});
+  h.doc["nodes"][0]["extensions"] = {
+      {"EXT_mesh_gpu_instancing", {{"attributes", {{"TRANSLATION", 2}, {"ROTATION", 3}}}}}};
+  h.doc["extensionsUsed"] = {"EXT_mesh_gpu_instancing"};
+  auto r = load(h);
+  ASSERT_TRUE(r.ok()) << r.error().public_message;
+  ASSERT_EQ(r->triangleCount(), 2u);
+  ASSERT_EQ(r->instances.size(), 2u);
+  EXPECT_EQ(r->instances[1].gpu_instance, 1);
+  EXPECT_EQ(r->report.node_instances, 2u);
+  // Vertex 1 (1,0,0) of instance 1: rotated to (-1,0,0), then translated by 10.
+  EXPECT_NEAR(r->positions[4].x, 9.0f, 1e-4);
+  EXPECT_NEAR(r->positions[4].y, 0.0f, 1e-4);
+}
+
+TEST(GltfFeatures, TriangleStripAndFanOrder) {
+  // Four vertices of a unit square; strip 0 1 2 3 and fan 0 1 2 3 both give two CCW triangles.
+  for (int mode : {5, 6}) {
+    HandMade h = triangle({0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0});
+    std::vector<uint8_t>& bin = h.files["tri.bin"];
+    const uint16_t idx[4] = {0, 1, 2, 3};
+    const uint16_t fan[4] = {0, 1, 3, 2};
+    std::memcpy(bin.data() + 48, mode == 5 ? idx : fan, 8);
+    h.doc["bufferViews"][1]["byteLength"] = 8;
+    h.doc["accessors"][1]["count"] = 4;
+    h.doc["meshes"][0]["primitives"][0]["mode"] = mode;
+    auto r = load(h);
+    ASSERT_TRUE(r.ok()) << r.error().public_message;
+    ASSERT_EQ(r->triangleCount(), 2u);
+    for (int t = 0; t < 2; ++t) {
+      const Vec3 a = r->positions[t * 3].toDouble(), b = r->positions[t * 3 + 1].toDouble(),
+                 c = r->positions[t * 3 + 2].toDouble();
+      EXPECT_GT(cross(b - a, c - a).z, 0) << "mode " << mode << " triangle " << t;
+    }
+  }
+}
+
+TEST(GltfSecurity, WarningsAreCappedAndDeduplicated) {
+  HandMade h = triangle();
+  json prims = json::array();
+  for (int i = 0; i < 200; ++i)
+    prims.push_back({{"attributes", {{"POSITION", 0}}}, {"mode", i % 2 ? 0 : 1}});
+  prims.push_back({{"attributes", {{"POSITION", 0}}}, {"indices", 1}});
+  h.doc["meshes"][0]["primitives"] = prims;
+  auto r = load(h);
+  ASSERT_TRUE(r.ok()) << r.error().public_message;
+  EXPECT_EQ(r->triangleCount(), 1u);
+  EXPECT_LE(r->report.warnings.size(), 32u);
+  EXPECT_GE(r->report.warnings.size(), 2u);
+  for (const auto& w : r->report.warnings) EXPECT_EQ(w.find('\n'), std::string::npos);
+}
+
+TEST(GltfSecurity, ExternalBufferUrisOfGlb) {
+  HandMade h = triangle();
+  h.doc["buffers"].push_back({{"uri", "extra%20file.bin"}, {"byteLength", 4}});
+  h.doc["buffers"].push_back(
+      {{"uri", "data:application/octet-stream;base64,AAAA"}, {"byteLength", 3}});
+  const std::string text = h.doc.dump();
+  const std::vector<uint8_t> glb = test::packGlb(text, {});
+  auto uris = externalBufferUris(ByteView(glb.data(), glb.size()));
+  ASSERT_TRUE(uris.ok()) << uris.error().public_message;
+  EXPECT_EQ(*uris, (std::vector<std::string>{"tri.bin", "extra%20file.bin"}));
+  const std::vector<uint8_t> junk = {'n', 'o', 't', ' ', 'j', 's', 'o', 'n'};
+  auto bad = externalBufferUris(ByteView(junk.data(), junk.size()));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, ErrorCode::kMalformedModel);
+}
+
+TEST(GltfSecurity, MeshoptRangesAreChecked) {
+  test::GltfFile f = test::writeGltf(test::unitCube(), {test::GltfEncoding::kMeshopt});
+  const json original = json::parse(f.model.begin(), f.model.end());
+  auto run = [&](const std::function<void(json&)>& edit) {
+    json doc = original;
+    edit(doc);
+    const std::string s = doc.dump();
+    f.model.assign(s.begin(), s.end());
+    return loadGltf(f.input(), {}, {});
+  };
+  auto& ext0 = original["bufferViews"][0]["extensions"]["EXT_meshopt_compression"];
+  ASSERT_TRUE(ext0.is_object());
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["byteOffset"] = 1u
+                                                                                             << 30;
+              }),
+              ErrorCode::kMalformedModel, "bufferView 0");
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["count"] = 100000;
+              }),
+              ErrorCode::kMalformedModel);  // cannot come from so few compressed bytes
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["count"] = 1u << 30;
+              }),
+              ErrorCode::kDecodedTooLarge);
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["byteStride"] = 6;
+              }),
+              ErrorCode::kMalformedModel);
+  expectError(run([](json& d) {
+                d["bufferViews"][1]["extensions"]["EXT_meshopt_compression"]["mode"] = "BOGUS";
+              }),
+              ErrorCode::kMalformedModel);
+  expectError(run([](json& d) {
+                d["bufferViews"][0]["extensions"]["EXT_meshopt_compression"]["buffer"] = 1;
+              }),
+              ErrorCode::kMalformedModel);  // the fallback buffer has no data
+  EXPECT_TRUE(run([](json&) {}).ok());
+}
+
 // Seeded corruption of every synthetic encoding: each variant loads or fails cleanly.
 TEST(GltfSecurity, RandomCorruptionNeverCrashes) {
   std::mt19937 rng(1234);
-  const test::GltfEncoding encodings[] = {test::GltfEncoding::kGlb, test::GltfEncoding::kSeparate,
-                                          test::GltfEncoding::kDraco, test::GltfEncoding::kMeshopt,
-                                          test::GltfEncoding::kSparse, test::GltfEncoding::kQuantized};
+  const test::GltfEncoding encodings[] = {
+      test::GltfEncoding::kGlb,     test::GltfEncoding::kSeparate, test::GltfEncoding::kDraco,
+      test::GltfEncoding::kMeshopt, test::GltfEncoding::kSparse,   test::GltfEncoding::kQuantized};
   int ok = 0, failed = 0;
   for (auto enc : encodings) {
     const test::GltfFile base = test::writeGltf(test::wheels(2), {enc});
@@ -446,7 +647,8 @@ TEST(GltfSecurity, RandomCorruptionNeverCrashes) {
         target.resize(rng() % target.size());  // truncate
       } else {
         const int flips = 1 + static_cast<int>(rng() % 8);
-        for (int k = 0; k < flips && !target.empty(); ++k) target[rng() % target.size()] ^= uint8_t(1u << (rng() % 8));
+        for (int k = 0; k < flips && !target.empty(); ++k)
+          target[rng() % target.size()] ^= uint8_t(1u << (rng() % 8));
       }
       Limits l;
       l.max_decoded_bytes = 64ull << 20;
