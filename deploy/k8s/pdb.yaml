@@ -1,0 +1,13 @@
+# Voluntary disruptions (node drains, upgrades) take at most one pod at a time.
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: bwthumb
+  labels:
+    app.kubernetes.io/name: bwthumb
+spec:
+  maxUnavailable: 1
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: bwthumb
+      app.kubernetes.io/component: server
