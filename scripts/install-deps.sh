@@ -8,7 +8,7 @@ BUILD_PACKAGES=(
   libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev
   libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  curl python3
+  curl python3 python3-yaml
 )
 # Optional extras for benchmarks and the gallery (peers, load generator); `--extras` adds them.
 EXTRA_PACKAGES=(f3d xvfb xauth wrk gnuplot-nox time)

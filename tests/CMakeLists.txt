@@ -32,3 +32,12 @@ endif()
 if(BWTHUMB_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# Deployment files (deploy/): static checks against the repository, Debian 12 and the built server.
+# Exit 77 = skipped (not a Debian host / no PyYAML).
+add_test(NAME deploy_files COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_deploy.py
+         --repo ${PROJECT_SOURCE_DIR} --server $<TARGET_FILE:bwthumb-server>)
+set_tests_properties(deploy_files PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
+add_test(NAME deploy_k8s COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_k8s.py
+         --repo ${PROJECT_SOURCE_DIR} --server $<TARGET_FILE:bwthumb-server>)
+set_tests_properties(deploy_k8s PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
