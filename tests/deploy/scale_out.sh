@@ -15,13 +15,14 @@
 # Environment: SCALE_OUT_SECONDS (40), SCALE_OUT_BASELINE_SECONDS (10), SCALE_OUT_CLIENTS (6),
 # SCALE_OUT_WORKERS (render workers per instance, 1), SCALE_OUT_MODEL (.glb to post; default: a
 # generated five-box model, or $BWTHUMB_CORPUS/valid/Box/glTF-Binary/Box.glb with
-# SCALE_OUT_MODEL=corpus), SCALE_OUT_QUERY (size=64), SCALE_OUT_KEEP=1 keeps the temp dir.
+# SCALE_OUT_MODEL=corpus), SCALE_OUT_QUERY (size=64), SCALE_OUT_SERVER (another server binary),
+# SCALE_OUT_KEEP=1 keeps the temp dir.
 set -euo pipefail
 
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 here=$repo/tests/deploy
 build=${1:-${BWTHUMB_BUILD_DIR:-$repo/build}}
-server=$build/bin/bwthumb-server
+server=${SCALE_OUT_SERVER:-$build/bin/bwthumb-server}
 seconds=${SCALE_OUT_SECONDS:-40}
 baseline_seconds=${SCALE_OUT_BASELINE_SECONDS:-10}
 clients=${SCALE_OUT_CLIENTS:-6}
@@ -69,7 +70,7 @@ cleanup() {
   local rc=$?
   local p
   for p in "${pid[@]}" $load_pid; do
-    if [[ -n $p ]] && kill -0 "$p" 2>/dev/null; then kill -KILL "$p" 2>/dev/null || true; fi
+    if [[ -n $p ]] && kill -0 "$p" 2>/dev/null; then { kill -KILL "$p" && wait "$p"; } 2>/dev/null || true; fi
   done
   if [[ -n $nginx_pid ]] && kill -0 "$nginx_pid" 2>/dev/null; then
     kill -TERM "$nginx_pid" 2>/dev/null || true  # fast shutdown: the master stops its workers
@@ -77,7 +78,7 @@ cleanup() {
     pkill -KILL -P "$nginx_pid" 2>/dev/null || true
     kill -KILL "$nginx_pid" 2>/dev/null || true
   fi
-  wait 2>/dev/null || true
+  { wait; } 2>/dev/null || true
   if [[ -n ${SCALE_OUT_KEEP:-} ]]; then log "kept $tmp"; else rm -rf "$tmp"; fi
   exit "$rc"
 }
@@ -182,7 +183,7 @@ python3 "$here/load_client.py" run --port "${ports[0]}" --path "/v1/thumbnails?$
 echo
 echo "== scale-out: 3 instances behind nginx, $clients clients, ${seconds} s (workers=$workers per instance, $(nproc) cores) =="
 python3 "$here/load_client.py" summary "$tmp/lb.json" --events "$events" --label "3 instances via nginx" --json "$tmp/lb-summary.json"
-retried=$(awk '$5 ~ /,/' "$tmp/access.log" | wc -l)
+retried=$(awk -F'"' '$4 ~ /,/' "$tmp/access.log" | wc -l)  # "$upstream_status" lists every attempt
 echo "  nginx: $(wc -l <"$tmp/access.log") requests logged, $retried retried on another instance"
 echo "== baseline: 1 instance directly, $clients clients, ${baseline_seconds} s =="
 python3 "$here/load_client.py" summary "$tmp/one.json" --label "1 instance direct" --json "$tmp/one-summary.json"
