@@ -40,8 +40,8 @@ ARG DEBIAN_FRONTEND=noninteractive
 # imgcodecs -> GDAL and image formats). Listed explicitly so the image holds nothing else.
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      libembree3-3 libdraco7 libmeshoptimizer2d libopencv-core406 libopencv-imgproc406 \
-      libopencv-imgcodecs406 libpotrace0 libssl3 \
+      libembree3-3 libtbb12 libtinygltf2d libdraco7 libmeshoptimizer2d libopencv-core406 \
+      libopencv-imgproc406 libopencv-imgcodecs406 libpotrace0 libcpp-httplib0.11 libssl3 \
       libaec0 libaom3 libarmadillo11 libarpack2 libblas3 libblosc1 libbrotli1 libbsd0 libbz2-1.0 \
       libcfitsio10 libcharls2 libcom-err2 libcurl3-gnutls libcurl4 libdav1d6 libde265-0 \
       libdeflate0 libexpat1 libffi8 libfontconfig1 libfreetype6 libfreexl1 libfyba0 libgdal32 \
@@ -53,8 +53,8 @@ RUN apt-get update \
       libminizip1 libnetcdf19 libnettle8 libnghttp2-14 libnspr4 libnss3 libnuma1 libodbc2 \
       libodbcinst2 libogdi4.1 libopenexr-3-1-30 libopenjp2-7 libp11-kit0 libpcre2-8-0 libpng16-16 \
       libpoppler126 libpq5 libproj25 libpsl5 libqhull-r8.0 libquadmath0 librtmp1 librttopo1 \
-      libsasl2-2 libsnappy1v5 libspatialite7 libsqlite3-0 libssh2-1 libsuperlu5 libsz2 libtasn1-6 \
-      libtbb12 libtiff6 libtirpc3 libunistring2 liburiparser1 libuuid1 libwebp7 libx11-6 \
+      libsasl2-2 libsnappy1v5 libspatialite7 libsqlite3-0 libssh2-1 libstb0 libsuperlu5 libsz2 \
+      libtasn1-6 libtiff6 libtirpc3 libunistring2 liburiparser1 libuuid1 libwebp7 libx11-6 \
       libx265-199 libxau6 libxcb1 libxdmcp6 libxerces-c3.2 libxml2 libzstd1 zlib1g \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 bwthumb \
