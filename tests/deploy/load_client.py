@@ -67,7 +67,7 @@ def run(args):
         t.join(args.seconds + args.timeout + 5)
     end = time.time()
     with open(args.out, "w", encoding="utf-8") as f:
-        json.dump({"start": start, "end": end, "clients": args.clients, "port": args.port,
+        json.dump({"start": start, "end": end, "seconds": args.seconds, "clients": args.clients, "port": args.port,
                    "samples": sorted(samples)}, f)
     failures = sum(1 for s in samples if s[2] != 200)
     print(f"load: {len(samples)} requests, {failures} failures in {end - start:.1f} s")
@@ -86,11 +86,15 @@ def summary(args):
     def pct(p):
         return 1000 * lat[min(len(lat) - 1, int(p * len(lat)))] if lat else float("nan")
 
+    # Throughput over the nominal window only: the requests still running when it closed finish
+    # afterwards and would otherwise stretch the denominator.
+    window = r.get("seconds", dur)
+    in_window = sum(1 for s in ok if s[1] <= r["start"] + window)
     out = {"label": args.label, "requests": len(samples), "failures": len(bad), "seconds": round(dur, 2),
-           "req_per_s": round(len(ok) / dur, 2) if dur > 0 else 0.0,
+           "req_per_s": round(in_window / window, 2) if window > 0 else 0.0,
            "p50_ms": round(pct(0.50), 1), "p95_ms": round(pct(0.95), 1), "max_ms": round(pct(1.0), 1)}
-    print(f"{args.label}: {out['requests']} requests, {out['failures']} failures, {dur:.1f} s, "
-          f"{out['req_per_s']:.2f} req/s, latency p50 {out['p50_ms']} ms p95 {out['p95_ms']} ms max {out['max_ms']} ms")
+    print(f"{args.label}: {out['requests']} requests, {out['failures']} failures, {window:g} s (+{dur - window:.1f} s "
+          f"for the last answers), {out['req_per_s']:.2f} req/s, latency p50 {out['p50_ms']} ms p95 {out['p95_ms']} ms max {out['max_ms']} ms")
     if args.events:
         marks = [(r["start"], "start")]
         with open(args.events, encoding="utf-8") as f:

@@ -123,6 +123,10 @@ code=$(curl -sS -o "$tmp/probe.png" -w '%{http_code}' --max-time 30 --data-binar
 if [[ $code != 200 ]]; then
   die "bwthumb-server does not render yet (POST /v1/thumbnails -> $code: $(head -c 300 "$tmp/probe.png" 2>/dev/null))"
 fi
+for i in 1 2; do  # the first render of a process is slower (library start-up): warm all three
+  curl -sS -o /dev/null --max-time 30 --data-binary @"$model" -H 'Content-Type: model/gltf-binary' \
+    "http://127.0.0.1:${ports[$i]}/v1/thumbnails?$query" || true
+done
 log "3 instances up on ${ports[*]} (workers=$workers each, cache off, drain_ms=$drain_ms)"
 
 python3 "$here/nginx_loopback.py" --conf "$repo/deploy/nginx/bwthumb.conf" --prefix "$tmp" \
@@ -134,17 +138,17 @@ wait_healthy "$lb_port" || die "nginx did not come up: $(tail -3 "$tmp/error.log
 log "nginx on 127.0.0.1:$lb_port"
 
 # --- load through nginx, with failures injected ---------------------------------------------------
+load_start=$(cut -d' ' -f1-3 /proc/loadavg)
 events=$tmp/events.txt
 : >"$events"
 mark() { echo "$(date +%s.%N) $*" >>"$events"; log "$*"; }
 python3 "$here/load_client.py" run --port "$lb_port" --path "/v1/thumbnails?$query" --model "$model" \
   --clients "$clients" --seconds "$seconds" --out "$tmp/lb.json" >"$tmp/lb.out" 2>&1 &
 load_pid=$!
-t0=$(date +%s)
+t0=$(($(date +%s%N) / 1000000))
 at() {  # sleep until $1 seconds after the load started
-  local now
-  now=$(date +%s)
-  if (($1 > now - t0)); then sleep $(($1 - (now - t0))); fi
+  local left=$(($1 * 1000 - ($(date +%s%N) / 1000000 - t0)))
+  if ((left > 0)); then sleep "$((left / 1000)).$(printf '%03d' $((left % 1000)))"; fi
 }
 term_status=""
 at $((seconds * 10 / 40))
@@ -181,10 +185,13 @@ python3 "$here/load_client.py" run --port "${ports[0]}" --path "/v1/thumbnails?$
 
 # --- report -------------------------------------------------------------------------------------
 echo
+echo "== load average (1/5/15 min) at start: $load_start; at end: $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "== scale-out: 3 instances behind nginx, $clients clients, ${seconds} s (workers=$workers per instance, $(nproc) cores) =="
 python3 "$here/load_client.py" summary "$tmp/lb.json" --events "$events" --label "3 instances via nginx" --json "$tmp/lb-summary.json"
 retried=$(awk -F'"' '$4 ~ /,/' "$tmp/access.log" | wc -l)  # "$upstream_status" lists every attempt
-echo "  nginx: $(wc -l <"$tmp/access.log") requests logged, $retried retried on another instance"
+echo "  nginx: $(wc -l <"$tmp/access.log") requests logged, $retried retried on another instance;" \
+  "answered by: $(awk -F'"' '{n = split($2, a, ", "); print a[n]}' "$tmp/access.log" | sort | uniq -c |
+    awk '{printf "%s%s x%s", sep, $2, $1; sep = ", "}')"
 echo "== baseline: 1 instance directly, $clients clients, ${baseline_seconds} s =="
 python3 "$here/load_client.py" summary "$tmp/one.json" --label "1 instance direct" --json "$tmp/one-summary.json"
 python3 - "$tmp/lb-summary.json" "$tmp/one-summary.json" <<'EOF'
