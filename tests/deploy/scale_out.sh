@@ -199,7 +199,7 @@ import json, sys
 lb, one = (json.load(open(p)) for p in sys.argv[1:3])
 steady = lb["phases"][0]["req_per_s"] if lb.get("phases") else lb["req_per_s"]
 base = one["req_per_s"] or float("nan")
-print(f"== throughput: 3 instances {lb['req_per_s']:.2f} req/s over the whole run (with the failures), "
+print(f"== throughput: 3 instances {lb['req_per_s']:.2f} req/s over the whole run (kill, drain and restarts included), "
       f"{steady:.2f} req/s before the first kill; 1 instance {one['req_per_s']:.2f} req/s; "
       f"ratio {steady / base:.2f}x (steady) / {lb['req_per_s'] / base:.2f}x (whole run)")
 EOF
