@@ -38,6 +38,15 @@ TEST(Params, ScaleMapsLinearlyToWidth) {
   }
 }
 
+TEST(Params, ScaleGivesTheSameOutputAtAnyAnalysisResolution) {
+  auto p = parseRenderParams({{"scale", "0"}, {"format", "png"}});
+  ASSERT_TRUE(p.ok());
+  auto at1600 = outputRequests(*p, 1600)[0];
+  auto at800 = outputRequests(*p, 800)[0];
+  EXPECT_DOUBLE_EQ(at800.width_px, 17.5);
+  EXPECT_EQ(at800.width, at1600.width);
+}
+
 TEST(Params, MinFeatureChangesWidth) {
   auto p = parseRenderParams({{"size", "256"}, {"min_feature", "8"}, {"format", "png"}});
   ASSERT_TRUE(p.ok());
@@ -96,3 +105,37 @@ TEST(ErrorTable, EveryCodeMapsToA4xxOr5xx) {
 
 }  // namespace
 }  // namespace bwthumb::api
+
+// D-perf-1: the analysis resolution follows the largest requested output side unless
+// `resolution` is given; `scale` keeps the paper's 1600 px.
+TEST(Params, ResolutionPolicyFollowsTheOutputSize) {
+  EXPECT_EQ(defaultInternalLongSide(32), 320u);
+  EXPECT_EQ(defaultInternalLongSide(64), 320u);
+  EXPECT_EQ(defaultInternalLongSide(65), 640u);
+  EXPECT_EQ(defaultInternalLongSide(256), 640u);
+  EXPECT_EQ(defaultInternalLongSide(1024), 1024u);
+  EXPECT_EQ(defaultInternalLongSide(2048), 1600u);
+  uint32_t last = 0;
+  for (uint32_t n = 1; n <= 4096; ++n) {
+    const uint32_t r = defaultInternalLongSide(n);
+    EXPECT_GE(r, last);
+    EXPECT_LE(r, kPaperInternalLongSide);
+    EXPECT_TRUE(r >= n || r == kPaperInternalLongSide);
+    last = r;
+  }
+  auto sized = parseRenderParams({{"size", "64,256"}, {"format", "png"}});
+  ASSERT_TRUE(sized.ok());
+  EXPECT_EQ(internalLongSide(*sized), 640u);
+  auto box = parseRenderParams({{"width", "1000"}, {"height", "300"}, {"format", "png"}});
+  ASSERT_TRUE(box.ok());
+  EXPECT_EQ(internalLongSide(*box), 1024u);
+  auto none = parseRenderParams({{"format", "png"}});
+  ASSERT_TRUE(none.ok());
+  EXPECT_EQ(internalLongSide(*none), 640u);
+  auto scaled = parseRenderParams({{"scale", "0.5"}, {"size", "64"}, {"format", "png"}});
+  ASSERT_TRUE(scaled.ok());
+  EXPECT_EQ(internalLongSide(*scaled), 1600u);
+  auto forced = parseRenderParams({{"size", "64"}, {"resolution", "1600"}, {"format", "png"}});
+  ASSERT_TRUE(forced.ok());
+  EXPECT_EQ(internalLongSide(*forced), 1600u);
+}

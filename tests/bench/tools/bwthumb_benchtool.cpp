@@ -29,7 +29,7 @@
 #include <thread>
 #include <vector>
 
-#include "../../../cli/model_files.h"
+#include "bwthumb/api/model_files.h"
 #include "bwthumb/gltf_loader.h"
 #include "bwthumb/model.h"
 #include "bwthumb/render.h"
@@ -131,7 +131,7 @@ int cmdFloor(int argc, char** argv) {
   if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
   const int repeats = std::max(1, std::atoi(argv[5]));
   engine::Limits limits;
-  auto files = cli::readModelFiles(argv[2], limits.max_input_bytes);
+  auto files = api::readModelFiles(argv[2], limits.max_input_bytes);
   if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[2]), 1;
   auto soup = engine::loadGltf(files->input(), {}, limits);
   if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[2]), 1;
