@@ -37,18 +37,33 @@ def loadavg():
     return os.getloadavg()[0]
 
 
+LAST_CPU = [0.0]  # CPU seconds (user + system, all threads) of the last run()
+
+
 def run(cmd, env=None, timeout=600):
-    """Runs a whole process; returns (wall_s, peak_rss_kb, rc, stderr)."""
+    """Runs a whole process; returns (wall_s, peak_rss_kb, rc, stderr); its CPU time in LAST_CPU."""
+    # Peak RSS through /usr/bin/time: the child of a fork from Python starts as a copy of this
+    # process, so wait4's ru_maxrss would report Python's own size for small children.
+    timer = ["/usr/bin/time", "-f", "BWTHUMB_RSS_KB %M"] if os.path.exists("/usr/bin/time") else []
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    p = subprocess.Popen(timer + cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     try:
         err = p.stderr.read()
     finally:
         p.stderr.close()
     _, status, ru = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t0
+    LAST_CPU[0] = ru.ru_utime + ru.ru_stime
     p.returncode = os.waitstatus_to_exitcode(status)
-    return wall, ru.ru_maxrss, p.returncode, err.decode("utf-8", "replace")
+    text = err.decode("utf-8", "replace")
+    rss = ru.ru_maxrss
+    m = re.search(r"BWTHUMB_RSS_KB (\d+)", text)
+    if m:
+        rss = int(m.group(1))
+        text = text[:m.start()]
+        if "Command exited with non-zero status" in text:
+            text = text[:text.rfind("Command exited with non-zero status")]
+    return wall, rss, p.returncode, text
 
 
 def out_of(cmd, timeout=600):
@@ -111,6 +126,7 @@ class Bw:
     def render(self, model, out, size, extra=()):
         cmd = [self.cli, "render", model, "-o", out, "--size", str(size), "--timings", *extra]
         wall, rss, rc, err = run(cmd)
+        self.last_cpu = LAST_CPU[0]
         info = None
         for line in err.splitlines():
             if line.startswith("{"):
@@ -165,7 +181,7 @@ def f3d_render(xvfb, model, out, size):
     wall, rss, rc, err = run(["f3d", "--output=" + out, f"--resolution={size},{size}", model], env=env)
     if rc != 0 or not os.path.exists(out):
         return None
-    return wall, rss, os.path.getsize(out)
+    return wall, rss, os.path.getsize(out), LAST_CPU[0]
 
 
 def bench_corpus(bw, models, reps, tmp, threads, with_peer):
@@ -175,7 +191,7 @@ def bench_corpus(bw, models, reps, tmp, threads, with_peer):
         for name, path in models:
             for size in SIZES:
                 res = {"model": name, "size": size, "load": loadavg(), "wall": [], "rss": [],
-                       "stages": {}, "f3d_wall": [], "f3d_rss": [], "floor": []}
+                       "stages": {}, "f3d_wall": [], "f3d_rss": [], "floor": [], "cpu": [], "f3d_cpu": []}
                 ok = True
                 for r in range(reps):
                     out = os.path.join(tmp, f"{name}-{size}.png")
@@ -185,6 +201,7 @@ def bench_corpus(bw, models, reps, tmp, threads, with_peer):
                         ok = False
                         break
                     res["wall"].append(wall)
+                    res["cpu"].append(bw.last_cpu)
                     res["rss"].append(rss)
                     res["bytes"] = os.path.getsize(out)
                     res["triangles"], res["patches"] = info["triangles"], info["patches"]
@@ -200,6 +217,7 @@ def bench_corpus(bw, models, reps, tmp, threads, with_peer):
                         if f:
                             res["f3d_wall"].append(f[0])
                             res["f3d_rss"].append(f[1])
+                            res["f3d_cpu"].append(f[3])
                             res["f3d_bytes"] = f[2]
                 if not ok:
                     continue
@@ -252,7 +270,8 @@ def floor_table(rows):
 
 
 def peer_table(rows):
-    head = ["model", "size", "bwthumb process ms", "f3d process ms", "f3d ÷ bwthumb", "bwthumb bytes",
+    head = ["model", "size", "bwthumb process ms", "f3d process ms", "f3d ÷ bwthumb", "CPU ms bwthumb / f3d",
+            "f3d ÷ bwthumb CPU", "bwthumb bytes",
             "f3d bytes", "bytes saved", "SVG anchors", "DoG+Potrace anchors", "anchors ratio"]
     t = []
     for r in rows:
@@ -261,8 +280,10 @@ def peer_table(rows):
         if r.get("f3d_bytes"):
             saved = f"{100 * (1 - r['bytes'] / r['f3d_bytes']):.1f}%"
         ar = ratio(r.get("svg_anchors"), r.get("dog_anchors"))
+        fc, bc = med(r["f3d_cpu"]), med(r["cpu"])
         t.append([r["model"], str(r["size"]), fmt(med(r["wall"]) * 1e3, 0), fmt(fw and fw * 1e3, 0),
-                  fmt(ratio(fw, med(r["wall"])), 1), str(r["bytes"]), fmt(r.get("f3d_bytes")), saved or "–",
+                  fmt(ratio(fw, med(r["wall"])), 1), f"{fmt(bc and bc * 1e3, 0)} / {fmt(fc and fc * 1e3, 0)}",
+                  fmt(ratio(fc, bc), 1), str(r["bytes"]), fmt(r.get("f3d_bytes")), saved or "–",
                   fmt(r.get("svg_anchors")), fmt(r.get("dog_anchors")), fmt(ar, 2)])
     return md_table(head, t)
 
@@ -610,6 +631,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--only", default="corpus,agreement,load,growth")
+    ap.add_argument("--agreement-from", help="reuse the agreement data of an earlier results.json")
     args = ap.parse_args()
     only = set(args.only.split(","))
     os.makedirs(args.out, exist_ok=True)
@@ -643,6 +665,13 @@ def main():
                 summary.append(("f3d ÷ bwthumb process time, every model and size", "≥ 5×",
                                 f"median {med([x[2] for x in sp]):.1f}×, worst {worst[2]:.1f}× ({worst[0]} @{worst[1]})",
                                 "met" if worst[2] >= 5 else f"missed: worst is {worst[2]:.1f}× (short by {5 - worst[2]:.1f}×)"))
+                spc = [(r["model"], r["size"], ratio(med(r["f3d_cpu"]), med(r["cpu"]))) for r in rows]
+                spc = [x for x in spc if x[2] is not None]
+                if spc:
+                    worst = min(spc, key=lambda x: x[2])
+                    summary.append(("f3d ÷ bwthumb process CPU time (user+sys), every model and size", "≥ 5×",
+                                    f"median {med([x[2] for x in spc]):.1f}×, worst {worst[2]:.1f}× ({worst[0]} @{worst[1]})",
+                                    "met" if worst[2] >= 5 else f"missed: worst is {worst[2]:.1f}×"))
             else:
                 summary.append(("f3d ÷ bwthumb", "≥ 5×", "f3d not installed", "skipped"))
             sv = [(r["model"], r["size"], 1 - r["bytes"] / r["f3d_bytes"]) for r in rows if r.get("f3d_bytes")]
@@ -660,7 +689,11 @@ def main():
                                 "met" if worst[1] <= 1 / 3 else f"missed: worst {worst[1]:.2f}"))
         if "agreement" in only and models:
             log("resolution agreement ...")
-            agree = bench_agreement(bw, models, tmp)
+            if args.agreement_from:
+                old = json.load(open(args.agreement_from))["agreement"]
+                agree = {tuple(map(int, k.split("@"))): [tuple(x) for x in v] for k, v in old.items()}
+            else:
+                agree = bench_agreement(bw, models, tmp)
             chosen = choose_policy(agree)
             results["agreement"] = {f"{s}@{r}": v for (s, r), v in agree.items()}
             results["chosen_policy"] = chosen

@@ -7,18 +7,19 @@
 #   bash scripts/bench.sh            # everything (about 30-60 min on 2 shared cores)
 #   bash scripts/bench.sh --quick    # a few models, shorter load runs, smaller growth sweep
 #   bash scripts/bench.sh --no-stages  # skip the Google Benchmark suites
+#   other options go to scripts/bench.py, e.g. --reps 2 or --agreement-from build/bench/results.json
 # Peers and tools that are not installed (f3d, Xvfb, wrk, gnuplot) are skipped with a message;
 # `bash scripts/install-deps.sh --extras` installs them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build_dir="${BWTHUMB_BENCH_BUILD_DIR:-build-release}"
 out_dir="${BWTHUMB_BENCH_OUT:-build/bench}"
-quick=() stages=1
+quick=() stages=1 extra=()
 for a in "$@"; do
   case "$a" in
     --quick) quick=(--quick) ;;
     --no-stages) stages=0 ;;
-    *) echo "bench.sh: unknown option $a" >&2; exit 2 ;;
+    *) extra+=("$a") ;;  # passed to scripts/bench.py (--reps N, --only LIST, --agreement-from FILE)
   esac
 done
 bash scripts/install-deps.sh
@@ -32,4 +33,4 @@ if ((stages)); then
     --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
     --benchmark_out="$out_dir/stages.json" --benchmark_out_format=json | tee "$out_dir/stages.txt"
 fi
-python3 scripts/bench.py --bin "$build_dir/bin" --out "$out_dir" "${quick[@]}" | tee "$out_dir/report.md"
+python3 scripts/bench.py --bin "$build_dir/bin" --out "$out_dir" ${quick[@]+"${quick[@]}"} ${extra[@]+"${extra[@]}"} | tee "$out_dir/report.md"

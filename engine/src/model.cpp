@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <unordered_map>
+#include <unordered_set>
 
 namespace bwthumb::engine {
 
@@ -43,6 +45,24 @@ struct CellKey {
   int64_t x, y, z;
   bool operator==(const CellKey&) const = default;
 };
+// Exact float position within one instance (the fast path of the weld).
+struct PointKey {
+  uint32_t instance;
+  float x, y, z;
+  bool operator==(const PointKey& o) const {
+    return instance == o.instance && x == o.x && y == o.y && z == o.z;
+  }
+};
+struct PointHash {
+  size_t operator()(const PointKey& k) const {
+    uint32_t b[3];
+    std::memcpy(b, &k.x, 4), std::memcpy(b + 1, &k.y, 4), std::memcpy(b + 2, &k.z, 4);
+    uint64_t h = (k.instance + 1) * 0x9E3779B97F4A7C15ull;
+    for (uint32_t v : b) h = (h ^ v) * 0xC2B2AE3D27D4EB4Full, h ^= h >> 29;
+    return static_cast<size_t>(h);
+  }
+};
+
 struct CellHash {
   size_t operator()(const CellKey& k) const {
     uint64_t h = k.instance * 0x9E3779B97F4A7C15ull;
@@ -170,16 +190,42 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
   const double tol2 = tol * tol;
   std::unordered_map<CellKey, std::vector<uint32_t>, CellHash> grid;
   grid.reserve(soup.positions.size() / 2 + 16);
+  // Fast path: a corner at exactly the position of a welded vertex of its instance takes that
+  // vertex. This is what the grid search returns too: two welded vertices are never within tol of
+  // each other (the later one would have found the earlier), so that vertex is the only candidate.
+  std::unordered_map<PointKey, uint32_t, PointHash> exact;
+  exact.reserve(soup.positions.size() / 2 + 16);
+  // Coarse occupancy (cells of kCoarse * tol): when no coarse cell that meets [p - tol, p + tol]^3
+  // holds a welded vertex, nothing is within tol and the 27-cell search is skipped.
+  constexpr double kCoarse = 64.0;
+  const double coarse = kCoarse * tol;
+  std::unordered_set<CellKey, CellHash> occupied;
+  occupied.reserve(soup.positions.size() / 2 + 16);
+  auto coarseCell = [&](double v) { return static_cast<int64_t>(std::floor(v / coarse)); };
   std::vector<Vec3> welded_world;
   std::vector<uint32_t> corner_vertex(soup.positions.size());
   for (size_t c = 0; c < soup.positions.size(); ++c) {
     const uint32_t inst = soup.triangles[c / 3].instance;
-    const Vec3 p = soup.positions[c].toDouble();
+    const Vec3f& pf = soup.positions[c];
+    if (auto hit = exact.find(PointKey{inst, pf.x, pf.y, pf.z}); hit != exact.end()) {
+      corner_vertex[c] = hit->second;
+      continue;
+    }
+    const Vec3 p = pf.toDouble();
     const int64_t cx = static_cast<int64_t>(std::floor(p.x / tol));
     const int64_t cy = static_cast<int64_t>(std::floor(p.y / tol));
     const int64_t cz = static_cast<int64_t>(std::floor(p.z / tol));
     uint32_t found = UINT32_MAX;
-    for (int64_t dx = -1; dx <= 1 && found == UINT32_MAX; ++dx)
+    bool near_any = false;
+    {
+      const int64_t x0 = coarseCell(p.x - tol), x1 = coarseCell(p.x + tol);
+      const int64_t y0 = coarseCell(p.y - tol), y1 = coarseCell(p.y + tol);
+      const int64_t z0 = coarseCell(p.z - tol), z1 = coarseCell(p.z + tol);
+      for (int64_t x = x0; x <= x1 && !near_any; ++x)
+        for (int64_t y = y0; y <= y1 && !near_any; ++y)
+          for (int64_t z = z0; z <= z1 && !near_any; ++z) near_any = occupied.count(CellKey{inst, x, y, z}) != 0;
+    }
+    for (int64_t dx = -1; near_any && dx <= 1 && found == UINT32_MAX; ++dx)
       for (int64_t dy = -1; dy <= 1 && found == UINT32_MAX; ++dy)
         for (int64_t dz = -1; dz <= 1 && found == UINT32_MAX; ++dz) {
           auto it = grid.find(CellKey{inst, cx + dx, cy + dy, cz + dz});
@@ -196,10 +242,14 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
       found = static_cast<uint32_t>(welded_world.size());
       welded_world.push_back(p);
       grid[CellKey{inst, cx, cy, cz}].push_back(found);
+      exact.emplace(PointKey{inst, pf.x, pf.y, pf.z}, found);
+      occupied.insert(CellKey{inst, coarseCell(p.x), coarseCell(p.y), coarseCell(p.z)});
     }
     corner_vertex[c] = found;
   }
   grid = {};
+  exact = {};
+  occupied = {};
 
   model.vertices.resize(welded_world.size());
   for (size_t v = 0; v < welded_world.size(); ++v)
