@@ -469,8 +469,9 @@ def load_scaling(load):
 # ---------------------------------------------------------------------------------------------
 # growth
 
-def write_glb(path, tris):
-    """A closed wavy torus of about `tris` triangles (one mesh, one node)."""
+def write_glb(path, tris, copies=1):
+    """A closed wavy torus of about `tris` triangles (one mesh), drawn by `copies` nodes in a row
+    (so that 4M triangles fit the 64 MB input limit as 4 instances of 1M)."""
     v = max(4, int(round(math.sqrt(tris / 4))))
     u = max(8, int(tris // (2 * v)))
     pos = []
@@ -499,7 +500,8 @@ def write_glb(path, tris):
     mn = [min(pa[k::3]) for k in range(3)]
     mx = [max(pa[k::3]) for k in range(3)]
     bin_ = pb + ib
-    gl = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+    gl = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": list(range(copies))}],
+          "nodes": [{"mesh": 0, "translation": [3.0 * k, 0.0, 0.0]} for k in range(copies)],
           "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
           "buffers": [{"byteLength": len(bin_)}],
           "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": len(pb)},
@@ -515,7 +517,7 @@ def write_glb(path, tris):
         f.write(struct.pack("<4sII", b"glTF", 2, total))
         f.write(struct.pack("<I4s", len(js), b"JSON") + js)
         f.write(struct.pack("<I4s", len(bin_), b"BIN\0") + bin_)
-    return len(ia) // 3
+    return copies * (len(ia) // 3)
 
 
 def bench_growth(bw, tmp, quick, reps):
@@ -526,7 +528,7 @@ def bench_growth(bw, tmp, quick, reps):
     files = {}
     for n in tri_counts:
         p = os.path.join(tmp, f"torus-{n}.glb")
-        files[n] = (p, write_glb(p, n if n < 4000000 else 3990000))
+        files[n] = (p, write_glb(p, n) if n < 4000000 else write_glb(p, 1000000, copies=4))
     by_tris, by_size = [], []
     for n, (p, real) in files.items():
         w, m = [], []
@@ -571,11 +573,11 @@ def plot_growth(g, outdir, title):
     open(d2, "w").write("".join(f"{a} {b} {c}\n" for a, b, c in g["by_size"]))
     png = os.path.join(outdir, "growth.png")
     script = f"""
-set terminal pngcairo size 1400,560 font "DejaVu Sans,12" noenhanced
+set terminal pngcairo size 1400,620 font "DejaVu Sans,12" noenhanced
 set output "{png}"
 set multiplot layout 1,2 title "{title}"
 set grid
-set key top left
+set key outside bottom center horizontal
 set logscale x 10
 set logscale y 10
 set logscale y2 10
@@ -588,7 +590,7 @@ set y2label "peak RSS (MB)"
 set title "growth with triangles"
 plot "{d1}" using 1:2 with linespoints lw 2 pt 7 title "time (ms)", \\
      "{d1}" using 1:3 axes x1y2 with linespoints lw 2 pt 5 dt 2 title "peak RSS (MB)", \\
-     300 axes x1y2 with lines lc rgb "red" dt 3 title "RSS target 300 MB"
+     300 axes x1y2 with lines lc rgb "red" lw 1.5 dt 3 title "300 MB"
 set logscale x 2
 set format x "%g"
 set xlabel "output size (px, {g['size_model_tris']} triangles)"
@@ -732,6 +734,18 @@ def main():
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     results["load_end"] = loadavg()
+    # Sections not run this time keep their rows from the previous results.json in --out.
+    prev_path = os.path.join(args.out, "results.json")
+    if os.path.exists(prev_path):
+        try:
+            prev = json.load(open(prev_path))
+            names = {s[0] for s in summary}
+            summary = [tuple(s) for s in prev.get("summary", []) if s[0] not in names] + summary
+            for k in ("corpus", "agreement", "chosen_policy", "load", "growth"):
+                if k not in results and k in prev:
+                    results[k] = prev[k]
+        except (OSError, ValueError):
+            pass
     results["summary"] = summary
     head = (f"Machine: {results['machine']}. Run: {results['date']}, load average "
             f"{results['load_start']:.1f} at start, {results['load_end']:.1f} at end "

@@ -103,8 +103,6 @@ TEST(ErrorTable, EveryCodeMapsToA4xxOr5xx) {
   EXPECT_EQ(mapError(engine::ErrorCode::kDeadlineExceeded).http_status, 504);
 }
 
-}  // namespace
-}  // namespace bwthumb::api
 
 // D-perf-1: the analysis resolution follows the largest requested output side unless
 // `resolution` is given; `scale` keeps the paper's 1600 px.
@@ -139,3 +137,6 @@ TEST(Params, ResolutionPolicyFollowsTheOutputSize) {
   ASSERT_TRUE(forced.ok());
   EXPECT_EQ(internalLongSide(*forced), 1600u);
 }
+
+}  // namespace
+}  // namespace bwthumb::api
