@@ -552,7 +552,7 @@ void Service::Impl::routes() {
   // Errors produced by the HTTP layer itself (404, 405, 413 before the handler, 414, 400...) get a
   // problem+json body too.
   http.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
-    if (res.get_header_value("Content-Type") == "application/problem+json") return;
+    if (!res.body.empty()) return;  // a handler already wrote its answer (problem+json, /readyz)
     std::string code = "http_" + std::to_string(res.status), title = statusTitle(res.status);
     std::string detail = title;
     if (res.status == 404) {
