@@ -57,9 +57,14 @@ nlohmann::json layoutJson(const engine::Analysis& a, const engine::Output& out) 
                    {"height", g.height},
                    {"foreground_px", g.foreground_px},
                    {"fragments_merged", g.fragments_merged},
+                   {"triangles_in_scene", a.report.triangles_in_scene},
+                   {"triangles_after_welding", a.model.triangles.size()},
                    {"components", a.model.components.size()},
                    {"congruence_classes", a.shapes.classes.size()},
-                   {"sharp_edges", a.sharp_edges.size()}};
+                   {"sharp_edges", a.sharp_edges.size()},
+                   {"patches", g.patches.size()},
+                   {"boundaries", g.boundaries.size()},
+                   {"inclusions", g.inclusions.size()}};
   j["output"] = {{"width", out.request.width},
                  {"height", out.request.height},
                  {"width_px", out.request.width_px},
