@@ -38,6 +38,16 @@ Bgr idColour(uint32_t id) {
   return c;
 }
 
+std::vector<uint8_t> pngBytes(const cv::Mat& image) {
+  std::vector<uint8_t> png;
+  try {
+    if (!cv::imencode(".png", image, png)) png.clear();
+  } catch (const cv::Exception&) {
+    png.clear();
+  }
+  return png;
+}
+
 template <class PixelFn>
 std::vector<uint8_t> encode(const RenderBuffers& buffers, PixelFn pixel) {
   assert(buffers.triangle.size() == static_cast<size_t>(buffers.width) * buffers.height);
@@ -51,13 +61,7 @@ std::vector<uint8_t> encode(const RenderBuffers& buffers, PixelFn pixel) {
       row[x] = cv::Vec3b(c.b, c.g, c.r);
     }
   }
-  std::vector<uint8_t> png;
-  try {
-    if (!cv::imencode(".png", image, png)) png.clear();
-  } catch (const cv::Exception&) {
-    png.clear();
-  }
-  return png;
+  return pngBytes(image);
 }
 
 uint8_t toByte(double v) { return static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
@@ -119,13 +123,7 @@ std::vector<uint8_t> patchPng(const PatchGraph& graph) {
       row[x] = cv::Vec3b(c.b, c.g, c.r);
     }
   }
-  std::vector<uint8_t> png;
-  try {
-    if (!cv::imencode(".png", image, png)) png.clear();
-  } catch (const cv::Exception&) {
-    png.clear();
-  }
-  return png;
+  return pngBytes(image);
 }
 
 }  // namespace bwthumb::engine

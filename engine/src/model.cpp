@@ -2,6 +2,8 @@
 // Welding, connected components, normalisation (§5.1) and oriented bounding boxes.
 #include "bwthumb/model.h"
 
+#include "disjoint_sets.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -11,32 +13,6 @@ namespace bwthumb::engine {
 
 namespace {
 
-// Union-find over indices with path halving and union by size.
-class DisjointSets {
- public:
-  explicit DisjointSets(size_t n) : parent_(n), size_(n, 1) {
-    std::iota(parent_.begin(), parent_.end(), 0u);
-  }
-  uint32_t find(uint32_t a) {
-    while (parent_[a] != a) {
-      parent_[a] = parent_[parent_[a]];
-      a = parent_[a];
-    }
-    return a;
-  }
-  void unite(uint32_t a, uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (size_[a] < size_[b]) std::swap(a, b);
-    parent_[b] = a;
-    size_[a] += size_[b];
-  }
-
- private:
-  std::vector<uint32_t> parent_;
-  std::vector<uint32_t> size_;
-};
 
 struct CellKey {
   uint32_t instance;

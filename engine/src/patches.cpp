@@ -3,6 +3,7 @@
 // per-patch and per-boundary measures that §6 Eq. 2-7 and 13 consume. Decisions: docs/decisions.md
 // D-patch-1..7.
 #include "bwthumb/patches.h"
+#include "disjoint_sets.h"
 
 #include <algorithm>
 #include <cmath>
@@ -29,33 +30,6 @@ Error mismatchError(const std::string& detail) {
                    "buildPatchGraph: " + detail);
 }
 
-// Union-find whose root is always the smallest member, so that roots come in raster order.
-class MinRootSets {
- public:
-  uint32_t add() {
-    parent_.push_back(static_cast<uint32_t>(parent_.size()));
-    return parent_.back();
-  }
-  uint32_t find(uint32_t a) {
-    while (parent_[a] != a) {
-      parent_[a] = parent_[parent_[a]];
-      a = parent_[a];
-    }
-    return a;
-  }
-  void unite(uint32_t a, uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a < b)
-      parent_[b] = a;
-    else if (b < a)
-      parent_[a] = b;
-  }
-  size_t size() const { return parent_.size(); }
-
- private:
-  std::vector<uint32_t> parent_;
-};
 
 bool shareVertex(const std::array<uint32_t, 3>& a, const std::array<uint32_t, 3>& b) {
   for (uint32_t v : a)
@@ -171,7 +145,7 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, const Deadlin
 
   std::vector<int32_t>& lab = out->labels;
   lab.assign(static_cast<size_t>(w) * h, kBackground);
-  MinRootSets sets;
+  DisjointSets sets;
   uint32_t checked = kNoHit, checked_comp = kNoHit;  // last validated triangle and its component
   for (int y = 0; y < h; ++y) {
     if (y % 64 == 63 && deadline.expired()) return deadlineError("the end of flooding");

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage 7: feature-line tracing (§6.1) and layout realisation (§6.2).
 #include "bwthumb/realise.h"
+#include "disjoint_sets.h"
 
 #include <algorithm>
 #include <cassert>
@@ -55,25 +56,6 @@ bool clipSegment(double x0, double y0, double x1, double y1, double w, double h,
   return *ta <= *tb;
 }
 
-// Union-find over dense local ids.
-struct DisjointSets {
-  std::vector<uint32_t> parent;
-  explicit DisjointSets(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
-  uint32_t find(uint32_t a) {
-    while (parent[a] != a) {
-      parent[a] = parent[parent[a]];
-      a = parent[a];
-    }
-    return a;
-  }
-  bool unite(uint32_t a, uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return false;
-    parent[std::max(a, b)] = std::min(a, b);
-    return true;
-  }
-};
 
 // True when a pixel with a label other than `label` (or the background) lies within Chebyshev
 // distance r of (x, y); pixels outside the image count as background.

@@ -2,6 +2,7 @@
 // Stage 4: congruent components (§5.1, after Yang et al. 2015) and sharp edges (§6.1).
 // Decisions D5 and D-congruence-1..5 in docs/decisions.md.
 #include "bwthumb/shape_analysis.h"
+#include "disjoint_sets.h"
 
 #include <algorithm>
 #include <cmath>
@@ -702,25 +703,6 @@ bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
 // ---------------------------------------------------------------------------------------------
 // Grouping.
 
-class DisjointSets {
- public:
-  explicit DisjointSets(size_t n) : parent_(n) { std::iota(parent_.begin(), parent_.end(), 0u); }
-  uint32_t find(uint32_t a) {
-    while (parent_[a] != a) {
-      parent_[a] = parent_[parent_[a]];
-      a = parent_[a];
-    }
-    return a;
-  }
-  void unite(uint32_t a, uint32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
-  }
-
- private:
-  std::vector<uint32_t> parent_;
-};
 
 bool extentsCompatible(const Vec3& a, const Vec3& b, double tol) {
   const double floor = 0.05 * std::max(a[0], b[0]);
