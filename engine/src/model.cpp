@@ -5,6 +5,7 @@
 #include "disjoint_sets.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numeric>
 #include <unordered_map>
@@ -14,18 +15,37 @@ namespace bwthumb::engine {
 namespace {
 
 
+uint64_t mix64(uint64_t x);
+
+struct ExactKey {
+  uint32_t instance, x, y, z;  // float bit patterns
+  bool operator==(const ExactKey&) const = default;
+};
+struct ExactHash {
+  size_t operator()(const ExactKey& k) const {
+    return static_cast<size_t>(mix64((static_cast<uint64_t>(k.x) << 32 | k.y) ^ mix64(static_cast<uint64_t>(k.z) << 32 | k.instance)));
+  }
+};
+
 struct CellKey {
   uint32_t instance;
   int64_t x, y, z;
   bool operator==(const CellKey&) const = default;
 };
+// splitmix64 finaliser: every input bit affects every output bit, so grid keys spread evenly.
+uint64_t mix64(uint64_t x) {
+  x ^= x >> 30;
+  x *= 0xBF58476D1CE4E5B9ull;
+  x ^= x >> 27;
+  x *= 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
 struct CellHash {
   size_t operator()(const CellKey& k) const {
-    uint64_t h = k.instance * 0x9E3779B97F4A7C15ull;
-    h ^= static_cast<uint64_t>(k.x) * 0xC2B2AE3D27D4EB4Full + (h << 6) + (h >> 2);
-    h ^= static_cast<uint64_t>(k.y) * 0x165667B19E3779F9ull + (h << 6) + (h >> 2);
-    h ^= static_cast<uint64_t>(k.z) * 0x27D4EB2F165667C5ull + (h << 6) + (h >> 2);
-    return static_cast<size_t>(h);
+    uint64_t h = mix64(static_cast<uint64_t>(k.x) + 0x9E3779B97F4A7C15ull * k.instance);
+    h = mix64(h ^ static_cast<uint64_t>(k.y));
+    return static_cast<size_t>(mix64(h ^ static_cast<uint64_t>(k.z)));
   }
 };
 
@@ -140,42 +160,65 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
   model.world_center = world.center();
   model.world_scale = 2.0 / longest;
 
-  // Weld within each mesh instance on a grid of cell size `tol`, looking at the 27 neighbouring
-  // cells so that vertices closer than tol always merge regardless of cell boundaries.
+  // Weld within each mesh instance. First merge bit-identical corners (the common case: indexed
+  // primitives flattened into the soup) with one hash lookup each; then weld the distinct
+  // positions on a grid of cell size 2*tol, where any point within tol of p lies in p's cell or in
+  // the neighbour towards p's nearer face on each axis: 8 cells, not 27.
   const double tol = std::max(options.weld_tolerance * world.diagonal(), 1e-30);
   const double tol2 = tol * tol;
-  std::unordered_map<CellKey, std::vector<uint32_t>, CellHash> grid;
-  grid.reserve(soup.positions.size() / 2 + 16);
-  std::vector<Vec3> welded_world;
+  const double inv_cell = 1.0 / (2 * tol);
   std::vector<uint32_t> corner_vertex(soup.positions.size());
-  for (size_t c = 0; c < soup.positions.size(); ++c) {
+  std::vector<uint32_t> distinct_corner;  // first soup corner of each distinct (instance, position)
+  {
+    std::unordered_map<ExactKey, uint32_t, ExactHash> exact;
+    exact.reserve(soup.positions.size() / 2 + 16);
+    for (size_t c = 0; c < soup.positions.size(); ++c) {
+      const Vec3f& p = soup.positions[c];
+      ExactKey key{soup.triangles[c / 3].instance, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
+                   std::bit_cast<uint32_t>(p.z)};
+      auto [it, inserted] = exact.try_emplace(key, static_cast<uint32_t>(distinct_corner.size()));
+      if (inserted) distinct_corner.push_back(static_cast<uint32_t>(c));
+      corner_vertex[c] = it->second;
+    }
+  }
+  std::unordered_map<CellKey, uint32_t, CellHash> cell_head;  // cell -> first welded vertex in it
+  cell_head.reserve(distinct_corner.size() + 16);
+  std::vector<uint32_t> next_in_cell;                       // per welded vertex, chain
+  std::vector<Vec3> welded_world;
+  std::vector<uint32_t> distinct_to_welded(distinct_corner.size());
+  for (size_t d = 0; d < distinct_corner.size(); ++d) {
+    const uint32_t c = distinct_corner[d];
     const uint32_t inst = soup.triangles[c / 3].instance;
     const Vec3 p = soup.positions[c].toDouble();
-    const int64_t cx = static_cast<int64_t>(std::floor(p.x / tol));
-    const int64_t cy = static_cast<int64_t>(std::floor(p.y / tol));
-    const int64_t cz = static_cast<int64_t>(std::floor(p.z / tol));
+    const double gx = p.x * inv_cell, gy = p.y * inv_cell, gz = p.z * inv_cell;
+    const auto cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy)),
+               cz = static_cast<int64_t>(std::floor(gz));
+    const int64_t ox = gx - static_cast<double>(cx) < 0.5 ? -1 : 1;
+    const int64_t oy = gy - static_cast<double>(cy) < 0.5 ? -1 : 1;
+    const int64_t oz = gz - static_cast<double>(cz) < 0.5 ? -1 : 1;
     uint32_t found = UINT32_MAX;
-    for (int64_t dx = -1; dx <= 1 && found == UINT32_MAX; ++dx)
-      for (int64_t dy = -1; dy <= 1 && found == UINT32_MAX; ++dy)
-        for (int64_t dz = -1; dz <= 1 && found == UINT32_MAX; ++dz) {
-          auto it = grid.find(CellKey{inst, cx + dx, cy + dy, cz + dz});
-          if (it == grid.end()) continue;
-          for (uint32_t v : it->second) {
-            Vec3 d = welded_world[v] - p;
-            if (dot(d, d) <= tol2) {
-              found = v;
-              break;
-            }
-          }
+    for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
+      auto it = cell_head.find(CellKey{inst, cx + ((k & 1) ? ox : 0), cy + ((k & 2) ? oy : 0), cz + ((k & 4) ? oz : 0)});
+      if (it == cell_head.end()) continue;
+      for (uint32_t v = it->second; v != UINT32_MAX; v = next_in_cell[v]) {
+        const Vec3 delta = welded_world[v] - p;
+        if (dot(delta, delta) <= tol2) {
+          found = v;
+          break;
         }
+      }
+    }
     if (found == UINT32_MAX) {
       found = static_cast<uint32_t>(welded_world.size());
       welded_world.push_back(p);
-      grid[CellKey{inst, cx, cy, cz}].push_back(found);
+      auto [it, inserted] = cell_head.try_emplace(CellKey{inst, cx, cy, cz}, found);
+      next_in_cell.push_back(inserted ? UINT32_MAX : it->second);
+      if (!inserted) it->second = found;
     }
-    corner_vertex[c] = found;
+    distinct_to_welded[d] = found;
   }
-  grid = {};
+  cell_head = {};
+  for (uint32_t& v : corner_vertex) v = distinct_to_welded[v];
 
   model.vertices.resize(welded_world.size());
   for (size_t v = 0; v < welded_world.size(); ++v)
