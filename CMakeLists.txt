@@ -26,6 +26,9 @@ if(BWTHUMB_WERROR)
   target_compile_options(bwthumb_warnings INTERFACE -Werror)
 endif()
 if(BWTHUMB_SANITIZE)
+  # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++ (std::regex, std::function) when
+  # ASan instrumentation is on; the normal build keeps the warning.
+  target_compile_options(bwthumb_warnings INTERFACE -Wno-maybe-uninitialized)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
