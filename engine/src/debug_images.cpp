@@ -39,6 +39,12 @@ Bgr idColour(uint32_t id) {
   return c;
 }
 
+std::vector<uint8_t> pngBytes(const cv::Mat& image) {
+  std::vector<uint8_t> png;
+  if (!encodePngMat(image, 1, kPngRle, false, &png)) png.clear();
+  return png;
+}
+
 template <class PixelFn>
 std::vector<uint8_t> encode(const RenderBuffers& buffers, PixelFn pixel) {
   assert(buffers.triangle.size() == static_cast<size_t>(buffers.width) * buffers.height);
@@ -52,9 +58,7 @@ std::vector<uint8_t> encode(const RenderBuffers& buffers, PixelFn pixel) {
       row[x] = cv::Vec3b(c.b, c.g, c.r);
     }
   }
-  std::vector<uint8_t> png;
-  if (!encodePngMat(image, 1, kPngRle, false, &png)) png.clear();
-  return png;
+  return pngBytes(image);
 }
 
 uint8_t toByte(double v) { return static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
@@ -116,9 +120,7 @@ std::vector<uint8_t> patchPng(const PatchGraph& graph) {
       row[x] = cv::Vec3b(c.b, c.g, c.r);
     }
   }
-  std::vector<uint8_t> png;
-  if (!encodePngMat(image, 1, kPngRle, false, &png)) png.clear();
-  return png;
+  return pngBytes(image);
 }
 
 }  // namespace bwthumb::engine
