@@ -36,26 +36,15 @@ ARG DEBIAN_FRONTEND=noninteractive
 # The shared libraries the binaries load, as Debian packages: ldd build/bin/bwthumb-server ->
 # dpkg -S -> package (libc6, libgcc-s1, libstdc++6 are in every base image). Regenerate with
 #   python3 tests/deploy/check_deploy.py --server build/bin/bwthumb-server --print-runtime-packages
-# First the libraries the binaries link directly, then what those pull in (mostly OpenCV
-# imgcodecs -> GDAL and image formats). Listed explicitly so the image holds nothing else.
+# The binaries link OpenCV core/imgproc only (PNG goes through libpng, not imgcodecs, whose GDAL and
+# image-format dependencies cost ~0.4 s and ~40 MB per process; docs/decisions.md D-perf-1).
+# Listed explicitly so the image holds nothing else.
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      libembree3-3 libtbb12 libtinygltf2d libdraco7 libmeshoptimizer2d libopencv-core406 \
-      libopencv-imgproc406 libopencv-imgcodecs406 libpotrace0 libcpp-httplib0.11 libssl3 \
-      libaec0 libaom3 libarmadillo11 libarpack2 libblas3 libblosc1 libbrotli1 libbsd0 libbz2-1.0 \
-      libcfitsio10 libcharls2 libcom-err2 libcurl3-gnutls libcurl4 libdav1d6 libde265-0 \
-      libdeflate0 libexpat1 libffi8 libfontconfig1 libfreetype6 libfreexl1 libfyba0 libgdal32 \
-      libgdcm3.0 libgeos-c1v5 libgeos3.11.1 libgeotiff5 libgfortran5 libgif7 libglvnd0 libglx0 \
-      libgmp10 libgnutls30 libgssapi-krb5-2 libhdf4-0-alt libhdf5-103-1 libhdf5-hl-100 libheif1 \
-      libhogweed6 libicu72 libidn2-0 libimath-3-1-29 libjbig0 libjpeg62-turbo libjson-c5 \
-      libk5crypto3 libkeyutils1 libkmlbase1 libkmldom1 libkmlengine1 libkrb5-3 libkrb5support0 \
-      liblapack3 liblcms2-2 libldap-2.5-0 liblerc4 libltdl7 liblz4-1 liblzma5 libmariadb3 libmd0 \
-      libminizip1 libnetcdf19 libnettle8 libnghttp2-14 libnspr4 libnss3 libnuma1 libodbc2 \
-      libodbcinst2 libogdi4.1 libopenexr-3-1-30 libopenjp2-7 libp11-kit0 libpcre2-8-0 libpng16-16 \
-      libpoppler126 libpq5 libproj25 libpsl5 libqhull-r8.0 libquadmath0 librtmp1 librttopo1 \
-      libsasl2-2 libsnappy1v5 libspatialite7 libsqlite3-0 libssh2-1 libstb0 libsuperlu5 libsz2 \
-      libtasn1-6 libtiff6 libtirpc3 libunistring2 liburiparser1 libuuid1 libwebp7 libx11-6 \
-      libx265-199 libxau6 libxcb1 libxdmcp6 libxerces-c3.2 libxml2 libzstd1 zlib1g \
+      libblas3 libbrotli1 libbsd0 libcpp-httplib0.11 libdraco7 libembree3-3 libgfortran5 libglvnd0 \
+      libglx0 liblapack3 libmd0 libmeshoptimizer2d libopencv-core406 libopencv-imgproc406 \
+      libpng16-16 libpotrace0 libquadmath0 libssl3 libstb0 libtbb12 libtinygltf2d libx11-6 libxau6 \
+      libxcb1 libxdmcp6 zlib1g \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 bwthumb \
  && useradd --system --uid 10001 --gid bwthumb --no-create-home --home-dir /nonexistent \

@@ -23,7 +23,7 @@ data:
       "body_timeout_ms": 30000,
       "cache_bytes": 67108864,
       "drain_ms": 0,
-      "resolution": 1600,
+      "resolution": 0,
       "render_threads": 1,
       "api_keys": [],
       "log_requests": true,
