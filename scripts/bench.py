@@ -404,7 +404,9 @@ def start_server(bw, workers):
     port = free_port()
     p = subprocess.Popen([bw.server, f"--port={port}", f"--workers={workers}", "--cache_bytes=0",
                           "--log_requests=false", "--queue=64", "--render_threads=1"],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         # the server reads every BWTHUMB_* variable as a config option
+                         env={k: v for k, v in os.environ.items() if not k.startswith("BWTHUMB_")})
     for _ in range(100):
         try:
             with socket.create_connection(("127.0.0.1", port), timeout=0.2):
