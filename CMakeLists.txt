@@ -15,18 +15,42 @@ option(BWTHUMB_WERROR "Treat warnings as errors (CI)" OFF)
 option(BWTHUMB_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(BWTHUMB_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(BWTHUMB_BUILD_BENCH "Build the Google Benchmark suites" ON)
+option(BWTHUMB_TSAN "Build with ThreadSanitizer (CI runs the HTTP tests with it)" OFF)
+option(BWTHUMB_FUZZ "Build the libFuzzer targets in tests/fuzz (clang; implies ASan+UBSan everywhere)" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # Project-wide warnings; third-party headers are included as SYSTEM so they do not trip -Werror.
 add_library(bwthumb_warnings INTERFACE)
-target_compile_options(bwthumb_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor
+target_compile_options(bwthumb_warnings INTERFACE -Wall -Wextra -Wpedantic -Wnon-virtual-dtor
                                                   -Wno-missing-field-initializers)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(bwthumb_warnings INTERFACE -Wshadow=local)
+endif()
 if(BWTHUMB_WERROR)
   target_compile_options(bwthumb_warnings INTERFACE -Werror)
 endif()
 if(BWTHUMB_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(BWTHUMB_TSAN)
+  if(BWTHUMB_SANITIZE OR BWTHUMB_FUZZ)
+    message(FATAL_ERROR "BWTHUMB_TSAN cannot be combined with BWTHUMB_SANITIZE or BWTHUMB_FUZZ")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+if(BWTHUMB_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "BWTHUMB_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  if(NOT BWTHUMB_BUILD_TESTS)
+    message(FATAL_ERROR "BWTHUMB_FUZZ needs BWTHUMB_BUILD_TESTS=ON (the seed generator uses tests/support)")
+  endif()
+  # Coverage instrumentation everywhere; the libFuzzer driver is linked only into tests/fuzz targets.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -4,7 +4,7 @@
 set -euo pipefail
 
 BUILD_PACKAGES=(
-  g++ cmake ninja-build pkg-config ca-certificates
+  g++ clang libclang-rt-14-dev cmake ninja-build pkg-config ca-certificates
   libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev
   libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -29,6 +29,10 @@ if(BWTHUMB_HTTP_TESTS)
   gtest_discover_tests(bwthumb_http_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS http)
 endif()
 
+if(BWTHUMB_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
 if(BWTHUMB_BUILD_BENCH)
   add_subdirectory(bench)
 endif()

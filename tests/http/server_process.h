@@ -9,6 +9,8 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <thread>
@@ -62,6 +64,19 @@ class ServerProcess {
     if (stderr_) std::fclose(stderr_);
   }
   int port() const { return port_; }
+  pid_t pid() const { return pid_; }
+  // The server's resident set size and its peak (VmRSS, VmHWM from /proc), in KiB; -1 if unknown.
+  long rssKib(const char* field = "VmRSS:") const {
+    FILE* f = std::fopen(("/proc/" + std::to_string(pid_) + "/status").c_str(), "r");
+    if (!f) return -1;
+    char line[256];
+    long kib = -1;
+    const size_t n = std::strlen(field);
+    while (std::fgets(line, sizeof line, f))
+      if (std::strncmp(line, field, n) == 0) kib = std::atol(line + n);
+    std::fclose(f);
+    return kib;
+  }
   bool ok() const { return port_ > 0; }
   std::string startLog() const { return log_; }
   std::unique_ptr<httplib::Client> client(int timeout_s = 30) const {
