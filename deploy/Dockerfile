@@ -13,7 +13,7 @@ ARG DEBIAN_FRONTEND=noninteractive
 # keep one list to maintain).
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      g++ cmake ninja-build pkg-config ca-certificates \
+      g++ clang libclang-rt-14-dev cmake ninja-build pkg-config ca-certificates \
       libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev \
       libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev \
       libgtest-dev libgmock-dev libbenchmark-dev \
