@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh -DBWTHUMB_BUILD_BENCH=OFF >/dev/null
 build_dir="${BWTHUMB_BUILD_DIR:-build}"
-BWTHUMB_FAULT_JOBS="${1:-5000}" exec "$build_dir/bin/bwthumb_http_tests" --gtest_filter='Faults.*'
+FAULT_JOBS="${1:-5000}" exec "$build_dir/bin/bwthumb_http_tests" --gtest_filter='Faults.*'

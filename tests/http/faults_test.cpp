@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Faults: jobs that hit a limit, a deadline or malformed input must free what they allocated and
-// leave the workers usable. Runs BWTHUMB_FAULT_JOBS failing jobs (default 300; scripts/faults.sh
+// leave the workers usable. Runs FAULT_JOBS failing jobs (default 300; scripts/faults.sh
 // runs thousands) against the real server, then checks RSS against its level after warm-up and
 // that a known-good request still gets byte-identical answers. Also: SIGTERM during load loses no
 // request the server had accepted.
@@ -22,8 +22,9 @@ using nlohmann::json;
 
 std::string toString(const std::vector<uint8_t>& v) { return std::string(v.begin(), v.end()); }
 
+// Not BWTHUMB_*: the server refuses unknown BWTHUMB_ variables in its environment.
 int jobCount() {
-  const char* e = std::getenv("BWTHUMB_FAULT_JOBS");
+  const char* e = std::getenv("FAULT_JOBS");
   return e ? std::max(1, std::atoi(e)) : 300;
 }
 
@@ -36,9 +37,8 @@ struct Job {
 };
 
 TEST(Faults, ThousandsOfFailingJobsFreeTheirMemoryAndLeaveWorkersUsable) {
-  // max_triangles is above the good model's and below the big one's; max_decoded_bytes lets the good
-  // model through and stops the 10x-instanced one.
-  ServerProcess s({"--workers=2", "--queue=64", "--max_triangles=60000", "--cache_bytes=0"});
+  // max_triangles is above the good model's and below the big one's.
+  ServerProcess s({"--workers=2", "--queue=64", "--max_triangles=1000", "--cache_bytes=0"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string good = toString(writeGltf(boxOnBox(), {}).model);
   const std::string big = toString(writeGltf(wheels(64), {}).model);  // over max_triangles
@@ -83,27 +83,51 @@ TEST(Faults, ThousandsOfFailingJobsFreeTheirMemoryAndLeaveWorkersUsable) {
   EXPECT_LT(rss_after - rss_before, 16.0 + n * 8.0 / 1024) << "RSS grew over the failing jobs";
 }
 
+// Waits until the server reports no queued or running job; returns the seconds waited.
+double waitIdle(const ServerProcess& s, int timeout_s = 120) {
+  auto c = s.client(10);
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(timeout_s)) {
+    auto m = c->Get("/metrics");
+    if (m && m->body.find("\nbwthumb_inflight_jobs 0\n") != std::string::npos &&
+        m->body.find("\nbwthumb_queue_depth 0\n") != std::string::npos)
+      break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// A job whose deadline passes is answered 504; its worker is used again once the job notices the
+// deadline (between stages, or at a stage's coarse check). The test measures how long a worker
+// stays busy after the 504 (docs/reliability.md), and that RSS returns to its level after the
+// first such job.
 TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
   ServerProcess s({"--workers=1", "--queue=4", "--deadline_ms=40", "--resolution=4096", "--max_internal_side=4096",
                    "--cache_bytes=0"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string heavy = toString(writeGltf(wheels(8), {}).model);
   auto c = s.client(60);
-  const int n = std::max(10, jobCount() / 10);
+  const int n = std::max(5, jobCount() / 30);
   int deadline = 0, other = 0;
-  const double rss_start = rssMib(s);
+  double busy_after = 0, busy_max = 0, rss_first = 0;
   for (int i = 0; i < n; ++i) {
     auto r = c->Post("/v1/thumbnails?size=1024&azimuth=" + std::to_string(i), heavy, "model/gltf-binary");
     if (r && r->status == 504) ++deadline;
-    else if (!(r && (r->status == 503 || r->status == 200))) ++other;
+    else if (other++ < 3)
+      std::printf("unexpected: %s\n", r ? (std::to_string(r->status) + " " + r->body.substr(0, 200)).c_str()
+                                         : httplib::to_string(r.error()).c_str());
+    const double w = waitIdle(s);
+    busy_after += w;
+    busy_max = std::max(busy_max, w);
+    if (i == 0) rss_first = rssMib(s);
   }
   const double rss_end = rssMib(s);
-  std::printf("deadline faults: %d jobs, %d answered 504, %d unexpected; RSS %.1f -> %.1f MiB\n", n, deadline, other,
-              rss_start, rss_end);
-  EXPECT_GE(deadline, n / 2);
+  std::printf("deadline faults: %d jobs, %d answered 504, %d other; worker busy after the 504: mean %.2f s, max %.2f s;"
+              " RSS after first %.1f MiB, after last %.1f MiB\n",
+              n, deadline, other, busy_after / n, busy_max, rss_first, rss_end);
+  EXPECT_EQ(deadline, n);
   EXPECT_EQ(other, 0);
-  // The worker is free again: a cheap request with no deadline pressure is answered (not 503).
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  EXPECT_LT(rss_end - rss_first, 64.0) << "RSS grew over deadline-exceeded jobs";
   auto h = c->Get("/readyz");
   ASSERT_TRUE(h);
   EXPECT_EQ(h->status, 200) << h->body;
@@ -127,9 +151,13 @@ TEST(Faults, SigtermDuringLoadLosesNoAcceptedRequest) {
         auto c = s.client(60);
         auto r = c->Post("/v1/thumbnails?size=64&azimuth=" + std::to_string(i * 40 + k), body, "model/gltf-binary");
         if (r && r->status == 200) ok++;
-        else if (r && r->status == 503) busy++;
+        else if (r && r->status == 503) {
+          busy++;
+          std::this_thread::sleep_for(std::chrono::milliseconds(100));  // Retry-After, shortened
+        }
         else if (!r && r.error() == httplib::Error::Connection) refused++;  // listener already closed
-        else lost++;
+        else if (lost++ < 3)
+          std::printf("lost: %s\n", r ? std::to_string(r->status).c_str() : httplib::to_string(r.error()).c_str());
       }
     });
   std::this_thread::sleep_for(std::chrono::seconds(2));
