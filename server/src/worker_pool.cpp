@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "worker_pool.h"
 
+#include <malloc.h>
+
 namespace bwthumb::server {
 
 using Clock = std::chrono::steady_clock;
@@ -68,9 +70,17 @@ void WorkerPool::run(size_t index) {
       started_[index] = Clock::now();
     }
     task();  // tasks catch their own exceptions
-    std::lock_guard<std::mutex> lock(mu_);
-    --running_;
-    started_[index] = Clock::time_point::max();
+    bool idle = false;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      --running_;
+      started_[index] = Clock::time_point::max();
+      idle = running_ == 0 && queue_.empty();
+    }
+    // The last job of a burst hands freed pages back to the kernel: glibc otherwise keeps every
+    // thread arena's high-water mark, and RSS after an overload stayed ~3x its idle level
+    // (docs/reliability.md). Only when the pool is idle, so it costs nothing under load.
+    if (idle) malloc_trim(0);
   }
 }
 
