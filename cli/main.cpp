@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "bwthumb/api/process.h"
 #include "bwthumb/api/errors.h"
 #include "bwthumb/api/json_view.h"
 #include "bwthumb/api/params.h"
@@ -379,6 +380,7 @@ int cmdGallery(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  bwthumb::api::tuneAllocator();
   try {
     if (argc < 2) return fail(std::string("missing command\n") + kUsage);
     std::string cmd = argv[1];

@@ -5,12 +5,14 @@
 #include <cstdio>
 #include <thread>
 
+#include "bwthumb/api/process.h"
 #include "config.h"
 #include "service.h"
 
 extern char** environ;
 
 int main(int argc, char** argv) {
+  bwthumb::api::tuneAllocator();
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "--help" || a == "-h") {
