@@ -3,27 +3,25 @@
 #include "bwthumb/model.h"
 
 #include "disjoint_sets.h"
+#include "flat_index.h"
 
 #include <algorithm>
 #include <bit>
 #include <cmath>
 #include <numeric>
-#include <unordered_map>
 
 namespace bwthumb::engine {
 
 namespace {
 
 
-uint64_t mix64(uint64_t x);
-
 struct ExactKey {
   uint32_t instance, x, y, z;  // float bit patterns
   bool operator==(const ExactKey&) const = default;
 };
 struct ExactHash {
-  size_t operator()(const ExactKey& k) const {
-    return static_cast<size_t>(mix64((static_cast<uint64_t>(k.x) << 32 | k.y) ^ mix64(static_cast<uint64_t>(k.z) << 32 | k.instance)));
+  uint64_t operator()(const ExactKey& k) const {
+    return mix64((static_cast<uint64_t>(k.x) << 32 | k.y) ^ mix64(static_cast<uint64_t>(k.z) << 32 | k.instance));
   }
 };
 
@@ -32,20 +30,11 @@ struct CellKey {
   int64_t x, y, z;
   bool operator==(const CellKey&) const = default;
 };
-// splitmix64 finaliser: every input bit affects every output bit, so grid keys spread evenly.
-uint64_t mix64(uint64_t x) {
-  x ^= x >> 30;
-  x *= 0xBF58476D1CE4E5B9ull;
-  x ^= x >> 27;
-  x *= 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-
 struct CellHash {
-  size_t operator()(const CellKey& k) const {
+  uint64_t operator()(const CellKey& k) const {
     uint64_t h = mix64(static_cast<uint64_t>(k.x) + 0x9E3779B97F4A7C15ull * k.instance);
     h = mix64(h ^ static_cast<uint64_t>(k.y));
-    return static_cast<size_t>(mix64(h ^ static_cast<uint64_t>(k.z)));
+    return mix64(h ^ static_cast<uint64_t>(k.z));
   }
 };
 
@@ -168,57 +157,70 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
   const double tol2 = tol * tol;
   const double inv_cell = 1.0 / (2 * tol);
   std::vector<uint32_t> corner_vertex(soup.positions.size());
-  std::vector<uint32_t> distinct_corner;  // first soup corner of each distinct (instance, position)
-  {
-    std::unordered_map<ExactKey, uint32_t, ExactHash> exact;
-    exact.reserve(soup.positions.size() / 2 + 16);
-    for (size_t c = 0; c < soup.positions.size(); ++c) {
-      const Vec3f& p = soup.positions[c];
-      ExactKey key{soup.triangles[c / 3].instance, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
-                   std::bit_cast<uint32_t>(p.z)};
-      auto [it, inserted] = exact.try_emplace(key, static_cast<uint32_t>(distinct_corner.size()));
-      if (inserted) distinct_corner.push_back(static_cast<uint32_t>(c));
-      corner_vertex[c] = it->second;
-    }
-  }
-  std::unordered_map<CellKey, uint32_t, CellHash> cell_head;  // cell -> first welded vertex in it
-  cell_head.reserve(distinct_corner.size() + 16);
-  std::vector<uint32_t> next_in_cell;                       // per welded vertex, chain
   std::vector<Vec3> welded_world;
-  std::vector<uint32_t> distinct_to_welded(distinct_corner.size());
-  for (size_t d = 0; d < distinct_corner.size(); ++d) {
-    const uint32_t c = distinct_corner[d];
-    const uint32_t inst = soup.triangles[c / 3].instance;
-    const Vec3 p = soup.positions[c].toDouble();
-    const double gx = p.x * inv_cell, gy = p.y * inv_cell, gz = p.z * inv_cell;
-    const auto cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy)),
-               cz = static_cast<int64_t>(std::floor(gz));
-    const int64_t ox = gx - static_cast<double>(cx) < 0.5 ? -1 : 1;
-    const int64_t oy = gy - static_cast<double>(cy) < 0.5 ? -1 : 1;
-    const int64_t oz = gz - static_cast<double>(cz) < 0.5 ? -1 : 1;
-    uint32_t found = UINT32_MAX;
-    for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
-      auto it = cell_head.find(CellKey{inst, cx + ((k & 1) ? ox : 0), cy + ((k & 2) ? oy : 0), cz + ((k & 4) ? oz : 0)});
-      if (it == cell_head.end()) continue;
-      for (uint32_t v = it->second; v != UINT32_MAX; v = next_in_cell[v]) {
-        const Vec3 delta = welded_world[v] - p;
-        if (dot(delta, delta) <= tol2) {
-          found = v;
-          break;
+  std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
+  std::vector<uint32_t> distinct_corner, distinct_to_welded;
+  // One instance at a time (the soup groups triangles by instance; welding never crosses
+  // instances): the hash tables stay the size of one instance and mostly in cache.
+  for (size_t run_begin = 0; run_begin < tri_count;) {
+    const uint32_t inst = soup.triangles[run_begin].instance;
+    size_t run_end = run_begin + 1;
+    while (run_end < tri_count && soup.triangles[run_end].instance == inst) ++run_end;
+    const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
+    // Bit-identical corners first (indexed primitives flattened into the soup): one lookup each.
+    distinct_corner.clear();
+    FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 2 + 16);
+    for (size_t c = c_begin; c < c_end; ++c) {
+      const Vec3f& p = soup.positions[c];
+      const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
+                         std::bit_cast<uint32_t>(p.z)};
+      bool inserted = false;
+      corner_vertex[c] = exact.findOrInsert(key, static_cast<uint32_t>(distinct_corner.size()), &inserted);
+      if (inserted) distinct_corner.push_back(static_cast<uint32_t>(c));
+    }
+    // Then the distinct positions on a grid of cell size 2*tol.
+    FlatIndex<CellKey, CellHash> cell_head(distinct_corner.size() + 16);  // cell -> latest vertex
+    distinct_to_welded.resize(distinct_corner.size());
+    for (size_t d = 0; d < distinct_corner.size(); ++d) {
+      const Vec3 p = soup.positions[distinct_corner[d]].toDouble();
+      const double gx = p.x * inv_cell, gy = p.y * inv_cell, gz = p.z * inv_cell;
+      const auto cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy)),
+                 cz = static_cast<int64_t>(std::floor(gz));
+      const int64_t ox = gx - static_cast<double>(cx) < 0.5 ? -1 : 1;
+      const int64_t oy = gy - static_cast<double>(cy) < 0.5 ? -1 : 1;
+      const int64_t oz = gz - static_cast<double>(cz) < 0.5 ? -1 : 1;
+      uint32_t found = UINT32_MAX;
+      for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
+        const uint32_t* head = cell_head.find(
+            CellKey{inst, cx + ((k & 1) ? ox : 0), cy + ((k & 2) ? oy : 0), cz + ((k & 4) ? oz : 0)});
+        if (head == nullptr) continue;
+        for (uint32_t v = *head; v != UINT32_MAX; v = next_in_cell[v]) {
+          const Vec3 delta = welded_world[v] - p;
+          if (dot(delta, delta) <= tol2) {
+            found = v;
+            break;
+          }
         }
       }
+      if (found == UINT32_MAX) {
+        found = static_cast<uint32_t>(welded_world.size());
+        welded_world.push_back(p);
+        const CellKey own{inst, cx, cy, cz};
+        if (uint32_t* head = cell_head.find(own)) {
+          next_in_cell.push_back(*head);
+          *head = found;
+        } else {
+          bool inserted = false;
+          cell_head.findOrInsert(own, found, &inserted);
+          next_in_cell.push_back(UINT32_MAX);
+        }
+      }
+      distinct_to_welded[d] = found;
     }
-    if (found == UINT32_MAX) {
-      found = static_cast<uint32_t>(welded_world.size());
-      welded_world.push_back(p);
-      auto [it, inserted] = cell_head.try_emplace(CellKey{inst, cx, cy, cz}, found);
-      next_in_cell.push_back(inserted ? UINT32_MAX : it->second);
-      if (!inserted) it->second = found;
-    }
-    distinct_to_welded[d] = found;
+    for (size_t c = c_begin; c < c_end; ++c) corner_vertex[c] = distinct_to_welded[corner_vertex[c]];
+    run_begin = run_end;
   }
-  cell_head = {};
-  for (uint32_t& v : corner_vertex) v = distinct_to_welded[v];
+
 
   model.vertices.resize(welded_world.size());
   for (size_t v = 0; v < welded_world.size(); ++v)
@@ -249,23 +251,23 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
   if (model.degenerate_dropped > 0)
     model.warnings.push_back(std::to_string(model.degenerate_dropped) + " degenerate triangles dropped");
 
-  // Connected components by shared edges: sort (edge, triangle) pairs and unite equal edges.
+  // Connected components by shared edges: each undirected edge remembers its first triangle, and
+  // every later triangle on the same edge is united with it.
   const auto kept = static_cast<uint32_t>(model.triangles.size());
-  std::vector<std::pair<uint64_t, uint32_t>> edges;
-  edges.reserve(3 * static_cast<size_t>(kept));
-  for (uint32_t t = 0; t < kept; ++t) {
-    const auto& tri = model.triangles[t];
-    for (int k = 0; k < 3; ++k) {
-      uint32_t a = tri[k], b = tri[(k + 1) % 3];
-      if (a > b) std::swap(a, b);
-      edges.emplace_back((static_cast<uint64_t>(a) << 32) | b, t);
+  DisjointSets sets(kept);
+  {
+    FlatIndex<uint64_t, U64Hash> edge_first(3 * static_cast<size_t>(kept) / 2 + 16);
+    for (uint32_t t = 0; t < kept; ++t) {
+      const auto& tri = model.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        if (a > b) std::swap(a, b);
+        bool inserted = false;
+        const uint32_t first = edge_first.findOrInsert((static_cast<uint64_t>(a) << 32) | b, t, &inserted);
+        if (!inserted) sets.unite(first, t);
+      }
     }
   }
-  std::sort(edges.begin(), edges.end());
-  DisjointSets sets(kept);
-  for (size_t i = 1; i < edges.size(); ++i)
-    if (edges[i].first == edges[i - 1].first) sets.unite(edges[i].second, edges[i - 1].second);
-  edges = {};
 
   std::vector<uint32_t> root_to_component(kept, UINT32_MAX);
   model.triangle_component.resize(kept);

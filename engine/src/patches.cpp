@@ -4,6 +4,7 @@
 // D-patch-1..7.
 #include "bwthumb/patches.h"
 #include "disjoint_sets.h"
+#include "flat_index.h"
 
 #include <algorithm>
 #include <cmath>
@@ -42,56 +43,7 @@ uint64_t pairKey(uint32_t a, uint32_t b) {
   return (static_cast<uint64_t>(a) << 32) | b;
 }
 
-// Open-addressing map from pair keys to dense indices (linear probing, load <= 1/2). Noisy renders
-// produce millions of region pairs; a node-based map spends most of its time allocating.
-class PairIndex {
- public:
-  explicit PairIndex(size_t expected) {
-    size_t capacity = 1024;
-    while (capacity < 2 * expected) capacity *= 2;
-    slots_.assign(capacity, Slot{});
-  }
-  // Returns the index stored for `key`, inserting `next` when absent (then *inserted = true).
-  uint32_t findOrInsert(uint64_t key, uint32_t next, bool* inserted) {
-    if (2 * (size_ + 1) > slots_.size()) grow();
-    const size_t mask = slots_.size() - 1;
-    for (size_t i = slot(key) & mask;; i = (i + 1) & mask) {
-      if (slots_[i].key == key) {
-        *inserted = false;
-        return slots_[i].value;
-      }
-      if (slots_[i].key == kEmpty) {
-        slots_[i] = {key, next};
-        ++size_;
-        *inserted = true;
-        return next;
-      }
-    }
-  }
-
- private:
-  static constexpr uint64_t kEmpty = ~0ull;  // never a key: region ids are < 2^32 - 1
-  struct Slot {
-    uint64_t key = kEmpty;
-    uint32_t value = 0;
-  };
-  static size_t slot(uint64_t key) {
-    return static_cast<size_t>((key * 0x9E3779B97F4A7C15ull) >> 20);
-  }
-  void grow() {
-    std::vector<Slot> old(slots_.size() * 2, Slot{});
-    old.swap(slots_);
-    const size_t mask = slots_.size() - 1;
-    for (const Slot& e : old) {
-      if (e.key == kEmpty) continue;
-      size_t i = slot(e.key) & mask;
-      while (slots_[i].key != kEmpty) i = (i + 1) & mask;
-      slots_[i] = e;
-    }
-  }
-  std::vector<Slot> slots_;
-  size_t size_ = 0;
-};
+using PairIndex = FlatIndex<uint64_t, U64Hash>;
 
 // Measures of one region (raw flood region, later aggregated per patch).
 struct RegionStats {

@@ -437,16 +437,44 @@ class ShapeData {
     auto index = [&](int x, int y, int z) {
       return (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
     };
-    // The point's own cell first: on congruent parts it almost always holds the closest point.
-    const size_t own = index(cellOf(p[0], 0), cellOf(p[1], 1), cellOf(p[2], 2));
-    if (!scan(own)) {
-      bool done = false;
-      for (int z = lo[2]; z <= hi[2] && !done; ++z)
-        for (int y = lo[1]; y <= hi[1] && !done; ++y)
-          for (int x = lo[0]; x <= hi[0] && !done; ++x) {
-            const size_t cell = index(x, y, z);
-            if (cell != own) done = scan(cell);
+    // Squared distance from p to a cell's box along axis k, for cell index i.
+    auto gap2 = [&](int i, int k) {
+      const double cell = 1.0 / inv_cell_[k];
+      const double a = origin_[k] + i * cell, b = a + cell;
+      const double g = p[k] < a ? a - p[k] : (p[k] > b ? p[k] - b : 0.0);
+      return g * g;
+    };
+    // Cells in shells of growing Chebyshev distance around the point's own cell, each skipped when
+    // its box is farther than the best hit so far. A shell's nearest box is never nearer than the
+    // previous shell's, so the search stops at the first shell with nothing left to scan.
+    const int c[3] = {cellOf(p[0], 0), cellOf(p[1], 1), cellOf(p[2], 2)};
+    const int rings = std::max({c[0] - lo[0], hi[0] - c[0], c[1] - lo[1], hi[1] - c[1],
+                                c[2] - lo[2], hi[2] - c[2]});
+    for (int r = 0; r <= rings; ++r) {
+      bool any = false;
+      for (int z = std::max(lo[2], c[2] - r); z <= std::min(hi[2], c[2] + r); ++z) {
+        const double gz = gap2(z, 2);
+        if (gz > best2) continue;
+        const bool z_edge = std::abs(z - c[2]) == r;
+        for (int y = std::max(lo[1], c[1] - r); y <= std::min(hi[1], c[1] + r); ++y) {
+          const double gy = gz + gap2(y, 1);
+          if (gy > best2) continue;
+          const bool yz_edge = z_edge || std::abs(y - c[1]) == r;
+          // Off the shell's faces in y and z, only x = c - r and x = c + r lie on the shell.
+          auto visit = [&](int x) {
+            if (x < lo[0] || x > hi[0] || gy + gap2(x, 0) > best2) return false;
+            any = true;
+            return scan(index(x, y, z));
+          };
+          if (yz_edge) {
+            for (int x = std::max(lo[0], c[0] - r); x <= std::min(hi[0], c[0] + r); ++x)
+              if (visit(x)) return std::sqrt(best2);
+          } else if (visit(c[0] - r) || (r > 0 && visit(c[0] + r))) {
+            return std::sqrt(best2);
           }
+        }
+      }
+      if (!any && r > 0) break;
     }
     return found ? std::sqrt(best2) : std::numeric_limits<double>::infinity();
   }
@@ -578,6 +606,14 @@ struct Thresholds {
 // false as soon as a sample is farther than th.max.
 bool fitsOneWay(const std::vector<Vec3>& from, ShapeData& to, const Mat3& rot, const Vec3& trans,
                 const Thresholds& th, double* sum2) {
+  // A strided pre-pass over about 32 samples first: a wrong motion is usually rejected there. It
+  // can only reject what the full pass would also reject (any sample beyond th.max fails), so
+  // the answer is the same as one pass in order; most non-congruent pairs and wrong candidate
+  // rotations cost 32 queries instead of up to max_sample_points.
+  const size_t stride = std::max<size_t>(1, from.size() / 32);
+  if (stride > 1)
+    for (size_t i = 0; i < from.size(); i += stride)
+      if (!(to.distance(rot * from[i] + trans, th.max) <= th.max)) return false;
   for (const Vec3& p : from) {
     const double d = to.distance(rot * p + trans, th.max);
     if (!(d <= th.max)) return false;
@@ -635,14 +671,23 @@ std::vector<Mat3> candidateRotations(const Vec3& ha, const Vec3& hb, double dege
   return out;
 }
 
-// Rigid ICP of A onto B from an initial motion; returns the refined motion.
+// Rigid ICP of A onto B from an initial motion; returns the refined motion. Each side uses at
+// most kIcpSamples strided samples: the fit only proposes a motion, which fitsBothWays then checks
+// on every sample (D-congruence-6).
+constexpr size_t kIcpSamples = 128;
+
 void refineIcp(ShapeData& a, ShapeData& b, Mat3& rot, Vec3& trans, double radius,
                uint32_t iterations) {
   std::vector<Vec3> src, dst;
+  const auto& sa = a.samples();
+  const auto& sb = b.samples();
+  const size_t stride_a = std::max<size_t>(1, sa.size() / kIcpSamples);
+  const size_t stride_b = std::max<size_t>(1, sb.size() / kIcpSamples);
   for (uint32_t it = 0; it < iterations; ++it) {
     src.clear();
     dst.clear();
-    for (const Vec3& p : a.samples()) {
+    for (size_t i = 0; i < sa.size(); i += stride_a) {
+      const Vec3& p = sa[i];
       Vec3 q;
       if (b.distance(rot * p + trans, radius, &q) <= radius) {
         src.push_back(p);
@@ -652,7 +697,8 @@ void refineIcp(ShapeData& a, ShapeData& b, Mat3& rot, Vec3& trans, double radius
     // Also pull from B's side so that a partial overlap cannot shrink onto a sub-part.
     const Mat3 inv = rot.transposed();
     const Vec3 inv_trans = -(inv * trans);
-    for (const Vec3& q : b.samples()) {
+    for (size_t i = 0; i < sb.size(); i += stride_b) {
+      const Vec3& q = sb[i];
       Vec3 p;
       if (a.distance(inv * q + inv_trans, radius, &p) <= radius) {
         src.push_back(p);
@@ -664,11 +710,15 @@ void refineIcp(ShapeData& a, ShapeData& b, Mat3& rot, Vec3& trans, double radius
   }
 }
 
-// Fraction of A's samples that land within `radius` of B (used to rank ICP starting points).
+// Fraction of A's samples that land within `radius` of B, estimated on at most 64 strided
+// samples: it only ranks ICP starting points (D-congruence-6).
 double coverage(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans, double radius) {
-  size_t hits = 0;
-  for (const Vec3& p : a.samples()) hits += b.distance(rot * p + trans, radius) <= radius;
-  return static_cast<double>(hits) / std::max<size_t>(a.samples().size(), 1);
+  const auto& samples = a.samples();
+  const size_t stride = std::max<size_t>(1, samples.size() / 64);
+  size_t hits = 0, tried = 0;
+  for (size_t i = 0; i < samples.size(); i += stride, ++tried)
+    hits += b.distance(rot * samples[i] + trans, radius) <= radius;
+  return static_cast<double>(hits) / std::max<size_t>(tried, 1);
 }
 
 bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
