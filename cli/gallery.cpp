@@ -103,8 +103,10 @@ int runGallery(const fs::path& corpus, const fs::path& out_dir, const std::vecto
             "</small></td>";
     engine::Limits limits;
     auto files = api::readModelFiles(path, limits.max_input_bytes);
+    engine::AnalysisOptions options = api::analysisOptions(params);
+    options.render.normals = true;  // the shaded column
     engine::Result<engine::Analysis> analysis =
-        files ? engine::Engine::analyse(files->input(), api::analysisOptions(params), limits, engine::Deadline::never())
+        files ? engine::Engine::analyse(files->input(), options, limits, engine::Deadline::never())
               : engine::Result<engine::Analysis>(files.error());
     if (!analysis) {
       ++failures;

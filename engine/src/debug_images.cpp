@@ -89,6 +89,7 @@ std::vector<uint8_t> depthPng(const RenderBuffers& buffers) {
 }
 
 std::vector<uint8_t> normalPng(const RenderBuffers& buffers) {
+  if (buffers.normal.size() != buffers.triangle.size()) return {};
   return encode(buffers, [&](size_t i, int, int) {
     const Vec3f& n = buffers.normal[i];
     return Bgr{toByte(255 * (0.5 + 0.5 * n.z)), toByte(255 * (0.5 + 0.5 * n.y)),
@@ -97,6 +98,7 @@ std::vector<uint8_t> normalPng(const RenderBuffers& buffers) {
 }
 
 std::vector<uint8_t> shadedPng(const RenderBuffers& buffers, const Camera& camera) {
+  if (buffers.normal.size() != buffers.triangle.size()) return {};
   return encode(buffers, [&](size_t i, int x, int y) {
     Vec3 origin, dir;
     camera.ray(x + 0.5, y + 0.5, &origin, &dir);

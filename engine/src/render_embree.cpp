@@ -167,6 +167,9 @@ void intersectLane(RTCScene scene, RTCIntersectContext* context, RTCRayHit8& rh,
   rh.ray.tfar[lane] = one.ray.tfar;
   rh.hit.geomID[lane] = one.hit.geomID;
   rh.hit.primID[lane] = one.hit.primID;
+  rh.hit.Ng_x[lane] = one.hit.Ng_x;
+  rh.hit.Ng_y[lane] = one.hit.Ng_y;
+  rh.hit.Ng_z[lane] = one.hit.Ng_z;
 }
 
 struct TraceJob {
@@ -176,6 +179,7 @@ struct TraceJob {
   RenderBuffers* out;
   const Deadline* deadline;
   bool packets = true;  // the Embree build has ray packets/streams (rtcIntersect8 works)
+  bool normals = true;  // fill RenderBuffers::normal
   // Pixel rectangle [x0, x1) x [y0, y1) that can contain the model (its projected bounds); rays
   // are cast only there, everything outside stays background.
   int x0 = 0, x1 = 0, y0 = 0, y1 = 0;
@@ -227,18 +231,18 @@ void traceBands(TraceJob& job) {
           const int px = tx + lane % kTileW, py = ty + lane / kTileW;
           const size_t i = static_cast<size_t>(py) * cam.width + px;
           const uint32_t prim = rh.hit.primID[lane];
-          const auto& tri = model.triangles[prim];
-          const Vec3 a = model.vertices[tri[0]].toDouble();
-          Vec3 n = normalize(cross(model.vertices[tri[1]].toDouble() - a,
-                                   model.vertices[tri[2]].toDouble() - a));
           const Vec3 dir{rh.ray.dir_x[lane], rh.ray.dir_y[lane], rh.ray.dir_z[lane]};
-          if (dot(n, dir) > 0) n = -n;
           // Linear depth along `forward` of the hit point org + t*dir.
           const double t = rh.ray.tfar[lane];
           out.triangle[i] = prim;
           out.component[i] = model.triangle_component[prim];
           out.depth[i] = static_cast<float>(gen.perspective ? t * dot(dir, forward) : t);
-          out.normal[i] = Vec3f::from(n);
+          if (job.normals) {
+            // Embree's Ng is the unnormalised geometric normal (e1 x e2 of its own convention).
+            Vec3 n = normalize(Vec3{rh.hit.Ng_x[lane], rh.hit.Ng_y[lane], rh.hit.Ng_z[lane]});
+            if (dot(n, dir) > 0) n = -n;
+            out.normal[i] = Vec3f::from(n);
+          }
           ++hits;
         }
       }
@@ -307,7 +311,7 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
     out.triangle.assign(pixels, kNoHit);
     out.component.assign(pixels, kNoHit);
     out.depth.assign(pixels, std::numeric_limits<float>::infinity());
-    out.normal.assign(pixels, Vec3f{});
+    if (options.normals) out.normal.assign(pixels, Vec3f{});
     vertices.resize(model.vertices.size() * 3 + 4, 0.0f);
   } catch (const std::bad_alloc&) {
     return makeError(ErrorCode::kInternal, "internal rendering error",
@@ -363,6 +367,7 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
 
   const auto t_trace = SteadyClock::now();
   TraceJob job{&model, &camera, scene.scene, &out, &deadline};
+  job.normals = options.normals;
   job.packets = rtcGetDeviceProperty(device.device, RTC_DEVICE_PROPERTY_RAY_STREAM_SUPPORTED) != 0;
   projectedBounds(model, camera, &job.x0, &job.x1, &job.y0, &job.y1);
   const int bands = std::max(1, (job.y1 - job.y0 + kBandRows - 1) / kBandRows);

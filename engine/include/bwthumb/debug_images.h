@@ -18,7 +18,8 @@ std::vector<uint8_t> triangleIdPng(const RenderBuffers& buffers);
 std::vector<uint8_t> componentIdPng(const RenderBuffers& buffers);
 // Linear depth, grey from dark (nearest hit) to light (farthest hit), normalised per image.
 std::vector<uint8_t> depthPng(const RenderBuffers& buffers);
-// Geometric normals in model space as RGB = 0.5 + 0.5 n.
+// Geometric normals in model space as RGB = 0.5 + 0.5 n. This and shadedPng need buffers rendered
+// with RenderOptions::normals; without them they return an empty vector.
 std::vector<uint8_t> normalPng(const RenderBuffers& buffers);
 // Grey Lambert shading with a head light (light along each pixel's view ray) plus a little
 // ambient: intensity 0.15 + 0.85 |n . v|, mapped into [30, 225] so that no hit is pure white.

@@ -41,7 +41,7 @@ struct AnalysisOptions {
   CongruenceOptions congruence;
   SharpEdgeOptions sharp_edges;
   ViewParams view;
-  RenderOptions render;
+  RenderOptions render{.normals = false};  // set normals for debug images
   PatchOptions patches;
   // Analysis resolution: long side in pixels (§5.2 uses 1600) and the aspect (width / height) of
   // the output box; the short side is derived.

@@ -74,7 +74,8 @@ struct RenderBuffers {
   std::vector<uint32_t> triangle;   // Model triangle index or kNoHit
   std::vector<uint32_t> component;  // Model component index or kNoHit
   std::vector<float> depth;         // linear depth (Camera::depth), +inf where no hit
-  std::vector<Vec3f> normal;        // unit geometric normal facing the camera; 0 where no hit
+  std::vector<Vec3f> normal;        // unit geometric normal facing the camera; 0 where no hit;
+                                    // empty unless RenderOptions::normals
   uint64_t hit_pixels = 0;
   // Wall-clock timings of this call (for logs and benchmarks; not part of the image contract).
   double build_seconds = 0;  // Embree device + scene creation and BVH build
@@ -92,6 +93,9 @@ constexpr double kAutoMediumRaysPerTriangle = 16.0;
 struct RenderOptions {
   unsigned threads = 0;      // threads for the BVH build and the rays; 0: hardware concurrency
   BuildQuality build_quality = BuildQuality::kAuto;
+  // Fill RenderBuffers::normal (12 bytes per pixel). The thumbnail pipeline never reads normals
+  // (Engine::analyse turns them off); debug images and the DoG baseline do.
+  bool normals = true;
 };
 
 // Builds an Embree BVH of the model and casts one primary ray per pixel (8-ray packets over 4x2
