@@ -251,20 +251,32 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
   if (model.degenerate_dropped > 0)
     model.warnings.push_back(std::to_string(model.degenerate_dropped) + " degenerate triangles dropped");
 
-  // Connected components by shared edges: each undirected edge remembers its first triangle, and
-  // every later triangle on the same edge is united with it.
+  // Connected components by shared edges. Triangles incident to each vertex in CSR form (counting
+  // sort, linear and cache-friendly); for each edge (a, b) the triangles around a that also hold b
+  // are united with it.
   const auto kept = static_cast<uint32_t>(model.triangles.size());
   DisjointSets sets(kept);
   {
-    FlatIndex<uint64_t, U64Hash> edge_first(3 * static_cast<size_t>(kept) / 2 + 16);
+    std::vector<uint32_t> start(model.vertices.size() + 1, 0);
+    for (const auto& tri : model.triangles)
+      for (uint32_t v : tri) ++start[v + 1];
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    std::vector<uint32_t> incident(start.back());
+    {
+      std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+      for (uint32_t t = 0; t < kept; ++t)
+        for (uint32_t v : model.triangles[t]) incident[fill[v]++] = t;
+    }
     for (uint32_t t = 0; t < kept; ++t) {
       const auto& tri = model.triangles[t];
       for (int k = 0; k < 3; ++k) {
-        uint32_t a = tri[k], b = tri[(k + 1) % 3];
-        if (a > b) std::swap(a, b);
-        bool inserted = false;
-        const uint32_t first = edge_first.findOrInsert((static_cast<uint64_t>(a) << 32) | b, t, &inserted);
-        if (!inserted) sets.unite(first, t);
+        const uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        for (uint32_t i = start[a]; i < start[a + 1]; ++i) {
+          const uint32_t u = incident[i];
+          if (u <= t) continue;  // each pair once, from its lower triangle
+          const auto& other = model.triangles[u];
+          if (other[0] == b || other[1] == b || other[2] == b) sets.unite(t, u);
+        }
       }
     }
   }
@@ -286,16 +298,21 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
   }
 
   std::vector<Vec3> points;
-  for (Component& comp : model.components) {
+  std::vector<uint32_t> seen_by(model.vertices.size(), UINT32_MAX);  // last component listing a vertex
+  for (uint32_t ci = 0; ci < model.components.size(); ++ci) {
+    Component& comp = model.components[ci];
     for (uint32_t t : comp.triangles) {
       const auto& tri = model.triangles[t];
-      comp.vertices.insert(comp.vertices.end(), tri.begin(), tri.end());
+      for (uint32_t v : tri)
+        if (seen_by[v] != ci) {
+          seen_by[v] = ci;
+          comp.vertices.push_back(v);
+        }
       Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
            c = model.vertices[tri[2]].toDouble();
       comp.area += 0.5 * length(cross(b - a, c - a));
     }
     std::sort(comp.vertices.begin(), comp.vertices.end());
-    comp.vertices.erase(std::unique(comp.vertices.begin(), comp.vertices.end()), comp.vertices.end());
     points.clear();
     for (uint32_t v : comp.vertices) {
       points.push_back(model.vertices[v].toDouble());

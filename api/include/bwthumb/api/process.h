@@ -17,7 +17,7 @@ struct AllocatorOptions {
   size_t mmap_threshold_bytes = 32u << 20;      // blocks below come from the heap (glibc max 32 MiB)
   size_t top_pad_bytes = 16u << 20;             // extra heap grown per brk
   size_t trim_threshold_bytes = 256u << 20;     // free heap top kept before returning it
-  size_t huge_page_heap_bytes = 64u << 20;      // main heap grown up front, advised MADV_HUGEPAGE
+  size_t huge_page_heap_bytes = 256u << 20;     // main heap grown up front, advised MADV_HUGEPAGE
 };
 
 struct AllocatorTuning {
