@@ -133,6 +133,13 @@ class Bw:
                 info = json.loads(line)
         return wall, rss, rc, info, err
 
+    def pipeline(self, model, size, threads, repeats=3):
+        """The whole engine pipeline in one warm process (what a running server does per request)."""
+        r = out_of([self.tool, "pipeline", model, str(size), str(threads), str(repeats)])
+        if r.returncode != 0:
+            return None
+        return json.loads(r.stdout)
+
     def floor(self, model, res, threads, repeats=3):
         r = out_of([self.tool, "floor", model, str(res), str(threads), str(repeats)])
         if r.returncode != 0:
@@ -221,6 +228,8 @@ def bench_corpus(bw, models, reps, tmp, threads, with_peer):
                             res["f3d_bytes"] = f[2]
                 if not ok:
                     continue
+                pl = bw.pipeline(path, size, threads, repeats=max(3, reps))
+                res["warm_total"] = [pl["total_ms"]] if pl else []
                 if size == 256:
                     svg = os.path.join(tmp, f"{name}-256.svg")
                     _, _, rc, _, _ = bw.render(path, svg, 256)
@@ -263,9 +272,11 @@ def corpus_tables(rows):
 
 
 def floor_table(rows):
-    head = ["model", "size", "internal", "total ms", "floor ms", "total ÷ floor"]
-    t = [[r["model"], str(r["size"]), str(max(r["internal"])), fmt(med(r["total"])), fmt(med(r["floor"])),
-          fmt(ratio(med(r["total"]), med(r["floor"])), 2)] for r in rows]
+    head = ["model", "size", "internal", "total ms (warm)", "floor ms", "total ÷ floor", "CLI stages ms (cold)",
+            "cold ÷ floor"]
+    t = [[r["model"], str(r["size"]), str(max(r["internal"])), fmt(med(r.get("warm_total", []))),
+          fmt(med(r["floor"])), fmt(ratio(med(r.get("warm_total", [])), med(r["floor"])), 2),
+          fmt(med(r["total"])), fmt(ratio(med(r["total"]), med(r["floor"])), 2)] for r in rows]
     return md_table(head, t)
 
 
@@ -657,11 +668,18 @@ def main():
             md["corpus"] = corpus_tables(rows)
             md["floor"] = floor_table(rows)
             md["peers"] = peer_table(rows)
-            r256 = [ratio(med(r["total"]), med(r["floor"])) for r in rows if r["size"] == 256]
+            # Both in a warm process (benchtool pipeline vs benchtool floor); the CLI's cold
+            # per-process stage sum is in the floor table beside it.
+            r256 = [ratio(med(r.get("warm_total", [])), med(r["floor"])) for r in rows if r["size"] == 256]
             r256 = [x for x in r256 if x is not None]
             m = med(r256)
-            summary.append(("median total ÷ floor at 256 px", "≤ 1.5", fmt(m, 2),
+            summary.append(("median total ÷ floor at 256 px (warm pipeline ÷ warm floor)", "≤ 1.5", fmt(m, 2),
                             "met" if m is not None and m <= 1.5 else f"missed by {fmt(m - 1.5, 2)}" if m else "–"))
+            c256 = [ratio(med(r["total"]), med(r["floor"])) for r in rows if r["size"] == 256]
+            c256 = [x for x in c256 if x is not None]
+            if c256:
+                summary.append(("median CLI stage sum ÷ floor at 256 px (cold process, informative)", "–",
+                                fmt(med(c256), 2), "–"))
             sp = [(r["model"], r["size"], ratio(med(r["f3d_wall"]), med(r["wall"]))) for r in rows]
             sp = [x for x in sp if x[2] is not None]
             if sp:

@@ -6,6 +6,13 @@
 //       primary ray per pixel of a LONG_SIDE image (8-ray packets, THREADS threads), nothing
 //       else. Prints JSON {triangles, width, height, build_ms, trace_ms, floor_ms} (medians; the
 //       build is the faster of Embree's LOW and MEDIUM qualities). Loading is not timed.
+//   bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS
+//       The whole thumbnail pipeline (Engine::analyse + renderAll, one SIZE-px PNG at the default
+//       analysis resolution), REPEATS times in this process after one untimed warm-up run, as a
+//       long-running server runs it: loading from memory, weld, congruence, render, patches,
+//       optimise, realise, encode. Prints JSON {total_ms, internal, stages: {name: ms}} (medians).
+//       The floor and this are measured in the same warm state, so their ratio compares work,
+//       not process start-up (the CLI's whole-process times are in the peer table).
 //   bwthumb_benchtool agree A.png B.png
 //       Fraction of pixels with equal grey value (both images must have the same size).
 //   bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg
@@ -25,11 +32,16 @@
 #include <cstdio>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "bwthumb/api/model_files.h"
+#include "bwthumb/api/params.h"
+#include "bwthumb/api/process.h"
+#include "bwthumb/engine.h"
 #include "bwthumb/gltf_loader.h"
 #include "bwthumb/model.h"
 #include "bwthumb/render.h"
@@ -51,6 +63,7 @@ double median(std::vector<double> v) {
 int usage() {
   std::fprintf(stderr,
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
+               "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
                "       bwthumb_benchtool agree A.png B.png\n"
                "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n");
   return 2;
@@ -167,6 +180,42 @@ int cmdFloor(int argc, char** argv) {
   return 0;
 }
 
+int cmdPipeline(int argc, char** argv) {
+  if (argc != 6) return usage();
+  const int size = std::atoi(argv[3]);
+  const auto threads = static_cast<unsigned>(std::max(0, std::atoi(argv[4])));
+  const int repeats = std::max(1, std::atoi(argv[5]));
+  engine::Limits limits;
+  auto files = api::readModelFiles(argv[2], limits.max_input_bytes);
+  if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[2]), 1;
+  auto params = api::parseRenderParams({{"size", std::to_string(size)}, {"format", "png"}});
+  if (!params) return std::fprintf(stderr, "bad size %s\n", argv[3]), 1;
+  const uint32_t internal = api::internalLongSide(*params);
+  engine::AnalysisOptions options = api::analysisOptions(*params);
+  options.render.threads = threads;
+  const auto requests = api::outputRequests(*params, internal);
+  std::vector<double> totals;
+  std::map<std::string, std::vector<double>> stages;
+  for (int r = 0; r <= repeats; ++r) {
+    const auto t0 = Clock::now();
+    auto analysis = engine::Engine::analyse(files->input(), options, limits, engine::Deadline::never());
+    if (!analysis) return std::fprintf(stderr, "analyse failed: %s\n", analysis.error().public_message.c_str()), 1;
+    auto outputs = engine::Engine::renderAll(*analysis, requests, limits, engine::Deadline::never());
+    if (!outputs) return std::fprintf(stderr, "render failed: %s\n", outputs.error().public_message.c_str()), 1;
+    const double total = msSince(t0);
+    if (r == 0) continue;  // warm-up: first Embree device, TBB threads, heap growth
+    totals.push_back(total);
+    for (const auto& t : analysis->timings) stages[t.name].push_back(t.ms);
+    for (const auto& o : *outputs)
+      for (const auto& t : o.timings) stages[t.name].push_back(t.ms);
+  }
+  std::printf("{\"total_ms\": %.3f, \"internal\": %u, \"stages\": {", median(totals), internal);
+  const char* sep = "";
+  for (const auto& [name, v] : stages) std::printf("%s\"%s\": %.3f", std::exchange(sep, ", "), name.c_str(), median(v));
+  std::printf("}}\n");
+  return 0;
+}
+
 int cmdAgree(int argc, char** argv) {
   if (argc != 4) return usage();
   cv::Mat a = cv::imread(argv[2], cv::IMREAD_GRAYSCALE), b = cv::imread(argv[3], cv::IMREAD_GRAYSCALE);
@@ -245,9 +294,11 @@ int cmdDogSvg(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  bwthumb::api::tuneAllocator();  // as the CLI and the server run
   if (argc < 2) return usage();
   const std::string cmd = argv[1];
   if (cmd == "floor") return cmdFloor(argc, argv);
+  if (cmd == "pipeline") return cmdPipeline(argc, argv);
   if (cmd == "agree") return cmdAgree(argc, argv);
   if (cmd == "dog-svg") return cmdDogSvg(argc, argv);
   return usage();
