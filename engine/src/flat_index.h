@@ -4,6 +4,7 @@
 // most of its time allocating. Not thread-safe.
 #pragma once
 
+#include <cassert>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -20,6 +21,7 @@ inline uint64_t mix64(uint64_t x) {
 }
 
 // Key: equality-comparable and copyable; Hash: a functor Key -> uint64_t with well-mixed bits.
+// Values must be below kEmpty (UINT32_MAX), which marks free slots.
 template <class Key, class Hash>
 class FlatIndex {
  public:
@@ -31,12 +33,13 @@ class FlatIndex {
 
   // Returns the index stored for `key`, inserting `next` when absent (then *inserted = true).
   uint32_t findOrInsert(const Key& key, uint32_t next, bool* inserted) {
+    assert(next != kEmpty);
     if (2 * (size_ + 1) > slots_.size()) grow();
     const size_t mask = slots_.size() - 1;
     for (size_t i = Hash{}(key) & mask;; i = (i + 1) & mask) {
       Slot& s = slots_[i];
-      if (!s.used) {
-        s = {key, next, true};
+      if (s.value == kEmpty) {
+        s = {key, next};
         ++size_;
         *inserted = true;
         return next;
@@ -53,7 +56,7 @@ class FlatIndex {
     const size_t mask = slots_.size() - 1;
     for (size_t i = Hash{}(key) & mask;; i = (i + 1) & mask) {
       Slot& s = slots_[i];
-      if (!s.used) return nullptr;
+      if (s.value == kEmpty) return nullptr;
       if (s.key == key) return &s.value;
     }
   }
@@ -61,19 +64,19 @@ class FlatIndex {
   size_t size() const { return size_; }
 
  private:
+  static constexpr uint32_t kEmpty = ~0u;
   struct Slot {
     Key key{};
-    uint32_t value = 0;
-    bool used = false;
+    uint32_t value = kEmpty;
   };
   void grow() {
     std::vector<Slot> old(slots_.size() * 2, Slot{});
     old.swap(slots_);
     const size_t mask = slots_.size() - 1;
     for (const Slot& e : old) {
-      if (!e.used) continue;
+      if (e.value == kEmpty) continue;
       size_t i = Hash{}(e.key) & mask;
-      while (slots_[i].used) i = (i + 1) & mask;
+      while (slots_[i].value != kEmpty) i = (i + 1) & mask;
       slots_[i] = e;
     }
   }

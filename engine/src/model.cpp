@@ -169,7 +169,8 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
     const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
     // Bit-identical corners first (indexed primitives flattened into the soup): one lookup each.
     distinct_corner.clear();
-    FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 2 + 16);
+    // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
+    FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
     for (size_t c = c_begin; c < c_end; ++c) {
       const Vec3f& p = soup.positions[c];
       const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
