@@ -178,9 +178,11 @@ PotraceParams potraceParams(double width_px, double scale) {
   // §6.3: nothing narrower than Width is meant to survive; a blob that fits inside a square of side
   // Width/2 is an aliasing speck (halo tips, corners of the disk union), not a feature.
   p.turdsize = std::max(2, static_cast<int>(std::floor((w / 2) * (w / 2))));
-  // Potrace's corner test works on the pixel polygon and is already scale-free; our layouts have
-  // genuine corners (boxes, halo ends), so the default is kept at every Width.
-  p.alphamax = 1.0;
+  // Potrace's corner test works on the pixel polygon and is already scale-free. 1.2 instead of its
+  // default 1.0 (D-encode-6): staircase kinks of slanted edges stop becoming corners (2 anchors
+  // each), 12-25% fewer anchors on the corpus, while box corners and halo ends stay sharp (at 1.33
+  // the CesiumMilkTruck's box corners were visibly rounded).
+  p.alphamax = 1.2;
   // Curve merging may deviate by a fifth of an output pixel, but never by more than Width/4 layout
   // pixels (so no band of width Width loses more than half its width to merging).
   const double per_output_px = scale > 0 ? 1.0 / scale : 1.0;

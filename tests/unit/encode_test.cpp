@@ -514,5 +514,30 @@ TEST(Encode, SampleSizesPerFormat) {
   }
 }
 
+
+// D-encode-6: with alphamax 1.2 a square keeps its four corners and a disk gets none.
+TEST(Encode, SvgKeepsSquareCornersAndAddsNoneToDisks) {
+  auto layoutOf = [](auto inside) {
+    LayoutImage img;
+    img.width = img.height = 400;
+    img.pixels.assign(400 * 400, kPixBackground);
+    for (int y = 0; y < 400; ++y)
+      for (int x = 0; x < 400; ++x)
+        if (inside(x + 0.5, y + 0.5)) img.pixels[static_cast<size_t>(y) * 400 + x] = kPixBlack;
+    return img;
+  };
+  auto anchorsOf = [](const LayoutImage& img) {
+    SvgStats stats;
+    EncodeOptions o = opts(200, 200);
+    o.width_px = 4;
+    EXPECT_TRUE(encodeSvg(img, o, &stats).ok());
+    return stats.anchors;
+  };
+  // An axis-aligned square: four corner segments, 2 anchors each.
+  EXPECT_EQ(anchorsOf(layoutOf([](double x, double y) { return x > 100 && x < 300 && y > 100 && y < 300; })), 8u);
+  // A disk: smooth, a handful of Bezier segments and no corner.
+  EXPECT_LE(anchorsOf(layoutOf([](double x, double y) { return std::hypot(x - 200, y - 200) < 120; })), 8u);
+}
+
 }  // namespace
 }  // namespace bwthumb::engine

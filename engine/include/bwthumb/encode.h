@@ -75,7 +75,7 @@ Result<std::string> encodeSvg(const LayoutImage& layout, const EncodeOptions& op
 // `scale` output pixels per layout pixel.
 struct PotraceParams {
   int turdsize = 2;           // paths of at most this area (layout px^2) are dropped
-  double alphamax = 1.0;      // corner threshold
+  double alphamax = 1.2;      // corner threshold
   double opttolerance = 0.2;  // curve-merging tolerance, layout px
 };
 PotraceParams potraceParams(double width_px, double scale);
