@@ -7,8 +7,8 @@ namespace bwthumb::server {
 
 using Clock = std::chrono::steady_clock;
 
-WorkerPool::WorkerPool(unsigned workers, unsigned queue_capacity)
-    : capacity_(queue_capacity), started_(workers, Clock::time_point::max()) {
+WorkerPool::WorkerPool(unsigned workers, unsigned queue_capacity, std::chrono::milliseconds trim_delay)
+    : capacity_(queue_capacity), trim_delay_(trim_delay), started_(workers, Clock::time_point::max()) {
   threads_.reserve(workers);
   for (unsigned i = 0; i < workers; ++i) threads_.emplace_back([this, i] { run(i); });
 }
@@ -60,27 +60,48 @@ bool WorkerPool::wedged(std::chrono::milliseconds limit) const {
 void WorkerPool::run(size_t index) {
   for (;;) {
     Task task;
+    bool trim = false;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
-      if (queue_.empty()) return;  // stopping and drained
-      task = std::move(queue_.front());
-      queue_.pop_front();
-      ++running_;
-      started_[index] = Clock::now();
+      auto ready = [&] { return stopping_ || !queue_.empty(); };
+      // An idle pool hands freed pages back to the kernel once it has stayed idle for trim_delay_:
+      // glibc otherwise keeps every thread arena's high-water mark, and RSS after an overload
+      // stayed ~3x its idle level (docs/reliability.md). Not after every job: a lone client's
+      // next request would then fault all of its memory in again.
+      while (!ready()) {
+        if (trim_pending_ && running_ == 0) {
+          if (cv_.wait_until(lock, last_finish_ + trim_delay_, ready)) break;
+          if (trim_pending_ && running_ == 0 && queue_.empty() &&
+              Clock::now() >= last_finish_ + trim_delay_) {
+            trim_pending_ = false;
+            trim = true;
+            break;
+          }
+        } else {
+          cv_.wait(lock);
+        }
+      }
+      if (!trim) {
+        if (queue_.empty()) return;  // stopping and drained
+        task = std::move(queue_.front());
+        queue_.pop_front();
+        ++running_;
+        started_[index] = Clock::now();
+      }
+    }
+    if (trim) {
+      malloc_trim(0);
+      continue;
     }
     task();  // tasks catch their own exceptions
-    bool idle = false;
     {
       std::lock_guard<std::mutex> lock(mu_);
       --running_;
       started_[index] = Clock::time_point::max();
-      idle = running_ == 0 && queue_.empty();
+      last_finish_ = Clock::now();
+      trim_pending_ = true;
     }
-    // The last job of a burst hands freed pages back to the kernel: glibc otherwise keeps every
-    // thread arena's high-water mark, and RSS after an overload stayed ~3x its idle level
-    // (docs/reliability.md). Only when the pool is idle, so it costs nothing under load.
-    if (idle) malloc_trim(0);
+    cv_.notify_all();  // an idle worker (re)starts the trim timer
   }
 }
 

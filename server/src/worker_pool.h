@@ -17,7 +17,10 @@ namespace bwthumb::server {
 class WorkerPool {
  public:
   using Task = std::function<void()>;
-  WorkerPool(unsigned workers, unsigned queue_capacity);
+  // After the last running task of a burst, once nothing has been submitted for `trim_delay`, one
+  // idle worker calls malloc_trim(0).
+  WorkerPool(unsigned workers, unsigned queue_capacity,
+             std::chrono::milliseconds trim_delay = std::chrono::milliseconds(1000));
   ~WorkerPool();  // finishes queued tasks, then joins
   WorkerPool(const WorkerPool&) = delete;
   WorkerPool& operator=(const WorkerPool&) = delete;
@@ -40,7 +43,10 @@ class WorkerPool {
   std::condition_variable cv_;
   std::deque<Task> queue_;
   unsigned capacity_;
+  std::chrono::milliseconds trim_delay_;
   bool stopping_ = false;
+  bool trim_pending_ = false;  // a task finished since the last trim
+  std::chrono::steady_clock::time_point last_finish_;
   std::vector<std::chrono::steady_clock::time_point> started_;  // per worker; max() = idle
   size_t running_ = 0;
   std::vector<std::thread> threads_;
