@@ -3,7 +3,7 @@
 //   bwthumb inspect MODEL [--scene N]
 //   bwthumb render MODEL [-o OUT] [render options] [--debug-buffers DIR]
 //   bwthumb batch INDIR OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [render options]
-//   bwthumb batch --list FILE OUTDIR ...
+//   bwthumb batch --list FILE [--root DIR] OUTDIR ...  (outputs named by file, or by path under DIR)
 // Exit 0 on success; otherwise non-zero with one line on stderr saying what is wrong.
 #include <unistd.h>
 
@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -39,7 +40,8 @@ constexpr const char* kUsage =
     "              [--roll D] [--projection perspective|orthographic] [--up y|z] [--scene N]\n"
     "              [--background white|transparent] [--invert] [--fix COMPONENT=black|white ...]\n"
     "              [--resolution PX] [--debug-buffers DIR] [--timings]\n"
-    "       bwthumb batch INDIR|--list FILE OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [options]\n"
+    "       bwthumb batch INDIR|--list FILE [--root DIR] OUTDIR [--sizes 64,256] [--formats png,svg] [-j N]\n"
+    "              [options]\n"
     "       bwthumb gallery CORPUS OUTDIR [--sizes 64,128,256] [view options]\n";
 
 int fail(const std::string& message, int code = 2) {
@@ -55,6 +57,7 @@ struct Args {
   std::string output;          // -o
   std::string debug_dir;       // --debug-buffers
   std::string list_file;       // --list (batch)
+  std::string root;            // --root (batch --list): outputs mirror the model paths under it
   int jobs = 1;                // -j (batch)
   bool timings = false;        // --timings (render): one JSON line of stage times on stderr
 };
@@ -109,6 +112,7 @@ engine::Result<Args> parseArgs(int argc, char** argv, int first) {
     if (name == "debug_buffers") a.debug_dir = value;
     else if (name == "timings") a.timings = true;
     else if (name == "list") a.list_file = value;
+    else if (name == "root") a.root = value;
     else a.params.emplace_back(name, value);
   }
   return a;
@@ -308,14 +312,40 @@ int cmdBatch(int argc, char** argv) {
   if (params->sizes.empty() && !params->width && !params->scale) params->sizes = {256};
   const auto requests = api::outputRequests(*params, api::internalLongSide(*params));
 
-  std::vector<Job> jobs;
-  size_t skipped = 0;
+  if (!args->root.empty() && args->list_file.empty()) return fail("--root goes with batch --list");
+  const fs::path list_root = args->root.empty() ? fs::path() : fs::absolute(args->root).lexically_normal();
+  // Output base per model: OUTDIR/<path under INDIR or --root, or the file name> without the
+  // extension. Two models must never share one (Box.gltf and Box.glb, or one name in two folders):
+  // that is refused before any work, naming both.
+  std::vector<fs::path> bases;
+  std::map<std::string, fs::path> owner;
   for (const auto& m : models) {
-    Job job;
-    job.model = m;
-    fs::path rel = in_root.empty() ? m.filename() : fs::relative(m, in_root);
+    fs::path rel;
+    if (!in_root.empty()) {
+      rel = fs::relative(m, in_root);
+    } else if (!list_root.empty()) {
+      rel = fs::absolute(m).lexically_normal().lexically_relative(list_root);
+      if (rel.empty() || *rel.begin() == "..") return fail(m.string() + " is not under --root " + args->root);
+    } else {
+      rel = m.filename();
+    }
     fs::path base = out_root / rel;
     base.replace_extension("");
+    auto [it, fresh] = owner.emplace(base.string(), m);
+    if (!fresh)
+      return fail(it->second.string() + " and " + m.string() + " would write the same outputs " + base.string() +
+                  "-*" + (in_root.empty() && list_root.empty() ? "; give --root DIR to name outputs by their path under DIR"
+                                                               : "; keep one of them"));
+    bases.push_back(base);
+  }
+
+  std::vector<Job> jobs;
+  size_t skipped = 0;
+  for (size_t k = 0; k < models.size(); ++k) {
+    const fs::path& m = models[k];
+    Job job;
+    job.model = m;
+    const fs::path& base = bases[k];
     bool all_exist = true;
     for (const auto& r : requests) {
       job.outputs.push_back(numberedOutput(base.string() + api::formatExtension(r.format), r, true));

@@ -24,9 +24,10 @@ file(GLOB BWTHUMB_HTTP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/http/
 if(BWTHUMB_HTTP_TESTS)
   add_executable(bwthumb_http_tests ${BWTHUMB_HTTP_TESTS})
   target_link_libraries(bwthumb_http_tests PRIVATE bwthumb_test_support bwthumb_server_lib GTest::gtest_main bwthumb_warnings)
-  target_compile_definitions(bwthumb_http_tests PRIVATE BWTHUMB_SERVER_BIN="$<TARGET_FILE:bwthumb-server>")
+  target_compile_definitions(bwthumb_http_tests PRIVATE BWTHUMB_SERVER_BIN="$<TARGET_FILE:bwthumb-server>"
+                                                        BWTHUMB_CLI_BIN="$<TARGET_FILE:bwthumb>")
   target_link_libraries(bwthumb_http_tests PRIVATE nlohmann_json::nlohmann_json)
-  add_dependencies(bwthumb_http_tests bwthumb-server)
+  add_dependencies(bwthumb_http_tests bwthumb-server bwthumb)
   gtest_discover_tests(bwthumb_http_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS http)
 endif()
 

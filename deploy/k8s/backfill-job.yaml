@@ -9,7 +9,8 @@
 #      NR % SHARDS == INDEX of the list (the same split as awk 'NR % N == IDX') and runs
 #      `bwthumb batch --list shard.txt /data/thumbs ...`.
 # Output names: --list mode writes OUT/<model file stem>-<size>.<ext> (the folders of the list are
-# not kept), so model file names must be unique within the list -- docs/deploy.md shows a check.
+# not kept; add --root DIR to keep the path under DIR), so model file names must be unique within
+# the list: a shard with a clash fails at once, naming both files -- docs/deploy.md shows a check.
 # Restarts are cheap: batch skips every model whose outputs all exist (outputs are written to
 # NAME.part and renamed, so an existing output is complete). Keep SHARDS equal to completions
 # (tests/deploy/check_k8s.py checks, and runs the sharding script against awk).
