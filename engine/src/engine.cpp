@@ -48,7 +48,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   clock.lap("load");
   if (deadline.expired()) return deadlineError("load");
 
-  auto model = buildModel(*soup, options.model);
+  auto model = buildModel(*soup, options.model, deadline);
   if (!model) return std::move(model).error();
   soup = makeError(ErrorCode::kInternal, "released");  // free the soup early
   a.model = std::move(model).value();

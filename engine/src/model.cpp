@@ -127,7 +127,11 @@ Obb computeObb(const std::vector<Vec3>& points) {
   return obbMeasure(by_pca, eps) < obbMeasure(by_axes, eps) * (1 - 1e-6) ? by_pca : by_axes;
 }
 
-Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
+Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, const Deadline& deadline) {
+  auto expired = [] {
+    return makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not finished within the deadline",
+                     "deadline passed in stage weld");
+  };
   const size_t tri_count = soup.triangles.size();
   if (tri_count == 0) return makeError(ErrorCode::kEmptyScene, "the scene contains no triangles");
   assert(soup.positions.size() == 3 * tri_count);
@@ -171,7 +175,9 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
     distinct_corner.clear();
     // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
     FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
+    if (deadline.expired()) return expired();
     for (size_t c = c_begin; c < c_end; ++c) {
+      if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
       const Vec3f& p = soup.positions[c];
       const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
                          std::bit_cast<uint32_t>(p.z)};
@@ -269,6 +275,7 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options) {
         for (uint32_t v : model.triangles[t]) incident[fill[v]++] = t;
     }
     for (uint32_t t = 0; t < kept; ++t) {
+      if ((t & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
       const auto& tri = model.triangles[t];
       for (int k = 0; k < 3; ++k) {
         const uint32_t a = tri[k], b = tri[(k + 1) % 3];

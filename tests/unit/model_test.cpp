@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <random>
 
 #include "bwthumb/model.h"
@@ -107,6 +108,14 @@ TEST(Obb, RotatedBoxIsRecovered) {
   EXPECT_NEAR(box.half_extents.z, 0.5, 0.05);
   EXPECT_NEAR(std::abs(dot(box.axes[0], normalize(rot.transformPoint({1, 0, 0})))), 1, 1e-3);
   EXPECT_GT(dot(cross(box.axes[0], box.axes[1]), box.axes[2]), 0.999);
+}
+
+TEST(Model, ExpiredDeadlineStopsTheWeld) {
+  const MeshSoup soup = test::toSoup(test::wheels(8));
+  auto model = buildModel(soup, {}, Deadline(Deadline::Clock::now()));
+  ASSERT_FALSE(model.ok());
+  EXPECT_EQ(model.error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_TRUE(buildModel(soup, {}, Deadline::after(std::chrono::hours(1))).ok());
 }
 
 }  // namespace

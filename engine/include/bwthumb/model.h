@@ -9,6 +9,7 @@
 
 #include "bwthumb/geometry.h"
 #include "bwthumb/gltf_loader.h"
+#include "bwthumb/limits.h"
 #include "bwthumb/result.h"
 
 namespace bwthumb::engine {
@@ -46,8 +47,12 @@ struct Model {
   std::vector<std::string> warnings;
 };
 
-// Fails with kEmptyScene (no non-degenerate triangle) or kInvalidGeometry (zero extent).
-Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options);
+// Fails with kEmptyScene (no non-degenerate triangle), kInvalidGeometry (zero extent) or
+// kDeadlineExceeded (checked between mesh instances, every 64 Ki corners of the weld and every
+// 64 Ki triangles of the component search, so a job abandoned at its deadline stops within a few
+// milliseconds instead of at the end of the stage).
+Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
+                         const Deadline& deadline = Deadline::never());
 
 // Oriented bounding box of a point set by PCA of the convex-hull-free point cloud, refined by
 // trying the PCA axes and the axis-aligned frame and keeping the smaller volume.
