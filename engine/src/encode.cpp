@@ -40,17 +40,29 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
   return invert ? static_cast<uint8_t>(std::max(0, d.cover[i] - d.ink[i])) : d.ink[i];
 }
 
-// Encodes at zlib level 9 with each candidate strategy and keeps the smallest stream (D-encode-2).
-// HUFFMAN_ONLY never wins on our layouts; FILTERED never wins on RGBA; FIXED (static Huffman codes)
-// only wins on tiny images, where the dynamic-table overhead dominates.
+// The smallest of a few zlib settings (D-encode-2). Up to 256x256 pixels every useful strategy at
+// level 9 (each pass costs well under a millisecond); above, level 8 with the strategy that wins
+// at that size (FILTERED for bilevel, RLE and FILTERED for 8-bit grey, DEFAULT for RGBA): the same
+// bytes within 0.5% at less than half the time of level 9 (zlib's level 9 searches hash chains 4x
+// longer, which on long runs of equal bytes costs 30-150 ms per pass at 1024x1024).
 Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
-  std::vector<int> strategies = {kPngRle, kPngDefault};
-  if (image.channels() == 1) strategies.push_back(kPngFiltered);
-  if (image.total() <= 128 * 128) strategies.push_back(kPngFixed);
+  const bool small = image.total() <= 256 * 256;
+  const int level = small ? 9 : 8;
+  std::vector<int> strategies;
+  if (small) {
+    strategies = {kPngRle, kPngDefault};
+    if (image.channels() == 1) strategies.push_back(kPngFiltered);
+    if (image.total() <= 128 * 128) strategies.push_back(kPngFixed);
+  } else if (image.channels() == 1) {
+    strategies = {kPngFiltered};
+    if (!bilevel) strategies.push_back(kPngRle);
+  } else {
+    strategies = {kPngDefault};
+  }
   std::vector<uint8_t> best;
   for (int strategy : strategies) {
     std::vector<uint8_t> bytes;
-    if (!encodePngMat(image, 9, strategy, bilevel, &bytes))
+    if (!encodePngMat(image, level, strategy, bilevel, &bytes))
       return makeError(ErrorCode::kInternal, "image encoding failed", "libpng write failed");
     if (best.empty() || bytes.size() < best.size()) best = std::move(bytes);
   }
