@@ -817,7 +817,9 @@ Status Loader::emit() {
       total += declared_[static_cast<size_t>(p.instance.mesh)][k];
   }
   soup_.positions.reserve(static_cast<size_t>(total * 3));
+  soup_.corner_ids.reserve(static_cast<size_t>(total * 3));
   soup_.triangles.reserve(static_cast<size_t>(total));
+  uint64_t next_id = 0;  // first vertex id of the current primitive
   for (const auto& p : planned_) {
     const auto id = static_cast<uint32_t>(soup_.instances.size());
     soup_.instances.push_back(p.instance);
@@ -840,11 +842,18 @@ Status Loader::emit() {
                              "mesh " + std::to_string(p.instance.mesh) +
                                  " has non-finite or out-of-range positions");
           soup_.positions.push_back(Vec3f::from(world));
+          soup_.corner_ids.push_back(static_cast<uint32_t>(next_id + v));
         }
         soup_.triangles.push_back({id, static_cast<uint32_t>(k)});
       }
+      next_id += pos.size() / 3;
+      if (next_id >= UINT32_MAX) {
+        soup_.corner_ids = {};  // ids would overflow: the weld hashes positions instead
+        next_id = 0;
+      }
     }
   }
+  if (soup_.corner_ids.size() != soup_.positions.size()) soup_.corner_ids = {};
   soup_.report.triangles_in_scene = soup_.triangles.size();
   return Ok{};
 }

@@ -25,19 +25,6 @@ struct ExactHash {
   }
 };
 
-struct CellKey {
-  uint32_t instance;
-  int64_t x, y, z;
-  bool operator==(const CellKey&) const = default;
-};
-struct CellHash {
-  uint64_t operator()(const CellKey& k) const {
-    uint64_t h = mix64(static_cast<uint64_t>(k.x) + 0x9E3779B97F4A7C15ull * k.instance);
-    h = mix64(h ^ static_cast<uint64_t>(k.y));
-    return mix64(h ^ static_cast<uint64_t>(k.z));
-  }
-};
-
 // Symmetric 3x3 eigen-decomposition by cyclic Jacobi rotations. Columns of `vectors` are the
 // eigenvectors.
 void jacobiEigen(double a[3][3], double values[3], double vectors[3][3]) {
@@ -153,17 +140,23 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
   model.world_center = world.center();
   model.world_scale = 2.0 / longest;
 
-  // Weld within each mesh instance. First merge bit-identical corners (the common case: indexed
-  // primitives flattened into the soup) with one hash lookup each; then weld the distinct
-  // positions on a grid of cell size 2*tol, where any point within tol of p lies in p's cell or in
-  // the neighbour towards p's nearer face on each axis: 8 cells, not 27.
+  // Weld within each mesh instance: bit-identical corners first, then distinct positions closer
+  // than tol (see the grid below).
   const double tol = std::max(options.weld_tolerance * world.diagonal(), 1e-30);
   const double tol2 = tol * tol;
-  const double inv_cell = 1.0 / (2 * tol);
+  // Weld grid: cells at least 4*tol wide and at most 2^20 per axis, so that a cell (with one cell
+  // of margin on each side) packs into a 64-bit key.
+  const Vec3 world_extent = world.extent();
+  const double cell =
+      std::max({4 * tol, world_extent.x / (1 << 20), world_extent.y / (1 << 20), world_extent.z / (1 << 20)});
+  const double inv_cell = 1.0 / cell;
+  uint64_t cells[3];
+  for (int k = 0; k < 3; ++k) cells[k] = static_cast<uint64_t>(world_extent[k] * inv_cell) + 3;
   std::vector<uint32_t> corner_vertex(soup.positions.size());
   std::vector<Vec3> welded_world;
   std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
   std::vector<uint32_t> distinct_corner, distinct_to_welded;
+  std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
   // One instance at a time (the soup groups triangles by instance; welding never crosses
   // instances): the hash tables stay the size of one instance and mostly in cache.
   for (size_t run_begin = 0; run_begin < tri_count;) {
@@ -171,35 +164,67 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
     size_t run_end = run_begin + 1;
     while (run_end < tri_count && soup.triangles[run_end].instance == inst) ++run_end;
     const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
-    // Bit-identical corners first (indexed primitives flattened into the soup): one lookup each.
+    // Bit-identical corners first (indexed primitives flattened into the soup). With the loader's
+    // vertex ids, corners of one accessor vertex are found by a direct table over the instance's id
+    // range; otherwise by hashing the position bits.
     distinct_corner.clear();
-    // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
-    FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
     if (deadline.expired()) return expired();
-    for (size_t c = c_begin; c < c_end; ++c) {
-      if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
-      const Vec3f& p = soup.positions[c];
-      const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
-                         std::bit_cast<uint32_t>(p.z)};
-      bool inserted = false;
-      corner_vertex[c] = exact.findOrInsert(key, static_cast<uint32_t>(distinct_corner.size()), &inserted);
-      if (inserted) distinct_corner.push_back(static_cast<uint32_t>(c));
+    uint32_t id_lo = UINT32_MAX, id_hi = 0;
+    if (soup.corner_ids.size() == soup.positions.size())
+      for (size_t c = c_begin; c < c_end; ++c) {
+        id_lo = std::min(id_lo, soup.corner_ids[c]);
+        id_hi = std::max(id_hi, soup.corner_ids[c]);
+      }
+    if (id_lo <= id_hi && id_hi - id_lo < 4 * (c_end - c_begin)) {
+      id_distinct.assign(static_cast<size_t>(id_hi - id_lo) + 1, UINT32_MAX);
+      for (size_t c = c_begin; c < c_end; ++c) {
+        uint32_t& d = id_distinct[soup.corner_ids[c] - id_lo];
+        if (d == UINT32_MAX) {
+          d = static_cast<uint32_t>(distinct_corner.size());
+          distinct_corner.push_back(static_cast<uint32_t>(c));
+        }
+        corner_vertex[c] = d;
+      }
+    } else {
+      // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
+      FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
+      for (size_t c = c_begin; c < c_end; ++c) {
+        if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
+        const Vec3f& p = soup.positions[c];
+        const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
+                           std::bit_cast<uint32_t>(p.z)};
+        bool inserted = false;
+        corner_vertex[c] = exact.findOrInsert(key, static_cast<uint32_t>(distinct_corner.size()), &inserted);
+        if (inserted) distinct_corner.push_back(static_cast<uint32_t>(c));
+      }
     }
-    // Then the distinct positions on a grid of cell size 2*tol.
-    FlatIndex<CellKey, CellHash> cell_head(distinct_corner.size() + 16);  // cell -> latest vertex
+    // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
+    // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
+    // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
+    FlatIndex<uint64_t, U64Hash> cell_head(distinct_corner.size() + 16);  // cell -> latest vertex
     distinct_to_welded.resize(distinct_corner.size());
     for (size_t d = 0; d < distinct_corner.size(); ++d) {
       const Vec3 p = soup.positions[distinct_corner[d]].toDouble();
-      const double gx = p.x * inv_cell, gy = p.y * inv_cell, gz = p.z * inv_cell;
-      const auto cx = static_cast<int64_t>(std::floor(gx)), cy = static_cast<int64_t>(std::floor(gy)),
-                 cz = static_cast<int64_t>(std::floor(gz));
-      const int64_t ox = gx - static_cast<double>(cx) < 0.5 ? -1 : 1;
-      const int64_t oy = gy - static_cast<double>(cy) < 0.5 ? -1 : 1;
-      const int64_t oz = gz - static_cast<double>(cz) < 0.5 ? -1 : 1;
+      int64_t c[3], near[3];
+      for (int k = 0; k < 3; ++k) {
+        const double g = (p[k] - world.lo[k]) * inv_cell;
+        c[k] = static_cast<int64_t>(std::floor(g));
+        const double f = (g - static_cast<double>(c[k])) * cell;  // offset in the cell, world units
+        near[k] = f < tol ? -1 : (cell - f < tol ? 1 : 0);
+      }
+      auto keyOf = [&](int64_t x, int64_t y, int64_t z) {
+        return (static_cast<uint64_t>(x + 1) * cells[1] + static_cast<uint64_t>(y + 1)) * cells[2] +
+               static_cast<uint64_t>(z + 1);
+      };
       uint32_t found = UINT32_MAX;
+      const uint64_t own = keyOf(c[0], c[1], c[2]);
+      uint32_t* own_head = cell_head.find(own);  // valid until the next insertion
       for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
-        const uint32_t* head = cell_head.find(
-            CellKey{inst, cx + ((k & 1) ? ox : 0), cy + ((k & 2) ? oy : 0), cz + ((k & 4) ? oz : 0)});
+        if (((k & 1) && !near[0]) || ((k & 2) && !near[1]) || ((k & 4) && !near[2])) continue;
+        const uint32_t* head = k == 0 ? own_head
+                                      : cell_head.find(keyOf(c[0] + ((k & 1) ? near[0] : 0),
+                                                             c[1] + ((k & 2) ? near[1] : 0),
+                                                             c[2] + ((k & 4) ? near[2] : 0)));
         if (head == nullptr) continue;
         for (uint32_t v = *head; v != UINT32_MAX; v = next_in_cell[v]) {
           const Vec3 delta = welded_world[v] - p;
@@ -212,10 +237,9 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
       if (found == UINT32_MAX) {
         found = static_cast<uint32_t>(welded_world.size());
         welded_world.push_back(p);
-        const CellKey own{inst, cx, cy, cz};
-        if (uint32_t* head = cell_head.find(own)) {
-          next_in_cell.push_back(*head);
-          *head = found;
+        if (own_head != nullptr) {
+          next_in_cell.push_back(*own_head);
+          *own_head = found;
         } else {
           bool inserted = false;
           cell_head.findOrInsert(own, found, &inserted);

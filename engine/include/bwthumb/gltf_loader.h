@@ -67,6 +67,10 @@ struct LoadReport {
 struct MeshSoup {
   std::vector<Vec3f> positions;           // world space, 3 consecutive entries per triangle
   std::vector<TriangleSource> triangles;  // one per triangle
+  // Per corner (parallel to positions), or empty: a vertex id such that corners with equal ids have
+  // bit-identical positions (the same accessor vertex of the same primitive and instance). Ids of
+  // one instance form one contiguous range, in instance order. Lets the weld skip hashing.
+  std::vector<uint32_t> corner_ids;
   std::vector<MeshInstance> instances;
   LoadReport report;
 
