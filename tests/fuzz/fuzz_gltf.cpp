@@ -5,8 +5,11 @@
 // loader accepts stay cheap; what matters is that nothing crashes, hangs or reads outside the bytes.
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
+#include <unordered_map>
 
 #include "bwthumb/gltf_loader.h"
+#include "bwthumb/model.h"
 #include "fuzz_input.h"
 
 using namespace bwthumb;
@@ -30,6 +33,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (soup->positions.size() != 3 * soup->triangles.size()) __builtin_trap();
     for (const auto& t : soup->triangles)
       if (t.instance >= soup->instances.size()) __builtin_trap();
+    // Loader vertex ids: absent, or one per corner with equal ids only on bit-identical positions.
+    if (!soup->corner_ids.empty()) {
+      if (soup->corner_ids.size() != soup->positions.size()) __builtin_trap();
+      std::unordered_map<uint32_t, size_t> first;
+      for (size_t c = 0; c < soup->corner_ids.size(); ++c) {
+        auto [it, fresh] = first.emplace(soup->corner_ids[c], c);
+        if (!fresh && std::memcmp(&soup->positions[c], &soup->positions[it->second], sizeof(soup->positions[c])) != 0)
+          __builtin_trap();
+      }
+    }
+    // The model stage must accept or reject it cleanly too.
+    (void)engine::buildModel(*soup, {});
   }
   (void)engine::externalBufferUris(input.model);
   return 0;
