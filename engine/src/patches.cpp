@@ -459,7 +459,9 @@ void distanceMaxima(const std::vector<int32_t>& labels, int w, int h,
       shelf = std::max(shelf, windowH(p));
     }
     const int atlas_h = y + shelf;
-    cv::Mat mask = cv::Mat::zeros(atlas_h, atlas_w, CV_8U);
+    // Not cv::Mat::zeros: its MatExpr reads a singleton that libopencv_core creates on first use
+    // without synchronisation ThreadSanitizer can see (docs/reliability.md, section 2).
+    cv::Mat mask(atlas_h, atlas_w, CV_8U, cv::Scalar(0));
     for (uint32_t p = 0; p < np; ++p) {
       const auto& b = ps[p].bbox;
       for (int yy = b[1]; yy <= b[3]; ++yy) {

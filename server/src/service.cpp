@@ -124,7 +124,8 @@ struct Service::Impl {
   Metrics metrics;
   std::atomic<bool> draining{false};
   std::atomic<bool> stopped{false};
-  std::thread stopper;  // runs the drain delay, then stops the listener
+  std::mutex stopper_mu;  // guards stopper: beginShutdown runs on the signal thread, ~Service on main
+  std::thread stopper;    // runs the drain delay, then stops the listener
   std::mutex log_mu;
 
   bool ready() const {
@@ -477,7 +478,12 @@ Service::Service(ServerConfig config) : impl_(std::make_unique<Impl>(std::move(c
 
 Service::~Service() {
   beginShutdown();
-  if (impl_->stopper.joinable()) impl_->stopper.join();
+  std::thread stopper;
+  {
+    std::lock_guard<std::mutex> lock(impl_->stopper_mu);
+    stopper = std::move(impl_->stopper);
+  }
+  if (stopper.joinable()) stopper.join();
   impl_->pool.shutdown();
 }
 
@@ -493,6 +499,7 @@ bool Service::serve() {
 }
 
 void Service::beginShutdown() {
+  std::lock_guard<std::mutex> lock(impl_->stopper_mu);
   if (impl_->draining.exchange(true)) return;
   impl_->stopper = std::thread([impl = impl_.get()] {
     std::this_thread::sleep_for(std::chrono::milliseconds(impl->config.drain_ms));

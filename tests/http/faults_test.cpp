@@ -79,8 +79,16 @@ TEST(Faults, ThousandsOfFailingJobsFreeTheirMemoryAndLeaveWorkersUsable) {
               wrong, rss_before, rss_after, peak);
   EXPECT_EQ(wrong, 0);
   // Leak bound: a 1-KiB-per-job leak over 300 jobs is only 0.3 MiB, so the bound is relative to
-  // the count as well as absolute: at most 16 MiB + 8 KiB per job of growth.
-  EXPECT_LT(rss_after - rss_before, 16.0 + n * 8.0 / 1024) << "RSS grew over the failing jobs";
+  // the count as well as absolute: at most 16 MiB + 8 KiB per job of growth. Under a sanitizer
+  // the RSS is mostly the runtime's own memory, which grows with the requests served (TSan's event
+  // trace and shadow, ASan's quarantine; docs/reliability.md), so the bound holds only without one;
+  // there LeakSanitizer checks the heap at the exit below instead (ASan build).
+  if (!kSanitized) {
+    EXPECT_LT(rss_after - rss_before, 16.0 + n * 8.0 / 1024) << "RSS grew over the failing jobs";
+  }
+  // A clean exit: status 0, and under a sanitizer no report (leak, race) at shutdown.
+  s.signal(SIGTERM);
+  EXPECT_EQ(s.wait(std::chrono::seconds(30 * slowdown())), 0) << s.log();
 }
 
 // Waits until the server reports no queued or running job; returns the seconds waited.
@@ -170,7 +178,7 @@ TEST(Faults, SigtermDuringLoadLosesNoAcceptedRequest) {
   const int rc = s.wait(std::chrono::seconds(60));
   std::printf("sigterm under load: %d ok, %d busy, %d refused, %d lost; exit %d\n", ok.load(), busy.load(),
               refused.load(), lost.load(), rc);
-  EXPECT_EQ(rc, 0);
+  EXPECT_EQ(rc, 0) << s.log();
   EXPECT_GT(ok.load(), 0);
   EXPECT_EQ(lost.load(), 0);
 }

@@ -303,10 +303,10 @@ std::vector<Case> cases() {
 }
 
 // Server limits for the suite: small enough that the oversized cases are cheap to send.
-std::vector<std::string> suiteArgs() {
+std::vector<std::string> suiteArgs(unsigned body_timeout_ms = 3000) {
   return {"--workers=2", "--queue=8", "--max_body_bytes=" + std::to_string(48u << 20),
           "--max_input_bytes=" + std::to_string(48u << 20),
-          "--read_timeout_ms=1000", "--body_timeout_ms=3000", "--deadline_ms=20000"};
+          "--read_timeout_ms=1000", "--body_timeout_ms=" + std::to_string(body_timeout_ms), "--deadline_ms=20000"};
 }
 
 std::string goodGlb() { return toString(writeGltf(boxOnBox(), {}).model); }
@@ -504,9 +504,12 @@ TEST_F(Hostile, OversizedMultipartByDeclaredLength) {
   expectAlive(*server_, "oversized by declared length");
 }
 
+// Its own server: receiving 48 MiB must not run into the suite's 3 s body timeout, which takes
+// longer than that under a sanitizer (the timeout is TrickledBody's subject, not this test's).
 TEST_F(Hostile, OversizedChunkedMultipartIsCutOff) {
-  ASSERT_TRUE(server_->ok());
-  int fd = connectLoopback(server_->port());
+  ServerProcess s(suiteArgs(3000 * static_cast<unsigned>(slowdown())));
+  ASSERT_TRUE(s.ok()) << s.startLog();
+  int fd = connectLoopback(s.port());
   ASSERT_GE(fd, 0);
   ASSERT_TRUE(sendAll(fd, std::string("POST /v1/thumbnails?size=32 HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: ") +
                               kMultipart + "\r\nTransfer-Encoding: chunked\r\n\r\n"));
@@ -528,12 +531,12 @@ TEST_F(Hostile, OversizedChunkedMultipartIsCutOff) {
       answered = poll(&p, 1, 0) > 0;
     }
   }
-  const std::string response = readAll(fd, std::chrono::seconds(10));
+  const std::string response = readAll(fd, std::chrono::seconds(10 * slowdown()));
   close(fd);
   std::printf("chunked oversize: cut off after %zu MiB sent, status %d\n", sent >> 20, statusOf(response));
   EXPECT_EQ(statusOf(response), 413) << response.substr(0, 300);
   EXPECT_LE(sent, size_t{60} << 20);
-  expectAlive(*server_, "oversized chunked");
+  expectAlive(s, "oversized chunked");
 }
 
 // Connections opened and abandoned at every point of a request.

@@ -7,16 +7,47 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <thread>
 #include <vector>
 
 namespace bwthumb::test {
+
+// True when the tests (and the server, built in the same tree with the same flags) run under
+// AddressSanitizer or ThreadSanitizer.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+inline constexpr bool kSanitized = true;
+#elif defined(__has_feature)
+inline constexpr bool kSanitized = __has_feature(address_sanitizer) || __has_feature(thread_sanitizer);
+#else
+inline constexpr bool kSanitized = false;
+#endif
+
+// Multiplier for time limits that are not what a test checks (render deadlines, client timeouts,
+// waits for a precondition): BWTHUMB_TEST_SLOWDOWN, set by the sanitizer phases of .ci/run and by
+// scripts/tsan.sh; 1 when unset. The server ignores BWTHUMB_TEST_* variables.
+inline int slowdown() {
+  const char* e = std::getenv("BWTHUMB_TEST_SLOWDOWN");
+  return e ? std::max(1, std::atoi(e)) : 1;
+}
+
+// Polls `done` every 20 ms until it returns true (-> true) or `timeout` passes (-> false).
+template <typename Done>
+bool waitUntil(Done done, std::chrono::milliseconds timeout) {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    if (done()) return true;
+    if (std::chrono::steady_clock::now() >= until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
 
 class ServerProcess {
  public:
@@ -52,7 +83,10 @@ class ServerProcess {
     // Keep draining stderr so the server never blocks on a full pipe.
     drain_ = std::thread([this] {
       char buf[512];
-      while (stderr_ && std::fgets(buf, sizeof buf, stderr_)) log_tail_ += buf;
+      while (stderr_ && std::fgets(buf, sizeof buf, stderr_)) {
+        std::lock_guard<std::mutex> lock(log_mu_);
+        log_tail_ += buf;
+      }
     });
   }
   ~ServerProcess() {
@@ -79,12 +113,24 @@ class ServerProcess {
   }
   bool ok() const { return port_ > 0; }
   std::string startLog() const { return log_; }
+  // Everything the server wrote to stderr so far (start-up line, sanitizer reports, ...).
+  std::string log() const {
+    std::lock_guard<std::mutex> lock(log_mu_);
+    return log_ + log_tail_;
+  }
   std::unique_ptr<httplib::Client> client(int timeout_s = 30) const {
     auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
     c->set_read_timeout(timeout_s, 0);
     c->set_write_timeout(timeout_s, 0);
     c->set_connection_timeout(5, 0);
     return c;
+  }
+  // The value of an unlabelled /metrics series (bwthumb_queue_depth, bwthumb_inflight_jobs), or -1.
+  long gauge(const std::string& name) const {
+    auto m = client(10)->Get("/metrics");
+    if (!m || m->status != 200) return -1;
+    const auto at = m->body.find("\n" + name + " ");
+    return at == std::string::npos ? -1 : std::atol(m->body.c_str() + at + name.size() + 2);
   }
   void signal(int sig) { kill(pid_, sig); }
   // Waits for exit; returns the exit status or -1 on timeout/abnormal exit.
@@ -106,7 +152,9 @@ class ServerProcess {
   int port_ = -1;
   bool exited_ = false;
   FILE* stderr_ = nullptr;
-  std::string log_, log_tail_;
+  std::string log_;
+  mutable std::mutex log_mu_;
+  std::string log_tail_;  // guarded by log_mu_
   std::thread drain_;
 };
 

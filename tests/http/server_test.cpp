@@ -6,6 +6,7 @@
 #include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <thread>
@@ -39,6 +40,12 @@ void expectProblem(const httplib::Result& r, int status, const std::string& code
   EXPECT_TRUE(j.contains("request_id"));
 }
 
+// The status and the start of the body, or the client error, for failure messages.
+std::string describe(const httplib::Result& r) {
+  if (!r) return "no response: " + httplib::to_string(r.error());
+  return std::to_string(r->status) + " " + r->body.substr(0, 200);
+}
+
 bool healthy(const ServerProcess& s) {
   auto r = s.client(5)->Get("/healthz");
   return r && r->status == 200;
@@ -46,7 +53,10 @@ bool healthy(const ServerProcess& s) {
 
 class Http : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() { server_ = new ServerProcess({"--workers=2", "--queue=8"}); }
+  // The deadline is scaled for the sanitizer builds: no test of this suite checks it.
+  static void SetUpTestSuite() {
+    server_ = new ServerProcess({"--workers=2", "--queue=8", "--deadline_ms=" + std::to_string(10000 * slowdown())});
+  }
   static void TearDownTestSuite() {
     delete server_;
     server_ = nullptr;
@@ -202,23 +212,31 @@ TEST(HttpLimits, BodyTrianglesDeadlineQueue) {
 }
 
 TEST(HttpLimits, FullQueueAnswers503WithRetryAfter) {
-  ServerProcess s({"--workers=1", "--queue=0", "--resolution=3000", "--max_internal_side=4096"});
+  // The deadline only has to outlast one render (slow under sanitizers); it is not what is checked.
+  const int k = slowdown();
+  ServerProcess s({"--workers=1", "--queue=0", "--resolution=3000", "--max_internal_side=4096",
+                   "--deadline_ms=" + std::to_string(10000 * k)});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string body = glb(wheels(16));
-  std::atomic<int> ok{0}, busy{0}, other{0};
+  std::atomic<int> ok{0}, busy{0};
+  std::mutex other_mu;
+  std::vector<std::string> other;
   std::vector<std::thread> clients;
   for (int i = 0; i < 6; ++i)
     clients.emplace_back([&, i] {
-      auto r = s.client()->Post("/v1/thumbnails?size=512&azimuth=" + std::to_string(i), body, "model/gltf-binary");
+      auto r = s.client(30 * k)->Post("/v1/thumbnails?size=512&azimuth=" + std::to_string(i), body, "model/gltf-binary");
       if (r && r->status == 200) ok++;
       else if (r && r->status == 503 && r->get_header_value("Retry-After") == "1") busy++;
-      else other++;
+      else {
+        std::lock_guard<std::mutex> lock(other_mu);
+        other.push_back(describe(r));
+      }
     });
   for (auto& t : clients) t.join();
   EXPECT_GE(ok.load(), 1);
   EXPECT_GE(busy.load(), 1);
-  EXPECT_EQ(other.load(), 0);
-  EXPECT_TRUE(healthy(s));
+  EXPECT_EQ(other, std::vector<std::string>{}) << s.log();
+  EXPECT_TRUE(healthy(s)) << s.log();
 }
 
 TEST(HttpLimits, ApiKeyRequiredOnV1Only) {
@@ -241,22 +259,38 @@ TEST(HttpLimits, ApiKeyRequiredOnV1Only) {
 }
 
 TEST(HttpLifecycle, SigtermFinishesInFlightRequests) {
-  ServerProcess s({"--workers=1", "--queue=8", "--resolution=2400", "--max_internal_side=4096"});
+  // Four jobs run one after the other; the deadline must outlast all four (not what is checked).
+  const int k = slowdown();
+  ServerProcess s({"--workers=1", "--queue=8", "--resolution=2400", "--max_internal_side=4096",
+                   "--deadline_ms=" + std::to_string(30000 * k)});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string body = glb(wheels(8));
-  std::atomic<int> ok{0}, failed{0};
+  std::atomic<int> ok{0}, answered{0};
+  std::mutex failed_mu;
+  std::vector<std::string> failed;
   std::vector<std::thread> clients;
   for (int i = 0; i < 4; ++i)
     clients.emplace_back([&, i] {
-      auto r = s.client(60)->Post("/v1/thumbnails?size=256&azimuth=" + std::to_string(10 * i), body, "model/gltf-binary");
-      (r && r->status == 200 ? ok : failed)++;
+      auto r = s.client(60 * k)->Post("/v1/thumbnails?size=256&azimuth=" + std::to_string(10 * i), body, "model/gltf-binary");
+      if (r && r->status == 200) {
+        ok++;
+      } else {
+        std::lock_guard<std::mutex> lock(failed_mu);
+        failed.push_back(describe(r));
+      }
+      answered++;
     });
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // SIGTERM once the server holds all four requests: each is rendering, queued, or answered (a
+  // job leaves the gauges before its client counts the answer, so the sum never over-counts).
+  const bool all_in = waitUntil(
+      [&] { return answered.load() + s.gauge("bwthumb_inflight_jobs") + s.gauge("bwthumb_queue_depth") >= 4; },
+      std::chrono::milliseconds(20000 * k));
+  EXPECT_TRUE(all_in) << "the four requests never reached the worker pool";
   s.signal(SIGTERM);
   for (auto& t : clients) t.join();
-  EXPECT_EQ(s.wait(std::chrono::seconds(30)), 0);
+  EXPECT_EQ(s.wait(std::chrono::seconds(30 * k)), 0) << s.log();
   EXPECT_EQ(ok.load(), 4);
-  EXPECT_EQ(failed.load(), 0);
+  EXPECT_EQ(failed, std::vector<std::string>{}) << s.log();
 }
 
 TEST(HttpConfig, BadValueStopsServerWithMessage) {
