@@ -1,11 +1,16 @@
 #!/usr/bin/env bash
-# The HTTP (server) tests under ThreadSanitizer (build-tsan). Not yet in CI: three tests still fail
-# under TSan (see docs/reliability.md).
+# The HTTP (server) tests under ThreadSanitizer (g++, build-tsan, or $BWTHUMB_BUILD_DIR). Builds only
+# the server and the HTTP test binary. CI phase 3 (.ci/run). tests/tsan.supp suppresses reports
+# from inside uninstrumented third-party libraries only (each entry says why); halt_on_error makes
+# the server exit 66 on the first report, which the tests see as a failure.
+# BWTHUMB_TEST_SLOWDOWN scales the HTTP tests' deadlines and timeouts (tests/http/server_process.h).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+build_dir="${BWTHUMB_BUILD_DIR:-build-tsan}"
 bash scripts/install-deps.sh
-cmake -S . -B build-tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBWTHUMB_TSAN=ON -DBWTHUMB_BUILD_BENCH=OFF >/dev/null
-cmake --build build-tsan -j"$(nproc)" --target bwthumb-server bwthumb_http_tests
-cd build-tsan
-TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/../tests/tsan.supp" \
+BWTHUMB_BUILD_DIR="$build_dir" BWTHUMB_TARGETS="bwthumb-server bwthumb_http_tests" \
+  bash scripts/build.sh -DBWTHUMB_TSAN=ON -DBWTHUMB_BUILD_BENCH=OFF
+cd "$build_dir"
+TSAN_OPTIONS="${TSAN_OPTIONS:-halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/../tests/tsan.supp}" \
+BWTHUMB_TEST_SLOWDOWN="${BWTHUMB_TEST_SLOWDOWN:-8}" \
   ctest --output-on-failure -j"$(nproc)" -L http --timeout 900
