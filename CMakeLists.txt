@@ -32,8 +32,10 @@ if(BWTHUMB_WERROR)
 endif()
 if(BWTHUMB_SANITIZE)
   # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++ (std::regex, std::function) when
-  # ASan instrumentation is on; the normal build keeps the warning.
-  target_compile_options(bwthumb_warnings INTERFACE -Wno-maybe-uninitialized)
+  # ASan instrumentation is on; the normal build keeps the warning. (clang has no such option.)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(bwthumb_warnings INTERFACE -Wno-maybe-uninitialized)
+  endif()
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
