@@ -302,17 +302,21 @@ std::vector<Case> cases() {
   return c;
 }
 
-// Server limits for the suite: small enough that the oversized cases are cheap to send.
-std::vector<std::string> suiteArgs(unsigned body_timeout_ms = 3000) {
+// Server limits for the suite: small enough that the oversized cases are cheap to send. Read
+// timeout 1 s, body timeout 3 s and deadline 20 s, each times `slowdown`: the suite's server uses
+// slowdown(), so that under a sanitizer a 30 MB upload is not cut off by the body timeout; the two
+// tests whose subject is a timeout run their own server with slowdown 1.
+std::vector<std::string> suiteArgs(int slowdown) {
+  const auto ms = [&](int base) { return std::to_string(base * slowdown); };
   return {"--workers=2", "--queue=8", "--max_body_bytes=" + std::to_string(48u << 20),
           "--max_input_bytes=" + std::to_string(48u << 20),
-          "--read_timeout_ms=1000", "--body_timeout_ms=" + std::to_string(body_timeout_ms), "--deadline_ms=20000"};
+          "--read_timeout_ms=" + ms(1000), "--body_timeout_ms=" + ms(3000), "--deadline_ms=" + ms(20000)};
 }
 
 std::string goodGlb() { return toString(writeGltf(boxOnBox(), {}).model); }
 
 void expectAlive(const ServerProcess& s, const std::string& after) {
-  auto c = s.client(30);
+  auto c = s.client(30 * slowdown());
   auto h = c->Get("/healthz");
   ASSERT_TRUE(h) << "no /healthz answer after " << after;
   EXPECT_EQ(h->status, 200) << after;
@@ -323,7 +327,7 @@ void expectAlive(const ServerProcess& s, const std::string& after) {
 
 class Hostile : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() { server_ = new ServerProcess(suiteArgs()); }
+  static void SetUpTestSuite() { server_ = new ServerProcess(suiteArgs(slowdown())); }
   static void TearDownTestSuite() {
     delete server_;
     server_ = nullptr;
@@ -340,7 +344,7 @@ TEST_F(Hostile, EveryCaseAnswersItsStatusAndServerStaysHealthy) {
   for (const auto& k : cs) {
     SCOPED_TRACE(k.name);
     const std::string body = k.body();
-    auto c = server_->client(60);
+    auto c = server_->client(60 * slowdown());
     const auto t0 = Clock::now();
     // An empty content type makes httplib send no Content-Type header.
     httplib::Result r = c->Post("/v1/thumbnails" + k.query, httplib::Headers{}, body, k.content_type);
@@ -417,9 +421,10 @@ int statusOf(const std::string& response) {
 // Body bytes trickle in one every 200 ms: each read is within read_timeout_ms, so only the whole-body
 // deadline (body_timeout_ms = 3 s) ends it, with 408.
 TEST_F(Hostile, TrickledBodyEndsWith408WithinBodyTimeout) {
-  ASSERT_TRUE(server_->ok());
+  ServerProcess s(suiteArgs(1));
+  ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string body = triangleDoc().dump();
-  int fd = connectLoopback(server_->port());
+  int fd = connectLoopback(s.port());
   ASSERT_GE(fd, 0);
   const auto t0 = Clock::now();
   ASSERT_TRUE(sendAll(fd, "POST /v1/thumbnails?size=32 HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: model/gltf+json\r\n"
@@ -439,13 +444,14 @@ TEST_F(Hostile, TrickledBodyEndsWith408WithinBodyTimeout) {
   EXPECT_EQ(statusOf(response), 408) << response;
   EXPECT_NE(response.find("body_timeout"), std::string::npos) << response;
   EXPECT_LT(secs, 10.0);
-  expectAlive(*server_, "trickled body");
+  expectAlive(s, "trickled body");
 }
 
 // Headers, then silence: the per-read timeout (1 s) closes the connection.
 TEST_F(Hostile, StalledBodyIsDroppedAfterReadTimeout) {
-  ASSERT_TRUE(server_->ok());
-  int fd = connectLoopback(server_->port());
+  ServerProcess s(suiteArgs(1));
+  ASSERT_TRUE(s.ok()) << s.startLog();
+  int fd = connectLoopback(s.port());
   ASSERT_GE(fd, 0);
   const auto t0 = Clock::now();
   ASSERT_TRUE(sendAll(fd, "POST /v1/thumbnails?size=32 HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: model/gltf-binary\r\n"
@@ -457,7 +463,7 @@ TEST_F(Hostile, StalledBodyIsDroppedAfterReadTimeout) {
   std::printf("stalled body: status %d after %.1f s\n", statusOf(response), secs);
   EXPECT_LT(secs, 10.0) << "connection held " << secs << " s";
   EXPECT_TRUE(statusOf(response) == 0 || statusOf(response) >= 400) << response;
-  expectAlive(*server_, "stalled body");
+  expectAlive(s, "stalled body");
 }
 
 // Request headers trickled one byte per 50 ms while 8 such clients hold connections: the server still
@@ -504,12 +510,9 @@ TEST_F(Hostile, OversizedMultipartByDeclaredLength) {
   expectAlive(*server_, "oversized by declared length");
 }
 
-// Its own server: receiving 48 MiB must not run into the suite's 3 s body timeout, which takes
-// longer than that under a sanitizer (the timeout is TrickledBody's subject, not this test's).
 TEST_F(Hostile, OversizedChunkedMultipartIsCutOff) {
-  ServerProcess s(suiteArgs(3000 * static_cast<unsigned>(slowdown())));
-  ASSERT_TRUE(s.ok()) << s.startLog();
-  int fd = connectLoopback(s.port());
+  ASSERT_TRUE(server_->ok());
+  int fd = connectLoopback(server_->port());
   ASSERT_GE(fd, 0);
   ASSERT_TRUE(sendAll(fd, std::string("POST /v1/thumbnails?size=32 HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: ") +
                               kMultipart + "\r\nTransfer-Encoding: chunked\r\n\r\n"));
@@ -536,7 +539,7 @@ TEST_F(Hostile, OversizedChunkedMultipartIsCutOff) {
   std::printf("chunked oversize: cut off after %zu MiB sent, status %d\n", sent >> 20, statusOf(response));
   EXPECT_EQ(statusOf(response), 413) << response.substr(0, 300);
   EXPECT_LE(sent, size_t{60} << 20);
-  expectAlive(s, "oversized chunked");
+  expectAlive(*server_, "oversized chunked");
 }
 
 // Connections opened and abandoned at every point of a request.

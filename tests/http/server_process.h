@@ -4,11 +4,13 @@
 
 #include <httplib.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -51,12 +53,20 @@ bool waitUntil(Done done, std::chrono::milliseconds timeout) {
 
 class ServerProcess {
  public:
-  // `args` are --key=value flags. Waits until /healthz answers.
+  // `args` are --key=value flags. Waits until /healthz answers. Construct on a thread that lives as
+  // long as the server: the kernel kills the server when that thread exits (PR_SET_PDEATHSIG), also
+  // when the test binary dies, so no orphaned server holds the test's stdout open (ctest waits for
+  // it: a test killed by SIGPIPE under TSan hung its phase for 10 minutes).
+  // The test process ignores SIGPIPE from then on: a request written to a connection the server
+  // has closed fails with a client error the test reports, instead of killing the test binary.
   explicit ServerProcess(std::vector<std::string> args) {
+    std::signal(SIGPIPE, SIG_IGN);
     int out[2];
     if (pipe(out) != 0) return;
+    const pid_t parent = getpid();
     pid_ = fork();
     if (pid_ == 0) {
+      if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || getppid() != parent) _exit(127);
       dup2(out[1], 2);
       close(out[0]);
       close(out[1]);
