@@ -135,7 +135,9 @@ TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
               n, deadline, other, busy_after / n, busy_max, rss_first, rss_end);
   EXPECT_EQ(deadline, n);
   EXPECT_EQ(other, 0);
-  EXPECT_LT(rss_end - rss_first, 64.0) << "RSS grew over deadline-exceeded jobs";
+  // Under a sanitizer RSS is mostly the sanitizer's own memory (ASan keeps up to 256 MiB of freed
+  // blocks in quarantine); leaks are LeakSanitizer's job at the clean exit there.
+  if (!kSanitized) EXPECT_LT(rss_end - rss_first, 64.0) << "RSS grew over deadline-exceeded jobs";
   auto h = c->Get("/readyz");
   ASSERT_TRUE(h);
   EXPECT_EQ(h->status, 200) << h->body;
