@@ -137,7 +137,9 @@ TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
   EXPECT_EQ(other, 0);
   // Under a sanitizer RSS is mostly the sanitizer's own memory (ASan keeps up to 256 MiB of freed
   // blocks in quarantine); leaks are LeakSanitizer's job at the clean exit there.
-  if (!kSanitized) EXPECT_LT(rss_end - rss_first, 64.0) << "RSS grew over deadline-exceeded jobs";
+  if (!kSanitized) {
+    EXPECT_LT(rss_end - rss_first, 64.0) << "RSS grew over deadline-exceeded jobs";
+  }
   auto h = c->Get("/readyz");
   ASSERT_TRUE(h);
   EXPECT_EQ(h->status, 200) << h->body;
