@@ -33,8 +33,8 @@ inline constexpr bool kSanitized = false;
 #endif
 
 // Multiplier for time limits that are not what a test checks (render deadlines, client timeouts,
-// waits for a precondition): BWTHUMB_TEST_SLOWDOWN, set by the sanitizer phases of .ci/run and by
-// scripts/tsan.sh; 1 when unset. The server ignores BWTHUMB_TEST_* variables.
+// waits for a precondition): BWTHUMB_TEST_SLOWDOWN, set by scripts/asan.sh and scripts/tsan.sh
+// (.ci/run phases 2 and 3); 1 when unset. The server ignores BWTHUMB_TEST_* variables.
 inline int slowdown() {
   const char* e = std::getenv("BWTHUMB_TEST_SLOWDOWN");
   return e ? std::max(1, std::atoi(e)) : 1;
@@ -55,8 +55,8 @@ class ServerProcess {
  public:
   // `args` are --key=value flags. Waits until /healthz answers. Construct on a thread that lives as
   // long as the server: the kernel kills the server when that thread exits (PR_SET_PDEATHSIG), also
-  // when the test binary dies, so no orphaned server holds the test's stdout open (ctest waits for
-  // it: a test killed by SIGPIPE under TSan hung its phase for 10 minutes).
+  // when the test binary dies, so no orphaned server holds the test's stdout open (ctest waits
+  // until every writer of a test's output has closed it).
   // The test process ignores SIGPIPE from then on: a request written to a connection the server
   // has closed fails with a client error the test reports, instead of killing the test binary.
   explicit ServerProcess(std::vector<std::string> args) {
