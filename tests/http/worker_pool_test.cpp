@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // The server's worker pool: admission, draining, and the delayed malloc_trim of an idle pool.
 #include "worker_pool.h"
+#include "server_process.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -24,17 +25,6 @@ size_t residentBytes() {
   return resident * static_cast<size_t>(sysconf(_SC_PAGESIZE));
 }
 
-bool sanitized() {
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-  return true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
-  return true;
-#endif
-#endif
-  return false;
-}
-
 TEST(WorkerPool, RunsEveryAcceptedTaskAndRefusesBeyondTheQueue) {
   std::atomic<int> done{0};
   std::atomic<bool> release{false};
@@ -55,7 +45,7 @@ TEST(WorkerPool, RunsEveryAcceptedTaskAndRefusesBeyondTheQueue) {
 // A burst's freed memory goes back to the kernel once the pool has been idle for the trim delay,
 // not before (a lone client's next request would otherwise fault it all in again).
 TEST(WorkerPool, TrimsFreedMemoryOnlyAfterTheIdleDelay) {
-  if (sanitized()) GTEST_SKIP() << "the sanitizer allocators ignore malloc_trim";
+  if (test::kSanitized) GTEST_SKIP() << "the sanitizer allocators ignore malloc_trim";
   WorkerPool pool(1, 4, 600ms);
   std::vector<void*> kept;
   // 64 MiB in 64 KiB blocks from the worker's arena, then all but every 64th freed: the holes
