@@ -161,7 +161,9 @@ TEST(Faults, SigtermDuringLoadLosesNoAcceptedRequest) {
     clients.emplace_back([&, i] {
       for (int k = 0; !stop; ++k) {
         auto c = s.client(60);
-        auto r = c->Post("/v1/thumbnails?size=64&azimuth=" + std::to_string(i * 40 + k), body, "model/gltf-binary");
+        // Distinct views so the cache cannot answer; azimuth must stay within [-360, 360].
+        const int azimuth = (i * 40 + k) % 360;
+        auto r = c->Post("/v1/thumbnails?size=64&azimuth=" + std::to_string(azimuth), body, "model/gltf-binary");
         if (r && r->status == 200) ok++;
         else if (r && r->status == 503) {
           busy++;
@@ -169,7 +171,8 @@ TEST(Faults, SigtermDuringLoadLosesNoAcceptedRequest) {
         }
         else if (!r && r.error() == httplib::Error::Connection) refused++;  // listener already closed
         else if (lost++ < 3)
-          std::printf("lost: %s\n", r ? std::to_string(r->status).c_str() : httplib::to_string(r.error()).c_str());
+          std::printf("lost: %s\n", r ? (std::to_string(r->status) + " " + r->body.substr(0, 200)).c_str()
+                                       : httplib::to_string(r.error()).c_str());
       }
     });
   std::this_thread::sleep_for(std::chrono::seconds(2));
