@@ -40,29 +40,36 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
   return invert ? static_cast<uint8_t>(std::max(0, d.cover[i] - d.ink[i])) : d.ink[i];
 }
 
-// The smallest of a few zlib settings (D-encode-2). Up to 256x256 pixels every useful strategy at
-// level 9 (each pass costs well under a millisecond); above, level 8 with the strategy that wins
-// at that size (FILTERED for bilevel, RLE and FILTERED for 8-bit grey, DEFAULT for RGBA): the same
-// bytes within 0.5% at less than half the time of level 9 (zlib's level 9 searches hash chains 4x
-// longer, which on long runs of equal bytes costs 30-150 ms per pass at 1024x1024).
+// The smallest of a few zlib settings (D-encode-2, measured on the corpus thumbnails at 64-1024
+// px). zlib's levels 8 and 9 search hash chains 4-16x longer than level 7, which on the long runs
+// of equal bytes in these images costs milliseconds and often yields more bytes, not fewer.
+//   bilevel: up to 64x64 every strategy at level 9 (tens of microseconds); up to 256x256 level 7
+//            FILTERED and DEFAULT (0.5% fewer bytes than level 9, 8x faster); above, level 8
+//            FILTERED (8% fewer bytes than level 7 at 1024x1024).
+//   8-bit grey: up to 256x256 level 9 DEFAULT, FILTERED and RLE (no level-9 strategy does better;
+//            grey is the format asked for when bytes matter most); above, level 8 FILTERED and RLE.
+//   RGBA: up to 256x256 level 9 RLE and DEFAULT; above, level 8 DEFAULT.
 Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
-  const bool small = image.total() <= 256 * 256;
-  const int level = small ? 9 : 8;
-  std::vector<int> strategies;
-  if (small) {
-    strategies = {kPngRle, kPngDefault};
-    if (image.channels() == 1) strategies.push_back(kPngFiltered);
-    if (image.total() <= 128 * 128) strategies.push_back(kPngFixed);
+  struct Trial {
+    int level, strategy;
+  };
+  const size_t n = image.total();
+  std::vector<Trial> trials;
+  if (bilevel) {
+    if (n <= 64 * 64) trials = {{9, kPngRle}, {9, kPngDefault}, {9, kPngFiltered}, {9, kPngFixed}};
+    else if (n <= 256 * 256) trials = {{7, kPngFiltered}, {7, kPngDefault}};
+    else trials = {{8, kPngFiltered}};
   } else if (image.channels() == 1) {
-    strategies = {kPngFiltered};
-    if (!bilevel) strategies.push_back(kPngRle);
+    if (n <= 256 * 256) trials = {{9, kPngDefault}, {9, kPngFiltered}, {9, kPngRle}};
+    else trials = {{8, kPngFiltered}, {8, kPngRle}};
   } else {
-    strategies = {kPngDefault};
+    if (n <= 256 * 256) trials = {{9, kPngRle}, {9, kPngDefault}};
+    else trials = {{8, kPngDefault}};
   }
   std::vector<uint8_t> best;
-  for (int strategy : strategies) {
+  for (const Trial& t : trials) {
     std::vector<uint8_t> bytes;
-    if (!encodePngMat(image, level, strategy, bilevel, &bytes))
+    if (!encodePngMat(image, t.level, t.strategy, bilevel, &bytes))
       return makeError(ErrorCode::kInternal, "image encoding failed", "libpng write failed");
     if (best.empty() || bytes.size() < best.size()) best = std::move(bytes);
   }

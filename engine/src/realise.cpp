@@ -69,9 +69,16 @@ bool nearOtherLabel(const PatchGraph& g, int x, int y, int32_t label, int r) {
   return false;
 }
 
-// Paints, inside `region` (clipped to the image), every pixel of patch `patch` whose Euclidean
-// distance to the nearest source pixel is at most `radius`, with `colour`. Sources are given as
-// (x, y) pairs with bounding box `sources_box`. Returns the number of pixels painted.
+// Paints every pixel of patch `patch` whose Euclidean distance to the nearest source pixel is at
+// most `radius` (inside the patch's box, clipped to the image) with `colour`. Sources are given as
+// (x, y) pairs with bounding box `sources_box`. Returns how many (pixel, covering source) hits
+// were painted: 0 exactly when nothing was.
+//
+// Two exact ways, chosen by estimated cost: stamping a disk at every source (row spans from a
+// half-width table; cheap for the thin chains that halos and feature lines start from), or one
+// exact distance transform over the band (cheap when sources are many and the band is small).
+// Both test float(sqrt(dx^2 + dy^2)) <= radius + 1e-4, as OpenCV's DIST_MASK_PRECISE transform
+// yields the correctly rounded float square root of the integer squared distance.
 uint64_t sculpt(const PatchGraph& g, int32_t patch, const std::vector<cv::Point>& sources,
                 const Box& sources_box, const Box& patch_box, double radius, uint8_t colour,
                 std::vector<uint8_t>* pixels) {
@@ -79,8 +86,41 @@ uint64_t sculpt(const PatchGraph& g, int32_t patch, const std::vector<cv::Point>
   const int r = static_cast<int>(std::ceil(radius));
   const Box band = sources_box.grown(r).clipped(patch_box).clipped(image);
   if (band.empty() || sources.empty()) return 0;
+  const float limit = static_cast<float>(radius) + 1e-4f;
   // Every source within `radius` of a band pixel lies in `band` grown by r.
   const Box dt_box = band.grown(r).clipped(image);
+
+  std::vector<int> half(static_cast<size_t>(2 * r + 1), -1);  // per dy + r: max |dx|, -1: none
+  double disk_px = 0;
+  for (int dy = -r; dy <= r; ++dy) {
+    int hw = -1;
+    while (hw + 1 <= r && std::sqrt(static_cast<float>((hw + 1) * (hw + 1) + dy * dy)) <= limit) ++hw;
+    half[static_cast<size_t>(dy + r)] = hw;
+    disk_px += 2.0 * hw + 1;
+  }
+  // Measured per pixel: a stamped span pixel ~1 ns, a transformed pixel ~8 ns (two passes, float).
+  const double stamp_cost = static_cast<double>(sources.size()) * disk_px;
+  const double dt_cost = 8.0 * static_cast<double>(dt_box.width()) * dt_box.height();
+  uint64_t painted = 0;
+  if (stamp_cost <= dt_cost) {
+    for (const cv::Point& s : sources) {
+      for (int dy = -r; dy <= r; ++dy) {
+        const int y = s.y + dy, hw = half[static_cast<size_t>(dy + r)];
+        if (y < band.y0 || y > band.y1 || hw < 0) continue;
+        const int x0 = std::max(band.x0, s.x - hw), x1 = std::min(band.x1, s.x + hw);
+        const size_t row = static_cast<size_t>(y) * g.width;
+        const int32_t* lab = g.labels.data() + row;
+        uint8_t* px = pixels->data() + row;
+        for (int x = x0; x <= x1; ++x) {
+          if (lab[x] != patch) continue;
+          px[x] = colour;
+          ++painted;
+        }
+      }
+    }
+    return painted;
+  }
+
   cv::Mat src(dt_box.height(), dt_box.width(), CV_8U, cv::Scalar(255));
   for (const cv::Point& s : sources) {
     if (s.x >= dt_box.x0 && s.x <= dt_box.x1 && s.y >= dt_box.y0 && s.y <= dt_box.y1) {
@@ -89,8 +129,6 @@ uint64_t sculpt(const PatchGraph& g, int32_t patch, const std::vector<cv::Point>
   }
   cv::Mat dist;
   cv::distanceTransform(src, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-  const float limit = static_cast<float>(radius) + 1e-4f;
-  uint64_t painted = 0;
   for (int y = band.y0; y <= band.y1; ++y) {
     const float* drow = dist.ptr<float>(y - dt_box.y0);
     const size_t row = static_cast<size_t>(y) * g.width;
