@@ -170,6 +170,7 @@ engine::Status runJob(const Job& job, const api::RenderParams& params, unsigned 
   if (!files) return std::move(files).error();
   engine::AnalysisOptions options = api::analysisOptions(params);
   options.render.threads = render_threads;
+  options.patches.threads = render_threads;
   options.render.normals = !debug_dir.empty();  // the normal and shaded debug images
   auto analysis = engine::Engine::analyse(files->input(), options, limits, engine::Deadline::never());
   if (!analysis) return std::move(analysis).error();

@@ -3,6 +3,7 @@
 // per-patch and per-boundary measures that §6 Eq. 2-7 and 13 consume. Decisions: docs/decisions.md
 // D-patch-1..7.
 #include "bwthumb/patches.h"
+#include "bands.h"
 #include "disjoint_sets.h"
 #include "flat_index.h"
 
@@ -11,6 +12,7 @@
 #include <limits>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <queue>
 #include <utility>
 
@@ -78,11 +80,16 @@ struct RawAnalysis {
 };
 
 // §5.2 flooding: 4-neighbours join when both hit, lie in one component and their triangles are
-// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels; the
-// provisional labels are left in out->labels and resolved by measureRaw through `compact`.
-// Validates the buffers against the model on the way. Checks the deadline every 64 rows.
-Result<Ok> flood(const Model& model, const RenderBuffers& buffers, const Deadline& deadline,
-                 RawAnalysis* out, std::vector<int32_t>* compact) {
+// equal or share a welded vertex. Two-pass labelling with union-find over provisional labels, run
+// in row bands on `threads` threads: each band labels its rows with its own sets (no joins across
+// its first row), then the band sets are folded into one (band-local labels offset by the labels
+// of the bands above), the seams between bands are joined, and every pixel gets its raw region
+// id: regions are numbered in raster order of their first pixel (roots are the smallest
+// provisional label and provisional labels grow in raster order), so the result does not depend
+// on the band count. Validates the buffers against the model on the way. Checks the deadline
+// every 64 rows. Leaves out->labels resolved and out->regions sized.
+Result<Ok> flood(const Model& model, const RenderBuffers& buffers, unsigned threads,
+                 const Deadline& deadline, RawAnalysis* out) {
   const int w = buffers.width, h = buffers.height;
   const uint32_t* tri = buffers.triangle.data();
   const uint32_t* comp = buffers.component.data();
@@ -95,186 +102,290 @@ Result<Ok> flood(const Model& model, const RenderBuffers& buffers, const Deadlin
     return a == b || (tri_comp[a] == tri_comp[b] && shareVertex(triangles[a], triangles[b]));
   };
 
-  std::vector<int32_t>& lab = out->labels;
-  lab.assign(static_cast<size_t>(w) * h, kBackground);
-  DisjointSets sets;
-  uint32_t checked = kNoHit, checked_comp = kNoHit;  // last validated triangle and its component
-  for (int y = 0; y < h; ++y) {
-    if (y % 64 == 63 && deadline.expired()) return deadlineError("the end of flooding");
-    const size_t row = static_cast<size_t>(y) * w;
-    bool prev_up_joined = false;  // pixel x-1 joined its upper neighbour
-    for (int x = 0; x < w; ++x) {
-      const size_t i = row + x;
-      const uint32_t t = tri[i];
-      if (t == kNoHit) {
-        prev_up_joined = false;
-        continue;
+  std::vector<int32_t>& labels = out->labels;
+  labels.assign(static_cast<size_t>(w) * h, kBackground);
+  int32_t* lab = labels.data();
+
+  struct Band {
+    DisjointSets sets;
+    std::optional<Error> error;
+  };
+  const int nbands = bandCount(h, threads, 64);
+  std::vector<Band> bands(static_cast<size_t>(nbands));
+  forEachBand(h, nbands, [&](int b, int y0, int y1) {
+    DisjointSets& sets = bands[b].sets;
+    uint32_t checked = kNoHit, checked_comp = kNoHit;  // last validated triangle and its component
+    for (int y = y0; y < y1; ++y) {
+      if ((y - y0) % 64 == 63 && deadline.expired()) {
+        bands[b].error = deadlineError("the end of flooding");
+        return;
       }
-      if (t != checked) {
-        if (t >= ntri) return mismatchError("triangle id out of range");
-        checked = t;
-        checked_comp = tri_comp[t];
-      }
-      if (comp[i] != checked_comp) return mismatchError("component id does not match the model");
-      if (!std::isfinite(depth[i])) return mismatchError("non-finite depth on a hit pixel");
-      const bool same_left = x > 0 && tri[i - 1] == t;
-      int32_t l = kBackground;
-      if (same_left || (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1]))) l = lab[i - 1];
-      bool up_joined = false;
-      if (y > 0 && tri[i - w] != kNoHit) {
-        if (same_left && prev_up_joined && tri[i - w] == tri[i - w - 1]) {
-          up_joined = true;  // the same pair as at x-1: already united
-        } else if (joins(t, tri[i - w])) {
-          up_joined = true;
-          const int32_t u = lab[i - w];
-          if (l < 0)
-            l = u;
-          else if (l != u)
-            sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+      const size_t row = static_cast<size_t>(y) * w;
+      bool prev_up_joined = false;  // pixel x-1 joined its upper neighbour
+      for (int x = 0; x < w; ++x) {
+        const size_t i = row + x;
+        const uint32_t t = tri[i];
+        if (t == kNoHit) {
+          prev_up_joined = false;
+          continue;
         }
+        if (t != checked) {
+          if (t >= ntri) {
+            bands[b].error = mismatchError("triangle id out of range");
+            return;
+          }
+          checked = t;
+          checked_comp = tri_comp[t];
+        }
+        if (comp[i] != checked_comp) {
+          bands[b].error = mismatchError("component id does not match the model");
+          return;
+        }
+        if (!std::isfinite(depth[i])) {
+          bands[b].error = mismatchError("non-finite depth on a hit pixel");
+          return;
+        }
+        const bool same_left = x > 0 && tri[i - 1] == t;
+        int32_t l = kBackground;
+        if (same_left || (x > 0 && lab[i - 1] >= 0 && joins(t, tri[i - 1]))) l = lab[i - 1];
+        bool up_joined = false;
+        if (y > y0 && tri[i - w] != kNoHit) {
+          if (same_left && prev_up_joined && tri[i - w] == tri[i - w - 1]) {
+            up_joined = true;  // the same pair as at x-1: already united
+          } else if (joins(t, tri[i - w])) {
+            up_joined = true;
+            const int32_t u = lab[i - w];
+            if (l < 0)
+              l = u;
+            else if (l != u)
+              sets.unite(static_cast<uint32_t>(l), static_cast<uint32_t>(u));
+          }
+        }
+        prev_up_joined = up_joined;
+        if (l < 0) l = static_cast<int32_t>(sets.add());
+        lab[i] = l;
       }
-      prev_up_joined = up_joined;
-      if (l < 0) l = static_cast<int32_t>(sets.add());
-      lab[i] = l;
+    }
+  });
+  for (auto& band : bands)
+    if (band.error) return std::move(*band.error);
+
+  // One label space: band b's labels follow those of the bands above.
+  std::vector<uint32_t> offset(static_cast<size_t>(nbands) + 1, 0);
+  for (int b = 0; b < nbands; ++b) offset[b + 1] = offset[b] + static_cast<uint32_t>(bands[b].sets.size());
+  DisjointSets sets(offset[nbands]);
+  for (int b = 0; b < nbands; ++b) {
+    DisjointSets& local = bands[b].sets;
+    for (uint32_t l = 0; l < local.size(); ++l) {
+      const uint32_t r = local.find(l);
+      if (r != l) sets.unite(offset[b] + l, offset[b] + r);
     }
   }
-  // Compact raw ids in raster order of first pixel (roots are the smallest provisional label).
-  compact->resize(sets.size());
+  for (int b = 1; b < nbands; ++b) {  // seams: the first row of band b against the row above
+    const size_t row = static_cast<size_t>(bandStart(h, nbands, b)) * w;
+    for (int x = 0; x < w; ++x) {
+      const size_t i = row + x;
+      if (tri[i] == kNoHit || tri[i - w] == kNoHit || !joins(tri[i], tri[i - w])) continue;
+      sets.unite(offset[b] + static_cast<uint32_t>(lab[i]), offset[b - 1] + static_cast<uint32_t>(lab[i - w]));
+    }
+  }
+  bands.clear();
+
+  // Raw ids in raster order of first pixel (roots are the smallest provisional label).
+  std::vector<int32_t> compact(sets.size());
   int32_t count = 0;
   for (uint32_t l = 0; l < sets.size(); ++l) {
     const uint32_t r = sets.find(l);
-    (*compact)[l] = r == l ? count++ : (*compact)[r];
+    compact[l] = r == l ? count++ : compact[r];
   }
+  forEachBand(h, nbands, [&](int b, int y0, int y1) {
+    const int32_t* c = compact.data() + offset[b];
+    for (size_t i = static_cast<size_t>(y0) * w, e = static_cast<size_t>(y1) * w; i < e; ++i)
+      if (lab[i] >= 0) lab[i] = c[lab[i]];
+  });
   out->regions.assign(static_cast<size_t>(count), RegionStats{});
   return Ok{};
 }
 
-// One pass over the labels, resolving provisional labels two rows ahead: per-region measures,
-// region pairs with their shared pixel edges, and a depth-jump sample per shared edge. Rows are
-// walked as runs of one label, so per-pixel work is a few comparisons. Returns false when the
-// deadline expired (checked every 64 rows).
-bool measureRaw(const RenderBuffers& buffers, const std::vector<int32_t>& compact,
-                const Deadline& deadline, RawAnalysis* raw) {
+// Per-region measures, region pairs with their shared pixel edges, and a depth-jump sample per
+// shared edge, over resolved labels, in row bands on `threads` threads (each band owns its
+// measures; they are summed in band order). Rows are walked as runs of one label, so per-pixel
+// work is a few comparisons. Returns false when the deadline expired (checked every 64 rows).
+bool measureRaw(const RenderBuffers& buffers, unsigned threads, const Deadline& deadline,
+                RawAnalysis* raw) {
   const int w = buffers.width, h = buffers.height;
   const float* depth = buffers.depth.data();
-  int32_t* lab = raw->labels.data();
-  auto& regions = raw->regions;
-  auto& pairs = raw->pairs;
-  PairIndex pair_index(regions.size() + 16);
-  pairs.reserve(regions.size() + 16);
-  for (auto& r : regions) r.component = kNone;
+  const int32_t* lab = raw->labels.data();
+  const size_t nregions = raw->regions.size();
 
-  auto resolveRow = [&](int y) {
-    int32_t* l = lab + static_cast<size_t>(y) * w;
-    for (int x = 0; x < w; ++x)
-      if (l[x] >= 0) l[x] = compact[l[x]];
+  struct Band {
+    std::vector<RegionStats> regions;
+    std::vector<RegionPair> pairs;
+    PairIndex pair_index{16};
+    double depth_min = std::numeric_limits<double>::infinity();
+    double depth_max = -std::numeric_limits<double>::infinity();
+    bool expired = false;
   };
+  const int nbands = bandCount(h, threads, 64);
+  std::vector<Band> bands(static_cast<size_t>(nbands));
 
-  uint64_t cache_key[2] = {~0ull, ~0ull};
-  uint32_t cache_val[2] = {0, 0};
-  // p, q: neighbouring pixels with different labels; pp / qq: the next pixels beyond p and q on
-  // the same line, or kNoPixel when off-image.
-  constexpr size_t kNoPixel = std::numeric_limits<size_t>::max();
-  auto edge = [&](int dir, size_t p, size_t q, size_t pp, size_t qq) {
-    const int32_t lp = lab[p], lq = lab[q];
-    if (lp < 0) {
-      ++regions[lq].background;
-      return;
+  forEachBand(h, nbands, [&](int b, int y0, int y1) {
+    Band& band = bands[b];
+    auto& regions = band.regions;
+    auto& pairs = band.pairs;
+    regions.assign(nregions, RegionStats{});
+    for (auto& r : regions) r.component = kNone;
+    band.pair_index = PairIndex(nregions / static_cast<size_t>(nbands) + 16);
+    pairs.reserve(nregions / static_cast<size_t>(nbands) + 16);
+
+    uint64_t cache_key[2] = {~0ull, ~0ull};
+    uint32_t cache_val[2] = {0, 0};
+    // p, q: neighbouring pixels with different labels; pp / qq: the next pixels beyond p and q on
+    // the same line, or kNoPixel when off-image.
+    constexpr size_t kNoPixel = std::numeric_limits<size_t>::max();
+    auto edge = [&](int dir, size_t p, size_t q, size_t pp, size_t qq) {
+      const int32_t lp = lab[p], lq = lab[q];
+      if (lp < 0) {
+        ++regions[lq].background;
+        return;
+      }
+      if (lq < 0) {
+        ++regions[lp].background;
+        return;
+      }
+      const uint64_t key = pairKey(static_cast<uint32_t>(lp), static_cast<uint32_t>(lq));
+      uint32_t k;
+      if (cache_key[dir] == key) {
+        k = cache_val[dir];
+      } else {
+        bool inserted;
+        k = band.pair_index.findOrInsert(key, static_cast<uint32_t>(pairs.size()), &inserted);
+        if (inserted) {
+          pairs.emplace_back();
+          pairs.back().a = static_cast<uint32_t>(key >> 32);
+          pairs.back().b = static_cast<uint32_t>(key);
+        }
+        cache_key[dir] = key;
+        cache_val[dir] = k;
+      }
+      RegionPair& pair = pairs[k];
+      ++pair.edges;
+      const double dp = depth[p], dq = depth[q];
+      const double jump = dp - dq;
+      // Extrapolate each side's surface half a pixel to the shared edge (D-patch-4).
+      const double ep = pp != kNoPixel && lab[pp] == lp ? dp + 0.5 * (dp - depth[pp]) : dp;
+      const double eq = qq != kNoPixel && lab[qq] == lq ? dq + 0.5 * (dq - depth[qq]) : dq;
+      const double signed_ab = lp < lq ? jump : -jump;
+      pair.a_nearer += signed_ab < 0;
+      pair.b_nearer += signed_ab > 0;
+      pair.signed_sum += signed_ab;
+      pair.magnitude_sum += std::min(std::abs(jump), std::abs(ep - eq));
+    };
+
+    for (int y = y0; y < y1; ++y) {
+      if ((y - y0) % 64 == 63 && deadline.expired()) {
+        band.expired = true;
+        return;
+      }
+      const size_t row = static_cast<size_t>(y) * w;
+      const int32_t* l = lab + row;
+      for (int x = 0; x < w;) {
+        const int32_t a = l[x];
+        int xe = x + 1;
+        while (xe < w && l[xe] == a) ++xe;
+        if (a >= 0) {
+          RegionStats& r = regions[a];
+          if (r.component == kNone) r.component = buffers.component[row + x];
+          const int len = xe - x;
+          r.pixels += len;
+          const float* d = depth + row;
+          double sum = 0;
+          float lo = d[x], hi = d[x];
+          for (int k = x; k < xe; ++k) {
+            sum += d[k];
+            lo = std::min(lo, d[k]);
+            hi = std::max(hi, d[k]);
+          }
+          r.depth_sum += sum;
+          band.depth_min = std::min(band.depth_min, static_cast<double>(lo));
+          band.depth_max = std::max(band.depth_max, static_cast<double>(hi));
+          r.x0 = std::min(r.x0, x);
+          r.x1 = std::max(r.x1, xe - 1);
+          r.y0 = std::min(r.y0, y);
+          r.y1 = std::max(r.y1, y);
+          const uint32_t border = (x == 0) + (xe == w) + (y == 0 ? len : 0) + (y == h - 1 ? len : 0);
+          r.border += border;
+          r.background += border;
+          if (r.interior == 0 && y > 0 && y + 1 < h)
+            for (int k = x + 1; k + 1 < xe; ++k)
+              if (l[k - w] == a && l[k + w] == a) {
+                r.interior = 1;
+                break;
+              }
+        }
+        if (xe < w) {
+          const size_t p = row + xe - 1;
+          edge(0, p, p + 1, xe >= 2 ? p - 1 : kNoPixel, xe + 1 < w ? p + 2 : kNoPixel);
+        }
+        x = xe;
+      }
+      if (y + 1 < h) {
+        const int32_t* below = l + w;
+        for (int x = 0; x < w; ++x)
+          if (l[x] != below[x]) {
+            const size_t p = row + x;
+            edge(1, p, p + w, y > 0 ? p - w : kNoPixel, y + 2 < h ? p + 2 * w : kNoPixel);
+          }
+      }
     }
-    if (lq < 0) {
-      ++regions[lp].background;
-      return;
+  });
+  for (const Band& band : bands)
+    if (band.expired) return false;
+
+  // Sum the bands into band 0, in band order.
+  Band& sum = bands[0];
+  for (int b = 1; b < nbands; ++b) {
+    Band& band = bands[b];
+    for (size_t i = 0; i < nregions; ++i) {
+      RegionStats& r = sum.regions[i];
+      const RegionStats& o = band.regions[i];
+      if (o.pixels == 0 && o.background == 0) continue;
+      if (r.component == kNone) r.component = o.component;
+      r.pixels += o.pixels;
+      r.depth_sum += o.depth_sum;
+      r.background += o.background;
+      r.border += o.border;
+      r.interior |= o.interior;
+      r.x0 = std::min(r.x0, o.x0);
+      r.y0 = std::min(r.y0, o.y0);
+      r.x1 = std::max(r.x1, o.x1);
+      r.y1 = std::max(r.y1, o.y1);
     }
-    const uint64_t key = pairKey(static_cast<uint32_t>(lp), static_cast<uint32_t>(lq));
-    uint32_t k;
-    if (cache_key[dir] == key) {
-      k = cache_val[dir];
-    } else {
+    for (const RegionPair& o : band.pairs) {
       bool inserted;
-      k = pair_index.findOrInsert(key, static_cast<uint32_t>(pairs.size()), &inserted);
+      const uint32_t k = sum.pair_index.findOrInsert((uint64_t{o.a} << 32) | o.b,
+                                                     static_cast<uint32_t>(sum.pairs.size()), &inserted);
       if (inserted) {
-        pairs.emplace_back();
-        pairs.back().a = static_cast<uint32_t>(key >> 32);
-        pairs.back().b = static_cast<uint32_t>(key);
+        sum.pairs.push_back(o);
+        continue;
       }
-      cache_key[dir] = key;
-      cache_val[dir] = k;
+      RegionPair& pair = sum.pairs[k];
+      pair.edges += o.edges;
+      pair.a_nearer += o.a_nearer;
+      pair.b_nearer += o.b_nearer;
+      pair.signed_sum += o.signed_sum;
+      pair.magnitude_sum += o.magnitude_sum;
     }
-    RegionPair& pair = pairs[k];
-    ++pair.edges;
-    const double dp = depth[p], dq = depth[q];
-    const double jump = dp - dq;
-    // Extrapolate each side's surface half a pixel to the shared edge (D-patch-4).
-    const double ep = pp != kNoPixel && lab[pp] == lp ? dp + 0.5 * (dp - depth[pp]) : dp;
-    const double eq = qq != kNoPixel && lab[qq] == lq ? dq + 0.5 * (dq - depth[qq]) : dq;
-    const double signed_ab = lp < lq ? jump : -jump;
-    pair.a_nearer += signed_ab < 0;
-    pair.b_nearer += signed_ab > 0;
-    pair.signed_sum += signed_ab;
-    pair.magnitude_sum += std::min(std::abs(jump), std::abs(ep - eq));
-  };
-
-  double depth_min = std::numeric_limits<double>::infinity();
-  double depth_max = -std::numeric_limits<double>::infinity();
-  for (int y = 0; y < std::min(h, 2); ++y) resolveRow(y);
-  for (int y = 0; y < h; ++y) {
-    if (y % 64 == 63 && deadline.expired()) return false;
-    if (y + 2 < h) resolveRow(y + 2);
-    const size_t row = static_cast<size_t>(y) * w;
-    const int32_t* l = lab + row;
-    for (int x = 0; x < w;) {
-      const int32_t a = l[x];
-      int xe = x + 1;
-      while (xe < w && l[xe] == a) ++xe;
-      if (a >= 0) {
-        RegionStats& r = regions[a];
-        if (r.component == kNone) r.component = buffers.component[row + x];
-        const int len = xe - x;
-        r.pixels += len;
-        const float* d = depth + row;
-        double sum = 0;
-        float lo = d[x], hi = d[x];
-        for (int k = x; k < xe; ++k) {
-          sum += d[k];
-          lo = std::min(lo, d[k]);
-          hi = std::max(hi, d[k]);
-        }
-        r.depth_sum += sum;
-        depth_min = std::min(depth_min, static_cast<double>(lo));
-        depth_max = std::max(depth_max, static_cast<double>(hi));
-        r.x0 = std::min(r.x0, x);
-        r.x1 = std::max(r.x1, xe - 1);
-        r.y0 = std::min(r.y0, y);
-        r.y1 = std::max(r.y1, y);
-        const uint32_t border = (x == 0) + (xe == w) + (y == 0 ? len : 0) + (y == h - 1 ? len : 0);
-        r.border += border;
-        r.background += border;
-        if (r.interior == 0 && y > 0 && y + 1 < h)
-          for (int k = x + 1; k + 1 < xe; ++k)
-            if (l[k - w] == a && l[k + w] == a) {
-              r.interior = 1;
-              break;
-            }
-      }
-      if (xe < w) {
-        const size_t p = row + xe - 1;
-        edge(0, p, p + 1, xe >= 2 ? p - 1 : kNoPixel, xe + 1 < w ? p + 2 : kNoPixel);
-      }
-      x = xe;
-    }
-    if (y + 1 < h) {
-      const int32_t* below = l + w;
-      for (int x = 0; x < w; ++x)
-        if (l[x] != below[x]) {
-          const size_t p = row + x;
-          edge(1, p, p + w, y > 0 ? p - w : kNoPixel, y + 2 < h ? p + 2 * w : kNoPixel);
-        }
-    }
+    sum.depth_min = std::min(sum.depth_min, band.depth_min);
+    sum.depth_max = std::max(sum.depth_max, band.depth_max);
+    band = Band{};
   }
-  raw->depth_min = depth_min;
-  raw->depth_max = depth_max;
+  raw->regions = std::move(sum.regions);
+  raw->pairs = std::move(sum.pairs);
+  raw->depth_min = sum.depth_min;
+  raw->depth_max = sum.depth_max;
   raw->foreground = 0;
-  for (const auto& r : regions) raw->foreground += r.pixels;
+  for (const auto& r : raw->regions) raw->foreground += r.pixels;
   return true;
 }
 
@@ -569,16 +680,14 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   if (deadline.expired()) return deadlineError("flooding");
 
   RawAnalysis raw;
-  std::vector<int32_t> compact;
-  if (auto flooded = flood(model, buffers, deadline, &raw, &compact); !flooded)
+  if (auto flooded = flood(model, buffers, options.threads, deadline, &raw); !flooded)
     return std::move(flooded).error();
   if (raw.regions.empty())
     return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
                      "buildPatchGraph: no pixel hit the model");
   if (deadline.expired()) return deadlineError("measuring");
-  if (!measureRaw(buffers, compact, deadline, &raw) || deadline.expired())
+  if (!measureRaw(buffers, options.threads, deadline, &raw) || deadline.expired())
     return deadlineError("fragment merging");
-  compact = {};
 
   PatchGraph graph;
   graph.width = w;

@@ -28,7 +28,7 @@ struct ServerConfig {
   uint64_t drain_ms = 0;           // after SIGTERM, keep serving this long with /readyz = 503
   uint32_t resolution = 0;         // analysis long side (px) unless a request overrides it; 0: the
                                    // output-size policy (api::defaultInternalLongSide, D-perf-1)
-  unsigned render_threads = 1;     // Embree threads per job (workers already fill the cores)
+  unsigned render_threads = 1;     // Embree and patch-stage threads per job (workers already fill the cores)
   std::vector<std::string> api_keys;  // when non-empty, /v1/* requires Authorization: Bearer KEY
   bool log_requests = true;        // one JSON line per request on stdout
   engine::Limits limits;           // triangles, nodes, decoded bytes, pixels, outputs

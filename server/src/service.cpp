@@ -352,6 +352,7 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
           input.resources[name] = engine::ByteView(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
         auto options = api::analysisOptions(*job_params);
         options.render.threads = render_threads;
+        options.patches.threads = render_threads;
         auto analysis = engine::Engine::analyse(input, options, limits, deadline);
         if (!analysis) {
           error = std::move(analysis).error();

@@ -599,5 +599,63 @@ TEST(PatchGraph, RandomNoiseMatchesReferenceFlood) {
   }
 }
 
+// Flooding and measuring run in row bands (PatchOptions::threads); the graph must not depend on
+// the band count: the same labels, patches and boundaries (sums of depth samples may differ in
+// the last bits, as they are added in another order). Random noise puts regions across every
+// seam; the Voronoi canvas has large cells spanning several bands.
+TEST(PatchGraph, BandCountDoesNotChangeTheGraph) {
+  std::mt19937 rng(777);
+  std::vector<Canvas> canvases;
+  canvases.push_back(test::voronoiCanvas(400, 400, 12, 7, 500));
+  for (int round = 0; round < 4; ++round) {
+    const int w = 96, h = 320;
+    Canvas& c = canvases.emplace_back(w, h);
+    std::uniform_int_distribution<uint32_t> vertex(0, 29), comp(0, 2);
+    const int ntri = 40;
+    for (int t = 0; t < ntri; ++t) c.addTriangle(comp(rng), {vertex(rng), vertex(rng), vertex(rng)});
+    std::uniform_int_distribution<int> pick(-8, ntri - 1);
+    std::uniform_real_distribution<float> depth(1.0f, 3.0f);
+    for (int by = 0; by < h; by += 2)
+      for (int bx = 0; bx < w; bx += 2) {
+        const int t = pick(rng);
+        if (t >= 0) c.fill(bx, by, bx + 2, by + 2, static_cast<uint32_t>(t), depth(rng));
+      }
+  }
+  for (size_t k = 0; k < canvases.size(); ++k) {
+    PatchOptions one;
+    one.threads = 1;
+    const PatchGraph ref = build(canvases[k], one);
+    ASSERT_FALSE(ref.patches.empty());
+    for (unsigned threads : {2u, 3u, 5u}) {
+      PatchOptions o;
+      o.threads = threads;
+      const PatchGraph g = build(canvases[k], o);
+      SCOPED_TRACE("canvas " + std::to_string(k) + ", " + std::to_string(threads) + " threads");
+      ASSERT_EQ(g.labels, ref.labels);
+      EXPECT_EQ(g.fragments_merged, ref.fragments_merged);
+      ASSERT_EQ(g.patches.size(), ref.patches.size());
+      for (size_t p = 0; p < g.patches.size(); ++p) {
+        const Patch &a = g.patches[p], &b = ref.patches[p];
+        EXPECT_EQ(a.component, b.component);
+        EXPECT_EQ(a.pixels, b.pixels);
+        EXPECT_EQ(a.bbox, b.bbox);
+        EXPECT_EQ(a.perimeter_px, b.perimeter_px);
+        EXPECT_EQ(a.background_px, b.background_px);
+        EXPECT_EQ(a.border_px, b.border_px);
+        EXPECT_EQ(a.max_dt_px, b.max_dt_px);
+        EXPECT_NEAR(a.mean_depth, b.mean_depth, 1e-12);
+      }
+      ASSERT_EQ(g.boundaries.size(), ref.boundaries.size());
+      for (size_t i = 0; i < g.boundaries.size(); ++i) {
+        EXPECT_EQ(g.boundaries[i].front, ref.boundaries[i].front);
+        EXPECT_EQ(g.boundaries[i].back, ref.boundaries[i].back);
+        EXPECT_EQ(g.boundaries[i].length_px, ref.boundaries[i].length_px);
+        EXPECT_NEAR(g.boundaries[i].depth_diff, ref.boundaries[i].depth_diff, 1e-12);
+      }
+      EXPECT_EQ(g.inclusions, ref.inclusions);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace bwthumb::engine

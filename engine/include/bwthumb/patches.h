@@ -28,6 +28,9 @@ struct PatchOptions {
   // side spans 2). Keeps flat scenes seen face-on from turning tiny steps into d(B) ~ 1.
   // docs/decisions.md D-patch-3.
   double min_depth_range = 0.5;
+  // Threads for flooding and measuring (row bands; the result does not depend on the count);
+  // 0: hardware concurrency. Front ends set it with RenderOptions::threads.
+  unsigned threads = 0;
 };
 
 constexpr int32_t kBackground = -1;

@@ -193,6 +193,7 @@ int cmdPipeline(int argc, char** argv) {
   const uint32_t internal = api::internalLongSide(*params);
   engine::AnalysisOptions options = api::analysisOptions(*params);
   options.render.threads = threads;
+  options.patches.threads = threads;
   const auto requests = api::outputRequests(*params, internal);
   std::vector<double> totals;
   std::map<std::string, std::vector<double>> stages;
