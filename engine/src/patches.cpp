@@ -717,8 +717,11 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   for (uint32_t r = 0; r < nraw; ++r) raw_to_patch[r] = static_cast<int32_t>(final_id[root[r]]);
 
   graph.labels = std::move(raw.labels);
-  for (auto& l : graph.labels)
-    if (l >= 0) l = raw_to_patch[l];
+  forEachBand(h, bandCount(h, options.threads, 64), [&](int, int y0, int y1) {
+    int32_t* l = graph.labels.data();
+    for (size_t i = static_cast<size_t>(y0) * w, e = static_cast<size_t>(y1) * w; i < e; ++i)
+      if (l[i] >= 0) l[i] = raw_to_patch[l[i]];
+  });
 
   auto& patches = graph.patches;
   patches.resize(np);
