@@ -266,14 +266,21 @@ LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
 
   // §6.2 step 1: patch colours. Bounding boxes are measured here rather than trusted.
   std::vector<Box> boxes(graph.patches.size());
-  for (int y = 0; y < graph.height; ++y) {
+  for (int y = 0; y < graph.height; ++y) {  // by runs of one label
     const size_t row = static_cast<size_t>(y) * graph.width;
-    for (int x = 0; x < graph.width; ++x) {
-      const int32_t l = graph.labels[row + x];
-      if (l == kBackground) continue;
-      assert(l >= 0 && static_cast<size_t>(l) < graph.patches.size());
-      out.pixels[row + x] = labels.color[l] == kBlack ? kPixBlack : kPixWhite;
-      boxes[l].extend(x, y);
+    const int32_t* lab = graph.labels.data() + row;
+    uint8_t* px = out.pixels.data() + row;
+    for (int x = 0; x < graph.width;) {
+      const int32_t l = lab[x];
+      int xe = x + 1;
+      while (xe < graph.width && lab[xe] == l) ++xe;
+      if (l != kBackground) {
+        assert(l >= 0 && static_cast<size_t>(l) < graph.patches.size());
+        std::fill(px + x, px + xe, labels.color[l] == kBlack ? kPixBlack : kPixWhite);
+        boxes[l].extend(x, y);
+        boxes[l].extend(xe - 1, y);
+      }
+      x = xe;
     }
   }
   auto opposite = [&](uint32_t patch) -> uint8_t {
