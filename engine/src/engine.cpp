@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <system_error>
+#include <thread>
 
 namespace bwthumb::engine {
 
@@ -18,6 +20,7 @@ class StageClock {
     out_->push_back({name, std::chrono::duration<double, std::milli>(now - start_).count()});
     start_ = now;
   }
+  void restart() { start_ = Clock::now(); }
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -55,13 +58,51 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   clock.lap("weld");
   if (deadline.expired()) return deadlineError("weld");
 
-  a.shapes = findCongruentComponents(a.model, options.congruence, deadline);
-  clock.lap("congruence");
-  if (deadline.expired() || !a.shapes.complete) return deadlineError("congruence");
-
-  a.sharp_edges = findSharpEdges(a.model, options.sharp_edges);
-  clock.lap("sharp_edges");
-  if (deadline.expired()) return deadlineError("sharp_edges");
+  // Stages 3 (congruence, sharp edges) need only the model; stages 4-5 (camera, render, patches)
+  // need only the model and the view. With more than one thread (RenderOptions::threads) and a
+  // model of some size, stage 3 runs on a helper thread beside 4-5; the results are the same. The helper is joined
+  // before `a` is used or destroyed, on every path (std::jthread, declared after `a`).
+  struct ShapeWork {
+    ShapeGraph shapes;
+    std::vector<SharpEdge> sharp_edges;
+    double congruence_ms = 0, sharp_edges_ms = 0;
+  } shape_work;
+  auto runShapeWork = [&a, &options, &deadline, &shape_work] {
+    const auto t0 = std::chrono::steady_clock::now();
+    shape_work.shapes = findCongruentComponents(a.model, options.congruence, deadline);
+    const auto t1 = std::chrono::steady_clock::now();
+    if (shape_work.shapes.complete && !deadline.expired())
+      shape_work.sharp_edges = findSharpEdges(a.model, options.sharp_edges);
+    const auto t2 = std::chrono::steady_clock::now();
+    shape_work.congruence_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    shape_work.sharp_edges_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+  };
+  const unsigned threads =
+      options.render.threads ? options.render.threads : std::max(1u, std::thread::hardware_concurrency());
+  // Below a few thousand triangles stage 3 takes well under a millisecond (corpus: Duck 4,212
+  // triangles, 0.7 ms), less than starting and joining a thread is worth.
+  constexpr size_t kSideBySideMinTriangles = 4096;
+  std::jthread helper;
+  if (threads > 1 && a.model.triangles.size() >= kSideBySideMinTriangles) {
+    try {
+      helper = std::jthread(runShapeWork);
+    } catch (const std::system_error&) {  // no thread: run it here below
+    }
+  }
+  auto finishShapeWork = [&]() -> Status {
+    if (helper.joinable()) helper.join();
+    else runShapeWork();
+    a.timings.push_back({"congruence", shape_work.congruence_ms});
+    a.timings.push_back({"sharp_edges", shape_work.sharp_edges_ms});
+    if (deadline.expired() || !shape_work.shapes.complete) return deadlineError("congruence");
+    a.shapes = std::move(shape_work.shapes);
+    a.sharp_edges = std::move(shape_work.sharp_edges);
+    return Ok{};
+  };
+  if (!helper.joinable()) {
+    if (auto ok = finishShapeWork(); !ok) return std::move(ok).error();
+  }
+  clock.restart();
 
   int width, height;
   if (options.aspect >= 1) {
@@ -87,6 +128,9 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   a.graph = std::move(graph).value();
   clock.lap("patches");
   if (deadline.expired()) return deadlineError("patches");
+  if (helper.joinable()) {
+    if (auto ok = finishShapeWork(); !ok) return std::move(ok).error();
+  }
   return a;
 }
 

@@ -111,7 +111,7 @@ double waitIdle(const ServerProcess& s, int timeout_s = 120) {
 // first such job.
 TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
   ServerProcess s({"--workers=1", "--queue=4", "--deadline_ms=40", "--resolution=4096", "--max_internal_side=4096",
-                   "--cache_bytes=0"});
+                   "--cache_bytes=0", "--render_threads=2"});  // band threads see the deadline too
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string heavy = toString(writeGltf(wheels(8), {}).model);
   auto c = s.client(60);
@@ -151,7 +151,9 @@ TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
 // Clients keep posting; SIGTERM arrives mid-load. Every request the server took (it answered, or
 // the connection was open with the request sent) gets a 200 or a 503; none is cut off.
 TEST(Faults, SigtermDuringLoadLosesNoAcceptedRequest) {
-  ServerProcess s({"--workers=2", "--queue=4", "--drain_ms=1500", "--cache_bytes=0"});
+  // render_threads=2: each job also runs its own ray and patch-band threads, so the sanitizer
+  // runs (scripts/tsan.sh) see those next to the worker pool.
+  ServerProcess s({"--workers=2", "--queue=4", "--drain_ms=1500", "--cache_bytes=0", "--render_threads=2"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string body = toString(writeGltf(table(), {}).model);
   std::atomic<bool> stop{false};

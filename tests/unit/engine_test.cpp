@@ -195,5 +195,41 @@ TEST(Engine, DeadlineInThePastIsReported) {
   EXPECT_EQ(a.error().code, ErrorCode::kDeadlineExceeded);
 }
 
+// With more than one thread, congruence and sharp edges run beside render and patches
+// (engine.cpp); the analysis must be the same as on one thread. 48 wheels (~4.7k triangles) are
+// above the size at which the helper thread is used, with congruent parts and sharp edges.
+TEST(Engine, SideBySideStagesGiveTheSameAnalysis) {
+  auto file = test::writeGltf(test::wheels(48), {});
+  auto run = [&](unsigned threads) {
+    AnalysisOptions ao;
+    ao.internal_long_side = 400;
+    ao.render.threads = threads;
+    ao.patches.threads = threads;
+    auto a = Engine::analyse(file.input(), ao, Limits{}, Deadline::never());
+    EXPECT_TRUE(a.ok()) << (a.ok() ? "" : a.error().internal_message);
+    return std::move(a).value();
+  };
+  const Analysis one = run(1), two = run(2);
+  ASSERT_GE(one.model.triangles.size(), 4096u);
+  EXPECT_GE(one.shapes.classes.size(), 1u);
+  EXPECT_FALSE(one.sharp_edges.empty());
+  EXPECT_EQ(two.shapes.component_class, one.shapes.component_class);
+  EXPECT_EQ(two.shapes.classes, one.shapes.classes);
+  EXPECT_EQ(two.shapes.edges, one.shapes.edges);
+  ASSERT_EQ(two.sharp_edges.size(), one.sharp_edges.size());
+  for (size_t i = 0; i < one.sharp_edges.size(); ++i) {
+    EXPECT_EQ(two.sharp_edges[i].v0, one.sharp_edges[i].v0);
+    EXPECT_EQ(two.sharp_edges[i].v1, one.sharp_edges[i].v1);
+  }
+  EXPECT_EQ(two.graph.labels, one.graph.labels);
+  EXPECT_EQ(two.graph.boundaries.size(), one.graph.boundaries.size());
+  for (const Analysis* a : {&one, &two}) {  // every stage reported once
+    for (const char* name : {"load", "weld", "congruence", "sharp_edges", "render", "patches"})
+      EXPECT_EQ(std::count_if(a->timings.begin(), a->timings.end(), [&](const StageTime& t) { return t.name == name; }), 1)
+          << name;
+  }
+}
+
+
 }  // namespace
 }  // namespace bwthumb::engine
