@@ -37,7 +37,8 @@ AllocatorTuning tuneAllocator(const AllocatorOptions& options) {
   if (sanitizedBuild() || !options.enabled) return t;
   t.applied = mallopt(M_MMAP_THRESHOLD, static_cast<int>(options.mmap_threshold_bytes)) == 1 &&
               mallopt(M_TOP_PAD, static_cast<int>(options.top_pad_bytes)) == 1 &&
-              mallopt(M_TRIM_THRESHOLD, static_cast<int>(options.trim_threshold_bytes)) == 1;
+              mallopt(M_TRIM_THRESHOLD, static_cast<int>(options.trim_threshold_bytes)) == 1 &&
+              (options.max_arenas <= 0 || mallopt(M_ARENA_MAX, options.max_arenas) == 1);
   if (!t.applied || options.huge_page_heap_bytes == 0) return t;
   // Grow the main heap once, in blocks below the mmap threshold so that they come from brk, and
   // keep it (it stays below the trim threshold). Then advise the whole grown range for huge pages.

@@ -18,6 +18,10 @@ struct AllocatorOptions {
   size_t top_pad_bytes = 16u << 20;             // extra heap grown per brk
   size_t trim_threshold_bytes = 256u << 20;     // free heap top kept before returning it
   size_t huge_page_heap_bytes = 256u << 20;     // main heap grown up front, advised MADV_HUGEPAGE
+  // glibc malloc arenas (M_ARENA_MAX); 0: glibc's default (8 per core). A short-lived process with
+  // one job sets 1, so that its helper threads allocate from the pre-grown main heap instead of a
+  // fresh arena whose every 4 KiB page faults in.
+  int max_arenas = 0;
 };
 
 struct AllocatorTuning {
