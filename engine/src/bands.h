@@ -36,7 +36,9 @@ void forEachBand(int rows, int bands, const Fn& fn) {
     try {
       pool.reserve(static_cast<size_t>(bands - 1));
       for (int b = 1; b < bands; ++b) {
-        pool.emplace_back([&fn, rows, bands, b] { fn(b, bandStart(rows, bands, b), bandStart(rows, bands, b + 1)); });
+        pool.emplace_back([&fn, rows, bands, b] {
+          fn(b, bandStart(rows, bands, b), bandStart(rows, bands, b + 1));
+        });
         ++started;
       }
     } catch (const std::system_error&) {
@@ -44,7 +46,8 @@ void forEachBand(int rows, int bands, const Fn& fn) {
     }
     fn(0, 0, bandStart(rows, bands, 1));
   }  // joins
-  for (int b = started; b < bands; ++b) fn(b, bandStart(rows, bands, b), bandStart(rows, bands, b + 1));
+  for (int b = started; b < bands; ++b)
+    fn(b, bandStart(rows, bands, b), bandStart(rows, bands, b + 1));
 }
 
 }  // namespace bwthumb::engine

@@ -58,10 +58,11 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   clock.lap("weld");
   if (deadline.expired()) return deadlineError("weld");
 
-  // Stages 3 (congruence, sharp edges) need only the model; stages 4-5 (camera, render, patches)
+  // Stage 3 (congruence, sharp edges) needs only the model; stages 4-5 (camera, render, patches)
   // need only the model and the view. With more than one thread (RenderOptions::threads) and a
-  // model of some size, stage 3 runs on a helper thread beside 4-5; the results are the same. The helper is joined
-  // before `a` is used or destroyed, on every path (std::jthread, declared after `a`).
+  // model of some size, stage 3 runs on a helper thread beside 4-5; the results are the same.
+  // The helper reads only a.model, which nothing writes meanwhile, and is joined before `a` is
+  // used or destroyed, on every path (std::jthread, declared after `a`).
   struct ShapeWork {
     ShapeGraph shapes;
     std::vector<SharpEdge> sharp_edges;
