@@ -391,28 +391,4 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
   return out;
 }
 
-void prewarmRenderer() {
-  DeviceHandle device{rtcNewDevice(nullptr)};
-  if (!device.device) return;
-  SceneHandle scene{rtcNewScene(device.device)};
-  if (!scene.scene) return;
-  RTCGeometry geometry = rtcNewGeometry(device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  if (!geometry) return;
-  auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                       RTC_FORMAT_FLOAT3, 3 * sizeof(float), 3));
-  auto* t = static_cast<unsigned*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0,
-                                                          RTC_FORMAT_UINT3, 3 * sizeof(unsigned), 1));
-  if (v && t) {
-    const float corners[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-    std::copy(std::begin(corners), std::end(corners), v);
-    t[0] = 0;
-    t[1] = 1;
-    t[2] = 2;
-    rtcCommitGeometry(geometry);
-    rtcAttachGeometry(scene.scene, geometry);
-  }
-  rtcReleaseGeometry(geometry);
-  rtcCommitScene(scene.scene);
-}
-
 }  // namespace bwthumb::engine

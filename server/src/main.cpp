@@ -6,7 +6,6 @@
 #include <thread>
 
 #include "bwthumb/api/process.h"
-#include "bwthumb/render.h"
 #include "config.h"
 #include "service.h"
 
@@ -35,9 +34,6 @@ int main(int argc, char** argv) {
   sigaddset(&set, SIGINT);
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
-  // Embree's and TBB's one-time set-up before the first request; after the signal mask, which the
-  // TBB worker threads inherit.
-  bwthumb::engine::prewarmRenderer();
 
   try {
     bwthumb::server::Service service(*config);

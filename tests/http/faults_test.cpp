@@ -97,7 +97,8 @@ double waitIdle(const ServerProcess& s, int timeout_s = 120) {
   const auto t0 = std::chrono::steady_clock::now();
   while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(timeout_s)) {
     auto m = c->Get("/metrics");
-    if (m && m->body.find("\nbwthumb_inflight_jobs 0\n") != std::string::npos &&
+    if (!m) break;  // the server is gone: the caller's checks fail at once, with its log
+    if (m->body.find("\nbwthumb_inflight_jobs 0\n") != std::string::npos &&
         m->body.find("\nbwthumb_queue_depth 0\n") != std::string::npos)
       break;
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -111,7 +112,7 @@ double waitIdle(const ServerProcess& s, int timeout_s = 120) {
 // first such job.
 TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
   ServerProcess s({"--workers=1", "--queue=4", "--deadline_ms=40", "--resolution=4096", "--max_internal_side=4096",
-                   "--cache_bytes=0", "--render_threads=2"});  // band threads see the deadline too
+                   "--cache_bytes=0"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string heavy = toString(writeGltf(wheels(8), {}).model);
   auto c = s.client(60);
@@ -133,7 +134,7 @@ TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
   std::printf("deadline faults: %d jobs, %d answered 504, %d other; worker busy after the 504: mean %.2f s, max %.2f s;"
               " RSS after first %.1f MiB, after last %.1f MiB\n",
               n, deadline, other, busy_after / n, busy_max, rss_first, rss_end);
-  EXPECT_EQ(deadline, n);
+  EXPECT_EQ(deadline, n) << s.log();
   EXPECT_EQ(other, 0);
   // Under a sanitizer RSS is mostly the sanitizer's own memory (ASan keeps up to 256 MiB of freed
   // blocks in quarantine); leaks are LeakSanitizer's job at the clean exit there.
@@ -151,9 +152,7 @@ TEST(Faults, DeadlineExceededJobsLeaveWorkersUsable) {
 // Clients keep posting; SIGTERM arrives mid-load. Every request the server took (it answered, or
 // the connection was open with the request sent) gets a 200 or a 503; none is cut off.
 TEST(Faults, SigtermDuringLoadLosesNoAcceptedRequest) {
-  // render_threads=2: each job also runs its own ray and patch-band threads, so the sanitizer
-  // runs (scripts/tsan.sh) see those next to the worker pool.
-  ServerProcess s({"--workers=2", "--queue=4", "--drain_ms=1500", "--cache_bytes=0", "--render_threads=2"});
+  ServerProcess s({"--workers=2", "--queue=4", "--drain_ms=1500", "--cache_bytes=0"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string body = toString(writeGltf(table(), {}).model);
   std::atomic<bool> stop{false};

@@ -109,11 +109,4 @@ struct RenderOptions {
 Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
                                     const RenderOptions& options, const Deadline& deadline);
 
-// Builds and releases a one-triangle Embree scene, so that TBB's worker threads and Embree's
-// one-time set-up (about 5 ms on the development VM) exist before the first render. Optional: the
-// server calls it at start-up (a short-lived CLI process gains nothing measurable, the set-up
-// competes with its own work for the cores). Thread-safe, also concurrently with renderBuffers; never fails (errors are ignored: the
-// render that follows reports them).
-void prewarmRenderer();
-
 }  // namespace bwthumb::engine
