@@ -50,24 +50,34 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
   if (req.is_multipart_form_data()) {
     std::string* current = nullptr;
     unsigned parts = 0;
+    // After a refusal that is not about size or time, the rest of the body (already known to be
+    // within max_body_bytes and still bounded by the body deadline) is read and dropped, so that
+    // the client finishes sending and reads the answer instead of a reset connection.
+    bool discarding = false;
+    auto refuse = [&](ProblemInfo problem) {
+      refused = std::move(problem);
+      discarding = true;
+      up->model.clear();
+      up->resources.clear();
+      current = nullptr;
+      return true;
+    };
     bool ok = reader(
         [&](const httplib::MultipartFormData& part) {
+          if (discarding) return true;
           if (++parts > config.max_parts) {
-            refused = ProblemInfo{413, "too_many_parts", "Too many parts",
-                                  "at most " + std::to_string(config.max_parts) + " multipart parts are accepted"};
-            return false;
+            return refuse(ProblemInfo{413, "too_many_parts", "Too many parts",
+                                      "at most " + std::to_string(config.max_parts) + " multipart parts are accepted"});
           }
           if (part.name == "model") {
-            if (!up->model.empty() || current == &up->model) {
-              refused = ProblemInfo{400, "invalid_multipart", "Malformed multipart body", "more than one 'model' part"};
-              return false;
-            }
+            if (!up->model.empty() || current == &up->model)
+              return refuse(
+                  ProblemInfo{400, "invalid_multipart", "Malformed multipart body", "more than one 'model' part"});
             current = &up->model;
           } else {
             if (part.name.empty() || part.name.size() > 1024 || up->resources.count(part.name)) {
-              refused = ProblemInfo{400, "invalid_multipart", "Malformed multipart body",
-                                    "every part needs a unique name (the URI the model uses)"};
-              return false;
+              return refuse(ProblemInfo{400, "invalid_multipart", "Malformed multipart body",
+                                        "every part needs a unique name (the URI the model uses)"});
             }
             current = &up->resources[part.name];
           }
@@ -75,6 +85,7 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
         },
         [&](const char* data, size_t len) {
           if (over(len)) return false;
+          if (discarding) return true;
           if (!current) return false;  // content before any part header: malformed
           current->append(data, len);
           return true;
