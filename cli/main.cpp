@@ -5,7 +5,6 @@
 //   bwthumb batch INDIR OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [render options]
 //   bwthumb batch --list FILE [--root DIR] OUTDIR ...  (outputs named by file, or by path under DIR)
 // Exit 0 on success; otherwise non-zero with one line on stderr saying what is wrong.
-#include <malloc.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -365,7 +364,7 @@ int cmdBatch(int argc, char** argv) {
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const unsigned workers = static_cast<unsigned>(std::min<size_t>(args->jobs, std::max<size_t>(1, jobs.size())));
   const unsigned render_threads = std::max(1u, hw / workers);
-  mallopt(M_ARENA_MAX, static_cast<int>(workers));  // one arena per concurrent job (main() set 1)
+  api::setMaxArenas(static_cast<int>(workers));  // one arena per concurrent job (main() set 1)
   std::atomic<size_t> next{0}, done{0};
   std::mutex mu;
   std::vector<std::pair<std::string, std::string>> failures;

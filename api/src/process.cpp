@@ -60,4 +60,9 @@ AllocatorTuning tuneAllocator(const AllocatorOptions& options) {
   return t;
 }
 
+bool setMaxArenas(int arenas) {
+  if (sanitizedBuild()) return true;
+  return arenas > 0 && mallopt(M_ARENA_MAX, arenas) == 1;
+}
+
 }  // namespace bwthumb::api

@@ -10,12 +10,18 @@
 
 namespace bwthumb::engine {
 
+// The thread count an options struct asks for: `threads`, or the hardware concurrency when 0;
+// always in [1, 256].
+inline unsigned resolveThreads(unsigned threads) {
+  if (threads == 0) threads = std::thread::hardware_concurrency();
+  return std::clamp(threads, 1u, 256u);
+}
+
 // How many bands of at least `min_rows` rows to cut `rows` into for `threads` threads (0: hardware
 // concurrency). Always >= 1.
 inline int bandCount(int rows, unsigned threads, int min_rows) {
-  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
   const int by_rows = std::max(1, rows / std::max(1, min_rows));
-  return std::clamp(static_cast<int>(std::min(threads, 256u)), 1, by_rows);
+  return std::min(static_cast<int>(resolveThreads(threads)), by_rows);
 }
 
 // First row of band b of `bands` over [0, rows).

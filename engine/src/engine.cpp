@@ -2,6 +2,8 @@
 // The pipeline, written out once. Each stage is timed and followed by a deadline check.
 #include "bwthumb/engine.h"
 
+#include "bands.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -78,8 +80,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
     shape_work.congruence_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     shape_work.sharp_edges_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
   };
-  const unsigned threads =
-      options.render.threads ? options.render.threads : std::max(1u, std::thread::hardware_concurrency());
+  const unsigned threads = resolveThreads(options.render.threads);
   // Below a few thousand triangles stage 3 takes well under a millisecond (corpus: Duck 4,212
   // triangles, 0.7 ms), less than starting and joining a thread is worth.
   constexpr size_t kSideBySideMinTriangles = 4096;

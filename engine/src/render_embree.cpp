@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "bwthumb/render.h"
+#include "bands.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -298,8 +299,7 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
     return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
                      "renderBuffers: deadline passed before the build");
 
-  unsigned threads = options.threads ? options.threads : std::thread::hardware_concurrency();
-  threads = std::clamp(threads, 1u, 256u);
+  const unsigned threads = resolveThreads(options.threads);
 
   const auto t_build = SteadyClock::now();
   RenderBuffers out;

@@ -34,5 +34,8 @@ struct AllocatorTuning {
 // allocator replaces glibc's. The advice covers the main thread's heap; allocations of other
 // threads' arenas get the thresholds only.
 AllocatorTuning tuneAllocator(const AllocatorOptions& options = {});
+// Changes M_ARENA_MAX after tuneAllocator, e.g. once a front end knows how many jobs it runs at
+// once; returns false when glibc refused. No-op (true) in sanitizer builds, like tuneAllocator.
+bool setMaxArenas(int arenas);
 
 }  // namespace bwthumb::api
