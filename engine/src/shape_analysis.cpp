@@ -721,8 +721,10 @@ double coverage(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans, 
   return static_cast<double>(hits) / std::max<size_t>(tried, 1);
 }
 
-bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
-                 const CongruenceOptions& options) {
+enum class Alignment { kCongruent, kMirrorImage, kDifferent };
+
+Alignment shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
+                      const CongruenceOptions& options) {
   const double diag = 2 * std::max(length(ha), length(hb));
   Thresholds th;
   th.rms = options.shape_tolerance * diag;
@@ -731,8 +733,16 @@ bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
       candidateRotations(ha, hb, 2 * options.extent_tolerance, options.sweep_step_deg);
   const Vec3 zero;
   for (const Mat3& r : rotations)
-    if (fitsBothWays(a, b, r, zero, th)) return true;
-  if (options.icp_iterations == 0) return false;
+    if (fitsBothWays(a, b, r, zero, th)) return Alignment::kCongruent;
+  if (options.icp_iterations == 0) return Alignment::kDifferent;
+  // A reflected OBB alignment that fits means B is A's mirror image, with frames good enough to
+  // align them directly; had A a mirror plane of its own, a proper alignment above would have
+  // fitted. Not congruent (D-congruence-1), and no ICP (D-congruence-7).
+  for (const Mat3& r : rotations) {
+    Mat3 mirrored = r;
+    for (int k = 0; k < 3; ++k) mirrored(k, 2) = -mirrored(k, 2);
+    if (fitsBothWays(a, b, mirrored, zero, th)) return Alignment::kMirrorImage;
+  }
   // No OBB alignment fits directly: refine the two best-covering ones by ICP (PCA frames of
   // near-symmetric parts are noisy; D-congruence-2).
   const double radius = 4 * th.max;
@@ -745,9 +755,9 @@ bool shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb,
     Mat3 rot = rotations[ranked[k].second];
     Vec3 trans;
     refineIcp(a, b, rot, trans, radius, options.icp_iterations);
-    if (fitsBothWays(a, b, rot, trans, th)) return true;
+    if (fitsBothWays(a, b, rot, trans, th)) return Alignment::kCongruent;
   }
-  return false;
+  return Alignment::kDifferent;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -901,7 +911,9 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
       ++graph.candidate_pairs;
       ++graph.shape_tests;
       if ((graph.shape_tests & 15) == 0 && deadline.expired()) return expired();
-      if (shapesAlign(shapeOf(c), shapeOf(r), hc, hr, options)) {
+      const Alignment alignment = shapesAlign(shapeOf(c), shapeOf(r), hc, hr, options);
+      graph.mirror_images += alignment == Alignment::kMirrorImage;
+      if (alignment == Alignment::kCongruent) {
         sets.unite(c, r);
         edges.push_back({std::min(c, r), std::max(c, r)});
         matched = true;

@@ -222,10 +222,13 @@ TEST(Congruence, MirroredChiralPartIsNotCongruent) {
   EXPECT_EQ(gm.classes.size(), 2u);
   EXPECT_EQ(gm.instanced, 0u);  // the mirrored placement of the same mesh is not rigid
   EXPECT_GE(gm.shape_tests, 1u);
+  EXPECT_EQ(gm.mirror_images, 1u);  // recognised as such, without ICP (D-congruence-7)
 
   // Control: the same chiral part rotated (proper motion) is congruent.
   const Model rotated = build(pair(block, shuffled(block, 3), test::rotationY(180)));
-  EXPECT_EQ(congruence(rotated).classes.size(), 1u);
+  const ShapeGraph gr = congruence(rotated);
+  EXPECT_EQ(gr.classes.size(), 1u);
+  EXPECT_EQ(gr.mirror_images, 0u);
 }
 
 TEST(Congruence, MirroredPartWithAMirrorPlaneIsCongruent) {
@@ -238,6 +241,7 @@ TEST(Congruence, MirroredPartWithAMirrorPlaneIsCongruent) {
   const ShapeGraph g = congruence(model);
   EXPECT_EQ(g.classes.size(), 1u);
   EXPECT_GE(g.shape_tests, 1u);
+  EXPECT_EQ(g.mirror_images, 0u);
 }
 
 TEST(Congruence, SameObbDifferentShapeIsNotCongruent) {
