@@ -40,12 +40,25 @@ uint8_t blackShare(const Downsampled& d, size_t i, bool invert) {
   return invert ? static_cast<uint8_t>(std::max(0, d.cover[i] - d.ink[i])) : d.ink[i];
 }
 
+// True when a one-channel 8-bit image changes value fewer than 6 times per row on average.
+bool plainPicture(const cv::Mat& image) {
+  size_t changes = 0;
+  for (int y = 0; y < image.rows; ++y) {
+    const uint8_t* row = image.ptr<uint8_t>(y);
+    for (int x = 1; x < image.cols; ++x) changes += row[x] != row[x - 1];
+  }
+  return changes < 6 * static_cast<size_t>(image.rows);
+}
+
 // The smallest of a few zlib settings (D-encode-2, measured on the corpus thumbnails at 64-1024
 // px). zlib's levels 8 and 9 search hash chains 4-16x longer than level 7, which on the long runs
 // of equal bytes in these images costs milliseconds and often yields more bytes, not fewer.
 //   bilevel: up to 64x64 every strategy at level 9 (tens of microseconds); up to 256x256 level 7
-//            FILTERED and DEFAULT (0.5% fewer bytes than level 9, 8x faster); above, level 8
-//            FILTERED (8% fewer bytes than level 7 at 1024x1024).
+//            FILTERED and DEFAULT (0.5% fewer bytes than level 9, 8x faster); up to 512x512
+//            level 7 FILTERED (2.3% more bytes than level 8, a third of the time); above, level 8
+//            FILTERED for plain pictures (under 6 colour changes per row on average: level 8
+//            saves 5-19% there) and level 7 FILTERED for busy ones (level 8 would save 2-6% for
+//            2-3x the time).
 //   8-bit grey: up to 256x256 level 9 DEFAULT, FILTERED and RLE (no level-9 strategy does better;
 //            grey is the format asked for when bytes matter most); above, level 8 FILTERED and RLE.
 //   RGBA: up to 256x256 level 9 RLE and DEFAULT; above, level 8 DEFAULT.
@@ -58,6 +71,7 @@ Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
   if (bilevel) {
     if (n <= 64 * 64) trials = {{9, kPngRle}, {9, kPngDefault}, {9, kPngFiltered}, {9, kPngFixed}};
     else if (n <= 256 * 256) trials = {{7, kPngFiltered}, {7, kPngDefault}};
+    else if (n <= 512 * 512 || !plainPicture(image)) trials = {{7, kPngFiltered}};
     else trials = {{8, kPngFiltered}};
   } else if (image.channels() == 1) {
     if (n <= 256 * 256) trials = {{9, kPngDefault}, {9, kPngFiltered}, {9, kPngRle}};
@@ -90,37 +104,58 @@ FitRect fitLayout(int layout_width, int layout_height, int out_width, int out_he
   return r;
 }
 
-Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height) {
+Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height,
+                             bool with_cover) {
   Downsampled d;
   if (!validSide(out_width) || !validSide(out_height) || layout.width <= 0 || layout.height <= 0 ||
       layout.pixels.size() != static_cast<size_t>(layout.width) * layout.height) {
     return d;
   }
   const FitRect fit = fitLayout(layout.width, layout.height, out_width, out_height);
-  // One 2-channel plane (ink, cover) in one pass, then a single area resize.
+  d.width = out_width;
+  d.height = out_height;
+  d.ink.assign(static_cast<size_t>(out_width) * out_height, 0);
+  if (with_cover) d.cover.assign(d.ink.size(), 0);
   static constexpr uint8_t kInk[3] = {255, 0, 0}, kCover[3] = {255, 255, 0};  // by Pixel value
-  cv::Mat planes(layout.height, layout.width, CV_8UC2);
+  auto value = [&](uint8_t pixel) { return std::min<uint8_t>(pixel, kPixBackground); };
+  if (fit.width == layout.width && fit.height == layout.height) {
+    // Same size: INTER_AREA would copy, so map the pixels directly.
+    for (int y = 0; y < fit.height; ++y) {
+      const uint8_t* src = layout.pixels.data() + static_cast<size_t>(y) * layout.width;
+      const size_t row = static_cast<size_t>(y + fit.y) * out_width + fit.x;
+      for (int x = 0; x < fit.width; ++x) {
+        const uint8_t v = value(src[x]);
+        d.ink[row + x] = kInk[v];
+        if (with_cover) d.cover[row + x] = kCover[v];
+      }
+    }
+    return d;
+  }
+  // One plane per wanted measure (ink, and cover when asked), then a single area resize; the
+  // channels of INTER_AREA are independent, so one or two channels give the same ink.
+  const int channels = with_cover ? 2 : 1;
+  cv::Mat planes(layout.height, layout.width, with_cover ? CV_8UC2 : CV_8UC1);
   for (int y = 0; y < layout.height; ++y) {
     const uint8_t* src = layout.pixels.data() + static_cast<size_t>(y) * layout.width;
     uint8_t* dst = planes.ptr<uint8_t>(y);
-    for (int x = 0; x < layout.width; ++x) {
-      const uint8_t v = std::min<uint8_t>(src[x], kPixBackground);
-      dst[2 * x] = kInk[v];
-      dst[2 * x + 1] = kCover[v];
+    if (with_cover) {
+      for (int x = 0; x < layout.width; ++x) {
+        const uint8_t v = value(src[x]);
+        dst[2 * x] = kInk[v];
+        dst[2 * x + 1] = kCover[v];
+      }
+    } else {
+      for (int x = 0; x < layout.width; ++x) dst[x] = kInk[value(src[x])];
     }
   }
   cv::Mat fitted;
   cv::resize(planes, fitted, cv::Size(fit.width, fit.height), 0, 0, cv::INTER_AREA);
-  d.width = out_width;
-  d.height = out_height;
-  d.ink.assign(static_cast<size_t>(out_width) * out_height, 0);
-  d.cover.assign(d.ink.size(), 0);
   for (int y = 0; y < fit.height; ++y) {
     const uint8_t* src = fitted.ptr<uint8_t>(y);
     const size_t row = static_cast<size_t>(y + fit.y) * out_width + fit.x;
     for (int x = 0; x < fit.width; ++x) {
-      d.ink[row + x] = src[2 * x];
-      d.cover[row + x] = src[2 * x + 1];
+      d.ink[row + x] = src[channels * x];
+      if (with_cover) d.cover[row + x] = src[channels * x + 1];
     }
   }
   return d;
@@ -128,7 +163,8 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
 
 Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOptions& options) {
   if (Status s = validate(layout, options); !s) return Error(s.error());
-  const Downsampled d = downsampleLayout(layout, options.width, options.height);
+  const bool with_cover = options.invert || options.background != Background::kWhite;
+  const Downsampled d = downsampleLayout(layout, options.width, options.height, with_cover);
   if (options.background == Background::kWhite) {
     cv::Mat grey(d.height, d.width, CV_8U);
     for (int y = 0; y < d.height; ++y) {
@@ -160,7 +196,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
 
 Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeOptions& options) {
   if (Status s = validate(layout, options); !s) return Error(s.error());
-  const Downsampled d = downsampleLayout(layout, options.width, options.height);
+  const bool with_cover = options.invert || options.background != Background::kWhite;
+  const Downsampled d = downsampleLayout(layout, options.width, options.height, with_cover);
   if (options.background == Background::kWhite) {
     cv::Mat grey(d.height, d.width, CV_8U);
     for (int y = 0; y < d.height; ++y) {

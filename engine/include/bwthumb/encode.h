@@ -42,9 +42,11 @@ struct Downsampled {
   std::vector<uint8_t> cover;      // fraction of non-background in the footprint, 0..255
 };
 // Area-averaged (cv::resize INTER_AREA) into the FitRect; pixels outside it have ink = cover = 0.
-// Returns an empty Downsampled (width 0) for an empty layout or an output side outside
+// `cover` is left empty unless `with_cover` (the ink does not depend on it). Returns an empty
+// Downsampled (width 0) for an empty layout or an output side outside
 // [kMinOutputSide, kMaxOutputSide].
-Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height);
+Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height,
+                             bool with_cover = true);
 
 // All encoders fail with kInvalidParameter for an output side outside [kMinOutputSide,
 // kMaxOutputSide] or an empty layout, and with kInternal when the codec fails.
