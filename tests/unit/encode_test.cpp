@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
@@ -235,6 +237,32 @@ TEST(EncodeDownsample, AreaAveragesInkAndCover) {
   EXPECT_EQ(d.ink[2], 0);
   EXPECT_EQ(d.cover[2], 0);
   EXPECT_EQ(downsampleLayout(img, 0, 5).width, 0);
+}
+
+TEST(EncodeDownsample, InkDoesNotDependOnCoverAndSameSizeIsACopy) {
+  LayoutImage img;
+  img.width = 97;
+  img.height = 61;
+  std::mt19937 rng(7);
+  for (int i = 0; i < img.width * img.height; ++i)
+    img.pixels.push_back(static_cast<uint8_t>(rng() % 3));
+  // Non-integer ratio: the one-channel resize gives the ink of the two-channel one.
+  const Downsampled both = downsampleLayout(img, 40, 40, /*with_cover=*/true);
+  const Downsampled ink_only = downsampleLayout(img, 40, 40, /*with_cover=*/false);
+  EXPECT_EQ(both.ink, ink_only.ink);
+  EXPECT_TRUE(ink_only.cover.empty());
+  EXPECT_EQ(both.cover.size(), both.ink.size());
+  // Same size (centred in a taller box): ink and cover are the pixels themselves.
+  const Downsampled same = downsampleLayout(img, 97, 71);
+  const int top = (71 - 61) / 2;
+  for (int y = 0; y < 71; ++y)
+    for (int x = 0; x < 97; ++x) {
+      const size_t o = static_cast<size_t>(y) * 97 + x;
+      const int iy = y - top;
+      const uint8_t p = iy >= 0 && iy < 61 ? img.pixels[static_cast<size_t>(iy) * 97 + x] : kPixBackground;
+      ASSERT_EQ(same.ink[o], p == kPixBlack ? 255 : 0) << x << "," << y;
+      ASSERT_EQ(same.cover[o], p == kPixBackground ? 0 : 255) << x << "," << y;
+    }
 }
 
 TEST(Encode, RejectsOutputSizesOutOfRange) {
