@@ -259,7 +259,7 @@ TEST(EncodeDownsample, InkDoesNotDependOnCoverAndSameSizeIsACopy) {
     for (int x = 0; x < 97; ++x) {
       const size_t o = static_cast<size_t>(y) * 97 + x;
       const int iy = y - top;
-      const uint8_t p = iy >= 0 && iy < 61 ? img.pixels[static_cast<size_t>(iy) * 97 + x] : kPixBackground;
+      const uint8_t p = iy >= 0 && iy < 61 ? img.pixels[static_cast<size_t>(iy) * 97 + x] : uint8_t{kPixBackground};
       ASSERT_EQ(same.ink[o], p == kPixBlack ? 255 : 0) << x << "," << y;
       ASSERT_EQ(same.cover[o], p == kPixBackground ? 0 : 255) << x << "," << y;
     }
