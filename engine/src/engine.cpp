@@ -81,6 +81,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
     shape_work.sharp_edges_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
   };
   const unsigned threads = resolveThreads(options.render.threads);
+  a.threads = threads;
   // Below a few thousand triangles stage 3 takes well under a millisecond (corpus: Duck 4,212
   // triangles, 0.7 ms), less than starting and joining a thread is worth.
   constexpr size_t kSideBySideMinTriangles = 4096;
@@ -144,8 +145,17 @@ struct Realised {
   LayoutImage image;
 };
 
-Result<Realised> realise(const Analysis& a, const OutputRequest& req, std::vector<StageTime>* timings,
-                         const Deadline& deadline) {
+// Feature lines traced for one request, reused by later requests with the same tracing options:
+// only FeatureLine::kept depends on Width (keepFeatureLines).
+struct TracedLines {
+  bool valid = false;
+  double depth_tolerance_px = 0;
+  int boundary_clearance_px = 0;
+  std::vector<FeatureLine> lines;
+};
+
+Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLines* traced,
+                         std::vector<StageTime>* timings, const Deadline& deadline) {
   StageClock clock(timings);
   Realised r;
   LayoutOptions lo = req.layout;
@@ -154,8 +164,17 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, std::vecto
   r.labels = optimizeLayout(a.graph, a.shapes, lo);
   clock.lap("optimise");
   if (deadline.expired()) return deadlineError("optimise");
-  r.lines = traceFeatureLines(a.model, a.camera, a.buffers, a.graph, a.sharp_edges, req.width_px,
-                              req.feature_lines);
+  FeatureLineOptions flo = req.feature_lines;
+  flo.threads = a.threads;
+  if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
+      traced->boundary_clearance_px == flo.boundary_clearance_px) {
+    r.lines = traced->lines;
+    keepFeatureLines(a.graph, req.width_px, flo, &r.lines);
+  } else {
+    r.lines = traceFeatureLines(a.model, a.camera, a.buffers, a.graph, a.sharp_edges,
+                                req.width_px, flo);
+    *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, r.lines};
+  }
   r.image = realiseLayout(a.graph, r.labels, r.lines, req.width_px);
   clock.lap("realise");
   if (deadline.expired()) return deadlineError("realise");
@@ -234,10 +253,11 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
   }
   std::vector<Output> outputs(requests.size());
   std::vector<bool> done(requests.size(), false);
+  TracedLines traced;
   for (size_t i = 0; i < requests.size(); ++i) {
     if (done[i]) continue;
     std::vector<StageTime> shared_timings;
-    auto realised = realise(analysis, requests[i], &shared_timings, deadline);
+    auto realised = realise(analysis, requests[i], &traced, &shared_timings, deadline);
     if (!realised) return std::move(realised).error();
     // Every later request with the same Width and constraints reuses this layout (§6.3: the
     // layout depends on Width, not on the output pixel size).

@@ -1,13 +1,15 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage 7: feature-line tracing (§6.1) and layout realisation (§6.2).
 #include "bwthumb/realise.h"
-#include "disjoint_sets.h"
 
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
+
+#include "bands.h"
+#include "disjoint_sets.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -56,7 +58,6 @@ bool clipSegment(double x0, double y0, double x1, double y1, double w, double h,
   return *ta <= *tb;
 }
 
-
 // True when a pixel with a label other than `label` (or the background) lies within Chebyshev
 // distance r of (x, y); pixels outside the image count as background.
 bool nearOtherLabel(const PatchGraph& g, int x, int y, int32_t label, int r) {
@@ -94,7 +95,8 @@ uint64_t sculpt(const PatchGraph& g, int32_t patch, const std::vector<cv::Point>
   double disk_px = 0;
   for (int dy = -r; dy <= r; ++dy) {
     int hw = -1;
-    while (hw + 1 <= r && std::sqrt(static_cast<float>((hw + 1) * (hw + 1) + dy * dy)) <= limit) ++hw;
+    while (hw + 1 <= r && std::sqrt(static_cast<float>((hw + 1) * (hw + 1) + dy * dy)) <= limit)
+      ++hw;
     half[static_cast<size_t>(dy + r)] = hw;
     disk_px += 2.0 * hw + 1;
   }
@@ -155,42 +157,61 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
   assert(buffers.depth.size() == graph.labels.size() &&
          buffers.component.size() == graph.labels.size());
 
-  // 1. Rasterise visible edge pixels (§6.1 "project sharp edges to 2D").
-  std::vector<uint32_t> line_pixels;
-  for (const ProjectedEdge& e : edges) {
-    const double vals[6] = {e.x0, e.y0, e.x1, e.y1, e.depth0, e.depth1};
-    if (!std::all_of(std::begin(vals), std::end(vals), [](double v) { return std::isfinite(v); })) {
-      continue;
-    }
-    if (projection.perspective && (e.depth0 <= 0 || e.depth1 <= 0)) continue;
-    double ta = 0, tb = 1;
-    if (!clipSegment(e.x0, e.y0, e.x1, e.y1, w, h, &ta, &tb)) continue;
-    const double dx = e.x1 - e.x0, dy = e.y1 - e.y0;
-    const double span = std::max(std::abs(dx), std::abs(dy)) * (tb - ta);
-    const int steps = std::max(1, static_cast<int>(std::ceil(span)));
-    int last_x = -1, last_y = -1;
-    for (int k = 0; k <= steps; ++k) {
-      const double t = ta + (tb - ta) * k / steps;
-      const int x = std::clamp(static_cast<int>(std::floor(e.x0 + t * dx)), 0, w - 1);
-      const int y = std::clamp(static_cast<int>(std::floor(e.y0 + t * dy)), 0, h - 1);
-      if (x == last_x && y == last_y) continue;
-      last_x = x;
-      last_y = y;
-      const size_t i = static_cast<size_t>(y) * w + x;
-      if (buffers.component[i] != e.component || graph.labels[i] == kBackground) continue;
-      // Perspective: 1/depth is affine in image space; orthographic: depth is.
-      const double depth = projection.perspective ? 1.0 / ((1.0 - t) / e.depth0 + t / e.depth1)
-                                                  : (1.0 - t) * e.depth0 + t * e.depth1;
-      const double footprint =
-          projection.perspective ? projection.pixel_size * depth : projection.pixel_size;
-      if (!(std::abs(static_cast<double>(buffers.depth[i]) - depth) <=
-            options.depth_tolerance_px * footprint)) {
+  // 1. Rasterise visible edge pixels (§6.1 "project sharp edges to 2D"), edges in contiguous
+  // chunks on `options.threads` threads; each chunk collects its own pixels, and the sort below
+  // makes the result independent of the chunking.
+  constexpr int kMinEdgesPerChunk = 2048;
+  const int edge_count = static_cast<int>(std::min<size_t>(edges.size(), INT32_MAX));
+  const int chunks = bandCount(edge_count, options.threads, kMinEdgesPerChunk);
+  std::vector<std::vector<uint32_t>> chunk_pixels(static_cast<size_t>(chunks));
+  forEachBand(edge_count, chunks, [&](int chunk, int first, int last) {
+    std::vector<uint32_t>& found = chunk_pixels[static_cast<size_t>(chunk)];
+    for (int ei = first; ei < last; ++ei) {
+      const ProjectedEdge& e = edges[static_cast<size_t>(ei)];
+      const double vals[6] = {e.x0, e.y0, e.x1, e.y1, e.depth0, e.depth1};
+      if (!std::all_of(std::begin(vals), std::end(vals),
+                       [](double v) { return std::isfinite(v); })) {
         continue;
       }
-      const int32_t label = graph.labels[i];
-      if (nearOtherLabel(graph, x, y, label, options.boundary_clearance_px)) continue;
-      line_pixels.push_back(static_cast<uint32_t>(i));
+      if (projection.perspective && (e.depth0 <= 0 || e.depth1 <= 0)) continue;
+      double ta = 0, tb = 1;
+      if (!clipSegment(e.x0, e.y0, e.x1, e.y1, w, h, &ta, &tb)) continue;
+      const double dx = e.x1 - e.x0, dy = e.y1 - e.y0;
+      const double span = std::max(std::abs(dx), std::abs(dy)) * (tb - ta);
+      const int steps = std::max(1, static_cast<int>(std::ceil(span)));
+      int last_x = -1, last_y = -1;
+      for (int k = 0; k <= steps; ++k) {
+        const double t = ta + (tb - ta) * k / steps;
+        const int x = std::clamp(static_cast<int>(std::floor(e.x0 + t * dx)), 0, w - 1);
+        const int y = std::clamp(static_cast<int>(std::floor(e.y0 + t * dy)), 0, h - 1);
+        if (x == last_x && y == last_y) continue;
+        last_x = x;
+        last_y = y;
+        const size_t i = static_cast<size_t>(y) * w + x;
+        if (buffers.component[i] != e.component || graph.labels[i] == kBackground) continue;
+        // Perspective: 1/depth is affine in image space; orthographic: depth is.
+        const double depth = projection.perspective ? 1.0 / ((1.0 - t) / e.depth0 + t / e.depth1)
+                                                    : (1.0 - t) * e.depth0 + t * e.depth1;
+        const double footprint =
+            projection.perspective ? projection.pixel_size * depth : projection.pixel_size;
+        if (!(std::abs(static_cast<double>(buffers.depth[i]) - depth) <=
+              options.depth_tolerance_px * footprint)) {
+          continue;
+        }
+        const int32_t label = graph.labels[i];
+        if (nearOtherLabel(graph, x, y, label, options.boundary_clearance_px)) continue;
+        found.push_back(static_cast<uint32_t>(i));
+      }
     }
+  });
+  std::vector<uint32_t> line_pixels;
+  if (chunks == 1) {
+    line_pixels = std::move(chunk_pixels[0]);
+  } else {
+    size_t total = 0;
+    for (const auto& c : chunk_pixels) total += c.size();
+    line_pixels.reserve(total);
+    for (const auto& c : chunk_pixels) line_pixels.insert(line_pixels.end(), c.begin(), c.end());
   }
   std::sort(line_pixels.begin(), line_pixels.end());
   line_pixels.erase(std::unique(line_pixels.begin(), line_pixels.end()), line_pixels.end());
@@ -241,14 +262,19 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
     }
     lines[static_cast<size_t>(line_of_root[root])].pixels.push_back(line_pixels[a]);
   }
-  for (FeatureLine& line : lines) {
+  keepFeatureLines(graph, width_px, options, &lines);
+  std::stable_sort(lines.begin(), lines.end(),
+                   [](const FeatureLine& a, const FeatureLine& b) { return a.patch < b.patch; });
+  return lines;
+}
+
+void keepFeatureLines(const PatchGraph& graph, double width_px, const FeatureLineOptions& options,
+                      std::vector<FeatureLine>* lines) {
+  for (FeatureLine& line : *lines) {
     assert(line.patch < graph.patches.size());
     line.kept =
         line.length_px > options.w_f * width_px && graph.patches[line.patch].max_dt_px > width_px;
   }
-  std::stable_sort(lines.begin(), lines.end(),
-                   [](const FeatureLine& a, const FeatureLine& b) { return a.patch < b.patch; });
-  return lines;
 }
 
 LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,

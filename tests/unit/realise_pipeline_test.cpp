@@ -58,6 +58,42 @@ Pipeline run(const test::SceneDesc& scene, int side, double width_px, const std:
   return p;
 }
 
+TEST(FeatureLinesPipeline, ThreadCountAndWidthReuseDoNotChangeTheLines) {
+  // 500 boxes: 6,000 sharp edges, so 2 and 3 threads cut them into 2 and 3 chunks.
+  test::SceneDesc scene;
+  scene.meshes.push_back(test::boxMesh("box", {-0.4, -0.3, -0.2}, {0.4, 0.3, 0.2}));
+  for (int i = 0; i < 500; ++i)
+    scene.nodes.push_back({"b" + std::to_string(i), 0,
+                           test::translation({(i % 25) * 1.1, (i / 25) * 0.9, (i % 7) * 0.3})});
+  const Pipeline p = run(scene, 640, 5.0, "pipeline_500_boxes");
+  ASSERT_GE(p.edges.size(), 4096u);
+  std::vector<FeatureLine> reference;
+  for (unsigned threads : {1u, 2u, 3u}) {
+    FeatureLineOptions o;
+    o.threads = threads;
+    auto lines = traceFeatureLines(p.model, p.camera, p.buffers, p.graph, p.edges, 1.0, o);
+    ASSERT_FALSE(lines.empty());
+    if (threads == 1) reference = lines;
+    ASSERT_EQ(lines.size(), reference.size()) << threads;
+    for (size_t k = 0; k < lines.size(); ++k) {
+      EXPECT_EQ(lines[k].pixels, reference[k].pixels) << threads;
+      EXPECT_EQ(lines[k].patch, reference[k].patch);
+      EXPECT_EQ(lines[k].kept, reference[k].kept);
+    }
+  }
+  // Lines traced at one Width and re-kept at another equal lines traced at that Width.
+  auto at5 = traceFeatureLines(p.model, p.camera, p.buffers, p.graph, p.edges, 5.0, {});
+  std::vector<FeatureLine> reused = reference;
+  keepFeatureLines(p.graph, 5.0, {}, &reused);
+  ASSERT_EQ(reused.size(), at5.size());
+  size_t changed = 0;
+  for (size_t k = 0; k < reused.size(); ++k) {
+    EXPECT_EQ(reused[k].kept, at5[k].kept);
+    changed += reused[k].kept != reference[k].kept;
+  }
+  EXPECT_GT(changed, 0u) << "Width 5 keeps fewer lines than Width 1";
+}
+
 TEST(FeatureLinesPipeline, CubeShowsItsThreeInnerEdgesAsOneLine) {
   const Pipeline p = run(test::unitCube(), 400, 5.0, "pipeline_cube_w5");
   ASSERT_EQ(p.graph.patches.size(), 1u) << "one component, welded: one patch";

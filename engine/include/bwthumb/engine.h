@@ -58,6 +58,9 @@ struct Analysis {
   RenderBuffers buffers;
   PatchGraph graph;
   std::vector<StageTime> timings;
+  // The job's thread count (AnalysisOptions::render.threads resolved); renderAll's feature-line
+  // rasterisation uses as many.
+  unsigned threads = 1;
 };
 
 // The minimum recognisable width (§6.3). Width is in analysis pixels; min_feature in output pixels.
@@ -101,7 +104,8 @@ class Engine {
   static Result<Output> renderOutput(const Analysis& analysis, const OutputRequest& request,
                                      const Limits& limits, const Deadline& deadline);
   // Every output of one request over one analysis; labelling and realisation computed once per
-  // distinct (Width, constraints).
+  // distinct (Width, constraints), feature lines traced once (only which are kept depends on
+  // Width).
   static Result<std::vector<Output>> renderAll(const Analysis& analysis,
                                                const std::vector<OutputRequest>& requests,
                                                const Limits& limits, const Deadline& deadline);

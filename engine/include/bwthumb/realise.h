@@ -23,6 +23,9 @@ struct FeatureLineOptions {
   // patch boundary or the silhouette, which is drawn already; it is not a feature-line pixel
   // (decision D-realise-1).
   int boundary_clearance_px = 1;
+  // Threads that rasterise the projected edges (0: hardware concurrency); the lines do not depend
+  // on it. Engine::renderAll uses the analysis's thread count (AnalysisOptions::render.threads).
+  unsigned threads = 1;
 };
 
 // A traced 2D feature line: a connected run of projected sharp-edge pixels inside one patch.
@@ -61,6 +64,11 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
                                                     const RenderBuffers& buffers,
                                                     const PatchGraph& graph, double width_px,
                                                     const FeatureLineOptions& options);
+
+// Sets FeatureLine::kept for `width_px` (§6.1: Length > W_F * Width and D(P_L) > Width). Everything
+// else about the lines does not depend on Width, so lines traced once serve every Width.
+void keepFeatureLines(const PatchGraph& graph, double width_px, const FeatureLineOptions& options,
+                      std::vector<FeatureLine>* lines);
 
 // Projects the visible sharp edges into the patch image (depth-tested against the buffers), traces
 // them into lines per patch, and decides which are kept at `width_px` (§6.1). Edges with an
