@@ -117,33 +117,47 @@ struct RayGen {
         x0(c.x0), sx((c.x1 - c.x0) / c.width), y1(c.y1), sy((c.y1 - c.y0) / c.height) {}
 };
 
-void setRay(const RayGen& g, int px, int py, RTCRayHit8& rh, int lane) {
-  const auto x = static_cast<float>(g.x0 + (px + 0.5) * g.sx);
-  const auto y = static_cast<float>(g.y1 - (py + 0.5) * g.sy);
-  if (g.perspective) {
+// The packet fields Embree never writes, set once per thread: perspective origins (the eye),
+// tnear, time, mask, id, flags and instID.
+void initPacket(const RayGen& g, RTCRayHit8& rh) {
+  for (int lane = 0; lane < 8; ++lane) {
     rh.ray.org_x[lane] = g.ex;
     rh.ray.org_y[lane] = g.ey;
     rh.ray.org_z[lane] = g.ez;
-    rh.ray.dir_x[lane] = g.fx + g.rx * x + g.ux * y;
-    rh.ray.dir_y[lane] = g.fy + g.ry * x + g.uy * y;
-    rh.ray.dir_z[lane] = g.fz + g.rz * x + g.uz * y;
-  } else {
-    rh.ray.org_x[lane] = g.ex + g.rx * x + g.ux * y;
-    rh.ray.org_y[lane] = g.ey + g.ry * x + g.uy * y;
-    rh.ray.org_z[lane] = g.ez + g.rz * x + g.uz * y;
-    rh.ray.dir_x[lane] = g.fx;
-    rh.ray.dir_y[lane] = g.fy;
-    rh.ray.dir_z[lane] = g.fz;
+    rh.ray.tnear[lane] = 0.0f;
+    rh.ray.time[lane] = 0.0f;
+    rh.ray.mask[lane] = 0xFFFFFFFFu;
+    rh.ray.id[lane] = 0;
+    rh.ray.flags[lane] = 0;
+    rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
   }
-  rh.ray.tnear[lane] = 0.0f;
-  rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
-  rh.ray.time[lane] = 0.0f;
-  rh.ray.mask[lane] = 0xFFFFFFFFu;
-  rh.ray.id[lane] = 0;
-  rh.ray.flags[lane] = 0;
-  rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.primID[lane] = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+}
+
+// Aims the packet at the 4x2 pixel tile with top-left pixel (tx, ty): lane l is pixel
+// (tx + l % 4, ty + l / 4), through its centre. Lanes past the image edge get the continued
+// window coordinates (finite) and are masked off by the caller.
+void aimPacket(const RayGen& g, int tx, int ty, RTCRayHit8& rh) {
+  float xs[kTileW], ys[kTileH];
+  for (int c = 0; c < kTileW; ++c) xs[c] = static_cast<float>(g.x0 + (tx + c + 0.5) * g.sx);
+  for (int r = 0; r < kTileH; ++r) ys[r] = static_cast<float>(g.y1 - (ty + r + 0.5) * g.sy);
+  for (int lane = 0; lane < 8; ++lane) {
+    const float x = xs[lane % kTileW], y = ys[lane / kTileW];
+    if (g.perspective) {
+      rh.ray.dir_x[lane] = g.fx + g.rx * x + g.ux * y;
+      rh.ray.dir_y[lane] = g.fy + g.ry * x + g.uy * y;
+      rh.ray.dir_z[lane] = g.fz + g.rz * x + g.uz * y;
+    } else {
+      rh.ray.org_x[lane] = g.ex + g.rx * x + g.ux * y;
+      rh.ray.org_y[lane] = g.ey + g.ry * x + g.uy * y;
+      rh.ray.org_z[lane] = g.ez + g.rz * x + g.uz * y;
+      rh.ray.dir_x[lane] = g.fx;
+      rh.ray.dir_y[lane] = g.fy;
+      rh.ray.dir_z[lane] = g.fz;
+    }
+    rh.ray.tfar[lane] = std::numeric_limits<float>::infinity();
+    rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.primID[lane] = RTC_INVALID_GEOMETRY_ID;
+  }
 }
 
 // Single-ray fallback for Embree builds without packet support.
@@ -203,6 +217,7 @@ void traceBands(TraceJob& job) {
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   alignas(32) RTCRayHit8 rh;
   alignas(32) int valid[8];
+  initPacket(gen, rh);
 
   for (;;) {
     if (job.expired.load(std::memory_order_relaxed)) break;
@@ -215,12 +230,9 @@ void traceBands(TraceJob& job) {
     const int row_end = std::min(job.y1, job.y0 + (band + 1) * kBandRows);
     for (int ty = job.y0 + band * kBandRows; ty < row_end; ty += kTileH) {
       for (int tx = job.x0; tx < job.x1; tx += kTileW) {
-        for (int lane = 0; lane < 8; ++lane) {
-          const int px = tx + lane % kTileW, py = ty + lane / kTileW;
-          const bool inside = px < job.x1 && py < row_end;
-          valid[lane] = inside ? -1 : 0;
-          setRay(gen, inside ? px : tx, inside ? py : ty, rh, lane);
-        }
+        for (int lane = 0; lane < 8; ++lane)
+          valid[lane] = tx + lane % kTileW < job.x1 && ty + lane / kTileW < row_end ? -1 : 0;
+        aimPacket(gen, tx, ty, rh);
         if (job.packets) {
           rtcIntersect8(valid, job.scene, &context, &rh);
         } else {
