@@ -869,6 +869,44 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
   std::vector<uint32_t> order;
   for (uint32_t c = 0; c < n; ++c)
     if (is_unit_head[c]) order.push_back(c);
+  // A head whose counts and area fit no other head's can never pass the pre-filter below, in
+  // either role, so it needs no congruence frame and leaves the loop's outcome unchanged
+  // (D-congruence-3). Heads sorted by area; each looks for one fitting neighbour among the heads
+  // of similar area (at most kPartnerProbes, beyond which it is kept, as it always may be).
+  {
+    auto fits = [&](uint32_t a, uint32_t b) {
+      const Component &ca = model.components[a], &cb = model.components[b];
+      return countsCompatible(ca.vertices.size(), cb.vertices.size(), options.max_count_ratio) &&
+             countsCompatible(ca.triangles.size(), cb.triangles.size(), options.max_count_ratio) &&
+             std::abs(ca.area - cb.area) <= options.area_tolerance * std::max(ca.area, cb.area);
+    };
+    std::vector<uint32_t> by_area = order;
+    std::sort(by_area.begin(), by_area.end(), [&](uint32_t a, uint32_t b) {
+      return std::make_pair(model.components[a].area, a) < std::make_pair(model.components[b].area, b);
+    });
+    constexpr size_t kPartnerProbes = 64;
+    std::vector<uint8_t> keep(n, 0);
+    for (size_t i = 0; i < by_area.size(); ++i) {
+      const uint32_t c = by_area[i];
+      const double area = model.components[c].area;
+      bool found = false;
+      size_t probes = 0;
+      // Areas within the tolerance of `area` lie on both sides of i in the sorted order.
+      for (size_t j = i + 1; j < by_area.size() && !found && probes < kPartnerProbes; ++j, ++probes) {
+        const double other = model.components[by_area[j]].area;
+        if (other - area > options.area_tolerance * std::max(area, other)) break;
+        found = fits(c, by_area[j]);
+      }
+      for (size_t j = i; j-- > 0 && !found && probes < kPartnerProbes; ++probes) {
+        const double other = model.components[by_area[j]].area;
+        if (area - other > options.area_tolerance * std::max(area, other)) break;
+        found = fits(c, by_area[j]);
+      }
+      keep[c] = found || probes >= kPartnerProbes || !(area >= 0);
+    }
+    std::erase_if(order, [&](uint32_t c) { return !keep[c]; });
+    graph.without_partner = by_area.size() - order.size();
+  }
   std::vector<Obb> frames(n);
   for (size_t i = 0; i < order.size(); ++i) {
     if ((i & 255) == 255 && deadline.expired()) return expired();

@@ -184,6 +184,7 @@ TEST(Congruence, SeparateRotatedShuffledLegsJoinByGeometry) {
   EXPECT_EQ(g.classes.size(), 2u);
   EXPECT_EQ(g.instanced, 0u);
   EXPECT_GE(g.shape_tests, 3u);
+  EXPECT_EQ(g.without_partner, 1u) << "the top fits no leg by area: no frame, no test";
   const uint32_t leg0 = componentsOfInstance(model, 1)[0];
   for (uint32_t i = 2; i <= 4; ++i)
     EXPECT_TRUE(sameClass(g, leg0, componentsOfInstance(model, i)[0])) << "leg " << i - 1;

@@ -45,6 +45,7 @@ struct ShapeGraph {
   uint64_t candidate_pairs = 0;  // pairs that passed the OBB/count pre-filter (statistics)
   uint64_t instanced = 0;        // components joined by the reused-mesh rule (statistics)
   uint64_t mirror_images = 0;    // shape tests that found a mirror image (D-congruence-7)
+  uint64_t without_partner = 0;  // components no other passes the count/area pre-filter with
   // False when the deadline expired during the stage: then component_class, classes and edges are
   // empty (never a partial answer) and the caller must abandon the job (D-congruence-5).
   bool complete = true;
