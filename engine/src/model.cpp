@@ -283,8 +283,9 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
     model.warnings.push_back(std::to_string(model.degenerate_dropped) + " degenerate triangles dropped");
 
   // Connected components by shared edges. Triangles incident to each vertex in CSR form (counting
-  // sort, linear and cache-friendly); for each edge (a, b) the triangles around a that also hold b
-  // are united with it.
+  // sort, linear and cache-friendly); for each edge (a, b) the triangles around the endpoint with
+  // fewer of them that also hold the other endpoint are united with it (scanning the smaller list
+  // keeps fans cheap: a hub vertex of degree d would otherwise cost d^2).
   const auto kept = static_cast<uint32_t>(model.triangles.size());
   DisjointSets sets(kept);
   {
@@ -302,7 +303,8 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
       if ((t & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
       const auto& tri = model.triangles[t];
       for (int k = 0; k < 3; ++k) {
-        const uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        if (start[a + 1] - start[a] > start[b + 1] - start[b]) std::swap(a, b);
         for (uint32_t i = start[a]; i < start[a + 1]; ++i) {
           const uint32_t u = incident[i];
           if (u <= t) continue;  // each pair once, from its lower triangle
