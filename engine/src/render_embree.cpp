@@ -347,8 +347,11 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
 
   SceneHandle scene{rtcNewScene(device.device)};
   if (!scene.scene || sink.failed) return internalError(sink, "rtcNewScene");
-  // Robust traversal: watertight edges, so no pixel leaks between triangles sharing an edge.
-  rtcSetSceneFlags(scene.scene, RTC_SCENE_FLAG_ROBUST);
+  // Robust traversal: watertight edges, so no pixel leaks between triangles sharing an edge. Large
+  // models also get the compact BVH layout (see RenderOptions::compact_bvh_min_triangles).
+  const bool compact = model.triangles.size() >= options.compact_bvh_min_triangles;
+  rtcSetSceneFlags(scene.scene, compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT
+                                        : RTC_SCENE_FLAG_ROBUST);
   const RTCBuildQuality quality =
       toEmbree(options.build_quality, static_cast<size_t>(camera.width) * camera.height,
                model.triangles.size());

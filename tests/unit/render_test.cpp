@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <set>
@@ -389,6 +390,24 @@ TEST(Render, ThreadCountDoesNotChangeTheBuffers) {
   EXPECT_EQ(a.buffers.triangle, b.buffers.triangle);
   EXPECT_EQ(a.buffers.depth, b.buffers.depth);
   EXPECT_EQ(a.buffers.hit_pixels, b.buffers.hit_pixels);
+}
+
+TEST(Render, CompactBvhGivesTheSameBuffers) {
+  const Model model = modelOf(test::wheels(5));
+  auto cam = makeCamera(view(35, 25), model, 301, 203);
+  ASSERT_TRUE(cam.ok());
+  RenderOptions compact, plain;
+  compact.compact_bvh_min_triangles = 0;
+  plain.compact_bvh_min_triangles = std::numeric_limits<size_t>::max();
+  auto a = renderBuffers(model, *cam, compact, Deadline::never());
+  auto b = renderBuffers(model, *cam, plain, Deadline::never());
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_GT(a->hit_pixels, 0u);
+  EXPECT_EQ(a->hit_pixels, b->hit_pixels);
+  EXPECT_EQ(a->depth, b->depth);
+  uint64_t differ = 0;  // only rays through a shared edge may pick the other triangle
+  for (size_t i = 0; i < a->triangle.size(); ++i) differ += a->triangle[i] != b->triangle[i];
+  EXPECT_LE(differ, a->hit_pixels / 1000);
 }
 
 TEST(Render, BuildQualityDoesNotChangeTheImage) {
