@@ -76,8 +76,9 @@ void BM_Congruence(benchmark::State& state) {
 BENCHMARK(BM_Congruence)->Arg(200)->Arg(2000)->Unit(benchmark::kMillisecond);
 
 // A 708 x 706 heightfield (999,696 triangles) with smooth waves and terraces (steps give sharp
-// edges, waves do not).
-Model bigHeightfield() {
+// edges, waves do not); with `copies` > 1, that many separate meshes of it side by side (separate
+// meshes, so that congruence has to fit their frames and test their shapes).
+Model bigHeightfield(int copies = 1) {
   const int nx = 708, nz = 706;
   test::SceneMesh m;
   m.name = "field";
@@ -94,8 +95,10 @@ Model bigHeightfield() {
       m.triangles.push_back({a, d, b});
     }
   test::SceneDesc s;
-  s.meshes.push_back(std::move(m));
-  s.nodes.push_back({"field", 0, Mat4::identity()});
+  for (int k = 0; k < copies; ++k) {
+    s.meshes.push_back(m);
+    s.nodes.push_back({"field" + std::to_string(k), k, test::translation({1.5 * k, 0, 0})});
+  }
   return std::move(buildModel(test::toSoup(s), {})).value();
 }
 
@@ -112,14 +115,19 @@ void BM_SharpEdges1M(benchmark::State& state) {
 }
 BENCHMARK(BM_SharpEdges1M)->Unit(benchmark::kMillisecond);
 
-// Congruence with one huge component among small ones: the congruence frame and the sampling of
-// the big part dominate.
+// Congruence of two separate 1M-triangle components of the same shape: their congruence frames,
+// sampling and shape test dominate. (A single such component has no partner and costs nothing,
+// D-congruence-3.)
 void BM_CongruenceWithOneMillionTriangleComponent(benchmark::State& state) {
-  Model model = bigHeightfield();
+  Model model = bigHeightfield(2);
+  size_t classes = 0;
   for (auto _ : state) {
     auto graph = findCongruentComponents(model, {}, Deadline::never());
+    classes = graph.classes.size();
     benchmark::DoNotOptimize(graph);
   }
+  state.counters["triangles"] = static_cast<double>(model.triangles.size());
+  state.counters["classes"] = static_cast<double>(classes);
 }
 BENCHMARK(BM_CongruenceWithOneMillionTriangleComponent)->Unit(benchmark::kMillisecond);
 
