@@ -4,7 +4,7 @@
 # peer, bytes and SVG anchors, resolution agreement, service under load, growth plot), and writes
 # build/bench/*.md, build/bench/growth.png and build/bench/results.json.
 #
-#   bash scripts/bench.sh            # everything (about 30-60 min on 2 shared cores)
+#   bash scripts/bench.sh            # everything (13 min on 2 cores on 2026-12-14; up to ~30 when loaded)
 #   bash scripts/bench.sh --quick    # a few models, shorter load runs, smaller growth sweep
 #   bash scripts/bench.sh --no-stages  # skip the Google Benchmark suites
 #   other options go to scripts/bench.py, e.g. --reps 2 or --agreement-from build/bench/results.json
