@@ -53,7 +53,11 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   clock.lap("load");
   if (deadline.expired()) return deadlineError("load");
 
-  auto model = buildModel(*soup, options.model, deadline);
+  const unsigned threads = resolveThreads(options.render.threads);
+  a.threads = threads;
+  ModelOptions model_options = options.model;
+  model_options.threads = threads;
+  auto model = buildModel(*soup, model_options, deadline);
   if (!model) return std::move(model).error();
   soup = makeError(ErrorCode::kInternal, "released");  // free the soup early
   a.model = std::move(model).value();
@@ -80,8 +84,6 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
     shape_work.congruence_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     shape_work.sharp_edges_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
   };
-  const unsigned threads = resolveThreads(options.render.threads);
-  a.threads = threads;
   // Below a few thousand triangles stage 3 takes well under a millisecond (corpus: Duck 4,212
   // triangles, 0.7 ms), less than starting and joining a thread is worth.
   constexpr size_t kSideBySideMinTriangles = 4096;

@@ -2,10 +2,12 @@
 // Welding, connected components, normalisation (§5.1) and oriented bounding boxes.
 #include "bwthumb/model.h"
 
+#include "bands.h"
 #include "disjoint_sets.h"
 #include "flat_index.h"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <numeric>
@@ -153,22 +155,24 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
   uint64_t cells[3];
   for (int k = 0; k < 3; ++k) cells[k] = static_cast<uint64_t>(world_extent[k] * inv_cell) + 3;
   std::vector<uint32_t> corner_vertex(soup.positions.size());
-  std::vector<Vec3> welded_world;
-  std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
-  std::vector<uint32_t> distinct_corner, distinct_to_welded;
-  std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
-  // One instance at a time (the soup groups triangles by instance; welding never crosses
-  // instances): the hash tables stay the size of one instance and mostly in cache.
-  for (size_t run_begin = 0; run_begin < tri_count;) {
+  // Welded vertices of a group of consecutive instances, numbered from 0 within the group, and the
+  // scratch tables of one instance.
+  struct WeldGroup {
+    std::vector<Vec3> welded_world;
+    std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
+    std::vector<uint32_t> distinct_corner, distinct_to_welded;
+    std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
+  };
+  // Welds the corners of triangles [run_begin, run_end), one mesh instance, into `g`; writes
+  // corner_vertex of those corners (group-local ids). False when the deadline expired.
+  auto weldInstance = [&](size_t run_begin, size_t run_end, WeldGroup& g) {
     const uint32_t inst = soup.triangles[run_begin].instance;
-    size_t run_end = run_begin + 1;
-    while (run_end < tri_count && soup.triangles[run_end].instance == inst) ++run_end;
     const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
     // Bit-identical corners first (indexed primitives flattened into the soup). With the loader's
     // vertex ids, corners of one accessor vertex are found by a direct table over the instance's id
     // range; otherwise by hashing the position bits.
-    distinct_corner.clear();
-    if (deadline.expired()) return expired();
+    g.distinct_corner.clear();
+    if (deadline.expired()) return false;
     uint32_t id_lo = UINT32_MAX, id_hi = 0;
     if (soup.corner_ids.size() == soup.positions.size())
       for (size_t c = c_begin; c < c_end; ++c) {
@@ -176,12 +180,12 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
         id_hi = std::max(id_hi, soup.corner_ids[c]);
       }
     if (id_lo <= id_hi && id_hi - id_lo < 4 * (c_end - c_begin)) {
-      id_distinct.assign(static_cast<size_t>(id_hi - id_lo) + 1, UINT32_MAX);
+      g.id_distinct.assign(static_cast<size_t>(id_hi - id_lo) + 1, UINT32_MAX);
       for (size_t c = c_begin; c < c_end; ++c) {
-        uint32_t& d = id_distinct[soup.corner_ids[c] - id_lo];
+        uint32_t& d = g.id_distinct[soup.corner_ids[c] - id_lo];
         if (d == UINT32_MAX) {
-          d = static_cast<uint32_t>(distinct_corner.size());
-          distinct_corner.push_back(static_cast<uint32_t>(c));
+          d = static_cast<uint32_t>(g.distinct_corner.size());
+          g.distinct_corner.push_back(static_cast<uint32_t>(c));
         }
         corner_vertex[c] = d;
       }
@@ -189,27 +193,28 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
       // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
       FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
       for (size_t c = c_begin; c < c_end; ++c) {
-        if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
+        if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
         const Vec3f& p = soup.positions[c];
         const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
                            std::bit_cast<uint32_t>(p.z)};
         bool inserted = false;
-        corner_vertex[c] = exact.findOrInsert(key, static_cast<uint32_t>(distinct_corner.size()), &inserted);
-        if (inserted) distinct_corner.push_back(static_cast<uint32_t>(c));
+        corner_vertex[c] =
+            exact.findOrInsert(key, static_cast<uint32_t>(g.distinct_corner.size()), &inserted);
+        if (inserted) g.distinct_corner.push_back(static_cast<uint32_t>(c));
       }
     }
     // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
     // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
     // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
-    FlatIndex<uint64_t, U64Hash> cell_head(distinct_corner.size() + 16);  // cell -> latest vertex
-    distinct_to_welded.resize(distinct_corner.size());
-    for (size_t d = 0; d < distinct_corner.size(); ++d) {
-      const Vec3 p = soup.positions[distinct_corner[d]].toDouble();
+    FlatIndex<uint64_t, U64Hash> cell_head(g.distinct_corner.size() + 16);  // cell -> latest vertex
+    g.distinct_to_welded.resize(g.distinct_corner.size());
+    for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
+      const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
       int64_t c[3], near[3];
       for (int k = 0; k < 3; ++k) {
-        const double g = (p[k] - world.lo[k]) * inv_cell;
-        c[k] = static_cast<int64_t>(std::floor(g));
-        const double f = (g - static_cast<double>(c[k])) * cell;  // offset in the cell, world units
+        const double grid = (p[k] - world.lo[k]) * inv_cell;
+        c[k] = static_cast<int64_t>(std::floor(grid));
+        const double f = (grid - static_cast<double>(c[k])) * cell;  // offset in the cell, world units
         near[k] = f < tol ? -1 : (cell - f < tol ? 1 : 0);
       }
       auto keyOf = [&](int64_t x, int64_t y, int64_t z) {
@@ -226,8 +231,8 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
                                                              c[1] + ((k & 2) ? near[1] : 0),
                                                              c[2] + ((k & 4) ? near[2] : 0)));
         if (head == nullptr) continue;
-        for (uint32_t v = *head; v != UINT32_MAX; v = next_in_cell[v]) {
-          const Vec3 delta = welded_world[v] - p;
+        for (uint32_t v = *head; v != UINT32_MAX; v = g.next_in_cell[v]) {
+          const Vec3 delta = g.welded_world[v] - p;
           if (dot(delta, delta) <= tol2) {
             found = v;
             break;
@@ -235,23 +240,67 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
         }
       }
       if (found == UINT32_MAX) {
-        found = static_cast<uint32_t>(welded_world.size());
-        welded_world.push_back(p);
+        found = static_cast<uint32_t>(g.welded_world.size());
+        g.welded_world.push_back(p);
         if (own_head != nullptr) {
-          next_in_cell.push_back(*own_head);
+          g.next_in_cell.push_back(*own_head);
           *own_head = found;
         } else {
           bool inserted = false;
           cell_head.findOrInsert(own, found, &inserted);
-          next_in_cell.push_back(UINT32_MAX);
+          g.next_in_cell.push_back(UINT32_MAX);
         }
       }
-      distinct_to_welded[d] = found;
+      g.distinct_to_welded[d] = found;
     }
-    for (size_t c = c_begin; c < c_end; ++c) corner_vertex[c] = distinct_to_welded[corner_vertex[c]];
-    run_begin = run_end;
+    for (size_t c = c_begin; c < c_end; ++c) corner_vertex[c] = g.distinct_to_welded[corner_vertex[c]];
+    return true;
+  };
+  // The soup groups triangles by instance, and welding never crosses instances, so the hash tables
+  // stay the size of one instance (mostly in cache). Instances are cut into contiguous groups of
+  // about equal corner counts, welded on `options.threads` threads; each group numbers its welded
+  // vertices from 0 and the groups are concatenated in order, which gives exactly the numbering of
+  // one pass over all instances.
+  std::vector<size_t> run_starts;  // first triangle of each instance run, plus tri_count
+  for (size_t t = 0; t < tri_count; ++t)
+    if (t == 0 || soup.triangles[t].instance != soup.triangles[t - 1].instance) run_starts.push_back(t);
+  const size_t runs = run_starts.size();
+  run_starts.push_back(tri_count);
+  constexpr size_t kParallelWeldMinTriangles = 1u << 15;
+  const int groups = tri_count >= kParallelWeldMinTriangles
+                         ? std::min<int>(static_cast<int>(resolveThreads(options.threads)),
+                                         static_cast<int>(std::min<size_t>(runs, 256)))
+                         : 1;
+  std::vector<size_t> group_first_run(static_cast<size_t>(groups) + 1, runs);
+  group_first_run[0] = 0;
+  for (int gi = 1, r = 0; gi < groups; ++gi) {
+    const size_t target = tri_count * static_cast<size_t>(gi) / static_cast<size_t>(groups);
+    while (static_cast<size_t>(r) < runs && run_starts[static_cast<size_t>(r)] < target) ++r;
+    group_first_run[static_cast<size_t>(gi)] = std::max(group_first_run[static_cast<size_t>(gi) - 1],
+                                                        static_cast<size_t>(r));
   }
-
+  std::vector<WeldGroup> weld_groups(static_cast<size_t>(groups));
+  std::atomic<bool> weld_expired{false};
+  forEachBand(groups, groups, [&](int gi, int, int) {
+    const auto g = static_cast<size_t>(gi);
+    for (size_t r = group_first_run[g]; r < group_first_run[g + 1]; ++r) {
+      if (weld_expired.load(std::memory_order_relaxed) ||
+          !weldInstance(run_starts[r], run_starts[r + 1], weld_groups[g])) {
+        weld_expired.store(true, std::memory_order_relaxed);
+        return;
+      }
+    }
+  });
+  if (weld_expired.load()) return expired();
+  std::vector<Vec3> welded_world = std::move(weld_groups[0].welded_world);
+  for (size_t g = 1; g < weld_groups.size(); ++g) {
+    const auto offset = static_cast<uint32_t>(welded_world.size());
+    for (size_t c = 3 * run_starts[group_first_run[g]]; c < 3 * run_starts[group_first_run[g + 1]]; ++c)
+      corner_vertex[c] += offset;
+    welded_world.insert(welded_world.end(), weld_groups[g].welded_world.begin(),
+                        weld_groups[g].welded_world.end());
+  }
+  weld_groups.clear();
 
   model.vertices.resize(welded_world.size());
   for (size_t v = 0; v < welded_world.size(); ++v)

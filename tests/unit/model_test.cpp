@@ -57,6 +57,38 @@ TEST(Model, InstancesAreNotWeldedTogether) {
   EXPECT_EQ(model->vertices.size(), 16u);
 }
 
+TEST(Model, ThreadCountDoesNotChangeTheModel) {
+  // 150 instances of a split cylinder (seams and caps weld) and of a split box, 2 big boxes: over
+  // the 32k triangles from which instances are welded side by side, in groups of unequal size.
+  test::SceneDesc s;
+  s.meshes.push_back(test::cylinderMesh("c", 0.2, 0.5, 96));
+  s.meshes.push_back(test::splitBoxMesh("b", {0, 0, 0}, {0.3, 0.2, 0.1}));
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> pos(-5, 5);
+  for (int i = 0; i < 150; ++i)
+    s.nodes.push_back({"n" + std::to_string(i), i % 3 == 0 ? 1 : 0,
+                       test::translation({pos(rng), pos(rng), pos(rng)})});
+  MeshSoup soup = test::toSoup(s);
+  ASSERT_GE(soup.triangles.size(), 32768u);
+  for (bool with_ids : {true, false}) {
+    if (!with_ids) soup.corner_ids.clear();  // the hashing path
+    ModelOptions one;
+    auto reference = buildModel(soup, one, Deadline::never());
+    ASSERT_TRUE(reference.ok());
+    for (unsigned threads : {2u, 3u, 7u}) {
+      ModelOptions o;
+      o.threads = threads;
+      auto m = buildModel(soup, o, Deadline::never());
+      ASSERT_TRUE(m.ok());
+      EXPECT_EQ(m->vertices, reference->vertices) << threads;
+      EXPECT_EQ(m->triangles, reference->triangles) << threads;
+      EXPECT_EQ(m->triangle_source, reference->triangle_source);
+      EXPECT_EQ(m->triangle_component, reference->triangle_component);
+      ASSERT_EQ(m->components.size(), reference->components.size());
+    }
+  }
+}
+
 TEST(Model, ComponentsJoinBySharedEdgesNotSharedVertices) {
   // Two triangles sharing only a vertex are two components.
   MeshSoup soup;

@@ -20,6 +20,9 @@ struct ModelOptions {
   double weld_tolerance = 1e-5;
   // Drop triangles whose welded corners coincide or whose area is below this fraction of diag^2.
   double degenerate_area = 1e-14;
+  // Threads that weld instances side by side (0: hardware concurrency); the model does not depend
+  // on it. Engine::analyse uses the job's thread count (AnalysisOptions::render.threads).
+  unsigned threads = 1;
 };
 
 struct Component {
