@@ -258,7 +258,7 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
   };
   // The soup groups triangles by instance, and welding never crosses instances, so the hash tables
   // stay the size of one instance (mostly in cache). Instances are cut into contiguous groups of
-  // about equal corner counts, welded on `options.threads` threads; each group numbers its welded
+  // about equal triangle counts, welded on `options.threads` threads; each group numbers its welded
   // vertices from 0 and the groups are concatenated in order, which gives exactly the numbering of
   // one pass over all instances.
   std::vector<size_t> run_starts;  // first triangle of each instance run, plus tri_count
@@ -292,19 +292,20 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
     }
   });
   if (weld_expired.load()) return expired();
-  std::vector<Vec3> welded_world = std::move(weld_groups[0].welded_world);
-  for (size_t g = 1; g < weld_groups.size(); ++g) {
-    const auto offset = static_cast<uint32_t>(welded_world.size());
-    for (size_t c = 3 * run_starts[group_first_run[g]]; c < 3 * run_starts[group_first_run[g + 1]]; ++c)
-      corner_vertex[c] += offset;
-    welded_world.insert(welded_world.end(), weld_groups[g].welded_world.begin(),
-                        weld_groups[g].welded_world.end());
+  // Concatenate the groups in order: normalised vertices, and corner ids offset by the vertices of
+  // the groups before.
+  size_t welded = 0;
+  for (const WeldGroup& g : weld_groups) welded += g.welded_world.size();
+  model.vertices.reserve(welded);
+  for (size_t g = 0; g < weld_groups.size(); ++g) {
+    const auto offset = static_cast<uint32_t>(model.vertices.size());
+    if (offset > 0)
+      for (size_t c = 3 * run_starts[group_first_run[g]]; c < 3 * run_starts[group_first_run[g + 1]]; ++c)
+        corner_vertex[c] += offset;
+    for (const Vec3& w : weld_groups[g].welded_world)
+      model.vertices.push_back(Vec3f::from((w - model.world_center) * model.world_scale));
+    weld_groups[g] = {};
   }
-  weld_groups.clear();
-
-  model.vertices.resize(welded_world.size());
-  for (size_t v = 0; v < welded_world.size(); ++v)
-    model.vertices[v] = Vec3f::from((welded_world[v] - model.world_center) * model.world_scale);
 
   // Triangles, dropping the ones that welding or zero area made degenerate.
   const double min_area2 = options.degenerate_area * 4.0;  // normalised diag^2 is ~4..12

@@ -776,6 +776,14 @@ bool countsCompatible(size_t a, size_t b, double ratio) {
   return hi <= ratio * lo;
 }
 
+// The pre-filter's tests that need no congruence frame: vertex and triangle counts, surface area
+// (D-congruence-3).
+bool countsAndAreaCompatible(const Component& a, const Component& b, const CongruenceOptions& o) {
+  return countsCompatible(a.vertices.size(), b.vertices.size(), o.max_count_ratio) &&
+         countsCompatible(a.triangles.size(), b.triangles.size(), o.max_count_ratio) &&
+         !(std::abs(a.area - b.area) > o.area_tolerance * std::max(a.area, b.area));
+}
+
 // Linear part of an instance's world matrix.
 Mat3 linearPart(const Mat4& w) {
   Mat3 r;
@@ -875,10 +883,7 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
   // of similar area (at most kPartnerProbes, beyond which it is kept, as it always may be).
   {
     auto fits = [&](uint32_t a, uint32_t b) {
-      const Component &ca = model.components[a], &cb = model.components[b];
-      return countsCompatible(ca.vertices.size(), cb.vertices.size(), options.max_count_ratio) &&
-             countsCompatible(ca.triangles.size(), cb.triangles.size(), options.max_count_ratio) &&
-             std::abs(ca.area - cb.area) <= options.area_tolerance * std::max(ca.area, cb.area);
+      return countsAndAreaCompatible(model.components[a], model.components[b], options);
     };
     std::vector<uint32_t> by_area = order;
     std::sort(by_area.begin(), by_area.end(), [&](uint32_t a, uint32_t b) {
@@ -941,11 +946,7 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
       const Component& rep = model.components[r];
       const Vec3& hr = frames[r].half_extents;
       if (!extentsCompatible(hc, hr, options.extent_tolerance)) continue;
-      if (!countsCompatible(comp.vertices.size(), rep.vertices.size(), options.max_count_ratio) ||
-          !countsCompatible(comp.triangles.size(), rep.triangles.size(), options.max_count_ratio))
-        continue;
-      if (std::abs(comp.area - rep.area) > options.area_tolerance * std::max(comp.area, rep.area))
-        continue;
+      if (!countsAndAreaCompatible(comp, rep, options)) continue;
       ++graph.candidate_pairs;
       ++graph.shape_tests;
       if ((graph.shape_tests & 15) == 0 && deadline.expired()) return expired();
