@@ -413,7 +413,7 @@ def rss_kb(pid):
 
 def start_server(bw, workers):
     port = free_port()
-    p = subprocess.Popen([bw.server, f"--port={port}", f"--workers={workers}", "--cache_bytes=0",
+    p = subprocess.Popen([bw.server, f"--port={port}", "--admin_port=-1", f"--workers={workers}", "--cache_bytes=0",
                           "--log_requests=false", "--queue=64", "--render_threads=1"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          # the server reads every BWTHUMB_* variable as a config option

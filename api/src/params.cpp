@@ -71,10 +71,17 @@ engine::Result<int> integer(const std::string& name, const std::string& value, l
   return static_cast<int>(*v);
 }
 
+// Booleans and enumerations are case-insensitive (the caller lower-cases them).
 engine::Result<bool> boolean(const std::string& name, const std::string& value) {
-  if (value.empty() || value == "1" || value == "true" || value == "yes") return true;
-  if (value == "0" || value == "false" || value == "no") return false;
-  return bad(name, "must be true or false");
+  if (value.empty() || value == "1" || value == "true" || value == "yes" || value == "on") return true;
+  if (value == "0" || value == "false" || value == "no" || value == "off") return false;
+  return bad(name, "must be true or false (also 1/0, yes/no, on/off; empty means true)");
+}
+
+std::string lowerCase(std::string s) {
+  for (char& c : s)
+    if (c >= 'A' && c <= 'Z') c = static_cast<char>(c - 'A' + 'a');
+  return s;
 }
 
 }  // namespace
@@ -120,7 +127,9 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
   std::set<std::string> seen;
   static const std::set<std::string> kLists{"size", "format", "fix"};
   const auto& names = renderParamNames();
-  for (const auto& [key, value] : kv) {
+  static const std::set<std::string> kCaseless{"format", "projection", "up", "background", "invert", "fix"};
+  for (const auto& [key, raw_value] : kv) {
+    const std::string value = kCaseless.count(key) ? lowerCase(raw_value) : raw_value;
     if (std::find(names.begin(), names.end(), key) == names.end()) {
       std::string shown = key.substr(0, 40);
       return makeError(ErrorCode::kInvalidParameter, "unknown parameter '" + shown + "'");
@@ -165,8 +174,8 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
       else if (value == "orthographic" || value == "ortho") p.view.projection = engine::Projection::kOrthographic;
       else return bad(key, "must be perspective or orthographic");
     } else if (key == "up") {
-      if (value == "y" || value == "Y" || value == "+y") p.view.up = engine::UpAxis::kY;
-      else if (value == "z" || value == "Z" || value == "+z") p.view.up = engine::UpAxis::kZ;
+      if (value == "y" || value == "+y") p.view.up = engine::UpAxis::kY;
+      else if (value == "z" || value == "+z") p.view.up = engine::UpAxis::kZ;
       else return bad(key, "must be y or z");
     } else if (key == "scene") {
       auto v = integer(key, value, 0, 1 << 20);

@@ -27,7 +27,7 @@ spec:
         app.kubernetes.io/component: server
       annotations:
         prometheus.io/scrape: "true"
-        prometheus.io/port: "8080"
+        prometheus.io/port: "8081"
         prometheus.io/path: /metrics
     spec:
       # Shutdown: SIGTERM -> /readyz 503 and still serving for drain_ms (5 s: endpoints and
@@ -56,6 +56,11 @@ spec:
           ports:
             - name: http
               containerPort: 8080
+              protocol: TCP
+            # /healthz, /readyz, /metrics on their own threads (admin_port): probes and scrapes are
+            # answered while slow or many upload connections hold every thread of the main port.
+            - name: admin
+              containerPort: 8081
               protocol: TCP
           env:
             # The image sets BWTHUMB_CONFIG=/etc/bwthumb/bwthumb.json (the ConfigMap mounted
@@ -88,7 +93,7 @@ spec:
             # 503 while draining or when the worker pool is wedged.
             httpGet:
               path: /readyz
-              port: http
+              port: admin
             periodSeconds: 2
             timeoutSeconds: 2
             failureThreshold: 1
@@ -96,14 +101,14 @@ spec:
           livenessProbe:
             httpGet:
               path: /healthz
-              port: http
+              port: admin
             periodSeconds: 10
             timeoutSeconds: 3
             failureThreshold: 3
           startupProbe:
             httpGet:
               path: /healthz
-              port: http
+              port: admin
             periodSeconds: 1
             failureThreshold: 30
           securityContext:

@@ -24,7 +24,10 @@ const std::vector<std::string>& configKeys() {
       "read_timeout_ms", "write_timeout_ms", "body_timeout_ms", "cache_bytes",
       "drain_ms",      "resolution",     "render_threads",    "api_keys",
       "log_requests",  "max_input_bytes", "max_triangles",    "max_nodes",
-      "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs"};
+      "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs",
+      "header_timeout_ms", "keep_alive_ms", "linger_ms", "max_connections", "max_header_bytes",
+      "max_headers",   "admin_port",     "admin_threads",     "cors_origins",
+      "idle_trim_ms"};
   return kKeys;
 }
 
@@ -67,6 +70,21 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "read_timeout_ms") return num(&c->read_timeout_ms, 10, 3'600'000);
   if (key == "write_timeout_ms") return num(&c->write_timeout_ms, 10, 3'600'000);
   if (key == "body_timeout_ms") return num(&c->body_timeout_ms, 10, 3'600'000);
+  if (key == "header_timeout_ms") return num(&c->header_timeout_ms, 100, 3'600'000);
+  if (key == "keep_alive_ms") return num(&c->keep_alive_ms, 0, 3'600'000);
+  if (key == "linger_ms") return num(&c->linger_ms, 0, 60'000);
+  if (key == "max_connections") return num(&c->max_connections, 1, 1'000'000);
+  if (key == "max_header_bytes") return num(&c->max_header_bytes, 1024, 16ull << 20);
+  if (key == "max_headers") return num(&c->max_headers, 8, 10'000);
+  if (key == "admin_threads") return num(&c->admin_threads, 1, 256);
+  if (key == "idle_trim_ms") return num(&c->idle_trim_ms, 0, 3'600'000);
+  if (key == "admin_port") {
+    if (value == "-1") {
+      c->admin_port = -1;
+      return engine::Ok{};
+    }
+    return num(&c->admin_port, 0, 65535);
+  }
   if (key == "cache_bytes") return num(&c->cache_bytes, 0, kMax);
   if (key == "drain_ms") return num(&c->drain_ms, 0, 3'600'000);
   if (key == "resolution") return num(&c->resolution, 0, 16384);
@@ -75,6 +93,24 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
     if (value == "true" || value == "1") c->log_requests = true;
     else if (value == "false" || value == "0") c->log_requests = false;
     else return bad(key, "must be true or false");
+    return engine::Ok{};
+  }
+  if (key == "cors_origins") {  // comma-separated, exact origins ("https://example.org")
+    c->cors_origins.clear();
+    size_t start = 0;
+    while (start <= value.size()) {
+      size_t comma = value.find(',', start);
+      if (comma == std::string::npos) comma = value.size();
+      std::string origin = value.substr(start, comma - start);
+      if (!origin.empty()) {
+        if (origin != "*" && origin.rfind("http://", 0) != 0 && origin.rfind("https://", 0) != 0)
+          return bad(key, "every origin must be '*' or start with http:// or https://");
+        if (origin.find_first_of(" \t\r\n/", origin.find("//") + 2) != std::string::npos)
+          return bad(key, "an origin is scheme://host[:port], without a path");
+        c->cors_origins.push_back(origin);
+      }
+      start = comma + 1;
+    }
     return engine::Ok{};
   }
   if (key == "api_keys") {  // comma-separated
@@ -111,6 +147,9 @@ std::string validateConfig(const ServerConfig& c) {
   if (c.limits.max_input_bytes > c.max_body_bytes)
     return "config option 'max_input_bytes' must not exceed 'max_body_bytes'";
   if (c.http_threads < 2) return "config option 'http_threads' must be at least 2";
+  if (c.max_connections < c.http_threads)
+    return "config option 'max_connections' must be at least 'http_threads'";
+  if (c.admin_port > 0 && c.admin_port == c.port) return "config option 'admin_port' must differ from 'port'";
   return {};
 }
 
@@ -128,6 +167,7 @@ engine::Status applyJsonFile(ServerConfig* c, const std::string& path) {
     if (value.is_string()) text = value.get<std::string>();
     else if (value.is_boolean()) text = value.get<bool>() ? "true" : "false";
     else if (value.is_number_unsigned()) text = std::to_string(value.get<uint64_t>());
+    else if (value.is_number_integer()) text = std::to_string(value.get<int64_t>());
     else if (value.is_array()) {
       for (const auto& item : value) {
         if (!item.is_string()) return bad(key, "must be a list of strings");

@@ -24,6 +24,17 @@ struct ServerConfig {
   uint64_t read_timeout_ms = 5'000;    // per socket read
   uint64_t write_timeout_ms = 5'000;   // per socket write
   uint64_t body_timeout_ms = 30'000;   // whole body must arrive within this
+  uint64_t header_timeout_ms = 10'000; // request line + headers, in total (from accept) -> 408
+  uint64_t keep_alive_ms = 5'000;      // idle time between two requests of one connection
+  uint64_t linger_ms = 2'000;          // draining an unread body after an early refusal, at most
+  unsigned max_connections = 256;      // open + queued connections of the main listener -> 503
+  uint64_t max_header_bytes = 65'536;  // request line + headers -> 431
+  unsigned max_headers = 100;          // header fields -> 431
+  int admin_port = 8081;               // /healthz, /readyz, /metrics on their own threads; -1: off,
+                                       // 0: a free port (printed at start-up)
+  unsigned admin_threads = 4;          // connection threads of the admin listener
+  std::vector<std::string> cors_origins;  // origins answered with CORS headers (exact match); none
+  uint64_t idle_trim_ms = 1'000;       // return freed memory to the OS after this long idle; 0: never
   uint64_t cache_bytes = 64ull << 20;  // result cache (LRU) size; 0 disables
   uint64_t drain_ms = 0;           // after SIGTERM, keep serving this long with /readyz = 503
   uint32_t resolution = 0;         // analysis long side (px) unless a request overrides it; 0: the

@@ -39,11 +39,15 @@ int main(int argc, char** argv) {
     bwthumb::server::Service service(*config);
     const int port = service.bind();
     if (port < 0) {
-      std::fprintf(stderr, "bwthumb-server: cannot listen on %s:%d\n", config->host.c_str(), config->port);
+      std::fprintf(stderr, "bwthumb-server: cannot listen on %s:%d (or admin port %d)\n", config->host.c_str(),
+                   config->port, config->admin_port);
       return 1;
     }
-    std::fprintf(stderr, "bwthumb-server listening on http://%s:%d (workers=%u, queue=%u, deadline=%llums, config: %s)\n",
-                 config->host.c_str(), port, config->effectiveWorkers(), config->queue,
+    std::string admin = service.adminPort() < 0 ? std::string("off")
+                                                : "http://" + config->host + ":" + std::to_string(service.adminPort());
+    std::fprintf(stderr,
+                 "bwthumb-server listening on http://%s:%d (admin=%s, workers=%u, queue=%u, deadline=%llums, config: %s)\n",
+                 config->host.c_str(), port, admin.c_str(), config->effectiveWorkers(), config->queue,
                  static_cast<unsigned long long>(config->deadline_ms), config->source.c_str());
     std::thread signals([&service, set] {
       int sig = 0;

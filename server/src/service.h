@@ -20,6 +20,8 @@ class Service {
 
   // Binds the listening socket; returns the bound port (useful with port 0), or -1.
   int bind();
+  // The admin listener's port after bind() (admin_port 0 picks one), or -1 when it is off.
+  int adminPort() const;
   // Serves until stop(); then finishes every accepted job. Returns true on a clean stop.
   bool serve();
   // SIGTERM path: /readyz turns 503, keeps serving drain_ms, then stops accepting; in-flight and

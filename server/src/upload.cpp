@@ -5,16 +5,19 @@
 #include <chrono>
 #include <set>
 
+#include "http_server.h"
+#include "negotiate.h"
+
 namespace bwthumb::server {
 
 std::optional<ProblemInfo> checkContentType(const std::string& content_type) {
-  std::string base_type = content_type.substr(0, content_type.find(';'));
-  while (!base_type.empty() && base_type.back() == ' ') base_type.pop_back();
+  // Media types are case-insensitive (RFC 9110 §8.3.1).
   static const std::set<std::string> kTypes{"model/gltf-binary", "model/gltf+json", "application/octet-stream",
                                             "application/json", "multipart/form-data"};
-  if (!kTypes.count(base_type))
+  if (!kTypes.count(mediaType(content_type)))
     return ProblemInfo{415, "unsupported_media_type", "Unsupported media type",
-                       "Content-Type must be model/gltf-binary, model/gltf+json or multipart/form-data"};
+                       "Content-Type must be model/gltf-binary, model/gltf+json, application/octet-stream, "
+                       "application/json or multipart/form-data"};
   return std::nullopt;
 }
 
@@ -34,6 +37,11 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
     if (digits) n = std::stoull(declared);
     if (!digits || n > config.max_body_bytes) return too_large;
   }
+  // The client stopped sending for read_timeout_ms: 408 like a body past body_timeout_ms.
+  auto stalled = [&] {
+    return ProblemInfo{408, "body_timeout", "The upload was too slow",
+                       "the request body stalled for " + std::to_string(config.read_timeout_ms) + " ms"};
+  };
   auto over = [&](size_t more) {
     up->bytes += more;
     if (up->bytes > config.max_body_bytes) {
@@ -91,6 +99,7 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
           return true;
         });
     if (refused) return refused;
+    if (!ok && GuardedServer::readTimedOut()) return stalled();
     if (!ok) return ProblemInfo{400, "invalid_multipart", "Malformed multipart body", "the multipart body could not be parsed"};
     if (up->model.empty())
       return ProblemInfo{400, "missing_model", "No model", "the multipart body has no non-empty 'model' part"};
@@ -102,6 +111,7 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
     return true;
   });
   if (refused) return refused;
+  if (!ok && GuardedServer::readTimedOut()) return stalled();
   if (!ok) return ProblemInfo{400, "invalid_body", "Unreadable body", "the request body could not be read"};
   if (up->model.empty()) return ProblemInfo{400, "empty_body", "Empty body", "the request body is empty: send the model"};
   return std::nullopt;

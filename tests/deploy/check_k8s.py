@@ -50,7 +50,7 @@ def mem_bytes(q):
 
 def server_get_routes(repo):
     src = (repo / "server" / "src" / "service.cpp").read_text(encoding="utf-8")
-    return set(re.findall(r'http\.Get\("([^"]+)"', src))
+    return set(re.findall(r'\b(?:http|s)\.Get\("([^"]+)"', src))
 
 
 def image_env(repo):
@@ -82,7 +82,7 @@ def check_probe(c, name, probe, want_path, ports, port, routes):
     c.check(g.get("path") in routes, f"{name} path {g.get('path')} is a GET route of the server ({sorted(routes)})")
     p = g.get("port")
     resolved = ports.get(p, p)
-    c.check(resolved == port, f"{name} port {p} resolves to the server's port {port} (got {resolved})")
+    c.check(resolved == port, f"{name} port {p} resolves to the server's admin port {port} (got {resolved})")
 
 
 def check_deployment(c, dep, keys, config, routes, img_env, configmaps):
@@ -102,10 +102,14 @@ def check_deployment(c, dep, keys, config, routes, img_env, configmaps):
     port = deploylib.effective(config, env, "port")
     ports = {p.get("name"): p["containerPort"] for p in ct.get("ports", [])}
     c.check(port in ports.values(), f"containerPort {port} = the server's port (found {sorted(ports.values())})")
-    check_probe(c, "readinessProbe", ct.get("readinessProbe"), "/readyz", ports, port, routes)
-    check_probe(c, "livenessProbe", ct.get("livenessProbe"), "/healthz", ports, port, routes)
+    # Probes go to the admin listener (its own threads: answered while uploads saturate the main one).
+    admin_port = deploylib.effective(config, env, "admin_port")
+    c.check(admin_port > 0 and admin_port in ports.values(),
+            f"containerPort {admin_port} = the server's admin_port (found {sorted(ports.values())})")
+    check_probe(c, "readinessProbe", ct.get("readinessProbe"), "/readyz", ports, admin_port, routes)
+    check_probe(c, "livenessProbe", ct.get("livenessProbe"), "/healthz", ports, admin_port, routes)
     if "startupProbe" in ct:
-        check_probe(c, "startupProbe", ct["startupProbe"], "/healthz", ports, port, routes)
+        check_probe(c, "startupProbe", ct["startupProbe"], "/healthz", ports, admin_port, routes)
 
     # CPU and workers: workers=0 means one per core of the *node*, so it must be explicit.
     workers = deploylib.effective(config, env, "workers")

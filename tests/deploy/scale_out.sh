@@ -103,7 +103,7 @@ log "model: $model ($(stat -c %s "$model") bytes), query: $query"
 # --- instances --------------------------------------------------------------------------------
 start_instance() {  # $1 = index 0..2
   local i=$1 port=${ports[$1]}
-  "$server" --host=127.0.0.1 --port="$port" --workers="$workers" --cache_bytes=0 --drain_ms=$drain_ms \
+  "$server" --host=127.0.0.1 --port="$port" --admin_port=0 --workers="$workers" --cache_bytes=0 --drain_ms=$drain_ms \
     --log_requests=false >>"$tmp/server-$i.log" 2>&1 &
   pid[$i]=$!
 }

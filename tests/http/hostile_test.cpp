@@ -19,6 +19,7 @@
 #include <set>
 
 #include "scenes.h"
+#include "raw_socket.h"
 #include "server_process.h"
 #include "synthetic_gltf.h"
 
@@ -371,52 +372,6 @@ TEST_F(Hostile, EveryCaseAnswersItsStatusAndServerStaysHealthy) {
 }
 
 // ---- raw-socket cases: slow and stalled clients ----
-
-int connectLoopback(int port) {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(static_cast<uint16_t>(port));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    close(fd);
-    return -1;
-  }
-  return fd;
-}
-
-// Reads until the server closes or `timeout` passes; returns what arrived. `first_byte` (if given)
-// is set to when the first response byte arrived (the server may keep the connection open after).
-std::string readAll(int fd, std::chrono::milliseconds timeout, Clock::time_point* first_byte = nullptr) {
-  std::string got;
-  const auto until = Clock::now() + timeout;
-  char buf[4096];
-  while (Clock::now() < until) {
-    pollfd p{fd, POLLIN, 0};
-    const int ms = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count());
-    if (poll(&p, 1, std::max(ms, 1)) <= 0) break;
-    const ssize_t n = recv(fd, buf, sizeof buf, 0);
-    if (n <= 0) break;
-    if (got.empty() && first_byte) *first_byte = Clock::now();
-    got.append(buf, static_cast<size_t>(n));
-  }
-  return got;
-}
-
-bool sendAll(int fd, const std::string& s) {
-  size_t at = 0;
-  while (at < s.size()) {
-    const ssize_t n = send(fd, s.data() + at, s.size() - at, MSG_NOSIGNAL);
-    if (n <= 0) return false;
-    at += static_cast<size_t>(n);
-  }
-  return true;
-}
-
-int statusOf(const std::string& response) {
-  if (response.rfind("HTTP/1.1 ", 0) != 0 || response.size() < 12) return 0;
-  return std::atoi(response.c_str() + 9);
-}
 
 // Body bytes trickle in one every 200 ms: each read is within read_timeout_ms, so only the whole-body
 // deadline (body_timeout_ms = 3 s) ends it, with 408.

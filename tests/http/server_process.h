@@ -70,7 +70,7 @@ class ServerProcess {
       dup2(out[1], 2);
       close(out[0]);
       close(out[1]);
-      std::vector<std::string> all{BWTHUMB_SERVER_BIN, "--host=127.0.0.1", "--port=0", "--log_requests=false"};
+      std::vector<std::string> all{BWTHUMB_SERVER_BIN, "--host=127.0.0.1", "--port=0", "--admin_port=0", "--log_requests=false"};
       all.insert(all.end(), args.begin(), args.end());
       std::vector<char*> argv;
       for (auto& a : all) argv.push_back(a.data());
@@ -87,6 +87,8 @@ class ServerProcess {
       auto at = s.find("http://127.0.0.1:");
       if (at != std::string::npos) {
         port_ = std::stoi(s.substr(at + 17));
+        auto admin = s.find("admin=http://127.0.0.1:");
+        if (admin != std::string::npos) admin_port_ = std::stoi(s.substr(admin + 23));
         break;
       }
     }
@@ -108,6 +110,8 @@ class ServerProcess {
     if (stderr_) std::fclose(stderr_);
   }
   int port() const { return port_; }
+  // The admin listener's port (/healthz, /readyz, /metrics), or -1 when the server runs without one.
+  int adminPort() const { return admin_port_; }
   pid_t pid() const { return pid_; }
   // The server's resident set size and its peak (VmRSS, VmHWM from /proc), in KiB; -1 if unknown.
   long rssKib(const char* field = "VmRSS:") const {
@@ -160,6 +164,7 @@ class ServerProcess {
  private:
   pid_t pid_ = -1;
   int port_ = -1;
+  int admin_port_ = -1;
   bool exited_ = false;
   FILE* stderr_ = nullptr;
   std::string log_;

@@ -86,7 +86,7 @@ def main():
     a = ap.parse_args()
     clients = a.clients or 4 * a.workers
 
-    cmd = [a.server, "--host=127.0.0.1", "--port=0", "--log_requests=false", f"--workers={a.workers}",
+    cmd = [a.server, "--host=127.0.0.1", "--port=0", "--admin_port=0", "--log_requests=false", f"--workers={a.workers}",
            f"--queue={a.queue}", "--cache_bytes=0"] + a.server_args
     srv = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
     port = None
