@@ -43,5 +43,6 @@ data:
       "max_decoded_bytes": 1073741824,
       "max_internal_side": 4096,
       "max_output_side": 4096,
-      "max_outputs": 16
+      "max_outputs": 16,
+      "malloc_arenas": 1
     }

@@ -27,7 +27,7 @@ const std::vector<std::string>& configKeys() {
       "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs",
       "header_timeout_ms", "keep_alive_ms", "linger_ms", "max_connections", "max_header_bytes",
       "max_headers",   "admin_port",     "admin_threads",     "cors_origins",
-      "idle_trim_ms"};
+      "idle_trim_ms",  "malloc_arenas"};
   return kKeys;
 }
 
@@ -77,6 +77,7 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "max_header_bytes") return num(&c->max_header_bytes, 1024, 16ull << 20);
   if (key == "max_headers") return num(&c->max_headers, 8, 10'000);
   if (key == "admin_threads") return num(&c->admin_threads, 1, 256);
+  if (key == "malloc_arenas") return num(&c->malloc_arenas, 0, 1024);
   if (key == "idle_trim_ms") return num(&c->idle_trim_ms, 0, 3'600'000);
   if (key == "admin_port") {
     if (value == "-1") {

@@ -34,6 +34,7 @@ struct ServerConfig {
                                        // 0: a free port (printed at start-up)
   unsigned admin_threads = 4;          // connection threads of the admin listener
   std::vector<std::string> cors_origins;  // origins answered with CORS headers (exact match); none
+  unsigned malloc_arenas = 1;          // glibc malloc arenas (M_ARENA_MAX); 0: glibc's default
   uint64_t idle_trim_ms = 1'000;       // return freed memory to the OS after this long idle; 0: never
   uint64_t cache_bytes = 64ull << 20;  // result cache (LRU) size; 0 disables
   uint64_t drain_ms = 0;           // after SIGTERM, keep serving this long with /readyz = 503

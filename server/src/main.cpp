@@ -12,7 +12,6 @@
 extern char** environ;
 
 int main(int argc, char** argv) {
-  bwthumb::api::tuneAllocator();
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "--help" || a == "-h") {
@@ -27,6 +26,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bwthumb-server: %s\n", config.error().public_message.c_str());
     return 2;
   }
+  // One malloc arena (malloc_arenas, D-server-rss): glibc's malloc_trim returns the free pages of
+  // every arena's bins but never the free top of a non-main arena, so memory freed by the 32 HTTP
+  // threads' own arenas (upload bodies) stayed resident when idle: 122 MB after a burst of 40
+  // uploads, 24 MB with one arena, same throughput within the noise of the 2-core VM.
+  bwthumb::api::AllocatorOptions allocator;
+  allocator.max_arenas = static_cast<int>(config->malloc_arenas);
+  bwthumb::api::tuneAllocator(allocator);
   // Signals are taken by a dedicated thread (sigwait), so handlers never run on worker threads.
   sigset_t set;
   sigemptyset(&set);
