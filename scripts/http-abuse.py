@@ -8,6 +8,8 @@ Markdown table of what it measured. Talks to 127.0.0.1 only; every loop is bound
   python3 scripts/http-abuse.py [--server build/bin/bwthumb-server] [--only smuggle,slow,keepalive,rss,roots]
 
 Scenarios:
+  nginx      the same through deploy/nginx/bwthumb.conf (when nginx is installed): smuggled
+             `GET /metrics` that reach the backend (must be 0)
   smuggle    a POST refused before its body is read (415, 400, 406, 413, 401) whose body is 50,000
              pipelined `GET /v1/openapi.json`: responses on that connection (must be 1)
   slow       200 sockets sending one header byte per second for 15 s: /healthz latency on the
@@ -119,6 +121,42 @@ def smuggle(binary, rows):
             rows.append(("smuggle", name, f"{n} response(s), status {status}, smuggled answered: {n - 1}, "
                          f"closed after {(time.monotonic() - t0) * 1000:.0f} ms"))
     finally:
+        srv.stop()
+
+
+def nginx(binary, rows):
+    """The smuggling payload through the shipped nginx config in front of one instance: how many
+    smuggled `GET /metrics` reach the backend (nginx itself answers 404 for /metrics)."""
+    import shutil
+    import tempfile
+    ngx = shutil.which("nginx") or "/usr/sbin/nginx"
+    if not os.path.exists(ngx):
+        rows.append(("nginx", "smuggling through deploy/nginx/bwthumb.conf", "skipped: nginx is not installed"))
+        return
+    srv = Server(binary, ["--workers=1"])
+    tmp = tempfile.mkdtemp(prefix="bwthumb-abuse-")
+    os.chmod(tmp, 0o755)
+    listen = 18180
+    try:
+        conf = subprocess.check_output([sys.executable, os.path.join(ROOT, "tests", "deploy", "nginx_loopback.py"),
+                                        "--conf", os.path.join(ROOT, "deploy", "nginx", "bwthumb.conf"), "--prefix", tmp,
+                                        "--listen", str(listen), "--upstream", str(srv.port)], text=True).strip()
+        subprocess.check_call([ngx, "-c", conf, "-p", tmp])
+        time.sleep(0.5)
+        inner = b"GET /metrics HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n" * 50000
+        for ctype in (b"text/plain", b"model/gltf-binary"):
+            got = raw(listen, b"POST /v1/thumbnails?" + (b"bogus=1" if ctype != b"text/plain" else b"size=32") +
+                      b" HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: " + ctype + b"\r\nConnection: close\r\n"
+                      b"Content-Length: %d\r\n\r\n" % len(inner) + inner, timeout=15)
+            rows.append(("nginx", f"smuggled GET /metrics in a refused POST ({ctype.decode()}) through nginx",
+                         f"client got {got.count(b'HTTP/1.1 ')} response(s), status {got[9:12].decode(errors='replace')}"))
+        with urllib.request.urlopen(f"http://127.0.0.1:{srv.admin}/metrics", timeout=5) as r:
+            text = r.read().decode()
+        reached = sum(int(float(m.group(1))) for m in re.finditer(r'bwthumb_requests_total\{route="/metrics",status="\d+"\} (\S+)', text))
+        rows.append(("nginx", "smuggled GET /metrics that reached the backend", str(reached)))
+    finally:
+        subprocess.call([ngx, "-c", os.path.join(tmp, "nginx.conf"), "-p", tmp, "-s", "stop"],
+                        stderr=subprocess.DEVNULL)
         srv.stop()
 
 
@@ -323,7 +361,7 @@ def roots(binary, rows):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--server", default=os.path.join(ROOT, "build", "bin", "bwthumb-server"))
-    ap.add_argument("--only", default="smuggle,slow,keepalive,rss,roots")
+    ap.add_argument("--only", default="smuggle,nginx,slow,keepalive,rss,roots")
     a = ap.parse_args()
     rows = []
     for name in a.only.split(","):
