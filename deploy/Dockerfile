@@ -57,11 +57,12 @@ ENV BWTHUMB_CONFIG=/etc/bwthumb/bwthumb.json \
     BWTHUMB_HOST=0.0.0.0
 # Numeric, so Kubernetes runAsNonRoot can verify it.
 USER 10001:10001
-EXPOSE 8080
+# 8080: the API; 8081: the admin listener (/healthz, /readyz, /metrics on their own threads).
+EXPOSE 8080 8081
 # SIGTERM drains: /readyz 503 for drain_ms, stop accepting, finish in-flight jobs, exit 0.
 STOPSIGNAL SIGTERM
 # Liveness without curl: bash (Essential in Debian, always in the image) speaks HTTP/1.0 over
-# /dev/tcp and checks the status line. Follows BWTHUMB_PORT when that is overridden.
+# /dev/tcp to the admin listener and checks the status line. Follows BWTHUMB_ADMIN_PORT.
 HEALTHCHECK --interval=15s --timeout=3s --start-period=5s --retries=3 \
-  CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/${BWTHUMB_PORT:-8080} && printf 'GET /healthz HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && read -r -t 2 status <&3 && [[ $status == 'HTTP/1.'?' 200 '* ]]"]
+  CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/${BWTHUMB_ADMIN_PORT:-8081} && printf 'GET /healthz HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && read -r -t 2 status <&3 && [[ $status == 'HTTP/1.'?' 200 '* ]]"]
 ENTRYPOINT ["/usr/local/bin/bwthumb-server"]

@@ -276,9 +276,12 @@ def check_dockerfile(c, repo, binaries, keys, config):
     users = rt.get("USER", [])
     c.check(bool(users) and users[-1].split(":")[0] not in ("root", "0"), f"runtime runs as a non-root USER ({users})")
     c.check(rt.get("STOPSIGNAL") == ["SIGTERM"], "STOPSIGNAL SIGTERM (the server drains on it)")
+    admin_port = deploylib.effective(config, env, "admin_port")
+    c.check(str(admin_port) in exposed, f"EXPOSE {admin_port} (the configured admin_port); found {exposed}")
     hc = " ".join(rt.get("HEALTHCHECK", []))
     c.check("/healthz" in hc, "HEALTHCHECK probes /healthz")
-    c.check(str(port) in hc, f"HEALTHCHECK uses the configured port {port}")
+    c.check(str(admin_port) in hc and "BWTHUMB_ADMIN_PORT" in hc,
+            f"HEALTHCHECK uses the configured admin_port {admin_port} (following BWTHUMB_ADMIN_PORT)")
     m = re.search(r"CMD\s+(\[.*\]|.*)", hc)
     if c.check(m is not None, "HEALTHCHECK has a CMD"):
         cmd = m.group(1)
