@@ -10,11 +10,19 @@ BUILD_PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   curl python3 python3-yaml
 )
+# What the test suite adds (the browser test of the playground page); `--tests` adds them.
+TEST_PACKAGES=(chromium chromium-driver python3-selenium)
 # Optional extras for benchmarks and the gallery (peers, load generator); `--extras` adds them.
 EXTRA_PACKAGES=(f3d xvfb xauth wrk gnuplot-nox time)
 
 want=("${BUILD_PACKAGES[@]}")
-if [[ "${1:-}" == "--extras" ]]; then want+=("${EXTRA_PACKAGES[@]}"); fi
+for arg in "$@"; do
+  case "$arg" in
+    --tests) want+=("${TEST_PACKAGES[@]}") ;;
+    --extras) want+=("${EXTRA_PACKAGES[@]}") ;;
+    *) echo "install-deps: unknown option $arg (--tests, --extras)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${want[@]}"; do

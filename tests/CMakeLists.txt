@@ -47,3 +47,10 @@ set_tests_properties(deploy_files PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
 add_test(NAME deploy_k8s COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_k8s.py
          --repo ${PROJECT_SOURCE_DIR} --server $<TARGET_FILE:bwthumb-server>)
 set_tests_properties(deploy_k8s PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
+
+# The playground page in headless Chromium (python3-selenium; scripts/install-deps.sh --tests).
+# Exit 77 = skipped (no browser, driver or corpus). Screenshots: build/browser/*.png.
+add_test(NAME browser_playground COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/browser/playground_test.py
+         --server $<TARGET_FILE:bwthumb-server> --corpus ${PROJECT_SOURCE_DIR}/../shared/corpus
+         --out ${CMAKE_BINARY_DIR}/browser)
+set_tests_properties(browser_playground PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300)

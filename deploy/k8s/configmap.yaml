@@ -44,5 +44,6 @@ data:
       "max_internal_side": 4096,
       "max_output_side": 4096,
       "max_outputs": 16,
-      "malloc_arenas": 1
+      "malloc_arenas": 1,
+      "playground": true
     }

@@ -27,7 +27,7 @@ const std::vector<std::string>& configKeys() {
       "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs",
       "header_timeout_ms", "keep_alive_ms", "linger_ms", "max_connections", "max_header_bytes",
       "max_headers",   "admin_port",     "admin_threads",     "cors_origins",
-      "idle_trim_ms",  "malloc_arenas"};
+      "idle_trim_ms",  "malloc_arenas",  "playground"};
   return kKeys;
 }
 
@@ -90,9 +90,10 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "drain_ms") return num(&c->drain_ms, 0, 3'600'000);
   if (key == "resolution") return num(&c->resolution, 0, 16384);
   if (key == "render_threads") return num(&c->render_threads, 0, 256);
-  if (key == "log_requests") {
-    if (value == "true" || value == "1") c->log_requests = true;
-    else if (value == "false" || value == "0") c->log_requests = false;
+  if (key == "log_requests" || key == "playground") {
+    bool* field = key == "playground" ? &c->playground : &c->log_requests;
+    if (value == "true" || value == "1") *field = true;
+    else if (value == "false" || value == "0") *field = false;
     else return bad(key, "must be true or false");
     return engine::Ok{};
   }

@@ -33,6 +33,7 @@ struct ServerConfig {
   int admin_port = 8081;               // /healthz, /readyz, /metrics on their own threads; -1: off,
                                        // 0: a free port (printed at start-up)
   unsigned admin_threads = 4;          // connection threads of the admin listener
+  bool playground = true;               // GET / and /playground serve the playground page
   std::vector<std::string> cors_origins;  // origins answered with CORS headers (exact match); none
   unsigned malloc_arenas = 1;          // glibc malloc arenas (M_ARENA_MAX); 0: glibc's default
   uint64_t idle_trim_ms = 1'000;       // return freed memory to the OS after this long idle; 0: never

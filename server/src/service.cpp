@@ -29,6 +29,7 @@
 namespace bwthumb::server {
 
 extern const char* const kOpenApiText;
+extern const char* const kPlaygroundHtml;
 
 const std::string& openApiDocument() {
   static const std::string kDoc(kOpenApiText);
@@ -692,6 +693,23 @@ void Service::Impl::routes() {
   http.set_payload_max_length(config.max_body_bytes);
   healthRoutes(http);
   if (admin) healthRoutes(*admin);
+  if (config.playground) {
+    // The page only talks to this origin (CSP connect-src 'self'); its images are blob: URLs.
+    auto page = [this](const httplib::Request&, httplib::Response& res) {
+      const auto t = Clock::now();
+      res.status = 200;
+      res.set_header("Content-Security-Policy",
+                     "default-src 'none'; script-src 'unsafe-inline'; style-src 'unsafe-inline'; img-src 'self' blob: data:; "
+                     "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'");
+      res.set_header("X-Content-Type-Options", "nosniff");
+      res.set_header("Cache-Control", "no-cache");
+      res.set_header("Referrer-Policy", "no-referrer");
+      res.set_content(kPlaygroundHtml, "text/html; charset=utf-8");
+      metrics.request("/playground", res.status, secondsSince(t));
+    };
+    http.Get("/", page);
+    http.Get("/playground", page);
+  }
   http.Post("/v1/thumbnails", [this](const httplib::Request& req, httplib::Response& res,
                                      const httplib::ContentReader& reader) { thumbnails(req, res, reader); });
   http.Options("/v1/thumbnails", [this](const httplib::Request& req, httplib::Response& res) { preflight(req, res); });
