@@ -248,6 +248,27 @@ def main():
         d.quit()
         d = None
 
+        # With API keys configured: without the key the page shows 401, with it the thumbnails.
+        key = "playground-test-key-0123"
+        pk = subprocess.Popen([a.server, "--host=127.0.0.1", "--port=0", "--admin_port=-1", "--log_requests=false",
+                               "--api_keys=" + key], stderr=subprocess.PIPE, text=True)
+        try:
+            kport = re.search(r"http://127\.0\.0\.1:(\d+)", pk.stderr.readline()).group(1)
+            d = browser(1280, 1000)
+            d.get(f"http://127.0.0.1:{kport}/")
+            choose(d, model)
+            wait(d, lambda: d.find_element(By.ID, "error").is_displayed(), what="401 error")
+            f.check("Unauthorized" in d.find_element(By.ID, "error-title").text, "without the key: 401 shown")
+            n = renders(d)
+            d.find_element(By.ID, "api-key").send_keys(key)
+            wait(d, lambda: renders(d) > n and len(images(d)) == 8, what="render with the key")
+            f.check("Authorization: Bearer " + key in d.find_element(By.ID, "curl").get_attribute("value"),
+                    "with the key: thumbnails, and the curl command carries it")
+            d.quit()
+            d = None
+        finally:
+            pk.kill()
+
         # playground=false turns the page off.
         srv2, port2 = None, None
         p2 = subprocess.Popen([a.server, "--host=127.0.0.1", "--port=0", "--admin_port=-1", "--playground=false"],
