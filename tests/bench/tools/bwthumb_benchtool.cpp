@@ -19,6 +19,9 @@
 //       The vector baseline of §8.1: a difference-of-Gaussians edge image of a normal map resized
 //       to SIZE (long side), traced by Potrace with its default parameters. Prints JSON {anchors,
 //       paths, bytes}; anchors count like engine::SvgStats (1 per Bezier, 2 per corner segment).
+//   bwthumb_benchtool quality PATH [--sizes ...] [--only ...] [--out DIR] [key=value ...]
+//   bwthumb_benchtool montage OUT.png CELL ROW...
+//       Picture-quality figures and contact sheets (tools/quality.h, docs/perf/quality.md).
 #include <embree3/rtcore.h>
 #include <potracelib.h>
 
@@ -45,6 +48,7 @@
 #include "bwthumb/gltf_loader.h"
 #include "bwthumb/model.h"
 #include "bwthumb/render.h"
+#include "quality.h"
 
 namespace {
 
@@ -65,7 +69,9 @@ int usage() {
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
                "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
                "       bwthumb_benchtool agree A.png B.png\n"
-               "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n");
+               "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n"
+               "       bwthumb_benchtool quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]\n"
+               "       bwthumb_benchtool montage OUT.png CELL 'label|a.png|b.png' ...\n");
   return 2;
 }
 
@@ -300,6 +306,8 @@ int main(int argc, char** argv) {
   const std::string cmd = argv[1];
   if (cmd == "floor") return cmdFloor(argc, argv);
   if (cmd == "pipeline") return cmdPipeline(argc, argv);
+  if (cmd == "quality") return bwthumb::bench::cmdQuality(argc, argv);
+  if (cmd == "montage") return bwthumb::bench::cmdMontage(argc, argv);
   if (cmd == "agree") return cmdAgree(argc, argv);
   if (cmd == "dog-svg") return cmdDogSvg(argc, argv);
   return usage();

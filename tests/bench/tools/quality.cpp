@@ -1,0 +1,345 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// `bwthumb_benchtool quality` and `bwthumb_benchtool montage` (issue #12): picture-quality figures
+// of the product's own thumbnails. Definitions (docs/perf/quality.md):
+//  - outline: share of the true silhouette's boundary pixels (the foreground of the analysis
+//    buffers resampled to the output grid with the encoder's rule: INTER_AREA into the FitRect,
+//    >= 50% cover) that have a black output pixel within 1 px (3x3);
+//  - not distinct: components covering >= 1% of the foreground (analysis pixels) whose output mask
+//    (same rule) has fewer than half of its boundary pixels seeing a colour change across the
+//    boundary within 1 px (an inside and an outside pixel of the 3x3 window differ; the
+//    background counts as white);
+//  - consistency: congruence classes with >= 2 visible members (output mask >= 4 px); by label:
+//    every member's majority patch colour agrees; by pixels: the black shares of the members'
+//    output masks lie within 0.25 of each other;
+//  - clarity residue: output pixels removed by a morphological opening of the black mask and of
+//    the white mask (disk of diameter = the stroke width in output px, outside the image white),
+//    over the silhouette's output pixels;
+//  - bytes of the 1-bit PNG, halos and lines drawn, engine time (analyse + renderAll).
+#include "quality.h"
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "bwthumb/api/model_files.h"
+#include "bwthumb/api/params.h"
+#include "bwthumb/debug_images.h"
+#include "bwthumb/engine.h"
+
+namespace bwthumb::bench {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+// Output-grid mask (1 = inside) of the analysis pixels for which `inside` holds, by the encoder's
+// down-sampling rule (engine::downsampleLayout, 50% threshold).
+template <class Pred>
+cv::Mat outputMask(const engine::PatchGraph& g, int out_w, int out_h, Pred inside) {
+  engine::LayoutImage l;
+  l.width = g.width;
+  l.height = g.height;
+  l.pixels.resize(g.labels.size());
+  for (size_t i = 0; i < g.labels.size(); ++i)
+    l.pixels[i] = inside(i) ? engine::kPixBlack : engine::kPixBackground;
+  const engine::Downsampled d = engine::downsampleLayout(l, out_w, out_h, false);
+  cv::Mat m(out_h, out_w, CV_8U);
+  for (int y = 0; y < out_h; ++y)
+    for (int x = 0; x < out_w; ++x) m.at<uint8_t>(y, x) = d.ink[static_cast<size_t>(y) * out_w + x] >= 128;
+  return m;
+}
+
+bool at(const cv::Mat& m, int x, int y) {
+  return x >= 0 && y >= 0 && x < m.cols && y < m.rows && m.at<uint8_t>(y, x);
+}
+
+bool isBoundary(const cv::Mat& m, int x, int y) {
+  return at(m, x, y) && (!at(m, x - 1, y) || !at(m, x + 1, y) || !at(m, x, y - 1) || !at(m, x, y + 1));
+}
+
+// Share of m's boundary pixels with a colour change across the boundary within 1 px.
+double distinctShare(const cv::Mat& m, const cv::Mat& black) {
+  uint64_t total = 0, seen = 0;
+  for (int y = 0; y < m.rows; ++y)
+    for (int x = 0; x < m.cols; ++x) {
+      if (!isBoundary(m, x, y)) continue;
+      ++total;
+      bool in[2] = {false, false}, out[2] = {false, false};
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          const bool b = at(black, xx, yy);  // outside the image: white background
+          (at(m, xx, yy) ? in : out)[b] = true;
+        }
+      if ((in[0] && out[1]) || (in[1] && out[0])) ++seen;
+    }
+  return total ? static_cast<double>(seen) / static_cast<double>(total) : 1.0;
+}
+
+uint64_t openingResidue(const cv::Mat& mask, int diameter) {
+  if (diameter <= 1) return 0;
+  const int pad = diameter;
+  cv::Mat padded;
+  cv::copyMakeBorder(mask, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::Mat opened;
+  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(diameter, diameter));
+  cv::morphologyEx(padded, opened, cv::MORPH_OPEN, disk, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+                   cv::Scalar(0));
+  cv::Mat removed = padded & ~opened;
+  return static_cast<uint64_t>(cv::countNonZero(removed(cv::Rect(pad, pad, mask.cols, mask.rows))));
+}
+
+void writeBytes(const fs::path& path, const std::vector<uint8_t>& bytes) {
+  if (FILE* f = std::fopen(path.c_str(), "wb")) {
+    std::fwrite(bytes.data(), 1, bytes.size(), f);
+    std::fclose(f);
+  }
+}
+
+std::string jsonEscape(const std::string& s) {
+  std::string o;
+  for (unsigned char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    if (c >= 0x20) o += static_cast<char>(c);
+  }
+  return o;
+}
+
+int qualityOne(const fs::path& path, const std::string& name, const std::vector<int>& sizes,
+               const api::KeyValues& extra, const fs::path& out_dir) {
+  engine::Limits limits;
+  auto files = api::readModelFiles(path, limits.max_input_bytes);
+  if (!files) return std::fprintf(stderr, "quality: cannot read %s\n", path.c_str()), 1;
+  for (int size : sizes) {
+    api::KeyValues kv = {{"size", std::to_string(size)}, {"format", "png"}};
+    kv.insert(kv.end(), extra.begin(), extra.end());
+    auto params = api::parseRenderParams(kv);
+    if (!params) return std::fprintf(stderr, "quality: %s\n", params.error().public_message.c_str()), 2;
+    const uint32_t internal = api::internalLongSide(*params);
+    engine::AnalysisOptions options = api::analysisOptions(*params);
+    options.render.threads = 1;
+    options.patches.threads = 1;
+    options.render.normals = !out_dir.empty();
+    const auto requests = api::outputRequests(*params, internal);
+    const auto t0 = Clock::now();
+    auto analysis = engine::Engine::analyse(files->input(), options, limits, engine::Deadline::never());
+    if (!analysis) {
+      std::printf("{\"model\": \"%s\", \"size\": %d, \"error\": \"%s\"}\n", jsonEscape(name).c_str(), size,
+                  jsonEscape(analysis.error().public_message).c_str());
+      continue;
+    }
+    auto outputs = engine::Engine::renderAll(*analysis, requests, limits, engine::Deadline::never());
+    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    if (!outputs) return std::fprintf(stderr, "quality: render failed\n"), 1;
+    const engine::Output& out = outputs->front();
+    const engine::Analysis& a = *analysis;
+    const engine::PatchGraph& g = a.graph;
+    cv::Mat png = cv::imdecode(out.bytes, cv::IMREAD_GRAYSCALE);
+    const int W = png.cols, H = png.rows;
+    cv::Mat black = png == 0;
+    black /= 255;
+    const engine::FitRect fit = engine::fitLayout(g.width, g.height, W, H);
+    const double stroke = out.request.width_px * fit.width / g.width;
+    if (!out_dir.empty()) {
+      fs::create_directories(out_dir);
+      writeBytes(out_dir / (name + "-" + std::to_string(size) + ".png"), out.bytes);
+      if (size == sizes.back()) writeBytes(out_dir / (name + "-shaded.png"), engine::shadedPng(a.buffers, a.camera));
+    }
+
+    // Outline.
+    const cv::Mat sil = outputMask(g, W, H, [&](size_t i) { return g.labels[i] != engine::kBackground; });
+    uint64_t sil_boundary = 0, sil_black = 0, sil_px = 0;
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        sil_px += at(sil, x, y);
+        if (!isBoundary(sil, x, y)) continue;
+        ++sil_boundary;
+        bool b = false;
+        for (int dy = -1; dy <= 1 && !b; ++dy)
+          for (int dx = -1; dx <= 1 && !b; ++dx) b = at(black, x + dx, y + dy);
+        sil_black += b;
+      }
+    const double outline = sil_boundary ? static_cast<double>(sil_black) / sil_boundary : 1.0;
+
+    // Components: visible analysis pixels and patch colours by area.
+    const size_t nc = a.model.components.size();
+    std::vector<uint64_t> comp_px(nc, 0), comp_black_px(nc, 0);
+    for (size_t i = 0; i < g.labels.size(); ++i) {
+      const int32_t l = g.labels[i];
+      if (l == engine::kBackground) continue;
+      const uint32_t c = g.patches[static_cast<size_t>(l)].component;
+      ++comp_px[c];
+      comp_black_px[c] += out.labels.color[static_cast<size_t>(l)] == engine::kBlack;
+    }
+    std::map<uint32_t, cv::Mat> masks;
+    auto maskOf = [&](uint32_t c) -> const cv::Mat& {
+      auto it = masks.find(c);
+      if (it != masks.end()) return it->second;
+      return masks[c] = outputMask(g, W, H, [&](size_t i) {
+               const int32_t l = g.labels[i];
+               return l != engine::kBackground && g.patches[static_cast<size_t>(l)].component == c;
+             });
+    };
+    int large = 0, not_distinct = 0;
+    std::string nd_list;
+    for (uint32_t c = 0; c < nc; ++c) {
+      if (comp_px[c] == 0 || static_cast<double>(comp_px[c]) < 0.01 * static_cast<double>(g.foreground_px)) continue;
+      ++large;
+      if (distinctShare(maskOf(c), black) < 0.5) {
+        ++not_distinct;
+        nd_list += (nd_list.empty() ? "" : ",") + std::to_string(c);
+      }
+    }
+
+    // Consistency over congruence classes with >= 2 visible members.
+    int classes = 0, by_label = 0, by_pixels = 0;
+    // Visible: at least 4 output pixels; analysis pixels first as a cheap filter.
+    const double px_per_out = static_cast<double>(g.width) / std::max(1, fit.width);
+    for (const auto& members : a.shapes.classes) {
+      if (members.size() < 2) continue;
+      std::vector<double> shares;
+      std::vector<int> colours;
+      for (uint32_t c : members) {
+        if (c >= nc || static_cast<double>(comp_px[c]) < 2.0 * px_per_out * px_per_out) continue;
+        const cv::Mat& m = maskOf(c);
+        const int n = cv::countNonZero(m);
+        if (n < 4) continue;
+        shares.push_back(static_cast<double>(cv::countNonZero(m & black)) / n);
+        colours.push_back(2 * comp_black_px[c] >= comp_px[c] ? 0 : 1);
+      }
+      if (shares.size() < 2) continue;
+      ++classes;
+      by_label += std::all_of(colours.begin(), colours.end(), [&](int v) { return v == colours[0]; });
+      const auto [lo, hi] = std::minmax_element(shares.begin(), shares.end());
+      by_pixels += *hi - *lo <= 0.25;
+    }
+
+    // Clarity residue.
+    const int diameter = std::max(1, static_cast<int>(std::lround(stroke)));
+    cv::Mat white = 1 - black;
+    const uint64_t residue = openingResidue(black, diameter) + openingResidue(white, diameter);
+    const double clarity = sil_px ? static_cast<double>(residue) / static_cast<double>(sil_px) : 0.0;
+
+    std::printf("{\"model\": \"%s\", \"size\": %d, \"internal\": %u, \"width_px\": %.3f, \"stroke\": %.3f, "
+                "\"outline\": %.4f, \"large\": %d, \"not_distinct\": %d, \"not_distinct_components\": \"%s\", "
+                "\"classes\": %d, \"consistent_label\": %d, \"consistent_pixels\": %d, \"clarity\": %.4f, "
+                "\"bytes\": %zu, \"halos\": %u, \"lines\": %u, \"patches\": %zu, \"solver\": \"%s\", "
+                "\"ms\": %.2f}\n",
+                jsonEscape(name).c_str(), size, internal, out.request.width_px, stroke, outline, large,
+                not_distinct, nd_list.c_str(), classes, by_label, by_pixels, clarity, out.bytes.size(),
+                out.halos_drawn, out.lines_drawn, g.patches.size(), out.labels.stats.solver.c_str(), ms);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int cmdQuality(int argc, char** argv) {
+  // quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]
+  if (argc < 3) return 2;
+  const fs::path root = argv[2];
+  std::vector<int> sizes = {64, 128, 256, 1024};
+  std::vector<std::string> only;
+  fs::path out_dir;
+  api::KeyValues extra;
+  for (int i = 3; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto list = [&](auto add) {
+      if (i + 1 >= argc) return false;
+      std::string v = argv[++i];
+      for (size_t p = 0; p <= v.size();) {
+        size_t q = v.find(',', p);
+        if (q == std::string::npos) q = v.size();
+        if (q > p) add(v.substr(p, q - p));
+        p = q + 1;
+      }
+      return true;
+    };
+    if (arg == "--sizes") {
+      sizes.clear();
+      if (!list([&](const std::string& s) { sizes.push_back(std::atoi(s.c_str())); })) return 2;
+    } else if (arg == "--only") {
+      if (!list([&](const std::string& s) { only.push_back(s); })) return 2;
+    } else if (arg == "--out" && i + 1 < argc) {
+      out_dir = argv[++i];
+    } else if (const size_t eq = arg.find('='); eq != std::string::npos) {
+      extra.emplace_back(arg.substr(0, eq), arg.substr(eq + 1));
+    } else {
+      return 2;
+    }
+  }
+  std::vector<std::pair<fs::path, std::string>> models;
+  if (fs::is_directory(root)) {
+    for (const fs::path& p : api::pickModelVariants(root))
+      models.emplace_back(p, p.parent_path().parent_path().filename().string());
+  } else {
+    models.emplace_back(root, root.stem().string());
+  }
+  int rc = 0;
+  for (const auto& [path, name] : models) {
+    if (!only.empty() && std::find(only.begin(), only.end(), name) == only.end()) continue;
+    rc = std::max(rc, qualityOne(path, name, sizes, extra, out_dir));
+  }
+  return rc;
+}
+
+int cmdMontage(int argc, char** argv) {
+  // montage OUT.png CELL ROW... where ROW = "label|a.png|b.png|..." (missing files leave a blank)
+  if (argc < 5) return 2;
+  const int cell = std::max(16, std::atoi(argv[3]));
+  constexpr int kPad = 4, kLabel = 16;
+  std::vector<std::vector<std::string>> rows;
+  size_t cols = 0;
+  for (int i = 4; i < argc; ++i) {
+    std::vector<std::string> r;
+    std::string s = argv[i];
+    for (size_t p = 0; p <= s.size();) {
+      size_t q = s.find('|', p);
+      if (q == std::string::npos) q = s.size();
+      r.push_back(s.substr(p, q - p));
+      p = q + 1;
+    }
+    cols = std::max(cols, r.size() - 1);
+    rows.push_back(std::move(r));
+  }
+  const int cw = cell + kPad;
+  cv::Mat canvas(static_cast<int>(rows.size()) * (cell + kLabel + kPad) + kPad,
+                 static_cast<int>(cols) * cw + kPad, CV_8UC3, cv::Scalar(200, 200, 200));
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const int y = kPad + static_cast<int>(r) * (cell + kLabel + kPad);
+    cv::putText(canvas, rows[r][0], cv::Point(kPad, y + 12), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1,
+                cv::LINE_AA);
+    for (size_t c = 1; c < rows[r].size(); ++c) {
+      cv::Mat img = rows[r][c].empty() ? cv::Mat() : cv::imread(rows[r][c], cv::IMREAD_COLOR);
+      if (img.empty()) continue;
+      // Small thumbnails are shown with nearest-neighbour magnification (whole multiples), so their
+      // pixels stay visible; larger ones are reduced by area.
+      cv::Mat fitted;
+      const int longest = std::max(img.cols, img.rows);
+      if (longest <= cell) {
+        const int k = std::max(1, cell / longest);
+        cv::resize(img, fitted, cv::Size(), k, k, cv::INTER_NEAREST);
+      } else {
+        const double f = static_cast<double>(cell) / longest;
+        cv::resize(img, fitted, cv::Size(), f, f, cv::INTER_AREA);
+      }
+      const int x0 = kPad + static_cast<int>(c - 1) * cw + (cell - fitted.cols) / 2;
+      const int y0 = y + kLabel + (cell - fitted.rows) / 2;
+      fitted.copyTo(canvas(cv::Rect(x0, y0, fitted.cols, fitted.rows)));
+    }
+  }
+  return cv::imwrite(argv[2], canvas) ? 0 : 1;
+}
+
+}  // namespace bwthumb::bench
