@@ -22,6 +22,8 @@ def run(args):
            "--out", os.path.join(args.out, "img")]
     if args.only:
         cmd += ["--only", args.only]
+    if args.paper:
+        cmd += ["--paper"]
     cmd += args.param
     rows = []
     proc = subprocess.run(cmd, check=True, stdout=subprocess.PIPE, text=True)
@@ -131,6 +133,7 @@ def main():
     ap.add_argument("--sheet")
     ap.add_argument("--before")
     ap.add_argument("--cell", type=int, default=192)
+    ap.add_argument("--paper", action="store_true", help="the paper's path (min_feature 5, no size policy)")
     ap.add_argument("param", nargs="*", help="request parameters key=value (e.g. scale=0)")
     args = ap.parse_args()
     if not os.path.isdir(args.corpus):

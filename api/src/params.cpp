@@ -146,6 +146,7 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
       auto v = number(key, value, 0.5, 64);
       if (!v) return std::move(v).error();
       p.min_feature = *v;
+      p.min_feature_given = true;
     } else if (key == "format") {
       for (const auto& item : splitList(value)) {
         auto f = parseFormat(item);
@@ -225,6 +226,21 @@ uint32_t internalLongSide(const RenderParams& p) {
   return defaultInternalLongSide(static_cast<uint32_t>(longest));
 }
 
+double defaultMinFeature(uint32_t output_long_side) {
+  // {largest output long side, min_feature}: D-quality-1, from the quality table
+  // (docs/perf/quality.md) over the corpus.
+  static constexpr std::pair<uint32_t, double> kTable[] = {
+      {96, 2.0}, {192, 2.5}, {384, 2.5}, {768, 4.0},
+  };
+  for (const auto& [out, mf] : kTable)
+    if (output_long_side <= out) return mf;
+  return 5.0;
+}
+
+double defaultOutlineWidth(double min_feature) {
+  return min_feature;
+}
+
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side) {
   struct Box {
     int w, h;
@@ -249,10 +265,16 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
       r.format = f;
       r.width = b.w;
       r.height = b.h;
-      r.width_px = width_from_scale
-                       ? *width_from_scale
-                       : engine::widthForSize(static_cast<uint32_t>(std::max(b.w, b.h)),
-                                              internal_long_side, p.min_feature);
+      const uint32_t long_side = static_cast<uint32_t>(std::max(b.w, b.h));
+      if (width_from_scale) {
+        r.width_px = *width_from_scale;
+      } else if (p.resolution) {  // the paper's path at a chosen analysis resolution
+        r.width_px = engine::widthForSize(long_side, internal_long_side, p.min_feature);
+      } else {  // D-quality-1/-2: the size policy
+        const double mf = p.min_feature_given ? p.min_feature : defaultMinFeature(long_side);
+        r.width_px = engine::widthForSize(long_side, internal_long_side, mf);
+        r.outline_px = engine::widthForSize(long_side, internal_long_side, defaultOutlineWidth(mf));
+      }
       r.background = p.background;
       r.invert = p.invert;
       r.fixed = p.fix;
@@ -278,7 +300,10 @@ std::string canonicalParams(const RenderParams& p) {
   for (int s : p.sizes) os << s << ',';
   if (p.width) os << ";box=" << *p.width << 'x' << *p.height;
   if (p.scale) os << ";scale=" << *p.scale;
-  os << ";min_feature=" << p.min_feature << ";format=";
+  os << ";min_feature=";
+  if (p.min_feature_given || p.scale || p.resolution) os << p.min_feature;
+  else os << "policy";
+  os << ";format=";
   for (auto f : p.formats) os << formatName(f) << ',';
   os << ";az=" << p.view.azimuth_deg << ";el=" << p.view.elevation_deg << ";roll=" << p.view.roll_deg
      << ";proj=" << static_cast<int>(p.view.projection) << ";up=" << static_cast<int>(p.view.up)

@@ -177,7 +177,8 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
                                 req.width_px, flo);
     *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, r.lines};
   }
-  r.image = realiseLayout(a.graph, r.labels, r.lines, req.width_px);
+  r.image = realiseLayout(a.graph, r.labels, r.lines,
+                          RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
   clock.lap("realise");
   if (deadline.expired()) return deadlineError("realise");
   return r;
@@ -264,7 +265,8 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
     // Every later request with the same Width and constraints reuses this layout (§6.3: the
     // layout depends on Width, not on the output pixel size).
     for (size_t j = i; j < requests.size(); ++j) {
-      if (done[j] || requests[j].width_px != requests[i].width_px || requests[j].fixed != requests[i].fixed)
+      if (done[j] || requests[j].width_px != requests[i].width_px ||
+          requests[j].outline_px != requests[i].outline_px || requests[j].fixed != requests[i].fixed)
         continue;
       Output& out = outputs[j];
       out.request = requests[j];

@@ -366,4 +366,36 @@ LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
   return out;
 }
 
+LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
+                          const std::vector<FeatureLine>& lines, const RealiseOptions& options) {
+  LayoutImage out = realiseLayout(graph, labels, lines, options.width_px);
+  if (!(options.outline_px > 0) || out.pixels.empty()) return out;
+  // D-quality-2: a black rim of outline_px along the silhouette. One exact distance transform of
+  // the foreground padded by one background pixel (the image border counts as background); only
+  // white pixels can change.
+  const int w = graph.width, h = graph.height;
+  cv::Mat fg(h + 2, w + 2, CV_8U, cv::Scalar(0));
+  bool any_white = false;
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    uint8_t* dst = fg.ptr<uint8_t>(y + 1) + 1;
+    for (int x = 0; x < w; ++x) {
+      dst[x] = out.pixels[row + x] != kPixBackground ? 255 : 0;
+      any_white |= out.pixels[row + x] == kPixWhite;
+    }
+  }
+  if (!any_white) return out;
+  cv::Mat dist;
+  cv::distanceTransform(fg, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  const float limit = static_cast<float>(options.outline_px) + 1e-4f;
+  for (int y = 0; y < h; ++y) {
+    const size_t row = static_cast<size_t>(y) * w;
+    const float* d = dist.ptr<float>(y + 1) + 1;
+    for (int x = 0; x < w; ++x) {
+      if (out.pixels[row + x] == kPixWhite && d[x] <= limit) out.pixels[row + x] = kPixBlack;
+    }
+  }
+  return out;
+}
+
 }  // namespace bwthumb::engine

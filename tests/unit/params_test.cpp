@@ -15,7 +15,8 @@ TEST(Params, DefaultsGiveOne256Png) {
   ASSERT_EQ(reqs.size(), 1u);
   EXPECT_EQ(reqs[0].width, 256);
   EXPECT_EQ(reqs[0].height, 256);
-  EXPECT_DOUBLE_EQ(reqs[0].width_px, 5.0 * 1600 / 256);  // §6.3: Width = 5*1600/N
+  // §6.3: Width = min_feature * 1600 / N, with the size policy's min_feature (D-quality-1).
+  EXPECT_DOUBLE_EQ(reqs[0].width_px, defaultMinFeature(256) * 1600 / 256);
 }
 
 TEST(Params, SizesTimesFormats) {
@@ -23,7 +24,7 @@ TEST(Params, SizesTimesFormats) {
   ASSERT_TRUE(p.ok());
   auto reqs = outputRequests(*p, 1600);
   ASSERT_EQ(reqs.size(), 4u);
-  EXPECT_DOUBLE_EQ(reqs[0].width_px, 125.0);  // 64 px: beyond 35, as §6.3 allows
+  EXPECT_DOUBLE_EQ(reqs[0].width_px, 50.0);  // 64 px, min_feature 2: beyond 35, as §6.3 allows
   EXPECT_EQ(reqs[3].format, engine::Format::kSvg);
 }
 
@@ -136,6 +137,36 @@ TEST(Params, ResolutionPolicyFollowsTheOutputSize) {
   auto forced = parseRenderParams({{"size", "64"}, {"resolution", "1600"}, {"format", "png"}});
   ASSERT_TRUE(forced.ok());
   EXPECT_EQ(internalLongSide(*forced), 1600u);
+}
+
+
+// D-quality-1: size requests without min_feature follow the size policy (and draw the closed
+// outline of D-quality-2); scale= and resolution= requests keep the paper's min_feature 5 and no
+// outline.
+TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
+  EXPECT_DOUBLE_EQ(defaultMinFeature(64), 2.0);
+  EXPECT_DOUBLE_EQ(defaultMinFeature(128), 2.5);
+  EXPECT_DOUBLE_EQ(defaultMinFeature(256), 2.5);
+  EXPECT_DOUBLE_EQ(defaultMinFeature(512), 4.0);
+  EXPECT_DOUBLE_EQ(defaultMinFeature(1024), 5.0);
+  for (uint32_t n = 16; n <= 4096; n *= 2) EXPECT_LE(defaultMinFeature(n), defaultMinFeature(2 * n)) << n;
+  auto p = parseRenderParams({{"size", "64,256"}, {"format", "png"}});
+  ASSERT_TRUE(p.ok());
+  const auto r = outputRequests(*p, 640);
+  EXPECT_DOUBLE_EQ(r[0].width_px, 2.0 * 640 / 64);
+  EXPECT_DOUBLE_EQ(r[0].outline_px, 2.0 * 640 / 64);
+  EXPECT_DOUBLE_EQ(r[1].width_px, 2.5 * 640 / 256);
+  auto given = parseRenderParams({{"size", "64"}, {"min_feature", "5"}, {"format", "png"}});
+  ASSERT_TRUE(given.ok());
+  EXPECT_DOUBLE_EQ(outputRequests(*given, 320)[0].width_px, 25.0);
+  EXPECT_NE(canonicalParams(*given), canonicalParams(*parseRenderParams({{"size", "64"}, {"format", "png"}})));
+  auto scale = parseRenderParams({{"scale", "0"}, {"format", "png"}});
+  ASSERT_TRUE(scale.ok());
+  EXPECT_DOUBLE_EQ(outputRequests(*scale, 1600)[0].outline_px, 0.0);
+  auto res = parseRenderParams({{"size", "256"}, {"resolution", "1600"}, {"format", "png"}});
+  ASSERT_TRUE(res.ok());
+  EXPECT_DOUBLE_EQ(outputRequests(*res, 1600)[0].width_px, 5.0 * 1600 / 256);
+  EXPECT_DOUBLE_EQ(outputRequests(*res, 1600)[0].outline_px, 0.0);
 }
 
 }  // namespace

@@ -398,5 +398,36 @@ TEST(Realise, FeatureLineIsClippedToItsPatch) {
   }
 }
 
+// D-quality-2: the closed outline turns white pixels within outline_px of the background black and
+// leaves everything farther in alone; 0 is the paper's realisation.
+TEST(Realise, OutlineClosesTheSilhouetteOfWhitePatches) {
+  PatchGraph g = sideBySide();
+  const Labels labels = makeLabels(g, {kWhite, kBlack}, {0});
+  const LayoutImage paper = realiseLayout(g, labels, {}, RealiseOptions{.width_px = 5.0, .outline_px = 0});
+  const LayoutImage plain = realiseLayout(g, labels, {}, 5.0);
+  EXPECT_EQ(paper.pixels, plain.pixels);
+  const LayoutImage img = realiseLayout(g, labels, {}, RealiseOptions{.width_px = 5.0, .outline_px = 3.0});
+  for (int x = 10; x < 100; ++x) {
+    EXPECT_EQ(at(img, x, 10), kPixBlack) << x;   // distance 1 to the background row above
+    EXPECT_EQ(at(img, x, 12), kPixBlack) << x;   // distance 3
+  }
+  EXPECT_EQ(at(img, 10, 50), kPixBlack);
+  EXPECT_EQ(at(img, 13, 50), kPixWhite);  // distance 4
+  EXPECT_EQ(at(img, 50, 50), kPixWhite);
+  EXPECT_EQ(at(img, 150, 50), kPixBlack);
+  EXPECT_EQ(at(img, 0, 0), kPixBackground);
+}
+
+// A white halo that reaches the silhouette does not open it.
+TEST(Realise, OutlineStopsAHaloAtTheSilhouette) {
+  PatchGraph g = sideBySide();
+  const Labels labels = makeLabels(g, {kBlack, kBlack}, {1});
+  const LayoutImage img = realiseLayout(g, labels, {}, RealiseOptions{.width_px = 5.0, .outline_px = 2.0});
+  EXPECT_EQ(at(img, 102, 10), kPixBlack);  // halo column, on the silhouette row
+  EXPECT_EQ(at(img, 102, 11), kPixBlack);
+  EXPECT_EQ(at(img, 102, 12), kPixWhite);  // halo below the outline
+  EXPECT_EQ(at(img, 102, 50), kPixWhite);
+}
+
 }  // namespace
 }  // namespace bwthumb::engine

@@ -77,6 +77,7 @@ struct OutputRequest {
   Format format = Format::kPng;
   int width = 256, height = 256;   // output box, pixels
   double width_px = 5.0;           // Width at the analysis resolution (widthFor*)
+  double outline_px = 0;           // closed black outline, analysis px (RealiseOptions; 0: paper)
   Background background = Background::kWhite;
   bool invert = false;
   std::map<uint32_t, Color> fixed; // §6.4 colour constraints by component index

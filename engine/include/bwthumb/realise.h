@@ -102,4 +102,17 @@ struct LayoutImage {
 LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
                           const std::vector<FeatureLine>& lines, double width_px);
 
+// Realisation choices beyond the paper's §6.2 (docs/decisions.md D-quality-2). The defaults are
+// the paper's realisation.
+struct RealiseOptions {
+  double width_px = 5.0;    // Width, analysis pixels (halo band Width, line band Width)
+  // Closed outline: every foreground pixel whose Euclidean distance to the background (or the
+  // image border) is at most this many analysis pixels is black, after halos and lines, so that
+  // no white patch or halo opens the silhouette. 0: off (the paper).
+  double outline_px = 0;
+};
+// As above, then the outline of RealiseOptions::outline_px.
+LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
+                          const std::vector<FeatureLine>& lines, const RealiseOptions& options);
+
 }  // namespace bwthumb::engine

@@ -307,6 +307,7 @@ int main(int argc, char** argv) {
   if (cmd == "floor") return cmdFloor(argc, argv);
   if (cmd == "pipeline") return cmdPipeline(argc, argv);
   if (cmd == "quality") return bwthumb::bench::cmdQuality(argc, argv);
+  if (cmd == "why") return bwthumb::bench::cmdWhy(argc, argv);
   if (cmd == "montage") return bwthumb::bench::cmdMontage(argc, argv);
   if (cmd == "agree") return cmdAgree(argc, argv);
   if (cmd == "dog-svg") return cmdDogSvg(argc, argv);

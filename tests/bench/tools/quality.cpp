@@ -13,7 +13,7 @@
 //    output masks lie within 0.25 of each other;
 //  - clarity residue: output pixels removed by a morphological opening of the black mask and of
 //    the white mask (disk of diameter = the stroke width in output px, outside the image white),
-//    over the silhouette's output pixels;
+//    over the silhouette's output pixels (the disk: offsets with dx^2 + dy^2 <= (diameter/2)^2);
 //  - bytes of the 1-bit PNG, halos and lines drawn, engine time (analyse + renderAll).
 #include "quality.h"
 
@@ -86,13 +86,19 @@ double distinctShare(const cv::Mat& m, const cv::Mat& black) {
   return total ? static_cast<double>(seen) / static_cast<double>(total) : 1.0;
 }
 
-uint64_t openingResidue(const cv::Mat& mask, int diameter) {
-  if (diameter <= 1) return 0;
+// Pixels of `mask` (0/1) removed by an opening with a disk of `diameter`; outside the image the
+// mask is `outside` (0/1).
+uint64_t openingResidue(const cv::Mat& mask, double diameter, uint8_t outside) {
+  if (diameter < 2) return 0;
   const int pad = diameter;
   cv::Mat padded;
-  cv::copyMakeBorder(mask, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::copyMakeBorder(mask, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(outside));
+  // The centred disk of that diameter: offsets with dx^2 + dy^2 <= (diameter / 2)^2.
+  const int r = static_cast<int>(std::floor(diameter / 2));
+  cv::Mat disk(2 * r + 1, 2 * r + 1, CV_8U);
+  for (int dy = -r; dy <= r; ++dy)
+    for (int dx = -r; dx <= r; ++dx) disk.at<uint8_t>(dy + r, dx + r) = 4.0 * (dx * dx + dy * dy) <= diameter * diameter + 1e-9;
   cv::Mat opened;
-  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(diameter, diameter));
   cv::morphologyEx(padded, opened, cv::MORPH_OPEN, disk, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
                    cv::Scalar(0));
   cv::Mat removed = padded & ~opened;
@@ -116,13 +122,15 @@ std::string jsonEscape(const std::string& s) {
 }
 
 int qualityOne(const fs::path& path, const std::string& name, const std::vector<int>& sizes,
-               const api::KeyValues& extra, const fs::path& out_dir) {
+               const api::KeyValues& extra, const fs::path& out_dir, bool paper) {
   engine::Limits limits;
   auto files = api::readModelFiles(path, limits.max_input_bytes);
   if (!files) return std::fprintf(stderr, "quality: cannot read %s\n", path.c_str()), 1;
   for (int size : sizes) {
     api::KeyValues kv = {{"size", std::to_string(size)}, {"format", "png"}};
     kv.insert(kv.end(), extra.begin(), extra.end());
+    // --paper: the paper's path (min_feature 5, no size policy) at the policy's analysis resolution.
+    if (paper) kv.push_back({"resolution", std::to_string(api::defaultInternalLongSide(static_cast<uint32_t>(size)))});
     auto params = api::parseRenderParams(kv);
     if (!params) return std::fprintf(stderr, "quality: %s\n", params.error().public_message.c_str()), 2;
     const uint32_t internal = api::internalLongSide(*params);
@@ -225,9 +233,9 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
     }
 
     // Clarity residue.
-    const int diameter = std::max(1, static_cast<int>(std::lround(stroke)));
+    const double diameter = stroke;
     cv::Mat white = 1 - black;
-    const uint64_t residue = openingResidue(black, diameter) + openingResidue(white, diameter);
+    const uint64_t residue = openingResidue(black, diameter, 0) + openingResidue(white, diameter, 1);
     const double clarity = sil_px ? static_cast<double>(residue) / static_cast<double>(sil_px) : 0.0;
 
     std::printf("{\"model\": \"%s\", \"size\": %d, \"internal\": %u, \"width_px\": %.3f, \"stroke\": %.3f, "
@@ -243,6 +251,73 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
   return 0;
 }
 
+
+// Why each boundary between two patches of different components got no halo (issue #12 item 1):
+// the rule of Eq. 6-11 / §6.2 that decided, counted over the boundaries, and listed for the
+// longest ones.
+const char* haloReason(const engine::PatchGraph& g, const engine::Labels& labels, uint32_t b,
+                       const engine::TripletScores& s, double width_px) {
+  const engine::Boundary& bd = g.boundaries[b];
+  const double dmin = std::min(g.patches[bd.front].max_dt_px, g.patches[bd.back].max_dt_px);
+  const bool same = labels.color[bd.front] == labels.color[bd.back];
+  if (labels.halo[b]) return "halo enabled";
+  if (!same) return s.contrast > 0 ? "contrast (colours differ)" : "colours differ without contrast score";
+  if (dmin <= width_px) return "merged: min D(P) <= Width (Eq. 7)";
+  if (!(bd.depth_diff > 0)) return "merged: d(B) = 0 (Eq. 6)";
+  return "merged: s_halo <= s_merge";
+}
+
+int whyOne(const fs::path& path, const std::string& name, int size, const api::KeyValues& extra, int top) {
+  engine::Limits limits;
+  auto files = api::readModelFiles(path, limits.max_input_bytes);
+  if (!files) return 1;
+  api::KeyValues kv = {{"size", std::to_string(size)}, {"format", "png"}};
+  kv.insert(kv.end(), extra.begin(), extra.end());
+  auto params = api::parseRenderParams(kv);
+  if (!params) return 2;
+  const uint32_t internal = api::internalLongSide(*params);
+  engine::AnalysisOptions options = api::analysisOptions(*params);
+  options.render.threads = 1;
+  options.patches.threads = 1;
+  const auto requests = api::outputRequests(*params, internal);
+  auto analysis = engine::Engine::analyse(files->input(), options, limits, engine::Deadline::never());
+  if (!analysis) return 1;
+  auto outputs = engine::Engine::renderAll(*analysis, requests, limits, engine::Deadline::never());
+  if (!outputs) return 1;
+  const engine::PatchGraph& g = analysis->graph;
+  const engine::Output& out = outputs->front();
+  engine::LayoutOptions lo = out.request.layout;
+  lo.width_px = out.request.width_px;
+  std::map<std::string, int> count;
+  std::vector<std::pair<double, uint32_t>> order;
+  for (uint32_t b = 0; b < g.boundaries.size(); ++b) {
+    const engine::Boundary& bd = g.boundaries[b];
+    if (g.patches[bd.front].component == g.patches[bd.back].component) continue;
+    order.push_back({-bd.length_px, b});
+  }
+  std::sort(order.begin(), order.end());
+  std::printf("== %s @%d px: internal %u, Width %.2f px, %zu patches, %zu boundaries (%zu between components), "
+              "%u halos drawn, solver %s\n",
+              name.c_str(), size, internal, lo.width_px, g.patches.size(), g.boundaries.size(), order.size(),
+              out.halos_drawn, out.labels.stats.solver.c_str());
+  int shown = 0;
+  for (const auto& [neg, b] : order) {
+    const engine::Boundary& bd = g.boundaries[b];
+    const engine::TripletScores s = engine::tripletScores(g, b, lo);
+    const char* why = haloReason(g, out.labels, b, s, lo.width_px);
+    ++count[why];
+    if (shown++ >= top) continue;
+    const engine::Patch& f = g.patches[bd.front];
+    const engine::Patch& k = g.patches[bd.back];
+    std::printf("  B%u %u(c%u %s D=%.1f a=%.3f) -> %u(c%u %s D=%.1f a=%.3f) len=%.0f b=%.3f d=%.3f "
+                "s_con=%.4f s_halo=%.4f : %s\n",
+                b, bd.front, f.component, out.labels.color[bd.front] ? "W" : "B", f.max_dt_px, f.area, bd.back,
+                k.component, out.labels.color[bd.back] ? "W" : "B", k.max_dt_px, k.area, -neg, bd.length,
+                bd.depth_diff, s.contrast, s.halo, why);
+  }
+  for (const auto& [why, n] : count) std::printf("  %4d  %s\n", n, why.c_str());
+  return 0;
+}
 }  // namespace
 
 int cmdQuality(int argc, char** argv) {
@@ -252,6 +327,7 @@ int cmdQuality(int argc, char** argv) {
   std::vector<int> sizes = {64, 128, 256, 1024};
   std::vector<std::string> only;
   fs::path out_dir;
+  bool paper = false;
   api::KeyValues extra;
   for (int i = 3; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -271,6 +347,8 @@ int cmdQuality(int argc, char** argv) {
       if (!list([&](const std::string& s) { sizes.push_back(std::atoi(s.c_str())); })) return 2;
     } else if (arg == "--only") {
       if (!list([&](const std::string& s) { only.push_back(s); })) return 2;
+    } else if (arg == "--paper") {
+      paper = true;
     } else if (arg == "--out" && i + 1 < argc) {
       out_dir = argv[++i];
     } else if (const size_t eq = arg.find('='); eq != std::string::npos) {
@@ -289,9 +367,25 @@ int cmdQuality(int argc, char** argv) {
   int rc = 0;
   for (const auto& [path, name] : models) {
     if (!only.empty() && std::find(only.begin(), only.end(), name) == only.end()) continue;
-    rc = std::max(rc, qualityOne(path, name, sizes, extra, out_dir));
+    rc = std::max(rc, qualityOne(path, name, sizes, extra, out_dir, paper));
   }
   return rc;
+}
+
+int cmdWhy(int argc, char** argv) {
+  // why MODEL SIZE [TOP] [key=value ...]
+  if (argc < 4) return 2;
+  const fs::path path = argv[2];
+  const int size = std::atoi(argv[3]);
+  int top = 12;
+  api::KeyValues extra;
+  for (int i = 4; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const size_t eq = arg.find('=');
+    if (eq == std::string::npos) top = std::atoi(arg.c_str());
+    else extra.emplace_back(arg.substr(0, eq), arg.substr(eq + 1));
+  }
+  return whyOne(path, path.parent_path().parent_path().filename().string(), size, extra, top);
 }
 
 int cmdMontage(int argc, char** argv) {

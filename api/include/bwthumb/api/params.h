@@ -20,6 +20,7 @@ struct RenderParams {
   std::optional<int> width, height;   // width=W&height=H: one box
   std::optional<double> scale;        // §6.3 scale s in [0,1]
   double min_feature = 5.0;           // output pixels (§6.3's 5)
+  bool min_feature_given = false;     // min_feature= was in the request (else the size policy)
   std::vector<engine::Format> formats;  // format=png[,svg...]; empty = let the caller choose
   engine::ViewParams view;
   std::optional<int> scene;
@@ -52,6 +53,14 @@ uint32_t internalLongSide(const RenderParams& p);
 // up to 512 px, 1024 up to 1024 px, 1600 above.
 uint32_t defaultInternalLongSide(uint32_t output_long_side);
 inline constexpr uint32_t kPaperInternalLongSide = 1600;
+
+// The size policy (docs/decisions.md D-quality-1) for `size=`/`width=`+`height=` requests without
+// `scale` or `resolution`: the minimum feature width in output pixels for an output long side
+// (used when min_feature is not given), and the closed black outline drawn along the silhouette
+// (output pixels; D-quality-2). `scale=` and `resolution=` requests keep the paper's min_feature 5
+// and no outline.
+double defaultMinFeature(uint32_t output_long_side);
+double defaultOutlineWidth(double min_feature);
 
 // Expands into engine requests: one per (box, format). `formats` must be non-empty.
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);
