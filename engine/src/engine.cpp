@@ -49,6 +49,13 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
 
   auto soup = loadGltf(input, options.load, limits);
   if (!soup) return std::move(soup).error();
+  // D-quality-3: inward-facing shells around the scene (sky boxes) are not drawn.
+  if (const auto shells = enclosingShells(*soup); !shells.empty() && shells.size() < soup->instances.size()) {
+    removeInstanceTriangles(&*soup, shells);
+    for (uint32_t i : shells)
+      soup->report.warnings.push_back("mesh instance " + std::to_string(i) +
+                                      " is an inward-facing shell around the scene; not drawn");
+  }
   a.report = soup->report;
   clock.lap("load");
   if (deadline.expired()) return deadlineError("load");

@@ -713,6 +713,12 @@ Status Loader::plan(const LoadOptions& options) {
     }
     drawn[static_cast<size_t>(index)] = 1;
     const tinygltf::Node& node = m_.nodes[static_cast<size_t>(index)];
+    // KHR_node_visibility: `visible: false` hides the node and its subtree (D-quality-3).
+    if (auto v = node.extensions.find("KHR_node_visibility");
+        v != node.extensions.end() && v->second.IsObject() && v->second.Has("visible") &&
+        v->second.Get("visible").IsBool() && !v->second.Get("visible").Get<bool>()) {
+      continue;
+    }
     auto local = localMatrix(index);
     if (!local) return std::move(local).error();
     const Mat4 world = parent * *local;

@@ -407,4 +407,67 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
   return model;
 }
 
+std::vector<uint32_t> enclosingShells(const MeshSoup& soup) {
+  const size_t n = soup.instances.size();
+  if (n < 2 || soup.positions.size() != 3 * soup.triangles.size()) return {};
+  std::vector<Aabb> box(n);
+  for (size_t t = 0; t < soup.triangles.size(); ++t) {
+    const uint32_t i = soup.triangles[t].instance;
+    if (i >= n) return {};
+    for (int k = 0; k < 3; ++k) box[i].extend(soup.positions[3 * t + k].toDouble());
+  }
+  std::vector<double> inward(n, 0.0), total(n, 0.0);
+  for (size_t t = 0; t < soup.triangles.size(); ++t) {
+    const uint32_t i = soup.triangles[t].instance;
+    const Vec3 a = soup.positions[3 * t].toDouble(), b = soup.positions[3 * t + 1].toDouble(),
+               c = soup.positions[3 * t + 2].toDouble();
+    const Vec3 normal = cross(b - a, c - a);  // length = 2 * area
+    const double area = length(normal);
+    if (!(area > 0) || !std::isfinite(area)) continue;
+    total[i] += area;
+    if (dot(normal, box[i].center() - (a + b + c) * (1.0 / 3.0)) > 0) inward[i] += area;
+  }
+  std::vector<uint32_t> shells;
+  for (uint32_t i = 0; i < n; ++i) {
+    if (box[i].empty() || !(total[i] > 0) || inward[i] < kEnclosingInwardShare * total[i]) continue;
+    // Encloses the rest: at least kEnclosingCornerShare of the other triangles' corners lie in
+    // the shell's box (VC: a few ground triangles reach 2% beyond its sky box).
+    uint64_t inside = 0, others = 0;
+    for (size_t t = 0; t < soup.triangles.size(); ++t) {
+      if (soup.triangles[t].instance == i) continue;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 p = soup.positions[3 * t + k].toDouble();
+        ++others;
+        inside += p.x >= box[i].lo.x && p.y >= box[i].lo.y && p.z >= box[i].lo.z && p.x <= box[i].hi.x &&
+                  p.y <= box[i].hi.y && p.z <= box[i].hi.z;
+      }
+    }
+    const bool contains = others > 0 && inside >= kEnclosingCornerShare * static_cast<double>(others);
+    if (contains) shells.push_back(i);
+  }
+  return shells;
+}
+
+void removeInstanceTriangles(MeshSoup* soup, const std::vector<uint32_t>& instances) {
+  if (instances.empty()) return;
+  std::vector<uint8_t> drop(soup->instances.size(), 0);
+  for (uint32_t i : instances)
+    if (i < drop.size()) drop[i] = 1;
+  const bool ids = soup->corner_ids.size() == soup->positions.size();
+  size_t out = 0;
+  for (size_t t = 0; t < soup->triangles.size(); ++t) {
+    const uint32_t inst = soup->triangles[t].instance;
+    if (inst < drop.size() && drop[inst]) continue;
+    soup->triangles[out] = soup->triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      soup->positions[3 * out + k] = soup->positions[3 * t + k];
+      if (ids) soup->corner_ids[3 * out + k] = soup->corner_ids[3 * t + k];
+    }
+    ++out;
+  }
+  soup->triangles.resize(out);
+  soup->positions.resize(3 * out);
+  if (ids) soup->corner_ids.resize(3 * out);
+}
+
 }  // namespace bwthumb::engine

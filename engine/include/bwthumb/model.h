@@ -57,6 +57,19 @@ struct Model {
 Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
                          const Deadline& deadline = Deadline::never());
 
+// D-quality-3: mesh instances that are inward-facing shells around the rest of the scene (sky
+// boxes, room shells): at least kEnclosingInwardShare of the instance's triangle area faces the
+// centre of its own bounding box, and that box contains at least kEnclosingCornerShare of the
+// corners of all other triangles (which must exist). Seen from outside, such a shell shows only back faces, which a
+// glTF viewer culls for doubleSided: false materials; it would frame and hide the scene. Returns
+// instance indices, ascending. Pure function.
+inline constexpr double kEnclosingInwardShare = 0.9;
+inline constexpr double kEnclosingCornerShare = 0.95;
+std::vector<uint32_t> enclosingShells(const MeshSoup& soup);
+// Removes the triangles (positions, sources, corner ids) of the given instances; the instances
+// themselves stay in soup->instances so that indices keep their meaning.
+void removeInstanceTriangles(MeshSoup* soup, const std::vector<uint32_t>& instances);
+
 // Oriented bounding box of a point set by PCA of the convex-hull-free point cloud, refined by
 // trying the PCA axes and the axis-aligned frame and keeping the smaller volume.
 Obb computeObb(const std::vector<Vec3>& points);
