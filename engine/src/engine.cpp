@@ -49,6 +49,13 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
 
   auto soup = loadGltf(input, options.load, limits);
   if (!soup) return std::move(soup).error();
+  // D-quality-3: inward-facing shells around the scene (sky boxes) are not drawn.
+  if (const auto shells = enclosingShells(*soup); !shells.empty() && shells.size() < soup->instances.size()) {
+    removeInstanceTriangles(&*soup, shells);
+    for (uint32_t i : shells)
+      soup->report.warnings.push_back("mesh instance " + std::to_string(i) +
+                                      " is an inward-facing shell around the scene; not drawn");
+  }
   a.report = soup->report;
   clock.lap("load");
   if (deadline.expired()) return deadlineError("load");
@@ -177,7 +184,8 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
                                 req.width_px, flo);
     *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, r.lines};
   }
-  r.image = realiseLayout(a.graph, r.labels, r.lines, req.width_px);
+  r.image = realiseLayout(a.graph, r.labels, r.lines,
+                          RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
   clock.lap("realise");
   if (deadline.expired()) return deadlineError("realise");
   return r;
@@ -264,7 +272,8 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
     // Every later request with the same Width and constraints reuses this layout (§6.3: the
     // layout depends on Width, not on the output pixel size).
     for (size_t j = i; j < requests.size(); ++j) {
-      if (done[j] || requests[j].width_px != requests[i].width_px || requests[j].fixed != requests[i].fixed)
+      if (done[j] || requests[j].width_px != requests[i].width_px ||
+          requests[j].outline_px != requests[i].outline_px || requests[j].fixed != requests[i].fixed)
         continue;
       Output& out = outputs[j];
       out.request = requests[j];
