@@ -59,6 +59,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   a.report = soup->report;
   clock.lap("load");
   if (deadline.expired()) return deadlineError("load");
+  deadline.completed("load");
 
   const unsigned threads = resolveThreads(options.render.threads);
   a.threads = threads;
@@ -70,6 +71,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   a.model = std::move(model).value();
   clock.lap("weld");
   if (deadline.expired()) return deadlineError("weld");
+  deadline.completed("weld");
 
   // Stage 3 (congruence, sharp edges) needs only the model; stages 4-5 (camera, render, patches)
   // need only the model and the view. With more than one thread (RenderOptions::threads) and a
@@ -107,6 +109,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
     a.timings.push_back({"congruence", shape_work.congruence_ms});
     a.timings.push_back({"sharp_edges", shape_work.sharp_edges_ms});
     if (deadline.expired() || !shape_work.shapes.complete) return deadlineError("congruence");
+    deadline.completed("congruence");
     a.shapes = std::move(shape_work.shapes);
     a.sharp_edges = std::move(shape_work.sharp_edges);
     return Ok{};
@@ -132,6 +135,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   a.buffers = std::move(buffers).value();
   clock.lap("render");
   if (deadline.expired()) return deadlineError("render");
+  deadline.completed("render");
   if (a.buffers.hit_pixels == 0)
     return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view");
 
@@ -140,6 +144,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   a.graph = std::move(graph).value();
   clock.lap("patches");
   if (deadline.expired()) return deadlineError("patches");
+  deadline.completed("patches");
   if (helper.joinable()) {
     if (auto ok = finishShapeWork(); !ok) return std::move(ok).error();
   }
@@ -173,6 +178,7 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
   r.labels = optimizeLayout(a.graph, a.shapes, lo);
   clock.lap("optimise");
   if (deadline.expired()) return deadlineError("optimise");
+  deadline.completed("optimise");
   FeatureLineOptions flo = req.feature_lines;
   flo.threads = a.threads;
   if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
@@ -188,6 +194,7 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
                           RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
   clock.lap("realise");
   if (deadline.expired()) return deadlineError("realise");
+  deadline.completed("realise");
   return r;
 }
 
@@ -287,6 +294,7 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
       done[j] = true;
     }
     if (deadline.expired()) return deadlineError("encode");
+    deadline.completed("encode");
   }
   return outputs;
 }

@@ -180,6 +180,15 @@ api::KeyValues parseQuery(std::string_view target) {
   return out;
 }
 
+std::string headerSafe(std::string_view s, size_t max_len) {
+  std::string out;
+  for (char c : s) {
+    if (out.size() >= max_len) break;
+    out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  }
+  return out;
+}
+
 std::optional<std::string> bearerToken(std::string_view authorization) {
   authorization = trim(authorization);
   const size_t sp = authorization.find(' ');

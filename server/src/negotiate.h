@@ -33,6 +33,9 @@ std::string mediaType(std::string_view content_type);
 // fix=0=white is key "fix", value "0=white"), '+' and %XX decoded. Empty items are skipped.
 api::KeyValues parseQuery(std::string_view target);
 
+// A header value we emit: printable ASCII without CR/LF (others become '?'), at most `max_len`.
+std::string headerSafe(std::string_view s, size_t max_len = 512);
+
 // `Authorization: Bearer TOKEN` with the scheme compared case-insensitively; the token, or nullopt.
 std::optional<std::string> bearerToken(std::string_view authorization);
 

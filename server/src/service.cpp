@@ -22,6 +22,7 @@
 #include "http_server.h"
 #include "metrics.h"
 #include "negotiate.h"
+#include "render_job.h"
 #include "result_cache.h"
 #include "upload.h"
 #include "worker_pool.h"
@@ -42,7 +43,6 @@ using Clock = std::chrono::steady_clock;
 using engine::ErrorCode;
 using nlohmann::json;
 
-constexpr const char* kVersion = "bwthumb/0.1.0";
 
 const char* statusTitle(int status) {
   switch (status) {
@@ -62,26 +62,6 @@ const char* statusTitle(int status) {
 
 double secondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-std::string hex(const unsigned char* p, size_t n) {
-  static const char* kDigits = "0123456789abcdef";
-  std::string s;
-  for (size_t i = 0; i < n; ++i) {
-    s += kDigits[p[i] >> 4];
-    s += kDigits[p[i] & 15];
-  }
-  return s;
-}
-
-// Header values we emit must be printable ASCII without CR/LF.
-std::string headerSafe(const std::string& s, size_t max_len = 512) {
-  std::string out;
-  for (char c : s) {
-    if (out.size() >= max_len) break;
-    out += (c >= 0x20 && c < 0x7f) ? c : '?';
-  }
-  return out;
-}
-
 bool validRequestId(const std::string& s) {
   if (s.empty() || s.size() > 64) return false;
   for (char c : s)
@@ -93,7 +73,7 @@ std::string newRequestId() {
   thread_local std::mt19937_64 rng(std::random_device{}());
   unsigned char b[12];
   for (auto& x : b) x = static_cast<unsigned char>(rng());
-  return hex(b, sizeof b);
+  return hexBytes(b, sizeof b);
 }
 
 bool constantTimeEqual(const std::string& a, const std::string& b) {
@@ -123,108 +103,6 @@ struct JobState {
 }  // namespace
 
 namespace {
-
-std::string etagFor(const Upload& up, const std::string& canonical) {
-  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
-  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
-  auto feed = [&](const std::string& s) {
-    uint64_t n = s.size();
-    EVP_DigestUpdate(ctx, &n, sizeof n);
-    EVP_DigestUpdate(ctx, s.data(), s.size());
-  };
-  feed(kVersion);
-  feed(canonical);
-  feed(up.model);
-  for (const auto& [name, bytes] : up.resources) {
-    feed(name);
-    feed(bytes);
-  }
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned int len = 0;
-  EVP_DigestFinal_ex(ctx, digest, &len);
-  EVP_MD_CTX_free(ctx);
-  return "\"" + hex(digest, 16) + "\"";
-}
-
-std::string outputFilename(const engine::OutputRequest& r) {
-  std::string box = r.width == r.height ? std::to_string(r.width)
-                                        : std::to_string(r.width) + "x" + std::to_string(r.height);
-  return "thumbnail-" + box + api::formatExtension(r.format);
-}
-
-// Builds the HTTP body for the outputs: a single output as itself, several as multipart/mixed.
-std::shared_ptr<CachedResponse> buildResponse(const engine::Analysis& analysis,
-                                              const std::vector<engine::Output>& outputs) {
-  auto r = std::make_shared<CachedResponse>();
-  auto body = [&](const engine::Output& o) {
-    if (o.request.format == engine::Format::kJson)
-      return api::layoutJson(analysis, o).dump(-1, ' ', false, json::error_handler_t::replace);
-    return std::string(o.bytes.begin(), o.bytes.end());
-  };
-  if (outputs.size() == 1) {
-    r->content_type = outputs[0].media_type;
-    r->body = body(outputs[0]);
-  } else {
-    const std::string boundary = "bwthumb-" + newRequestId();
-    r->content_type = "multipart/mixed; boundary=" + boundary;
-    for (const auto& o : outputs) {
-      r->body += "--" + boundary + "\r\nContent-Type: " + o.media_type +
-                 "\r\nContent-Disposition: attachment; filename=\"" + outputFilename(o.request) + "\"\r\n\r\n";
-      r->body += body(o);
-      r->body += "\r\n";
-    }
-    r->body += "--" + boundary + "--\r\n";
-  }
-  const auto& w = analysis.report.warnings;
-  if (!w.empty()) {
-    std::string joined;
-    for (const auto& s : w) joined += (joined.empty() ? "" : " | ") + s;
-    r->headers.emplace_back("X-Bwthumb-Warnings", headerSafe(std::to_string(w.size()) + ": " + joined, 1024));
-  }
-  return r;
-}
-
-std::string serverTiming(const std::vector<engine::StageTime>& timings) {
-  std::string s;
-  char buf[96];
-  for (const auto& t : timings) {
-    std::snprintf(buf, sizeof buf, "%s%s;dur=%.2f", s.empty() ? "" : ", ", t.name.c_str(), t.ms);
-    s += buf;
-  }
-  return s;
-}
-
-
-// gzip (RFC 1952) of a response body. The HTTP layer compresses itself (httplib never does: the
-// connection layer hides Accept-Encoding from it) so that each encoding has its own ETag.
-std::string gzip(const std::string& in) {
-  z_stream z{};
-  if (deflateInit2(&z, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) != Z_OK) return {};
-  std::string out(deflateBound(&z, in.size()) + 32, '\0');
-  z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data()));
-  z.avail_in = static_cast<uInt>(in.size());
-  z.next_out = reinterpret_cast<Bytef*>(out.data());
-  z.avail_out = static_cast<uInt>(out.size());
-  const int rc = deflate(&z, Z_FINISH);
-  out.resize(z.total_out);
-  deflateEnd(&z);
-  return rc == Z_STREAM_END ? out : std::string();
-}
-
-bool compressible(const std::string& media_type) {
-  return media_type == "image/svg+xml" || media_type == "application/json";
-}
-
-// The media type of the answer to `params`, known before rendering (for the ETag and encoding).
-std::string answerMediaType(const api::RenderParams& p) {
-  const size_t boxes = p.width ? 1 : std::max<size_t>(1, p.sizes.size());
-  if (boxes * p.formats.size() != 1) return "multipart/mixed";
-  switch (p.formats[0]) {
-    case engine::Format::kSvg: return "image/svg+xml";
-    case engine::Format::kJson: return "application/json";
-    default: return "image/png";
-  }
-}
 
 const char* problemCodeFor(int status) {
   switch (status) {
@@ -495,43 +373,10 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
       }
       state->started = true;
     }
-    std::optional<engine::Error> error;
-    std::shared_ptr<const CachedResponse> response;
-    std::vector<engine::StageTime> stage_times;
-    try {
-      if (deadline.expired()) {
-        error = engine::makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not started within the deadline");
-      } else {
-        engine::ModelInput input;
-        const auto& u = *shared_upload;
-        input.model = engine::ByteView(reinterpret_cast<const uint8_t*>(u.model.data()), u.model.size());
-        for (const auto& [name, bytes] : u.resources)
-          input.resources[name] = engine::ByteView(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
-        auto options = api::analysisOptions(*job_params);
-        options.render.threads = render_threads;
-        options.patches.threads = render_threads;
-        auto analysis = engine::Engine::analyse(input, options, limits, deadline);
-        if (!analysis) {
-          error = std::move(analysis).error();
-        } else {
-          auto requests = api::outputRequests(*job_params, options.internal_long_side);
-          auto outputs = engine::Engine::renderAll(*analysis, requests, limits, deadline);
-          if (!outputs) {
-            error = std::move(outputs).error();
-          } else {
-            stage_times = analysis->timings;
-            for (const auto& o : *outputs) stage_times.insert(stage_times.end(), o.timings.begin(), o.timings.end());
-            response = buildResponse(*analysis, *outputs);
-          }
-        }
-      }
-    } catch (const std::bad_alloc&) {
-      error = engine::makeError(ErrorCode::kDecodedTooLarge, "the model needs more memory than is available");
-    } catch (const std::exception& e) {
-      error = engine::makeError(ErrorCode::kInternal, "internal error", e.what());
-    } catch (...) {
-      error = engine::makeError(ErrorCode::kInternal, "internal error", "unknown exception");
-    }
+    RenderOutcome outcome = runRender(*shared_upload, *job_params, render_threads, limits, deadline);
+    std::optional<engine::Error> error = std::move(outcome.error);
+    std::shared_ptr<const CachedResponse> response = std::move(outcome.response);
+    std::vector<engine::StageTime> stage_times = std::move(outcome.timings);
     for (const auto& t : stage_times) metrics.stage(t.name, t.ms / 1000);
     std::lock_guard<std::mutex> lock(state->mu);
     state->error = std::move(error);

@@ -3,8 +3,11 @@
 // flags); these defaults are the embedded ones. Limits are checked before the allocation they bound.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
 
 namespace bwthumb::engine {
@@ -31,11 +34,35 @@ class Deadline {
   explicit Deadline(Clock::time_point at) : at_(at) {}
   static Deadline after(std::chrono::milliseconds ms) { return Deadline(Clock::now() + ms); }
   static Deadline never() { return Deadline(); }
-  bool expired() const { return at_ != Clock::time_point::max() && Clock::now() >= at_; }
+  bool expired() const {
+    return (cancelled_ && cancelled_->load(std::memory_order_relaxed)) ||
+           (at_ != Clock::time_point::max() && Clock::now() >= at_);
+  }
   Clock::time_point at() const { return at_; }
+
+  // The same deadline, also expired once `*cancelled` is true (an asynchronous job's DELETE): the
+  // pipeline then stops at its next check with kDeadlineExceeded. The flag is shared with the owner.
+  Deadline withCancel(std::shared_ptr<const std::atomic<bool>> cancelled) const {
+    Deadline d = *this;
+    d.cancelled_ = std::move(cancelled);
+    return d;
+  }
+  // The same deadline with an observer told the name of each pipeline stage as it completes
+  // (progress of an asynchronous job). Called on the job's thread; must be thread-safe and cheap.
+  using StageObserver = std::function<void(const char* stage)>;
+  Deadline withObserver(std::shared_ptr<const StageObserver> observer) const {
+    Deadline d = *this;
+    d.observer_ = std::move(observer);
+    return d;
+  }
+  void completed(const char* stage) const {
+    if (observer_) (*observer_)(stage);
+  }
 
  private:
   Clock::time_point at_;
+  std::shared_ptr<const std::atomic<bool>> cancelled_;
+  std::shared_ptr<const StageObserver> observer_;
 };
 
 }  // namespace bwthumb::engine
