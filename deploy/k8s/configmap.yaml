@@ -45,5 +45,14 @@ data:
       "max_output_side": 4096,
       "max_outputs": 16,
       "malloc_arenas": 1,
-      "playground": true
+      "playground": true,
+      "job_workers": 1,
+      "job_queue": 64,
+      "max_jobs": 1000,
+      "job_ttl_ms": 3600000,
+      "job_deadline_ms": 300000,
+      "callback_hosts": [],
+      "model_dir": "",
+      "model_store_bytes": 268435456,
+      "url_signing_keys": []
     }

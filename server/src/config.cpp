@@ -27,7 +27,10 @@ const std::vector<std::string>& configKeys() {
       "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs",
       "header_timeout_ms", "keep_alive_ms", "linger_ms", "max_connections", "max_header_bytes",
       "max_headers",   "admin_port",     "admin_threads",     "cors_origins",
-      "idle_trim_ms",  "malloc_arenas",  "playground"};
+      "idle_trim_ms",  "malloc_arenas",  "playground",
+      "job_workers",   "job_queue",      "max_jobs",          "job_ttl_ms",
+      "job_deadline_ms", "callback_hosts", "model_dir",       "model_store_bytes",
+      "url_signing_keys"};
   return kKeys;
 }
 
@@ -77,6 +80,34 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "max_header_bytes") return num(&c->max_header_bytes, 1024, 16ull << 20);
   if (key == "max_headers") return num(&c->max_headers, 8, 10'000);
   if (key == "admin_threads") return num(&c->admin_threads, 1, 256);
+  if (key == "job_workers") return num(&c->job_workers, 1, 256);
+  if (key == "job_queue") return num(&c->job_queue, 0, 1'000'000);
+  if (key == "max_jobs") return num(&c->max_jobs, 1, 10'000'000);
+  if (key == "job_ttl_ms") return num(&c->job_ttl_ms, 0, 30ull * 86'400'000);
+  if (key == "job_deadline_ms") return num(&c->job_deadline_ms, 10, 86'400'000);
+  if (key == "model_store_bytes") return num(&c->model_store_bytes, 1024, kMax);
+  if (key == "model_dir") {
+    if (value.size() > 4096) return bad(key, "path too long");
+    c->model_dir = value;
+    return engine::Ok{};
+  }
+  if (key == "callback_hosts" || key == "url_signing_keys") {  // comma-separated
+    auto& list = key == "callback_hosts" ? c->callback_hosts : c->url_signing_keys;
+    list.clear();
+    size_t start = 0;
+    while (start <= value.size()) {
+      size_t comma = value.find(',', start);
+      if (comma == std::string::npos) comma = value.size();
+      std::string item = value.substr(start, comma - start);
+      start = comma + 1;
+      if (item.empty()) continue;
+      if (key == "url_signing_keys" && item.size() < 16) return bad(key, "every key must have at least 16 characters");
+      if (key == "callback_hosts" && (item.find_first_of("/@ ") != std::string::npos || item.find(':') == std::string::npos))
+        return bad(key, "every entry is host:port");
+      list.push_back(item);
+    }
+    return engine::Ok{};
+  }
   if (key == "malloc_arenas") return num(&c->malloc_arenas, 0, 1024);
   if (key == "idle_trim_ms") return num(&c->idle_trim_ms, 0, 3'600'000);
   if (key == "admin_port") {

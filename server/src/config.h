@@ -33,6 +33,16 @@ struct ServerConfig {
   int admin_port = 8081;               // /healthz, /readyz, /metrics on their own threads; -1: off,
                                        // 0: a free port (printed at start-up)
   unsigned admin_threads = 4;          // connection threads of the admin listener
+  unsigned job_workers = 1;            // render workers of asynchronous jobs (POST /v1/jobs), apart
+  unsigned job_queue = 64;             // jobs waiting for a job worker; full -> 503
+  unsigned max_jobs = 1000;            // job records held (any state); full -> 503
+  uint64_t job_ttl_ms = 3'600'000;     // an ended job's record and result are kept this long
+  uint64_t job_deadline_ms = 300'000;  // per asynchronous job, from its start
+  std::vector<std::string> callback_hosts;  // host:port a job's callback may call; none by default
+  std::string model_dir;               // content-addressed models: this folder; "" = in memory
+  uint64_t model_store_bytes = 256ull << 20;  // in-memory model store size (LRU)
+  std::vector<std::string> url_signing_keys;  // HMAC-SHA-256 keys of GET model URLs (first signs,
+                                              // any verifies); none: no signature required
   bool playground = true;               // GET / and /playground serve the playground page
   std::vector<std::string> cors_origins;  // origins answered with CORS headers (exact match); none
   unsigned malloc_arenas = 1;          // glibc malloc arenas (M_ARENA_MAX); 0: glibc's default

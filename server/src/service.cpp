@@ -14,6 +14,7 @@
 #include <optional>
 #include <random>
 #include <thread>
+#include <variant>
 
 #include "bwthumb/api/errors.h"
 #include "bwthumb/api/json_view.h"
@@ -252,11 +253,69 @@ struct Service::Impl {
   }
   std::string vary() const { return config.cors_origins.empty() ? "Accept, Accept-Encoding" : "Accept, Accept-Encoding, Origin"; }
 
+  // The steps every route that renders shares. Each returns the problem that refuses the request.
+  std::optional<ProblemInfo> authenticate(const httplib::Request& req, httplib::Response& res);
+  std::variant<api::RenderParams, ProblemInfo> negotiate(const api::KeyValues& query, const std::string& accept,
+                                                         std::optional<engine::Format> format);
+  std::optional<ProblemInfo> receive(const httplib::Request& req, const httplib::ContentReader& reader, Upload* up);
+  // Steps 4 and 5 of a synchronous render: the conditional request and the cache (per
+  // representation: the gzip one has its own ETag), then a render worker until `deadline`. Writes
+  // the answer (200 or 304) into `res`, or returns the problem.
+  std::optional<ProblemInfo> answerRender(const httplib::Request& req, httplib::Response& res,
+                                          std::shared_ptr<const Upload> up, const api::RenderParams& params,
+                                          const engine::Deadline& deadline, json* log_line,
+                                          std::vector<engine::StageTime>* timings, std::string* model_hash);
+
   void healthRoutes(GuardedServer& s);
   void routes();
   void preflight(const httplib::Request& req, httplib::Response& res);
   void thumbnails(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
 };
+
+std::optional<ProblemInfo> Service::Impl::authenticate(const httplib::Request& req, httplib::Response& res) {
+  if (config.api_keys.empty()) return std::nullopt;
+  // The scheme is case-insensitive (RFC 9110 §11.1); keys are compared in constant time.
+  const auto token = bearerToken(req.get_header_value("Authorization"));
+  bool ok = false;
+  if (token)
+    for (const auto& k : config.api_keys) ok |= constantTimeEqual(*token, k);
+  if (ok) return std::nullopt;
+  res.set_header("WWW-Authenticate", "Bearer");
+  metrics.rejection("unauthorized");
+  return ProblemInfo{401, "unauthorized", "Unauthorized", "a valid 'Authorization: Bearer KEY' header is required"};
+}
+
+std::variant<api::RenderParams, ProblemInfo> Service::Impl::negotiate(const api::KeyValues& query,
+                                                                      const std::string& accept,
+                                                                      std::optional<engine::Format> format) {
+  auto params = api::parseRenderParams(query);
+  if (!params) return problemFor(params.error());
+  if (format) {
+    if (!params->formats.empty())
+      return ProblemInfo{400, "invalid_parameter", "A request parameter is invalid",
+                         "parameter 'format': this URL names its format by its extension"};
+    params->formats.push_back(*format);
+  } else if (params->formats.empty()) {
+    auto f = negotiateFormat(accept);
+    if (!f) return ProblemInfo{406, "not_acceptable", "Not acceptable",
+                               "Accept must allow image/png, image/svg+xml or application/json (or use format=)"};
+    params->formats.push_back(*f);
+  }
+  if (!params->resolution && config.resolution != 0) params->resolution = config.resolution;
+  return std::move(*params);
+}
+
+std::optional<ProblemInfo> Service::Impl::receive(const httplib::Request& req, const httplib::ContentReader& reader,
+                                                  Upload* up) {
+  if (auto refused = checkContentType(req.get_header_value("Content-Type"))) return refused;
+  if (auto refused = readUpload(config, req, reader, up)) {
+    if (refused->status == 413) metrics.rejection("body_too_large");
+    if (refused->status == 408) metrics.rejection("body_timeout");
+    return refused;
+  }
+  GuardedServer::noteBodyComplete();
+  return std::nullopt;
+}
 
 void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& res,
                                const httplib::ContentReader& reader) {
@@ -289,52 +348,42 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
     finish();
   };
 
-  // 1. Authenticate (the scheme is case-insensitive, RFC 9110 §11.1).
-  if (!config.api_keys.empty()) {
-    const auto token = bearerToken(req.get_header_value("Authorization"));
-    bool ok = false;
-    if (token)
-      for (const auto& k : config.api_keys) ok |= constantTimeEqual(*token, k);
-    if (!ok) {
-      res.set_header("WWW-Authenticate", "Bearer");
-      metrics.rejection("unauthorized");
-      return fail({401, "unauthorized", "Unauthorized", "a valid 'Authorization: Bearer KEY' header is required"});
-    }
-  }
-
-  // 2. Negotiate: parameters (from the raw query: values may hold '='), format, media type.
-  auto params = api::parseRenderParams(parseQuery(req.target));
-  if (!params) return fail(problemFor(params.error()));
-  if (params->formats.empty()) {
-    auto f = negotiateFormat(req.get_header_value("Accept"));
-    if (!f) return fail({406, "not_acceptable", "Not acceptable",
-                         "Accept must allow image/png, image/svg+xml or application/json (or use format=)"});
-    params->formats.push_back(*f);
-  }
-  if (!params->resolution && config.resolution != 0) params->resolution = config.resolution;
-  if (auto refused = checkContentType(req.get_header_value("Content-Type"))) return fail(*refused);
+  // 1. Authenticate. 2. Negotiate: parameters (from the raw query: values may hold '='), format.
+  if (auto refused = authenticate(req, res)) return fail(*refused);
+  auto negotiated = negotiate(parseQuery(req.target), req.get_header_value("Accept"), std::nullopt);
+  if (auto* refused = std::get_if<ProblemInfo>(&negotiated)) return fail(*refused);
+  auto params = std::make_optional(std::get<api::RenderParams>(std::move(negotiated)));
 
   // 3. Receive the body.
-  if (auto refused = readUpload(config, req, reader, &up)) {
-    if (refused->status == 413) metrics.rejection("body_too_large");
-    if (refused->status == 408) metrics.rejection("body_timeout");
-    return fail(*refused);
-  }
-  GuardedServer::noteBodyComplete();
+  if (auto refused = receive(req, reader, &up)) return fail(*refused);
 
+  // 4. Conditional request and cache, per representation; 5. a render worker until the deadline.
+  auto shared_upload = std::make_shared<const Upload>(std::move(up));
+  up.bytes = shared_upload->bytes;
+  if (auto refused = answerRender(req, res, shared_upload, *params, deadline, &log_line, &timings, &model_hash))
+    return fail(*refused);
+  finish();
+}
+
+std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& req, httplib::Response& res,
+                                                      std::shared_ptr<const Upload> up,
+                                                      const api::RenderParams& params,
+                                                      const engine::Deadline& deadline, json* log_line,
+                                                      std::vector<engine::StageTime>* timings,
+                                                      std::string* model_hash) {
   // 4. Conditional request and cache, per representation (the gzip one has its own ETag).
-  const std::string media_type = answerMediaType(*params);
+  const std::string media_type = answerMediaType(params);
   const bool gz = compressible(media_type) && acceptsGzip(req.get_header_value(kAcceptEncodingSeenAs));
-  const std::string base_etag = etagFor(up, api::canonicalParams(*params));
+  const std::string base_etag = etagFor(*up, api::canonicalParams(params));
   const std::string etag = gz ? base_etag.substr(0, base_etag.size() - 1) + "-gzip\"" : base_etag;
-  model_hash = base_etag.substr(1, 32);
+  *model_hash = base_etag.substr(1, 32);
   res.set_header("ETag", etag);
   res.set_header("Cache-Control", "public, max-age=31536000, immutable");
   res.set_header("Vary", vary());
   if (noneMatchHits(req.get_header_value("If-None-Match"), etag)) {
     res.status = 304;
-    log_line["cache"] = "not_modified";
-    return finish();
+    (*log_line)["cache"] = "not_modified";
+    return std::nullopt;
   }
   auto answer = [&](const CachedResponse& r) {
     for (const auto& [k, v] : r.headers) res.set_header(k, v);
@@ -345,17 +394,16 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
     if (auto hit = cache.get(etag)) {
       metrics.cacheHit();
       answer(*hit);
-      log_line["cache"] = "hit";
-      return finish();
+      (*log_line)["cache"] = "hit";
+      return std::nullopt;
     }
     metrics.cacheMiss();
   }
 
   // 5. Submit to a render worker and wait until the deadline.
   auto state = std::make_shared<JobState>();
-  auto shared_upload = std::make_shared<Upload>(std::move(up));
-  up.bytes = shared_upload->bytes;
-  auto job_params = std::make_shared<api::RenderParams>(*params);
+  auto shared_upload = up;
+  auto job_params = std::make_shared<api::RenderParams>(params);
   const unsigned render_threads = config.render_threads;
   const engine::Limits limits = config.limits;
   // A job that waited in the queue past 3/4 of its deadline is not started: it would most likely
@@ -388,7 +436,7 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
   if (!accepted) {
     metrics.rejection("queue_full");
     res.set_header("Retry-After", "1");
-    return fail({503, "busy", "Busy", "all workers are busy and the queue is full; retry shortly"});
+    return ProblemInfo{503, "busy", "Busy", "all workers are busy and the queue is full; retry shortly"};
   }
 
   std::unique_lock<std::mutex> lock(state->mu);
@@ -402,25 +450,25 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
     if (never_started) {
       metrics.rejection("queue_timeout");
       res.set_header("Retry-After", "1");
-      return fail({503, "busy", "Busy", "the thumbnail waited for a worker until its deadline; retry shortly"});
+      return ProblemInfo{503, "busy", "Busy", "the thumbnail waited for a worker until its deadline; retry shortly"};
     }
     metrics.rejection("deadline");
-    return fail(problemFor(engine::makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not finished within the deadline")));
+    return problemFor(engine::makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not finished within the deadline"));
   }
   if (state->busy) {
     lock.unlock();
     metrics.rejection("queue_timeout");
     res.set_header("Retry-After", "1");
-    return fail({503, "busy", "Busy", "the thumbnail waited for a worker for most of its deadline; retry shortly"});
+    return ProblemInfo{503, "busy", "Busy", "the thumbnail waited for a worker for most of its deadline; retry shortly"};
   }
-  timings = state->timings;
+  *timings = state->timings;
   if (state->error) {
     if (state->error->code == ErrorCode::kInternal && !state->error->internal_message.empty())
-      log_line["internal"] = state->error->internal_message;
+      (*log_line)["internal"] = state->error->internal_message;
     if (state->error->code == ErrorCode::kDeadlineExceeded) metrics.rejection("deadline");
     auto p = problemFor(*state->error);
     lock.unlock();
-    return fail(p);
+    return p;
   }
   std::shared_ptr<const CachedResponse> response = state->response;
   lock.unlock();
@@ -434,9 +482,9 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
     response = std::move(z);
   }
   if (config.cache_bytes > 0) cache.put(etag, response);
-  if (!timings.empty()) res.set_header("Server-Timing", serverTiming(timings));
+  if (!timings->empty()) res.set_header("Server-Timing", serverTiming(*timings));
   answer(*response);
-  finish();
+  return std::nullopt;
 }
 
 void Service::Impl::preflight(const httplib::Request& req, httplib::Response& res) {
