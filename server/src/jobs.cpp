@@ -48,6 +48,11 @@ size_t JobStore::size() const {
   return jobs_.size();
 }
 
+void JobStore::cancelAll() {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const auto& [id, job] : jobs_) job->cancel->store(true);
+}
+
 std::map<JobStatus, size_t> JobStore::counts() const {
   std::lock_guard<std::mutex> lock(mu_);
   std::map<JobStatus, size_t> out;

@@ -54,6 +54,8 @@ class JobStore {
   std::shared_ptr<Job> find(const std::string& id);
   bool erase(const std::string& id);
   size_t size() const;
+  // Sets every job's cancel flag (shutdown: running jobs stop at their next stage check).
+  void cancelAll();
   // Counts by status, for /metrics.
   std::map<JobStatus, size_t> counts() const;
 

@@ -21,6 +21,8 @@
 #include "bwthumb/api/params.h"
 #include "bwthumb/engine.h"
 #include "http_server.h"
+#include "jobs.h"
+#include "model_store.h"
 #include "metrics.h"
 #include "negotiate.h"
 #include "render_job.h"
@@ -183,6 +185,9 @@ struct Service::Impl {
       : config(std::move(c)),
         http(connectionLimits(config, false), problemBodyFn(), refusalFn()),
         pool(config.effectiveWorkers(), config.queue, std::chrono::milliseconds(config.idle_trim_ms)),
+        job_pool(config.job_workers, config.job_queue, std::chrono::milliseconds(config.idle_trim_ms)),
+        jobs(config.max_jobs, std::chrono::milliseconds(config.job_ttl_ms)),
+        models(config.model_dir, config.model_store_bytes),
         cache(config.cache_bytes),
         openapi(servedOpenApi(config)) {
     if (config.admin_port >= 0)
@@ -196,6 +201,9 @@ struct Service::Impl {
   int admin_port = -1;
   std::thread admin_thread;
   WorkerPool pool;
+  WorkerPool job_pool;  // asynchronous jobs: their own workers, so heavy jobs never hold a sync slot
+  JobStore jobs;
+  ModelStore models;
   ResultCache cache;
   const std::string openapi;
   std::atomic<bool> draining{false};
@@ -265,6 +273,16 @@ struct Service::Impl {
                                           std::shared_ptr<const Upload> up, const api::RenderParams& params,
                                           const engine::Deadline& deadline, json* log_line,
                                           std::vector<engine::StageTime>* timings, std::string* model_hash);
+
+  // Asynchronous jobs (POST/GET/DELETE /v1/jobs...) and content-addressed models (/v1/models...).
+  void createJob(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
+  void jobRoute(const httplib::Request& req, httplib::Response& res);
+  void runJob(const std::shared_ptr<Job>& job, std::shared_ptr<const Upload> up, api::RenderParams params);
+  void notify(const std::shared_ptr<Job>& job);
+  void putModel(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
+  void getModel(const httplib::Request& req, httplib::Response& res);
+  void modelThumbnail(const httplib::Request& req, httplib::Response& res);
+  std::optional<ProblemInfo> checkSignature(const httplib::Request& req) const;
 
   void healthRoutes(GuardedServer& s);
   void routes();
@@ -487,6 +505,364 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
   return std::nullopt;
 }
 
+namespace {
+
+std::string isoTime(std::chrono::system_clock::time_point t) {
+  if (t == std::chrono::system_clock::time_point{}) return "";
+  const time_t secs = std::chrono::system_clock::to_time_t(t);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count() % 1000;
+  std::tm g{};
+  gmtime_r(&secs, &g);
+  char buf[40];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &g);
+  char out[48];
+  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
+  return out;
+}
+
+// Nominal stage count of one job (analysis: load, weld, congruence, render, patches; one output
+// set: optimise, realise, encode): progress is stages_done / kNominalStages, 1 when done.
+constexpr unsigned kNominalStages = 8;
+
+// The job's public record. The caller holds job.mu.
+json jobJson(const Job& job) {
+  json j{{"id", job.id},
+         {"status", jobStatusName(job.status)},
+         {"created", isoTime(job.created)},
+         {"model_sha256", job.model_hash},
+         {"etag", job.etag},
+         {"location", "/v1/jobs/" + job.id},
+         {"result", "/v1/jobs/" + job.id + "/result"}};
+  double progress = job.status == JobStatus::kDone ? 1.0 : std::min(0.95, double(job.stages_done) / kNominalStages);
+  j["progress"] = {{"stage", job.stage}, {"stages_done", job.stages_done}, {"fraction", progress}};
+  if (job.started != std::chrono::system_clock::time_point{}) j["started"] = isoTime(job.started);
+  if (job.ended()) j["finished"] = isoTime(job.finished);
+  if (job.problem)
+    j["problem"] = {{"status", job.problem->status}, {"code", job.problem->code}, {"title", job.problem->title},
+                    {"detail", job.problem->detail}};
+  if (!job.timings.empty()) j["timings_ms"] = api::timingsJson(job.timings);
+  if (!job.callback.empty()) j["callback"] = job.callback;
+  return j;
+}
+
+// "http[s]://host:port/path" -> {"http[s]://host:port", "/path"} when host:port is in `allowed`.
+std::optional<std::pair<std::string, std::string>> allowedCallback(const std::string& url,
+                                                                   const std::vector<std::string>& allowed) {
+  const bool https = url.rfind("https://", 0) == 0;
+  if (!https && url.rfind("http://", 0) != 0) return std::nullopt;
+  const size_t host_at = https ? 8 : 7;
+  const size_t slash = url.find('/', host_at);
+  const std::string host_port = url.substr(host_at, slash == std::string::npos ? std::string::npos : slash - host_at);
+  if (host_port.empty() || host_port.find_first_of("@?# ") != std::string::npos) return std::nullopt;
+  if (std::find(allowed.begin(), allowed.end(), host_port) == allowed.end()) return std::nullopt;
+  for (char c : url)
+    if (static_cast<unsigned char>(c) <= 0x20 || c == 0x7f) return std::nullopt;
+  return std::make_pair(url.substr(0, host_at + host_port.size()), slash == std::string::npos ? "/" : url.substr(slash));
+}
+
+// The string a GET model URL's signature covers: "GET\n" path "\n" the query without `sig`, its
+// pairs sorted and joined as key=value with '&' (values as decoded). docs/deploy.md shows a signer.
+std::string signedString(const std::string& path, const api::KeyValues& query) {
+  std::vector<std::pair<std::string, std::string>> kv;
+  for (const auto& p : query)
+    if (p.first != "sig") kv.push_back(p);
+  std::sort(kv.begin(), kv.end());
+  std::string s = "GET\n" + path + "\n";
+  for (size_t i = 0; i < kv.size(); ++i) s += (i ? "&" : "") + kv[i].first + "=" + kv[i].second;
+  return s;
+}
+
+}  // namespace
+
+void Service::Impl::createJob(const httplib::Request& req, httplib::Response& res,
+                              const httplib::ContentReader& reader) {
+  const std::string rid = requestIdOf(req);
+  res.set_header("X-Request-Id", rid);
+  cors(req, res);
+  auto fail = [&](const ProblemInfo& p) {
+    problem(res, p, rid, req.path);
+    metrics.request("/v1/jobs", res.status, 0);
+  };
+  if (auto refused = authenticate(req, res)) return fail(*refused);
+  api::KeyValues query = parseQuery(req.target), render_query;
+  std::string callback;
+  for (auto& kv : query) {
+    if (kv.first == "callback") callback = kv.second;
+    else render_query.push_back(std::move(kv));
+  }
+  if (!callback.empty() && !allowedCallback(callback, config.callback_hosts))
+    return fail({400, "callback_not_allowed", "Callback not allowed",
+                 "a callback must be http(s)://HOST:PORT/... with HOST:PORT in the server's callback_hosts"});
+  auto negotiated = negotiate(render_query, req.get_header_value("Accept"), std::nullopt);
+  if (auto* refused = std::get_if<ProblemInfo>(&negotiated)) return fail(*refused);
+  api::RenderParams params = std::get<api::RenderParams>(std::move(negotiated));
+  Upload received;
+  if (auto refused = receive(req, reader, &received)) return fail(*refused);
+  auto up = std::make_shared<const Upload>(std::move(received));
+
+  auto job = std::make_shared<Job>();
+  job->id = newRequestId();
+  job->canonical = api::canonicalParams(params);
+  job->etag = etagFor(*up, job->canonical);
+  job->model_hash = modelHash(*up);
+  job->callback = callback;
+  job->created = std::chrono::system_clock::now();
+  if (!jobs.add(job)) {
+    metrics.rejection("jobs_full");
+    res.set_header("Retry-After", "5");
+    return fail({503, "busy", "Busy", "the server holds max_jobs jobs; retry later"});
+  }
+  if (config.cache_bytes > 0) {
+    if (auto hit = cache.get(job->etag)) {  // rendered before: the job is done at once
+      metrics.cacheHit();
+      finishJob(*job, JobStatus::kDone, std::nullopt, hit, {});
+    }
+  }
+  bool done = false;
+  {
+    std::lock_guard<std::mutex> lock(job->mu);
+    done = job->ended();
+  }
+  if (!done && !job_pool.trySubmit([this, job, up, params] { runJob(job, up, params); })) {
+    jobs.erase(job->id);
+    metrics.rejection("job_queue_full");
+    res.set_header("Retry-After", "5");
+    return fail({503, "busy", "Busy", "the job queue is full; retry later"});
+  }
+  if (done) notify(job);
+  res.status = 202;
+  res.set_header("Location", "/v1/jobs/" + job->id);
+  res.set_header("Cache-Control", "no-store");
+  {
+    std::lock_guard<std::mutex> lock(job->mu);
+    res.set_content(jobJson(*job).dump(), "application/json");
+  }
+  metrics.request("/v1/jobs", res.status, 0);
+}
+
+void Service::Impl::runJob(const std::shared_ptr<Job>& job, std::shared_ptr<const Upload> up, api::RenderParams params) {
+  {
+    std::lock_guard<std::mutex> lock(job->mu);
+    if (job->ended()) return;  // cancelled while queued
+    job->status = JobStatus::kRunning;
+    job->started = std::chrono::system_clock::now();
+  }
+  auto observer = std::make_shared<const engine::Deadline::StageObserver>([job](const char* stage) {
+    std::lock_guard<std::mutex> lock(job->mu);
+    job->stage = stage;
+    job->stages_done++;
+  });
+  const auto deadline = engine::Deadline::after(std::chrono::milliseconds(config.job_deadline_ms))
+                            .withCancel(job->cancel)
+                            .withObserver(observer);
+  RenderOutcome outcome = runRender(*up, params, config.render_threads, config.limits, deadline);
+  for (const auto& t : outcome.timings) metrics.stage(t.name, t.ms / 1000);
+  if (job->cancel->load()) {
+    finishJob(*job, JobStatus::kCancelled, ProblemInfo{410, "job_cancelled", "Job cancelled", "the job was cancelled"},
+              nullptr, std::move(outcome.timings));
+  } else if (outcome.error) {
+    finishJob(*job, JobStatus::kFailed, problemFor(*outcome.error), nullptr, std::move(outcome.timings));
+  } else {
+    if (config.cache_bytes > 0) cache.put(job->etag, outcome.response);
+    finishJob(*job, JobStatus::kDone, std::nullopt, outcome.response, std::move(outcome.timings));
+  }
+  notify(job);
+}
+
+void Service::Impl::notify(const std::shared_ptr<Job>& job) {
+  if (job->callback.empty()) return;
+  auto target = allowedCallback(job->callback, config.callback_hosts);
+  if (!target) return;
+  std::string body;
+  {
+    std::lock_guard<std::mutex> lock(job->mu);
+    body = jobJson(*job).dump();
+  }
+  httplib::Client client(target->first);
+  client.set_connection_timeout(5, 0);
+  client.set_read_timeout(5, 0);
+  client.set_write_timeout(5, 0);
+  client.set_follow_location(false);
+  auto r = client.Post(target->second, httplib::Headers{{"X-Bwthumb-Job", job->id}}, body, "application/json");
+  metrics.request("callback", r ? r->status : 0, 0);
+  if (!r || r->status >= 300)
+    log({{"job", job->id}, {"callback", job->callback}, {"callback_status", r ? r->status : 0}});
+}
+
+void Service::Impl::jobRoute(const httplib::Request& req, httplib::Response& res) {
+  const std::string rid = requestIdOf(req);
+  res.set_header("X-Request-Id", rid);
+  cors(req, res);
+  const std::string route = req.matches.size() > 2 && req.matches[2].length() ? "/v1/jobs/{id}/result" : "/v1/jobs/{id}";
+  auto done = [&] { metrics.request(route, res.status, 0); };
+  auto fail = [&](const ProblemInfo& p) {
+    problem(res, p, rid, req.path);
+    done();
+  };
+  if (auto refused = authenticate(req, res)) return fail(*refused);
+  const std::string id = req.matches.size() > 1 ? std::string(req.matches[1]) : std::string();
+  auto job = jobs.find(id);
+  if (!job) return fail({404, "job_not_found", "No such job", "no job " + id + " (unknown, or expired after job_ttl_ms)"});
+  std::unique_lock<std::mutex> lock(job->mu);
+  if (req.method == "DELETE") {
+    if (job->ended()) {
+      lock.unlock();
+      jobs.erase(id);
+      res.status = 204;
+      return done();
+    }
+    job->cancel->store(true);
+    const bool queued = job->status == JobStatus::kQueued;
+    lock.unlock();
+    // A queued job ends now; a running one at the pipeline's next check.
+    if (queued)
+      finishJob(*job, JobStatus::kCancelled, ProblemInfo{410, "job_cancelled", "Job cancelled", "the job was cancelled"},
+                nullptr, {});
+    lock.lock();
+    res.status = 202;
+    res.set_content(jobJson(*job).dump(), "application/json");
+    return done();
+  }
+  res.set_header("Cache-Control", "no-store");
+  if (route == "/v1/jobs/{id}") {
+    res.status = 200;
+    res.set_content(jobJson(*job).dump(), "application/json");
+    return done();
+  }
+  // The result: the same body and headers as the synchronous route would have given.
+  if (job->status == JobStatus::kQueued || job->status == JobStatus::kRunning) {
+    res.set_header("Retry-After", "1");
+    const ProblemInfo p{409, "job_not_finished", "Job not finished", std::string("the job is ") + jobStatusName(job->status)};
+    lock.unlock();
+    return fail(p);
+  }
+  if (job->status != JobStatus::kDone) {
+    const ProblemInfo p = job->problem.value_or(ProblemInfo{500, "internal", "Internal error", "internal error"});
+    lock.unlock();
+    return fail(p);
+  }
+  auto response = job->response;
+  const std::string etag = job->etag;
+  lock.unlock();
+  res.headers.erase("Cache-Control");
+  res.set_header("ETag", etag);
+  res.set_header("Cache-Control", "public, max-age=31536000, immutable");
+  if (noneMatchHits(req.get_header_value("If-None-Match"), etag)) {
+    res.status = 304;
+    return done();
+  }
+  for (const auto& [k, v] : response->headers) res.set_header(k, v);
+  res.status = 200;
+  res.set_content(response->body, response->content_type);
+  done();
+}
+
+void Service::Impl::putModel(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+  const std::string rid = requestIdOf(req);
+  res.set_header("X-Request-Id", rid);
+  cors(req, res);
+  auto fail = [&](const ProblemInfo& p) {
+    problem(res, p, rid, headerSafe(req.path, 200));
+    metrics.request("/v1/models/{sha256}", res.status, 0);
+  };
+  if (auto refused = authenticate(req, res)) return fail(*refused);
+  const std::string sha = req.matches.size() > 1 ? std::string(req.matches[1]) : std::string();
+  if (!validSha256(sha))
+    return fail({400, "invalid_model_hash", "Invalid model hash", "the path names a model by 64 lower-case hex digits (SHA-256)"});
+  Upload up;
+  if (auto refused = receive(req, reader, &up)) return fail(*refused);
+  const std::string actual = modelHash(up);
+  if (actual != sha)
+    return fail({400, "hash_mismatch", "Hash mismatch", "the body's SHA-256 is " + actual + ", not the one in the path"});
+  auto stored = models.put(sha, up);
+  if (!stored) return fail(problemFor(stored.error()));
+  res.status = *stored ? 201 : 200;
+  res.set_header("Location", "/v1/models/" + sha);
+  json resources = json::array();
+  for (const auto& [name, bytes] : up.resources) resources.push_back({{"name", name}, {"bytes", bytes.size()}});
+  res.set_content(json{{"sha256", sha}, {"bytes", up.model.size()}, {"resources", resources}, {"created", *stored},
+                       {"thumbnail", "/v1/models/" + sha + "/thumbnail.png"}}
+                      .dump(),
+                  "application/json");
+  metrics.request("/v1/models/{sha256}", res.status, 0);
+}
+
+void Service::Impl::getModel(const httplib::Request& req, httplib::Response& res) {
+  const std::string rid = requestIdOf(req);
+  res.set_header("X-Request-Id", rid);
+  cors(req, res);
+  if (auto refused = authenticate(req, res)) return problem(res, *refused, rid, headerSafe(req.path, 200));
+  const std::string sha = req.matches.size() > 1 ? std::string(req.matches[1]) : std::string();
+  auto up = models.get(sha);
+  if (!up) return problem(res, {404, "model_not_found", "No such model", "no model " + sha + " is stored (PUT it first)"}, rid, headerSafe(req.path, 200));
+  json resources = json::array();
+  for (const auto& [name, bytes] : up->resources) resources.push_back({{"name", name}, {"bytes", bytes.size()}});
+  res.status = 200;
+  res.set_header("Cache-Control", "public, max-age=31536000, immutable");
+  res.set_content(json{{"sha256", sha}, {"bytes", up->model.size()}, {"resources", resources}}.dump(), "application/json");
+}
+
+std::optional<ProblemInfo> Service::Impl::checkSignature(const httplib::Request& req) const {
+  if (config.url_signing_keys.empty()) return std::nullopt;
+  const auto query = parseQuery(req.target);
+  std::string sig;
+  for (const auto& [k, v] : query)
+    if (k == "sig") sig = v;
+  if (sig.empty()) return ProblemInfo{403, "signature_required", "Signature required", "this URL needs its sig= parameter"};
+  const std::string message = signedString(req.path, query);
+  bool ok = false;
+  for (const auto& key : config.url_signing_keys) ok |= constantTimeEqual(hmacSha256Hex(key, message), sig);
+  if (!ok) return ProblemInfo{403, "invalid_signature", "Invalid signature", "sig= does not match the path and parameters"};
+  return std::nullopt;
+}
+
+void Service::Impl::modelThumbnail(const httplib::Request& req, httplib::Response& res) {
+  const auto started = Clock::now();
+  const std::string rid = requestIdOf(req);
+  res.set_header("X-Request-Id", rid);
+  cors(req, res);
+  json log_line{{"request_id", rid}, {"route", "/v1/models/{sha256}/thumbnail"}, {"method", req.method}};
+  std::vector<engine::StageTime> timings;
+  std::string model_hash;
+  auto finish = [&] {
+    const double secs = secondsSince(started);
+    metrics.request("/v1/models/{sha256}/thumbnail", res.status, secs);
+    log_line["status"] = res.status;
+    log_line["ms"] = secs * 1000;
+    log(log_line);
+  };
+  auto fail = [&](const ProblemInfo& p) {
+    log_line["error"] = p.code;
+    problem(res, p, rid, headerSafe(req.path, 200));
+    finish();
+  };
+  // Signed URLs stand for themselves (a CDN fetches them); without signing keys, the API key rule.
+  if (config.url_signing_keys.empty()) {
+    if (auto refused = authenticate(req, res)) return fail(*refused);
+  } else if (auto refused = checkSignature(req)) {
+    metrics.rejection("signature");
+    return fail(*refused);
+  }
+  const std::string sha = req.matches.size() > 1 ? std::string(req.matches[1]) : std::string();
+  const std::string ext = req.matches.size() > 2 ? std::string(req.matches[2]) : std::string();
+  const engine::Format format = ext == "svg" ? engine::Format::kSvg
+                                : ext == "json" ? engine::Format::kJson
+                                : ext == "gray.png" ? engine::Format::kGray
+                                                    : engine::Format::kPng;
+  auto up = models.get(sha);
+  if (!up) return fail({404, "model_not_found", "No such model", "no model " + sha + " is stored (PUT it first)"});
+  api::KeyValues query;
+  for (auto& kv : parseQuery(req.target))
+    if (kv.first != "sig") query.push_back(std::move(kv));
+  auto negotiated = negotiate(query, "", format);
+  if (auto* refused = std::get_if<ProblemInfo>(&negotiated)) return fail(*refused);
+  const auto deadline = engine::Deadline(started + std::chrono::milliseconds(config.deadline_ms));
+  if (auto refused = answerRender(req, res, up, std::get<api::RenderParams>(negotiated), deadline, &log_line, &timings,
+                                  &model_hash))
+    return fail(*refused);
+  finish();
+}
+
 void Service::Impl::preflight(const httplib::Request& req, httplib::Response& res) {
   const std::string rid = requestIdOf(req);
   res.set_header("X-Request-Id", rid);
@@ -528,9 +904,16 @@ void Service::Impl::healthRoutes(GuardedServer& s) {
                           "application/json");
         }));
   s.Get("/metrics", simple("/metrics", [this](const httplib::Request&, httplib::Response& res) {
-          res.set_content(metrics.render(pool.queued(), pool.running(), pool.workers(), cache.bytes(), cache.entries(),
-                                         ready()),
-                          "text/plain; version=0.0.4");
+          std::string text = metrics.render(pool.queued(), pool.running(), pool.workers(), cache.bytes(),
+                                            cache.entries(), ready());
+          text += "# HELP bwthumb_jobs Asynchronous job records held, by status.\n# TYPE bwthumb_jobs gauge\n";
+          const auto counts = jobs.counts();
+          for (auto st : {JobStatus::kQueued, JobStatus::kRunning, JobStatus::kDone, JobStatus::kFailed, JobStatus::kCancelled})
+            text += std::string("bwthumb_jobs{status=\"") + jobStatusName(st) + "\"} " +
+                    std::to_string(counts.count(st) ? counts.at(st) : 0) + "\n";
+          text += "# HELP bwthumb_models_stored Content-addressed models held in memory.\n# TYPE bwthumb_models_stored gauge\n";
+          text += "bwthumb_models_stored " + std::to_string(models.entries()) + "\n";
+          res.set_content(text, "text/plain; version=0.0.4");
         }));
   s.Get("/v1/openapi.json", simple("/v1/openapi.json", [this](const httplib::Request& req, httplib::Response& res) {
           if (acceptsGzip(req.get_header_value(kAcceptEncodingSeenAs))) {
@@ -606,6 +989,16 @@ void Service::Impl::routes() {
   http.Post("/v1/thumbnails", [this](const httplib::Request& req, httplib::Response& res,
                                      const httplib::ContentReader& reader) { thumbnails(req, res, reader); });
   http.Options("/v1/thumbnails", [this](const httplib::Request& req, httplib::Response& res) { preflight(req, res); });
+  http.Post("/v1/jobs", [this](const httplib::Request& req, httplib::Response& res,
+                               const httplib::ContentReader& reader) { createJob(req, res, reader); });
+  const std::string job_path = R"(/v1/jobs/([0-9a-f]{24})(/result)?)";
+  http.Get(job_path, [this](const httplib::Request& req, httplib::Response& res) { jobRoute(req, res); });
+  http.Delete(job_path, [this](const httplib::Request& req, httplib::Response& res) { jobRoute(req, res); });
+  http.Put(R"(/v1/models/([^/]+))", [this](const httplib::Request& req, httplib::Response& res,
+                                           const httplib::ContentReader& reader) { putModel(req, res, reader); });
+  http.Get(R"(/v1/models/([0-9a-f]{64}))", [this](const httplib::Request& req, httplib::Response& res) { getModel(req, res); });
+  http.Get(R"(/v1/models/([0-9a-f]{64})/thumbnail\.(png|svg|json|gray\.png))",
+           [this](const httplib::Request& req, httplib::Response& res) { modelThumbnail(req, res); });
   auto not_allowed = [this](const httplib::Request& req, httplib::Response& res) {
     res.set_header("Allow", "POST, OPTIONS");
     problem(res, {405, "method_not_allowed", "Method not allowed", "this route allows POST, OPTIONS"},
@@ -632,6 +1025,7 @@ Service::~Service() {
   if (impl_->admin) impl_->admin->stop();
   if (impl_->admin_thread.joinable()) impl_->admin_thread.join();
   impl_->pool.shutdown();
+  impl_->job_pool.shutdown();
 }
 
 int Service::bind() {
@@ -651,6 +1045,8 @@ bool Service::serve() {
   if (impl_->admin) impl_->admin_thread = std::thread([impl = impl_.get()] { impl->admin->listen_after_bind(); });
   bool ok = impl_->http.listen_after_bind();
   impl_->pool.shutdown();  // finishes queued jobs (their HTTP threads have already answered)
+  impl_->jobs.cancelAll();  // asynchronous jobs live in this process only: stop them
+  impl_->job_pool.shutdown();
   if (impl_->admin) impl_->admin->stop();
   if (impl_->admin_thread.joinable()) impl_->admin_thread.join();
   return ok || impl_->stopped.load();
