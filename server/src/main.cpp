@@ -38,6 +38,7 @@ int main(int argc, char** argv) {
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
@@ -55,11 +56,26 @@ int main(int argc, char** argv) {
                  "bwthumb-server listening on http://%s:%d (admin=%s, workers=%u, queue=%u, deadline=%llums, config: %s)\n",
                  config->host.c_str(), port, admin.c_str(), config->effectiveWorkers(), config->queue,
                  static_cast<unsigned long long>(config->deadline_ms), config->source.c_str());
-    std::thread signals([&service, set] {
-      int sig = 0;
-      sigwait(&set, &sig);
-      std::fprintf(stderr, "bwthumb-server: signal %d, draining\n", sig);
-      service.beginShutdown();
+    std::thread signals([&service, set, argc, argv] {
+      for (;;) {
+        int sig = 0;
+        sigwait(&set, &sig);
+        if (sig == SIGHUP) {  // reload what can change while serving (Service::reload)
+          auto fresh = bwthumb::server::loadConfig(argc, argv, environ);
+          if (!fresh) {
+            std::fprintf(stderr, "bwthumb-server: SIGHUP: config not reloaded: %s\n", fresh.error().public_message.c_str());
+            continue;
+          }
+          const std::string restart = service.reload(*fresh);
+          std::fprintf(stderr, "bwthumb-server: SIGHUP: reloaded api_keys, url_signing_keys, cors_origins, callback_hosts, "
+                               "log_requests%s%s\n",
+                       restart.empty() ? "" : "; changed but needing a restart: ", restart.c_str());
+          continue;
+        }
+        std::fprintf(stderr, "bwthumb-server: signal %d, draining\n", sig);
+        service.beginShutdown();
+        return;
+      }
     });
     signals.detach();
     const bool ok = service.serve();

@@ -2,7 +2,10 @@
 #include "service.h"
 
 #include <httplib.h>
+#include <dirent.h>
 #include <malloc.h>
+#include <sys/resource.h>
+#include <unistd.h>
 #include <openssl/evp.h>
 #include <zlib.h>
 
@@ -173,6 +176,53 @@ std::string problemText(const ProblemInfo& p, const std::string& request_id, con
   return body.dump(-1, ' ', false, json::error_handler_t::replace);
 }
 
+// ISO 8601 UTC with milliseconds ("" for the epoch: not set).
+std::string isoTime(std::chrono::system_clock::time_point t) {
+  if (t == std::chrono::system_clock::time_point{}) return "";
+  const time_t secs = std::chrono::system_clock::to_time_t(t);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count() % 1000;
+  std::tm g{};
+  gmtime_r(&secs, &g);
+  char buf[40];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &g);
+  char out[48];
+  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
+  return out;
+}
+
+// Prometheus process metrics (the names of the standard client libraries) and the build.
+std::string processMetrics() {
+  std::string out;
+  long pages = 0, resident = 0;
+  if (FILE* f = std::fopen("/proc/self/statm", "r")) {
+    if (std::fscanf(f, "%ld %ld", &pages, &resident) != 2) resident = 0;
+    std::fclose(f);
+  }
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  const double cpu = ru.ru_utime.tv_sec + ru.ru_utime.tv_usec / 1e6 + ru.ru_stime.tv_sec + ru.ru_stime.tv_usec / 1e6;
+  size_t fds = 0;
+  if (DIR* d = opendir("/proc/self/fd")) {
+    while (readdir(d)) ++fds;
+    closedir(d);
+    fds = fds >= 3 ? fds - 3 : 0;  // ".", ".." and the directory's own descriptor
+  }
+  static const double start = std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  char buf[768];
+  std::snprintf(buf, sizeof buf,
+                "# HELP bwthumb_build_info The running build.\n# TYPE bwthumb_build_info gauge\n"
+                "bwthumb_build_info{version=\"%s\",compiler=\"%s\"} 1\n"
+                "# HELP process_resident_memory_bytes Resident memory.\n# TYPE process_resident_memory_bytes gauge\n"
+                "process_resident_memory_bytes %ld\n"
+                "# HELP process_cpu_seconds_total User and system CPU time.\n# TYPE process_cpu_seconds_total counter\n"
+                "process_cpu_seconds_total %.3f\n"
+                "# HELP process_open_fds Open file descriptors.\n# TYPE process_open_fds gauge\nprocess_open_fds %zu\n"
+                "# HELP process_start_time_seconds Start time (Unix seconds).\n# TYPE process_start_time_seconds gauge\n"
+                "process_start_time_seconds %.0f\n",
+                kEngineVersion, __VERSION__, resident * sysconf(_SC_PAGESIZE), cpu, fds, start);
+  return buf;
+}
+
 std::string requestIdOf(const httplib::Request& req) {
   std::string rid = req.get_header_value("X-Request-Id");
   return validRequestId(rid) ? rid : newRequestId();
@@ -190,11 +240,26 @@ struct Service::Impl {
         models(config.model_dir, config.model_store_bytes),
         cache(config.cache_bytes),
         openapi(servedOpenApi(config)) {
+    live_ = liveOf(config);
     if (config.admin_port >= 0)
       admin = std::make_unique<GuardedServer>(connectionLimits(config, true), problemBodyFn(), refusalFn());
   }
 
-  ServerConfig config;
+  ServerConfig config;  // as at start-up; the keys SIGHUP may change are read through live()
+  // The options SIGHUP reloads (Service::reload): read through live(), swapped whole.
+  struct Live {
+    std::vector<std::string> api_keys, url_signing_keys, cors_origins, callback_hosts;
+    bool log_requests = true;
+  };
+  mutable std::mutex live_mu;
+  std::shared_ptr<const Live> live_;  // guarded by live_mu
+  std::shared_ptr<const Live> live() const {
+    std::lock_guard<std::mutex> lock(live_mu);
+    return live_;
+  }
+  static std::shared_ptr<const Live> liveOf(const ServerConfig& c) {
+    return std::make_shared<const Live>(Live{c.api_keys, c.url_signing_keys, c.cors_origins, c.callback_hosts, c.log_requests});
+  }
   Metrics metrics;
   GuardedServer http;
   std::unique_ptr<GuardedServer> admin;  // /healthz, /readyz, /metrics on their own threads
@@ -230,7 +295,7 @@ struct Service::Impl {
   }
 
   void log(const json& line) {
-    if (!config.log_requests) return;
+    if (!live()->log_requests) return;
     std::string s = line.dump(-1, ' ', false, json::error_handler_t::replace);
     std::lock_guard<std::mutex> lock(log_mu);
     std::fprintf(stdout, "%s\n", s.c_str());
@@ -246,7 +311,7 @@ struct Service::Impl {
   }
 
   bool originAllowed(const std::string& origin) const {
-    for (const auto& o : config.cors_origins)
+    for (const auto& o : live()->cors_origins)
       if (o == "*" || o == origin) return true;
     return false;
   }
@@ -254,12 +319,13 @@ struct Service::Impl {
   void cors(const httplib::Request& req, httplib::Response& res) const {
     const std::string origin = req.get_header_value("Origin");
     if (origin.empty() || !originAllowed(origin)) return;
-    const bool any = std::find(config.cors_origins.begin(), config.cors_origins.end(), "*") != config.cors_origins.end();
+    const auto l = live();
+    const bool any = std::find(l->cors_origins.begin(), l->cors_origins.end(), "*") != l->cors_origins.end();
     res.set_header("Access-Control-Allow-Origin", any ? "*" : headerSafe(origin, 256));
     res.set_header("Access-Control-Expose-Headers",
                    "ETag, X-Request-Id, X-Bwthumb-Warnings, Server-Timing, Retry-After, Content-Disposition");
   }
-  std::string vary() const { return config.cors_origins.empty() ? "Accept, Accept-Encoding" : "Accept, Accept-Encoding, Origin"; }
+  std::string vary() const { return live()->cors_origins.empty() ? "Accept, Accept-Encoding" : "Accept, Accept-Encoding, Origin"; }
 
   // The steps every route that renders shares. Each returns the problem that refuses the request.
   std::optional<ProblemInfo> authenticate(const httplib::Request& req, httplib::Response& res);
@@ -291,12 +357,13 @@ struct Service::Impl {
 };
 
 std::optional<ProblemInfo> Service::Impl::authenticate(const httplib::Request& req, httplib::Response& res) {
-  if (config.api_keys.empty()) return std::nullopt;
+  const auto l = live();
+  if (l->api_keys.empty()) return std::nullopt;
   // The scheme is case-insensitive (RFC 9110 §11.1); keys are compared in constant time.
   const auto token = bearerToken(req.get_header_value("Authorization"));
   bool ok = false;
   if (token)
-    for (const auto& k : config.api_keys) ok |= constantTimeEqual(*token, k);
+    for (const auto& k : l->api_keys) ok |= constantTimeEqual(*token, k);
   if (ok) return std::nullopt;
   res.set_header("WWW-Authenticate", "Bearer");
   metrics.rejection("unauthorized");
@@ -342,11 +409,13 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
   const std::string rid = requestIdOf(req);
   res.set_header("X-Request-Id", rid);
   cors(req, res);
-  json log_line{{"request_id", rid}, {"route", "/v1/thumbnails"}, {"method", req.method}};
+  json log_line{{"time", isoTime(std::chrono::system_clock::now())}, {"request_id", rid}, {"route", "/v1/thumbnails"},
+                {"method", req.method}, {"client", req.remote_addr}};
   std::string model_hash;
   std::vector<engine::StageTime> timings;
   std::string error_code;
   Upload up;
+  std::optional<api::RenderParams> params;
 
   auto finish = [&] {
     double secs = secondsSince(started);
@@ -356,6 +425,7 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
     log_line["bytes_out"] = res.body.size();
     log_line["ms"] = secs * 1000;
     if (!model_hash.empty()) log_line["model_hash"] = model_hash;
+    if (params) log_line["params"] = api::canonicalParams(*params);
     if (!timings.empty()) log_line["stages_ms"] = api::timingsJson(timings);
     if (!error_code.empty()) log_line["error"] = error_code;
     log(log_line);
@@ -370,7 +440,7 @@ void Service::Impl::thumbnails(const httplib::Request& req, httplib::Response& r
   if (auto refused = authenticate(req, res)) return fail(*refused);
   auto negotiated = negotiate(parseQuery(req.target), req.get_header_value("Accept"), std::nullopt);
   if (auto* refused = std::get_if<ProblemInfo>(&negotiated)) return fail(*refused);
-  auto params = std::make_optional(std::get<api::RenderParams>(std::move(negotiated)));
+  params = std::get<api::RenderParams>(std::move(negotiated));
 
   // 3. Receive the body.
   if (auto refused = receive(req, reader, &up)) return fail(*refused);
@@ -507,19 +577,6 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
 
 namespace {
 
-std::string isoTime(std::chrono::system_clock::time_point t) {
-  if (t == std::chrono::system_clock::time_point{}) return "";
-  const time_t secs = std::chrono::system_clock::to_time_t(t);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count() % 1000;
-  std::tm g{};
-  gmtime_r(&secs, &g);
-  char buf[40];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &g);
-  char out[48];
-  std::snprintf(out, sizeof out, "%s.%03dZ", buf, static_cast<int>(ms));
-  return out;
-}
-
 // Nominal stage count of one job (analysis: load, weld, congruence, render, patches; one output
 // set: optimise, realise, encode): progress is stages_done / kNominalStages, 1 when done.
 constexpr unsigned kNominalStages = 8;
@@ -590,7 +647,7 @@ void Service::Impl::createJob(const httplib::Request& req, httplib::Response& re
     if (kv.first == "callback") callback = kv.second;
     else render_query.push_back(std::move(kv));
   }
-  if (!callback.empty() && !allowedCallback(callback, config.callback_hosts))
+  if (!callback.empty() && !allowedCallback(callback, live()->callback_hosts))
     return fail({400, "callback_not_allowed", "Callback not allowed",
                  "a callback must be http(s)://HOST:PORT/... with HOST:PORT in the server's callback_hosts"});
   auto negotiated = negotiate(render_query, req.get_header_value("Accept"), std::nullopt);
@@ -671,7 +728,7 @@ void Service::Impl::runJob(const std::shared_ptr<Job>& job, std::shared_ptr<cons
 
 void Service::Impl::notify(const std::shared_ptr<Job>& job) {
   if (job->callback.empty()) return;
-  auto target = allowedCallback(job->callback, config.callback_hosts);
+  auto target = allowedCallback(job->callback, live()->callback_hosts);
   if (!target) return;
   std::string body;
   {
@@ -803,7 +860,8 @@ void Service::Impl::getModel(const httplib::Request& req, httplib::Response& res
 }
 
 std::optional<ProblemInfo> Service::Impl::checkSignature(const httplib::Request& req) const {
-  if (config.url_signing_keys.empty()) return std::nullopt;
+  const auto l = live();
+  if (l->url_signing_keys.empty()) return std::nullopt;
   const auto query = parseQuery(req.target);
   std::string sig;
   for (const auto& [k, v] : query)
@@ -811,7 +869,7 @@ std::optional<ProblemInfo> Service::Impl::checkSignature(const httplib::Request&
   if (sig.empty()) return ProblemInfo{403, "signature_required", "Signature required", "this URL needs its sig= parameter"};
   const std::string message = signedString(req.path, query);
   bool ok = false;
-  for (const auto& key : config.url_signing_keys) ok |= constantTimeEqual(hmacSha256Hex(key, message), sig);
+  for (const auto& key : l->url_signing_keys) ok |= constantTimeEqual(hmacSha256Hex(key, message), sig);
   if (!ok) return ProblemInfo{403, "invalid_signature", "Invalid signature", "sig= does not match the path and parameters"};
   return std::nullopt;
 }
@@ -821,7 +879,8 @@ void Service::Impl::modelThumbnail(const httplib::Request& req, httplib::Respons
   const std::string rid = requestIdOf(req);
   res.set_header("X-Request-Id", rid);
   cors(req, res);
-  json log_line{{"request_id", rid}, {"route", "/v1/models/{sha256}/thumbnail"}, {"method", req.method}};
+  json log_line{{"time", isoTime(std::chrono::system_clock::now())}, {"request_id", rid},
+                {"route", "/v1/models/{sha256}/thumbnail"}, {"method", req.method}, {"client", req.remote_addr}};
   std::vector<engine::StageTime> timings;
   std::string model_hash;
   auto finish = [&] {
@@ -837,7 +896,7 @@ void Service::Impl::modelThumbnail(const httplib::Request& req, httplib::Respons
     finish();
   };
   // Signed URLs stand for themselves (a CDN fetches them); without signing keys, the API key rule.
-  if (config.url_signing_keys.empty()) {
+  if (live()->url_signing_keys.empty()) {
     if (auto refused = authenticate(req, res)) return fail(*refused);
   } else if (auto refused = checkSignature(req)) {
     metrics.rejection("signature");
@@ -894,8 +953,12 @@ void Service::Impl::healthRoutes(GuardedServer& s) {
       metrics.request(route, res.status, secondsSince(t));
     };
   };
-  s.Get("/healthz", simple("/healthz", [](const httplib::Request&, httplib::Response& res) {
-          res.set_content("{\"status\":\"ok\"}", "application/json");
+  // Liveness: 503 once a render has run for 3 x deadline_ms + 30 s (a worker stuck inside a stage
+  // that no deadline check reaches): a restart is the only cure. Readiness turns 503 earlier.
+  s.Get("/healthz", simple("/healthz", [this](const httplib::Request&, httplib::Response& res) {
+          const bool wedged = pool.wedged(std::chrono::milliseconds(3 * config.deadline_ms + 30'000));
+          res.status = wedged ? 503 : 200;
+          res.set_content(wedged ? "{\"status\":\"wedged\"}" : "{\"status\":\"ok\"}", "application/json");
         }));
   s.Get("/readyz", simple("/readyz", [this](const httplib::Request&, httplib::Response& res) {
           const bool ok = ready();
@@ -913,6 +976,11 @@ void Service::Impl::healthRoutes(GuardedServer& s) {
                     std::to_string(counts.count(st) ? counts.at(st) : 0) + "\n";
           text += "# HELP bwthumb_models_stored Content-addressed models held in memory.\n# TYPE bwthumb_models_stored gauge\n";
           text += "bwthumb_models_stored " + std::to_string(models.entries()) + "\n";
+          text += processMetrics();
+          text += "# HELP bwthumb_connections Open connections of the main listener (served or waiting for a thread).\n"
+                  "# TYPE bwthumb_connections gauge\nbwthumb_connections{state=\"open\"} " +
+                  std::to_string(http.openConnections()) + "\nbwthumb_connections{state=\"waiting\"} " +
+                  std::to_string(http.waitingConnections()) + "\n";
           res.set_content(text, "text/plain; version=0.0.4");
         }));
   s.Get("/v1/openapi.json", simple("/v1/openapi.json", [this](const httplib::Request& req, httplib::Response& res) {
@@ -1050,6 +1118,31 @@ bool Service::serve() {
   if (impl_->admin) impl_->admin->stop();
   if (impl_->admin_thread.joinable()) impl_->admin_thread.join();
   return ok || impl_->stopped.load();
+}
+
+std::string Service::reload(const ServerConfig& fresh) {
+  auto& c = impl_->config;
+  {
+    std::lock_guard<std::mutex> lock(impl_->live_mu);
+    impl_->live_ = Impl::liveOf(fresh);
+  }
+  // What a reload does not change (listeners, pools, limits): named so the operator restarts.
+  std::string needs_restart;
+  auto differs = [&](const char* key, bool d) {
+    if (d) needs_restart += std::string(needs_restart.empty() ? "" : ", ") + key;
+  };
+  differs("host/port/admin_port", fresh.host != c.host || fresh.port != c.port || fresh.admin_port != c.admin_port);
+  differs("workers/queue/job_workers/job_queue",
+          fresh.workers != c.workers || fresh.queue != c.queue || fresh.job_workers != c.job_workers || fresh.job_queue != c.job_queue);
+  differs("http_threads/max_connections", fresh.http_threads != c.http_threads || fresh.max_connections != c.max_connections);
+  differs("deadline_ms", fresh.deadline_ms != c.deadline_ms);
+  differs("max_body_bytes", fresh.max_body_bytes != c.max_body_bytes);
+  differs("cache_bytes", fresh.cache_bytes != c.cache_bytes);
+  differs("limits", fresh.limits.max_triangles != c.limits.max_triangles || fresh.limits.max_nodes != c.limits.max_nodes ||
+                        fresh.limits.max_input_bytes != c.limits.max_input_bytes ||
+                        fresh.limits.max_decoded_bytes != c.limits.max_decoded_bytes ||
+                        fresh.limits.max_output_side != c.limits.max_output_side);
+  return needs_restart;
 }
 
 void Service::beginShutdown() {

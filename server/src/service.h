@@ -27,6 +27,10 @@ class Service {
   // SIGTERM path: /readyz turns 503, keeps serving drain_ms, then stops accepting; in-flight and
   // queued jobs still complete and are answered. Safe to call from any thread, once or more.
   void beginShutdown();
+  // SIGHUP: takes the options that can change safely while serving from `fresh` (api_keys,
+  // url_signing_keys, cors_origins, callback_hosts, log_requests) and returns the names of the
+  // changed options that need a restart ("" when none). Thread-safe.
+  std::string reload(const ServerConfig& fresh);
 
  private:
   struct Impl;
