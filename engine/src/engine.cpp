@@ -47,7 +47,9 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   Analysis a;
   StageClock clock(&a.timings);
 
-  auto soup = loadGltf(input, options.load, limits);
+  LoadOptions load = options.load;
+  load.deadline = deadline;
+  auto soup = loadGltf(input, load, limits);
   if (!soup) return std::move(soup).error();
   a.report = soup->report;
   clock.lap("load");

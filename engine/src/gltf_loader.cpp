@@ -283,6 +283,7 @@ class Loader {
   Result<Mat4> localMatrix(int node);
   Status validateNodes();
   Status plan(const LoadOptions& options);
+  Status decodeDracoPrimitives(const Deadline& deadline);
   Status emit();
 
   const tinygltf::Model& m_;
@@ -296,6 +297,8 @@ class Loader {
   std::vector<std::vector<uint64_t>> declared_;  // per mesh, per primitive
   std::vector<std::vector<int>> indices_;        // per mesh, per primitive: index accessor or -1
   std::vector<PlannedInstance> planned_;
+  // Decoded KHR_draco_mesh_compression primitives by (mesh, primitive), taken by geometry().
+  std::map<std::pair<int, int>, gltf::DracoMesh> draco_meshes_;
 };
 
 Status Loader::checkExtensions() {
@@ -494,7 +497,6 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
   const tinygltf::Primitive& p =
       m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
   const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(prim);
-  const uint64_t declared = declared_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
   const int indices = indices_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
   PrimitiveGeometry g;
   if (p.mode < TINYGLTF_MODE_TRIANGLES) {
@@ -502,30 +504,14 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
     warn("skipped " + std::string(kModes[p.mode]) + " primitive (" + name + ")");
   } else if (p.attributes.find("POSITION") == p.attributes.end()) {
     warn("skipped primitive without POSITION (" + name + ")");
-  } else if (auto draco = p.extensions.find("KHR_draco_mesh_compression");
-             draco != p.extensions.end()) {
-    const tinygltf::Value& e = draco->second;
-    uint64_t view = 0, pos_id = 0;
-    if (!e.IsObject() || !extUnsigned(e, "bufferView", &view, true) || !e.Has("attributes") ||
-        !e.Get("attributes").IsObject() ||
-        !extUnsigned(e.Get("attributes"), "POSITION", &pos_id, true) ||
-        view > static_cast<uint64_t>(std::numeric_limits<int>::max()) ||
-        pos_id > static_cast<uint64_t>(std::numeric_limits<int>::max()))
-      return malformed(name + " has an invalid KHR_draco_mesh_compression object");
-    auto bytes = viewBytes(static_cast<int>(view), name);
-    if (!bytes) return std::move(bytes).error();
-    const uint64_t remaining = limits_.max_decoded_bytes - decoded_;
-    // The accessors declare what the Draco data decodes to: refuse before decoding when even that
-    // does not fit (decodeDraco checks the real sizes again afterwards).
-    const uint64_t points = m_.accessors[static_cast<size_t>(p.attributes.at("POSITION"))].count;
-    if (points > remaining / 12 || declared > (remaining - points * 12) / 12)
-      return makeError(ErrorCode::kDecodedTooLarge, name + ": decoded Draco mesh is too large");
-    auto dm = gltf::decodeDraco(*bytes, static_cast<int>(pos_id), remaining, name);
-    if (!dm) return std::move(dm).error();
-    if (dm->indices.size() / 3 > declared)
-      return malformed(name + ": Draco data has more triangles than its accessors declare");
-    g.positions = std::move(dm->positions);
-    g.corners = std::move(dm->indices);
+  } else if (p.extensions.count("KHR_draco_mesh_compression") > 0) {
+    auto dm = draco_meshes_.find({mesh, prim});
+    if (dm == draco_meshes_.end())
+      return makeError(ErrorCode::kInternal, "model could not be read",
+                       name + ": Draco primitive was not decoded");
+    g.positions = std::move(dm->second.positions);
+    g.corners = std::move(dm->second.indices);
+    draco_meshes_.erase(dm);
     if (!p.targets.empty() &&
         std::any_of(weights.begin(), weights.end(), [](double w) { return w != 0; }))
       warn("morph targets of a Draco-compressed primitive are ignored (" + name + ")");
@@ -709,6 +695,10 @@ Status Loader::plan(const LoadOptions& options) {
     stack.pop_back();
     if (drawn[static_cast<size_t>(index)]) {
       warn("node " + std::to_string(index) + " is reached more than once; drawn once");
+      // Every reference counts against max_nodes, drawn or not (D-load-12).
+      if (report.node_instances >= limits_.max_nodes)
+        return makeError(ErrorCode::kTooManyNodes, "too many node instances");
+      ++report.node_instances;
       continue;
     }
     drawn[static_cast<size_t>(index)] = 1;
@@ -809,6 +799,57 @@ Status Loader::plan(const LoadOptions& options) {
   return Ok{};
 }
 
+// Decodes every Draco primitive the planned instances draw, all in one isolated child process
+// (D-load-11), after checking the declared sizes against the decoded-bytes budget. A primitive
+// drawn with several morph weight sets is decoded once (its morph targets are ignored).
+Status Loader::decodeDracoPrimitives(const Deadline& deadline) {
+  std::vector<gltf::DracoJob> jobs;
+  std::vector<std::pair<int, int>> keys;
+  std::set<std::pair<int, int>> seen;
+  uint64_t declared_bytes = 0;
+  for (const auto& planned : planned_) {
+    const int mesh = planned.instance.mesh;
+    const auto& prims = m_.meshes[static_cast<size_t>(mesh)].primitives;
+    for (size_t k = 0; k < prims.size(); ++k) {
+      const tinygltf::Primitive& p = prims[k];
+      auto draco = p.extensions.find("KHR_draco_mesh_compression");
+      auto position = p.attributes.find("POSITION");
+      if (draco == p.extensions.end() || p.mode < TINYGLTF_MODE_TRIANGLES ||
+          position == p.attributes.end() || !seen.insert({mesh, static_cast<int>(k)}).second)
+        continue;
+      const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(k);
+      const tinygltf::Value& e = draco->second;
+      uint64_t view = 0, pos_id = 0;
+      if (!e.IsObject() || !extUnsigned(e, "bufferView", &view, true) || !e.Has("attributes") ||
+          !e.Get("attributes").IsObject() ||
+          !extUnsigned(e.Get("attributes"), "POSITION", &pos_id, true) ||
+          view > static_cast<uint64_t>(std::numeric_limits<int>::max()) ||
+          pos_id > static_cast<uint64_t>(std::numeric_limits<int>::max()))
+        return malformed(name + " has an invalid KHR_draco_mesh_compression object");
+      auto bytes = viewBytes(static_cast<int>(view), name);
+      if (!bytes) return std::move(bytes).error();
+      // The accessors declare what the Draco data decodes to: refuse before decoding when even
+      // that does not fit (the decoder refuses data that declares or decodes to more).
+      const uint64_t points = m_.accessors[static_cast<size_t>(position->second)].count;
+      const uint64_t faces = declared_[static_cast<size_t>(mesh)][k];
+      const uint64_t remaining = limits_.max_decoded_bytes - decoded_;
+      const uint64_t need = points > remaining / 12 || faces > remaining / 12
+                                ? remaining + 1
+                                : points * 12 + faces * 12;
+      if (need > remaining || declared_bytes > remaining - need)
+        return makeError(ErrorCode::kDecodedTooLarge, name + ": decoded Draco mesh is too large");
+      declared_bytes += need;
+      jobs.push_back({*bytes, static_cast<int>(pos_id), points, faces, name});
+      keys.emplace_back(mesh, static_cast<int>(k));
+    }
+  }
+  if (jobs.empty()) return Ok{};
+  auto meshes = gltf::decodeDraco(jobs, deadline);
+  if (!meshes) return std::move(meshes).error();
+  for (size_t i = 0; i < keys.size(); ++i) draco_meshes_[keys[i]] = std::move((*meshes)[i]);
+  return Ok{};
+}
+
 Status Loader::emit() {
   uint64_t total = 0;
   for (const auto& p : planned_) {
@@ -878,6 +919,7 @@ Result<MeshSoup> Loader::run(const LoadOptions& options) {
     }
   }
   if (auto st = plan(options); !st) return std::move(st).error();
+  if (auto st = decodeDracoPrimitives(options.deadline); !st) return std::move(st).error();
   if (auto st = emit(); !st) return std::move(st).error();
   if (soup_.triangles.empty())
     return makeError(ErrorCode::kEmptyScene, "the scene has no triangles");
@@ -894,7 +936,7 @@ Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options,
     return makeError(ErrorCode::kInputTooLarge,
                      "input is larger than " + std::to_string(limits.max_input_bytes) + " bytes");
   try {
-    auto prepared = gltf::prepareModel(input);
+    auto prepared = gltf::prepareModel(input, limits);
     if (!prepared) return std::move(prepared).error();
     if (prepared->json.size() > std::numeric_limits<unsigned int>::max())
       return makeError(ErrorCode::kInputTooLarge, "model JSON is too large");

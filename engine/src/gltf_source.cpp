@@ -97,9 +97,159 @@ bool depthWithinLimit(std::string_view text) {
   return true;
 }
 
-Result<json> parseJson(std::string_view text) {
+// What the streaming pass counts before any document is built (D-load-12).
+struct JsonCounts {
+  uint64_t node_references = 0;  // entries of scenes[*].nodes and nodes[*].children
+  uint64_t nodes = 0;
+  uint64_t model_bytes = 0;  // estimated size of the objects tinygltf keeps (kObjectCosts)
+};
+
+// sizeof() of tinygltf 2.7's structs on x86-64 (rounded up): what one JSON object of each
+// top-level array (or one primitive) costs once tinygltf holds it, however short its text.
+struct ObjectCost {
+  std::string_view array;
+  uint64_t bytes;
+};
+constexpr ObjectCost kObjectCosts[] = {{"nodes", 464},     {"meshes", 352}, {"accessors", 416},
+                                       {"bufferViews", 352}, {"buffers", 352}, {"scenes", 320}};
+constexpr uint64_t kPrimitiveCost = 352;
+
+// nlohmann SAX handler: counts without storing anything but the current key of each object.
+// Stops (returns false) as soon as a count passes its limit.
+class CountingSax : public nlohmann::json_sax<json> {
+ public:
+  CountingSax(uint64_t max_nodes, uint64_t max_model_bytes)
+      : max_nodes_(max_nodes), max_model_bytes_(max_model_bytes) {}
+  const JsonCounts& counts() const { return counts_; }
+  bool overLimit() const { return over_; }
+
+  bool null() override { return value(); }
+  bool boolean(bool) override { return value(); }
+  bool number_integer(number_integer_t) override { return value(); }
+  bool number_unsigned(number_unsigned_t) override { return value(); }
+  bool number_float(number_float_t, const string_t&) override { return value(); }
+  bool string(string_t&) override { return value(); }
+  bool binary(binary_t&) override { return value(); }
+  bool start_object(std::size_t) override {
+    if (!value()) return false;
+    Kind kind = Kind::kOther;
+    if (stack_.empty()) {
+      kind = Kind::kRoot;
+    } else if (stack_.back().kind == Kind::kTopArray) {
+      if (stack_.back().name == "scenes") kind = Kind::kScene;
+      if (stack_.back().name == "nodes") kind = Kind::kNode;
+      if (stack_.back().name == "meshes") kind = Kind::kMesh;
+    }
+    stack_.push_back({kind, 0, {}});
+    return true;
+  }
+  bool key(string_t& k) override {
+    Frame& f = stack_.back();
+    if (f.kind == Kind::kRoot || f.kind == Kind::kScene || f.kind == Kind::kNode ||
+        f.kind == Kind::kMesh)
+      f.name = k;
+    return true;
+  }
+  bool end_object() override {
+    stack_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override {
+    if (!value()) return false;
+    Kind kind = Kind::kOther;
+    uint64_t cost = 0;
+    std::string name;
+    if (!stack_.empty()) {
+      const Frame& parent = stack_.back();
+      if (parent.kind == Kind::kRoot) {
+        kind = Kind::kTopArray;
+        name = parent.name;
+        for (const ObjectCost& c : kObjectCosts)
+          if (c.array == name) cost = c.bytes;
+      } else if ((parent.kind == Kind::kScene && parent.name == "nodes") ||
+                 (parent.kind == Kind::kNode && parent.name == "children")) {
+        kind = Kind::kReferences;
+      } else if (parent.kind == Kind::kMesh && parent.name == "primitives") {
+        kind = Kind::kPrimitives;
+        cost = kPrimitiveCost;
+      }
+    }
+    stack_.push_back({kind, cost, std::move(name)});
+    return true;
+  }
+  bool end_array() override {
+    stack_.pop_back();
+    return true;
+  }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;  // the document parse reports it
+  }
+
+ private:
+  enum class Kind { kOther, kRoot, kTopArray, kScene, kNode, kMesh, kReferences, kPrimitives };
+  struct Frame {
+    Kind kind;
+    uint64_t element_cost;  // model bytes per element (top-level arrays, primitives)
+    std::string name;       // objects: the current key; top-level arrays: their key
+  };
+
+  // Called for every value, before containers push their frame.
+  bool value() {
+    if (stack_.empty()) return true;
+    const Frame& f = stack_.back();
+    if (f.kind == Kind::kReferences) ++counts_.node_references;
+    if (f.kind == Kind::kTopArray && f.name == "nodes") ++counts_.nodes;
+    counts_.model_bytes += f.element_cost;
+    over_ = counts_.node_references > max_nodes_ || counts_.nodes > max_nodes_ ||
+            counts_.model_bytes > max_model_bytes_;
+    return !over_;
+  }
+
+  uint64_t max_nodes_;
+  uint64_t max_model_bytes_;
+  JsonCounts counts_;
+  std::vector<Frame> stack_;
+  bool over_ = false;
+};
+
+// Members and extensions the loader reads; everything else is dropped before tinygltf, which
+// would otherwise hold each one (a material is 2 KiB there however short its text).
+constexpr std::string_view kKeptExtensions[] = {"KHR_draco_mesh_compression",
+                                                "EXT_meshopt_compression",
+                                                "EXT_mesh_gpu_instancing", kIndicesKey};
+constexpr const char* kDroppedMembers[] = {"images",  "animations", "materials", "textures",
+                                           "samplers", "cameras",   "skins",     "extensions"};
+
+// Removes `extras` everywhere and unread extensions from every `extensions` object. Recursion
+// depth is bounded by kMaxJsonDepth (checked before parsing).
+void stripUnread(json& j) {
+  if (j.is_array()) {
+    for (json& e : j) stripUnread(e);
+    return;
+  }
+  if (!j.is_object()) return;
+  j.erase("extras");
+  if (auto ext = j.find("extensions"); ext != j.end() && ext->is_object()) {
+    for (auto it = ext->begin(); it != ext->end();) {
+      const bool kept = std::find(std::begin(kKeptExtensions), std::end(kKeptExtensions),
+                                  it.key()) != std::end(kKeptExtensions);
+      it = kept ? std::next(it) : ext->erase(it);
+    }
+  }
+  for (auto& [key, value] : j.items()) stripUnread(value);
+}
+
+// Parses the document; with `only_member`, every top-level member but that one is skipped while
+// parsing (never stored), so that memory follows that member's size, not the document's.
+Result<json> parseJson(std::string_view text, const char* only_member = nullptr) {
   if (!depthWithinLimit(text)) return malformed("model JSON is nested too deeply");
-  json doc = json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
+  json::parser_callback_t keep_member = nullptr;
+  if (only_member != nullptr) {
+    keep_member = [only_member](int depth, json::parse_event_t event, json& parsed) {
+      return depth != 1 || event != json::parse_event_t::key || parsed == only_member;
+    };
+  }
+  json doc = json::parse(text.begin(), text.end(), keep_member, /*allow_exceptions=*/false);
   if (doc.is_discarded()) return malformed("model is not valid JSON");
   if (!doc.is_object()) return malformed("model JSON is not an object");
   return doc;
@@ -183,9 +333,23 @@ std::string forbiddenUriReason(std::string_view uri) {
   return {};
 }
 
-Result<PreparedModel> prepareModel(const ModelInput& input) {
+Result<PreparedModel> prepareModel(const ModelInput& input, const Limits& limits) {
   auto container = splitContainer(input.model);
   if (!container) return std::move(container).error();
+  if (!depthWithinLimit(container->json)) return malformed("model JSON is nested too deeply");
+  {
+    const uint64_t max_model_bytes = (64ull << 20) + 8 * container->json.size();
+    CountingSax counter(limits.max_nodes, max_model_bytes);
+    json::sax_parse(container->json.begin(), container->json.end(), &counter);
+    const JsonCounts& c = counter.counts();
+    if (c.node_references > limits.max_nodes || c.nodes > limits.max_nodes)
+      return makeError(ErrorCode::kTooManyNodes,
+                       "the model has more node references than allowed (" +
+                           std::to_string(limits.max_nodes) + ")");
+    if (counter.overLimit())
+      return makeError(ErrorCode::kDecodedTooLarge,
+                       "the model declares more objects than its size allows");
+  }
   auto parsed = parseJson(container->json);
   if (!parsed) return std::move(parsed).error();
   json& doc = *parsed;
@@ -272,9 +436,10 @@ Result<PreparedModel> prepareModel(const ModelInput& input) {
       }
     }
   }
-  // Never needed for geometry: dropping them keeps tinygltf from decoding or fetching anything.
-  doc.erase("images");
-  doc.erase("animations");
+  // Never needed for geometry: dropping them keeps tinygltf from decoding or fetching anything,
+  // and from holding objects whose text is short but whose tinygltf form is not.
+  for (const char* member : kDroppedMembers) doc.erase(member);
+  stripUnread(doc);
   out.json = doc.dump(-1, ' ', false, json::error_handler_t::replace);
   return out;
 }
@@ -304,7 +469,7 @@ std::string percentDecode(std::string_view uri) {
 Result<std::vector<std::string>> externalBufferUris(ByteView model) {
   auto container = gltf::splitContainer(model);
   if (!container) return std::move(container).error();
-  auto parsed = gltf::parseJson(container->json);
+  auto parsed = gltf::parseJson(container->json, "buffers");
   if (!parsed) return std::move(parsed).error();
   std::vector<std::string> uris;
   auto it = parsed->find("buffers");

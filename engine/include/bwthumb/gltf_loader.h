@@ -32,6 +32,7 @@ struct ModelInput {
 
 struct LoadOptions {
   std::optional<int> scene;  // glTF scene index; default: the file's `scene`, else 0
+  Deadline deadline;         // Draco decoding is abandoned (kDeadlineExceeded) when it passes
 };
 
 // Where one soup triangle came from.
