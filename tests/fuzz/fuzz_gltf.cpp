@@ -11,6 +11,7 @@
 #include "bwthumb/gltf_loader.h"
 #include "bwthumb/model.h"
 #include "fuzz_input.h"
+#include "cpu_guard.h"
 
 using namespace bwthumb;
 
@@ -27,7 +28,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   limits.max_decoded_bytes = 64u << 20;
   engine::LoadOptions options;
   options.scene = framed.scene;
-  auto soup = engine::loadGltf(input, options, limits);
+  auto soup = [&] {
+    const fuzz::CpuGuard guard;  // the loader's slow-unit rule (cpu_guard.h); not the model stage
+    return engine::loadGltf(input, options, limits);
+  }();
   if (soup.ok()) {
     // Invariants every accepted soup keeps.
     if (soup->positions.size() != 3 * soup->triangles.size()) __builtin_trap();
