@@ -39,7 +39,8 @@ struct PreparedModel {
 // references (every entry of every scene's `nodes` and every node's `children`) and the objects
 // tinygltf would hold: more references or nodes than limits.max_nodes fail with kTooManyNodes,
 // objects whose tinygltf form exceeds 64 MiB + 8x the JSON size with kDecodedTooLarge (D-load-12).
-// Members the loader never reads (extras, materials, textures, cameras, skins, ...) are dropped.
+// Members the loader never reads (extras, materials, textures, cameras, skins, ...) are skipped
+// while parsing, unread extensions dropped after.
 // Fails with kMalformedModel, kMissingResource or kForbiddenUri otherwise.
 Result<PreparedModel> prepareModel(const ModelInput& input, const Limits& limits);
 

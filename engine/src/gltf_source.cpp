@@ -217,18 +217,18 @@ class CountingSax : public nlohmann::json_sax<json> {
 constexpr std::string_view kKeptExtensions[] = {"KHR_draco_mesh_compression",
                                                 "EXT_meshopt_compression",
                                                 "EXT_mesh_gpu_instancing", kIndicesKey};
-constexpr const char* kDroppedMembers[] = {"images",  "animations", "materials", "textures",
-                                           "samplers", "cameras",   "skins",     "extensions"};
+constexpr std::string_view kDroppedMembers[] = {"images",   "animations", "materials",
+                                                "textures", "samplers",   "cameras",
+                                                "skins",    "extensions"};
 
-// Removes `extras` everywhere and unread extensions from every `extensions` object. Recursion
-// depth is bounded by kMaxJsonDepth (checked before parsing).
+// Removes unread extensions from every `extensions` object (`extras` were skipped while
+// parsing). Recursion depth is bounded by kMaxJsonDepth (checked before parsing).
 void stripUnread(json& j) {
   if (j.is_array()) {
     for (json& e : j) stripUnread(e);
     return;
   }
   if (!j.is_object()) return;
-  j.erase("extras");
   if (auto ext = j.find("extensions"); ext != j.end() && ext->is_object()) {
     for (auto it = ext->begin(); it != ext->end();) {
       const bool kept = std::find(std::begin(kKeptExtensions), std::end(kKeptExtensions),
@@ -239,14 +239,17 @@ void stripUnread(json& j) {
   for (auto& [key, value] : j.items()) stripUnread(value);
 }
 
-// Parses the document; with `only_member`, every top-level member but that one is skipped while
-// parsing (never stored), so that memory follows that member's size, not the document's.
-Result<json> parseJson(std::string_view text, const char* only_member = nullptr) {
+// Whether the object member `key` at nesting `depth` (1: the document's own members) is kept.
+using MemberFilter = bool (*)(int depth, const std::string& key);
+
+// Parses the document. Members `keep` refuses are skipped while parsing (never stored), so that
+// memory follows the size of what is kept, not of the document.
+Result<json> parseJson(std::string_view text, MemberFilter keep = nullptr) {
   if (!depthWithinLimit(text)) return malformed("model JSON is nested too deeply");
   json::parser_callback_t keep_member = nullptr;
-  if (only_member != nullptr) {
-    keep_member = [only_member](int depth, json::parse_event_t event, json& parsed) {
-      return depth != 1 || event != json::parse_event_t::key || parsed == only_member;
+  if (keep != nullptr) {
+    keep_member = [keep](int depth, json::parse_event_t event, json& parsed) {
+      return event != json::parse_event_t::key || keep(depth, parsed.get_ref<const std::string&>());
     };
   }
   json doc = json::parse(text.begin(), text.end(), keep_member, /*allow_exceptions=*/false);
@@ -350,7 +353,11 @@ Result<PreparedModel> prepareModel(const ModelInput& input, const Limits& limits
       return makeError(ErrorCode::kDecodedTooLarge,
                        "the model declares more objects than its size allows");
   }
-  auto parsed = parseJson(container->json);
+  auto parsed = parseJson(container->json, [](int depth, const std::string& key) {
+    if (key == "extras") return false;
+    return depth != 1 || std::find(std::begin(kDroppedMembers), std::end(kDroppedMembers), key) ==
+                             std::end(kDroppedMembers);
+  });
   if (!parsed) return std::move(parsed).error();
   json& doc = *parsed;
 
@@ -436,9 +443,9 @@ Result<PreparedModel> prepareModel(const ModelInput& input, const Limits& limits
       }
     }
   }
-  // Never needed for geometry: dropping them keeps tinygltf from decoding or fetching anything,
-  // and from holding objects whose text is short but whose tinygltf form is not.
-  for (const char* member : kDroppedMembers) doc.erase(member);
+  // Never needed for geometry (kDroppedMembers and extras were skipped while parsing): dropping
+  // them keeps tinygltf from decoding or fetching anything, and from holding objects whose text
+  // is short but whose tinygltf form is not.
   stripUnread(doc);
   out.json = doc.dump(-1, ' ', false, json::error_handler_t::replace);
   return out;
@@ -469,7 +476,9 @@ std::string percentDecode(std::string_view uri) {
 Result<std::vector<std::string>> externalBufferUris(ByteView model) {
   auto container = gltf::splitContainer(model);
   if (!container) return std::move(container).error();
-  auto parsed = gltf::parseJson(container->json, "buffers");
+  auto parsed = gltf::parseJson(container->json, [](int depth, const std::string& key) {
+    return depth != 1 || key == "buffers";
+  });
   if (!parsed) return std::move(parsed).error();
   std::vector<std::string> uris;
   auto it = parsed->find("buffers");
