@@ -7,23 +7,13 @@
 // traps, so libFuzzer keeps it as a crash artifact (scripts/fuzz.sh, docs/reliability.md).
 #pragma once
 
-#include <sys/resource.h>
-#include <time.h>
-
 #include <cstdlib>
+
+#include "../support/cpu_time.h"
 
 namespace bwthumb::fuzz {
 
-inline double cpuSecondsWithChildren() {
-  double total = 0;
-  for (int who : {RUSAGE_SELF, RUSAGE_CHILDREN}) {
-    rusage u{};
-    getrusage(who, &u);
-    total += static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-             static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
-  }
-  return total;
-}
+using test::cpuSecondsWithChildren;
 
 class CpuGuard {
  public:

@@ -6,7 +6,6 @@
 // costs at most 100 ms of loader CPU in a release build; the test allows 10x that (times
 // BWTHUMB_TEST_SLOWDOWN in the sanitizer phases), counting the isolated decoders' CPU too.
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 
 #include <filesystem>
 #include <fstream>
@@ -17,6 +16,7 @@
 #include "../fuzz/fuzz_input.h"
 #include "../fuzz/part_inputs.h"
 #include "bwthumb/gltf_loader.h"
+#include "cpu_time.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -26,22 +26,7 @@ namespace fs = std::filesystem;
 constexpr double kCheapSeconds = 1.0;  // 10x the 100 ms rule
 constexpr size_t kSmallInput = 64u << 10;
 
-double slowdown() {
-  const char* s = std::getenv("BWTHUMB_TEST_SLOWDOWN");
-  return s != nullptr && std::atof(s) >= 1 ? std::atof(s) : 1.0;
-}
 
-// User + system CPU of this process and of its reaped children (the isolated Draco decoder).
-double cpuSeconds() {
-  double total = 0;
-  for (int who : {RUSAGE_SELF, RUSAGE_CHILDREN}) {
-    rusage u{};
-    getrusage(who, &u);
-    total += static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-             static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
-  }
-  return total;
-}
 
 // Calls `replay(bytes)` for every checked-in input of `target`; returns how many there were.
 // Inputs of <= 64 KiB must cost at most kCheapSeconds of CPU.
@@ -54,11 +39,11 @@ int replayAll(const std::string& target, const std::function<void(const std::str
     std::stringstream ss;
     ss << f.rdbuf();
     const std::string bytes = ss.str();
-    const double c0 = cpuSeconds();
+    const double c0 = test::cpuSecondsWithChildren();
     replay(bytes);
-    const double cpu = cpuSeconds() - c0;
+    const double cpu = test::cpuSecondsWithChildren() - c0;
     if (bytes.size() <= kSmallInput) {
-      EXPECT_LT(cpu, kCheapSeconds * slowdown()) << e.path() << " (" << bytes.size() << " bytes)";
+      EXPECT_LT(cpu, kCheapSeconds * test::testSlowdown()) << e.path() << " (" << bytes.size() << " bytes)";
     }
     std::printf("%s: %zu bytes, %.1f ms CPU\n", e.path().filename().c_str(), bytes.size(),
                 cpu * 1e3);

@@ -5,7 +5,6 @@
 // memory of a scene that lists one root millions of times.
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -19,6 +18,7 @@
 #include "../../engine/src/gltf_internal.h"
 #include "../../engine/src/isolated_run.h"
 #include "bwthumb/gltf_loader.h"
+#include "cpu_time.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 
@@ -33,11 +33,6 @@ double secondsSince(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// BWTHUMB_TEST_SLOWDOWN (sanitizer phases) multiplies time bounds that are not the subject.
-double slowdown() {
-  const char* s = std::getenv("BWTHUMB_TEST_SLOWDOWN");
-  return s != nullptr && std::atof(s) >= 1 ? std::atof(s) : 1.0;
-}
 
 TEST(IsolatedRun, ChildResultsArriveThroughSharedBytes) {
   SharedBytes shared(4096);
@@ -69,7 +64,7 @@ TEST(IsolatedRun, BusyChildIsKilledAtItsCpuBudget) {
       limits, Deadline::never());
   EXPECT_EQ(r.outcome, IsolatedOutcome::kOverBudget);
   EXPECT_GE(r.cpu, limits.cpu_budget);
-  EXPECT_LT(secondsSince(t0), 0.5 * slowdown()) << "budget 50 ms of CPU";
+  EXPECT_LT(secondsSince(t0), 0.5 * test::testSlowdown()) << "budget 50 ms of CPU";
 }
 
 TEST(IsolatedRun, DeadlineReclaimsTheCallerWithinHalfASecond) {
@@ -110,17 +105,6 @@ ByteView view(const std::string& s) {
   return ByteView(reinterpret_cast<const uint8_t*>(s.data()), s.size());
 }
 
-// User + system CPU of this process and its reaped children (the isolated decoders).
-double cpuSeconds() {
-  double total = 0;
-  for (int who : {RUSAGE_SELF, RUSAGE_CHILDREN}) {
-    rusage u{};
-    getrusage(who, &u);
-    total += static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-             static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
-  }
-  return total;
-}
 
 // Issue #20: a 14 KB mutation of the corpus Duck whose TEXCOORD_0 prediction data declares
 // ~2^31 orientations; libdraco 1.5.5 resizes and loops over them (8.3 s before "corrupt").
@@ -134,16 +118,16 @@ TEST(DracoBounds, SlowDracoRegressionIsRefusedWithinItsBudget) {
   job.position_id = 1;
   job.data = view(bytes).subspan(9);
   job.what = "duck";
-  const double c0 = cpuSeconds();
+  const double c0 = test::cpuSecondsWithChildren();
   const auto t0 = Clock::now();
   auto r = gltf::decodeDraco({job}, Deadline::never());
-  const double cpu = cpuSeconds() - c0;
+  const double cpu = test::cpuSecondsWithChildren() - c0;
   ASSERT_FALSE(r.ok());
   // Refused at the memory allowance (release) or the CPU budget (sanitizer builds, no RLIMIT_DATA).
   EXPECT_EQ(r.error().code, ErrorCode::kMalformedModel) << r.error().public_message;
   // Budget: 20 ms + 2 us x 6611 declared points and faces + 0.5 us x 10366 bytes = 38 ms.
-  EXPECT_LT(cpu, 0.2 * slowdown()) << r.error().public_message;
-  EXPECT_LT(secondsSince(t0), 0.5 * slowdown());
+  EXPECT_LT(cpu, 0.2 * test::testSlowdown()) << r.error().public_message;
+  EXPECT_LT(secondsSince(t0), 0.5 * test::testSlowdown());
 }
 
 TEST(DracoBounds, TheIntactDuckDecodesInTheSandbox) {
@@ -299,7 +283,7 @@ TEST(SceneGraphLimits, SevenMillionReferencesOfOneRootStayWithinTheMemoryBound) 
   // D-load-12: the loader's peak stays within 8x the input (the BVH comes later, in the render).
   EXPECT_LT(kib * 1024, static_cast<long>(8 * text.size()));
   EXPECT_LT(uris_kib * 1024, static_cast<long>(8 * text.size()));
-  EXPECT_LT(seconds, 2.0 * slowdown());
+  EXPECT_LT(seconds, 2.0 * test::testSlowdown());
 }
 
 }  // namespace
