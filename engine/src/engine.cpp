@@ -47,7 +47,9 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
   Analysis a;
   StageClock clock(&a.timings);
 
-  auto soup = loadGltf(input, options.load, limits);
+  LoadOptions load = options.load;
+  load.deadline = deadline;
+  auto soup = loadGltf(input, load, limits);
   if (!soup) return std::move(soup).error();
   // D-quality-3: inward-facing shells around the scene (sky boxes) are not drawn.
   if (const auto shells = enclosingShells(*soup); !shells.empty() && shells.size() < soup->instances.size()) {
