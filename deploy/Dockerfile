@@ -15,7 +15,7 @@ RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       g++ clang libclang-rt-14-dev cmake ninja-build pkg-config ca-certificates \
       libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev \
-      libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev \
+      libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev libhiredis-dev \
       libgtest-dev libgmock-dev libbenchmark-dev \
       curl python3 python3-yaml \
  && rm -rf /var/lib/apt/lists/*
@@ -41,7 +41,7 @@ ARG DEBIAN_FRONTEND=noninteractive
 # Listed explicitly so the image holds nothing else.
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      libblas3 libbrotli1 libbsd0 libcpp-httplib0.11 libdraco7 libembree3-3 libgfortran5 libglvnd0 \
+      libblas3 libbrotli1 libbsd0 libcpp-httplib0.11 libdraco7 libembree3-3 libgfortran5 libglvnd0 libhiredis0.14 \
       libglx0 liblapack3 libmd0 libmeshoptimizer2d libopencv-core406 libopencv-imgproc406 \
       libpng16-16 libpotrace0 libquadmath0 libssl3 libstb0 libtbb12 libtinygltf2d libx11-6 libxau6 \
       libxcb1 libxdmcp6 zlib1g \

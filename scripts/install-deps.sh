@@ -6,12 +6,13 @@ set -euo pipefail
 BUILD_PACKAGES=(
   g++ clang libclang-rt-14-dev cmake ninja-build pkg-config ca-certificates
   libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev
-  libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev
+  libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev libhiredis-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   curl python3 python3-yaml
 )
-# What the test suite adds (the browser test of the playground page); `--tests` adds them.
-TEST_PACKAGES=(chromium chromium-driver python3-selenium)
+# What the test suite adds (the browser test of the playground page; redis-server for the
+# work-queue backfill test, tests/deploy/queue_backfill.py); `--tests` adds them.
+TEST_PACKAGES=(chromium chromium-driver python3-selenium redis-server)
 # Optional extras for benchmarks and the gallery (peers, load generator); `--extras` adds them.
 EXTRA_PACKAGES=(f3d xvfb xauth wrk gnuplot-nox time)
 

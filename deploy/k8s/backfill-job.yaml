@@ -1,34 +1,23 @@
 # Backfill: thumbnails for a whole model repository with the bwthumb CLI, as an Indexed Job.
 # Step by step in docs/deploy.md ("Backfill"). In short:
-#   1. the PVC below (ReadWriteMany: NFS, CephFS, EFS, Filestore, ...) holds
+#   1. the PVC of backfill-pvc.yaml (ReadWriteMany: NFS, CephFS, EFS, Filestore, ...) holds
 #        /data/models/...      the models (.glb, or .gltf with their resources beside them)
 #        /data/models.txt      one absolute model path per line (e.g. `find /data/models -name '*.glb'`)
 #        /data/thumbs/         the outputs (created)
-#   2. kubectl apply -f deploy/k8s/backfill-job.yaml
-#   3. each pod (index 0..completions-1, in $JOB_COMPLETION_INDEX) takes the lines with
-#      NR % SHARDS == INDEX of the list (the same split as awk 'NR % N == IDX') and runs
-#      `bwthumb batch --list shard.txt /data/thumbs ...`.
-# Output names: --list mode writes OUT/<model file stem>-<size>.<ext> (the folders of the list are
-# not kept; add --root DIR to keep the path under DIR), so model file names must be unique within
-# the list: a shard with a clash fails at once, naming both files -- docs/deploy.md shows a check.
-# Restarts are cheap: batch skips every model whose outputs all exist (outputs are written to
-# NAME.part and renamed, so an existing output is complete). Keep SHARDS equal to completions
-# (tests/deploy/check_k8s.py checks, and runs the sharding script against awk).
-# Needs Kubernetes >= 1.29 (backoffLimitPerIndex; podFailurePolicy).
-apiVersion: v1
-kind: PersistentVolumeClaim
-metadata:
-  name: bwthumb-backfill
-  labels:
-    app.kubernetes.io/name: bwthumb
-    app.kubernetes.io/component: backfill
-spec:
-  accessModes: ["ReadWriteMany"]   # every shard pod mounts it at once, possibly on different nodes
-  # storageClassName: nfs-client   # a class that provides ReadWriteMany and POSIX rename()
-  resources:
-    requests:
-      storage: 100Gi
----
+#   2. kubectl apply -f deploy/k8s/backfill-pvc.yaml -f deploy/k8s/backfill-job.yaml
+#   3. each pod (index 0..completions-1, in $JOB_COMPLETION_INDEX) runs
+#      `bwthumb batch --list /data/models.txt --root /data/models --shard INDEX/SHARDS /data/thumbs ...`:
+#      it reads the whole list, refuses it (exit 2, naming both) if two models anywhere in it would
+#      write the same outputs, then renders the models k (0-based) with k % SHARDS == INDEX.
+# Output names: --root makes them mirror the path under /data/models
+# (/data/thumbs/Box/glTF-Binary/Box-64.png), so models of the same name in different folders never
+# clash; only Box.gltf beside Box.glb in one folder would, and is refused before any work.
+# Restarts are cheap: beside each output set batch writes NAME.manifest.json (input SHA-256,
+# options, engine version, output SHA-256s); a model whose manifest matches is skipped, anything
+# missing, changed or damaged is rendered again. Outputs and manifests are fsync'ed and renamed.
+# Keep SHARDS equal to completions (tests/deploy/check_k8s.py checks).
+# Needs Kubernetes >= 1.29 (backoffLimitPerIndex; podFailurePolicy). The work-queue alternative,
+# which balances uneven models and records failures instead of failing: backfill-queue-job.yaml.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -76,34 +65,25 @@ spec:
               value: "8"
             - name: LIST
               value: /data/models.txt
+            - name: MODELS     # --root: outputs mirror the model paths under it
+              value: /data/models
             - name: OUT
               value: /data/thumbs
-            - name: SCRATCH
-              value: /scratch
             - name: SIZES
               value: "64,256"
             - name: FORMATS
               value: "png,svg"
             - name: JOBS       # models rendered at once in a pod: = its CPU
               value: "2"
-          # bash only (Essential in Debian, so always in the image): no awk/coreutils assumed.
+          # bash only (Essential in Debian, so always in the image): it refuses to run outside an
+          # Indexed Job rather than render the whole list in every pod.
           command: ["bash", "-c"]
           args:
             - |
               set -euo pipefail
               : "${JOB_COMPLETION_INDEX:?not set: run this as an Indexed Job}"
-              shard="$SCRATCH/shard-$JOB_COMPLETION_INDEX.txt"
-              n=0 count=0
-              # Lines NR (1-based) with NR % SHARDS == INDEX, as awk 'NR % N == IDX' would pick.
-              while IFS= read -r line || [[ -n $line ]]; do
-                n=$((n + 1))
-                if ((n % SHARDS == JOB_COMPLETION_INDEX)); then
-                  printf '%s\n' "$line"
-                  count=$((count + 1))
-                fi
-              done <"$LIST" >"$shard"
-              echo "backfill: shard $JOB_COMPLETION_INDEX of $SHARDS: $count of $n lines of $LIST" >&2
-              exec bwthumb batch --list "$shard" "$OUT" --sizes "$SIZES" --formats "$FORMATS" -j "$JOBS"
+              exec bwthumb batch --list "$LIST" --root "$MODELS" --shard "$JOB_COMPLETION_INDEX/$SHARDS" "$OUT" \
+                --sizes "$SIZES" --formats "$FORMATS" -j "$JOBS" --progress-seconds 60
           resources:
             requests:
               cpu: "2"
@@ -119,12 +99,7 @@ spec:
           volumeMounts:
             - name: data
               mountPath: /data
-            - name: scratch
-              mountPath: /scratch
       volumes:
         - name: data
           persistentVolumeClaim:
             claimName: bwthumb-backfill
-        - name: scratch
-          emptyDir:
-            sizeLimit: 64Mi

@@ -9,7 +9,8 @@ metadata:
     app.kubernetes.io/name: bwthumb
     app.kubernetes.io/component: server
 spec:
-  replicas: 3
+  # No `replicas`: hpa.yaml owns the count (3 to 20). A fixed value here would reset the pods to it
+  # on every `kubectl apply` and fight the HPA (the check refuses it while an HPA targets this).
   revisionHistoryLimit: 5
   selector:
     matchLabels:

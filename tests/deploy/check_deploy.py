@@ -16,7 +16,8 @@ deploy/Dockerfile:
     EXPOSE = port, non-root USER, HEALTHCHECK on /healthz using only installed tools, STOPSIGNAL SIGTERM.
 deploy/systemd: stop timeout > deadline_ms + drain_ms, SIGTERM, restart, hardening, env-file keys.
 deploy/nginx/bwthumb.conf: body size = max_body_bytes, timeouts >= deadline/body timeout, retries
-  (POST included), request buffering, upstream keep-alive.
+  (POST included, 503 not: it would mark instances down), limit_conn with its own 503 + Retry-After,
+  request buffering, upstream keep-alive.
 Exit 0 when all pass, 1 on a failure, 77 (CTest skip) when the host has no dpkg/apt/ldd.
 """
 import argparse
@@ -392,8 +393,22 @@ def check_nginx(c, repo, config):
     c.check(bool(size) and nginx_size(size) == int(config["max_body_bytes"]),
             f"client_max_body_size ({size}) = max_body_bytes ({config['max_body_bytes']})")
     nu = get("proxy_next_upstream").split()
-    for w in ("error", "timeout", "http_503", "non_idempotent"):
+    for w in ("error", "timeout", "non_idempotent"):
         c.check(w in nu, f"proxy_next_upstream includes {w}")
+    # A retried 503 counts as a failure of the instance (max_fails): under overload every instance
+    # would be marked down and clients would get 502 "no live upstreams" instead of 503 + Retry-After.
+    c.check("http_503" not in nu, "proxy_next_upstream does not include http_503 (busy must reach the client, not 502)")
+    # Load shedding at the edge: beyond what the instances hold, nginx answers 503 + Retry-After.
+    lc = get("limit_conn").split()
+    c.check(len(lc) == 2 and lc[1].isdigit(), f"limit_conn ZONE N bounds the requests in flight ({get('limit_conn')})")
+    c.check(any(lc and v.split()[-1].startswith(f"zone={lc[0]}:") for v in d.get("limit_conn_zone", [])),
+            "limit_conn uses a defined limit_conn_zone")
+    c.check(get("limit_conn_status") == "503", "limit_conn_status 503 (busy) is explicit")
+    busy = re.search(r"location\s+@busy\s*\{(.*?)\}", text, re.S)
+    c.check(busy is not None and re.search(r"add_header\s+Retry-After\s+\d+\s+always", busy.group(1)) is not None
+            and "return 503" in busy.group(1), "nginx's own 503 carries Retry-After (location @busy)")
+    c.check(re.search(r"error_page\s+503\s+@busy", text) is not None, "error_page 503 @busy")
+    c.check(get("proxy_intercept_errors") in ("", "off"), "upstream 503s pass unchanged (no proxy_intercept_errors)")
     tries = get("proxy_next_upstream_tries")
     c.check(tries.isdigit() and int(tries) >= 2, f"proxy_next_upstream_tries >= 2 ({tries})")
     c.check(get("proxy_request_buffering") == "on", "proxy_request_buffering on (a retried POST body is replayable)")

@@ -10,10 +10,18 @@
   * workers set explicitly and CPU request/limit consistent with it; memory set;
   * terminationGracePeriodSeconds > deadline_ms/1000 + drain_ms/1000, and the drain outlasts the
     readiness probe's detection time (or a preStop hook covers it);
-  * Service/PDB/HPA select/target the Deployment; the ConfigMap equals the one generated from
-    config/bwthumb.json and is mounted where the image's BWTHUMB_CONFIG points;
-  * the backfill Job is Indexed, SHARDS = completions, mounts a defined PVC, and its sharding script
-    (run here with bash and a stand-in bwthumb) splits a list exactly like awk 'NR % N == IDX'.
+  * Service/PDB/HPA select/target the Deployment, which has no `replicas` when an HPA owns it;
+    the ConfigMap equals the one generated from config/bwthumb.json and is mounted where the
+    image's BWTHUMB_CONFIG points;
+  * the Indexed backfill Job: SHARDS = completions, mounts a defined PVC, its script (run here with
+    bash and a stand-in bwthumb) calls `bwthumb batch --list LIST --root MODELS --shard INDEX/SHARDS
+    OUT` for each index, and the real bwthumb (beside --server) splits a list into exactly those
+    shards; the work-queue Job: no completions, Redis >= 6.2 behind a defined Service, an init
+    container that fills the queue once per Job uid, workers `bwthumb batch --queue` with --root;
+  * monitoring: the ServiceMonitor scrapes the port named `admin` of the server's Service on
+    /metrics; every metric and label in the PrometheusRule and the Grafana dashboard
+    (deploy/grafana/*.json) is one that server/src/metrics.cpp exports; the alerts cover error
+    rate, p99, queue saturation and 503 rate; the queue alert's divisor is the pods' `queue`.
 Needs PyYAML (python3-yaml, in scripts/install-deps.sh). Exit 0/1; 77 (skip) without PyYAML.
 """
 import argparse
@@ -64,6 +72,92 @@ def image_env(repo):
             if eq:
                 env[k] = v
     return env
+
+
+def exported_metrics(repo):
+    """{series name: type} of server/src/metrics.cpp (histograms also give _bucket/_sum/_count),
+    and the label names it writes."""
+    src = (repo / "server" / "src" / "metrics.cpp").read_text(encoding="utf-8")
+    names = {}
+    for name, kind in re.findall(r"# TYPE (bwthumb_[a-z_]+) (counter|gauge|histogram)", src):
+        names[name] = kind
+        if kind == "histogram":
+            for suffix in ("_bucket", "_sum", "_count"):
+                names[name + suffix] = kind
+    labels = set(re.findall(r'([a-z_]+)=\\"', src)) | {"le"}
+    return names, labels
+
+
+def check_promql(c, where, expr, metrics, labels):
+    used = set(re.findall(r"\b(bwthumb_[a-z_]+)\b", expr))
+    c.check(bool(used), f"{where}: uses a bwthumb metric ({expr.strip()[:60]})")
+    for m in sorted(used):
+        c.check(m in metrics, f"{where}: metric {m} is exported by server/src/metrics.cpp "
+                              f"(if it is needed, the server must add it)")
+    for sel in re.findall(r"\{([^}]*)\}", expr):
+        for name in re.findall(r"([a-z_]+)\s*(?:=~|!=|!~|=)", sel):
+            c.check(name in labels, f"{where}: label {name} is one metrics.cpp writes ({sorted(labels)})")
+    for name in re.findall(r"\b(?:by|without)\s*\(([^)]*)\)", expr):
+        for lab in (x.strip() for x in name.split(",")):
+            c.check(lab in labels | {"pod", "namespace", "instance", "job", "service"},
+                    f"{where}: grouping label {lab} exists")
+    c.check(expr.count("(") == expr.count(")"), f"{where}: balanced parentheses")
+
+
+def check_monitoring(c, repo, by_kind, server_service, config, env):
+    metrics, labels = exported_metrics(repo)
+    c.check(len(metrics) >= 10, f"metric names read from server/src/metrics.cpp ({len(metrics)})")
+    service_src = (repo / "server" / "src" / "service.cpp").read_text(encoding="utf-8")
+    c.check('metrics.request("/v1/thumbnails"' in service_src, 'the server labels thumbnails route="/v1/thumbnails"')
+    sms = by_kind.get("ServiceMonitor", {})
+    c.check(len(sms) == 1, "deploy/k8s defines a ServiceMonitor")
+    for sm in sms.values():
+        c.check(sm["apiVersion"] == "monitoring.coreos.com/v1", "ServiceMonitor is monitoring.coreos.com/v1")
+        svc_labels = (server_service or {}).get("metadata", {}).get("labels", {})
+        c.check(selector_matches(sm["spec"]["selector"].get("matchLabels", {}), svc_labels),
+                "ServiceMonitor selects the server's Service (by its labels)")
+        ports = {p.get("name"): p for p in (server_service or {}).get("spec", {}).get("ports", [])}
+        for ep in sm["spec"].get("endpoints", []):
+            c.check(ep.get("port") == "admin", f"ServiceMonitor scrapes the port named admin ({ep.get('port')})")
+            c.check(ep.get("path", "/metrics") == "/metrics", "ServiceMonitor path is /metrics")
+            c.check(ep.get("port") in ports, "the server's Service has that port")
+    rules = by_kind.get("PrometheusRule", {})
+    c.check(len(rules) == 1, "deploy/k8s defines a PrometheusRule")
+    alerts = {}
+    for pr in rules.values():
+        c.check(pr["apiVersion"] == "monitoring.coreos.com/v1", "PrometheusRule is monitoring.coreos.com/v1")
+        for g in pr["spec"]["groups"]:
+            for rule in g["rules"]:
+                if "alert" in rule:
+                    alerts[rule["alert"]] = rule
+                    check_promql(c, f"alert {rule['alert']}", rule["expr"], metrics, labels)
+                    c.check("summary" in rule.get("annotations", {}), f"alert {rule['alert']} has a summary")
+                    c.check("severity" in rule.get("labels", {}), f"alert {rule['alert']} has a severity")
+    exprs = {name: " ".join(r["expr"].split()) for name, r in alerts.items()}
+    def covers(what, pred):
+        c.check(any(pred(e) for e in exprs.values()), f"an alert on {what}")
+    covers("the error rate (5xx)", lambda e: "bwthumb_requests_total" in e and '"5.."' in e)
+    covers("p99 latency", lambda e: "histogram_quantile(0.99" in e and "bwthumb_request_duration_seconds_bucket" in e)
+    covers("queue saturation", lambda e: "bwthumb_queue_depth" in e)
+    covers("the 503 rate", lambda e: 'status="503"' in e)
+    queue = deploylib.effective(config, env, "queue")
+    for name, e in exprs.items():
+        m = re.search(r"bwthumb_queue_depth\)?\s*/\s*(\d+)", e)
+        if m:
+            c.check(int(m.group(1)) == queue, f"alert {name}: divides the queue depth by the pods' queue ({queue})")
+    dashboards = sorted((repo / "deploy" / "grafana").glob("*.json"))
+    c.check(bool(dashboards), "a Grafana dashboard in deploy/grafana/")
+    for f in dashboards:
+        try:
+            d = json.loads(f.read_text(encoding="utf-8"))
+        except ValueError as e:
+            c.check(False, f"{f.name} is JSON: {e}")
+            continue
+        c.check(bool(d.get("title")) and bool(d.get("uid")), f"{f.name}: has a title and a uid")
+        targets = [(p.get("title", "?"), tg["expr"]) for p in d.get("panels", []) for tg in p.get("targets", [])]
+        c.check(len(targets) >= 6, f"{f.name}: {len(targets)} queries")
+        for title, expr in targets:
+            check_promql(c, f"{f.name} panel '{title}'", expr, metrics, labels)
 
 
 def selector_matches(selector, labels):
@@ -165,9 +259,10 @@ def check_deployment(c, dep, keys, config, routes, img_env, configmaps):
     return labels, ports
 
 
-def run_shard_script(c, job_ct, completions):
-    """Runs the Job's bash script for every index against a sample list, with a stand-in bwthumb
-    that copies its --list file out; compares with awk 'NR % N == IDX'."""
+def run_shard_script(c, job_ct, completions, cli):
+    """Runs the Job's bash script for every index with a stand-in bwthumb that records its
+    arguments; then runs the real bwthumb on a list of missing models for each --shard: each model
+    fails at once, so its "failed:" lines name exactly the shard's models (k % N == I)."""
     cmd = job_ct.get("command", []) + job_ct.get("args", [])
     if not c.check(cmd[:2] == ["bash", "-c"] and len(cmd) == 3, "backfill container runs a bash -c script"):
         return
@@ -178,34 +273,117 @@ def run_shard_script(c, job_ct, completions):
     env_base = env_of(job_ct)
     with tempfile.TemporaryDirectory() as d:
         d = pathlib.Path(d)
-        lines = [f"/data/models/m{i:03d}/model {i}.glb" for i in range(1, 24)] + ["# comment", "/data/last.glb"]
+        lines = [f"{d}/models/m{i:03d}/model {i}.glb" for i in range(1, 24)] + ["# comment", f"{d}/models/last.glb"]
         (d / "models.txt").write_text("\n".join(lines), encoding="utf-8")  # no final newline
+        models = [x for x in lines if not x.startswith("#")]
         (d / "bin").mkdir()
         fake = d / "bin" / "bwthumb"
-        fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" >"$CAPTURE.args"\ncp "$3" "$CAPTURE.list"\n', encoding="utf-8")
+        fake.write_text('#!/bin/bash\nprintf "%s\\n" "$@" >"$CAPTURE.args"\n', encoding="utf-8")
         fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
         seen = []
         for idx in range(completions):
             env = dict(os.environ)
             env.update(env_base)
-            env.update({"JOB_COMPLETION_INDEX": str(idx), "LIST": str(d / "models.txt"), "SCRATCH": str(d),
-                        "PATH": f"{d / 'bin'}:{os.environ.get('PATH', '/usr/bin:/bin')}",
+            env.update({"JOB_COMPLETION_INDEX": str(idx), "LIST": str(d / "models.txt"), "MODELS": str(d / "models"),
+                        "OUT": str(d / "out"), "PATH": f"{d / 'bin'}:{os.environ.get('PATH', '/usr/bin:/bin')}",
                         "CAPTURE": str(d / f"cap{idx}")})
             r = subprocess.run(["bash", "-c", script], env=env, capture_output=True, text=True, timeout=30)
             if not c.check(r.returncode == 0, f"shard script index {idx} runs ({r.stderr.strip()})"):
                 return
-            got = (d / f"cap{idx}.list").read_text(encoding="utf-8").splitlines()
-            want = subprocess.run(["awk", "-v", f"n={completions}", "-v", f"i={idx}", "NR % n == i",
-                                   str(d / "models.txt")], capture_output=True, text=True).stdout.splitlines()
-            c.check(got == want, f"shard {idx} = awk 'NR % {completions} == {idx}' ({len(got)} vs {len(want)} lines)")
             args = (d / f"cap{idx}.args").read_text(encoding="utf-8").splitlines()
-            c.check(args[:2] == ["batch", "--list"] and args[3] == env_base.get("OUT"),
-                    f"shard {idx} calls bwthumb batch --list SHARD $OUT ({args[:4]})")
-            seen += got
-        c.check(sorted(seen) == sorted(lines), "the shards together hold every line of the list exactly once")
+            want = ["batch", "--list", env["LIST"], "--root", env["MODELS"], "--shard", f"{idx}/{completions}", env["OUT"]]
+            c.check(args[:8] == want, f"shard {idx} calls bwthumb batch --list LIST --root MODELS --shard {idx}/{completions} OUT ({args[:8]})")
+            if cli and cli.exists():
+                r = subprocess.run([str(cli)] + args[:8], capture_output=True, text=True, timeout=60)
+                got = [x[len("failed: "):x.index(": ", len("failed: "))] for x in r.stderr.splitlines() if x.startswith("failed: ")]
+                want_models = [m for k, m in enumerate(models) if k % completions == idx]
+                c.check(r.returncode == 1 and sorted(got) == sorted(want_models),
+                        f"bwthumb batch --shard {idx}/{completions} takes the models k % {completions} == {idx} "
+                        f"({len(got)} vs {len(want_models)}; {r.stderr.strip()[-200:]})")
+                seen += got
+        if cli and cli.exists():
+            c.check(sorted(seen) == sorted(models), "the shards together hold every model of the list exactly once")
 
 
-def check_job(c, job, pvcs, keys):
+def check_pod_volumes(c, pod, containers, env, pvcs, parallel, paths):
+    vols = {v["name"]: v for v in pod.get("volumes", [])}
+    mounts = {vm["mountPath"]: vm["name"] for ct in containers for vm in ct.get("volumeMounts", [])}
+    for path in paths:
+        if path in env:
+            c.check(any(env[path] == m or env[path].startswith(m.rstrip("/") + "/") for m in mounts),
+                    f"{path} ({env[path]}) is on a mounted volume")
+    for name in set(mounts.values()):
+        v = vols.get(name)
+        c.check(v is not None, f"Job volumeMount {name} has a volume")
+        if v and "persistentVolumeClaim" in v:
+            claim = v["persistentVolumeClaim"]["claimName"]
+            c.check(claim in pvcs, f"PVC {claim} is defined in deploy/k8s")
+            if claim in pvcs and parallel:
+                c.check("ReadWriteMany" in pvcs[claim]["spec"].get("accessModes", []),
+                        f"PVC {claim} is ReadWriteMany (parallel pods mount it)")
+
+
+def check_job_env(c, ct, keys):
+    env = env_of(ct)
+    for k in env:
+        problem = deploylib.env_key_problem(k, keys)
+        c.check(problem is None, f"Job env {k}: {problem}")
+    if "JOBS" in env and "cpu" in ct.get("resources", {}).get("requests", {}):
+        c.check(int(env["JOBS"]) == cpu_cores(ct["resources"]["requests"]["cpu"]), "JOBS (-j) = CPU request")
+    return env
+
+
+def expand(args, env):
+    """Kubernetes $(VAR) expansion of container args."""
+    return [re.sub(r"\$\(([A-Za-z_][A-Za-z0-9_]*)\)", lambda m: env.get(m.group(1), m.group(0)), a) for a in args]
+
+
+def check_queue_job(c, job, pvcs, keys, services, deployments):
+    name = job["metadata"]["name"]
+    spec = job["spec"]
+    c.check("completions" not in spec and spec.get("completionMode", "NonIndexed") == "NonIndexed",
+            f"{name}: work-queue Job (no completions, not Indexed)")
+    c.check(spec.get("parallelism", 1) >= 2, f"{name}: several pods take from the queue")
+    pod = spec["template"]["spec"]
+    c.check(pod.get("restartPolicy") == "Never", f"{name}: restartPolicy Never (needed by podFailurePolicy)")
+    rules = spec.get("podFailurePolicy", {}).get("rules", [])
+    c.check(any(r.get("action") == "FailJob" and 2 in r.get("onExitCodes", {}).get("values", []) for r in rules),
+            f"{name}: exit 2 (bad arguments) fails the Job at once")
+    c.check(not any(1 in r.get("onExitCodes", {}).get("values", []) for r in rules),
+            f"{name}: no rule on exit 1 (failed models are recorded, the worker exits 0)")
+    ct = pod["containers"][0]
+    env = check_job_env(c, ct, keys)
+    args = expand(ct.get("command", []) + ct.get("args", []), env)
+    c.check(args[:3] == ["bwthumb", "batch", "--queue"], f"{name}: runs bwthumb batch --queue ({args[:3]})")
+    c.check("--root" in args, f"{name}: passes --root (outputs mirror the model paths: unique names)")
+    url = args[3] if len(args) > 3 else ""
+    m = re.fullmatch(r"redis://([a-z0-9.-]+):(\d+)/(\S+)", url)
+    if c.check(m is not None, f"{name}: the queue is redis://HOST:PORT/KEY ({url})"):
+        host, port = m.group(1).split(".")[0], int(m.group(2))
+        svc = services.get(host)
+        if c.check(svc is not None, f"{name}: Service {host} of the queue is defined in deploy/k8s"):
+            c.check(any(p["port"] == port for p in svc["spec"]["ports"]), f"Service {host} has port {port}")
+            backing = [d for d in deployments.values()
+                       if selector_matches(svc["spec"]["selector"], d["spec"]["template"]["metadata"].get("labels", {}))]
+            if c.check(len(backing) == 1, f"Service {host} selects one Deployment"):
+                image = backing[0]["spec"]["template"]["spec"]["containers"][0]["image"]
+                ver = re.search(r"redis:(\d+)\.(\d+)", image)
+                c.check(ver is not None and (int(ver.group(1)), int(ver.group(2))) >= (6, 2),
+                        f"the queue runs Redis >= 6.2 (BLMOVE, LMOVE): {image}")
+    inits = pod.get("initContainers", [])
+    fill = [expand(i.get("command", []) + i.get("args", []), env_of(i)) for i in inits]
+    c.check(any(f[:3] == ["bwthumb", "queue", "push"] and url in f and "--once" in f for f in fill),
+            f"{name}: an init container fills the same queue once per Job (bwthumb queue push {url} --once ...)")
+    for i in inits:
+        for e in i.get("env", []):
+            if e["name"] == "JOB_UID":
+                c.check("controller-uid" in e.get("valueFrom", {}).get("fieldRef", {}).get("fieldPath", ""),
+                        f"{name}: --once is the Job's uid (a rerun refills)")
+    c.check("LEASE_SECONDS" in env and "--lease-seconds" in args, f"{name}: the lease is set explicitly")
+    check_pod_volumes(c, pod, [ct] + inits, env, pvcs, True, ("MODELS", "OUT"))
+
+
+def check_job(c, job, pvcs, keys, cli):
     spec = job["spec"]
     c.check(spec.get("completionMode") == "Indexed", "backfill Job is completionMode: Indexed")
     completions = spec.get("completions", 1)
@@ -214,36 +392,19 @@ def check_job(c, job, pvcs, keys):
     pod = spec["template"]["spec"]
     c.check(pod.get("restartPolicy") == "Never", "restartPolicy Never (needed by podFailurePolicy)")
     ct = pod["containers"][0]
-    env = env_of(ct)
-    for k in env:
-        problem = deploylib.env_key_problem(k, keys)
-        c.check(problem is None, f"Job env {k}: {problem}")
+    env = check_job_env(c, ct, keys)
     c.check(env.get("SHARDS") == str(completions), f"SHARDS ({env.get('SHARDS')}) = completions ({completions})")
-    if "JOBS" in env and "cpu" in ct.get("resources", {}).get("requests", {}):
-        c.check(int(env["JOBS"]) == cpu_cores(ct["resources"]["requests"]["cpu"]), "JOBS (-j) = CPU request")
-    vols = {v["name"]: v for v in pod.get("volumes", [])}
-    mounts = {vm["mountPath"]: vm["name"] for vm in ct.get("volumeMounts", [])}
-    for path in ("LIST", "OUT", "SCRATCH"):
-        if path in env:
-            c.check(any(env[path] == m or env[path].startswith(m.rstrip("/") + "/") for m in mounts),
-                    f"{path} ({env[path]}) is on a mounted volume")
-    for name in mounts.values():
-        v = vols.get(name)
-        c.check(v is not None, f"Job volumeMount {name} has a volume")
-        if v and "persistentVolumeClaim" in v:
-            claim = v["persistentVolumeClaim"]["claimName"]
-            c.check(claim in pvcs, f"PVC {claim} is defined in deploy/k8s")
-            if claim in pvcs and parallelism > 1:
-                c.check("ReadWriteMany" in pvcs[claim]["spec"].get("accessModes", []),
-                        f"PVC {claim} is ReadWriteMany (parallel pods mount it)")
-    run_shard_script(c, ct, completions)
+    check_pod_volumes(c, pod, [ct], env, pvcs, parallelism > 1, ("LIST", "MODELS", "OUT"))
+    run_shard_script(c, ct, completions, cli)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repo", type=pathlib.Path, default=pathlib.Path(__file__).resolve().parents[2])
     ap.add_argument("--server", type=pathlib.Path, help="built bwthumb-server (its --help lists the keys)")
+    ap.add_argument("--cli", type=pathlib.Path, help="built bwthumb (default: beside --server)")
     args = ap.parse_args()
+    cli = args.cli or (args.server.parent / "bwthumb" if args.server else None)
     repo = args.repo.resolve()
     c = deploylib.Checker("check_k8s")
     keys, source = deploylib.config_keys(repo, args.server)
@@ -264,7 +425,8 @@ def main():
     for fname, d in docs:
         c.check({"apiVersion", "kind", "metadata"} <= set(d), f"{fname}: {d.get('kind')} has apiVersion/kind/metadata")
         by_kind.setdefault(d["kind"], {})[d["metadata"]["name"]] = d
-    for kind in ("Deployment", "Service", "HorizontalPodAutoscaler", "PodDisruptionBudget", "ConfigMap", "Job"):
+    for kind in ("Deployment", "Service", "HorizontalPodAutoscaler", "PodDisruptionBudget", "ConfigMap", "Job",
+                 "ServiceMonitor", "PrometheusRule"):
         c.check(kind in by_kind, f"deploy/k8s defines a {kind}")
 
     # ConfigMap = generated from config/bwthumb.json.
@@ -278,31 +440,57 @@ def main():
             "a ConfigMap holds config/bwthumb.json (same JSON)")
 
     img_env = image_env(repo)
-    labels, ports = {}, {}
-    for dep in by_kind.get("Deployment", {}).values():
-        labels, ports = check_deployment(c, dep, keys, config, routes, img_env, configmaps)
-        dep_name = dep["metadata"]["name"]
-        replicas = dep["spec"].get("replicas", 1)
-    for svc in by_kind.get("Service", {}).values():
-        c.check(selector_matches(svc["spec"].get("selector", {}), labels), "Service selects the Deployment's pods")
+    labels, ports, server_env = {}, {}, dict(img_env)
+    deployments = by_kind.get("Deployment", {})
+    server = deployments.get("bwthumb")
+    c.check(server is not None, "the server Deployment is named bwthumb")
+    for name, dep in deployments.items():
+        c.check(selector_matches(dep["spec"]["selector"].get("matchLabels", {}),
+                                 dep["spec"]["template"]["metadata"].get("labels", {})), f"Deployment {name} selector matches its pods")
+    dep_name = None
+    if server:
+        labels, ports = check_deployment(c, server, keys, config, routes, img_env, configmaps)
+        server_env.update(env_of(server["spec"]["template"]["spec"]["containers"][0]))
+        dep_name = server["metadata"]["name"]
+    services = by_kind.get("Service", {})
+    server_service = None
+    for sname, svc in services.items():
+        backing = [d for d in deployments.values()
+                   if selector_matches(svc["spec"].get("selector", {}), d["spec"]["template"]["metadata"].get("labels", {}))]
+        if not c.check(len(backing) == 1, f"Service {sname} selects the pods of one Deployment"):
+            continue
+        if backing[0] is server:
+            server_service = svc
+        pod_ports = {p.get("name"): p["containerPort"] for p in backing[0]["spec"]["template"]["spec"]["containers"][0].get("ports", [])}
         for p in svc["spec"].get("ports", []):
-            t = p.get("targetPort", p.get("port"))
-            c.check(t in ports or t in ports.values(), f"Service targetPort {t} is a container port")
+            t_ = p.get("targetPort", p.get("port"))
+            c.check(t_ in pod_ports or t_ in pod_ports.values(), f"Service {sname} targetPort {t_} is a container port")
+    c.check(server_service is not None, "a Service selects the server's pods")
     for pdb in by_kind.get("PodDisruptionBudget", {}).values():
         c.check(pdb["apiVersion"] == "policy/v1", "PDB is policy/v1")
         c.check(selector_matches(pdb["spec"]["selector"].get("matchLabels", {}), labels), "PDB selects the Deployment's pods")
         c.check(("minAvailable" in pdb["spec"]) != ("maxUnavailable" in pdb["spec"]), "PDB sets one of minAvailable/maxUnavailable")
     for hpa in by_kind.get("HorizontalPodAutoscaler", {}).values():
         c.check(hpa["apiVersion"] == "autoscaling/v2", "HPA is autoscaling/v2")
-        t = hpa["spec"]["scaleTargetRef"]
-        c.check(t.get("kind") == "Deployment" and t.get("name") == dep_name, "HPA targets the Deployment")
+        t_ = hpa["spec"]["scaleTargetRef"]
+        c.check(t_.get("kind") == "Deployment" and t_.get("name") == dep_name, "HPA targets the Deployment")
         c.check(any(m.get("type") == "Resource" and m["resource"]["name"] == "cpu" for m in hpa["spec"]["metrics"]),
                 "HPA scales on CPU")
         lo, hi = hpa["spec"].get("minReplicas", 1), hpa["spec"]["maxReplicas"]
-        c.check(2 <= lo <= replicas <= hi, f"HPA minReplicas ({lo}) >= 2 and <= Deployment replicas ({replicas}) <= max ({hi})")
+        c.check(2 <= lo <= hi, f"HPA minReplicas ({lo}) >= 2 and <= maxReplicas ({hi})")
+        if server:
+            c.check("replicas" not in server["spec"],
+                    f"the Deployment sets no replicas while the HPA owns them (found {server['spec'].get('replicas')})")
     pvcs = by_kind.get("PersistentVolumeClaim", {})
-    for job in by_kind.get("Job", {}).values():
-        check_job(c, job, pvcs, keys)
+    jobs = by_kind.get("Job", {})
+    c.check(any(j["spec"].get("completionMode") == "Indexed" for j in jobs.values()), "an Indexed backfill Job")
+    c.check(any("completions" not in j["spec"] for j in jobs.values()), "a work-queue backfill Job")
+    for job in jobs.values():
+        if job["spec"].get("completionMode") == "Indexed":
+            check_job(c, job, pvcs, keys, cli)
+        else:
+            check_queue_job(c, job, pvcs, keys, services, deployments)
+    check_monitoring(c, repo, by_kind, server_service, config, server_env)
     return c.finish()
 
 

@@ -3,12 +3,15 @@
 """Bounded closed-loop load generator for tests/deploy/scale_out.sh (standard library only).
 
     load_client.py run --port P --path '/v1/thumbnails?size=64' --model M.glb --clients 6 --seconds 40 --out R.json
-    load_client.py summary R.json [--events EVENTS] [--label TEXT]
+    load_client.py summary R.json [--events EVENTS] [--label TEXT] [--accept-503]
 
 `run`: N threads, each on its own keep-alive connection, POST the model back to back until the
-time is up; every answer that is not 200 with a PNG body counts as a failure (as does any
-connection error or timeout). Talks to 127.0.0.1 only. `summary` prints requests, failures and
-throughput, per phase when an events file (lines "EPOCH_SECONDS label") is given.
+time is up (a 503 is not waited on: the next request follows at once, the harshest client);
+every answer that is not 200 with a PNG body counts as a failure (as does any connection error
+or timeout). Talks to 127.0.0.1 only. `summary` prints requests, failures, answers by status and
+throughput, per phase when an events file (lines "EPOCH_SECONDS label") is given. With
+--accept-503, a 503 that carries Retry-After is load shedding, not a failure (overload runs); a
+503 without it still fails.
 """
 import argparse
 import http.client
@@ -25,7 +28,7 @@ def run(args):
         body = f.read()
     start = time.time()
     stop_at = start + args.seconds
-    samples = []  # (t_start, t_end, status or 0, detail)
+    samples = []  # (t_start, t_end, status or 0, detail, Retry-After header or "")
     lock = threading.Lock()
 
     def client(n):
@@ -34,7 +37,7 @@ def run(args):
             t0 = time.time()
             if t0 >= stop_at:
                 break
-            status, detail = 0, ""
+            status, detail, retry_after = 0, "", ""
             try:
                 if conn is None:
                     conn = http.client.HTTPConnection("127.0.0.1", args.port, timeout=args.timeout)
@@ -43,6 +46,7 @@ def run(args):
                 r = conn.getresponse()
                 data = r.read()
                 status = r.status
+                retry_after = r.getheader("Retry-After", "") or ""
                 if status != 200:
                     detail = data[:200].decode("utf-8", "replace")
                 elif not data.startswith(PNG_MAGIC):
@@ -56,7 +60,7 @@ def run(args):
                     conn.close()
                 conn = None
             with lock:
-                samples.append((t0, time.time(), status, detail))
+                samples.append((t0, time.time(), status, detail, retry_after))
         if conn is not None:
             conn.close()
 
@@ -80,7 +84,16 @@ def summary(args):
     samples = r["samples"]
     dur = r["end"] - r["start"]
     ok = [s for s in samples if s[2] == 200]
-    bad = [s for s in samples if s[2] != 200]
+    def has_retry_after(s):
+        return s[2] == 503 and len(s) > 4 and bool(s[4])
+
+    shed = [s for s in samples if args.accept_503 and has_retry_after(s)]
+    bad = [s for s in samples if s[2] != 200 and not (args.accept_503 and has_retry_after(s))]
+    by_status = {}
+    for s in samples:
+        key = str(s[2]) if s[2] > 0 else ("connection error" if s[2] == 0 else "bad body")
+        by_status[key] = by_status.get(key, 0) + 1
+    no_retry_after = sum(1 for s in samples if s[2] == 503 and not has_retry_after(s))
     lat = sorted(s[1] - s[0] for s in ok)
 
     def pct(p):
@@ -92,9 +105,12 @@ def summary(args):
     in_window = sum(1 for s in ok if s[1] <= r["start"] + window)
     out = {"label": args.label, "requests": len(samples), "failures": len(bad), "seconds": round(dur, 2),
            "req_per_s": round(in_window / window, 2) if window > 0 else 0.0,
-           "p50_ms": round(pct(0.50), 1), "p95_ms": round(pct(0.95), 1), "max_ms": round(pct(1.0), 1)}
+           "p50_ms": round(pct(0.50), 1), "p95_ms": round(pct(0.95), 1), "max_ms": round(pct(1.0), 1),
+           "by_status": by_status, "shed_503": len(shed), "503_without_retry_after": no_retry_after}
     print(f"{args.label}: {out['requests']} requests, {out['failures']} failures, {window:g} s (+{dur - window:.1f} s "
           f"for the last answers), {out['req_per_s']:.2f} req/s, latency p50 {out['p50_ms']} ms p95 {out['p95_ms']} ms max {out['max_ms']} ms")
+    print("  answers by status: " + ", ".join(f"{k} x{v}" for k, v in sorted(by_status.items())) +
+          f"; 503 without Retry-After: {no_retry_after}")
     if args.events:
         marks = [(r["start"], "start")]
         with open(args.events, encoding="utf-8") as f:
@@ -136,6 +152,7 @@ def main():
     s.add_argument("--events")
     s.add_argument("--label", default="load")
     s.add_argument("--json", help="also write the figures here")
+    s.add_argument("--accept-503", action="store_true", help="a 503 with Retry-After is shedding, not a failure")
     args = ap.parse_args()
     return run(args) if args.cmd == "run" else summary(args)
 

@@ -8,6 +8,13 @@
 # SIGTERMed instance did not exit 0.
 #
 #   tests/deploy/scale_out.sh [BUILD_DIR]        (or: bash scripts/scale-out.sh, which builds first)
+#   SCALE_OUT_MODE=overload tests/deploy/scale_out.sh [BUILD_DIR]
+#
+# Overload mode: no failures injected; the three instances get queue=$SCALE_OUT_QUEUE (4) and
+# $SCALE_OUT_CLIENTS clients (default 4 x capacity, capacity = 3 x (workers + queue) requests
+# held at once) post back to back for $SCALE_OUT_SECONDS (60) without waiting on a 503. Passes
+# when every answer that reached a client is 200 or 503 with Retry-After: no 502 ("no live
+# upstreams" when nginx marks every instance down), no 504, no connection error.
 #
 # Takes about 60-70 s (3 s start-up, 40 s + 10 s of load, a few seconds of checks and clean-up).
 # Talks to 127.0.0.1 only: ports $SCALE_OUT_PORT (nginx, default 18080) and the next three.
@@ -23,10 +30,20 @@ repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 here=$repo/tests/deploy
 build=${1:-${BWTHUMB_BUILD_DIR:-$repo/build}}
 server=${SCALE_OUT_SERVER:-$build/bin/bwthumb-server}
-seconds=${SCALE_OUT_SECONDS:-40}
-baseline_seconds=${SCALE_OUT_BASELINE_SECONDS:-10}
-clients=${SCALE_OUT_CLIENTS:-6}
+mode=${SCALE_OUT_MODE:-failures}
+[[ $mode == failures || $mode == overload ]] || { echo "SCALE_OUT_MODE must be failures or overload" >&2; exit 2; }
 workers=${SCALE_OUT_WORKERS:-1}
+queue_arg=()
+if [[ $mode == overload ]]; then
+  queue=${SCALE_OUT_QUEUE:-4}
+  queue_arg=(--queue="$queue")
+  seconds=${SCALE_OUT_SECONDS:-60}
+  clients=${SCALE_OUT_CLIENTS:-$((4 * 3 * (workers + queue)))}
+else
+  seconds=${SCALE_OUT_SECONDS:-40}
+  clients=${SCALE_OUT_CLIENTS:-6}
+fi
+baseline_seconds=${SCALE_OUT_BASELINE_SECONDS:-10}
 query=${SCALE_OUT_QUERY:-size=64}
 lb_port=${SCALE_OUT_PORT:-18080}
 ports=($((lb_port + 1)) $((lb_port + 2)) $((lb_port + 3)))
@@ -104,7 +121,7 @@ log "model: $model ($(stat -c %s "$model") bytes), query: $query"
 start_instance() {  # $1 = index 0..2
   local i=$1 port=${ports[$1]}
   "$server" --host=127.0.0.1 --port="$port" --admin_port=0 --workers="$workers" --cache_bytes=0 --drain_ms=$drain_ms \
-    --log_requests=false >>"$tmp/server-$i.log" 2>&1 &
+    "${queue_arg[@]}" --log_requests=false >>"$tmp/server-$i.log" 2>&1 &
   pid[$i]=$!
 }
 wait_healthy() {  # $1 = port; up to 10 s
@@ -130,12 +147,32 @@ done
 log "3 instances up on ${ports[*]} (workers=$workers each, cache off, drain_ms=$drain_ms)"
 
 python3 "$here/nginx_loopback.py" --conf "$repo/deploy/nginx/bwthumb.conf" --prefix "$tmp" \
-  --listen "$lb_port" --upstream "$(IFS=,; echo "${ports[*]}")" >/dev/null
+  --listen "$lb_port" --upstream "$(IFS=,; echo "${ports[*]}")" \
+  --inflight "$((3 * (workers + ${queue:-16})))" >/dev/null
 "$nginx_bin" -t -q -p "$tmp" -c "$tmp/nginx.conf" 2>"$tmp/nginx-t.log" || die "nginx -t: $(cat "$tmp/nginx-t.log")"
 "$nginx_bin" -p "$tmp" -c "$tmp/nginx.conf" -g 'daemon off;' 2>>"$tmp/error.log" &
 nginx_pid=$!
 wait_healthy "$lb_port" || die "nginx did not come up: $(tail -3 "$tmp/error.log")"
 log "nginx on 127.0.0.1:$lb_port"
+
+# --- overload: 4 x capacity through nginx, nothing killed ------------------------------------------
+if [[ $mode == overload ]]; then
+  load_start=$(cut -d' ' -f1-3 /proc/loadavg)
+  log "overload: $clients clients for $seconds s (capacity 3 x (workers $workers + queue $queue) = $((3 * (workers + queue))))"
+  python3 "$here/load_client.py" run --port "$lb_port" --path "/v1/thumbnails?$query" --model "$model" \
+    --clients "$clients" --seconds "$seconds" --out "$tmp/lb.json" >"$tmp/lb.out" 2>&1
+  echo
+  echo "== load average (1/5/15 min) at start: $load_start; at end: $(cut -d' ' -f1-3 /proc/loadavg)"
+  echo "== overload: 3 instances behind nginx, $clients clients, ${seconds} s (workers=$workers queue=$queue per instance, $(nproc) cores) =="
+  python3 "$here/load_client.py" summary "$tmp/lb.json" --accept-503 --label "3 instances via nginx" --json "$tmp/lb-summary.json"
+  echo "  nginx: $(wc -l <"$tmp/access.log") requests logged; statuses sent: $(awk '{print $2}' "$tmp/access.log" | sort | uniq -c |
+    awk '{printf "%s%s x%s", sep, $2, $1; sep = ", "}'); 503 by nginx itself (limit_conn): $(awk -F'"' '$2 == "" || $2 == "-"' "$tmp/access.log" | wc -l);" \
+    "\"no live upstreams\" in error.log: $(grep -c 'no live upstreams' "$tmp/error.log" || true)"
+  failures=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["failures"])' "$tmp/lb-summary.json")
+  if [[ $failures != 0 ]]; then log "FAIL: $failures client answers were neither 200 nor 503 with Retry-After"; exit 1; fi
+  log "PASS: only 200 and 503 with Retry-After reached the clients"
+  exit 0
+fi
 
 # --- load through nginx, with failures injected ---------------------------------------------------
 load_start=$(cut -d' ' -f1-3 /proc/loadavg)
