@@ -2,7 +2,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Turns deploy/nginx/bwthumb.conf into a self-contained loopback nginx config for a test run:
 the upstream's server lines become 127.0.0.1:PORT (keeping their parameters), `listen` becomes
-127.0.0.1:LISTEN, `limit_conn` becomes --inflight (the test's capacity), and a main config with pid, logs and temp paths under PREFIX includes it.
+127.0.0.1:LISTEN, `limit_conn` becomes --inflight (the test's capacity), and a main config
+with pid, logs and temp paths under PREFIX includes it.
 
     nginx_loopback.py --conf deploy/nginx/bwthumb.conf --prefix DIR --listen 18080 --upstream 18081,18082,18083
 Writes DIR/nginx.conf and DIR/bwthumb.conf; prints the path of nginx.conf.
@@ -31,8 +32,8 @@ def rewrite(text, listen, ports, inflight=None):
         raise SystemExit("no listen directive in the nginx config")
     if inflight is not None:
         text, n = re.subn(r"^(\s*limit_conn\s+\S+\s+)\d+;", rf"\g<1>{inflight};", text, flags=re.M)
-        if n == 0:
-            raise SystemExit("no limit_conn directive in the nginx config")
+        if n == 0:  # an older config (SCALE_OUT_CONF): run it as it is
+            print("nginx_loopback: no limit_conn directive; --inflight ignored", file=sys.stderr)
     code = "\n".join(line.split("#", 1)[0] for line in text.splitlines())
     if re.search(r"^\s*server\s+(?!127\.0\.0\.1:)\S+:\d+", code, re.M) or re.search(r"\blisten\s+(?!127\.0\.0\.1:)", code):
         raise SystemExit("refusing: a non-loopback address is left in the generated config")

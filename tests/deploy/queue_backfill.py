@@ -4,12 +4,13 @@
 workers, one of them SIGKILLed while it holds a model; every output must then exist and be
 byte-identical to a one-process `bwthumb batch --list` run, and a rerun must render nothing.
 
-    queue_backfill.py --cli build/bin/bwthumb --corpus ../shared/corpus [--all] [--keep]
+    queue_backfill.py --cli build/bin/bwthumb --corpus ../shared/corpus [--subset] [--keep]
 
-Models: by default the 13 smallest corpus folders (28 models, every variant: names repeat across
-folders, paths with spaces and non-ASCII), sizes 32,64 in PNG and SVG, to keep CI short; --all
-takes all of $CORPUS/valid. redis-server runs on a free port of 127.0.0.1, without persistence,
-in a temp dir, and is killed at the end. Exit 0 pass, 1 fail, 77 skip (no redis-server, no corpus).
+Models: every model of $CORPUS/valid (61 in 31 folders: every variant, so file names repeat across
+folders; paths with spaces and non-ASCII), at sizes 32,64 in PNG and SVG (about 25 s in all on
+the 2-core development host); --subset takes the 13 smallest folders (28 models). redis-server
+runs on a free port of 127.0.0.1, without persistence, in a temp dir, and is killed at the end.
+Exit 0 pass, 1 fail, 77 skip (no redis-server, no corpus).
 """
 import argparse
 import filecmp
@@ -97,7 +98,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cli", required=True, type=pathlib.Path)
     ap.add_argument("--corpus", type=pathlib.Path, default=os.environ.get("BWTHUMB_CORPUS", "../shared/corpus"))
-    ap.add_argument("--all", action="store_true", help="every corpus model, not the CI subset")
+    ap.add_argument("--subset", action="store_true", help="the 13 smallest folders only")
     ap.add_argument("--keep", action="store_true", help="keep the temp dir")
     args = ap.parse_args()
     redis_bin = shutil.which("redis-server")
@@ -106,7 +107,7 @@ def main():
     valid = args.corpus.resolve() / "valid"
     if not valid.is_dir():
         skip(f"no corpus at {valid}")
-    folders = sorted(p for p in valid.iterdir() if p.is_dir()) if args.all else [valid / f for f in SUBSET if (valid / f).is_dir()]
+    folders = [valid / f for f in SUBSET if (valid / f).is_dir()] if args.subset else sorted(p for p in valid.iterdir() if p.is_dir())
     models = sorted(str(p) for f in folders for p in f.rglob("*") if p.suffix in (".glb", ".gltf") and p.is_file())
     if not models:
         skip("no models in the corpus")

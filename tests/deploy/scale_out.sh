@@ -23,7 +23,8 @@
 # SCALE_OUT_WORKERS (render workers per instance, 1), SCALE_OUT_MODEL (.glb to post; default: a
 # generated five-box model, or $BWTHUMB_CORPUS/valid/Box/glTF-Binary/Box.glb with
 # SCALE_OUT_MODEL=corpus), SCALE_OUT_QUERY (size=64), SCALE_OUT_SERVER (another server binary),
-# SCALE_OUT_KEEP=1 keeps the temp dir.
+# SCALE_OUT_CONF (another nginx site file, e.g. an older one to compare), SCALE_OUT_KEEP=1 keeps
+# the temp dir.
 set -euo pipefail
 
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -146,7 +147,7 @@ for i in 1 2; do  # the first render of a process is slower (library start-up): 
 done
 log "3 instances up on ${ports[*]} (workers=$workers each, cache off, drain_ms=$drain_ms)"
 
-python3 "$here/nginx_loopback.py" --conf "$repo/deploy/nginx/bwthumb.conf" --prefix "$tmp" \
+python3 "$here/nginx_loopback.py" --conf "${SCALE_OUT_CONF:-$repo/deploy/nginx/bwthumb.conf}" --prefix "$tmp" \
   --listen "$lb_port" --upstream "$(IFS=,; echo "${ports[*]}")" \
   --inflight "$((3 * (workers + ${queue:-16})))" >/dev/null
 "$nginx_bin" -t -q -p "$tmp" -c "$tmp/nginx.conf" 2>"$tmp/nginx-t.log" || die "nginx -t: $(cat "$tmp/nginx-t.log")"
