@@ -302,6 +302,7 @@ int runQueue(const Args& args, const Plan& plan, const fs::path& root, const fs:
   });
 
   Progress progress(0, args.progress_every, args.progress_seconds);
+  if (auto pending = (*control)->pendingCount()) progress.setPending(*pending);
   std::vector<std::pair<std::string, std::string>> failures;
   std::vector<std::thread> pool;
   for (int w = 0; w < args.jobs; ++w)
