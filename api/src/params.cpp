@@ -230,7 +230,7 @@ double defaultMinFeature(uint32_t output_long_side) {
   // {largest output long side, min_feature}: D-quality-1, from the quality table
   // (docs/perf/quality.md) over the corpus.
   static constexpr std::pair<uint32_t, double> kTable[] = {
-      {96, 2.0}, {192, 2.5}, {384, 2.5}, {768, 4.0},
+      {160, 2.0}, {384, 2.5}, {768, 4.0},
   };
   for (const auto& [out, mf] : kTable)
     if (output_long_side <= out) return mf;
@@ -274,6 +274,10 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         const double mf = p.min_feature_given ? p.min_feature : defaultMinFeature(long_side);
         r.width_px = engine::widthForSize(long_side, internal_long_side, mf);
         r.outline_px = engine::widthForSize(long_side, internal_long_side, defaultOutlineWidth(mf));
+        // D-quality-4: runs within 3 analysis px (across the 1-px clearance either side of a
+        // patch boundary, junctions, small breaks) are one line for the length test.
+        r.feature_lines.chain_gap_px = 3;
+        r.separate_bases = true;  // D-quality-5
       }
       r.background = p.background;
       r.invert = p.invert;

@@ -160,6 +160,7 @@ struct TracedLines {
   bool valid = false;
   double depth_tolerance_px = 0;
   int boundary_clearance_px = 0;
+  int chain_gap_px = 0;
   std::vector<FeatureLine> lines;
 };
 
@@ -170,19 +171,31 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
   LayoutOptions lo = req.layout;
   lo.width_px = req.width_px;
   lo.fixed = req.fixed;
+  if (req.separate_bases) {
+    // World up: the model axis closest to the image's up direction.
+    const Vec3 axes[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    Vec3 up = axes[1];
+    double best = -1;
+    for (const Vec3& ax : axes) {
+      const double d = std::abs(dot(ax, a.camera.up));
+      if (d > best) best = d, up = dot(ax, a.camera.up) < 0 ? ax * -1.0 : ax;
+    }
+    for (uint32_t c : findBases(a.model, a.graph, up)) lo.fixed.emplace(c, kWhite);
+  }
   r.labels = optimizeLayout(a.graph, a.shapes, lo);
   clock.lap("optimise");
   if (deadline.expired()) return deadlineError("optimise");
   FeatureLineOptions flo = req.feature_lines;
   flo.threads = a.threads;
   if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
-      traced->boundary_clearance_px == flo.boundary_clearance_px) {
+      traced->boundary_clearance_px == flo.boundary_clearance_px &&
+      traced->chain_gap_px == flo.chain_gap_px) {
     r.lines = traced->lines;
     keepFeatureLines(a.graph, req.width_px, flo, &r.lines);
   } else {
     r.lines = traceFeatureLines(a.model, a.camera, a.buffers, a.graph, a.sharp_edges,
                                 req.width_px, flo);
-    *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, r.lines};
+    *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px, r.lines};
   }
   r.image = realiseLayout(a.graph, r.labels, r.lines,
                           RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
@@ -273,7 +286,8 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
     // layout depends on Width, not on the output pixel size).
     for (size_t j = i; j < requests.size(); ++j) {
       if (done[j] || requests[j].width_px != requests[i].width_px ||
-          requests[j].outline_px != requests[i].outline_px || requests[j].fixed != requests[i].fixed)
+          requests[j].outline_px != requests[i].outline_px ||
+          requests[j].separate_bases != requests[i].separate_bases || requests[j].fixed != requests[i].fixed)
         continue;
       Output& out = outputs[j];
       out.request = requests[j];

@@ -143,6 +143,43 @@ uint64_t sculpt(const PatchGraph& g, int32_t patch, const std::vector<cv::Point>
   return painted;
 }
 
+// D-quality-4: unites lines of one component whose pixels lie within `gap` (Chebyshev) of each
+// other, through junctions, patch boundaries and small breaks, and gives every line its chain's
+// summed length. `line_pixels` is the sorted set of all line pixels.
+void chainFeatureLines(const PatchGraph& g, const std::vector<uint32_t>& line_pixels, int gap,
+                       std::vector<FeatureLine>* lines) {
+  const size_t n = line_pixels.size();
+  std::vector<uint32_t> line_of(n, 0);
+  for (uint32_t l = 0; l < lines->size(); ++l) {
+    for (uint32_t px : (*lines)[l].pixels) {
+      const auto it = std::lower_bound(line_pixels.begin(), line_pixels.end(), px);
+      line_of[static_cast<size_t>(it - line_pixels.begin())] = l;
+    }
+  }
+  auto componentOf = [&](uint32_t l) { return g.patches[(*lines)[l].patch].component; };
+  DisjointSets chains(lines->size());
+  const int w = g.width, h = g.height;
+  for (size_t a = 0; a < n; ++a) {
+    const int x = static_cast<int>(line_pixels[a] % static_cast<uint32_t>(w));
+    const int y = static_cast<int>(line_pixels[a] / static_cast<uint32_t>(w));
+    const uint32_t la = line_of[a];
+    // Only neighbours later in raster order: every pair is seen once.
+    for (int yy = y; yy <= std::min(h - 1, y + gap); ++yy) {
+      const int x0 = std::max(0, x - gap), x1 = std::min(w - 1, x + gap);
+      const uint32_t lo = static_cast<uint32_t>(yy) * static_cast<uint32_t>(w) + static_cast<uint32_t>(x0);
+      const uint32_t hi = static_cast<uint32_t>(yy) * static_cast<uint32_t>(w) + static_cast<uint32_t>(x1);
+      for (auto it = std::lower_bound(line_pixels.begin(), line_pixels.end(), lo);
+           it != line_pixels.end() && *it <= hi; ++it) {
+        const uint32_t lb = line_of[static_cast<size_t>(it - line_pixels.begin())];
+        if (lb != la && componentOf(lb) == componentOf(la)) chains.unite(la, lb);
+      }
+    }
+  }
+  std::vector<double> total(lines->size(), 0.0);
+  for (uint32_t l = 0; l < lines->size(); ++l) total[chains.find(l)] += (*lines)[l].length_px;
+  for (uint32_t l = 0; l < lines->size(); ++l) (*lines)[l].chain_length_px = total[chains.find(l)];
+}
+
 }  // namespace
 
 std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedEdge>& edges,
@@ -262,6 +299,8 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
     }
     lines[static_cast<size_t>(line_of_root[root])].pixels.push_back(line_pixels[a]);
   }
+  for (FeatureLine& line : lines) line.chain_length_px = line.length_px;
+  if (options.chain_gap_px > 0) chainFeatureLines(graph, line_pixels, options.chain_gap_px, &lines);
   keepFeatureLines(graph, width_px, options, &lines);
   std::stable_sort(lines.begin(), lines.end(),
                    [](const FeatureLine& a, const FeatureLine& b) { return a.patch < b.patch; });
@@ -272,8 +311,8 @@ void keepFeatureLines(const PatchGraph& graph, double width_px, const FeatureLin
                       std::vector<FeatureLine>* lines) {
   for (FeatureLine& line : *lines) {
     assert(line.patch < graph.patches.size());
-    line.kept =
-        line.length_px > options.w_f * width_px && graph.patches[line.patch].max_dt_px > width_px;
+    line.kept = line.chain_length_px > options.w_f * width_px &&
+                graph.patches[line.patch].max_dt_px > width_px;
   }
 }
 

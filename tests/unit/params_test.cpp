@@ -145,7 +145,7 @@ TEST(Params, ResolutionPolicyFollowsTheOutputSize) {
 // outline.
 TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
   EXPECT_DOUBLE_EQ(defaultMinFeature(64), 2.0);
-  EXPECT_DOUBLE_EQ(defaultMinFeature(128), 2.5);
+  EXPECT_DOUBLE_EQ(defaultMinFeature(128), 2.0);
   EXPECT_DOUBLE_EQ(defaultMinFeature(256), 2.5);
   EXPECT_DOUBLE_EQ(defaultMinFeature(512), 4.0);
   EXPECT_DOUBLE_EQ(defaultMinFeature(1024), 5.0);
@@ -156,6 +156,8 @@ TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
   EXPECT_DOUBLE_EQ(r[0].width_px, 2.0 * 640 / 64);
   EXPECT_DOUBLE_EQ(r[0].outline_px, 2.0 * 640 / 64);
   EXPECT_DOUBLE_EQ(r[1].width_px, 2.5 * 640 / 256);
+  EXPECT_EQ(r[0].feature_lines.chain_gap_px, 3);  // D-quality-4
+  EXPECT_TRUE(r[0].separate_bases);               // D-quality-5
   auto given = parseRenderParams({{"size", "64"}, {"min_feature", "5"}, {"format", "png"}});
   ASSERT_TRUE(given.ok());
   EXPECT_DOUBLE_EQ(outputRequests(*given, 320)[0].width_px, 25.0);
@@ -163,6 +165,8 @@ TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
   auto scale = parseRenderParams({{"scale", "0"}, {"format", "png"}});
   ASSERT_TRUE(scale.ok());
   EXPECT_DOUBLE_EQ(outputRequests(*scale, 1600)[0].outline_px, 0.0);
+  EXPECT_EQ(outputRequests(*scale, 1600)[0].feature_lines.chain_gap_px, 0);
+  EXPECT_FALSE(outputRequests(*scale, 1600)[0].separate_bases);
   auto res = parseRenderParams({{"size", "256"}, {"resolution", "1600"}, {"format", "png"}});
   ASSERT_TRUE(res.ok());
   EXPECT_DOUBLE_EQ(outputRequests(*res, 1600)[0].width_px, 5.0 * 1600 / 256);

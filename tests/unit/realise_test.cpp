@@ -359,6 +359,29 @@ TEST(FeatureLines, JunctionTracesAsOneLineAndGapsSplitLines) {
   EXPECT_NEAR(lines[1].length_px, 160, 1e-9);
 }
 
+// D-quality-4: two 30-px runs of one component with a 3-px break are one 63-px chain for the
+// length test (W_F * Width = 50), and a run of another component nearby is not chained to them.
+TEST(FeatureLines, ChainsAcrossSmallGapsBeforeTheLengthTest) {
+  FlatScene s = flatScene();
+  const std::vector<ProjectedEdge> edges = {edge(40.5, 100.5, 70.5, 100.5), edge(73.5, 100.5, 103.5, 100.5)};
+  auto paper = traceProjectedFeatureLines(edges, flatProjection(), s.buffers, s.graph, 5.0, {});
+  ASSERT_EQ(paper.size(), 2u);
+  EXPECT_FALSE(paper[0].kept);
+  EXPECT_FALSE(paper[1].kept);
+  FeatureLineOptions o;
+  o.chain_gap_px = 3;
+  auto chained = traceProjectedFeatureLines(edges, flatProjection(), s.buffers, s.graph, 5.0, o);
+  ASSERT_EQ(chained.size(), 2u);
+  for (const FeatureLine& l : chained) {
+    EXPECT_NEAR(l.length_px, 30.0, 1e-9);
+    EXPECT_NEAR(l.chain_length_px, 60.0, 1e-9);
+    EXPECT_TRUE(l.kept);
+  }
+  o.chain_gap_px = 2;  // the break is 3 px wide (x = 71, 72 empty, next pixel at 73)
+  chained = traceProjectedFeatureLines(edges, flatProjection(), s.buffers, s.graph, 5.0, o);
+  EXPECT_FALSE(chained[0].kept);
+}
+
 TEST(Realise, KeptFeatureLineIsWidthWideInOppositeColourInsideItsPatch) {
   FlatScene s = flatScene();
   auto lines =

@@ -78,6 +78,8 @@ struct OutputRequest {
   int width = 256, height = 256;   // output box, pixels
   double width_px = 5.0;           // Width at the analysis resolution (widthFor*)
   double outline_px = 0;           // closed black outline, analysis px (RealiseOptions; 0: paper)
+  // D-quality-5: bases (findBases) are constrained white (§6.4), unless `fixed` names them.
+  bool separate_bases = false;
   Background background = Background::kWhite;
   bool invert = false;
   std::map<uint32_t, Color> fixed; // §6.4 colour constraints by component index

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "bwthumb/model.h"
 #include "bwthumb/patches.h"
 #include "bwthumb/shape_analysis.h"
 
@@ -88,5 +89,23 @@ Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes, const L
 // sub-graphs solved separately). Among equal optima, black is tried first at every branch.
 // Precondition: free variables <= 40.
 Labels solveExact(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& options);
+
+// D-quality-5: bases (a ground plate, a cloth, a stand) that other parts stand on, for the size
+// policy's §6.4 constraint "base = white". A component is a base when it covers at least
+// `min_share` of the foreground pixels and components covering at least `min_supported_share`
+// together stand on it: each with its bottom (along `up`, normalised model space) above the middle
+// of the base's height and the centre of its footprint inside the base's footprint; the base must
+// be flat (height <= max_height_ratio of its wider horizontal side) and wider than what stands on it
+// (their footprint box <= max_parts_footprint of its own). Returns
+// component indices, ascending. Pure function.
+struct BaseOptions {
+  double min_share = 0.15;            // base's share of the foreground pixels
+  double min_supported_share = 0.05;  // summed share of the parts standing on it
+  double min_part_share = 0.002;      // parts smaller than this are ignored
+  double max_height_ratio = 0.5;      // base height / its wider horizontal side (flat)
+  double max_parts_footprint = 0.8;   // parts' footprint box area / the base's footprint area
+};
+std::vector<uint32_t> findBases(const Model& model, const PatchGraph& graph, const Vec3& up,
+                                const BaseOptions& options = {});
 
 }  // namespace bwthumb::engine

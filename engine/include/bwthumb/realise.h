@@ -23,6 +23,11 @@ struct FeatureLineOptions {
   // patch boundary or the silhouette, which is drawn already; it is not a feature-line pixel
   // (decision D-realise-1).
   int boundary_clearance_px = 1;
+  // Chaining (D-quality-4): traced runs of one component whose pixels come within this Chebyshev
+  // distance (analysis px) of each other, also across patches, form one chain, and the length
+  // test of §6.1 uses the chain's length (the sum of its runs' lengths). 0: off (the paper: every
+  // run on its own). The size policy sets it; it is independent of Width.
+  int chain_gap_px = 0;
   // Threads that rasterise the projected edges (0: hardware concurrency); the lines do not depend
   // on it. Engine::renderAll uses the analysis's thread count (AnalysisOptions::render.threads).
   unsigned threads = 1;
@@ -32,8 +37,10 @@ struct FeatureLineOptions {
 struct FeatureLine {
   uint32_t patch = 0;
   double length_px = 0;                 // traced length in analysis pixels
+  double chain_length_px = 0;           // length of the chain it belongs to (>= length_px)
   std::vector<uint32_t> pixels;         // pixel indices (y * width + x) on the line
-  bool kept = false;                    // passed Length > W_F*Width and D(P_L) > Width
+  bool kept = false;                    // passed Length > W_F*Width (Length: the chain's) and
+                                        // D(P_L) > Width
 };
 
 // A sharp edge already projected into the analysis image (the part of traceFeatureLines that does

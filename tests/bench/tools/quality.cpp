@@ -13,7 +13,7 @@
 //    output masks lie within 0.25 of each other;
 //  - clarity residue: output pixels removed by a morphological opening of the black mask and of
 //    the white mask (disk of diameter = the stroke width in output px, outside the image white),
-//    over the silhouette's output pixels (the disk: offsets with dx^2 + dy^2 <= (diameter/2)^2);
+//    over the silhouette's output pixels (the digital disk: see openingResidue);
 //  - bytes of the 1-bit PNG, halos and lines drawn, engine time (analyse + renderAll).
 #include "quality.h"
 
@@ -93,14 +93,22 @@ uint64_t openingResidue(const cv::Mat& mask, double diameter, uint8_t outside) {
   const int pad = diameter;
   cv::Mat padded;
   cv::copyMakeBorder(mask, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(outside));
-  // The centred disk of that diameter: offsets with dx^2 + dy^2 <= (diameter / 2)^2.
-  const int r = static_cast<int>(std::floor(diameter / 2));
-  cv::Mat disk(2 * r + 1, 2 * r + 1, CV_8U);
-  for (int dy = -r; dy <= r; ++dy)
-    for (int dx = -r; dx <= r; ++dx) disk.at<uint8_t>(dy + r, dx + r) = 4.0 * (dx * dx + dy * dy) <= diameter * diameter + 1e-9;
-  cv::Mat opened;
-  cv::morphologyEx(padded, opened, cv::MORPH_OPEN, disk, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
-                   cv::Scalar(0));
+  // The digital disk of that diameter: the pixels of an n x n block (n = floor(diameter)) whose
+  // centres lie within diameter / 2 of the block's centre (n = 2: a 2x2 square; 3: 3x3; 5: 5x5
+  // without its corners). The opening does not depend on where the anchor is.
+  const int n = static_cast<int>(std::floor(diameter));
+  const double c = (n - 1) / 2.0;
+  cv::Mat disk(n, n, CV_8U);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x)
+      disk.at<uint8_t>(y, x) = (x - c) * (x - c) + (y - c) * (y - c) <= diameter * diameter / 4 + 1e-9;
+  // Opening = erosion, then dilation by the reflected disk (OpenCV's MORPH_OPEN reuses the same
+  // anchor for both, which shifts the result by a pixel for even-sized kernels).
+  const int a = n / 2;
+  cv::Mat eroded, opened, reflected;
+  cv::erode(padded, eroded, disk, cv::Point(a, a), 1, cv::BORDER_CONSTANT, cv::Scalar(outside));
+  cv::flip(disk, reflected, -1);
+  cv::dilate(eroded, opened, reflected, cv::Point(n - 1 - a, n - 1 - a), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   cv::Mat removed = padded & ~opened;
   return static_cast<uint64_t>(cv::countNonZero(removed(cv::Rect(pad, pad, mask.cols, mask.rows))));
 }
@@ -316,6 +324,20 @@ int whyOne(const fs::path& path, const std::string& name, int size, const api::K
                 bd.depth_diff, s.contrast, s.halo, why);
   }
   for (const auto& [why, n] : count) std::printf("  %4d  %s\n", n, why.c_str());
+  // Feature lines (§6.1): runs, chains, and why they were not kept.
+  const double need = out.request.feature_lines.w_f * lo.width_px;
+  int kept = 0, short_runs = 0, thin_patch = 0;
+  double longest = 0, longest_chain = 0;
+  for (const engine::FeatureLine& l : out.feature_lines) {
+    longest = std::max(longest, l.length_px);
+    longest_chain = std::max(longest_chain, l.chain_length_px);
+    if (l.kept) ++kept;
+    else if (!(l.chain_length_px > need)) ++short_runs;
+    else ++thin_patch;
+  }
+  std::printf("  lines: %zu runs, longest %.0f px, longest chain %.0f px, need > %.1f px (W_F*Width); kept %d, "
+              "too short %d, patch D(P) <= Width %d\n",
+              out.feature_lines.size(), longest, longest_chain, need, kept, short_runs, thin_patch);
   return 0;
 }
 }  // namespace
