@@ -24,7 +24,7 @@ cd "$(dirname "$0")/.."
 seconds="${1:-30}"
 shift || true
 targets=("$@")
-if ((${#targets[@]} == 0)); then targets=(gltf prepass accessors draco meshopt params upload); fi
+if ((${#targets[@]} == 0)); then targets=(gltf prepass accessors draco meshopt params upload head); fi
 build_dir="${BWTHUMB_FUZZ_BUILD_DIR:-build-fuzz}"
 corpus="${BWTHUMB_CORPUS:-../shared/corpus}"
 export BWTHUMB_FUZZ_SLOW_CPU_MS="${BWTHUMB_FUZZ_SLOW_CPU_MS:-1000}"
