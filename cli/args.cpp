@@ -96,6 +96,12 @@ engine::Result<Args> parseArgs(int argc, char** argv, int first) {
   return a;
 }
 
+bool wantsHelp(const engine::Result<Args>& args, const char* usage) {
+  if (!args || !args->help) return false;
+  std::fputs(usage, stdout);
+  return true;
+}
+
 int fail(const std::string& message, int code) {
   std::fprintf(stderr, "bwthumb: %s\n", message.c_str());
   return code;

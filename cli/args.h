@@ -34,6 +34,9 @@ struct Args {
 // out. Fails (kInvalidParameter, message naming the option) on a missing or out-of-range value.
 engine::Result<Args> parseArgs(int argc, char** argv, int first);
 
+// True (after printing `usage` on stdout) when the arguments parsed and asked for --help.
+bool wantsHelp(const engine::Result<Args>& args, const char* usage);
+
 // Prints "bwthumb: MESSAGE" on stderr (one line) and returns `code`.
 int fail(const std::string& message, int code = 2);
 int fail(const engine::Error& e);

@@ -361,11 +361,8 @@ int runQueue(const Args& args, const Plan& plan, const fs::path& root, const fs:
 
 int cmdBatch(int argc, char** argv) {
   auto args = parseArgs(argc, argv, 2);
+  if (wantsHelp(args, kBatchUsage)) return 0;
   if (!args) return fail(args.error());
-  if (args->help) {
-    std::fputs(kBatchUsage, stdout);
-    return 0;
-  }
   std::vector<fs::path> models;
   fs::path in_root, out_root;
   const bool queue = !args->queue.empty();
@@ -455,11 +452,8 @@ int cmdBatch(int argc, char** argv) {
 
 int cmdQueue(int argc, char** argv) {
   auto args = parseArgs(argc, argv, 2);
+  if (wantsHelp(args, kQueueUsage)) return 0;
   if (!args) return fail(args.error());
-  if (args->help) {
-    std::fputs(kQueueUsage, stdout);
-    return 0;
-  }
   if (args->positional.size() != 2 || (args->positional[0] != "push" && args->positional[0] != "status"))
     return fail("queue takes push URL --list FILE [--root DIR], or status URL");
   auto address = parseQueueUrl(args->positional[1]);

@@ -32,13 +32,6 @@ using namespace bwthumb::cli;
 
 namespace {
 
-// True (after printing `usage` on stdout) when the arguments asked for --help.
-bool wantsHelp(const engine::Result<Args>& args, const char* usage) {
-  if (!args || !args->help) return false;
-  std::fputs(usage, stdout);
-  return true;
-}
-
 int cmdInspect(int argc, char** argv) {
   auto args = parseArgs(argc, argv, 2);
   if (wantsHelp(args, kInspectUsage)) return 0;

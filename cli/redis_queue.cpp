@@ -84,24 +84,20 @@ engine::Result<WorkQueue::Reply> WorkQueue::command(const std::vector<std::strin
   return out;
 }
 
-engine::Result<long long> WorkQueue::push(const std::vector<std::string>& items) {
-  long long length = 0;
-  constexpr size_t kBatch = 1000;
+engine::Result<long long> WorkQueue::rpushAll(const std::string& key, const std::vector<std::string>& items) {
+  constexpr size_t kBatch = 1000;  // arguments per RPUSH
   for (size_t i = 0; i < items.size(); i += kBatch) {
-    std::vector<std::string> argv{"RPUSH", address_.key};
+    std::vector<std::string> argv{"RPUSH", key};
     argv.insert(argv.end(), items.begin() + static_cast<std::ptrdiff_t>(i),
                 items.begin() + static_cast<std::ptrdiff_t>(std::min(items.size(), i + kBatch)));
-    auto r = command(argv);
-    if (!r) return std::move(r).error();
-    length = r->integer;
+    if (auto r = command(argv); !r) return std::move(r).error();
   }
-  if (items.empty()) {
-    auto r = command({"LLEN", address_.key});
-    if (!r) return std::move(r).error();
-    length = r->integer;
-  }
-  return length;
+  auto r = command({"LLEN", key});
+  if (!r) return std::move(r).error();
+  return r->integer;
 }
+
+engine::Result<long long> WorkQueue::push(const std::vector<std::string>& items) { return rpushAll(address_.key, items); }
 
 engine::Result<std::optional<long long>> WorkQueue::fillOnce(const std::vector<std::string>& items,
                                                               const std::string& once_id) {
@@ -110,13 +106,7 @@ engine::Result<std::optional<long long>> WorkQueue::fillOnce(const std::vector<s
   else if (r->type == REDIS_REPLY_STRING && r->str == once_id) return std::optional<long long>();
   const std::string tmp = address_.key + ":filling:" + id_;
   if (auto r = command({"DEL", tmp}); !r) return std::move(r).error();
-  constexpr size_t kBatch = 1000;
-  for (size_t i = 0; i < items.size(); i += kBatch) {
-    std::vector<std::string> argv{"RPUSH", tmp};
-    argv.insert(argv.end(), items.begin() + static_cast<std::ptrdiff_t>(i),
-                items.begin() + static_cast<std::ptrdiff_t>(std::min(items.size(), i + kBatch)));
-    if (auto r = command(argv); !r) return std::move(r).error();
-  }
+  if (auto r = rpushAll(tmp, items); !r) return std::move(r).error();
   static constexpr const char* kScript =
       "if redis.call('GET', KEYS[2]) == ARGV[1] then redis.call('DEL', KEYS[3]) return -1 end "
       "if redis.call('EXISTS', KEYS[3]) == 1 then redis.call('RENAME', KEYS[3], KEYS[1]) "
@@ -151,33 +141,40 @@ engine::Status WorkQueue::finish(const std::string& item, const std::optional<st
   return engine::Ok{};
 }
 
-engine::Result<long long> WorkQueue::reapDead() {
+engine::Result<std::vector<std::string>> WorkQueue::otherWorkers() {
   auto members = command({"SMEMBERS", workersKey()});
   if (!members) return std::move(members).error();
+  std::vector<std::string> ids;
+  for (const auto& m : members->elements)
+    if (m.str != id_) ids.push_back(m.str);
+  return ids;
+}
+
+engine::Result<long long> WorkQueue::reapDead() {
+  auto others = otherWorkers();
+  if (!others) return std::move(others).error();
   long long moved = 0;
-  for (const auto& m : members->elements) {
-    if (m.str == id_) continue;
-    auto alive = command({"EXISTS", leaseKey(m.str)});
+  for (const auto& id : *others) {
+    auto alive = command({"EXISTS", leaseKey(id)});
     if (!alive) return std::move(alive).error();
     if (alive->integer) continue;
     for (;;) {  // one item at a time, atomically: concurrent reapers never lose or double an item
-      auto r = command({"LMOVE", processingKey(m.str), address_.key, "RIGHT", "LEFT"});
+      auto r = command({"LMOVE", processingKey(id), address_.key, "RIGHT", "LEFT"});
       if (!r) return std::move(r).error();
       if (r->type != REDIS_REPLY_STRING) break;
       ++moved;
     }
-    if (auto r = command({"SREM", workersKey(), m.str}); !r) return std::move(r).error();
+    if (auto r = command({"SREM", workersKey(), id}); !r) return std::move(r).error();
   }
   return moved;
 }
 
 engine::Result<long long> WorkQueue::heldByOthers() {
-  auto members = command({"SMEMBERS", workersKey()});
-  if (!members) return std::move(members).error();
+  auto others = otherWorkers();
+  if (!others) return std::move(others).error();
   long long held = 0;
-  for (const auto& m : members->elements) {
-    if (m.str == id_) continue;
-    auto n = command({"LLEN", processingKey(m.str)});
+  for (const auto& id : *others) {
+    auto n = command({"LLEN", processingKey(id)});
     if (!n) return std::move(n).error();
     held += n->integer;
   }

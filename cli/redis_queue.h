@@ -76,6 +76,8 @@ class WorkQueue {
   struct Reply;
   WorkQueue(void* ctx, QueueAddress address, std::string worker_id);
   engine::Result<Reply> command(const std::vector<std::string>& argv);
+  engine::Result<long long> rpushAll(const std::string& key, const std::vector<std::string>& items);  // -> LLEN key
+  engine::Result<std::vector<std::string>> otherWorkers();  // registered IDs but this one
   std::string processingKey(const std::string& id) const { return address_.key + ":processing:" + id; }
   std::string leaseKey(const std::string& id) const { return address_.key + ":lease:" + id; }
   std::string workersKey() const { return address_.key + ":workers"; }

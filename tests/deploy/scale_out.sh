@@ -156,14 +156,21 @@ nginx_pid=$!
 wait_healthy "$lb_port" || die "nginx did not come up: $(tail -3 "$tmp/error.log")"
 log "nginx on 127.0.0.1:$lb_port"
 
+run_load() {  # $1 = port, $2 = seconds, $3 = name of the result files in $tmp
+  python3 "$here/load_client.py" run --port "$1" --path "/v1/thumbnails?$query" --model "$model" \
+    --clients "$clients" --seconds "$2" --out "$tmp/$3.json" >"$tmp/$3.out" 2>&1
+}
+print_load_average() {
+  echo
+  echo "== load average (1/5/15 min) at start: $load_start; at end: $(cut -d' ' -f1-3 /proc/loadavg)"
+}
+
 # --- overload: 4 x capacity through nginx, nothing killed ------------------------------------------
 if [[ $mode == overload ]]; then
   load_start=$(cut -d' ' -f1-3 /proc/loadavg)
   log "overload: $clients clients for $seconds s (capacity 3 x (workers $workers + queue $queue) = $((3 * (workers + queue))))"
-  python3 "$here/load_client.py" run --port "$lb_port" --path "/v1/thumbnails?$query" --model "$model" \
-    --clients "$clients" --seconds "$seconds" --out "$tmp/lb.json" >"$tmp/lb.out" 2>&1
-  echo
-  echo "== load average (1/5/15 min) at start: $load_start; at end: $(cut -d' ' -f1-3 /proc/loadavg)"
+  run_load "$lb_port" "$seconds" lb
+  print_load_average
   echo "== overload: 3 instances behind nginx, $clients clients, ${seconds} s (workers=$workers queue=$queue per instance, $(nproc) cores) =="
   python3 "$here/load_client.py" summary "$tmp/lb.json" --accept-503 --label "3 instances via nginx" --json "$tmp/lb-summary.json"
   echo "  nginx: $(wc -l <"$tmp/access.log") requests logged; statuses sent: $(awk '{print $2}' "$tmp/access.log" | sort | uniq -c |
@@ -180,8 +187,7 @@ load_start=$(cut -d' ' -f1-3 /proc/loadavg)
 events=$tmp/events.txt
 : >"$events"
 mark() { echo "$(date +%s.%N) $*" >>"$events"; log "$*"; }
-python3 "$here/load_client.py" run --port "$lb_port" --path "/v1/thumbnails?$query" --model "$model" \
-  --clients "$clients" --seconds "$seconds" --out "$tmp/lb.json" >"$tmp/lb.out" 2>&1 &
+run_load "$lb_port" "$seconds" lb &
 load_pid=$!
 t0=$(($(date +%s%N) / 1000000))
 at() {  # sleep until $1 seconds after the load started
@@ -218,12 +224,10 @@ log "$(cat "$tmp/lb.out")"
 
 # --- one instance directly ----------------------------------------------------------------------
 log "baseline: ${baseline_seconds} s against instance 0 directly"
-python3 "$here/load_client.py" run --port "${ports[0]}" --path "/v1/thumbnails?$query" --model "$model" \
-  --clients "$clients" --seconds "$baseline_seconds" --out "$tmp/one.json" >"$tmp/one.out" 2>&1
+run_load "${ports[0]}" "$baseline_seconds" one
 
 # --- report -------------------------------------------------------------------------------------
-echo
-echo "== load average (1/5/15 min) at start: $load_start; at end: $(cut -d' ' -f1-3 /proc/loadavg)"
+print_load_average
 echo "== scale-out: 3 instances behind nginx, $clients clients, ${seconds} s (workers=$workers per instance, $(nproc) cores) =="
 python3 "$here/load_client.py" summary "$tmp/lb.json" --events "$events" --label "3 instances via nginx" --json "$tmp/lb-summary.json"
 retried=$(awk -F'"' '$4 ~ /,/' "$tmp/access.log" | wc -l)  # "$upstream_status" lists every attempt
