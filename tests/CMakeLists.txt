@@ -48,7 +48,7 @@ add_test(NAME deploy_k8s COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/chec
          --repo ${PROJECT_SOURCE_DIR} --server $<TARGET_FILE:bwthumb-server>)
 set_tests_properties(deploy_k8s PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
 # The work-queue backfill of the whole corpus against a real redis-server on loopback (one worker
-# SIGKILLed mid-run; ~25 s). Exit 77 = skipped (no redis-server or corpus).
+# SIGKILLed mid-run; ~30 s). Exit 77 = skipped (no redis-server or corpus).
 add_test(NAME backfill_queue COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/queue_backfill.py
          --cli $<TARGET_FILE:bwthumb> --corpus ${PROJECT_SOURCE_DIR}/../shared/corpus)
 set_tests_properties(backfill_queue PROPERTIES LABELS deploy SKIP_RETURN_CODE 77 TIMEOUT 600)

@@ -7,7 +7,7 @@ byte-identical to a one-process `bwthumb batch --list` run, and a rerun must ren
     queue_backfill.py --cli build/bin/bwthumb --corpus ../shared/corpus [--subset] [--keep]
 
 Models: every model of $CORPUS/valid (61 in 31 folders: every variant, so file names repeat across
-folders; paths with spaces and non-ASCII), at sizes 32,64 in PNG and SVG (about 25 s in all on
+folders; paths with spaces and non-ASCII) and one missing file (a recorded failure), at sizes 32,64 in PNG and SVG (about 30 s in all on
 the 2-core development host); --subset takes the 13 smallest folders (28 models). redis-server
 runs on a free port of 127.0.0.1, without persistence, in a temp dir, and is killed at the end.
 Exit 0 pass, 1 fail, 77 skip (no redis-server, no corpus).
@@ -111,6 +111,9 @@ def main():
     models = sorted(str(p) for f in folders for p in f.rglob("*") if p.suffix in (".glb", ".gltf") and p.is_file())
     if not models:
         skip("no models in the corpus")
+    # One model that cannot be read: it must fail the same way in both runs and be recorded.
+    missing = str(valid / "NoSuchModel" / "missing.glb")
+    models.append(missing)
     failures = []
 
     def check(ok, what):
@@ -186,7 +189,11 @@ def main():
         check(r("LLEN", f"{KEY}:processing:b") == 0, "the surviving worker holds nothing")
         check(r("SMEMBERS", f"{KEY}:workers") == [], "no worker is registered any more")
         failed = r("HGETALL", f"{KEY}:failed")
-        check(len(failed) // 2 == len(ref_failed), f"failures recorded in {KEY}:failed as in the one-process run ({failed})")
+        check(len(ref_failed) >= 1 and len(failed) // 2 == len(ref_failed) and missing in failed,
+              f"failures recorded in {KEY}:failed as in the one-process run ({failed})")
+        status = subprocess.run([cli, "queue", "status", url], capture_output=True, text=True)
+        check(status.returncode == 0 and "pending 0\nprocessing 0\n" in status.stdout and
+              f"failed: {missing}: " in status.stdout, f"bwthumb queue status lists the failure ({status.stdout.strip()})")
 
         ref_files, out_files = tree(tmp / "ref"), tree(tmp / "out")
         check(not [f for f in out_files if ".part" in f], "no temporaries left")
