@@ -114,10 +114,13 @@ ModelResult processModel(const fs::path& model, const fs::path& base, const Plan
   wanted.engine = kEngineVersion;
   const auto recorded = readManifest(mpath);
   if (guard_owner && recorded && recorded->model != wanted.model)
-    return {Outcome::kFailed, "kInvalidParameter: its outputs " + base.string() + "-* already belong to " + recorded->model};
+    return {Outcome::kFailed, failureText(engine::makeError(engine::ErrorCode::kInvalidParameter,
+                                                            "its outputs " + base.string() + "-* already belong to " +
+                                                                recorded->model))};
   auto record = [&](ModelResult result) {
     std::string error;
-    if (!writeManifest(mpath, wanted, &error)) return ModelResult{Outcome::kFailed, "kInternal: " + error};
+    if (!writeManifest(mpath, wanted, &error))
+      return ModelResult{Outcome::kFailed, failureText(engine::makeError(engine::ErrorCode::kInternal, error))};
     return result;
   };
   auto failed = [&](const engine::Error& e) {

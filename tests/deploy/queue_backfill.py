@@ -7,9 +7,10 @@ byte-identical to a one-process `bwthumb batch --list` run, and a rerun must ren
     queue_backfill.py --cli build/bin/bwthumb --corpus ../shared/corpus [--subset] [--keep]
 
 Models: every model of $CORPUS/valid (61 in 31 folders: every variant, so file names repeat across
-folders; paths with spaces and non-ASCII) and one missing file (a recorded failure), at sizes 32,64 in PNG and SVG (about 30 s in all on
-the 2-core development host); --subset takes the 13 smallest folders (28 models). redis-server
-runs on a free port of 127.0.0.1, without persistence, in a temp dir, and is killed at the end.
+folders; paths with spaces and non-ASCII) and one missing file (a recorded failure), at sizes
+32,64 in PNG and SVG (about 30 s in all on the 2-core development host); --subset takes the 13
+smallest folders (28 models). redis-server runs on a free port of 127.0.0.1, without persistence,
+in a temp dir, and is killed at the end.
 Exit 0 pass, 1 fail, 77 skip (no redis-server, no corpus).
 """
 import argparse
