@@ -188,6 +188,21 @@ TEST_F(Cli, BatchPrintsProgressLinesWhenNotATerminal) {
   EXPECT_EQ(r.err.find('\r'), std::string::npos) << "no terminal redraws in a log";
 }
 
+// On a terminal (script(1) gives the CLI a pseudo-terminal): one line redrawn with counts, rate, ETA.
+TEST_F(Cli, BatchRedrawsOneProgressLineOnATerminal) {
+  if (!fs::exists("/usr/bin/script")) GTEST_SKIP() << "no /usr/bin/script (bsdutils) to provide a terminal";
+  const std::string inner = std::string("'") + BWTHUMB_CLI_BIN + "' batch --list " + q(dir_ / "list.txt") + " --root " +
+                            q(dir_) + " " + q(dir_ / "out") + " --sizes 32";
+  std::string quoted;  // `inner` as one single-quoted argument of script -c
+  for (char c : inner) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  const fs::path out = dir_ / "tty.txt";
+  const std::string cmd = "/usr/bin/script -qec '" + quoted + "' /dev/null >" + q(out) + " 2>&1 </dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string text = readText(out);
+  EXPECT_NE(text.find("\rbatch: 2/2 models (2 done, 0 failed, 0 skipped), "), std::string::npos) << text;
+  EXPECT_NE(text.find("models/s, ETA "), std::string::npos) << text;
+}
+
 TEST_F(Cli, WarningsNameTheirModel) {
   auto gltf = test::writeGltf(test::table(), {.encoding = test::GltfEncoding::kSeparate});
   auto j = nlohmann::json::parse(std::string(gltf.model.begin(), gltf.model.end()));
