@@ -114,10 +114,13 @@ ModelResult processModel(const fs::path& model, const fs::path& base, const Plan
   wanted.engine = kEngineVersion;
   const auto recorded = readManifest(mpath);
   if (guard_owner && recorded && recorded->model != wanted.model)
-    return {Outcome::kFailed, "kInvalidParameter: its outputs " + base.string() + "-* already belong to " + recorded->model};
+    return {Outcome::kFailed, failureText(engine::makeError(engine::ErrorCode::kInvalidParameter,
+                                                            "its outputs " + base.string() + "-* already belong to " +
+                                                                recorded->model))};
   auto record = [&](ModelResult result) {
     std::string error;
-    if (!writeManifest(mpath, wanted, &error)) return ModelResult{Outcome::kFailed, "kInternal: " + error};
+    if (!writeManifest(mpath, wanted, &error))
+      return ModelResult{Outcome::kFailed, failureText(engine::makeError(engine::ErrorCode::kInternal, error))};
     return result;
   };
   auto failed = [&](const engine::Error& e) {
@@ -361,11 +364,8 @@ int runQueue(const Args& args, const Plan& plan, const fs::path& root, const fs:
 
 int cmdBatch(int argc, char** argv) {
   auto args = parseArgs(argc, argv, 2);
+  if (wantsHelp(args, kBatchUsage)) return 0;
   if (!args) return fail(args.error());
-  if (args->help) {
-    std::fputs(kBatchUsage, stdout);
-    return 0;
-  }
   std::vector<fs::path> models;
   fs::path in_root, out_root;
   const bool queue = !args->queue.empty();
@@ -455,11 +455,8 @@ int cmdBatch(int argc, char** argv) {
 
 int cmdQueue(int argc, char** argv) {
   auto args = parseArgs(argc, argv, 2);
+  if (wantsHelp(args, kQueueUsage)) return 0;
   if (!args) return fail(args.error());
-  if (args->help) {
-    std::fputs(kQueueUsage, stdout);
-    return 0;
-  }
   if (args->positional.size() != 2 || (args->positional[0] != "push" && args->positional[0] != "status"))
     return fail("queue takes push URL --list FILE [--root DIR], or status URL");
   auto address = parseQueueUrl(args->positional[1]);
