@@ -1,7 +1,7 @@
 # Prometheus Operator alerts for bwthumb-server. Every metric named here is one that
 # server/src/metrics.cpp exports (tests/deploy/check_k8s.py checks), scraped by servicemonitor.yaml.
-# Thresholds follow config/bwthumb.json: deadline_ms 10 s (p99 alert at half of it) and queue 16
-# per pod (the divisor of the queue alert; the check compares it with the Deployment's queue).
+# Thresholds follow config/bwthumb.json: deadline_ms 10 s (p99 alert at half of it); the queue
+# alert divides by bwthumb_queue_capacity (the pod's configured queue).
 apiVersion: monitoring.coreos.com/v1
 kind: PrometheusRule
 metadata:
@@ -37,9 +37,9 @@ spec:
             summary: p99 of POST /v1/thumbnails above 5 s (half of deadline_ms).
             description: Requests wait in the queue or renders got slower; check queue depth and CPU.
         - alert: BwthumbQueueSaturated
-          # queue = 16 per pod (config/bwthumb.json; no capacity metric is exported yet).
+          # bwthumb_queue_capacity is the pod's configured queue.
           expr: |
-            max by (pod) (bwthumb_queue_depth) / 16 > 0.8
+            max by (pod) (bwthumb_queue_depth / bwthumb_queue_capacity) > 0.8
           for: 5m
           labels:
             severity: warn

@@ -482,7 +482,7 @@ GuardedServer::GuardedServer(ConnectionLimits limits, ProblemBodyFn problem_body
     const bool unread = c->bodyUnread();
     const int s = res.status;
     const bool framing_doubt = s == 400 || s == 408 || s == 413 || s == 414 || s == 431 || s >= 501;
-    if (unread || framing_doubt || c->must_close || waitingConnections() > 0) {
+    if (unread || framing_doubt || c->must_close || waitingConnections() > 0 || !listening()) {
       res.headers.erase("Keep-Alive");
       res.headers.erase("Connection");
       res.set_header("Connection", "close");
@@ -493,6 +493,11 @@ GuardedServer::GuardedServer(ConnectionLimits limits, ProblemBodyFn problem_body
 }
 
 GuardedServer::~GuardedServer() = default;
+
+bool GuardedServer::setBacklog(int backlog) {
+  const socket_t s = svr_sock_;
+  return s != INVALID_SOCKET && ::listen(s, backlog) == 0;
+}
 
 unsigned GuardedServer::openConnections() const {
   Pool* p = pool_.load();
@@ -568,7 +573,7 @@ void GuardedServer::serveConnection(Connection& c) {
   const auto accepted_at = t_accepted_at == Clock::time_point{} ? Clock::now() : t_accepted_at;
   ConnectionStream stream(c);
   for (unsigned served = 0;; ++served) {
-    if (!is_running()) return;
+    if (!listening()) return;
     // Empty lines before a request line are ignored (RFC 9112 §2.2).
     while (c.pos < c.buf.size() && (c.buf[c.pos] == '\r' || c.buf[c.pos] == '\n')) ++c.pos;
     Clock::time_point head_deadline;
@@ -581,7 +586,7 @@ void GuardedServer::serveConnection(Connection& c) {
       bool readable = false;
       while (!readable) {
         const auto now = Clock::now();
-        if (now >= idle_until || !is_running() || waitingConnections() > 0) return;
+        if (now >= idle_until || !listening() || waitingConnections() > 0) return;
         readable = waitReadable(c.fd, std::min(idle_until, now + std::chrono::milliseconds(100)));
       }
       if (!c.fill(Clock::now() + std::chrono::milliseconds(limits_.read_timeout_ms))) return;

@@ -90,6 +90,10 @@ class GuardedServer : public httplib::Server {
   GuardedServer(ConnectionLimits limits, ProblemBodyFn problem_body, RefusalFn on_refusal);
   ~GuardedServer() override;
 
+  // After bind: sets the listening socket's backlog (httplib 0.11 listens with 5, so bursts of new
+  // connections, e.g. a balancer reconnecting after each 503, time out in the kernel's queue).
+  bool setBacklog(int backlog);
+
   // Open connections of this listener (being served or waiting for a thread).
   unsigned openConnections() const;
   // Connections accepted and waiting for a thread.
@@ -111,6 +115,9 @@ class GuardedServer : public httplib::Server {
 
  private:
   bool process_and_close_socket(socket_t sock) override;
+  // False from stop() on (httplib's is_running() stays true until every connection thread ended,
+  // so connection loops must not wait on it).
+  bool listening() const { return svr_sock_ != INVALID_SOCKET; }
   void refuseAndLinger(socket_t sock, int status, const std::string& code, const std::string& detail,
                        const char* reason);
   void serveConnection(Connection& c);

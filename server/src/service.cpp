@@ -977,6 +977,8 @@ void Service::Impl::healthRoutes(GuardedServer& s) {
           text += "# HELP bwthumb_models_stored Content-addressed models held in memory.\n# TYPE bwthumb_models_stored gauge\n";
           text += "bwthumb_models_stored " + std::to_string(models.entries()) + "\n";
           text += processMetrics();
+          text += "# HELP bwthumb_queue_capacity Render jobs that may wait beyond the running ones (config queue).\n"
+                  "# TYPE bwthumb_queue_capacity gauge\nbwthumb_queue_capacity " + std::to_string(config.queue) + "\n";
           text += "# HELP bwthumb_connections Open connections of the main listener (served or waiting for a thread).\n"
                   "# TYPE bwthumb_connections gauge\nbwthumb_connections{state=\"open\"} " +
                   std::to_string(http.openConnections()) + "\nbwthumb_connections{state=\"waiting\"} " +
@@ -1101,6 +1103,8 @@ int Service::bind() {
   int port = -1;
   if (c.port == 0) port = impl_->http.bind_to_any_port(c.host);
   else port = impl_->http.bind_to_port(c.host, c.port) ? c.port : -1;
+  // Linux takes a second listen() as a new backlog for the bound socket.
+  if (port >= 0) impl_->http.setBacklog(static_cast<int>(std::min(4096u, std::max(128u, c.max_connections))));
   if (port < 0 || !impl_->admin) return port;
   if (c.admin_port == 0) impl_->admin_port = impl_->admin->bind_to_any_port(c.host);
   else impl_->admin_port = impl_->admin->bind_to_port(c.host, c.admin_port) ? c.admin_port : -1;

@@ -77,7 +77,7 @@ def image_env(repo):
 def exported_metrics(repo):
     """{series name: type} of server/src/metrics.cpp (histograms also give _bucket/_sum/_count),
     and the label names it writes."""
-    src = (repo / "server" / "src" / "metrics.cpp").read_text(encoding="utf-8")
+    src = "".join((repo / "server" / "src" / f).read_text(encoding="utf-8") for f in ("metrics.cpp", "service.cpp"))
     names = {}
     for name, kind in re.findall(r"# TYPE (bwthumb_[a-z_]+) (counter|gauge|histogram)", src):
         names[name] = kind
@@ -145,6 +145,8 @@ def check_monitoring(c, repo, by_kind, server_service, config, env):
         m = re.search(r"bwthumb_queue_depth\)?\s*/\s*(\d+)", e)
         if m:
             c.check(int(m.group(1)) == queue, f"alert {name}: divides the queue depth by the pods' queue ({queue})")
+        elif "bwthumb_queue_depth" in e:
+            c.check("bwthumb_queue_capacity" in e, f"alert {name}: divides the queue depth by bwthumb_queue_capacity")
     dashboards = sorted((repo / "deploy" / "grafana").glob("*.json"))
     c.check(bool(dashboards), "a Grafana dashboard in deploy/grafana/")
     for f in dashboards:
