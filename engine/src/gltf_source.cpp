@@ -216,7 +216,9 @@ class CountingSax : public nlohmann::json_sax<json> {
 // would otherwise hold each one (a material is 2 KiB there however short its text).
 constexpr std::string_view kKeptExtensions[] = {"KHR_draco_mesh_compression",
                                                 "EXT_meshopt_compression",
-                                                "EXT_mesh_gpu_instancing", kIndicesKey};
+                                                "EXT_mesh_gpu_instancing",
+                                                "KHR_node_visibility",  // D-quality-3
+                                                kIndicesKey};
 constexpr std::string_view kDroppedMembers[] = {"images",   "animations", "materials",
                                                 "textures", "samplers",   "cameras",
                                                 "skins",    "extensions"};

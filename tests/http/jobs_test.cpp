@@ -217,7 +217,7 @@ TEST(Jobs, CallbacksGoOnlyToAllowedHosts) {
     EXPECT_EQ(received[0].value("id", ""), id);
     EXPECT_EQ(received[0].value("status", ""), "done");
   }
-  for (const std::string bad : {"http://127.0.0.2:" + std::to_string(hook_port) + "/hook", std::string("http://169.254.169.254/"),
+  for (const std::string& bad : {"http://127.0.0.2:" + std::to_string(hook_port) + "/hook", std::string("http://169.254.169.254/"),
                                 "http://user@127.0.0.1:" + std::to_string(hook_port) + "/hook", std::string("file:///etc/passwd")}) {
     auto refused = c->Post("/v1/jobs?size=32&callback=" + percentEncode(bad), tableGlb(), "model/gltf-binary");
     ASSERT_TRUE(refused);

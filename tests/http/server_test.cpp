@@ -308,9 +308,17 @@ TEST_F(Http, OpenApiDocumentsEveryRouteAndParameter) {
   EXPECT_EQ(doc["openapi"], "3.1.0");
   for (const auto& [path, item] : doc["paths"].items()) {
     if (item.contains("get")) {
-      auto g = c->Get(path.c_str());
+      // Templated paths with example values: the route exists when its own 404 (no such job or
+      // model) answers, not the router's not_found.
+      std::string p = path;
+      for (const auto& [name, value] : {std::pair<std::string, std::string>{"{id}", std::string(24, '0')},
+                                        {"{sha256}", std::string(64, '0')}, {"{ext}", "png"}})
+        if (auto at = p.find(name); at != std::string::npos) p.replace(at, name.size(), value);
+      auto g = c->Get(p.c_str());
       ASSERT_TRUE(g) << path;
-      EXPECT_NE(g->status, 404) << path;
+      if (g->status == 404) {
+        EXPECT_NE(json::parse(g->body, nullptr, false).value("code", ""), "not_found") << path;
+      }
     }
   }
   // Every documented query parameter is accepted, and every accepted one is documented.
