@@ -200,7 +200,8 @@ def main():
         d.find_element(By.ID, "use-scale").click()
         d.execute_script("const s = document.getElementById('scale'); s.value = '0.2';"
                          "s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change'));")
-        wait(d, lambda: renders(d) > n and len(images(d)) == 6 and all(i[2] for i in images(d)), what="re-render")
+        wait(d, lambda: renders(d) > n and "scale=0.2" in d.execute_script("return document.body.dataset.query || ''")
+             and len(images(d)) == 6 and all(i[2] for i in images(d)), what="re-render with scale 0.2 and 3 sizes")
         second = {i[0]: i[1] for i in images(d)}
         f.check(set(second) == want - {"thumbnail-512.png", "thumbnail-512.svg"}, "unchecking 512 leaves 3 sizes")
         changed = sum(1 for k in second if second[k] != first.get(k))
