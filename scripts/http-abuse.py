@@ -167,6 +167,24 @@ def latency_probe(port, seconds, out, stop):
         time.sleep(0.2)
 
 
+def probe_under_load(srv, load_threads, stop):
+    """Starts the load, then probes /healthz on both listeners for 14 s; returns their samples."""
+    for t in load_threads:
+        t.start()
+    time.sleep(1.0)
+    admin, main = [], []
+    probes = [threading.Thread(target=latency_probe, args=(port, 14, out, stop))
+              for port, out in ((srv.admin, admin), (srv.port, main))]
+    for p in probes:
+        p.start()
+    for p in probes:
+        p.join()
+    stop.set()
+    for t in load_threads:
+        t.join()
+    return admin, main
+
+
 def summarise(samples):
     ok = [ms for ms, code in samples if code == 200]
     bad = len(samples) - len(ok)
@@ -225,19 +243,7 @@ def slow(binary, rows):
             s.close()
 
         threads = [threading.Thread(target=slowloris) for _ in range(200)]
-        for t in threads:
-            t.start()
-        time.sleep(1.0)
-        admin, main = [], []
-        pa = threading.Thread(target=latency_probe, args=(srv.admin, 14, admin, stop))
-        pm = threading.Thread(target=latency_probe, args=(srv.port, 14, main, stop))
-        pa.start()
-        pm.start()
-        pa.join()
-        pm.join()
-        stop.set()
-        for t in threads:
-            t.join()
+        admin, main = probe_under_load(srv, threads, stop)
         rows.append(("slow", "/healthz on the admin listener, 200 slow sockets", summarise(admin)))
         rows.append(("slow", "/healthz on the main listener, 200 slow sockets", summarise(main)))
         rows.append(("slow", "how the 200 slow sockets ended", ", ".join(f"{k} {v}" for k, v in ended.items())))
@@ -274,19 +280,7 @@ def keepalive(binary, rows):
             c.close()
 
         threads = [threading.Thread(target=uploader, args=(i,)) for i in range(40)]
-        for t in threads:
-            t.start()
-        time.sleep(1.0)
-        admin, main = [], []
-        pa = threading.Thread(target=latency_probe, args=(srv.admin, 14, admin, stop))
-        pm = threading.Thread(target=latency_probe, args=(srv.port, 14, main, stop))
-        pa.start()
-        pm.start()
-        pa.join()
-        pm.join()
-        stop.set()
-        for t in threads:
-            t.join()
+        admin, main = probe_under_load(srv, threads, stop)
         rows.append(("keepalive", "/healthz on the admin listener, 40 keep-alive uploaders", summarise(admin)))
         rows.append(("keepalive", "/healthz on the main listener, 40 keep-alive uploaders", summarise(main)))
         rows.append(("keepalive", "uploads answered in 15 s", f"{served[0]} ({', '.join(f'{k}: {v}' for k, v in sorted(codes.items()))})"))
