@@ -679,16 +679,21 @@ class BranchAndBound {
 
 // --- Assembly -----------------------------------------------------------------------------------
 
+// Halos for the current colours (Eq. 10-11 maximised out), as finish() derives them.
+void deriveHalos(const PatchGraph& graph, const Reduced& r, Labels* labels) {
+  for (size_t b = 0; b < graph.boundaries.size(); ++b) {
+    const Boundary& bd = graph.boundaries[b];
+    labels->halo[b] = bestHalo(r.scores[b], labels->color[bd.front] == labels->color[bd.back]);
+  }
+}
+
 Labels finish(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& o,
               const Reduced& r, const std::vector<uint8_t>& x) {
   Labels labels;
   labels.color = r.fixed_color;
   for (size_t v = 0; v < x.size(); ++v) labels.color[r.var_patch[v]] = x[v];
   labels.halo.resize(graph.boundaries.size());
-  for (size_t b = 0; b < graph.boundaries.size(); ++b) {
-    const Boundary& bd = graph.boundaries[b];
-    labels.halo[b] = bestHalo(r.scores[b], labels.color[bd.front] == labels.color[bd.back]);
-  }
+  deriveHalos(graph, r, &labels);
   labels.energy = layoutEnergy(graph, shapes, labels, o, &labels.energy_neighbor,
                                &labels.energy_consistency, &labels.energy_background);
   labels.stats.variables = static_cast<uint32_t>(x.size());
@@ -708,6 +713,36 @@ Labels exactFromReduced(const PatchGraph& graph, const ShapeGraph& shapes, const
   labels.stats.converged = true;
   labels.stats.nodes_explored = nodes;
   return labels;
+}
+
+// D-quality-6: one colour per congruence class whose visible members are single free patches.
+void tieCongruent(const PatchGraph& graph, const ShapeGraph& shapes, const LayoutOptions& o,
+                  const Reduced& r, Labels* labels) {
+  for (const std::vector<uint32_t>& group : classGroups(graph, shapes)) {
+    // Members: components of the class; each must own exactly one patch, and that patch be free.
+    std::vector<std::pair<uint32_t, uint32_t>> by_component;  // (component, patch)
+    for (uint32_t p : group) by_component.push_back({graph.patches[p].component, p});
+    std::sort(by_component.begin(), by_component.end());
+    bool single = true;
+    for (size_t k = 0; k < by_component.size(); ++k) {
+      if (k > 0 && by_component[k].first == by_component[k - 1].first) single = false;
+      if (r.patch_var[by_component[k].second] < 0) single = false;
+    }
+    if (!single) continue;
+    const uint8_t first = labels->color[group[0]];
+    if (std::all_of(group.begin(), group.end(), [&](uint32_t p) { return labels->color[p] == first; }))
+      continue;
+    Labels best;
+    for (uint8_t c : {uint8_t{kBlack}, uint8_t{kWhite}}) {
+      Labels trial = *labels;
+      for (uint32_t p : group) trial.color[p] = c;
+      deriveHalos(graph, r, &trial);
+      trial.energy = layoutEnergy(graph, shapes, trial, o, &trial.energy_neighbor,
+                                  &trial.energy_consistency, &trial.energy_background);
+      if (best.color.empty() || trial.energy > best.energy) best = std::move(trial);
+    }
+    *labels = std::move(best);
+  }
 }
 
 }  // namespace
@@ -767,6 +802,10 @@ Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes,
   appendConsistencyPairs(r, /*sparse=*/true, options.consistency_dense_max,
                          options.consistency_partners, pairs);
   pairs = mergePairs(std::move(pairs));
+  auto tied = [&](Labels labels) {
+    if (options.tie_congruent) tieCongruent(graph, shapes, options, r, &labels);
+    return labels;
+  };
   if (pairs.empty()) {
     // No interaction between free patches: each colour follows its own unary terms.
     std::vector<uint8_t> x(nv);
@@ -774,10 +813,10 @@ Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes,
     Labels labels = finish(graph, shapes, options, r, x);
     labels.stats.solver = "trivial";
     labels.stats.converged = true;
-    return labels;
+    return tied(std::move(labels));
   }
   const size_t exact_limit = std::min<size_t>(options.exact_max_variables, 40);
-  if (!options.force_bp && nv <= exact_limit) return exactFromReduced(graph, shapes, options, r);
+  if (!options.force_bp && nv <= exact_limit) return tied(exactFromReduced(graph, shapes, options, r));
 
   const PairGraph g = makeGraph(nv, pairs);
   BpOutcome bp = runBp(r, g, options);
@@ -786,7 +825,7 @@ Labels optimizeLayout(const PatchGraph& graph, const ShapeGraph& shapes,
   labels.stats.solver = "bp";
   labels.stats.iterations = bp.iterations;
   labels.stats.converged = bp.converged;
-  return labels;
+  return tied(std::move(labels));
 }
 
 }  // namespace bwthumb::engine

@@ -9,7 +9,9 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <random>
+#include <set>
 
 #include "random_patch_graph.h"
 
@@ -488,6 +490,36 @@ TEST(LayoutSolvers, LargeGraphsAreDeterministicAndLocallyOptimal) {
       EXPECT_LE(layoutEnergy(rg.graph, rg.shapes, f, o), a.energy + 1e-12) << "patch " << p;
     }
   }
+}
+
+// D-quality-6: with tie_congruent, every congruence class whose members are one free patch each
+// has one colour, and the result is never worse than forcing either colour on a split class.
+TEST(Layout, TieCongruentGivesSinglePatchClassesOneColour) {
+  int split_before = 0;
+  for (uint32_t seed = 1; seed <= 40; ++seed) {
+    test::RandomGraphOptions ro;
+    ro.patches = 18;
+    ro.components_ratio = 1.0;  // one patch per component
+    ro.classes_ratio = 0.4;
+    const test::RandomGraph rg = test::makeRandomGraph(seed, ro);
+    LayoutOptions o;
+    const Labels paper = optimizeLayout(rg.graph, rg.shapes, o);
+    o.tie_congruent = true;
+    const Labels tied = optimizeLayout(rg.graph, rg.shapes, o);
+    std::map<uint32_t, std::set<uint8_t>> paper_colours, tied_colours;
+    std::map<uint32_t, int> patches_of_component;
+    for (const Patch& p : rg.graph.patches) ++patches_of_component[p.component];
+    for (uint32_t p = 0; p < rg.graph.patches.size(); ++p) {
+      const uint32_t c = rg.graph.patches[p].component;
+      if (patches_of_component[c] != 1 || c >= rg.shapes.component_class.size()) continue;
+      paper_colours[rg.shapes.component_class[c]].insert(paper.color[p]);
+      tied_colours[rg.shapes.component_class[c]].insert(tied.color[p]);
+    }
+    for (const auto& [cls, colours] : tied_colours) EXPECT_EQ(colours.size(), 1u) << "seed " << seed;
+    for (const auto& [cls, colours] : paper_colours) split_before += colours.size() > 1;
+    EXPECT_NEAR(tied.energy, layoutEnergy(rg.graph, rg.shapes, tied, o), 1e-9);
+  }
+  EXPECT_GT(split_before, 0) << "the random graphs never split a class; the test checks nothing";
 }
 
 }  // namespace

@@ -38,6 +38,10 @@ struct LayoutOptions {
   uint32_t consistency_dense_max = 256;
   uint32_t consistency_partners = 32;
   std::map<uint32_t, Color> fixed;  // component index -> colour (§6.4)
+  // D-quality-6 (size policy): after the solver, every congruence class whose visible members are
+  // one free patch each gets one colour for all of them, the better of black and white by Eq. 1
+  // (halos re-derived). false: the paper's optimum.
+  bool tie_congruent = false;
 };
 
 // Scores of the four triplet types for one boundary, Eq. 2-9 (already multiplied by nothing: the

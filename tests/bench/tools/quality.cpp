@@ -219,18 +219,21 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
 
     // Consistency over congruence classes with >= 2 visible members.
     int classes = 0, by_label = 0, by_pixels = 0;
+    std::string inconsistent;  // per inconsistent class: component=black% list
     // Visible: at least 4 output pixels; analysis pixels first as a cheap filter.
     const double px_per_out = static_cast<double>(g.width) / std::max(1, fit.width);
     for (const auto& members : a.shapes.classes) {
       if (members.size() < 2) continue;
       std::vector<double> shares;
       std::vector<int> colours;
+      std::vector<uint32_t> members_seen;
       for (uint32_t c : members) {
         if (c >= nc || static_cast<double>(comp_px[c]) < 2.0 * px_per_out * px_per_out) continue;
         const cv::Mat& m = maskOf(c);
         const int n = cv::countNonZero(m);
         if (n < 4) continue;
         shares.push_back(static_cast<double>(cv::countNonZero(m & black)) / n);
+        members_seen.push_back(c);
         colours.push_back(2 * comp_black_px[c] >= comp_px[c] ? 0 : 1);
       }
       if (shares.size() < 2) continue;
@@ -238,6 +241,12 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
       by_label += std::all_of(colours.begin(), colours.end(), [&](int v) { return v == colours[0]; });
       const auto [lo, hi] = std::minmax_element(shares.begin(), shares.end());
       by_pixels += *hi - *lo <= 0.25;
+      if (*hi - *lo > 0.25) {
+        inconsistent += inconsistent.empty() ? "" : ";";
+        for (size_t k = 0; k < shares.size(); ++k)
+          inconsistent += (k ? "," : "") + std::to_string(members_seen[k]) + "=" +
+                          std::to_string(static_cast<int>(std::lround(100 * shares[k])));
+      }
     }
 
     // Clarity residue.
@@ -248,11 +257,11 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
 
     std::printf("{\"model\": \"%s\", \"size\": %d, \"internal\": %u, \"width_px\": %.3f, \"stroke\": %.3f, "
                 "\"outline\": %.4f, \"large\": %d, \"not_distinct\": %d, \"not_distinct_components\": \"%s\", "
-                "\"classes\": %d, \"consistent_label\": %d, \"consistent_pixels\": %d, \"clarity\": %.4f, "
+                "\"classes\": %d, \"consistent_label\": %d, \"consistent_pixels\": %d, \"inconsistent\": \"%s\", \"clarity\": %.4f, "
                 "\"bytes\": %zu, \"halos\": %u, \"lines\": %u, \"patches\": %zu, \"solver\": \"%s\", "
                 "\"ms\": %.2f}\n",
                 jsonEscape(name).c_str(), size, internal, out.request.width_px, stroke, outline, large,
-                not_distinct, nd_list.c_str(), classes, by_label, by_pixels, clarity, out.bytes.size(),
+                not_distinct, nd_list.c_str(), classes, by_label, by_pixels, inconsistent.c_str(), clarity, out.bytes.size(),
                 out.halos_drawn, out.lines_drawn, g.patches.size(), out.labels.stats.solver.c_str(), ms);
     std::fflush(stdout);
   }
