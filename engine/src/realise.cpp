@@ -385,22 +385,34 @@ LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
   }
 
   // §6.1/§6.2: kept feature lines, disks of radius Width/2 (band width Width) inside their patch.
-  for (const FeatureLine& line : lines) {
-    if (!line.kept || line.pixels.empty()) continue;
-    assert(line.patch < graph.patches.size());
+  // The band is a union of disks restricted to the patch, so all kept lines of one patch are
+  // sculpted in one pass (chained lines, D-quality-4, are many short runs). Every kept line paints
+  // at least its own pixels, so lines_drawn still counts kept non-empty lines.
+  std::vector<uint32_t> order;
+  for (uint32_t l = 0; l < lines.size(); ++l)
+    if (lines[l].kept && !lines[l].pixels.empty()) order.push_back(l);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](uint32_t a, uint32_t b) { return lines[a].patch < lines[b].patch; });
+  for (size_t k = 0; k < order.size();) {
+    const uint32_t patch = lines[order[k]].patch;
+    assert(patch < graph.patches.size());
     sources.clear();
     Box sources_box;
-    for (uint32_t i : line.pixels) {
-      assert(i < count);
-      const int x = static_cast<int>(i % static_cast<uint32_t>(graph.width));
-      const int y = static_cast<int>(i / static_cast<uint32_t>(graph.width));
-      sources.emplace_back(x, y);
-      sources_box.extend(x, y);
+    size_t end = k;
+    for (; end < order.size() && lines[order[end]].patch == patch; ++end) {
+      for (uint32_t i : lines[order[end]].pixels) {
+        assert(i < count);
+        const int x = static_cast<int>(i % static_cast<uint32_t>(graph.width));
+        const int y = static_cast<int>(i / static_cast<uint32_t>(graph.width));
+        sources.emplace_back(x, y);
+        sources_box.extend(x, y);
+      }
     }
-    if (sculpt(graph, static_cast<int32_t>(line.patch), sources, sources_box, boxes[line.patch],
-               width_px / 2.0, opposite(line.patch), &out.pixels) > 0) {
-      ++out.lines_drawn;
+    if (sculpt(graph, static_cast<int32_t>(patch), sources, sources_box, boxes[patch], width_px / 2.0,
+               opposite(patch), &out.pixels) > 0) {
+      out.lines_drawn += static_cast<uint32_t>(end - k);
     }
+    k = end;
   }
   return out;
 }
