@@ -238,7 +238,8 @@ bool geometryNeutral(const std::string& e) {
 
 bool supportedExtension(const std::string& e) {
   return e == "KHR_draco_mesh_compression" || e == "KHR_mesh_quantization" ||
-         e == "EXT_meshopt_compression" || e == "EXT_mesh_gpu_instancing";
+         e == "EXT_meshopt_compression" || e == "EXT_mesh_gpu_instancing" ||
+         e == "KHR_node_visibility";  // D-quality-3
 }
 
 // ---- The loader proper. ------------------------------------------------------------------------

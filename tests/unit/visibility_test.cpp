@@ -46,6 +46,15 @@ TEST(Visibility, HiddenNodeAndItsSubtreeAreNotLoaded) {
   for (const MeshInstance& i : hidden->instances) EXPECT_NE(i.node, 2) << "child of a hidden node drawn";
 }
 
+// A file that requires the extension is loaded too (it only hides nodes).
+TEST(Visibility, RequiredNodeVisibilityIsSupported) {
+  json doc = json::parse(tableWithHiddenLeg(true));
+  doc["extensionsRequired"] = json::array({"KHR_node_visibility"});
+  const auto hidden = loadText(doc.dump());
+  ASSERT_TRUE(hidden.ok()) << hidden.error().internal_message;
+  EXPECT_EQ(hidden->instances.size(), 3u);
+}
+
 // A unit cube inside a box of side 10 whose triangles face inwards (a sky box).
 test::SceneDesc cubeInSkyBox(bool inward) {
   test::SceneDesc s = test::unitCube();
