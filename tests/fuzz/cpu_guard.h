@@ -9,7 +9,7 @@
 
 #include <cstdlib>
 
-#include "../support/cpu_time.h"
+#include "../support/test_env.h"
 
 namespace bwthumb::fuzz {
 

@@ -20,25 +20,9 @@
 #include <thread>
 #include <vector>
 
+#include "test_env.h"
+
 namespace bwthumb::test {
-
-// True when the tests (and the server, built in the same tree with the same flags) run under
-// AddressSanitizer or ThreadSanitizer.
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-inline constexpr bool kSanitized = true;
-#elif defined(__has_feature)
-inline constexpr bool kSanitized = __has_feature(address_sanitizer) || __has_feature(thread_sanitizer);
-#else
-inline constexpr bool kSanitized = false;
-#endif
-
-// Multiplier for time limits that are not what a test checks (render deadlines, client timeouts,
-// waits for a precondition): BWTHUMB_TEST_SLOWDOWN, set by scripts/asan.sh and scripts/tsan.sh
-// (.ci/run phases 2 and 3); 1 when unset. The server ignores BWTHUMB_TEST_* variables.
-inline int slowdown() {
-  const char* e = std::getenv("BWTHUMB_TEST_SLOWDOWN");
-  return e ? std::max(1, std::atoi(e)) : 1;
-}
 
 // Polls `done` every 20 ms until it returns true (-> true) or `timeout` passes (-> false).
 template <typename Done>

@@ -16,7 +16,7 @@
 #include "../fuzz/fuzz_input.h"
 #include "../fuzz/part_inputs.h"
 #include "bwthumb/gltf_loader.h"
-#include "cpu_time.h"
+#include "test_env.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -43,7 +43,7 @@ int replayAll(const std::string& target, const std::function<void(const std::str
     replay(bytes);
     const double cpu = test::cpuSecondsWithChildren() - c0;
     if (bytes.size() <= kSmallInput) {
-      EXPECT_LT(cpu, kCheapSeconds * test::testSlowdown()) << e.path() << " (" << bytes.size() << " bytes)";
+      EXPECT_LT(cpu, kCheapSeconds * test::slowdown()) << e.path() << " (" << bytes.size() << " bytes)";
     }
     std::printf("%s: %zu bytes, %.1f ms CPU\n", e.path().filename().c_str(), bytes.size(),
                 cpu * 1e3);

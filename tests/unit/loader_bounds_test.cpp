@@ -18,7 +18,7 @@
 #include "../../engine/src/gltf_internal.h"
 #include "../../engine/src/isolated_run.h"
 #include "bwthumb/gltf_loader.h"
-#include "cpu_time.h"
+#include "test_env.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 
@@ -64,7 +64,11 @@ TEST(IsolatedRun, BusyChildIsKilledAtItsCpuBudget) {
       limits, Deadline::never());
   EXPECT_EQ(r.outcome, IsolatedOutcome::kOverBudget);
   EXPECT_GE(r.cpu, limits.cpu_budget);
-  EXPECT_LT(secondsSince(t0), 0.5 * test::testSlowdown()) << "budget 50 ms of CPU";
+  // Killed within a poll slice of CPU time (4x the budget under a sanitizer). Wall time depends
+  // on what else runs on the machine, so it only gets a generous bound.
+  const auto factor = test::kSanitized ? 4 : 1;
+  EXPECT_LT(r.cpu, limits.cpu_budget * factor + std::chrono::milliseconds(50));
+  EXPECT_LT(secondsSince(t0), 5.0 * test::slowdown());
 }
 
 TEST(IsolatedRun, DeadlineReclaimsTheCallerWithinHalfASecond) {
@@ -126,8 +130,8 @@ TEST(DracoBounds, SlowDracoRegressionIsRefusedWithinItsBudget) {
   // Refused at the memory allowance (release) or the CPU budget (sanitizer builds, no RLIMIT_DATA).
   EXPECT_EQ(r.error().code, ErrorCode::kMalformedModel) << r.error().public_message;
   // Budget: 20 ms + 2 us x 6611 declared points and faces + 0.5 us x 10366 bytes = 38 ms.
-  EXPECT_LT(cpu, 0.2 * test::testSlowdown()) << r.error().public_message;
-  EXPECT_LT(secondsSince(t0), 0.5 * test::testSlowdown());
+  EXPECT_LT(cpu, 0.2 * test::slowdown()) << r.error().public_message;
+  EXPECT_LT(secondsSince(t0), 5.0 * test::slowdown());  // wall time: only a generous bound
 }
 
 TEST(DracoBounds, TheIntactDuckDecodesInTheSandbox) {
@@ -281,9 +285,12 @@ TEST(SceneGraphLimits, SevenMillionReferencesOfOneRootStayWithinTheMemoryBound) 
   std::printf("7M references (%zu bytes): %.3f s, peak RSS +%ld KiB (externalBufferUris +%ld KiB)\n",
               text.size(), seconds, kib, uris_kib);
   // D-load-12: the loader's peak stays within 8x the input (the BVH comes later, in the render).
-  EXPECT_LT(kib * 1024, static_cast<long>(8 * text.size()));
-  EXPECT_LT(uris_kib * 1024, static_cast<long>(8 * text.size()));
-  EXPECT_LT(seconds, 2.0 * test::testSlowdown());
+  // Not under a sanitizer: ASan keeps up to 256 MiB of freed blocks in quarantine.
+  if (!test::kSanitized) {
+    EXPECT_LT(kib * 1024, static_cast<long>(8 * text.size()));
+    EXPECT_LT(uris_kib * 1024, static_cast<long>(8 * text.size()));
+  }
+  EXPECT_LT(seconds, 5.0 * test::slowdown());
 }
 
 }  // namespace
