@@ -55,8 +55,9 @@ uint64_t currentDataBytes() {
 #endif
 
 // The child writes its exit code + 1 here (volatile: read by the parent while it runs) as soon as
-// `work` returns, so that tearing down its copy of a large parent's address space, which costs
-// the child CPU time in proportion to the parent's size, is not charged against the budget.
+// `work` returns. The parent then kills it: tearing down its copy of a large parent's address
+// space costs CPU time in proportion to the parent's size, which is not charged to the budget,
+// and nothing the child's exit path does can keep the parent waiting.
 struct Marker {
   volatile uint32_t finished = 0;
 };
@@ -162,7 +163,11 @@ IsolatedResult runIsolated(const std::function<int()>& work, const IsolationLimi
     const auto cpu = cpuOf(clock, have_clock);
     if (cpu > result.cpu) result.cpu = cpu;
     if (reap(WNOHANG)) break;
-    if (marker->finished != 0) {  // work is done; only the child's exit remains
+    if (marker->finished != 0) {
+      // Work is done and its results are in shared memory: end the child now rather than wait for
+      // its own exit, which a sanitizer's exit path can hold up indefinitely (the gltf fuzz
+      // campaign of session 5 saw a child that had finished wait past libFuzzer's 30 s timeout).
+      ::kill(pid, SIGKILL);
       reap(0);
       result.outcome = IsolatedOutcome::kFinished;
       result.exit_code = static_cast<int>(marker->finished) - 1;
