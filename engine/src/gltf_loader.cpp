@@ -492,11 +492,17 @@ Result<uint64_t> Loader::declaredTriangles(int mesh, int prim) {
 
 Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
                                                   const std::vector<double>& weights) {
-  auto key = std::make_tuple(mesh, prim, weights);
-  if (auto it = geometry_.find(key); it != geometry_.end()) return &it->second;
   const tinygltf::Primitive& p =
       m_.meshes[static_cast<size_t>(mesh)].primitives[static_cast<size_t>(prim)];
   const std::string name = "mesh " + std::to_string(mesh) + " primitive " + std::to_string(prim);
+  const bool draco = p.extensions.count("KHR_draco_mesh_compression") > 0;
+  if (draco && !p.targets.empty() &&
+      std::any_of(weights.begin(), weights.end(), [](double w) { return w != 0; }))
+    warn("morph targets of a Draco-compressed primitive are ignored (" + name + ")");
+  // A Draco primitive ignores its morph targets, so its geometry does not depend on the weights
+  // (and its decoded mesh, decoded once, is taken by the first call).
+  auto key = std::make_tuple(mesh, prim, draco ? std::vector<double>{} : weights);
+  if (auto it = geometry_.find(key); it != geometry_.end()) return &it->second;
   const int indices = indices_[static_cast<size_t>(mesh)][static_cast<size_t>(prim)];
   PrimitiveGeometry g;
   if (p.mode < TINYGLTF_MODE_TRIANGLES) {
@@ -504,7 +510,7 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
     warn("skipped " + std::string(kModes[p.mode]) + " primitive (" + name + ")");
   } else if (p.attributes.find("POSITION") == p.attributes.end()) {
     warn("skipped primitive without POSITION (" + name + ")");
-  } else if (p.extensions.count("KHR_draco_mesh_compression") > 0) {
+  } else if (draco) {
     auto dm = draco_meshes_.find({mesh, prim});
     if (dm == draco_meshes_.end())
       return makeError(ErrorCode::kInternal, "model could not be read",
@@ -512,9 +518,6 @@ Result<const PrimitiveGeometry*> Loader::geometry(int mesh, int prim,
     g.positions = std::move(dm->second.positions);
     g.corners = std::move(dm->second.indices);
     draco_meshes_.erase(dm);
-    if (!p.targets.empty() &&
-        std::any_of(weights.begin(), weights.end(), [](double w) { return w != 0; }))
-      warn("morph targets of a Draco-compressed primitive are ignored (" + name + ")");
   } else {
     auto pos = readAccessor<float>(p.attributes.at("POSITION"), 3, false, name + " POSITION");
     if (!pos) return std::move(pos).error();

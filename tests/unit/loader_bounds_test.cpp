@@ -163,6 +163,31 @@ TEST(DracoBounds, HeaderDeclaringMoreTrianglesThanTheAccessorsIsRefusedBeforeDec
       << r.error().public_message;
 }
 
+TEST(DracoBounds, PrimitiveDrawnWithDifferentMorphWeightsIsDecodedOnce) {
+  // Two nodes draw one Draco mesh with different morph weights: one decode serves both (the
+  // targets of a Draco primitive are ignored, with a warning).
+  const test::GltfFile f = test::writeGltf(test::unitCube(), {test::GltfEncoding::kDraco});
+  json doc = json::parse(f.model.begin(), f.model.end());
+  auto& prim = doc["meshes"][0]["primitives"][0];
+  prim["targets"] = json::array({json{{"POSITION", prim["attributes"]["POSITION"]}}});
+  int mesh_node = -1;
+  for (size_t i = 0; i < doc["nodes"].size(); ++i)
+    if (doc["nodes"][i].value("mesh", -1) == 0) mesh_node = static_cast<int>(i);
+  ASSERT_GE(mesh_node, 0);
+  json twin = doc["nodes"][mesh_node];
+  doc["nodes"][mesh_node]["weights"] = {0.0};
+  twin["weights"] = {0.5};
+  twin["translation"] = {5.0, 0.0, 0.0};
+  doc["nodes"].push_back(twin);
+  doc["scenes"][doc.value("scene", 0)]["nodes"].push_back(doc["nodes"].size() - 1);
+  const std::string text = doc.dump();
+  ModelInput in = f.input();
+  in.model = view(text);
+  auto r = loadGltf(in, {}, {});
+  ASSERT_TRUE(r.ok()) << r.error().public_message << " | " << r.error().internal_message;
+  EXPECT_EQ(r->triangles.size(), 24u);
+}
+
 TEST(DracoBounds, HeaderIsReadFromTheBytes) {
   const test::GltfFile f = test::writeGltf(test::unitCube(), {test::GltfEncoding::kDraco});
   json doc = json::parse(f.model.begin(), f.model.end());
