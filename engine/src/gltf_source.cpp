@@ -242,18 +242,97 @@ void stripUnread(json& j) {
 // Whether the object member `key` at nesting `depth` (1: the document's own members) is kept.
 using MemberFilter = bool (*)(int depth, const std::string& key);
 
+// Builds the document from SAX events, skipping the members `keep_` refuses and everything inside
+// them without storing anything. Linear in the text: nlohmann's own parser callback rescans the
+// parent container at every object end (quadratic in an array of objects, e.g. 50,000 nodes).
+class FilteringBuilder : public nlohmann::json_sax<json> {
+ public:
+  explicit FilteringBuilder(MemberFilter keep) : keep_(keep) {}
+  json& document() { return root_; }
+
+  bool null() override { return put(nullptr); }
+  bool boolean(bool v) override { return put(v); }
+  bool number_integer(number_integer_t v) override { return put(v); }
+  bool number_unsigned(number_unsigned_t v) override { return put(v); }
+  bool number_float(number_float_t v, const string_t&) override { return put(v); }
+  bool string(string_t& v) override { return put(std::move(v)); }
+  bool binary(binary_t&) override { return false; }  // never produced by JSON text
+  bool start_object(std::size_t) override { return open(json::object()); }
+  bool key(string_t& k) override {
+    if (skipping_ > 0) return true;
+    if (keep_ != nullptr && !keep_(static_cast<int>(stack_.size()), k)) {
+      skip_next_ = true;
+    } else {
+      key_ = k;
+    }
+    return true;
+  }
+  bool end_object() override { return close(); }
+  bool start_array(std::size_t) override { return open(json::array()); }
+  bool end_array() override { return close(); }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;
+  }
+
+ private:
+  // Stores `v` at the root, at the end of the current array or under the current key. Pointers to
+  // open containers stay valid: nothing is added to a container while one of its children is open.
+  json* place(json&& v) {
+    if (stack_.empty()) {
+      root_ = std::move(v);
+      return &root_;
+    }
+    json& top = *stack_.back();
+    if (top.is_array()) {
+      top.push_back(std::move(v));
+      return &top.back();
+    }
+    return &(top[key_] = std::move(v));
+  }
+  template <class V>
+  bool put(V&& v) {
+    if (skipping_ > 0) return true;
+    if (skip_next_) {
+      skip_next_ = false;
+      return true;
+    }
+    place(json(std::forward<V>(v)));
+    return true;
+  }
+  bool open(json&& container) {
+    if (skipping_ > 0 || skip_next_) {
+      skip_next_ = false;
+      ++skipping_;
+      return true;
+    }
+    stack_.push_back(place(std::move(container)));
+    return true;
+  }
+  bool close() {
+    if (skipping_ > 0) {
+      --skipping_;
+    } else {
+      stack_.pop_back();
+    }
+    return true;
+  }
+
+  MemberFilter keep_;
+  json root_;
+  std::vector<json*> stack_;
+  std::string key_;
+  bool skip_next_ = false;
+  int skipping_ = 0;  // depth inside a skipped member
+};
+
 // Parses the document. Members `keep` refuses are skipped while parsing (never stored), so that
 // memory follows the size of what is kept, not of the document.
 Result<json> parseJson(std::string_view text, MemberFilter keep = nullptr) {
   if (!depthWithinLimit(text)) return malformed("model JSON is nested too deeply");
-  json::parser_callback_t keep_member = nullptr;
-  if (keep != nullptr) {
-    keep_member = [keep](int depth, json::parse_event_t event, json& parsed) {
-      return event != json::parse_event_t::key || keep(depth, parsed.get_ref<const std::string&>());
-    };
-  }
-  json doc = json::parse(text.begin(), text.end(), keep_member, /*allow_exceptions=*/false);
-  if (doc.is_discarded()) return malformed("model is not valid JSON");
+  FilteringBuilder builder(keep);
+  if (!json::sax_parse(text.begin(), text.end(), &builder))
+    return malformed("model is not valid JSON");
+  json doc = std::move(builder.document());
   if (!doc.is_object()) return malformed("model JSON is not an object");
   return doc;
 }

@@ -261,6 +261,20 @@ TEST(SceneGraphLimits, ObjectsWhoseParsedFormOutgrowsTheirTextAreRefused) {
   EXPECT_EQ(prepared.error().code, ErrorCode::kDecodedTooLarge);
 }
 
+TEST(SceneGraphLimits, AnArrayOfManyNodeObjectsParsesInLinearTime) {
+  // nlohmann's parser callback rescans the parent array at every object end (quadratic: 100,000
+  // nodes took seconds); the pre-pass builds its document from SAX events instead.
+  std::string text = repeatedRoot(1);
+  std::string nodes = "\"nodes\":[{\"mesh\":0}";
+  for (int i = 1; i < 100'000; ++i) nodes += ",{\"mesh\":0}";
+  text.replace(text.find("\"nodes\":[{\"mesh\":0}"), std::string("\"nodes\":[{\"mesh\":0}").size(), nodes);
+  const double c0 = test::cpuSecondsWithChildren();
+  auto prepared = gltf::prepareModel({view(text), {}}, {});
+  const double cpu = test::cpuSecondsWithChildren() - c0;
+  ASSERT_TRUE(prepared.ok()) << prepared.error().public_message;
+  EXPECT_LT(cpu, 1.0 * test::slowdown()) << "1.2 MB of JSON";
+}
+
 TEST(SceneGraphLimits, UnreadMembersNeverReachTinygltf) {
   json doc = json::parse(repeatedRoot(1));
   doc["materials"] = json::array({json::object(), json::object()});
