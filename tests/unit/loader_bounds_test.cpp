@@ -18,7 +18,7 @@
 #include "../../engine/src/gltf_internal.h"
 #include "../../engine/src/isolated_run.h"
 #include "bwthumb/gltf_loader.h"
-#include "cpu_time.h"
+#include "test_env.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 
@@ -64,7 +64,11 @@ TEST(IsolatedRun, BusyChildIsKilledAtItsCpuBudget) {
       limits, Deadline::never());
   EXPECT_EQ(r.outcome, IsolatedOutcome::kOverBudget);
   EXPECT_GE(r.cpu, limits.cpu_budget);
-  EXPECT_LT(secondsSince(t0), 0.5 * test::testSlowdown()) << "budget 50 ms of CPU";
+  // Killed within a poll slice of CPU time (4x the budget under a sanitizer). Wall time depends
+  // on what else runs on the machine, so it only gets a generous bound.
+  const auto factor = test::kSanitized ? 4 : 1;
+  EXPECT_LT(r.cpu, limits.cpu_budget * factor + std::chrono::milliseconds(50));
+  EXPECT_LT(secondsSince(t0), 5.0 * test::slowdown());
 }
 
 TEST(IsolatedRun, DeadlineReclaimsTheCallerWithinHalfASecond) {
@@ -126,8 +130,8 @@ TEST(DracoBounds, SlowDracoRegressionIsRefusedWithinItsBudget) {
   // Refused at the memory allowance (release) or the CPU budget (sanitizer builds, no RLIMIT_DATA).
   EXPECT_EQ(r.error().code, ErrorCode::kMalformedModel) << r.error().public_message;
   // Budget: 20 ms + 2 us x 6611 declared points and faces + 0.5 us x 10366 bytes = 38 ms.
-  EXPECT_LT(cpu, 0.2 * test::testSlowdown()) << r.error().public_message;
-  EXPECT_LT(secondsSince(t0), 0.5 * test::testSlowdown());
+  EXPECT_LT(cpu, 0.2 * test::slowdown()) << r.error().public_message;
+  EXPECT_LT(secondsSince(t0), 5.0 * test::slowdown());  // wall time: only a generous bound
 }
 
 TEST(DracoBounds, TheIntactDuckDecodesInTheSandbox) {
@@ -157,6 +161,31 @@ TEST(DracoBounds, HeaderDeclaringMoreTrianglesThanTheAccessorsIsRefusedBeforeDec
   EXPECT_EQ(r.error().code, ErrorCode::kMalformedModel);
   EXPECT_NE(r.error().public_message.find("Draco header declares 12 triangles"), std::string::npos)
       << r.error().public_message;
+}
+
+TEST(DracoBounds, PrimitiveDrawnWithDifferentMorphWeightsIsDecodedOnce) {
+  // Two nodes draw one Draco mesh with different morph weights: one decode serves both (the
+  // targets of a Draco primitive are ignored, with a warning).
+  const test::GltfFile f = test::writeGltf(test::unitCube(), {test::GltfEncoding::kDraco});
+  json doc = json::parse(f.model.begin(), f.model.end());
+  auto& prim = doc["meshes"][0]["primitives"][0];
+  prim["targets"] = json::array({json{{"POSITION", prim["attributes"]["POSITION"]}}});
+  int mesh_node = -1;
+  for (size_t i = 0; i < doc["nodes"].size(); ++i)
+    if (doc["nodes"][i].value("mesh", -1) == 0) mesh_node = static_cast<int>(i);
+  ASSERT_GE(mesh_node, 0);
+  json twin = doc["nodes"][mesh_node];
+  doc["nodes"][mesh_node]["weights"] = {0.0};
+  twin["weights"] = {0.5};
+  twin["translation"] = {5.0, 0.0, 0.0};
+  doc["nodes"].push_back(twin);
+  doc["scenes"][doc.value("scene", 0)]["nodes"].push_back(doc["nodes"].size() - 1);
+  const std::string text = doc.dump();
+  ModelInput in = f.input();
+  in.model = view(text);
+  auto r = loadGltf(in, {}, {});
+  ASSERT_TRUE(r.ok()) << r.error().public_message << " | " << r.error().internal_message;
+  EXPECT_EQ(r->triangles.size(), 24u);
 }
 
 TEST(DracoBounds, HeaderIsReadFromTheBytes) {
@@ -232,6 +261,20 @@ TEST(SceneGraphLimits, ObjectsWhoseParsedFormOutgrowsTheirTextAreRefused) {
   EXPECT_EQ(prepared.error().code, ErrorCode::kDecodedTooLarge);
 }
 
+TEST(SceneGraphLimits, AnArrayOfManyNodeObjectsParsesInLinearTime) {
+  // nlohmann's parser callback rescans the parent array at every object end (quadratic: 100,000
+  // nodes took seconds); the pre-pass builds its document from SAX events instead.
+  std::string text = repeatedRoot(1);
+  std::string nodes = "\"nodes\":[{\"mesh\":0}";
+  for (int i = 1; i < 100'000; ++i) nodes += ",{\"mesh\":0}";
+  text.replace(text.find("\"nodes\":[{\"mesh\":0}"), std::string("\"nodes\":[{\"mesh\":0}").size(), nodes);
+  const double c0 = test::cpuSecondsWithChildren();
+  auto prepared = gltf::prepareModel({view(text), {}}, {});
+  const double cpu = test::cpuSecondsWithChildren() - c0;
+  ASSERT_TRUE(prepared.ok()) << prepared.error().public_message;
+  EXPECT_LT(cpu, 1.0 * test::slowdown()) << "1.2 MB of JSON";
+}
+
 TEST(SceneGraphLimits, UnreadMembersNeverReachTinygltf) {
   json doc = json::parse(repeatedRoot(1));
   doc["materials"] = json::array({json::object(), json::object()});
@@ -281,9 +324,12 @@ TEST(SceneGraphLimits, SevenMillionReferencesOfOneRootStayWithinTheMemoryBound) 
   std::printf("7M references (%zu bytes): %.3f s, peak RSS +%ld KiB (externalBufferUris +%ld KiB)\n",
               text.size(), seconds, kib, uris_kib);
   // D-load-12: the loader's peak stays within 8x the input (the BVH comes later, in the render).
-  EXPECT_LT(kib * 1024, static_cast<long>(8 * text.size()));
-  EXPECT_LT(uris_kib * 1024, static_cast<long>(8 * text.size()));
-  EXPECT_LT(seconds, 2.0 * test::testSlowdown());
+  // Not under a sanitizer: ASan keeps up to 256 MiB of freed blocks in quarantine.
+  if (!test::kSanitized) {
+    EXPECT_LT(kib * 1024, static_cast<long>(8 * text.size()));
+    EXPECT_LT(uris_kib * 1024, static_cast<long>(8 * text.size()));
+  }
+  EXPECT_LT(seconds, 5.0 * test::slowdown());
 }
 
 }  // namespace
