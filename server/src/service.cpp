@@ -496,12 +496,16 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
   const engine::Limits limits = config.limits;
   // A job that waited in the queue past 3/4 of its deadline is not started: it would most likely
   // time out, so it is answered 503 (retry elsewhere or later), not 504 (D-server-queue).
+  // Only a job that waits behind others can be refused so: one taken by an idle worker starts
+  // whatever its deadline (a tiny deadline_ms is then a 504, as asked).
+  const bool behind_others = pool.queued() > 0 || pool.running() >= pool.workers();
   const auto latest_start = deadline.at() - std::chrono::milliseconds(config.deadline_ms / 4);
-  bool accepted = pool.trySubmit([state, shared_upload, job_params, render_threads, limits, deadline, latest_start, this] {
+  bool accepted = pool.trySubmit([state, shared_upload, job_params, render_threads, limits, deadline, latest_start,
+                                  behind_others, this] {
     {
       std::lock_guard<std::mutex> lock(state->mu);
       if (state->done) return;  // answered 503 while it waited in the queue
-      if (Clock::now() > latest_start) {
+      if (behind_others && Clock::now() > latest_start) {
         state->busy = true;
         state->done = true;
         state->cv.notify_all();
