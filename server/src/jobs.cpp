@@ -17,8 +17,13 @@ const char* jobStatusName(JobStatus s) {
 void JobStore::sweepLocked() {
   const auto now = std::chrono::steady_clock::now();
   for (auto it = jobs_.begin(); it != jobs_.end();) {
-    std::lock_guard<std::mutex> lock(it->second->mu);
-    if (it->second->ended() && now - it->second->ended_at >= ttl_) it = jobs_.erase(it);
+    bool expired = false;
+    {
+      std::lock_guard<std::mutex> lock(it->second->mu);
+      expired = it->second->ended() && now - it->second->ended_at >= ttl_;
+    }
+    // Erased after its lock is released: the erase may destroy the job (and its mutex).
+    if (expired) it = jobs_.erase(it);
     else ++it;
   }
 }

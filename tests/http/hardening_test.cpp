@@ -537,24 +537,32 @@ TEST(HardeningContract, QueuedJobsPastTheirDeadlineAre503NotTimedOut) {
                    "--cache_bytes=0"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   const std::string heavy = toString(writeGltf(wheels(8), {}).model);
-  int first_status = 0;
-  double first_ms = 0;
-  std::thread a([&] {
+  // Two requests 50 ms apart for the one worker: whichever the server took first runs until its
+  // deadline (504), the other waits behind it past 3/4 of its own and is refused busy (503). Under
+  // a sanitizer the second client can reach the server first, so the order is not asserted.
+  struct Answer {
+    int status = -1;
+    double ms = 0;
+    std::string retry_after, body;
+  };
+  Answer answers[2];
+  auto post = [&](int i) {
     const auto t0 = Clock::now();
-    auto r = s.client(60)->Post("/v1/thumbnails?size=1024", heavy, "model/gltf-binary");
-    first_ms = msSince(t0);
-    first_status = r ? r->status : -1;
-  });
+    auto r = s.client(60)->Post("/v1/thumbnails?size=1024&azimuth=" + std::to_string(10 * i), heavy, "model/gltf-binary");
+    answers[i].ms = msSince(t0);
+    if (r) answers[i] = {r->status, answers[i].ms, r->get_header_value("Retry-After"), r->body.substr(0, 200)};
+  };
+  std::thread a(post, 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  auto second = s.client(60)->Post("/v1/thumbnails?size=1024&azimuth=10", heavy, "model/gltf-binary");
+  post(1);
   a.join();
-  ASSERT_TRUE(second);
-  std::printf("deadline 300 ms: running job %d after %.0f ms; queued job %d\n", first_status, first_ms,
-              second->status);
-  EXPECT_EQ(first_status, 504);
-  EXPECT_EQ(second->status, 503) << second->body;
-  EXPECT_EQ(second->get_header_value("Retry-After"), "1");
-  EXPECT_LT(first_ms, 300.0 + 1000.0 * slowdown());
+  std::printf("deadline 300 ms: answers %d after %.0f ms and %d after %.0f ms\n", answers[0].status, answers[0].ms,
+              answers[1].status, answers[1].ms);
+  const int ran = answers[0].status == 504 ? 0 : 1;
+  EXPECT_EQ(answers[ran].status, 504) << answers[ran].body;
+  EXPECT_EQ(answers[1 - ran].status, 503) << answers[1 - ran].body;
+  EXPECT_EQ(answers[1 - ran].retry_after, "1");
+  EXPECT_LT(answers[ran].ms, 300.0 + 1000.0 * slowdown());
 }
 
 }  // namespace

@@ -74,7 +74,10 @@ json waitForEnd(httplib::Client& c, const std::string& location, std::vector<std
   const auto until = Clock::now() + std::chrono::seconds(120 * slowdown());
   while (Clock::now() < until) {
     auto r = c.Get(location);
-    if (!r || r->status != 200) return json();
+    if (!r || r->status != 200) {
+      ADD_FAILURE() << location << ": " << (r ? std::to_string(r->status) + " " + r->body : std::string("no answer"));
+      return json::object();
+    }
     auto j = json::parse(r->body, nullptr, false);
     if (stages && j.contains("progress")) {
       const std::string st = j["progress"].value("stage", "");
@@ -130,8 +133,10 @@ TEST(Jobs, AJobEndsWithTheSameBytesAsTheSynchronousRoute) {
 }
 
 TEST(Jobs, ProgressFailureCancellationAndExpiry) {
-  ServerProcess s({"--workers=1", "--job_workers=1", "--cache_bytes=0", "--job_ttl_ms=1500", "--resolution=4096",
-                   "--max_internal_side=4096"});
+  // The TTL must outlast the polls between a job's end and the next check (slow under sanitizers).
+  const int ttl_ms = 1500 * slowdown();
+  ServerProcess s({"--workers=1", "--job_workers=1", "--cache_bytes=0", "--job_ttl_ms=" + std::to_string(ttl_ms),
+                   "--resolution=4096", "--max_internal_side=4096"});
   ASSERT_TRUE(s.ok()) << s.startLog();
   auto c = s.client(60);
   // A heavy job reports its stages as they complete.
@@ -152,7 +157,7 @@ TEST(Jobs, ProgressFailureCancellationAndExpiry) {
   ASSERT_EQ(bad->status, 202);
   j = waitForEnd(*c, bad->get_header_value("Location"));
   EXPECT_EQ(j.value("status", ""), "failed");
-  EXPECT_EQ(j["problem"].value("code", ""), "malformed_model");
+  EXPECT_EQ(j.value("problem", json::object()).value("code", ""), "malformed_model") << j.dump();
   auto bad_result = c->Get(bad->get_header_value("Location") + "/result");
   ASSERT_TRUE(bad_result);
   EXPECT_EQ(bad_result->status, 400);
@@ -179,9 +184,10 @@ TEST(Jobs, ProgressFailureCancellationAndExpiry) {
   EXPECT_EQ(after->status, 404);
 
   // Records expire job_ttl_ms after they end.
-  std::this_thread::sleep_for(std::chrono::milliseconds(1700));
+  std::this_thread::sleep_for(std::chrono::milliseconds(ttl_ms + 200));
+  c = s.client(60);  // the server closed the idle keep-alive connection meanwhile (keep_alive_ms)
   auto expired = c->Get(heavy->get_header_value("Location"));
-  ASSERT_TRUE(expired);
+  ASSERT_TRUE(expired) << s.log();
   EXPECT_EQ(expired->status, 404);
   EXPECT_EQ(json::parse(expired->body, nullptr, false).value("code", ""), "job_not_found");
   auto unknown = c->Get("/v1/jobs/000000000000000000000000");
