@@ -259,8 +259,8 @@ int main(int argc, char** argv) {
       "POST /v1/thumbnails?size=64 HTTP/1.1\r\nHost: x\r\nContent-Type: model/gltf-binary\r\nContent-Length: 4\r\n\r\nglTF",
       "POST / HTTP/1.1\r\nTransfer-Encoding: chunked\r\nContent-Length: 3\r\n\r\n",
       "GET / HTTP/1.0\nConnection: close\nContent-Length: 5, 5\n\n",
-      "GET / HTTP/1.1\r\nAccept: image/svg+xml;q=0.1, image/png;q=0.9\r\nAccept-Encoding: gzip;q=0, br\r\n"
-      "If-None-Match: W/\"x\", \"y\"\r\nAuthorization: bearer abc\r\n\r\n",
+      ("GET / HTTP/1.1\r\nAccept: image/svg+xml;q=0.1, image/png;q=0.9\r\nAccept-Encoding: gzip;q=0, br\r\n"
+       "If-None-Match: W/\"x\", \"y\"\r\nAuthorization: bearer abc\r\n\r\n"),
       "/v1/thumbnails?fix=0=white&size=64,128&x=%41%zz+y"};
   int h = 0;
   for (const char* s : heads) put(out / "head", "h" + std::to_string(h++), s);
