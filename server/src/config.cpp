@@ -48,6 +48,19 @@ engine::Result<uint64_t> parseUnsigned(const std::string& key, const std::string
   return x;
 }
 
+// "a,b,,c" -> {"a", "b", "c"} (empty items dropped).
+std::vector<std::string> commaList(const std::string& value) {
+  std::vector<std::string> out;
+  size_t start = 0;
+  while (start <= value.size()) {
+    size_t comma = value.find(',', start);
+    if (comma == std::string::npos) comma = value.size();
+    if (comma > start) out.push_back(value.substr(start, comma - start));
+    start = comma + 1;
+  }
+  return out;
+}
+
 }  // namespace
 
 engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const std::string& value) {
@@ -94,17 +107,11 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "callback_hosts" || key == "url_signing_keys") {  // comma-separated
     auto& list = key == "callback_hosts" ? c->callback_hosts : c->url_signing_keys;
     list.clear();
-    size_t start = 0;
-    while (start <= value.size()) {
-      size_t comma = value.find(',', start);
-      if (comma == std::string::npos) comma = value.size();
-      std::string item = value.substr(start, comma - start);
-      start = comma + 1;
-      if (item.empty()) continue;
+    for (auto& item : commaList(value)) {
       if (key == "url_signing_keys" && item.size() < 16) return bad(key, "every key must have at least 16 characters");
       if (key == "callback_hosts" && (item.find_first_of("/@ ") != std::string::npos || item.find(':') == std::string::npos))
         return bad(key, "every entry is host:port");
-      list.push_back(item);
+      list.push_back(std::move(item));
     }
     return engine::Ok{};
   }
@@ -130,35 +137,20 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   }
   if (key == "cors_origins") {  // comma-separated, exact origins ("https://example.org")
     c->cors_origins.clear();
-    size_t start = 0;
-    while (start <= value.size()) {
-      size_t comma = value.find(',', start);
-      if (comma == std::string::npos) comma = value.size();
-      std::string origin = value.substr(start, comma - start);
-      if (!origin.empty()) {
-        if (origin != "*" && origin.rfind("http://", 0) != 0 && origin.rfind("https://", 0) != 0)
-          return bad(key, "every origin must be '*' or start with http:// or https://");
-        if (origin.find_first_of(" \t\r\n/", origin.find("//") + 2) != std::string::npos)
-          return bad(key, "an origin is scheme://host[:port], without a path");
-        c->cors_origins.push_back(origin);
-      }
-      start = comma + 1;
+    for (auto& origin : commaList(value)) {
+      if (origin != "*" && origin.rfind("http://", 0) != 0 && origin.rfind("https://", 0) != 0)
+        return bad(key, "every origin must be '*' or start with http:// or https://");
+      if (origin.find_first_of(" \t\r\n/", origin.find("//") + 2) != std::string::npos)
+        return bad(key, "an origin is scheme://host[:port], without a path");
+      c->cors_origins.push_back(std::move(origin));
     }
     return engine::Ok{};
   }
   if (key == "api_keys") {  // comma-separated
     c->api_keys.clear();
-    std::string cur;
-    for (size_t i = 0; i <= value.size(); ++i) {
-      if (i == value.size() || value[i] == ',') {
-        if (!cur.empty()) {
-          if (cur.size() < 16) return bad(key, "every key must have at least 16 characters");
-          c->api_keys.push_back(cur);
-        }
-        cur.clear();
-      } else {
-        cur += value[i];
-      }
+    for (auto& k : commaList(value)) {
+      if (k.size() < 16) return bad(key, "every key must have at least 16 characters");
+      c->api_keys.push_back(std::move(k));
     }
     return engine::Ok{};
   }

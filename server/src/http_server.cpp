@@ -322,7 +322,6 @@ struct GuardedServer::Linger {
         incoming_.clear();
         if (stop_) break;
       }
-      if (items.size() > 256) std::this_thread::yield();
       fds.clear();
       for (const auto& it : items) fds.push_back({it.fd, POLLIN, 0});
       ::poll(fds.data(), fds.size(), 50);
@@ -514,10 +513,6 @@ void GuardedServer::noteBodyComplete() {
 }
 
 bool GuardedServer::readTimedOut() { return t_conn && t_conn->read_timed_out; }
-
-void GuardedServer::closeAfterResponse() {
-  if (t_conn) t_conn->must_close = true;
-}
 
 void GuardedServer::refuseAndLinger(socket_t sock, int status, const std::string& code, const std::string& detail,
                                     const char* reason) {

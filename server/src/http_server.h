@@ -106,8 +106,6 @@ class GuardedServer : public httplib::Server {
   // For request handlers: the last body read on this thread's connection failed because the
   // client stopped sending for read_timeout_ms (a stalled body: 408, not 400).
   static bool readTimedOut();
-  // For request handlers: close this connection after the response (Connection: close).
-  static void closeAfterResponse();
 
   struct Pool;
   struct Linger;

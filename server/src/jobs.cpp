@@ -48,11 +48,6 @@ bool JobStore::erase(const std::string& id) {
   return jobs_.erase(id) > 0;
 }
 
-size_t JobStore::size() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return jobs_.size();
-}
-
 void JobStore::cancelAll() {
   std::lock_guard<std::mutex> lock(mu_);
   for (const auto& [id, job] : jobs_) job->cancel->store(true);

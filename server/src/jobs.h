@@ -53,7 +53,6 @@ class JobStore {
   bool add(std::shared_ptr<Job> job);
   std::shared_ptr<Job> find(const std::string& id);
   bool erase(const std::string& id);
-  size_t size() const;
   // Sets every job's cancel flag (shutdown: running jobs stop at their next stage check).
   void cancelAll();
   // Counts by status, for /metrics.
