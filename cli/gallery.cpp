@@ -13,7 +13,7 @@
 
 #include "bwthumb/api/errors.h"
 #include "bwthumb/api/params.h"
-#include "bwthumb/debug_images.h"
+#include "bwthumb/styles/bw/debug_images.h"
 #include "bwthumb/engine.h"
 #include "bwthumb/api/model_files.h"
 

@@ -5,7 +5,7 @@
 
 #include "args.h"
 #include "bwthumb/api/json_view.h"
-#include "bwthumb/debug_images.h"
+#include "bwthumb/styles/bw/debug_images.h"
 #include "durable_file.h"
 
 namespace bwthumb::cli {

@@ -17,6 +17,7 @@ RUN apt-get update \
       libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev \
       libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev libhiredis-dev \
       libgtest-dev libgmock-dev libbenchmark-dev \
+      libcgal-dev libeigen3-dev libopenvdb-dev lib3mf-dev libtinyobjloader-dev \
       curl python3 python3-yaml \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src

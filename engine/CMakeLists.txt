@@ -2,10 +2,15 @@
 # TBB: Embree's tasking system; the renderer bounds its BVH build with a tbb::task_arena.
 find_package(TBB REQUIRED)
 find_package(PNG REQUIRED)
-file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# Layout (docs/architecture.md): core/ holds the stages every style shares (load, model, congruence,
+# sharp edges, camera, ray scene); styles/<name>/ one style each; engine.cpp the facade.
+file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/engine.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/styles/bw/*.cpp)
 add_library(bwthumb_engine STATIC ${BWTHUMB_ENGINE_SOURCES})
 target_include_directories(bwthumb_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
-                                          PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+                                          PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(bwthumb_engine SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(bwthumb_engine
   PUBLIC Threads::Threads

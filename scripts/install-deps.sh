@@ -8,6 +8,7 @@ BUILD_PACKAGES=(
   libembree-dev libtinygltf-dev libopencv-dev libpotrace-dev libcpp-httplib-dev nlohmann-json3-dev
   libdraco-dev libmeshoptimizer-dev libpng-dev zlib1g-dev libssl-dev libhiredis-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libcgal-dev libeigen3-dev libopenvdb-dev lib3mf-dev libtinyobjloader-dev
   curl python3 python3-yaml
 )
 # What the test suite adds (the browser test of the playground page; redis-server for the

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/limits.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::server {
 

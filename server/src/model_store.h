@@ -11,7 +11,7 @@
 #include <string>
 #include <unordered_map>
 
-#include "bwthumb/result.h"
+#include "bwthumb/core/result.h"
 #include "upload.h"
 
 namespace bwthumb::server {

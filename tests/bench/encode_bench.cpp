@@ -6,8 +6,8 @@
 #include <cmath>
 #include <random>
 
-#include "bwthumb/encode.h"
-#include "bwthumb/realise.h"
+#include "bwthumb/styles/bw/encode.h"
+#include "bwthumb/styles/bw/realise.h"
 
 namespace bwthumb::engine {
 namespace {

@@ -3,7 +3,7 @@
 // (one with a single congruence class, i.e. dense consistency), exact branch and bound on 20.
 #include <benchmark/benchmark.h>
 
-#include "bwthumb/layout.h"
+#include "bwthumb/styles/bw/layout.h"
 #include "random_patch_graph.h"
 
 namespace bwthumb::engine {

@@ -2,7 +2,7 @@
 // glTF loading speed: a synthetic 100k-triangle model as plain GLB, Draco and meshopt.
 #include <benchmark/benchmark.h>
 
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 

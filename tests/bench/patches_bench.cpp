@@ -3,9 +3,9 @@
 // speckle) and a real render of the table scene.
 #include <benchmark/benchmark.h>
 
-#include "bwthumb/model.h"
-#include "bwthumb/patches.h"
-#include "bwthumb/render.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/core/render.h"
 #include "canvas.h"
 #include "scenes.h"
 

@@ -10,8 +10,8 @@
 
 #include <map>
 
-#include "bwthumb/model.h"
-#include "bwthumb/render.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/render.h"
 #include "scenes.h"
 
 namespace bwthumb::engine {

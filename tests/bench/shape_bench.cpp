@@ -7,8 +7,8 @@
 #include <numbers>
 #include <random>
 
-#include "bwthumb/model.h"
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/shape_analysis.h"
 #include "scenes.h"
 
 namespace bwthumb::engine {

@@ -6,7 +6,7 @@
 #include <cstdint>
 
 #include "accessor_input.h"
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "cpu_guard.h"
 
 using namespace bwthumb;

@@ -8,8 +8,8 @@
 #include <cstring>
 #include <unordered_map>
 
-#include "bwthumb/gltf_loader.h"
-#include "bwthumb/model.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/model.h"
 #include "fuzz_input.h"
 #include "cpu_guard.h"
 

@@ -5,7 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "../../engine/src/gltf_internal.h"
+#include "../../engine/core/gltf_internal.h"
 #include "cpu_guard.h"
 
 using namespace bwthumb;

@@ -18,7 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "accessor_input.h"
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "fuzz_input.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"

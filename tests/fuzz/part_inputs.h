@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <optional>
 
-#include "../../engine/src/gltf_internal.h"
+#include "../../engine/core/gltf_internal.h"
 
 namespace bwthumb::fuzz {
 

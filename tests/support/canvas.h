@@ -7,8 +7,8 @@
 #include <array>
 #include <cstdint>
 
-#include "bwthumb/model.h"
-#include "bwthumb/render.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/render.h"
 
 namespace bwthumb::test {
 

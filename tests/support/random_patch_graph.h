@@ -5,8 +5,8 @@
 
 #include <cstdint>
 
-#include "bwthumb/patches.h"
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/core/shape_analysis.h"
 
 namespace bwthumb::test {
 

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/geometry.h"
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/geometry.h"
+#include "bwthumb/core/gltf_loader.h"
 
 namespace bwthumb::test {
 

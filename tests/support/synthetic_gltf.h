@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "scenes.h"
 
 namespace bwthumb::test {

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Encoders (§8): bilevel and grey PNG, Potrace SVG; sizes, bit depths, transparency, inversion.
-#include "bwthumb/encode.h"
+#include "bwthumb/styles/bw/encode.h"
 
 #include <gtest/gtest.h>
 

@@ -15,7 +15,7 @@
 #include "../fuzz/accessor_input.h"
 #include "../fuzz/fuzz_input.h"
 #include "../fuzz/part_inputs.h"
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "test_env.h"
 
 namespace bwthumb::engine {

@@ -9,7 +9,7 @@
 #include <optional>
 #include <sstream>
 
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "test_paths.h"
 
 namespace bwthumb::engine {

@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 #include "test_paths.h"

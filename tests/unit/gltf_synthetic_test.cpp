@@ -6,7 +6,7 @@
 #include <cmath>
 #include <tuple>
 
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 

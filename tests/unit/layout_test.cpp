@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Layout stage (paper §6, Eq. 1-13, §6.4): hand-built patch graphs with exact expectations,
 // exact solver vs brute force, BP+ICM vs exact on seeded random graphs.
-#include "bwthumb/layout.h"
+#include "bwthumb/styles/bw/layout.h"
 
 #include <gtest/gtest.h>
 

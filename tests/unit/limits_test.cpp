@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include <gtest/gtest.h>
 
-#include "bwthumb/limits.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 namespace {

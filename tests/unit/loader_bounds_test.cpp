@@ -15,9 +15,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "../../engine/src/gltf_internal.h"
-#include "../../engine/src/isolated_run.h"
-#include "bwthumb/gltf_loader.h"
+#include "../../engine/core/gltf_internal.h"
+#include "../../engine/core/isolated_run.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "test_env.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"

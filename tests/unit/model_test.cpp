@@ -4,7 +4,7 @@
 #include <chrono>
 #include <random>
 
-#include "bwthumb/model.h"
+#include "bwthumb/core/model.h"
 #include "scenes.h"
 
 namespace bwthumb::engine {

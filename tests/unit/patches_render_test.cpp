@@ -8,9 +8,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 
-#include "bwthumb/model.h"
-#include "bwthumb/patches.h"
-#include "bwthumb/render.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/core/render.h"
 #include "scenes.h"
 #include "test_paths.h"
 

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Patch graph (§5.2) on hand-made face-ID buffers with exact expectations.
-#include "bwthumb/patches.h"
+#include "bwthumb/styles/bw/patches.h"
 
 #include <gtest/gtest.h>
 

@@ -6,12 +6,12 @@
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 
-#include "bwthumb/encode.h"
-#include "bwthumb/layout.h"
-#include "bwthumb/patches.h"
-#include "bwthumb/realise.h"
-#include "bwthumb/render.h"
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/styles/bw/encode.h"
+#include "bwthumb/styles/bw/layout.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/styles/bw/realise.h"
+#include "bwthumb/core/render.h"
+#include "bwthumb/core/shape_analysis.h"
 #include "scenes.h"
 #include "test_paths.h"
 

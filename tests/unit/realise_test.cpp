@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Layout realisation (§6.2) and feature-line tracing (§6.1) on hand-built patch graphs.
-#include "bwthumb/realise.h"
+#include "bwthumb/styles/bw/realise.h"
 
 #include <gtest/gtest.h>
 

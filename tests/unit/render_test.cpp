@@ -9,9 +9,9 @@
 #include <random>
 #include <set>
 
-#include "bwthumb/debug_images.h"
-#include "bwthumb/model.h"
-#include "bwthumb/render.h"
+#include "bwthumb/styles/bw/debug_images.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/render.h"
 #include "scenes.h"
 #include "test_paths.h"
 

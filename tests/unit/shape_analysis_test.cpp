@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Congruent components (§5.1) and sharp edges (§6.1) on analytic scenes.
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/core/shape_analysis.h"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 #include <random>
 #include <set>
 
-#include "bwthumb/model.h"
+#include "bwthumb/core/model.h"
 #include "scenes.h"
 
 namespace bwthumb::engine {

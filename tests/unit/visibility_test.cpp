@@ -6,8 +6,8 @@
 #include <nlohmann/json.hpp>
 
 #include "bwthumb/engine.h"
-#include "bwthumb/gltf_loader.h"
-#include "bwthumb/model.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/model.h"
 #include "scenes.h"
 #include "synthetic_gltf.h"
 

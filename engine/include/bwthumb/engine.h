@@ -16,16 +16,16 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/encode.h"
-#include "bwthumb/gltf_loader.h"
-#include "bwthumb/layout.h"
-#include "bwthumb/limits.h"
-#include "bwthumb/model.h"
-#include "bwthumb/patches.h"
-#include "bwthumb/realise.h"
-#include "bwthumb/render.h"
-#include "bwthumb/result.h"
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/styles/bw/encode.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/styles/bw/layout.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/styles/bw/realise.h"
+#include "bwthumb/core/render.h"
+#include "bwthumb/core/result.h"
+#include "bwthumb/core/shape_analysis.h"
 
 namespace bwthumb::engine {
 

@@ -45,9 +45,9 @@
 #include "bwthumb/api/params.h"
 #include "bwthumb/api/process.h"
 #include "bwthumb/engine.h"
-#include "bwthumb/gltf_loader.h"
-#include "bwthumb/model.h"
-#include "bwthumb/render.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/render.h"
 #include "quality.h"
 
 namespace {

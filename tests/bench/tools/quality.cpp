@@ -33,7 +33,7 @@
 
 #include "bwthumb/api/model_files.h"
 #include "bwthumb/api/params.h"
-#include "bwthumb/debug_images.h"
+#include "bwthumb/styles/bw/debug_images.h"
 #include "bwthumb/engine.h"
 
 namespace bwthumb::bench {

@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "bwthumb/result.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::api {
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 
 namespace bwthumb::api {
 

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage 4: congruent components (§5.1, after Yang et al. 2015) and sharp edges (§6.1).
 // Decisions D5 and D-congruence-1..5 in docs/decisions.md.
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/core/shape_analysis.h"
 #include "disjoint_sets.h"
 
 #include <algorithm>

@@ -10,7 +10,7 @@
 #include <cstdint>
 #include <functional>
 
-#include "bwthumb/limits.h"
+#include "bwthumb/core/limits.h"
 
 namespace bwthumb::engine {
 

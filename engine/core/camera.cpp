@@ -5,7 +5,7 @@
 #include <numbers>
 #include <string>
 
-#include "bwthumb/render.h"
+#include "bwthumb/core/render.h"
 
 namespace bwthumb::engine {
 namespace {

@@ -35,7 +35,7 @@
 #include <thread>
 #include <vector>
 
-#include "bwthumb/render.h"
+#include "bwthumb/core/render.h"
 #include "bands.h"
 
 namespace bwthumb::engine {

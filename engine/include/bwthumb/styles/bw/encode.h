@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/realise.h"
-#include "bwthumb/result.h"
+#include "bwthumb/styles/bw/realise.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage 8: PNG (bilevel, grey) and SVG (Potrace, §8.1) encoders of a realised layout (§6.3, §8.2).
-#include "bwthumb/encode.h"
+#include "bwthumb/styles/bw/encode.h"
 
 #include <potracelib.h>
 
@@ -11,7 +11,7 @@
 #include <memory>
 #include <opencv2/imgproc.hpp>
 
-#include "png_io.h"
+#include "core/png_io.h"
 
 namespace bwthumb::engine {
 namespace {

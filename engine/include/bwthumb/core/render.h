@@ -6,10 +6,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "bwthumb/geometry.h"
-#include "bwthumb/limits.h"
-#include "bwthumb/model.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/geometry.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 

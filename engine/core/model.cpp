@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Welding, connected components, normalisation (§5.1) and oriented bounding boxes.
-#include "bwthumb/model.h"
+#include "bwthumb/core/model.h"
 
 #include "bands.h"
 #include "disjoint_sets.h"

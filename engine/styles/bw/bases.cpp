@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "bwthumb/layout.h"
+#include "bwthumb/styles/bw/layout.h"
 
 namespace bwthumb::engine {
 

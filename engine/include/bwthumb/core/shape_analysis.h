@@ -6,9 +6,9 @@
 #include <cstdint>
 #include <vector>
 
-#include "bwthumb/limits.h"
-#include "bwthumb/model.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 

@@ -3,7 +3,7 @@
 // the realisation does not pull the camera code into binaries that do not need it.
 #include <cassert>
 
-#include "bwthumb/realise.h"
+#include "bwthumb/styles/bw/realise.h"
 
 namespace bwthumb::engine {
 

@@ -8,7 +8,7 @@
 // with unaries from the background term (Eq. 13) and from terms shared with fixed patches, and
 // pairs from boundaries (Eq. 10) and consistency (Eq. 12). Reported energies always come from
 // layoutEnergy on the full labelling.
-#include "bwthumb/layout.h"
+#include "bwthumb/styles/bw/layout.h"
 
 #include <algorithm>
 #include <array>

@@ -2,7 +2,7 @@
 // Stage 1: glTF 2.0 -> MeshSoup. tinygltf parses the (pre-checked, rewritten) JSON; every index,
 // range and count it hands back is validated here before use. See gltf_loader.h for the contract
 // and docs/decisions.md (D-load-*) for the tolerated spec violations.
-#include "bwthumb/gltf_loader.h"
+#include "bwthumb/core/gltf_loader.h"
 
 #include <tiny_gltf.h>
 

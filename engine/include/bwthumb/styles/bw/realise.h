@@ -6,10 +6,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "bwthumb/layout.h"
-#include "bwthumb/patches.h"
-#include "bwthumb/render.h"
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/styles/bw/layout.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/core/render.h"
+#include "bwthumb/core/shape_analysis.h"
 
 namespace bwthumb::engine {
 

@@ -10,8 +10,8 @@
 #include <string_view>
 #include <vector>
 
-#include "bwthumb/gltf_loader.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine::gltf {
 

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "bwthumb/limits.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 

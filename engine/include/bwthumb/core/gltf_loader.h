@@ -14,9 +14,9 @@
 #include <string_view>
 #include <vector>
 
-#include "bwthumb/geometry.h"
-#include "bwthumb/limits.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/geometry.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Row bands of an image processed on a few threads. Private to engine/src.
+// Row bands of an image processed on a few threads. Private to the engine library.
 #pragma once
 
 #include <algorithm>

@@ -7,10 +7,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "bwthumb/geometry.h"
-#include "bwthumb/gltf_loader.h"
-#include "bwthumb/limits.h"
-#include "bwthumb/result.h"
+#include "bwthumb/core/geometry.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/limits.h"
+#include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
 

@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "bwthumb/model.h"
-#include "bwthumb/patches.h"
-#include "bwthumb/shape_analysis.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/core/shape_analysis.h"
 
 namespace bwthumb::engine {
 

@@ -1,12 +1,12 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-#include "bwthumb/debug_images.h"
+#include "bwthumb/styles/bw/debug_images.h"
 
 #include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <opencv2/core.hpp>
 
-#include "png_io.h"
+#include "core/png_io.h"
 
 namespace bwthumb::engine {
 namespace {

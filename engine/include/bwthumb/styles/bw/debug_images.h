@@ -7,8 +7,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "bwthumb/patches.h"
-#include "bwthumb/render.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/core/render.h"
 
 namespace bwthumb::engine {
 

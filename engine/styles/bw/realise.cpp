@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage 7: feature-line tracing (§6.1) and layout realisation (§6.2).
-#include "bwthumb/realise.h"
+#include "bwthumb/styles/bw/realise.h"
 
 #include <algorithm>
 #include <cassert>
@@ -8,8 +8,8 @@
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 
-#include "bands.h"
-#include "disjoint_sets.h"
+#include "core/bands.h"
+#include "core/disjoint_sets.h"
 
 namespace bwthumb::engine {
 namespace {

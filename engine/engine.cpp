@@ -2,7 +2,7 @@
 // The pipeline, written out once. Each stage is timed and followed by a deadline check.
 #include "bwthumb/engine.h"
 
-#include "bands.h"
+#include "core/bands.h"
 
 #include <algorithm>
 #include <chrono>

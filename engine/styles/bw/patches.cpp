@@ -2,10 +2,10 @@
 // Rendering-based segmentation into 2D patches and the directed patch graph (paper §5.2), with the
 // per-patch and per-boundary measures that §6 Eq. 2-7 and 13 consume. Decisions: docs/decisions.md
 // D-patch-1..7.
-#include "bwthumb/patches.h"
-#include "bands.h"
-#include "disjoint_sets.h"
-#include "flat_index.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "core/bands.h"
+#include "core/disjoint_sets.h"
+#include "core/flat_index.h"
 
 #include <algorithm>
 #include <cmath>
