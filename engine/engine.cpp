@@ -250,6 +250,9 @@ Status encodeInto(const LayoutImage& image, const OutputRequest& req, Output* ou
     case Format::kJson:
       out->media_type = "application/json";
       break;
+    case Format::kGlb:
+      return makeError(ErrorCode::kInvalidParameter, "the bw style has no glb output",
+                       "encodeInto: Format::kGlb");
   }
   return Ok{};
 }

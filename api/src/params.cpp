@@ -87,31 +87,15 @@ std::string lowerCase(std::string s) {
 }  // namespace
 
 std::optional<engine::Format> parseFormat(const std::string& name) {
-  if (name == "png") return engine::Format::kPng;
-  if (name == "gray" || name == "grey") return engine::Format::kGray;
-  if (name == "svg") return engine::Format::kSvg;
-  if (name == "json") return engine::Format::kJson;
-  return std::nullopt;
+  auto f = engine::formatByName(name);
+  if (f == engine::Format::kGlb) return std::nullopt;  // the B&W style draws no 3D model
+  return f;
 }
 
-const char* formatName(engine::Format f) {
-  switch (f) {
-    case engine::Format::kPng: return "png";
-    case engine::Format::kGray: return "gray";
-    case engine::Format::kSvg: return "svg";
-    case engine::Format::kJson: return "json";
-  }
-  return "png";
-}
+const char* formatName(engine::Format f) { return engine::formatName(f).data(); }
 
-const char* formatExtension(engine::Format f) {
-  switch (f) {
-    case engine::Format::kPng: return ".png";
-    case engine::Format::kGray: return ".gray.png";
-    case engine::Format::kSvg: return ".svg";
-    case engine::Format::kJson: return ".json";
-  }
-  return ".png";
+std::string formatExtension(engine::Format f) {
+  return "." + std::string(engine::fileExtension(f));
 }
 
 const std::vector<std::string>& renderParamNames() {

@@ -175,11 +175,7 @@ bool compressible(const std::string& media_type) {
 std::string answerMediaType(const api::RenderParams& p) {
   const size_t boxes = p.width ? 1 : std::max<size_t>(1, p.sizes.size());
   if (boxes * p.formats.size() != 1) return "multipart/mixed";
-  switch (p.formats[0]) {
-    case engine::Format::kSvg: return "image/svg+xml";
-    case engine::Format::kJson: return "application/json";
-    default: return "image/png";
-  }
+  return std::string(engine::mediaType(p.formats[0]));
 }
 
 

@@ -37,7 +37,7 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv);
 // Format names: png, gray, svg, json.
 std::optional<engine::Format> parseFormat(const std::string& name);
 const char* formatName(engine::Format f);
-const char* formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json
+std::string formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json, .glb
 
 // The names parseRenderParams accepts (documented in api/openapi.json; a test checks both agree).
 const std::vector<std::string>& renderParamNames();

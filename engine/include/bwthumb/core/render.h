@@ -9,6 +9,7 @@
 #include "bwthumb/core/geometry.h"
 #include "bwthumb/core/limits.h"
 #include "bwthumb/core/model.h"
+#include "bwthumb/core/ray_scene.h"
 #include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
@@ -66,8 +67,6 @@ constexpr int kMaxRenderSide = 16384;
 // kEmptyScene for a model without vertices.
 Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width, int height);
 
-constexpr uint32_t kNoHit = 0xFFFFFFFFu;
-
 // Per-pixel buffers, row-major, index = y * width + x.
 struct RenderBuffers {
   int width = 0, height = 0;
@@ -83,12 +82,6 @@ struct RenderBuffers {
   bool hit(size_t i) const { return triangle[i] != kNoHit; }
 };
 
-// BVH build quality (Embree RTC_BUILD_QUALITY_*). kAuto picks MEDIUM (binned SAH) when the image
-// has at least kAutoMediumRaysPerTriangle pixels per triangle and LOW (Morton) otherwise: the SAH
-// build costs ~3x more but its rays are ~1.5x faster, which pays off only with enough rays
-// (figures in render_embree.cpp).
-enum class BuildQuality { kAuto, kLow, kMedium, kHigh };
-constexpr double kAutoMediumRaysPerTriangle = 16.0;
 
 struct RenderOptions {
   unsigned threads = 0;      // threads for the BVH build and the rays; 0: hardware concurrency

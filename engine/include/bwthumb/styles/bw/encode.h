@@ -9,10 +9,10 @@
 
 #include "bwthumb/styles/bw/realise.h"
 #include "bwthumb/core/result.h"
+#include "bwthumb/output.h"
 
 namespace bwthumb::engine {
 
-enum class Format { kPng, kGray, kSvg, kJson };
 enum class Background { kWhite, kTransparent };
 
 struct EncodeOptions {
