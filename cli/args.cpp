@@ -4,12 +4,18 @@
 #include <cstdio>
 
 #include "bwthumb/api/errors.h"
+#include "bwthumb/api/param_table.h"
 
 namespace bwthumb::cli {
 
 namespace {
 
-bool takesNoValue(const std::string& name) { return name == "invert" || name == "timings" || name == "help"; }
+// Flags without a value: the table's booleans (--invert) and the CLI's own.
+bool takesNoValue(const std::string& name) {
+  if (name == "timings" || name == "help") return true;
+  const api::ParamSpec* spec = api::findParam(name);
+  return spec && spec->type == api::ParamType::kBoolean;
+}
 
 engine::Result<int> intOption(const std::string& name, const std::string& value, int lo, int hi) {
   int v = lo - 1;

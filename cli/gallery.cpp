@@ -131,7 +131,7 @@ int runGallery(const fs::path& corpus, const fs::path& out_dir, const std::vecto
       html += "<td colspan=9>failed: " + htmlEscape(outputs.error().public_message) + "</td></tr>\n";
       continue;
     }
-    std::string stats = std::to_string(analysis->model.components.size()) + " components, " +
+    std::string stats = std::to_string(analysis->model().components.size()) + " components, " +
                         std::to_string(analysis->graph.patches.size()) + " patches";
     int col = 1;
     for (const auto& o : *outputs) {

@@ -4,7 +4,7 @@
 #include <cstdio>
 
 #include "args.h"
-#include "bwthumb/api/json_view.h"
+#include "bwthumb/api/job_runner.h"
 #include "bwthumb/styles/bw/debug_images.h"
 #include "durable_file.h"
 
@@ -13,11 +13,6 @@ namespace bwthumb::cli {
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string outputBytes(const engine::Analysis& analysis, const engine::Output& out) {
-  if (out.request.format == engine::Format::kJson) return api::layoutJson(analysis, out).dump(1) + "\n";
-  return std::string(out.bytes.begin(), out.bytes.end());
-}
 
 engine::Status writeOutput(const fs::path& path, std::string_view bytes) {
   std::string error;
@@ -30,23 +25,24 @@ engine::Status writeOutput(const fs::path& path, std::string_view bytes) {
 engine::Status runJob(const Job& job, const api::ModelFiles& files, const api::RenderParams& params,
                       unsigned render_threads, const std::string& debug_dir, JobStats* stats,
                       std::vector<std::string>* output_sha256) {
-  engine::Limits limits;
-  engine::AnalysisOptions options = api::analysisOptions(params);
-  options.render.threads = render_threads;
-  options.patches.threads = render_threads;
-  options.render.normals = !debug_dir.empty();  // the normal and shaded debug images
-  auto analysis = engine::Engine::analyse(files.input(), options, limits, engine::Deadline::never());
-  if (!analysis) return std::move(analysis).error();
-  for (const auto& w : analysis->report.warnings)
+  api::JobOptions options;
+  options.threads = render_threads;
+  options.debug_normals = !debug_dir.empty();  // the normal and shaded debug images
+  options.render_outputs = !job.requests.empty();
+  api::RenderParams job_params = params;
+  auto ran = api::runJob(files.input(), job_params, options, engine::Limits{}, engine::Deadline::never());
+  if (!ran) return std::move(ran).error();
+  for (const auto& w : api::jobWarnings(*ran))
     std::fprintf(stderr, "bwthumb: warning: %s: %s\n", job.model.string().c_str(), w.c_str());
-  if (!debug_dir.empty()) {
+  const auto* bw = std::get_if<engine::bw::Rendered>(&ran->result);
+  if (!debug_dir.empty() && bw) {
     const fs::path dir(debug_dir);
     const std::string stem = job.model.stem().string();
-    const auto& b = analysis->buffers;
+    const auto& b = bw->analysis.buffers;
     const std::pair<const char*, std::vector<uint8_t>> images[] = {
         {"-triangles.png", engine::triangleIdPng(b)}, {"-components.png", engine::componentIdPng(b)},
         {"-depth.png", engine::depthPng(b)},          {"-normals.png", engine::normalPng(b)},
-        {"-shaded.png", engine::shadedPng(b, analysis->camera)}, {"-patches.png", engine::patchPng(analysis->graph)},
+        {"-shaded.png", engine::shadedPng(b, bw->analysis.camera)}, {"-patches.png", engine::patchPng(bw->analysis.graph)},
     };
     for (const auto& [suffix, png] : images)
       if (auto ok = writeOutput(dir / (stem + suffix), std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
@@ -54,19 +50,21 @@ engine::Status runJob(const Job& job, const api::ModelFiles& files, const api::R
         return ok;
   }
   if (job.requests.empty()) return engine::Ok{};
-  auto outputs = engine::Engine::renderAll(*analysis, job.requests, limits, engine::Deadline::never());
-  if (!outputs) return std::move(outputs).error();
+  if (api::outputCount(*ran) != job.outputs.size())
+    return engine::makeError(engine::ErrorCode::kInternal, "internal error", "runJob: output count mismatch");
   if (stats) {
-    stats->timings = analysis->timings;
-    for (const auto& o : *outputs) stats->timings.insert(stats->timings.end(), o.timings.begin(), o.timings.end());
-    stats->triangles = analysis->model.triangles.size();
-    stats->patches = analysis->graph.patches.size();
-    stats->internal_width = analysis->buffers.width;
-    stats->internal_height = analysis->buffers.height;
+    stats->timings = ran->timings;
+    stats->triangles = ran->prepared->model.triangles.size();
+    if (bw) {
+      stats->patches = bw->analysis.graph.patches.size();
+      stats->internal_width = bw->analysis.buffers.width;
+      stats->internal_height = bw->analysis.buffers.height;
+    }
   }
   if (output_sha256) output_sha256->clear();
-  for (size_t i = 0; i < outputs->size(); ++i) {
-    const std::string bytes = outputBytes(*analysis, (*outputs)[i]);
+  for (size_t i = 0; i < job.outputs.size(); ++i) {
+    std::string bytes = api::outputBody(*ran, i, 1);
+    if (api::outputFormat(*ran, i) == engine::Format::kJson) bytes += "\n";
     if (auto ok = writeOutput(job.outputs[i], bytes); !ok) return ok;
     if (output_sha256) output_sha256->push_back(sha256Hex(bytes));
   }

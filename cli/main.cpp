@@ -60,7 +60,7 @@ int cmdInspect(int argc, char** argv) {
 
 int cmdRender(int argc, char** argv) {
   auto args = parseArgs(argc, argv, 2);
-  if (wantsHelp(args, kRenderUsage)) return 0;
+  if (wantsHelp(args, renderUsage().c_str())) return 0;
   if (!args) return fail(args.error());
   if (args->positional.size() != 1) return fail("render takes exactly one MODEL");
   if (args->output.empty() && args->debug_dir.empty()) return fail("render needs -o OUT or --debug-buffers DIR");
@@ -114,7 +114,7 @@ int cmdGallery(int argc, char** argv) {
 }
 
 std::string usage() {
-  return std::string(kInspectUsage) + kRenderUsage + kBatchUsage + kQueueUsage + kGalleryUsage;
+  return std::string(kInspectUsage) + renderUsage() + kBatchUsage + kQueueUsage + kGalleryUsage;
 }
 
 }  // namespace

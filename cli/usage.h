@@ -2,16 +2,20 @@
 // Usage text of each bwthumb command (`bwthumb COMMAND --help`; all of them for `bwthumb --help`).
 #pragma once
 
+#include <string>
+
+#include "bwthumb/api/param_table.h"
+
 namespace bwthumb::cli {
 
 inline constexpr const char* kInspectUsage = "usage: bwthumb inspect MODEL [--scene N]\n";
 
-inline constexpr const char* kRenderUsage =
-    "usage: bwthumb render MODEL [-o OUT] [--size N[,N..] | --width W --height H | --scale S]\n"
-    "              [--min-feature PX] [--format png|gray|svg|json[,..]] [--azimuth D] [--elevation D]\n"
-    "              [--roll D] [--projection perspective|orthographic] [--up y|z] [--scene N]\n"
-    "              [--background white|transparent] [--invert] [--fix COMPONENT=black|white ...]\n"
-    "              [--resolution PX] [--debug-buffers DIR] [--timings]\n";
+inline constexpr const char* kRenderUsageHead =
+    "usage: bwthumb render MODEL [-o OUT] [render options] [--debug-buffers DIR] [--timings]\n"
+    "  Render options (the query parameters of the HTTP API, same names with '-' for '_'):\n";
+
+// The render usage: the head above and one line per row of the parameter table.
+inline std::string renderUsage() { return kRenderUsageHead + api::cliOptionsUsage(); }
 
 inline constexpr const char* kBatchUsage =
     "usage: bwthumb batch INDIR OUTDIR [--sizes 64,256] [--formats png,svg] [-j N] [render options]\n"

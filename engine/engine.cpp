@@ -1,14 +1,21 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The pipeline, written out once. Each stage is timed and followed by a deadline check.
+// The pipeline, written out once: prepare (load, weld, congruence || sharp edges, ray scenes on
+// demand), then per style its steps. Each step runs through Steps (steps.h): timed, followed by a
+// deadline check and a progress report.
 #include "bwthumb/engine.h"
 
-#include "core/bands.h"
-
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <mutex>
 #include <system_error>
 #include <thread>
+#include <type_traits>
+
+#include "core/bands.h"
+#include "steps.h"
 
 namespace bwthumb::engine {
 
@@ -22,7 +29,6 @@ class StageClock {
     out_->push_back({name, std::chrono::duration<double, std::milli>(now - start_).count()});
     start_ = now;
   }
-  void restart() { start_ = Clock::now(); }
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -30,127 +36,287 @@ class StageClock {
   Clock::time_point start_;
 };
 
-Error deadlineError(const char* after_stage) {
-  return makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not finished within the deadline",
-                   std::string("deadline passed after stage ") + after_stage);
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Below a few thousand triangles the shape analysis takes well under a millisecond (corpus: Duck
+// 4,212 triangles, 0.7 ms), less than starting and joining a thread is worth.
+constexpr size_t kSideBySideMinTriangles = 4096;
+
+size_t qualityIndex(BuildQuality q) {
+  switch (q) {
+    case BuildQuality::kLow:
+      return 0;
+    case BuildQuality::kMedium:
+      return 1;
+    case BuildQuality::kHigh:
+      return 2;
+    case BuildQuality::kAuto:
+      break;
+  }
+  assert(false && "Prepared::rayScene needs a resolved quality");
+  return 1;
 }
 
 }  // namespace
 
-Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions& options,
-                                 const Limits& limits, const Deadline& deadline) {
-  if (options.internal_long_side < 16 || options.internal_long_side > limits.max_internal_side)
-    return makeError(ErrorCode::kTooManyPixels, "the analysis resolution is outside the allowed range");
-  if (!(options.aspect >= 1.0 / 64 && options.aspect <= 64))
-    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+// ---------------------------------------------------------------------------------------------
+// Prepared
 
-  Analysis a;
-  StageClock clock(&a.timings);
+struct Prepared::State {
+  std::mutex mutex;
+  std::condition_variable finished;
+  bool done = false;  // guarded by mutex
+  bool ok = false;    // guarded by mutex; read without it once `complete` is true
+  std::atomic<bool> complete{false};
+  ShapeAnalysis shape;  // written by the worker before `done`, then immutable
 
-  LoadOptions load = options.load;
-  load.deadline = deadline;
-  auto soup = loadGltf(input, load, limits);
-  if (!soup) return std::move(soup).error();
-  // D-quality-3: inward-facing shells around the scene (sky boxes) are not drawn.
-  if (const auto shells = enclosingShells(*soup); !shells.empty() && shells.size() < soup->instances.size()) {
-    removeInstanceTriangles(&*soup, shells);
-    for (uint32_t i : shells)
-      soup->report.warnings.push_back("mesh instance " + std::to_string(i) +
-                                      " is an inward-facing shell around the scene; not drawn");
-  }
-  a.report = soup->report;
-  clock.lap("load");
-  if (deadline.expired()) return deadlineError("load");
-  deadline.completed("load");
+  std::mutex scene_mutex;          // one build at a time per Prepared
+  std::array<RayScene, 3> scenes;  // by qualityIndex; empty until built
+  std::jthread worker;             // the shape analysis when it runs beside the caller
+};
 
-  const unsigned threads = resolveThreads(options.render.threads);
-  a.threads = threads;
-  ModelOptions model_options = options.model;
-  model_options.threads = threads;
-  auto model = buildModel(*soup, model_options, deadline);
-  if (!model) return std::move(model).error();
-  soup = makeError(ErrorCode::kInternal, "released");  // free the soup early
-  a.model = std::move(model).value();
-  clock.lap("weld");
-  if (deadline.expired()) return deadlineError("weld");
-  deadline.completed("weld");
+Prepared::Prepared() : state_(std::make_unique<State>()) {}
+Prepared::~Prepared() = default;  // ~State joins the worker before `model` is destroyed
 
-  // Stage 3 (congruence, sharp edges) needs only the model; stages 4-5 (camera, render, patches)
-  // need only the model and the view. With more than one thread (RenderOptions::threads) and a
-  // model of some size, stage 3 runs on a helper thread beside 4-5; the results are the same.
-  // The helper reads only a.model, which nothing writes meanwhile, and is joined before `a` is
-  // used or destroyed, on every path (std::jthread, declared after `a`).
-  struct ShapeWork {
-    ShapeGraph shapes;
-    std::vector<SharpEdge> sharp_edges;
-    double congruence_ms = 0, sharp_edges_ms = 0;
-  } shape_work;
-  auto runShapeWork = [&a, &options, &deadline, &shape_work] {
+Result<const ShapeAnalysis*> Prepared::shapeAnalysis() const {
+  std::unique_lock lock(state_->mutex);
+  state_->finished.wait(lock, [this] { return state_->done; });
+  if (!state_->ok) return deadlineError("congruence");
+  return &state_->shape;
+}
+
+bool Prepared::complete() const {
+  return state_->complete.load(std::memory_order_acquire);
+}
+
+Result<RayScene> Prepared::rayScene(BuildQuality quality, const Deadline& deadline) const {
+  std::lock_guard lock(state_->scene_mutex);
+  RayScene& slot = state_->scenes[qualityIndex(quality)];
+  if (!slot.empty()) return slot;
+  RaySceneOptions options;
+  options.threads = threads;
+  options.quality = quality;
+  auto scene = RayScene::build(model, options, deadline);
+  if (!scene) return std::move(scene).error();
+  slot = *scene;
+  return slot;
+}
+
+size_t Prepared::memoryBytes() const {
+  size_t bytes = model.vertices.size() * sizeof(Vec3f) +
+                 model.triangles.size() * (sizeof(model.triangles[0]) + 2 * sizeof(uint32_t));
+  for (const auto& c : model.components)
+    bytes += sizeof(c) + (c.triangles.size() + c.vertices.size()) * sizeof(uint32_t);
+  if (complete()) bytes += state_->shape.sharp_edges.size() * sizeof(SharpEdge);
+  std::lock_guard lock(state_->scene_mutex);
+  for (const auto& scene : state_->scenes)
+    if (!scene.empty())
+      bytes += model.vertices.size() * 12 + model.triangles.size() * 64;  // BVH estimate
+  return bytes;
+}
+
+PrepareOptions AnalysisOptions::prepareOptions() const {
+  PrepareOptions p;
+  p.load = load;
+  p.model = model;
+  p.congruence = congruence;
+  p.sharp_edges = sharp_edges;
+  p.threads = render.threads;
+  return p;
+}
+
+Result<std::shared_ptr<const Prepared>> Engine::prepare(const ModelInput& input,
+                                                        const PrepareOptions& options,
+                                                        const Limits& limits,
+                                                        const Deadline& deadline) {
+  auto prepared = std::make_shared<Prepared>();
+  Prepared& p = *prepared;
+  Steps steps(deadline, &p.timings);
+  p.threads = resolveThreads(options.threads);
+
+  std::optional<MeshSoup> soup;
+  if (auto ok = steps.run("load",
+                          [&]() -> Status {
+                            LoadOptions load = options.load;
+                            load.deadline = deadline;
+                            auto loaded = loadGltf(input, load, limits);
+                            if (!loaded) return std::move(loaded).error();
+                            // D-quality-3: inward-facing shells around the scene (sky boxes) are
+                            // not drawn.
+                            if (const auto shells = enclosingShells(*loaded);
+                                !shells.empty() && shells.size() < loaded->instances.size()) {
+                              removeInstanceTriangles(&*loaded, shells);
+                              for (uint32_t i : shells)
+                                loaded->report.warnings.push_back(
+                                    "mesh instance " + std::to_string(i) +
+                                    " is an inward-facing shell around the scene; not drawn");
+                            }
+                            p.report = loaded->report;
+                            soup = std::move(loaded).value();
+                            return Ok{};
+                          });
+      !ok)
+    return std::move(ok).error();
+
+  if (auto ok = steps.run("weld",
+                          [&]() -> Status {
+                            ModelOptions model_options = options.model;
+                            model_options.threads = p.threads;
+                            auto model = buildModel(*soup, model_options, deadline);
+                            if (!model) return std::move(model).error();
+                            soup.reset();  // free the soup early
+                            p.model = std::move(model).value();
+                            return Ok{};
+                          });
+      !ok)
+    return std::move(ok).error();
+
+  // The shape analysis needs only the model. With more than one thread and a model of some size
+  // it runs on a worker beside the caller (whose view work, e.g. the B&W render and patches, needs
+  // only the model and the view); the results are the same. The worker reads only p.model, which
+  // nothing writes after this point.
+  Prepared::State& state = *p.state_;
+  auto shapeWork = [&p, &state, options, deadline] {
     const auto t0 = std::chrono::steady_clock::now();
-    shape_work.shapes = findCongruentComponents(a.model, options.congruence, deadline);
+    ShapeAnalysis shape;
+    shape.shapes = findCongruentComponents(p.model, options.congruence, deadline);
     const auto t1 = std::chrono::steady_clock::now();
-    if (shape_work.shapes.complete && !deadline.expired())
-      shape_work.sharp_edges = findSharpEdges(a.model, options.sharp_edges);
-    const auto t2 = std::chrono::steady_clock::now();
-    shape_work.congruence_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
-    shape_work.sharp_edges_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
+    if (shape.shapes.complete && !deadline.expired())
+      shape.sharp_edges = findSharpEdges(p.model, options.sharp_edges);
+    shape.congruence_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    shape.sharp_edges_ms = msSince(t1);
+    const bool ok = shape.shapes.complete && !deadline.expired();
+    {
+      std::lock_guard lock(state.mutex);
+      state.shape = std::move(shape);
+      state.ok = ok;
+      state.done = true;
+    }
+    state.complete.store(ok, std::memory_order_release);
+    state.finished.notify_all();
   };
-  // Below a few thousand triangles stage 3 takes well under a millisecond (corpus: Duck 4,212
-  // triangles, 0.7 ms), less than starting and joining a thread is worth.
-  constexpr size_t kSideBySideMinTriangles = 4096;
-  std::jthread helper;
-  if (threads > 1 && a.model.triangles.size() >= kSideBySideMinTriangles) {
+  if (p.threads > 1 && p.model.triangles.size() >= kSideBySideMinTriangles) {
     try {
-      helper = std::jthread(runShapeWork);
+      state.worker = std::jthread(shapeWork);
+      return std::shared_ptr<const Prepared>(std::move(prepared));
     } catch (const std::system_error&) {  // no thread: run it here below
     }
   }
-  auto finishShapeWork = [&]() -> Status {
-    if (helper.joinable()) helper.join();
-    else runShapeWork();
-    a.timings.push_back({"congruence", shape_work.congruence_ms});
-    a.timings.push_back({"sharp_edges", shape_work.sharp_edges_ms});
-    if (deadline.expired() || !shape_work.shapes.complete) return deadlineError("congruence");
-    deadline.completed("congruence");
-    a.shapes = std::move(shape_work.shapes);
-    a.sharp_edges = std::move(shape_work.sharp_edges);
-    return Ok{};
-  };
-  if (!helper.joinable()) {
-    if (auto ok = finishShapeWork(); !ok) return std::move(ok).error();
-  }
-  clock.restart();
+  shapeWork();
+  auto shape = p.shapeAnalysis();
+  p.timings.push_back({"congruence", state.shape.congruence_ms});
+  p.timings.push_back({"sharp_edges", state.shape.sharp_edges_ms});
+  if (!shape) return std::move(shape).error();
+  deadline.completed("congruence");
+  return std::shared_ptr<const Prepared>(std::move(prepared));
+}
 
-  int width, height;
-  if (options.aspect >= 1) {
-    width = static_cast<int>(options.internal_long_side);
-    height = std::max(1, static_cast<int>(std::lround(options.internal_long_side / options.aspect)));
-  } else {
-    height = static_cast<int>(options.internal_long_side);
-    width = std::max(1, static_cast<int>(std::lround(options.internal_long_side * options.aspect)));
-  }
-  auto camera = makeCamera(options.view, a.model, width, height);
-  if (!camera) return std::move(camera).error();
-  a.camera = *camera;
-  auto buffers = renderBuffers(a.model, a.camera, options.render, deadline);
-  if (!buffers) return std::move(buffers).error();
-  a.buffers = std::move(buffers).value();
-  clock.lap("render");
-  if (deadline.expired()) return deadlineError("render");
-  deadline.completed("render");
+// ---------------------------------------------------------------------------------------------
+// The B&W style
+
+bw::Request bw::Request::from(const AnalysisOptions& options, std::vector<OutputRequest> outputs) {
+  Request r;
+  r.view = options.view;
+  r.render = options.render;
+  r.patches = options.patches;
+  r.internal_long_side = options.internal_long_side;
+  r.aspect = options.aspect;
+  r.outputs = std::move(outputs);
+  return r;
+}
+
+Result<Analysis> Engine::analyseView(std::shared_ptr<const Prepared> prepared,
+                                     const bw::Request& request, const Limits& limits,
+                                     const Deadline& deadline) {
+  if (request.internal_long_side < 16 || request.internal_long_side > limits.max_internal_side)
+    return makeError(ErrorCode::kTooManyPixels,
+                     "the analysis resolution is outside the allowed range");
+  if (!(request.aspect >= 1.0 / 64 && request.aspect <= 64))
+    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+
+  Analysis a;
+  a.prepared = std::move(prepared);
+  const Prepared& p = *a.prepared;
+  a.timings = p.timings;
+  a.threads = p.threads;
+  Steps steps(deadline, &a.timings);
+
+  if (auto ok = steps.run(
+          "render",
+          [&]() -> Status {
+            int width, height;
+            const uint32_t long_side = request.internal_long_side;
+            if (request.aspect >= 1) {
+              width = static_cast<int>(long_side);
+              height = std::max(1, static_cast<int>(std::lround(long_side / request.aspect)));
+            } else {
+              height = static_cast<int>(long_side);
+              width = std::max(1, static_cast<int>(std::lround(long_side * request.aspect)));
+            }
+            auto camera = makeCamera(request.view, p.model, width, height);
+            if (!camera) return std::move(camera).error();
+            a.camera = *camera;
+            if (a.camera.width > kMaxRenderSide || a.camera.height > kMaxRenderSide)
+              return makeError(ErrorCode::kTooManyPixels, "render resolution too large");
+            if (p.model.triangles.empty())
+              return makeError(ErrorCode::kEmptyScene, "the model has no geometry");
+            const BuildQuality quality =
+                resolveBuildQuality(request.render.build_quality,
+                                    static_cast<size_t>(width) * height, p.model.triangles.size());
+            auto scene = p.rayScene(quality, deadline);
+            if (!scene) return std::move(scene).error();
+            RenderOptions render = request.render;
+            if (render.threads == 0) render.threads = p.threads;
+            auto buffers = renderBuffers(*scene, a.camera, render, deadline);
+            if (!buffers) return std::move(buffers).error();
+            a.buffers = std::move(buffers).value();
+            a.buffers.build_seconds = scene->buildSeconds();
+            return Ok{};
+          });
+      !ok)
+    return std::move(ok).error();
   if (a.buffers.hit_pixels == 0)
     return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view");
 
-  auto graph = buildPatchGraph(a.model, a.buffers, options.patches, deadline);
-  if (!graph) return std::move(graph).error();
-  a.graph = std::move(graph).value();
-  clock.lap("patches");
-  if (deadline.expired()) return deadlineError("patches");
-  deadline.completed("patches");
-  if (helper.joinable()) {
-    if (auto ok = finishShapeWork(); !ok) return std::move(ok).error();
+  if (auto ok = steps.run("patches",
+                          [&]() -> Status {
+                            PatchOptions patches = request.patches;
+                            if (patches.threads == 0) patches.threads = p.threads;
+                            auto graph = buildPatchGraph(p.model, a.buffers, patches, deadline);
+                            if (!graph) return std::move(graph).error();
+                            a.graph = std::move(graph).value();
+                            return Ok{};
+                          });
+      !ok)
+    return std::move(ok).error();
+
+  // The shape analysis ran beside the steps above when prepare started a worker for it.
+  const bool waited = !p.complete();
+  auto shape = p.shapeAnalysis();
+  if (!shape) return std::move(shape).error();
+  a.shape = *shape;
+  if (waited || std::none_of(p.timings.begin(), p.timings.end(),
+                             [](const StageTime& t) { return t.name == "congruence"; })) {
+    a.timings.push_back({"congruence", a.shape->congruence_ms});
+    a.timings.push_back({"sharp_edges", a.shape->sharp_edges_ms});
   }
+  if (deadline.expired()) return deadlineError("congruence");
+  if (waited) deadline.completed("congruence");
   return a;
+}
+
+Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions& options,
+                                 const Limits& limits, const Deadline& deadline) {
+  if (options.internal_long_side < 16 || options.internal_long_side > limits.max_internal_side)
+    return makeError(ErrorCode::kTooManyPixels,
+                     "the analysis resolution is outside the allowed range");
+  if (!(options.aspect >= 1.0 / 64 && options.aspect <= 64))
+    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+  auto prepared = prepare(input, options.prepareOptions(), limits, deadline);
+  if (!prepared) return std::move(prepared).error();
+  return analyseView(std::move(prepared).value(), bw::Request::from(options), limits, deadline);
 }
 
 namespace {
@@ -173,7 +339,7 @@ struct TracedLines {
 
 Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLines* traced,
                          std::vector<StageTime>* timings, const Deadline& deadline) {
-  StageClock clock(timings);
+  Steps steps(deadline, timings);
   Realised r;
   LayoutOptions lo = req.layout;
   lo.width_px = req.width_px;
@@ -187,29 +353,34 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
       const double d = std::abs(dot(ax, a.camera.up));
       if (d > best) best = d, up = dot(ax, a.camera.up) < 0 ? ax * -1.0 : ax;
     }
-    for (uint32_t c : findBases(a.model, a.graph, up)) lo.fixed.emplace(c, kWhite);
+    for (uint32_t c : findBases(a.model(), a.graph, up)) lo.fixed.emplace(c, kWhite);
   }
-  r.labels = optimizeLayout(a.graph, a.shapes, lo);
-  clock.lap("optimise");
-  if (deadline.expired()) return deadlineError("optimise");
-  deadline.completed("optimise");
-  FeatureLineOptions flo = req.feature_lines;
-  flo.threads = a.threads;
-  if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
-      traced->boundary_clearance_px == flo.boundary_clearance_px &&
-      traced->chain_gap_px == flo.chain_gap_px) {
-    r.lines = traced->lines;
-    keepFeatureLines(a.graph, req.width_px, flo, &r.lines);
-  } else {
-    r.lines = traceFeatureLines(a.model, a.camera, a.buffers, a.graph, a.sharp_edges,
-                                req.width_px, flo);
-    *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px, r.lines};
-  }
-  r.image = realiseLayout(a.graph, r.labels, r.lines,
-                          RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
-  clock.lap("realise");
-  if (deadline.expired()) return deadlineError("realise");
-  deadline.completed("realise");
+  if (auto ok = steps.run("optimise",
+                          [&]() -> Status {
+                            r.labels = optimizeLayout(a.graph, a.shapes(), lo);
+                            return Ok{};
+                          });
+      !ok)
+    return std::move(ok).error();
+  auto realised = steps.run("realise", [&]() -> Status {
+    FeatureLineOptions flo = req.feature_lines;
+    flo.threads = a.threads;
+    if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
+        traced->boundary_clearance_px == flo.boundary_clearance_px &&
+        traced->chain_gap_px == flo.chain_gap_px) {
+      r.lines = traced->lines;
+      keepFeatureLines(a.graph, req.width_px, flo, &r.lines);
+    } else {
+      r.lines = traceFeatureLines(a.model(), a.camera, a.buffers, a.graph, a.sharpEdges(),
+                                  req.width_px, flo);
+      *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px,
+                 r.lines};
+    }
+    r.image = realiseLayout(a.graph, r.labels, r.lines,
+                            RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
+    return Ok{};
+  });
+  if (!realised) return std::move(realised).error();
   return r;
 }
 
@@ -258,10 +429,11 @@ Status encodeInto(const LayoutImage& image, const OutputRequest& req, Output* ou
 }
 
 Status checkRequest(const OutputRequest& req, const Limits& limits) {
-  if (req.width < 1 || req.height < 1 || static_cast<uint32_t>(req.width) > limits.max_output_side ||
+  if (req.width < 1 || req.height < 1 ||
+      static_cast<uint32_t>(req.width) > limits.max_output_side ||
       static_cast<uint32_t>(req.height) > limits.max_output_side)
-    return makeError(ErrorCode::kTooManyPixels,
-                     "output size must be between 1 and " + std::to_string(limits.max_output_side) + " px");
+    return makeError(ErrorCode::kTooManyPixels, "output size must be between 1 and " +
+                                                    std::to_string(limits.max_output_side) + " px");
   if (!(req.width_px > 0) || !std::isfinite(req.width_px))
     return makeError(ErrorCode::kInvalidParameter, "the minimum feature width must be positive");
   return Ok{};
@@ -280,8 +452,9 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
                                               const std::vector<OutputRequest>& requests,
                                               const Limits& limits, const Deadline& deadline) {
   if (requests.empty() || requests.size() > limits.max_outputs)
-    return makeError(ErrorCode::kInvalidParameter,
-                     "between 1 and " + std::to_string(limits.max_outputs) + " outputs may be requested");
+    return makeError(
+        ErrorCode::kInvalidParameter,
+        "between 1 and " + std::to_string(limits.max_outputs) + " outputs may be requested");
   for (const auto& r : requests) {
     auto ok = checkRequest(r, limits);
     if (!ok) return std::move(ok).error();
@@ -299,7 +472,8 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
     for (size_t j = i; j < requests.size(); ++j) {
       if (done[j] || requests[j].width_px != requests[i].width_px ||
           requests[j].outline_px != requests[i].outline_px ||
-          requests[j].separate_bases != requests[i].separate_bases || requests[j].fixed != requests[i].fixed)
+          requests[j].separate_bases != requests[i].separate_bases ||
+          requests[j].fixed != requests[i].fixed)
         continue;
       Output& out = outputs[j];
       out.request = requests[j];
@@ -316,6 +490,28 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
     deadline.completed("encode");
   }
   return outputs;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dispatch over the styles
+
+Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
+                                   const StyleRequest& request, const Limits& limits,
+                                   const Deadline& deadline) {
+  struct Visitor {
+    std::shared_ptr<const Prepared>& prepared;
+    const Limits& limits;
+    const Deadline& deadline;
+
+    Result<StyleResult> operator()(const bw::Request& r) const {
+      auto analysis = Engine::analyseView(std::move(prepared), r, limits, deadline);
+      if (!analysis) return std::move(analysis).error();
+      auto outputs = Engine::renderAll(*analysis, r.outputs, limits, deadline);
+      if (!outputs) return std::move(outputs).error();
+      return StyleResult{bw::Rendered{std::move(analysis).value(), std::move(outputs).value()}};
+    }
+  };
+  return std::visit(Visitor{prepared, limits, deadline}, request);
 }
 
 }  // namespace bwthumb::engine

@@ -57,11 +57,11 @@ nlohmann::json layoutJson(const engine::Analysis& a, const engine::Output& out) 
                    {"height", g.height},
                    {"foreground_px", g.foreground_px},
                    {"fragments_merged", g.fragments_merged},
-                   {"triangles_in_scene", a.report.triangles_in_scene},
-                   {"triangles_after_welding", a.model.triangles.size()},
-                   {"components", a.model.components.size()},
-                   {"congruence_classes", a.shapes.classes.size()},
-                   {"sharp_edges", a.sharp_edges.size()},
+                   {"triangles_in_scene", a.report().triangles_in_scene},
+                   {"triangles_after_welding", a.model().triangles.size()},
+                   {"components", a.model().components.size()},
+                   {"congruence_classes", a.shapes().classes.size()},
+                   {"sharp_edges", a.sharpEdges().size()},
                    {"patches", g.patches.size()},
                    {"boundaries", g.boundaries.size()},
                    {"inclusions", g.inclusions.size()}};
@@ -82,7 +82,7 @@ nlohmann::json layoutJson(const engine::Analysis& a, const engine::Output& out) 
             {"background_px", p.background_px},
             {"bbox", p.bbox}};
     if (i < labels.color.size()) pj["color"] = labels.color[i] == engine::kBlack ? "black" : "white";
-    if (p.component < a.shapes.component_class.size()) pj["congruence_class"] = a.shapes.component_class[p.component];
+    if (p.component < a.shapes().component_class.size()) pj["congruence_class"] = a.shapes().component_class[p.component];
     patches.push_back(std::move(pj));
   }
   j["patches"] = std::move(patches);

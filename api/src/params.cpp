@@ -15,12 +15,6 @@ using engine::makeError;
 
 namespace {
 
-constexpr int kMaxSide = 16384;
-
-engine::Error bad(const std::string& name, const std::string& why) {
-  return makeError(ErrorCode::kInvalidParameter, "parameter '" + name + "': " + why);
-}
-
 std::vector<std::string> splitList(const std::string& s) {
   std::vector<std::string> out;
   std::string cur;
@@ -34,48 +28,6 @@ std::vector<std::string> splitList(const std::string& s) {
   }
   out.push_back(cur);
   return out;
-}
-
-std::optional<double> toDouble(const std::string& s) {
-  if (s.empty() || s.size() > 32) return std::nullopt;
-  double v = 0;
-  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (ec != std::errc() || p != s.data() + s.size() || !std::isfinite(v)) return std::nullopt;
-  return v;
-}
-
-std::optional<long long> toInt(const std::string& s) {
-  if (s.empty() || s.size() > 18) return std::nullopt;
-  long long v = 0;
-  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (ec != std::errc() || p != s.data() + s.size()) return std::nullopt;
-  return v;
-}
-
-engine::Result<double> number(const std::string& name, const std::string& value, double lo, double hi) {
-  auto v = toDouble(value);
-  if (!v) return bad(name, "'" + value.substr(0, 32) + "' is not a number");
-  if (*v < lo || *v > hi) {
-    std::ostringstream os;
-    os << "must be within [" << lo << ", " << hi << "]";
-    return bad(name, os.str());
-  }
-  return *v;
-}
-
-engine::Result<int> integer(const std::string& name, const std::string& value, long long lo, long long hi) {
-  auto v = toInt(value);
-  if (!v) return bad(name, "'" + value.substr(0, 32) + "' is not an integer");
-  if (*v < lo || *v > hi)
-    return bad(name, "must be within [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  return static_cast<int>(*v);
-}
-
-// Booleans and enumerations are case-insensitive (the caller lower-cases them).
-engine::Result<bool> boolean(const std::string& name, const std::string& value) {
-  if (value.empty() || value == "1" || value == "true" || value == "yes" || value == "on") return true;
-  if (value == "0" || value == "false" || value == "no" || value == "off") return false;
-  return bad(name, "must be true or false (also 1/0, yes/no, on/off; empty means true)");
 }
 
 std::string lowerCase(std::string s) {
@@ -92,110 +44,51 @@ std::optional<engine::Format> parseFormat(const std::string& name) {
   return f;
 }
 
-const char* formatName(engine::Format f) { return engine::formatName(f).data(); }
-
 std::string formatExtension(engine::Format f) {
   return "." + std::string(engine::fileExtension(f));
 }
 
 const std::vector<std::string>& renderParamNames() {
-  static const std::vector<std::string> kNames{
-      "size",      "width",   "height",     "scale", "min_feature", "format", "azimuth",
-      "elevation", "roll",    "projection", "up",    "scene",       "background",
-      "invert",    "fix",     "resolution"};
+  static const std::vector<std::string> kNames = [] {
+    std::vector<std::string> names;
+    for (const auto& spec : paramTable()) names.emplace_back(spec.name);
+    return names;
+  }();
   return kNames;
 }
 
 engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
   RenderParams p;
   std::set<std::string> seen;
-  static const std::set<std::string> kLists{"size", "format", "fix"};
-  const auto& names = renderParamNames();
-  static const std::set<std::string> kCaseless{"format", "projection", "up", "background", "invert", "fix"};
-  for (const auto& [key, raw_value] : kv) {
-    const std::string value = kCaseless.count(key) ? lowerCase(raw_value) : raw_value;
-    if (std::find(names.begin(), names.end(), key) == names.end()) {
-      std::string shown = key.substr(0, 40);
-      return makeError(ErrorCode::kInvalidParameter, "unknown parameter '" + shown + "'");
+  // The style first: it decides which parameters apply.
+  for (const auto& [key, value] : kv)
+    if (key == "style") {
+      auto style = styleByName(lowerCase(value));
+      if (!style)
+        return badParam("style", "'" + value.substr(0, 16) + "' is not one of " + styleList());
+      p.style = *style;
     }
-    if (!kLists.count(key) && !seen.insert(key).second) return bad(key, "given more than once");
-    if (value.size() > 4096) return bad(key, "value too long");
-
-    if (key == "size") {
-      for (const auto& item : splitList(value)) {
-        auto v = integer(key, item, 1, kMaxSide);
-        if (!v) return std::move(v).error();
-        p.sizes.push_back(*v);
-      }
-    } else if (key == "width" || key == "height") {
-      auto v = integer(key, value, 1, kMaxSide);
-      if (!v) return std::move(v).error();
-      (key == "width" ? p.width : p.height) = *v;
-    } else if (key == "scale") {
-      auto v = number(key, value, 0, 1);
-      if (!v) return std::move(v).error();
-      p.scale = *v;
-    } else if (key == "min_feature") {
-      auto v = number(key, value, 0.5, 64);
-      if (!v) return std::move(v).error();
-      p.min_feature = *v;
-      p.min_feature_given = true;
-    } else if (key == "format") {
-      for (const auto& item : splitList(value)) {
-        auto f = parseFormat(item);
-        if (!f) return bad(key, "'" + item.substr(0, 16) + "' is not one of png, gray, svg, json");
-        if (std::find(p.formats.begin(), p.formats.end(), *f) == p.formats.end()) p.formats.push_back(*f);
-      }
-    } else if (key == "azimuth" || key == "roll") {
-      auto v = number(key, value, -360, 360);
-      if (!v) return std::move(v).error();
-      (key == "azimuth" ? p.view.azimuth_deg : p.view.roll_deg) = *v;
-    } else if (key == "elevation") {
-      auto v = number(key, value, -90, 90);
-      if (!v) return std::move(v).error();
-      p.view.elevation_deg = *v;
-    } else if (key == "projection") {
-      if (value == "perspective") p.view.projection = engine::Projection::kPerspective;
-      else if (value == "orthographic" || value == "ortho") p.view.projection = engine::Projection::kOrthographic;
-      else return bad(key, "must be perspective or orthographic");
-    } else if (key == "up") {
-      if (value == "y" || value == "+y") p.view.up = engine::UpAxis::kY;
-      else if (value == "z" || value == "+z") p.view.up = engine::UpAxis::kZ;
-      else return bad(key, "must be y or z");
-    } else if (key == "scene") {
-      auto v = integer(key, value, 0, 1 << 20);
-      if (!v) return std::move(v).error();
-      p.scene = *v;
-    } else if (key == "background") {
-      if (value == "white") p.background = engine::Background::kWhite;
-      else if (value == "transparent") p.background = engine::Background::kTransparent;
-      else return bad(key, "must be white or transparent");
-    } else if (key == "invert") {
-      auto v = boolean(key, value);
-      if (!v) return std::move(v).error();
-      p.invert = *v;
-    } else if (key == "fix") {
-      for (const auto& item : splitList(value)) {
-        auto eq = item.find('=');
-        if (eq == std::string::npos) return bad(key, "must be COMPONENT=black|white");
-        auto id = integer(key, item.substr(0, eq), 0, 1 << 30);
-        if (!id) return std::move(id).error();
-        std::string colour = item.substr(eq + 1);
-        if (colour == "black") p.fix[static_cast<uint32_t>(*id)] = engine::kBlack;
-        else if (colour == "white") p.fix[static_cast<uint32_t>(*id)] = engine::kWhite;
-        else return bad(key, "colour must be black or white");
-      }
-    } else if (key == "resolution") {
-      auto v = integer(key, value, 64, kMaxSide);
-      if (!v) return std::move(v).error();
-      p.resolution = static_cast<uint32_t>(*v);
+  for (const auto& [key, raw_value] : kv) {
+    const ParamSpec* spec = findParam(key);
+    if (!spec) return makeError(ErrorCode::kInvalidParameter, "unknown parameter '" + key.substr(0, 40) + "'");
+    if (!spec->list && !seen.insert(key).second) return badParam(key, "given more than once");
+    if (raw_value.size() > 4096) return badParam(key, "value too long");
+    if (!(spec->styles & styleBit(p.style)))
+      return badParam(key, "does not apply to style " + std::string(styleName(p.style)));
+    const bool caseless = spec->caseless || spec->type == ParamType::kEnum;
+    const std::string value = caseless ? lowerCase(raw_value) : raw_value;
+    if (spec->list) {
+      for (const auto& item : splitList(value))
+        if (auto ok = spec->apply(p, *spec, item); !ok) return std::move(ok).error();
+    } else if (auto ok = spec->apply(p, *spec, value); !ok) {
+      return std::move(ok).error();
     }
   }
   if (p.width.has_value() != p.height.has_value())
     return makeError(ErrorCode::kInvalidParameter, "parameters 'width' and 'height' go together");
   if (p.width && !p.sizes.empty())
     return makeError(ErrorCode::kInvalidParameter, "use either 'size' or 'width'/'height', not both");
-  if (p.sizes.size() > 16) return bad("size", "at most 16 sizes");
+  if (p.sizes.size() > 16) return badParam("size", "at most 16 sizes");
   return p;
 }
 
@@ -293,21 +186,12 @@ engine::AnalysisOptions analysisOptions(const RenderParams& p) {
 std::string canonicalParams(const RenderParams& p) {
   std::ostringstream os;
   os.precision(10);
-  os << "v1";
-  os << ";size=";
-  for (int s : p.sizes) os << s << ',';
-  if (p.width) os << ";box=" << *p.width << 'x' << *p.height;
-  if (p.scale) os << ";scale=" << *p.scale;
-  os << ";min_feature=";
-  if (p.min_feature_given || p.scale || p.resolution) os << p.min_feature;
-  else os << "policy";
-  os << ";format=";
-  for (auto f : p.formats) os << formatName(f) << ',';
-  os << ";az=" << p.view.azimuth_deg << ";el=" << p.view.elevation_deg << ";roll=" << p.view.roll_deg
-     << ";proj=" << static_cast<int>(p.view.projection) << ";up=" << static_cast<int>(p.view.up)
-     << ";scene=" << (p.scene ? *p.scene : -1) << ";bg=" << static_cast<int>(p.background)
-     << ";invert=" << p.invert << ";res=" << internalLongSide(p) << ";fix=";
-  for (const auto& [c, col] : p.fix) os << c << '=' << static_cast<int>(col) << ',';
+  os << kParamsVersion;
+  for (const auto& spec : paramTable()) {
+    if (!(spec.styles & styleBit(p.style))) continue;
+    os << ';' << spec.name << '=';
+    spec.canonical(p, os);
+  }
   return os.str();
 }
 

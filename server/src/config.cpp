@@ -21,7 +21,7 @@ const std::vector<std::string>& configKeys() {
   static const std::vector<std::string> kKeys{
       "host",          "port",           "workers",           "queue",
       "http_threads",  "deadline_ms",    "max_body_bytes",    "max_parts",
-      "read_timeout_ms", "write_timeout_ms", "body_timeout_ms", "cache_bytes",
+      "read_timeout_ms", "write_timeout_ms", "body_timeout_ms", "cache_bytes", "prepared_cache_bytes",
       "drain_ms",      "resolution",     "render_threads",    "api_keys",
       "log_requests",  "max_input_bytes", "max_triangles",    "max_nodes",
       "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs",
@@ -125,6 +125,7 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
     return num(&c->admin_port, 0, 65535);
   }
   if (key == "cache_bytes") return num(&c->cache_bytes, 0, kMax);
+  if (key == "prepared_cache_bytes") return num(&c->prepared_cache_bytes, 0, kMax);
   if (key == "drain_ms") return num(&c->drain_ms, 0, 3'600'000);
   if (key == "resolution") return num(&c->resolution, 0, 16384);
   if (key == "render_threads") return num(&c->render_threads, 0, 256);

@@ -48,6 +48,9 @@ struct ServerConfig {
   unsigned malloc_arenas = 1;          // glibc malloc arenas (M_ARENA_MAX); 0: glibc's default
   uint64_t idle_trim_ms = 1'000;       // return freed memory to the OS after this long idle; 0: never
   uint64_t cache_bytes = 64ull << 20;  // result cache (LRU) size; 0 disables
+  // Prepared models (load, weld, congruence, sharp edges, BVHs) kept by content hash, so another
+  // size, view or style of a recent upload skips the 3D stages (api::PreparedCache); 0 disables.
+  uint64_t prepared_cache_bytes = 128ull << 20;
   uint64_t drain_ms = 0;           // after SIGTERM, keep serving this long with /readyz = 503
   uint32_t resolution = 0;         // analysis long side (px) unless a request overrides it; 0: the
                                    // output-size policy (api::defaultInternalLongSide, D-perf-1)

@@ -107,29 +107,26 @@ std::string outputFilename(const engine::OutputRequest& r) {
 }
 
 // Builds the HTTP body for the outputs: a single output as itself, several as multipart/mixed.
-std::shared_ptr<CachedResponse> buildResponse(const engine::Analysis& analysis,
-                                              const std::vector<engine::Output>& outputs) {
+std::shared_ptr<CachedResponse> buildResponse(const api::JobResult& job) {
   auto r = std::make_shared<CachedResponse>();
-  auto body = [&](const engine::Output& o) {
-    if (o.request.format == engine::Format::kJson)
-      return api::layoutJson(analysis, o).dump(-1, ' ', false, json::error_handler_t::replace);
-    return std::string(o.bytes.begin(), o.bytes.end());
-  };
-  if (outputs.size() == 1) {
-    r->content_type = outputs[0].media_type;
-    r->body = body(outputs[0]);
+  const size_t n = api::outputCount(job);
+  if (n == 1) {
+    r->content_type = std::string(engine::mediaType(api::outputFormat(job, 0)));
+    r->body = api::outputBody(job, 0, -1);
   } else {
     const std::string boundary = "bwthumb-" + boundaryToken();
     r->content_type = "multipart/mixed; boundary=" + boundary;
-    for (const auto& o : outputs) {
-      r->body += "--" + boundary + "\r\nContent-Type: " + o.media_type +
-                 "\r\nContent-Disposition: attachment; filename=\"" + outputFilename(o.request) + "\"\r\n\r\n";
-      r->body += body(o);
+    for (size_t i = 0; i < n; ++i) {
+      const auto* req = api::bwOutputRequest(job, i);
+      r->body += "--" + boundary + "\r\nContent-Type: " + std::string(engine::mediaType(api::outputFormat(job, i))) +
+                 "\r\nContent-Disposition: attachment; filename=\"" + (req ? outputFilename(*req) : "thumbnail") +
+                 "\"\r\n\r\n";
+      r->body += api::outputBody(job, i, -1);
       r->body += "\r\n";
     }
     r->body += "--" + boundary + "--\r\n";
   }
-  const auto& w = analysis.report.warnings;
+  const auto& w = api::jobWarnings(job);
   if (!w.empty()) {
     std::string joined;
     for (const auto& s : w) joined += (joined.empty() ? "" : " | ") + s;
@@ -180,7 +177,8 @@ std::string answerMediaType(const api::RenderParams& p) {
 
 
 RenderOutcome runRender(const Upload& u, const api::RenderParams& params, unsigned render_threads,
-                        const engine::Limits& limits, const engine::Deadline& deadline) {
+                        const engine::Limits& limits, const engine::Deadline& deadline,
+                        api::PreparedCache* prepared_cache) {
   RenderOutcome out;
   try {
     if (deadline.expired()) {
@@ -191,23 +189,20 @@ RenderOutcome runRender(const Upload& u, const api::RenderParams& params, unsign
     input.model = engine::ByteView(reinterpret_cast<const uint8_t*>(u.model.data()), u.model.size());
     for (const auto& [name, bytes] : u.resources)
       input.resources[name] = engine::ByteView(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
-    auto options = api::analysisOptions(params);
-    options.render.threads = render_threads;
-    options.patches.threads = render_threads;
-    auto analysis = engine::Engine::analyse(input, options, limits, deadline);
-    if (!analysis) {
-      out.error = std::move(analysis).error();
+    api::JobOptions options;
+    options.threads = render_threads;
+    if (prepared_cache) {
+      options.cache = prepared_cache;
+      options.model_hash = modelHash(u);
+    }
+    auto job = api::runJob(input, params, options, limits, deadline);
+    if (!job) {
+      out.error = std::move(job).error();
       return out;
     }
-    auto requests = api::outputRequests(params, options.internal_long_side);
-    auto outputs = engine::Engine::renderAll(*analysis, requests, limits, deadline);
-    if (!outputs) {
-      out.error = std::move(outputs).error();
-      return out;
-    }
-    out.timings = analysis->timings;
-    for (const auto& o : *outputs) out.timings.insert(out.timings.end(), o.timings.begin(), o.timings.end());
-    out.response = buildResponse(*analysis, *outputs);
+    out.timings = job->timings;
+    out.prepared_from_cache = job->prepared_from_cache;
+    out.response = buildResponse(*job);
   } catch (const std::bad_alloc&) {
     out.error = engine::makeError(ErrorCode::kDecodedTooLarge, "the model needs more memory than is available");
   } catch (const std::exception& e) {

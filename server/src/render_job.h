@@ -10,6 +10,7 @@
 #include <string_view>
 #include <vector>
 
+#include "bwthumb/api/job_runner.h"
 #include "bwthumb/api/params.h"
 #include "bwthumb/engine.h"
 #include "result_cache.h"
@@ -43,12 +44,15 @@ struct RenderOutcome {
   std::optional<engine::Error> error;                // set when the render failed
   std::shared_ptr<const CachedResponse> response;    // set when it succeeded
   std::vector<engine::StageTime> timings;
+  bool prepared_from_cache = false;  // load, weld, congruence and sharp edges were skipped
 };
 
-// Runs the engine for `params` over `up` within `deadline` (which may carry a cancel flag and a
-// stage observer). Never throws: std::bad_alloc becomes kDecodedTooLarge, any other exception
-// kInternal (its message internal only).
+// Runs the job for `params` over `up` (api::runJob) within `deadline` (which may carry a cancel
+// flag and a stage observer), reusing and keeping prepared models in `prepared_cache` when given.
+// Never throws: std::bad_alloc becomes kDecodedTooLarge, any other exception kInternal (its
+// message internal only).
 RenderOutcome runRender(const Upload& up, const api::RenderParams& params, unsigned render_threads,
-                        const engine::Limits& limits, const engine::Deadline& deadline);
+                        const engine::Limits& limits, const engine::Deadline& deadline,
+                        api::PreparedCache* prepared_cache = nullptr);
 
 }  // namespace bwthumb::server

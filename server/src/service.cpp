@@ -131,13 +131,15 @@ std::string servedOpenApi(const ServerConfig& c) {
   json doc = json::parse(openApiDocument(), nullptr, false);
   if (doc.is_discarded()) return openApiDocument();
   const auto& l = c.limits;
-  auto& params = doc["paths"]["/v1/thumbnails"]["post"]["parameters"];
-  for (auto& p : params) {
-    const std::string name = p.value("name", "");
-    if (name == "width" || name == "height") p["schema"]["maximum"] = l.max_output_side;
-    if (name == "resolution") p["schema"]["maximum"] = l.max_internal_side;
-    if (name == "size")
-      p["description"] = p.value("description", "") + " Each size at most " + std::to_string(l.max_output_side) + ".";
+  // The render parameters are components shared by every route that renders (api/param_table.h).
+  for (const auto& spec : api::paramTable()) {
+    if (spec.limit.empty()) continue;
+    auto& p = doc["components"]["parameters"][std::string(spec.name)];
+    const uint32_t bound = spec.limit == "max_output_side" ? l.max_output_side : l.max_internal_side;
+    if (spec.list)  // a comma list is a string: state the bound of each item
+      p["description"] = p.value("description", "") + " Each at most " + std::to_string(bound) + ".";
+    else
+      p["schema"]["maximum"] = bound;
   }
   doc["info"]["x-bwthumb-limits"] = {
       {"max_body_bytes", c.max_body_bytes},       {"max_input_bytes", l.max_input_bytes},
@@ -239,6 +241,7 @@ struct Service::Impl {
         jobs(config.max_jobs, std::chrono::milliseconds(config.job_ttl_ms)),
         models(config.model_dir, config.model_store_bytes),
         cache(config.cache_bytes),
+        prepared(config.prepared_cache_bytes),
         openapi(servedOpenApi(config)) {
     live_ = liveOf(config);
     if (config.admin_port >= 0)
@@ -270,6 +273,7 @@ struct Service::Impl {
   JobStore jobs;
   ModelStore models;
   ResultCache cache;
+  api::PreparedCache prepared;  // recent Prepared models by content hash (prepared_cache_bytes)
   const std::string openapi;
   std::atomic<bool> draining{false};
   std::atomic<bool> stopped{false};
@@ -513,7 +517,7 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
       }
       state->started = true;
     }
-    RenderOutcome outcome = runRender(*shared_upload, *job_params, render_threads, limits, deadline);
+    RenderOutcome outcome = runRender(*shared_upload, *job_params, render_threads, limits, deadline, &prepared);
     std::optional<engine::Error> error = std::move(outcome.error);
     std::shared_ptr<const CachedResponse> response = std::move(outcome.response);
     std::vector<engine::StageTime> stage_times = std::move(outcome.timings);
@@ -716,7 +720,7 @@ void Service::Impl::runJob(const std::shared_ptr<Job>& job, std::shared_ptr<cons
   const auto deadline = engine::Deadline::after(std::chrono::milliseconds(config.job_deadline_ms))
                             .withCancel(job->cancel)
                             .withObserver(observer);
-  RenderOutcome outcome = runRender(*up, params, config.render_threads, config.limits, deadline);
+  RenderOutcome outcome = runRender(*up, params, config.render_threads, config.limits, deadline, &prepared);
   for (const auto& t : outcome.timings) metrics.stage(t.name, t.ms / 1000);
   if (job->cancel->load()) {
     finishJob(*job, JobStatus::kCancelled, ProblemInfo{410, "job_cancelled", "Job cancelled", "the job was cancelled"},
@@ -978,6 +982,15 @@ void Service::Impl::healthRoutes(GuardedServer& s) {
           for (auto st : {JobStatus::kQueued, JobStatus::kRunning, JobStatus::kDone, JobStatus::kFailed, JobStatus::kCancelled})
             text += std::string("bwthumb_jobs{status=\"") + jobStatusName(st) + "\"} " +
                     std::to_string(counts.count(st) ? counts.at(st) : 0) + "\n";
+          const auto pc = prepared.stats();
+          text += "# HELP bwthumb_prepared_cache_hits_total Requests that reused a prepared model (load, weld, congruence and sharp edges skipped).\n"
+                  "# TYPE bwthumb_prepared_cache_hits_total counter\n"
+                  "bwthumb_prepared_cache_hits_total " + std::to_string(pc.hits) + "\n";
+          text += "# HELP bwthumb_prepared_cache_misses_total Requests that prepared their model.\n"
+                  "# TYPE bwthumb_prepared_cache_misses_total counter\n"
+                  "bwthumb_prepared_cache_misses_total " + std::to_string(pc.misses) + "\n";
+          text += "# HELP bwthumb_prepared_cache_bytes Bytes held by prepared models.\n# TYPE bwthumb_prepared_cache_bytes gauge\n"
+                  "bwthumb_prepared_cache_bytes " + std::to_string(pc.bytes) + "\n";
           text += "# HELP bwthumb_models_stored Content-addressed models held in memory.\n# TYPE bwthumb_models_stored gauge\n";
           text += "bwthumb_models_stored " + std::to_string(models.entries()) + "\n";
           text += processMetrics();
@@ -1146,6 +1159,7 @@ std::string Service::reload(const ServerConfig& fresh) {
   differs("deadline_ms", fresh.deadline_ms != c.deadline_ms);
   differs("max_body_bytes", fresh.max_body_bytes != c.max_body_bytes);
   differs("cache_bytes", fresh.cache_bytes != c.cache_bytes);
+  differs("prepared_cache_bytes", fresh.prepared_cache_bytes != c.prepared_cache_bytes);
   differs("limits", fresh.limits.max_triangles != c.limits.max_triangles || fresh.limits.max_nodes != c.limits.max_nodes ||
                         fresh.limits.max_input_bytes != c.limits.max_input_bytes ||
                         fresh.limits.max_decoded_bytes != c.limits.max_decoded_bytes ||

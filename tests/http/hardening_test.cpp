@@ -508,13 +508,17 @@ TEST(HardeningContract, OpenApiPublishesTheConfiguredLimits) {
   ASSERT_FALSE(doc.is_discarded());
   EXPECT_EQ(doc["info"]["x-bwthumb-limits"]["max_output_side"], 1024);
   EXPECT_EQ(doc["info"]["x-bwthumb-limits"]["max_internal_side"], 2048);
-  for (const auto& p : doc["paths"]["/v1/thumbnails"]["post"]["parameters"]) {
-    if (p["name"] == "width" || p["name"] == "height") {
-      EXPECT_EQ(p["schema"]["maximum"], 1024) << p.dump();
-    }
-    if (p["name"] == "resolution") {
-      EXPECT_EQ(p["schema"]["maximum"], 2048) << p.dump();
-    }
+  const json& params = doc["components"]["parameters"];
+  EXPECT_EQ(params["width"]["schema"]["maximum"], 1024) << params["width"].dump();
+  EXPECT_EQ(params["height"]["schema"]["maximum"], 1024) << params["height"].dump();
+  EXPECT_EQ(params["resolution"]["schema"]["maximum"], 2048) << params["resolution"].dump();
+  EXPECT_NE(params["size"]["description"].get<std::string>().find("Each at most 1024"), std::string::npos);
+  // Every rendering route refers to the same components.
+  for (const char* route : {"/v1/thumbnails", "/v1/jobs"}) {
+    bool refers = false;
+    for (const auto& p : doc["paths"][route]["post"]["parameters"])
+      refers = refers || p.value("$ref", "") == "#/components/parameters/width";
+    EXPECT_TRUE(refers) << route;
   }
 }
 

@@ -323,8 +323,12 @@ TEST_F(Http, OpenApiDocumentsEveryRouteAndParameter) {
   }
   // Every documented query parameter is accepted, and every accepted one is documented.
   std::set<std::string> documented;
-  for (const auto& p : doc["paths"]["/v1/thumbnails"]["post"]["parameters"])
-    if (p["in"] == "query") documented.insert(p["name"]);
+  for (const auto& p : doc["paths"]["/v1/thumbnails"]["post"]["parameters"]) {
+    const json& param = p.contains("$ref")
+                            ? doc["components"]["parameters"][p["$ref"].get<std::string>().substr(24)]
+                            : p;
+    if (param["in"] == "query") documented.insert(param["name"]);
+  }
   std::set<std::string> accepted(api::renderParamNames().begin(), api::renderParamNames().end());
   EXPECT_EQ(documented, accepted);
   for (const auto& name : documented) {

@@ -18,7 +18,7 @@ std::vector<uint32_t> basesOf(const test::SceneDesc& scene) {
   EXPECT_TRUE(a.ok());
   if (!a.ok()) return {};
   // Components are numbered in instance order here: 0 = first node.
-  return findBases(a->model, a->graph, {0, 1, 0});
+  return findBases(a->model(), a->graph, {0, 1, 0});
 }
 
 test::SceneDesc plateWithBox(double plate_half, double plate_height, double box_half) {

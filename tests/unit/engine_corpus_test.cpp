@@ -58,8 +58,8 @@ TEST(EngineCorpus, BpReachesTheExactOptimumWhereExactIsFeasible) {
       ++exact_feasible;
       LayoutOptions bp = lo;
       bp.force_bp = true;
-      const Labels by_bp = optimizeLayout(m.analysis.graph, m.analysis.shapes, bp);
-      const Labels exact = solveExact(m.analysis.graph, m.analysis.shapes, lo);
+      const Labels by_bp = optimizeLayout(m.analysis.graph, m.analysis.shapes(), bp);
+      const Labels exact = solveExact(m.analysis.graph, m.analysis.shapes(), lo);
       const double gap = (exact.energy - by_bp.energy) / std::max(1e-12, std::abs(exact.energy));
       EXPECT_LE(by_bp.energy, exact.energy + 1e-9 * std::abs(exact.energy)) << m.name;
       if (gap <= 1e-9) ++matched;
@@ -80,13 +80,13 @@ TEST(EngineCorpus, ScaleChangesLabelsOrHalosOnMostMultiComponentModels) {
   int multi = 0, differ = 0;
   std::string same;
   for (const auto& m : corpusAnalyses()) {
-    if (m.analysis.model.components.size() < 2 || m.analysis.graph.patches.size() < 2) continue;
+    if (m.analysis.model().components.size() < 2 || m.analysis.graph.patches.size() < 2) continue;
     ++multi;
     LayoutOptions large, small;
     large.width_px = widthForScale(1.0, 5.0, kResolution);
     small.width_px = widthForScale(0.0, 5.0, kResolution);
-    const Labels a = optimizeLayout(m.analysis.graph, m.analysis.shapes, large);
-    const Labels b = optimizeLayout(m.analysis.graph, m.analysis.shapes, small);
+    const Labels a = optimizeLayout(m.analysis.graph, m.analysis.shapes(), large);
+    const Labels b = optimizeLayout(m.analysis.graph, m.analysis.shapes(), small);
     if (a.color != b.color || a.halo != b.halo) ++differ;
     else same += " " + m.name;
   }

@@ -59,7 +59,7 @@ int patchOfMesh(const PipelineRun& r, int mesh) {
   int best = -1;
   for (size_t i = 0; i < r.analysis.graph.patches.size(); ++i) {
     const auto& p = r.analysis.graph.patches[i];
-    if (r.analysis.model.components[p.component].mesh != mesh) continue;
+    if (r.analysis.model().components[p.component].mesh != mesh) continue;
     if (best < 0 || p.pixels > r.analysis.graph.patches[best].pixels) best = static_cast<int>(i);
   }
   return best;
@@ -132,7 +132,7 @@ TEST(Engine, TableLegsShareOneColourAndBackgroundPatchesAreBlack) {
     std::set<uint8_t> leg_colours;
     for (size_t i = 0; i < g.patches.size(); ++i) {
       const auto& p = g.patches[i];
-      if (r.analysis.model.components[p.component].mesh == 1) {
+      if (r.analysis.model().components[p.component].mesh == 1) {
         ++legs;
         leg_colours.insert(r.output.labels.color[i]);
       }
@@ -144,8 +144,8 @@ TEST(Engine, TableLegsShareOneColourAndBackgroundPatchesAreBlack) {
     EXPECT_EQ(leg_colours.size(), 1u) << "width " << width;
     // The four legs are one congruence class.
     std::set<uint32_t> classes;
-    for (const auto& c : r.analysis.model.components)
-      if (c.mesh == 1) classes.insert(r.analysis.shapes.component_class[&c - &r.analysis.model.components[0]]);
+    for (const auto& c : r.analysis.model().components)
+      if (c.mesh == 1) classes.insert(r.analysis.shapes().component_class[&c - &r.analysis.model().components[0]]);
     EXPECT_EQ(classes.size(), 1u);
   }
 }
@@ -210,16 +210,16 @@ TEST(Engine, SideBySideStagesGiveTheSameAnalysis) {
     return std::move(a).value();
   };
   const Analysis one = run(1), two = run(2);
-  ASSERT_GE(one.model.triangles.size(), 4096u);
-  EXPECT_GE(one.shapes.classes.size(), 1u);
-  EXPECT_FALSE(one.sharp_edges.empty());
-  EXPECT_EQ(two.shapes.component_class, one.shapes.component_class);
-  EXPECT_EQ(two.shapes.classes, one.shapes.classes);
-  EXPECT_EQ(two.shapes.edges, one.shapes.edges);
-  ASSERT_EQ(two.sharp_edges.size(), one.sharp_edges.size());
-  for (size_t i = 0; i < one.sharp_edges.size(); ++i) {
-    EXPECT_EQ(two.sharp_edges[i].v0, one.sharp_edges[i].v0);
-    EXPECT_EQ(two.sharp_edges[i].v1, one.sharp_edges[i].v1);
+  ASSERT_GE(one.model().triangles.size(), 4096u);
+  EXPECT_GE(one.shapes().classes.size(), 1u);
+  EXPECT_FALSE(one.sharpEdges().empty());
+  EXPECT_EQ(two.shapes().component_class, one.shapes().component_class);
+  EXPECT_EQ(two.shapes().classes, one.shapes().classes);
+  EXPECT_EQ(two.shapes().edges, one.shapes().edges);
+  ASSERT_EQ(two.sharpEdges().size(), one.sharpEdges().size());
+  for (size_t i = 0; i < one.sharpEdges().size(); ++i) {
+    EXPECT_EQ(two.sharpEdges()[i].v0, one.sharpEdges()[i].v0);
+    EXPECT_EQ(two.sharpEdges()[i].v1, one.sharpEdges()[i].v1);
   }
   EXPECT_EQ(two.graph.labels, one.graph.labels);
   EXPECT_EQ(two.graph.boundaries.size(), one.graph.boundaries.size());

@@ -84,7 +84,7 @@ TEST(Visibility, InwardShellIsNeitherDrawnNorFramed) {
   auto a = Engine::analyse(sky.input(), o, {}, Deadline::never());
   auto b = Engine::analyse(cube.input(), o, {}, Deadline::never());
   ASSERT_TRUE(a.ok() && b.ok());
-  EXPECT_EQ(a->model.components.size(), 1u);
+  EXPECT_EQ(a->model().components.size(), 1u);
   EXPECT_EQ(a->buffers.hit_pixels, b->buffers.hit_pixels);
   EXPECT_EQ(a->graph.labels, b->graph.labels);
 }

@@ -1,31 +1,40 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The engine facade: the whole pipeline written out once as named stages with deadline checks.
+// The engine facade: prepare a model once, render it in any style (docs/architecture.md).
 //
-//   bytes --loadGltf--> MeshSoup --buildModel--> Model --findCongruentComponents/findSharpEdges-->
-//   ShapeGraph --makeCamera/renderBuffers--> RenderBuffers --buildPatchGraph--> PatchGraph
-//   (= Analysis, shared by every output of one request)
-//   --optimizeLayout--> Labels --traceFeatureLines/realiseLayout--> LayoutImage --encode*--> bytes
+//   prepare: bytes --loadGltf--> MeshSoup --buildModel--> Model --findCongruentComponents ||
+//            findSharpEdges--> ShapeAnalysis      (view- and style-independent: Prepared)
+//            + RayScene, one Embree BVH per build quality, built on first use
+//   render, style bw (styles/bw/): --makeCamera/renderBuffers--> RenderBuffers --buildPatchGraph-->
+//            PatchGraph (= Analysis, shared by every output of one request) --optimizeLayout-->
+//            Labels --traceFeatureLines/realiseLayout--> LayoutImage --encode*--> bytes
 //
-// Thread safety: all functions are reentrant; an Analysis is immutable once built and may be read
-// by several threads producing outputs concurrently.
+// A style is one alternative of StyleRequest / StyleResult: std::visit over them names every place
+// a new style must be handled.
+//
+// Thread safety: all functions are reentrant; a Prepared and an Analysis are immutable once built
+// (a Prepared's lazily built members are guarded) and may be read by several threads at once.
 #pragma once
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
+#include <variant>
 #include <vector>
 
-#include "bwthumb/styles/bw/encode.h"
 #include "bwthumb/core/gltf_loader.h"
-#include "bwthumb/styles/bw/layout.h"
 #include "bwthumb/core/limits.h"
 #include "bwthumb/core/model.h"
-#include "bwthumb/styles/bw/patches.h"
-#include "bwthumb/styles/bw/realise.h"
+#include "bwthumb/core/ray_scene.h"
 #include "bwthumb/core/render.h"
 #include "bwthumb/core/result.h"
 #include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/output.h"
+#include "bwthumb/styles/bw/encode.h"
+#include "bwthumb/styles/bw/layout.h"
+#include "bwthumb/styles/bw/patches.h"
+#include "bwthumb/styles/bw/realise.h"
 
 namespace bwthumb::engine {
 
@@ -35,32 +44,93 @@ struct StageTime {
   double ms = 0;
 };
 
+// ---------------------------------------------------------------------------------------------
+// Prepare: everything that depends neither on the view nor on the style.
+
+struct PrepareOptions {
+  LoadOptions load;
+  ModelOptions model;  // threads is taken from below
+  CongruenceOptions congruence;
+  SharpEdgeOptions sharp_edges;
+  unsigned threads = 1;  // the job's threads (weld, shape analysis beside the caller); 0: all
+};
+
+// Congruence classes (§4) and sharp edges of a Prepared model.
+struct ShapeAnalysis {
+  ShapeGraph shapes;
+  std::vector<SharpEdge> sharp_edges;
+  double congruence_ms = 0, sharp_edges_ms = 0;
+};
+
+// A loaded, welded and analysed model. Created by Engine::prepare only, held by shared_ptr and
+// never moved (its RayScenes point into `model`). Public fields are immutable once prepare returns.
+// The shape analysis may still run on a helper thread when prepare returns (so a style's view
+// work overlaps it, as the B&W render does); shapeAnalysis() waits for it. Thread-safe.
+class Prepared {
+ public:
+  LoadReport report;
+  Model model;
+  std::vector<StageTime> timings;  // load, weld
+  unsigned threads = 1;            // PrepareOptions::threads resolved
+
+  // Waits for the shape analysis. Fails with kDeadlineExceeded when it was abandoned at the
+  // deadline of the prepare call (then this Prepared must not be reused: see complete()).
+  Result<const ShapeAnalysis*> shapeAnalysis() const;
+  // True once the shape analysis finished successfully (never blocks): a Prepared worth caching.
+  bool complete() const;
+  // The ray scene of `model` at `quality` (kLow, kMedium or kHigh), built on first use with
+  // `threads` threads and kept for later calls; concurrent callers of one quality wait for one
+  // build. Fails like RayScene::build (an error is not kept: a later call retries).
+  Result<RayScene> rayScene(BuildQuality quality, const Deadline& deadline) const;
+  // Bytes held (model arrays, shape analysis, ray scenes built so far), for cache accounting.
+  size_t memoryBytes() const;
+
+  Prepared();
+  ~Prepared();  // joins the shape analysis
+  Prepared(const Prepared&) = delete;
+  Prepared& operator=(const Prepared&) = delete;
+
+ private:
+  friend class Engine;
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// The B&W style (styles/bw/, paper "Scale-aware Black-and-White Abstraction of 3D Shapes").
+
+// The view analysis of the B&W style over one Prepared model (camera, face-ID render, patch graph),
+// shared by every output of one request.
+struct Analysis {
+  std::shared_ptr<const Prepared> prepared;
+  const ShapeAnalysis* shape = nullptr;  // into *prepared
+  Camera camera;
+  RenderBuffers buffers;
+  PatchGraph graph;
+  std::vector<StageTime> timings;  // the prepared model's, then this analysis's
+  unsigned threads = 1;            // renderAll's feature-line rasterisation uses as many
+
+  const LoadReport& report() const { return prepared->report; }
+  const Model& model() const { return prepared->model; }
+  const ShapeGraph& shapes() const { return shape->shapes; }
+  const std::vector<SharpEdge>& sharpEdges() const { return shape->sharp_edges; }
+};
+
+// Every option of prepare and of the B&W view analysis, as one struct (CLI and tools).
 struct AnalysisOptions {
   LoadOptions load;
   ModelOptions model;
   CongruenceOptions congruence;
   SharpEdgeOptions sharp_edges;
   ViewParams view;
-  RenderOptions render{.normals = false};  // set normals for debug images
+  RenderOptions render{.normals = false};  // set normals for debug images; threads: the job's
   PatchOptions patches;
   // Analysis resolution: long side in pixels (§5.2 uses 1600) and the aspect (width / height) of
   // the output box; the short side is derived.
   uint32_t internal_long_side = 1600;
   double aspect = 1.0;
-};
 
-struct Analysis {
-  LoadReport report;
-  Model model;
-  ShapeGraph shapes;
-  std::vector<SharpEdge> sharp_edges;
-  Camera camera;
-  RenderBuffers buffers;
-  PatchGraph graph;
-  std::vector<StageTime> timings;
-  // The job's thread count (AnalysisOptions::render.threads resolved); renderAll's feature-line
-  // rasterisation uses as many.
-  unsigned threads = 1;
+  PrepareOptions prepareOptions() const;
 };
 
 // The minimum recognisable width (§6.3). Width is in analysis pixels; min_feature in output pixels.
@@ -97,21 +167,61 @@ struct Output {
   std::vector<StageTime> timings;
 };
 
+namespace bw {
+
+// One B&W request: the view analysis options and the outputs drawn from that one analysis.
+struct Request {
+  ViewParams view;
+  RenderOptions render{.normals = false};  // threads: 0 takes the Prepared's
+  PatchOptions patches;                    // threads: 0 takes the Prepared's
+  uint32_t internal_long_side = 1600;      // see AnalysisOptions
+  double aspect = 1.0;
+  std::vector<OutputRequest> outputs;
+
+  static Request from(const AnalysisOptions& options, std::vector<OutputRequest> outputs = {});
+};
+
+// (Not named Result: that is the engine's Result<T>.)
+struct Rendered {
+  Analysis analysis;
+  std::vector<Output> outputs;
+};
+
+}  // namespace bw
+
+// The closed set of styles. Adding a style adds an alternative to both; std::visit in the facade,
+// api/ and the CLI then fails to compile until every place handles it.
+using StyleRequest = std::variant<bw::Request>;
+using StyleResult = std::variant<bw::Rendered>;
+
 class Engine {
  public:
-  // Stages 1-5. Fails with the loader's and stages' codes, or kDeadlineExceeded.
+  // Load, weld, congruence and sharp edges. Fails with the loader's and stages' codes, or
+  // kDeadlineExceeded. The shape analysis may finish after return (Prepared::shapeAnalysis).
+  static Result<std::shared_ptr<const Prepared>> prepare(const ModelInput& input,
+                                                         const PrepareOptions& options,
+                                                         const Limits& limits,
+                                                         const Deadline& deadline);
+  // One style over a prepared model.
+  static Result<StyleResult> render(std::shared_ptr<const Prepared> prepared,
+                                    const StyleRequest& request, const Limits& limits,
+                                    const Deadline& deadline);
+
+  // The B&W view analysis (camera, render, patches) over a prepared model. Fails with
+  // kEmptyScene when nothing is visible from the view.
+  static Result<Analysis> analyseView(std::shared_ptr<const Prepared> prepared,
+                                      const bw::Request& request, const Limits& limits,
+                                      const Deadline& deadline);
+  // prepare + analyseView, for tools and tests.
   static Result<Analysis> analyse(const ModelInput& input, const AnalysisOptions& options,
                                   const Limits& limits, const Deadline& deadline);
-  // Stages 6-8 for one output. Outputs that share Width and constraints share one labelling when
-  // produced through renderAll.
-  static Result<Output> renderOutput(const Analysis& analysis, const OutputRequest& request,
-                                     const Limits& limits, const Deadline& deadline);
-  // Every output of one request over one analysis; labelling and realisation computed once per
-  // distinct (Width, constraints), feature lines traced once (only which are kept depends on
-  // Width).
+  // The B&W outputs of one analysis. Outputs that share Width and constraints share one
+  // labelling; feature lines are traced once (only which are kept depends on Width).
   static Result<std::vector<Output>> renderAll(const Analysis& analysis,
                                                const std::vector<OutputRequest>& requests,
                                                const Limits& limits, const Deadline& deadline);
+  static Result<Output> renderOutput(const Analysis& analysis, const OutputRequest& request,
+                                     const Limits& limits, const Deadline& deadline);
 };
 
 }  // namespace bwthumb::engine

@@ -13,6 +13,11 @@
 //       optimise, realise, encode. Prints JSON {total_ms, internal, stages: {name: ms}} (medians).
 //       The floor and this are measured in the same warm state, so their ratio compares work,
 //       not process start-up (the CLI's whole-process times are in the peer table).
+//   bwthumb_benchtool prepared MODEL SIZE THREADS REPEATS
+//       What the server's Prepared cache saves: api::runJob of one SIZE-px PNG from the bytes
+//       (prepare + render), then of a 64-px PNG and of another view (azimuth 120) reusing that job's
+//       Prepared from an api::PreparedCache, REPEATS times after a warm-up. Prints JSON {cold_ms,
+//       other_size_ms, other_view_ms} (medians).
 //   bwthumb_benchtool agree A.png B.png
 //       Fraction of pixels with equal grey value (both images must have the same size).
 //   bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg
@@ -41,6 +46,7 @@
 #include <utility>
 #include <vector>
 
+#include "bwthumb/api/job_runner.h"
 #include "bwthumb/api/model_files.h"
 #include "bwthumb/api/params.h"
 #include "bwthumb/api/process.h"
@@ -223,6 +229,44 @@ int cmdPipeline(int argc, char** argv) {
   return 0;
 }
 
+int cmdPrepared(int argc, char** argv) {
+  if (argc != 6) return usage();
+  const int size = std::atoi(argv[3]);
+  const auto threads = static_cast<unsigned>(std::max(0, std::atoi(argv[4])));
+  const int repeats = std::max(1, std::atoi(argv[5]));
+  engine::Limits limits;
+  auto files = api::readModelFiles(argv[2], limits.max_input_bytes);
+  if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[2]), 1;
+  auto first = api::parseRenderParams({{"size", std::to_string(size)}, {"format", "png"}});
+  auto other_size = api::parseRenderParams({{"size", "64"}, {"format", "png"}});
+  auto other_view = api::parseRenderParams({{"size", std::to_string(size)}, {"format", "png"}, {"azimuth", "120"}});
+  if (!first || !other_size || !other_view) return std::fprintf(stderr, "bad size %s\n", argv[3]), 1;
+  std::vector<double> cold, sized, viewed;
+  for (int r = 0; r <= repeats; ++r) {
+    api::PreparedCache cache(size_t{1} << 30);
+    api::JobOptions options;
+    options.threads = threads;
+    options.cache = &cache;
+    options.model_hash = "bench";
+    double ms[3];
+    const api::RenderParams* params[3] = {&*first, &*other_size, &*other_view};
+    for (int k = 0; k < 3; ++k) {
+      const auto t0 = Clock::now();
+      auto job = api::runJob(files->input(), *params[k], options, limits, engine::Deadline::never());
+      if (!job) return std::fprintf(stderr, "job failed: %s\n", job.error().public_message.c_str()), 1;
+      ms[k] = msSince(t0);
+      if (k > 0 && !job->prepared_from_cache) return std::fprintf(stderr, "the cache missed\n"), 1;
+    }
+    if (r == 0) continue;
+    cold.push_back(ms[0]);
+    sized.push_back(ms[1]);
+    viewed.push_back(ms[2]);
+  }
+  std::printf("{\"cold_ms\": %.3f, \"other_size_ms\": %.3f, \"other_view_ms\": %.3f}\n", median(cold),
+              median(sized), median(viewed));
+  return 0;
+}
+
 int cmdAgree(int argc, char** argv) {
   if (argc != 4) return usage();
   cv::Mat a = cv::imread(argv[2], cv::IMREAD_GRAYSCALE), b = cv::imread(argv[3], cv::IMREAD_GRAYSCALE);
@@ -310,6 +354,7 @@ int main(int argc, char** argv) {
   if (cmd == "why") return bwthumb::bench::cmdWhy(argc, argv);
   if (cmd == "montage") return bwthumb::bench::cmdMontage(argc, argv);
   if (cmd == "agree") return cmdAgree(argc, argv);
+  if (cmd == "prepared") return cmdPrepared(argc, argv);
   if (cmd == "dog-svg") return cmdDogSvg(argc, argv);
   return usage();
 }

@@ -188,7 +188,7 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
     const double outline = sil_boundary ? static_cast<double>(sil_black) / sil_boundary : 1.0;
 
     // Components: visible analysis pixels and patch colours by area.
-    const size_t nc = a.model.components.size();
+    const size_t nc = a.model().components.size();
     std::vector<uint64_t> comp_px(nc, 0), comp_black_px(nc, 0);
     for (size_t i = 0; i < g.labels.size(); ++i) {
       const int32_t l = g.labels[i];
@@ -222,7 +222,7 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
     std::string inconsistent;  // per inconsistent class: component=black% list
     // Visible: at least 4 output pixels; analysis pixels first as a cheap filter.
     const double px_per_out = static_cast<double>(g.width) / std::max(1, fit.width);
-    for (const auto& members : a.shapes.classes) {
+    for (const auto& members : a.shapes().classes) {
       if (members.size() < 2) continue;
       std::vector<double> shares;
       std::vector<int> colours;

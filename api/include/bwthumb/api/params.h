@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "bwthumb/api/param_table.h"
 #include "bwthumb/engine.h"
 
 namespace bwthumb::api {
@@ -16,6 +17,7 @@ namespace bwthumb::api {
 using KeyValues = std::vector<std::pair<std::string, std::string>>;
 
 struct RenderParams {
+  Style style = Style::kBw;           // style=bw (param_table.h)
   std::vector<int> sizes;             // size=N[,N...]: square boxes
   std::optional<int> width, height;   // width=W&height=H: one box
   std::optional<double> scale;        // §6.3 scale s in [0,1]
@@ -36,7 +38,6 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv);
 
 // Format names: png, gray, svg, json.
 std::optional<engine::Format> parseFormat(const std::string& name);
-const char* formatName(engine::Format f);
 std::string formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json, .glb
 
 // The names parseRenderParams accepts (documented in api/openapi.json; a test checks both agree).
@@ -66,7 +67,10 @@ double defaultOutlineWidth(double min_feature);
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);
 engine::AnalysisOptions analysisOptions(const RenderParams& p);
 
-// Canonical text of every parameter that changes the output (sorted, defaults filled) for ETags.
+// Canonical text of every parameter of the request's style, in table order with defaults filled,
+// for ETags, cache keys and batch manifests: "p2;style=bw;size=64,;...". kParamsVersion changes
+// whenever a parameter's meaning or default does (the server prefixes its engine version).
+inline constexpr const char* kParamsVersion = "p2";
 std::string canonicalParams(const RenderParams& p);
 
 }  // namespace bwthumb::api

@@ -89,11 +89,10 @@ class RayScene {
   static constexpr int kInsideRays = 7;
   bool inside(const Vec3& point) const;
 
-  // Opaque handle for engine-internal code (engine/core/ray_scene_internal.h): the RTCScene.
-  void* nativeScene() const;
+  struct Impl;  // opaque; defined in engine/core/ray_scene_internal.h
 
  private:
-  struct Impl;
+  friend struct RaySceneAccess;
   std::shared_ptr<const Impl> impl_;
 };
 

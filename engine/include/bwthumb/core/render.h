@@ -95,14 +95,18 @@ struct RenderOptions {
   size_t compact_bvh_min_triangles = size_t{1} << 18;
 };
 
-// Builds an Embree BVH of the model and casts one primary ray per pixel (8-ray packets over 4x2
-// pixel tiles, row bands shared by `threads` std::threads; the build runs in a TBB arena of the
-// same size). Both faces of every triangle are hit. Checks the deadline before the build, after it
-// and between row bands (kDeadlineExceeded). Fails with kInvalidParameter when the camera size is
-// not positive, kTooManyPixels when a side exceeds kMaxRenderSide, kEmptyScene for a model without
-// triangles, and kInternal when Embree reports an error (never aborts) or the model's arrays are
-// inconsistent (an index out of range, triangle_component of the wrong size). Thread-safe; each call owns
-// its Embree device and scene. The model must outlive the call (its index array is shared).
+// Casts one primary ray per pixel through `scene` (8-ray packets over 4x2 pixel tiles, row bands
+// shared by `options.threads` std::threads). Checks the deadline before tracing and between row
+// bands (kDeadlineExceeded). Fails with kInvalidParameter when the camera size is not positive,
+// kTooManyPixels when a side exceeds kMaxRenderSide, kEmptyScene for an empty scene, kInternal when
+// Embree reports an error. Thread-safe; the scene may be shared by concurrent renders.
+// options.build_quality and compact_bvh_min_triangles are not read (the scene is built).
+Result<RenderBuffers> renderBuffers(const RayScene& scene, const Camera& camera,
+                                    const RenderOptions& options, const Deadline& deadline);
+
+// The same through a ray scene built for this render alone: quality options.build_quality with
+// kAuto resolved for width x height rays (the build runs in a TBB arena of options.threads).
+// Fails like RayScene::build and the overload above; build_seconds is set.
 Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
                                     const RenderOptions& options, const Deadline& deadline);
 

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Face-ID render buffers with Embree 3 (paper §5.2: "render the 3D shape into a 2D image while
-// recording triangle face ID in the frame buffer").
+// The ray scene (one Embree 3 BVH per Model, shared by every style) and the face-ID render buffers
+// cast through it (paper §5.2: "render the 3D shape into a 2D image while recording triangle face
+// ID in the frame buffer").
 //
 // Build quality, measured with tests/bench/render_bench.cpp (Release, Embree 3.13.5 + TBB, AVX-512
 // host with 2 cores shared with other jobs, load average 5-7, so wall times are inflated and noisy;
@@ -16,15 +17,19 @@
 //   102k tris / 256^2    LOW / MED    18 / 57       23 / 13     CPU 16 / 33
 //   BVH build alone, 1 thread: 102k LOW 8 ms, MEDIUM 50 ms; 1M LOW 145 ms, MEDIUM 609 ms.
 //
-// MEDIUM's SAH build costs 3-6x LOW's Morton build and makes rays ~1.5x faster, so it wins only with
-// many rays per triangle: crossover near 10 pixels per triangle. BuildQuality::kAuto therefore takes
-// MEDIUM at >= 16 pixels per triangle (100k at 1600^2: 25) and LOW below (1M at 1600^2: 2.6).
+// MEDIUM's SAH build costs 3-6x LOW's Morton build and makes rays ~1.5x faster, so it wins only
+// with many rays per triangle: crossover near 10 pixels per triangle. BuildQuality::kAuto therefore
+// takes MEDIUM at >= 16 pixels per triangle (100k at 1600^2: 25) and LOW below (1M at 1600^2: 2.6).
+#include "bwthumb/core/ray_scene.h"
+
 #include <embree3/rtcore.h>
 #include <tbb/info.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -35,8 +40,9 @@
 #include <thread>
 #include <vector>
 
-#include "bwthumb/core/render.h"
 #include "bands.h"
+#include "bwthumb/core/render.h"
+#include "ray_scene_internal.h"
 
 namespace bwthumb::engine {
 namespace {
@@ -47,54 +53,17 @@ using SteadyClock = std::chrono::steady_clock;
 constexpr int kTileW = 4, kTileH = 2;
 constexpr int kBandRows = 16;  // multiple of kTileH; the deadline is checked once per band
 
-// Collects errors from Embree's error callback, which may run on any thread.
-struct ErrorSink {
-  std::mutex mutex;
-  bool failed = false;
-  std::string message;
-
-  void report(RTCError code, const char* text) {
-    std::lock_guard lock(mutex);
-    if (failed) return;  // keep the first error
-    failed = true;
-    message = "embree error " + std::to_string(static_cast<int>(code)) + ": " + (text ? text : "");
-  }
-};
-
-void onEmbreeError(void* user, RTCError code, const char* text) {
-  static_cast<ErrorSink*>(user)->report(code, text);
-}
-
-struct DeviceHandle {
-  RTCDevice device = nullptr;
-  ~DeviceHandle() {
-    if (device) rtcReleaseDevice(device);
-  }
-};
-struct SceneHandle {
-  RTCScene scene = nullptr;
-  ~SceneHandle() {
-    if (scene) rtcReleaseScene(scene);
-  }
-};
-
-RTCBuildQuality toEmbree(BuildQuality q, size_t pixels, size_t triangles) {
+RTCBuildQuality toEmbree(BuildQuality q) {
   switch (q) {
-    case BuildQuality::kAuto:
-      return static_cast<double>(pixels) >= kAutoMediumRaysPerTriangle * static_cast<double>(triangles)
-                 ? RTC_BUILD_QUALITY_MEDIUM
-                 : RTC_BUILD_QUALITY_LOW;
-    case BuildQuality::kLow: return RTC_BUILD_QUALITY_LOW;
-    case BuildQuality::kMedium: return RTC_BUILD_QUALITY_MEDIUM;
-    case BuildQuality::kHigh: return RTC_BUILD_QUALITY_HIGH;
+    case BuildQuality::kAuto:  // resolved by the caller; MEDIUM is the safe middle
+    case BuildQuality::kMedium:
+      return RTC_BUILD_QUALITY_MEDIUM;
+    case BuildQuality::kLow:
+      return RTC_BUILD_QUALITY_LOW;
+    case BuildQuality::kHigh:
+      return RTC_BUILD_QUALITY_HIGH;
   }
   return RTC_BUILD_QUALITY_MEDIUM;
-}
-
-Error internalError(ErrorSink& sink, const char* where) {
-  std::lock_guard lock(sink.mutex);
-  return makeError(ErrorCode::kInternal, "internal rendering error",
-                   std::string("renderBuffers: ") + where + ": " + sink.message);
 }
 
 double secondsSince(SteadyClock::time_point t0) {
@@ -110,11 +79,22 @@ struct RayGen {
 
   explicit RayGen(const Camera& c)
       : perspective(c.projection == Projection::kPerspective),
-        ex(float(c.eye.x)), ey(float(c.eye.y)), ez(float(c.eye.z)),
-        fx(float(c.forward.x)), fy(float(c.forward.y)), fz(float(c.forward.z)),
-        rx(float(c.right.x)), ry(float(c.right.y)), rz(float(c.right.z)),
-        ux(float(c.up.x)), uy(float(c.up.y)), uz(float(c.up.z)),
-        x0(c.x0), sx((c.x1 - c.x0) / c.width), y1(c.y1), sy((c.y1 - c.y0) / c.height) {}
+        ex(float(c.eye.x)),
+        ey(float(c.eye.y)),
+        ez(float(c.eye.z)),
+        fx(float(c.forward.x)),
+        fy(float(c.forward.y)),
+        fz(float(c.forward.z)),
+        rx(float(c.right.x)),
+        ry(float(c.right.y)),
+        rz(float(c.right.z)),
+        ux(float(c.up.x)),
+        uy(float(c.up.y)),
+        uz(float(c.up.z)),
+        x0(c.x0),
+        sx((c.x1 - c.x0) / c.width),
+        y1(c.y1),
+        sy((c.y1 - c.y0) / c.height) {}
 };
 
 // The packet fields Embree never writes, set once per thread: perspective origins (the eye),
@@ -286,36 +266,297 @@ void projectedBounds(const Model& model, const Camera& cam, int* x0, int* x1, in
 
 }  // namespace
 
+void EmbreeErrorSink::report(RTCError code, const char* text) {
+  std::lock_guard lock(mutex);
+  if (failed) return;  // keep the first error
+  failed = true;
+  message = "embree error " + std::to_string(static_cast<int>(code)) + ": " + (text ? text : "");
+}
+
+namespace {
+
+void onEmbreeError(void* user, RTCError code, const char* text) {
+  static_cast<EmbreeErrorSink*>(user)->report(code, text);
+}
+
+Error embreeError(const EmbreeErrorSink& sink, const char* where) {
+  return makeError(ErrorCode::kInternal, "internal rendering error",
+                   std::string("RayScene: ") + where + ": " + sink.text());
+}
+
+RTCRay toEmbree(const Ray& r) {
+  RTCRay ray;
+  ray.org_x = r.origin.x;
+  ray.org_y = r.origin.y;
+  ray.org_z = r.origin.z;
+  ray.dir_x = r.direction.x;
+  ray.dir_y = r.direction.y;
+  ray.dir_z = r.direction.z;
+  ray.tnear = r.t_near;
+  ray.tfar = r.t_far;
+  ray.time = 0.0f;
+  ray.mask = 0xFFFFFFFFu;
+  ray.id = 0;
+  ray.flags = 0;
+  return ray;
+}
+
+// The hit's geometric normal from the model's own corners (independent of Embree's convention).
+Vec3f cornerNormal(const Model& model, uint32_t triangle) {
+  const auto& t = model.triangles[triangle];
+  const Vec3 p0 = model.vertices[t[0]].toDouble(), p1 = model.vertices[t[1]].toDouble(),
+             p2 = model.vertices[t[2]].toDouble();
+  return Vec3f::from(cross(p1 - p0, p2 - p0));
+}
+
+// Deterministic, roughly uniform directions (spherical Fibonacci), slightly irrational so that
+// none is parallel to an axis-aligned face or edge of a synthetic model.
+std::array<Vec3f, RayScene::kInsideRays> insideDirections() {
+  std::array<Vec3f, RayScene::kInsideRays> dirs{};
+  const double golden = 2.399963229728653;  // pi * (3 - sqrt(5))
+  for (int i = 0; i < RayScene::kInsideRays; ++i) {
+    const double z = 1.0 - (2.0 * i + 1.0) / RayScene::kInsideRays;
+    const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+    const double phi = golden * i + 0.1234;
+    dirs[i] = Vec3f::from(Vec3{r * std::cos(phi), r * std::sin(phi), z});
+  }
+  return dirs;
+}
+
+}  // namespace
+
+RayScene::Impl::~Impl() {
+  if (scene) rtcReleaseScene(scene);
+  if (device) rtcReleaseDevice(device);
+}
+
+BuildQuality resolveBuildQuality(BuildQuality requested, size_t rays, size_t triangles) {
+  if (requested != BuildQuality::kAuto) return requested;
+  return static_cast<double>(rays) >= kAutoMediumRaysPerTriangle * static_cast<double>(triangles)
+             ? BuildQuality::kMedium
+             : BuildQuality::kLow;
+}
+
+Result<RayScene> RayScene::build(const Model& model, const RaySceneOptions& options,
+                                 const Deadline& deadline) {
+  if (model.triangles.empty() || model.vertices.empty())
+    return makeError(ErrorCode::kEmptyScene, "the model has no geometry", "RayScene: no triangles");
+  // Embree does not check indices: refuse a Model that would make it read out of bounds.
+  const auto vertex_count = static_cast<uint32_t>(model.vertices.size());
+  bool consistent = model.triangle_component.size() == model.triangles.size() &&
+                    model.vertices.size() < std::numeric_limits<uint32_t>::max();
+  for (const auto& tri : model.triangles)
+    consistent =
+        consistent && tri[0] < vertex_count && tri[1] < vertex_count && tri[2] < vertex_count;
+  if (!consistent)
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     "RayScene: inconsistent model arrays");
+  if (deadline.expired())
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "RayScene: deadline passed before the build");
+
+  const auto t_build = SteadyClock::now();
+  auto impl = std::make_shared<Impl>();
+  impl->model = &model;
+  impl->quality =
+      resolveBuildQuality(options.quality, options.expected_rays, model.triangles.size());
+  try {
+    impl->vertices.resize(model.vertices.size() * 3 + 4, 0.0f);
+  } catch (const std::bad_alloc&) {
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     "RayScene: out of memory allocating vertices");
+  }
+  for (size_t v = 0; v < model.vertices.size(); ++v) {
+    impl->vertices[3 * v] = model.vertices[v].x;
+    impl->vertices[3 * v + 1] = model.vertices[v].y;
+    impl->vertices[3 * v + 2] = model.vertices[v].z;
+  }
+
+  // Default device configuration on purpose: Embree's "threads=N" sets a process-wide TBB
+  // global_control, so per-call thread limits are applied with a task_arena around the build.
+  impl->device = rtcNewDevice(nullptr);
+  if (!impl->device)
+    return makeError(ErrorCode::kInternal, "internal rendering error",
+                     "RayScene: rtcNewDevice failed with error " +
+                         std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))));
+  rtcSetDeviceErrorFunction(impl->device, onEmbreeError, &impl->sink);
+  impl->scene = rtcNewScene(impl->device);
+  if (!impl->scene || impl->sink.hasFailed()) return embreeError(impl->sink, "rtcNewScene");
+  // Robust traversal: watertight edges, so no pixel leaks between triangles sharing an edge. Large
+  // models also get the compact BVH layout (RaySceneOptions::compact_bvh_min_triangles).
+  const bool compact = model.triangles.size() >= options.compact_bvh_min_triangles;
+  rtcSetSceneFlags(impl->scene, compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT
+                                        : RTC_SCENE_FLAG_ROBUST);
+  const RTCBuildQuality quality = toEmbree(impl->quality);
+  rtcSetSceneBuildQuality(impl->scene, quality);
+  RTCGeometry geometry = rtcNewGeometry(impl->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  if (!geometry || impl->sink.hasFailed()) return embreeError(impl->sink, "rtcNewGeometry");
+  rtcSetGeometryBuildQuality(geometry, quality);
+  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                             impl->vertices.data(), 0, 3 * sizeof(float), model.vertices.size());
+  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                             model.triangles.data(), 0, sizeof(model.triangles[0]),
+                             model.triangles.size());
+  rtcCommitGeometry(geometry);
+  const unsigned geom_id = rtcAttachGeometry(impl->scene, geometry);
+  rtcReleaseGeometry(geometry);  // the scene holds it
+  if (impl->sink.hasFailed() || geom_id != 0) return embreeError(impl->sink, "geometry setup");
+
+  const unsigned threads = resolveThreads(options.threads);
+  // More arena slots than TBB's default concurrency only makes TBB print a warning.
+  tbb::task_arena arena(std::min(static_cast<int>(threads), tbb::info::default_concurrency()));
+  arena.execute([&] { rtcCommitScene(impl->scene); });
+  if (impl->sink.hasFailed()) return embreeError(impl->sink, "rtcCommitScene");
+  impl->packets = rtcGetDeviceProperty(impl->device, RTC_DEVICE_PROPERTY_RAY_STREAM_SUPPORTED) != 0;
+  impl->build_seconds = secondsSince(t_build);
+  if (deadline.expired())
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "RayScene: deadline passed during the build");
+  RayScene out;
+  out.impl_ = std::move(impl);
+  return out;
+}
+
+const Model* RayScene::model() const {
+  return impl_ ? impl_->model : nullptr;
+}
+BuildQuality RayScene::quality() const {
+  return impl_ ? impl_->quality : BuildQuality::kLow;
+}
+double RayScene::buildSeconds() const {
+  return impl_ ? impl_->build_seconds : 0.0;
+}
+
+RayHit RayScene::intersect(const Ray& r) const {
+  RayHit out;
+  if (!impl_) return out;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh;
+  rh.ray = toEmbree(r);
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &context, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return out;
+  out.t = rh.ray.tfar;
+  out.triangle = rh.hit.primID;
+  out.u = rh.hit.u;
+  out.v = rh.hit.v;
+  out.normal = cornerNormal(*impl_->model, out.triangle);
+  return out;
+}
+
+bool RayScene::occluded(const Ray& r) const {
+  if (!impl_) return false;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay ray = toEmbree(r);
+  rtcOccluded1(impl_->scene, &context, &ray);
+  return ray.tfar == -std::numeric_limits<float>::infinity();  // Embree marks a hit so
+}
+
+void RayScene::intersect(std::span<const Ray> rays, std::span<RayHit> hits) const {
+  assert(rays.size() == hits.size());
+  if (!impl_) {
+    for (auto& h : hits) h = RayHit{};
+    return;
+  }
+  if (!impl_->packets) {
+    for (size_t i = 0; i < rays.size(); ++i) hits[i] = intersect(rays[i]);
+    return;
+  }
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  alignas(32) RTCRayHit8 rh;
+  alignas(32) int valid[8];
+  for (size_t base = 0; base < rays.size(); base += 8) {
+    for (int lane = 0; lane < 8; ++lane) {
+      const size_t i = base + lane;
+      valid[lane] = i < rays.size() ? -1 : 0;
+      const Ray& r = i < rays.size() ? rays[i] : rays[base];
+      rh.ray.org_x[lane] = r.origin.x;
+      rh.ray.org_y[lane] = r.origin.y;
+      rh.ray.org_z[lane] = r.origin.z;
+      rh.ray.dir_x[lane] = r.direction.x;
+      rh.ray.dir_y[lane] = r.direction.y;
+      rh.ray.dir_z[lane] = r.direction.z;
+      rh.ray.tnear[lane] = r.t_near;
+      rh.ray.tfar[lane] = r.t_far;
+      rh.ray.time[lane] = 0.0f;
+      rh.ray.mask[lane] = 0xFFFFFFFFu;
+      rh.ray.id[lane] = 0;
+      rh.ray.flags[lane] = 0;
+      rh.hit.geomID[lane] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.primID[lane] = RTC_INVALID_GEOMETRY_ID;
+      rh.hit.instID[0][lane] = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect8(valid, impl_->scene, &context, &rh);
+    for (int lane = 0; lane < 8 && base + lane < rays.size(); ++lane) {
+      RayHit& h = hits[base + lane];
+      h = RayHit{};
+      if (rh.hit.geomID[lane] == RTC_INVALID_GEOMETRY_ID) continue;
+      h.t = rh.ray.tfar[lane];
+      h.triangle = rh.hit.primID[lane];
+      h.u = rh.hit.u[lane];
+      h.v = rh.hit.v[lane];
+      h.normal = cornerNormal(*impl_->model, h.triangle);
+    }
+  }
+}
+
+bool RayScene::inside(const Vec3& point) const {
+  if (!impl_) return false;
+  static const auto kDirs = insideDirections();  // constant table, computed once
+  int votes = 0;
+  for (const Vec3f& d : kDirs) {
+    const RayHit h = intersect(Ray{Vec3f::from(point), d});
+    if (h.hit() && dot(h.normal.toDouble(), d.toDouble()) > 0) ++votes;
+  }
+  return 2 * votes > kInsideRays;
+}
+
 Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
                                     const RenderOptions& options, const Deadline& deadline) {
   if (camera.width <= 0 || camera.height <= 0)
     return makeError(ErrorCode::kInvalidParameter, "render size must be positive",
                      "renderBuffers: camera size not positive");
   if (camera.width > kMaxRenderSide || camera.height > kMaxRenderSide)
-    return makeError(ErrorCode::kTooManyPixels, "render resolution too large",
-                     "renderBuffers: " + std::to_string(camera.width) + "x" +
-                         std::to_string(camera.height));
-  if (model.triangles.empty() || model.vertices.empty())
+    return makeError(
+        ErrorCode::kTooManyPixels, "render resolution too large",
+        "renderBuffers: " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  RaySceneOptions so;
+  so.threads = options.threads;
+  so.quality = options.build_quality;
+  so.expected_rays = static_cast<size_t>(camera.width) * camera.height;
+  so.compact_bvh_min_triangles = options.compact_bvh_min_triangles;
+  auto scene = RayScene::build(model, so, deadline);
+  if (!scene) return std::move(scene).error();
+  auto out = renderBuffers(*scene, camera, options, deadline);
+  if (out) out->build_seconds = scene->buildSeconds();
+  return out;
+}
+
+Result<RenderBuffers> renderBuffers(const RayScene& scene, const Camera& camera,
+                                    const RenderOptions& options, const Deadline& deadline) {
+  if (camera.width <= 0 || camera.height <= 0)
+    return makeError(ErrorCode::kInvalidParameter, "render size must be positive",
+                     "renderBuffers: camera size not positive");
+  if (camera.width > kMaxRenderSide || camera.height > kMaxRenderSide)
+    return makeError(
+        ErrorCode::kTooManyPixels, "render resolution too large",
+        "renderBuffers: " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  const RayScene::Impl* impl = RaySceneAccess::impl(scene);
+  if (!impl)
     return makeError(ErrorCode::kEmptyScene, "the model has no geometry",
-                     "renderBuffers: no triangles");
-  // Embree does not check indices: refuse a Model that would make it read out of bounds.
-  const auto vertex_count = static_cast<uint32_t>(model.vertices.size());
-  bool consistent = model.triangle_component.size() == model.triangles.size() &&
-                    model.vertices.size() < std::numeric_limits<uint32_t>::max();
-  for (const auto& tri : model.triangles)
-    consistent = consistent && tri[0] < vertex_count && tri[1] < vertex_count && tri[2] < vertex_count;
-  if (!consistent)
-    return makeError(ErrorCode::kInternal, "internal rendering error",
-                     "renderBuffers: inconsistent model arrays");
+                     "renderBuffers: empty ray scene");
+  const Model& model = *impl->model;
   if (deadline.expired())
     return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
-                     "renderBuffers: deadline passed before the build");
+                     "renderBuffers: deadline passed after the build");
 
   const unsigned threads = resolveThreads(options.threads);
-
-  const auto t_build = SteadyClock::now();
   RenderBuffers out;
-  std::vector<float> vertices;  // Embree reads float3 vertices with 16-byte loads: pad the end
   try {
     const size_t pixels = static_cast<size_t>(camera.width) * camera.height;
     out.width = camera.width;
@@ -324,66 +565,15 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
     out.component.assign(pixels, kNoHit);
     out.depth.assign(pixels, std::numeric_limits<float>::infinity());
     if (options.normals) out.normal.assign(pixels, Vec3f{});
-    vertices.resize(model.vertices.size() * 3 + 4, 0.0f);
   } catch (const std::bad_alloc&) {
     return makeError(ErrorCode::kInternal, "internal rendering error",
                      "renderBuffers: out of memory allocating buffers");
   }
-  for (size_t v = 0; v < model.vertices.size(); ++v) {
-    vertices[3 * v] = model.vertices[v].x;
-    vertices[3 * v + 1] = model.vertices[v].y;
-    vertices[3 * v + 2] = model.vertices[v].z;
-  }
-
-  // Default device configuration on purpose: Embree's "threads=N" sets a process-wide TBB
-  // global_control, so per-call thread limits are applied with a task_arena around the build.
-  ErrorSink sink;
-  DeviceHandle device{rtcNewDevice(nullptr)};
-  if (!device.device)
-    return makeError(ErrorCode::kInternal, "internal rendering error",
-                     "renderBuffers: rtcNewDevice failed with error " +
-                         std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))));
-  rtcSetDeviceErrorFunction(device.device, onEmbreeError, &sink);
-
-  SceneHandle scene{rtcNewScene(device.device)};
-  if (!scene.scene || sink.failed) return internalError(sink, "rtcNewScene");
-  // Robust traversal: watertight edges, so no pixel leaks between triangles sharing an edge. Large
-  // models also get the compact BVH layout (see RenderOptions::compact_bvh_min_triangles).
-  const bool compact = model.triangles.size() >= options.compact_bvh_min_triangles;
-  rtcSetSceneFlags(scene.scene, compact ? RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_COMPACT
-                                        : RTC_SCENE_FLAG_ROBUST);
-  const RTCBuildQuality quality =
-      toEmbree(options.build_quality, static_cast<size_t>(camera.width) * camera.height,
-               model.triangles.size());
-  rtcSetSceneBuildQuality(scene.scene, quality);
-
-  RTCGeometry geometry = rtcNewGeometry(device.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  if (!geometry || sink.failed) return internalError(sink, "rtcNewGeometry");
-  rtcSetGeometryBuildQuality(geometry, quality);
-  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                             vertices.data(), 0, 3 * sizeof(float), model.vertices.size());
-  rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                             model.triangles.data(), 0, sizeof(model.triangles[0]),
-                             model.triangles.size());
-  rtcCommitGeometry(geometry);
-  const unsigned geom_id = rtcAttachGeometry(scene.scene, geometry);
-  rtcReleaseGeometry(geometry);  // the scene holds it
-  if (sink.failed || geom_id != 0) return internalError(sink, "geometry setup");
-
-  // More arena slots than TBB's default concurrency only makes TBB print a warning.
-  tbb::task_arena arena(std::min(static_cast<int>(threads), tbb::info::default_concurrency()));
-  arena.execute([&] { rtcCommitScene(scene.scene); });
-  if (sink.failed) return internalError(sink, "rtcCommitScene");
-  out.build_seconds = secondsSince(t_build);
-
-  if (deadline.expired())
-    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
-                     "renderBuffers: deadline passed after the build");
 
   const auto t_trace = SteadyClock::now();
-  TraceJob job{&model, &camera, scene.scene, &out, &deadline};
+  TraceJob job{&model, &camera, impl->scene, &out, &deadline};
   job.normals = options.normals;
-  job.packets = rtcGetDeviceProperty(device.device, RTC_DEVICE_PROPERTY_RAY_STREAM_SUPPORTED) != 0;
+  job.packets = impl->packets;
   projectedBounds(model, camera, &job.x0, &job.x1, &job.y0, &job.y1);
   const int bands = std::max(1, (job.y1 - job.y0 + kBandRows - 1) / kBandRows);
   const unsigned workers = std::min<unsigned>(threads, static_cast<unsigned>(bands));
@@ -397,7 +587,7 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
     return makeError(ErrorCode::kInternal, "internal rendering error",
                      std::string("renderBuffers: cannot start threads: ") + e.what());
   }
-  if (sink.failed) return internalError(sink, "rtcIntersect8");
+  if (impl->sink.hasFailed()) return embreeError(impl->sink, "rtcIntersect8");
   if (job.expired.load())
     return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
                      "renderBuffers: deadline passed while casting rays");

@@ -1,0 +1,146 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "bwthumb/api/job_runner.h"
+
+#include <type_traits>
+
+#include "bwthumb/api/json_view.h"
+
+namespace bwthumb::api {
+
+std::shared_ptr<const engine::Prepared> PreparedCache::get(const std::string& key) {
+  std::lock_guard lock(mutex_);
+  auto it = index_.find(key);
+  if (it == index_.end()) {
+    ++misses_;
+    return nullptr;
+  }
+  ++hits_;
+  lru_.splice(lru_.begin(), lru_, it->second);
+  return it->second->prepared;
+}
+
+void PreparedCache::put(const std::string& key, std::shared_ptr<const engine::Prepared> prepared) {
+  if (!prepared || !prepared->complete() || max_bytes_ == 0) return;
+  const size_t bytes = prepared->memoryBytes() + key.size() + sizeof(Entry);
+  if (bytes > max_bytes_) return;
+  std::lock_guard lock(mutex_);
+  if (auto it = index_.find(key); it != index_.end()) {
+    bytes_ -= it->second->bytes;
+    lru_.erase(it->second);
+    index_.erase(it);
+  }
+  while (bytes_ + bytes > max_bytes_ && !lru_.empty()) {
+    bytes_ -= lru_.back().bytes;
+    index_.erase(lru_.back().key);
+    lru_.pop_back();
+  }
+  lru_.push_front(Entry{key, std::move(prepared), bytes});
+  index_[key] = lru_.begin();
+  bytes_ += bytes;
+}
+
+PreparedCache::Stats PreparedCache::stats() const {
+  std::lock_guard lock(mutex_);
+  return Stats{hits_, misses_, lru_.size(), bytes_};
+}
+
+std::string preparedKey(std::string_view model_hash, const RenderParams& params) {
+  return "prepared;" + std::string(model_hash) + ";scene=" +
+         std::to_string(params.scene ? *params.scene : -1);
+}
+
+engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderParams& params,
+                                 const JobOptions& options, const engine::Limits& limits,
+                                 const engine::Deadline& deadline) {
+  JobResult job;
+  const engine::AnalysisOptions analysis = analysisOptions(params);
+  const bool cacheable = options.cache && !options.model_hash.empty();
+  const std::string key = cacheable ? preparedKey(options.model_hash, params) : std::string();
+  if (cacheable) job.prepared = options.cache->get(key);
+  if (job.prepared) {
+    job.prepared_from_cache = true;
+  } else {
+    engine::PrepareOptions prepare = analysis.prepareOptions();
+    prepare.threads = options.threads;
+    auto prepared = engine::Engine::prepare(input, prepare, limits, deadline);
+    if (!prepared) return std::move(prepared).error();
+    job.prepared = std::move(prepared).value();
+  }
+
+  // The request of the params' style (one alternative per engine::StyleRequest).
+  engine::StyleRequest request = [&]() -> engine::StyleRequest {
+    switch (params.style) {
+      case Style::kBw: {
+        auto outputs = options.render_outputs ? outputRequests(params, analysis.internal_long_side)
+                                              : std::vector<engine::OutputRequest>{};
+        engine::bw::Request r = engine::bw::Request::from(analysis, std::move(outputs));
+        r.render.threads = 0;  // the Prepared's: one setting for the job
+        r.patches.threads = 0;
+        r.render.normals = options.debug_normals;
+        return r;
+      }
+    }
+    return engine::bw::Request{};
+  }();
+
+  if (const auto* bw = std::get_if<engine::bw::Request>(&request); bw && bw->outputs.empty()) {
+    auto analysed = engine::Engine::analyseView(job.prepared, *bw, limits, deadline);
+    if (!analysed) return std::move(analysed).error();
+    job.timings = analysed->timings;
+    job.result = engine::bw::Rendered{std::move(analysed).value(), {}};
+  } else {
+    auto rendered = engine::Engine::render(job.prepared, request, limits, deadline);
+    if (!rendered) return std::move(rendered).error();
+    job.result = std::move(rendered).value();
+    std::visit(
+        [&](const auto& r) {
+          using T = std::decay_t<decltype(r)>;
+          if constexpr (std::is_same_v<T, engine::bw::Rendered>) {
+            job.timings = r.analysis.timings;
+            for (const auto& o : r.outputs)
+              job.timings.insert(job.timings.end(), o.timings.begin(), o.timings.end());
+          }
+        },
+        job.result);
+  }
+  if (job.prepared_from_cache) {
+    // The prepared model's own stages did not run for this job.
+    std::erase_if(job.timings, [](const engine::StageTime& t) {
+      return t.name == "load" || t.name == "weld" || t.name == "congruence" || t.name == "sharp_edges";
+    });
+  }
+  if (cacheable && !job.prepared_from_cache) options.cache->put(key, job.prepared);
+  return job;
+}
+
+const std::vector<std::string>& jobWarnings(const JobResult& job) { return job.prepared->report.warnings; }
+
+size_t outputCount(const JobResult& job) {
+  return std::visit([](const auto& r) { return r.outputs.size(); }, job.result);
+}
+
+engine::Format outputFormat(const JobResult& job, size_t i) {
+  return std::visit([i](const auto& r) { return r.outputs[i].request.format; }, job.result);
+}
+
+const engine::OutputRequest* bwOutputRequest(const JobResult& job, size_t i) {
+  const auto* bw = std::get_if<engine::bw::Rendered>(&job.result);
+  return bw ? &bw->outputs[i].request : nullptr;
+}
+
+std::string outputBody(const JobResult& job, size_t i, int json_indent) {
+  return std::visit(
+      [&](const auto& r) -> std::string {
+        using T = std::decay_t<decltype(r)>;
+        const auto& out = r.outputs[i];
+        if constexpr (std::is_same_v<T, engine::bw::Rendered>) {
+          if (out.request.format == engine::Format::kJson)
+            return layoutJson(r.analysis, out)
+                .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+        }
+        return std::string(out.bytes.begin(), out.bytes.end());
+      },
+      job.result);
+}
+
+}  // namespace bwthumb::api

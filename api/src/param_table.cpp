@@ -1,0 +1,362 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "bwthumb/api/param_table.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <sstream>
+
+#include "bwthumb/api/params.h"
+
+namespace bwthumb::api {
+
+using engine::ErrorCode;
+using engine::makeError;
+using engine::Ok;
+using engine::Status;
+
+std::optional<Style> styleByName(std::string_view name) {
+  for (const auto& s : kStyles)
+    if (s.name == name) return s.style;
+  return std::nullopt;
+}
+
+std::string_view styleName(Style style) {
+  for (const auto& s : kStyles)
+    if (s.style == style) return s.name;
+  return "bw";
+}
+
+std::string styleList() {
+  std::string out;
+  for (const auto& s : kStyles) out += (out.empty() ? "" : ", ") + std::string(s.name);
+  return out;
+}
+
+engine::Error badParam(std::string_view name, const std::string& why) {
+  return makeError(ErrorCode::kInvalidParameter, "parameter '" + std::string(name) + "': " + why);
+}
+
+namespace {
+
+std::string shown(const std::string& value, size_t n = 32) { return value.substr(0, n); }
+
+std::string rangeText(double lo, double hi) {
+  std::ostringstream os;
+  os << "must be within [" << lo << ", " << hi << "]";
+  return os.str();
+}
+
+std::string listOf(const std::vector<std::string_view>& values) {
+  std::string out;
+  for (size_t i = 0; i < values.size(); ++i) out += (i ? ", " : "") + std::string(values[i]);
+  return out;
+}
+
+// "must be A or B" for two values, else "'x' is not one of A, B, C".
+std::string enumError(const ParamSpec& spec, const std::string& value) {
+  if (spec.values.size() == 2)
+    return "must be " + std::string(spec.values[0]) + " or " + std::string(spec.values[1]);
+  return "'" + value.substr(0, 16) + "' is not one of " + listOf(spec.values);
+}
+
+// Spellings accepted besides a canonical enum value.
+struct Alias {
+  std::string_view param, alias, canonical;
+};
+constexpr Alias kAliases[] = {
+    {"format", "grey", "gray"}, {"projection", "ortho", "orthographic"},
+    {"up", "+y", "y"},          {"up", "+z", "z"},
+};
+
+}  // namespace
+
+engine::Result<long long> parseInteger(const ParamSpec& spec, const std::string& value) {
+  long long v = 0;
+  if (value.empty() || value.size() > 18) return badParam(spec.name, "'" + shown(value) + "' is not an integer");
+  auto [p, ec] = std::from_chars(value.data(), value.data() + value.size(), v);
+  if (ec != std::errc() || p != value.data() + value.size())
+    return badParam(spec.name, "'" + shown(value) + "' is not an integer");
+  if (static_cast<double>(v) < spec.min || static_cast<double>(v) > spec.max)
+    return badParam(spec.name, "must be within [" + std::to_string(static_cast<long long>(spec.min)) + ", " +
+                                   std::to_string(static_cast<long long>(spec.max)) + "]");
+  return v;
+}
+
+engine::Result<double> parseNumber(const ParamSpec& spec, const std::string& value) {
+  double v = 0;
+  if (value.empty() || value.size() > 32) return badParam(spec.name, "'" + shown(value) + "' is not a number");
+  auto [p, ec] = std::from_chars(value.data(), value.data() + value.size(), v);
+  if (ec != std::errc() || p != value.data() + value.size() || !std::isfinite(v))
+    return badParam(spec.name, "'" + shown(value) + "' is not a number");
+  if (v < spec.min || v > spec.max) return badParam(spec.name, rangeText(spec.min, spec.max));
+  return v;
+}
+
+engine::Result<bool> parseBoolean(const ParamSpec& spec, const std::string& value) {
+  if (value.empty() || value == "1" || value == "true" || value == "yes" || value == "on") return true;
+  if (value == "0" || value == "false" || value == "no" || value == "off") return false;
+  return badParam(spec.name, "must be true or false (also 1/0, yes/no, on/off; empty means true)");
+}
+
+engine::Result<size_t> parseEnum(const ParamSpec& spec, const std::string& value) {
+  std::string_view v = value;
+  for (const auto& a : kAliases)
+    if (a.param == spec.name && a.alias == v) v = a.canonical;
+  for (size_t i = 0; i < spec.values.size(); ++i)
+    if (spec.values[i] == v) return i;
+  return badParam(spec.name, enumError(spec, value));
+}
+
+namespace {
+
+// Row helpers: the typed value of one item, then a plain store.
+template <class F>
+Status withInteger(const ParamSpec& spec, const std::string& value, F store) {
+  auto v = parseInteger(spec, value);
+  if (!v) return std::move(v).error();
+  store(*v);
+  return Ok{};
+}
+template <class F>
+Status withNumber(const ParamSpec& spec, const std::string& value, F store) {
+  auto v = parseNumber(spec, value);
+  if (!v) return std::move(v).error();
+  store(*v);
+  return Ok{};
+}
+template <class F>
+Status withEnum(const ParamSpec& spec, const std::string& value, F store) {
+  auto v = parseEnum(spec, value);
+  if (!v) return std::move(v).error();
+  store(*v);
+  return Ok{};
+}
+
+constexpr double kMaxSide = 16384;  // parse bound; Limits bound the render (ParamSpec::limit)
+
+std::vector<ParamSpec> makeTable() {
+  std::vector<ParamSpec> t;
+  t.push_back({
+      .name = "style", .type = ParamType::kEnum, .values = {"bw"}, .default_value = "bw",
+      .metavar = "bw",
+      .doc = "Abstraction style: bw (black-and-white masses, the default).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) { p.style = kStyles[i].style; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << styleName(p.style); },
+  });
+  t.push_back({
+      .name = "size", .type = ParamType::kInteger, .list = true, .min = 1, .max = kMaxSide,
+      .default_value = "256", .metavar = "N[,N..]", .limit = "max_output_side",
+      .doc = "Output size N (square N×N box), or a comma list of sizes sharing one analysis (e.g. "
+             "64,256). Default 256.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.sizes.push_back(static_cast<int>(n)); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        for (int s : p.sizes) os << s << ',';
+      },
+  });
+  for (std::string_view side : {"width", "height"}) {
+    const bool is_width = side == "width";
+    t.push_back({
+        .name = side, .type = ParamType::kInteger, .min = 1, .max = kMaxSide, .metavar = is_width ? "W" : "H",
+        .limit = "max_output_side",
+        .doc = is_width ? "Output box width in pixels (with height)." : "Output box height in pixels (with width).",
+        .apply = is_width ? +[](RenderParams& p, const ParamSpec& s, const std::string& v) {
+                   return withInteger(s, v, [&](long long n) { p.width = static_cast<int>(n); });
+                 }
+                          : +[](RenderParams& p, const ParamSpec& s, const std::string& v) {
+                   return withInteger(s, v, [&](long long n) { p.height = static_cast<int>(n); });
+                 },
+        .canonical = is_width ? +[](const RenderParams& p, std::ostream& os) {
+                       if (p.width) os << *p.width;
+                     }
+                              : +[](const RenderParams& p, std::ostream& os) {
+                       if (p.height) os << *p.height;
+                     },
+    });
+  }
+  t.push_back({
+      .name = "scale", .type = ParamType::kNumber, .min = 0, .max = 1, .metavar = "S",
+      .doc = "Scale s in [0,1] (paper §6.3): Width = 35 − 30·s analysis pixels; without size, the "
+             "output size is 5·1600/Width.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withNumber(s, v, [&](double x) { p.scale = x; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        if (p.scale) os << *p.scale;
+      },
+  });
+  t.push_back({
+      .name = "min_feature", .type = ParamType::kNumber, .min = 0.5, .max = 64, .metavar = "PX",
+      .doc = "Minimum recognisable width in output pixels. Default: the size policy (docs/decisions.md "
+             "D-quality-1: 2 "
+             "up to 160 px, 2.5 up to 384, 4 up to 768, 5 above; with closed outline, chained feature "
+             "lines, white bases and congruent colours); 5 with scale or resolution (the paper).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withNumber(s, v, [&](double x) {
+          p.min_feature = x;
+          p.min_feature_given = true;
+        });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        if (p.min_feature_given || p.scale || p.resolution) os << p.min_feature;
+        else os << "policy";
+      },
+  });
+  t.push_back({
+      .name = "format", .type = ParamType::kEnum, .list = true, .values = {"png", "gray", "svg", "json"},
+      .metavar = "png|gray|svg|json[,..]",
+      .doc = "Output format(s): png (1-bit), gray (8-bit anti-aliased), svg (Potrace), json (patch graph "
+             "and labels). Comma list allowed. Default: from Accept, else png.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        auto f = parseFormat(v);
+        if (!f) return Status(badParam(s.name, enumError(s, v)));
+        if (std::find(p.formats.begin(), p.formats.end(), *f) == p.formats.end()) p.formats.push_back(*f);
+        return Status(Ok{});
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        for (auto f : p.formats) os << engine::formatName(f) << ',';
+      },
+  });
+  t.push_back({
+      .name = "azimuth", .type = ParamType::kNumber, .min = -360, .max = 360, .default_value = "35",
+      .metavar = "D", .doc = "Camera azimuth in degrees around the up axis; 0 looks at the model's front (+Z).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withNumber(s, v, [&](double x) { p.view.azimuth_deg = x; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.view.azimuth_deg; },
+  });
+  t.push_back({
+      .name = "elevation", .type = ParamType::kNumber, .min = -90, .max = 90, .default_value = "25",
+      .metavar = "D", .doc = "Camera elevation in degrees above the horizon.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withNumber(s, v, [&](double x) { p.view.elevation_deg = x; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.view.elevation_deg; },
+  });
+  t.push_back({
+      .name = "roll", .type = ParamType::kNumber, .min = -360, .max = 360, .default_value = "0",
+      .metavar = "D", .doc = "Image roll in degrees about the view direction.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withNumber(s, v, [&](double x) { p.view.roll_deg = x; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.view.roll_deg; },
+  });
+  t.push_back({
+      .name = "projection", .type = ParamType::kEnum, .values = {"perspective", "orthographic"},
+      .default_value = "perspective", .metavar = "perspective|orthographic",
+      .doc = "perspective (distance 5, 60° field of view, paper §5.2) or orthographic.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) {
+          p.view.projection = i == 0 ? engine::Projection::kPerspective : engine::Projection::kOrthographic;
+        });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.view.projection); },
+  });
+  t.push_back({
+      .name = "up", .type = ParamType::kEnum, .values = {"y", "z"}, .default_value = "y", .metavar = "y|z",
+      .doc = "Up axis of the model: y (glTF) or z (Z-up exports).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) { p.view.up = i == 0 ? engine::UpAxis::kY : engine::UpAxis::kZ; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.view.up); },
+  });
+  t.push_back({
+      .name = "scene", .type = ParamType::kInteger, .min = 0, .max = 1 << 20, .metavar = "N",
+      .doc = "glTF scene index (default: the file's scene).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.scene = static_cast<int>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << (p.scene ? *p.scene : -1); },
+  });
+  t.push_back({
+      .name = "background", .type = ParamType::kEnum, .values = {"white", "transparent"},
+      .default_value = "white", .metavar = "white|transparent", .doc = "white or transparent.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) {
+          p.background = i == 0 ? engine::Background::kWhite : engine::Background::kTransparent;
+        });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.background); },
+  });
+  t.push_back({
+      .name = "invert", .type = ParamType::kBoolean, .default_value = "false",
+      .doc = "Swap black and white of the shape.", .caseless = true,
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        auto b = parseBoolean(s, v);
+        if (!b) return Status(std::move(b).error());
+        p.invert = *b;
+        return Status(Ok{});
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.invert; },
+  });
+  t.push_back({
+      .name = "fix", .type = ParamType::kString, .list = true, .metavar = "COMPONENT=black|white",
+      .doc = "Colour constraints (§6.4): COMPONENT=black|white, comma list or repeated; component ids "
+             "from the json format or `bwthumb inspect`.",
+      .caseless = true,
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& item) {
+        auto eq = item.find('=');
+        if (eq == std::string::npos) return Status(badParam(s.name, "must be COMPONENT=black|white"));
+        ParamSpec id_spec = s;
+        id_spec.min = 0;
+        id_spec.max = 1 << 30;
+        auto id = parseInteger(id_spec, item.substr(0, eq));
+        if (!id) return Status(std::move(id).error());
+        const std::string colour = item.substr(eq + 1);
+        if (colour == "black") p.fix[static_cast<uint32_t>(*id)] = engine::kBlack;
+        else if (colour == "white") p.fix[static_cast<uint32_t>(*id)] = engine::kWhite;
+        else return Status(badParam(s.name, "colour must be black or white"));
+        return Status(Ok{});
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        for (const auto& [c, col] : p.fix) os << c << '=' << static_cast<int>(col) << ',';
+      },
+  });
+  t.push_back({
+      .name = "resolution", .type = ParamType::kInteger, .min = 64, .max = kMaxSide, .metavar = "PX",
+      .limit = "max_internal_side",
+      .doc = "Analysis long side in pixels (default: the output-size policy of docs/decisions.md D-perf-1, "
+             "e.g. 640 for a 256-px output; 1600 as in §5.2 with scale=; resolution=1600 restores the paper everywhere).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.resolution = static_cast<uint32_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << internalLongSide(p); },
+  });
+  return t;
+}
+
+}  // namespace
+
+const std::vector<ParamSpec>& paramTable() {
+  static const std::vector<ParamSpec> kTable = makeTable();
+  return kTable;
+}
+
+const ParamSpec* findParam(std::string_view name) {
+  for (const auto& spec : paramTable())
+    if (spec.name == name) return &spec;
+  return nullptr;
+}
+
+std::string cliOptionsUsage() {
+  std::string out;
+  for (const auto& spec : paramTable()) {
+    std::string flag = "--" + std::string(spec.name);
+    for (char& c : flag)
+      if (c == '_') c = '-';
+    std::string line = "  " + flag;
+    if (spec.type != ParamType::kBoolean) line += " " + std::string(spec.metavar);
+    if (line.size() < 34) line.resize(34, ' ');
+    else line += "  ";
+    std::string_view doc = spec.doc;
+    if (auto dot = doc.find(". "); dot != std::string_view::npos) doc = doc.substr(0, dot + 1);
+    out += line + std::string(doc) + "\n";
+  }
+  return out;
+}
+
+}  // namespace bwthumb::api

@@ -1,0 +1,170 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The parameter table (api/param_table.h) against api/openapi.json, both ways, and the table's own
+// consistency: every row parses its documented default, rejects values outside its range, and
+// changes the canonical form when its value changes.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "bwthumb/api/param_table.h"
+#include "bwthumb/api/params.h"
+
+namespace bwthumb::api {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+json openApi() {
+  std::ifstream in(fs::path(BWTHUMB_SOURCE_DIR) / "api" / "openapi.json");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return json::parse(ss.str());
+}
+
+std::string typeName(const ParamSpec& spec) {
+  if (spec.list) return "string";  // comma lists travel as text
+  switch (spec.type) {
+    case ParamType::kInteger: return "integer";
+    case ParamType::kNumber: return "number";
+    case ParamType::kBoolean: return "boolean";
+    case ParamType::kEnum:
+    case ParamType::kString: return "string";
+  }
+  return "?";
+}
+
+// The documented default as the table spells it.
+std::string defaultText(const json& v) {
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
+  std::ostringstream os;
+  os << v.get<double>();
+  return os.str();
+}
+
+TEST(ParamTable, MatchesOpenApiBothWays) {
+  const json doc = openApi();
+  const json& components = doc["components"]["parameters"];
+  std::set<std::string> documented, tabled;
+  for (const auto& [name, p] : components.items()) {
+    if (p.value("in", "") != "query") continue;
+    documented.insert(name);
+    EXPECT_EQ(p.value("name", ""), name);
+  }
+  for (const auto& spec : paramTable()) {
+    const std::string name(spec.name);
+    tabled.insert(name);
+    ASSERT_TRUE(components.contains(name)) << name << " is in the table but not in openapi.json";
+    const json& p = components[name];
+    const json& schema = p["schema"];
+    EXPECT_EQ(schema.value("type", ""), typeName(spec)) << name;
+    EXPECT_EQ(p.value("description", "").rfind(std::string(spec.doc), 0), 0u)
+        << name << ": the OpenAPI description must start with the table's documentation";
+    if (!spec.list && (spec.type == ParamType::kInteger || spec.type == ParamType::kNumber)) {
+      EXPECT_EQ(schema.value("minimum", -1e300), spec.min) << name;
+      // A row bounded by a Limits member documents that limit's default instead of the parse bound.
+      const double max = spec.limit.empty() ? spec.max : 4096.0;
+      if (schema.contains("maximum")) EXPECT_EQ(schema["maximum"].get<double>(), max) << name;
+      else EXPECT_EQ(spec.name, "scene") << "only scene has no documented maximum";
+    }
+    if (spec.type == ParamType::kEnum && !spec.list) {
+      std::vector<std::string> values(spec.values.begin(), spec.values.end());
+      EXPECT_EQ(schema["enum"].get<std::vector<std::string>>(), values) << name;
+    }
+    if (!spec.default_value.empty() && schema.contains("default"))
+      EXPECT_EQ(defaultText(schema["default"]), spec.default_value) << name;
+    else if (schema.contains("default"))
+      ADD_FAILURE() << name << ": openapi.json has a default the table does not state";
+  }
+  EXPECT_EQ(documented, tabled);
+  // Every route that renders takes exactly the table's parameters, by reference.
+  for (const auto& [path, method] : {std::pair{"/v1/thumbnails", "post"}, {"/v1/jobs", "post"},
+                                     {"/v1/models/{sha256}/thumbnail.{ext}", "get"}}) {
+    std::set<std::string> refs;
+    for (const auto& p : doc["paths"][path][method]["parameters"])
+      if (p.contains("$ref")) refs.insert(p["$ref"].get<std::string>().substr(24));
+    EXPECT_EQ(refs, tabled) << path;
+  }
+}
+
+TEST(ParamTable, EveryRowParsesItsDefaultAndRejectsGarbage) {
+  for (const auto& spec : paramTable()) {
+    const std::string name(spec.name);
+    if (!spec.default_value.empty()) {
+      auto p = parseRenderParams({{name, std::string(spec.default_value)}});
+      EXPECT_TRUE(p.ok()) << name << "=" << spec.default_value << ": "
+                          << (p.ok() ? "" : p.error().public_message);
+    }
+    auto bad = parseRenderParams({{name, "%bogus"}});
+    if (spec.type == ParamType::kBoolean) continue;  // empty-or-word booleans: "%bogus" fails too
+    ASSERT_FALSE(bad.ok()) << name;
+    EXPECT_NE(bad.error().public_message.find(name), std::string::npos) << bad.error().public_message;
+    if (spec.type == ParamType::kInteger || spec.type == ParamType::kNumber) {
+      std::ostringstream above;
+      above << spec.max * 2 + 1;
+      EXPECT_FALSE(parseRenderParams({{name, above.str()}}).ok()) << name << " accepts " << above.str();
+    }
+  }
+}
+
+TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
+  const std::string base = canonicalParams(*parseRenderParams({}));
+  EXPECT_EQ(base.rfind(std::string(kParamsVersion) + ";style=bw;", 0), 0u) << base;
+  // One non-default value per row (width and height go together); each changes the canonical text.
+  const std::vector<std::pair<std::string, KeyValues>> changed = {
+      {"style", {{"style", "bw"}}},
+      {"size", {{"size", "64"}}},
+      {"width", {{"width", "300"}, {"height", "256"}}},
+      {"height", {{"width", "256"}, {"height", "300"}}},
+      {"scale", {{"scale", "0.5"}}},
+      {"min_feature", {{"min_feature", "3"}}},
+      {"format", {{"format", "svg"}}},
+      {"azimuth", {{"azimuth", "10"}}},
+      {"elevation", {{"elevation", "5"}}},
+      {"roll", {{"roll", "1"}}},
+      {"projection", {{"projection", "ortho"}}},
+      {"up", {{"up", "z"}}},
+      {"scene", {{"scene", "1"}}},
+      {"background", {{"background", "transparent"}}},
+      {"invert", {{"invert", "true"}}},
+      {"fix", {{"fix", "1=black"}}},
+      {"resolution", {{"resolution", "800"}}}};
+  std::set<std::string> covered;
+  std::set<std::string> seen_forms{base};
+  for (const auto& [name, kv] : changed) {
+    covered.insert(name);
+    if (name == "style") continue;  // one style so far: its default is its only value
+    auto p = parseRenderParams(kv);
+    ASSERT_TRUE(p.ok()) << name << ": " << p.error().public_message;
+    EXPECT_TRUE(seen_forms.insert(canonicalParams(*p)).second)
+        << name << " does not reach the canonical form on its own";
+  }
+  for (const auto& spec : paramTable())
+    EXPECT_TRUE(covered.count(std::string(spec.name))) << spec.name << " has no case in this test";
+}
+
+TEST(ParamTable, UnknownStyleIsRejectedWithTheList) {
+  auto p = parseRenderParams({{"style", "watercolour"}});
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().code, engine::ErrorCode::kInvalidParameter);
+  EXPECT_NE(p.error().public_message.find(styleList()), std::string::npos) << p.error().public_message;
+  EXPECT_TRUE(parseRenderParams({{"style", "BW"}}).ok());
+}
+
+TEST(ParamTable, CliUsageHasOneLinePerRow) {
+  const std::string usage = cliOptionsUsage();
+  for (const auto& spec : paramTable()) {
+    std::string flag = "--" + std::string(spec.name);
+    for (char& c : flag)
+      if (c == '_') c = '-';
+    EXPECT_NE(usage.find("  " + flag), std::string::npos) << flag;
+  }
+}
+
+}  // namespace
+}  // namespace bwthumb::api
