@@ -30,6 +30,7 @@ data:
       "max_header_bytes": 65536,
       "max_headers": 100,
       "cache_bytes": 67108864,
+      "prepared_cache_bytes": 134217728,
       "drain_ms": 0,
       "idle_trim_ms": 1000,
       "resolution": 0,
