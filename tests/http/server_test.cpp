@@ -158,6 +158,39 @@ TEST_F(Http, EtagAnd304AndCacheHit) {
   EXPECT_EQ(m->body.find("bwthumb_cache_hits_total 0\n"), std::string::npos);
 }
 
+// Another size and another view of one upload reuse its Prepared model: no load or weld stage in
+// Server-Timing, a prepared-cache hit in the metrics, and the picture of a fresh server.
+TEST_F(Http, AnotherSizeOrViewReusesThePreparedModel) {
+  auto c = server_->client();
+  const std::string body = cubeGlb();
+  auto hits = [&] {
+    auto m = c->Get("/metrics");
+    const std::string key = "\nbwthumb_prepared_cache_hits_total ";
+    const size_t at = m ? m->body.find(key) : std::string::npos;
+    return at == std::string::npos ? -1 : std::stol(m->body.substr(at + key.size()));
+  };
+  const long before = hits();
+  ASSERT_GE(before, 0);
+  auto first = c->Post("/v1/thumbnails?size=101&azimuth=11", body, "model/gltf-binary");
+  ASSERT_TRUE(first);
+  ASSERT_EQ(first->status, 200);
+  auto second = c->Post("/v1/thumbnails?size=77&azimuth=11", body, "model/gltf-binary");
+  ASSERT_TRUE(second);
+  ASSERT_EQ(second->status, 200);
+  EXPECT_EQ(second->get_header_value("Server-Timing").find("weld"), std::string::npos)
+      << second->get_header_value("Server-Timing");
+  auto third = c->Post("/v1/thumbnails?size=77&azimuth=50", body, "model/gltf-binary");
+  ASSERT_TRUE(third);
+  ASSERT_EQ(third->status, 200);
+  EXPECT_EQ(hits(), before + 2);
+  ServerProcess fresh({"--workers=1", "--admin_port=0", "--prepared_cache_bytes=0"});
+  ASSERT_TRUE(fresh.ok()) << fresh.startLog();
+  auto again = fresh.client()->Post("/v1/thumbnails?size=77&azimuth=50", body, "model/gltf-binary");
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->body, third->body);
+  EXPECT_NE(again->get_header_value("Server-Timing").find("weld"), std::string::npos);
+}
+
 TEST_F(Http, BadInputGivesProblemJson) {
   auto c = server_->client();
   expectProblem(c->Post("/v1/thumbnails?size=64", "not a model", "model/gltf-binary"), 400, "malformed_model");
