@@ -38,7 +38,7 @@ ARG DEBIAN_FRONTEND=noninteractive
 # dpkg -S -> package (libc6, libgcc-s1, libstdc++6 are in every base image). Regenerate with
 #   python3 tests/deploy/check_deploy.py --server build/bin/bwthumb-server --print-runtime-packages
 # The binaries link OpenCV core/imgproc only (PNG goes through libpng, not imgcodecs, whose GDAL and
-# image-format dependencies cost ~0.4 s and ~40 MB per process; docs/decisions.md D-perf-1).
+# image-format dependencies cost ~0.4 s and ~40 MB per process; docs/decisions/encode.md D-encode-7).
 # Listed explicitly so the image holds nothing else.
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \

@@ -11,6 +11,7 @@ target_link_libraries(bwthumb_test_support PUBLIC bwthumb_engine GTest::gtest ${
                               nlohmann_json::nlohmann_json)
 target_compile_definitions(bwthumb_test_support PUBLIC
   BWTHUMB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  BWTHUMB_TEST_OUTPUT_DIR="${CMAKE_BINARY_DIR}/test-output"
   BWTHUMB_DEFAULT_CORPUS="${PROJECT_SOURCE_DIR}/../shared/corpus")
 
 # Unit tests: one binary, tests discovered into CTest.
@@ -38,6 +39,11 @@ endif()
 if(BWTHUMB_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# The decision records (docs/decisions/): index up to date, IDs unique and on one scheme, cited
+# tests exist, every D-... reference in the repository names a decision.
+add_test(NAME decisions_index COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/decisions.py --check)
+set_tests_properties(decisions_index PROPERTIES LABELS docs)
 
 # Deployment files (deploy/): static checks against the repository, Debian 12 and the built server.
 # Exit 77 = skipped (not a Debian host / no PyYAML).

@@ -9,30 +9,56 @@ namespace bwthumb::api {
 using engine::ErrorCode;
 
 namespace {
-// Keep in step with engine::ErrorCode and api/openapi.json (components.schemas.Problem).
-constexpr std::array<ErrorMapping, 14> kTable{{
-    {ErrorCode::kMalformedModel, 400, "malformed_model", "The model is not valid glTF 2.0"},
-    {ErrorCode::kUnsupportedModel, 422, "unsupported_model", "The model uses an unsupported feature"},
-    {ErrorCode::kMissingResource, 400, "missing_resource", "A resource the model names was not supplied"},
-    {ErrorCode::kForbiddenUri, 400, "forbidden_uri", "The model names a URI that is not allowed"},
-    {ErrorCode::kInvalidGeometry, 422, "invalid_geometry", "The model's geometry cannot be rendered"},
-    {ErrorCode::kEmptyScene, 422, "empty_scene", "The model has nothing to render"},
-    {ErrorCode::kInputTooLarge, 413, "input_too_large", "The upload is too large"},
-    {ErrorCode::kTooManyTriangles, 422, "too_many_triangles", "The model has too many triangles"},
-    {ErrorCode::kTooManyNodes, 422, "too_many_nodes", "The model has too many nodes"},
-    {ErrorCode::kDecodedTooLarge, 422, "decoded_too_large", "The model decodes to too much data"},
-    {ErrorCode::kTooManyPixels, 422, "too_many_pixels", "The requested image is too large"},
-    {ErrorCode::kInvalidParameter, 400, "invalid_parameter", "A request parameter is invalid"},
-    {ErrorCode::kDeadlineExceeded, 504, "deadline_exceeded", "The thumbnail took too long"},
-    {ErrorCode::kInternal, 500, "internal", "Internal error"},
+// The HTTP status and title of every engine::ErrorCode. The machine-readable name is the engine's
+// (engine::errorCodeName), the one table of names; api/openapi.json (components.schemas.Problem)
+// lists them (ErrorTable.* tests check both).
+struct StatusRow {
+  ErrorCode code;
+  int http_status;
+  const char* title;
+};
+constexpr std::array<StatusRow, engine::kErrorCodeCount> kStatus{{
+    {ErrorCode::kMalformedModel, 400, "The model is not valid glTF 2.0"},
+    {ErrorCode::kUnsupportedModel, 422, "The model uses an unsupported feature"},
+    {ErrorCode::kMissingResource, 400, "A resource the model names was not supplied"},
+    {ErrorCode::kForbiddenUri, 400, "The model names a URI that is not allowed"},
+    {ErrorCode::kInvalidGeometry, 422, "The model's geometry cannot be rendered"},
+    {ErrorCode::kEmptyScene, 422, "The model has nothing to render"},
+    {ErrorCode::kInputTooLarge, 413, "The upload is too large"},
+    {ErrorCode::kTooManyTriangles, 422, "The model has too many triangles"},
+    {ErrorCode::kTooManyNodes, 422, "The model has too many nodes"},
+    {ErrorCode::kDecodedTooLarge, 422, "The model decodes to too much data"},
+    {ErrorCode::kTooManyPixels, 422, "The requested image is too large"},
+    {ErrorCode::kInvalidParameter, 400, "A request parameter is invalid"},
+    {ErrorCode::kDeadlineExceeded, 504, "The thumbnail took too long"},
+    {ErrorCode::kInternal, 500, "Internal error"},
 }};
+
+// Rows in ErrorCode order, so that a code indexes its row.
+constexpr bool inCodeOrder() {
+  for (size_t i = 0; i < kStatus.size(); ++i)
+    if (static_cast<size_t>(kStatus[i].code) != i) return false;
+  return true;
+}
+static_assert(inCodeOrder(),
+              "kStatus must list every engine::ErrorCode once, in declaration order");
+
+const std::array<ErrorMapping, engine::kErrorCodeCount>& table() {
+  static const auto t = [] {
+    std::array<ErrorMapping, engine::kErrorCodeCount> out{};
+    for (size_t i = 0; i < kStatus.size(); ++i)
+      out[i] = {kStatus[i].code, kStatus[i].http_status, engine::errorCodeName(kStatus[i].code),
+                kStatus[i].title};
+    return out;
+  }();
+  return t;
+}
 }  // namespace
 
 const ErrorMapping& mapError(ErrorCode code) {
-  for (const auto& m : kTable)
-    if (m.code == code) return m;
-  assert(false && "ErrorCode missing from kTable");
-  return kTable.back();
+  const auto i = static_cast<size_t>(code);
+  assert(i < table().size() && "not an engine::ErrorCode");
+  return i < table().size() ? table()[i] : table().back();
 }
 
 int exitCodeFor(ErrorCode code) {

@@ -3,7 +3,7 @@
 // KHR_draco_mesh_compression primitives (libdraco). Parameters are validated here because both
 // libraries assert (abort) on invalid arguments instead of returning an error. meshopt's cost is
 // bounded from outside (its counts are checked against the compressed size first); libdraco's is
-// not, so it runs in a killable child process (docs/decisions.md D-load-10, D-load-11).
+// not, so it runs in a killable child process (docs/decisions/load.md D-load-10, D-load-11).
 #include <draco/compression/decode.h>
 #include <meshoptimizer.h>
 

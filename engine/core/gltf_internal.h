@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Private pieces of the glTF loader (stage 1): the container/URI pre-pass that runs before
+// Private pieces of the glTF loader (stage `load`): the container/URI pre-pass that runs before
 // tinygltf sees anything, and the Draco / meshopt decoders. Not part of the public interface.
 #pragma once
 

@@ -1,7 +1,7 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 1: glTF 2.0 -> MeshSoup. tinygltf parses the (pre-checked, rewritten) JSON; every index,
-// range and count it hands back is validated here before use. See gltf_loader.h for the contract
-// and docs/decisions.md (D-load-*) for the tolerated spec violations.
+// SPDX-License-Identifier: GPL-3.0-or-later Stage `load`: glTF 2.0 -> MeshSoup. tinygltf parses the
+// (pre-checked, rewritten) JSON; every index, range and count it hands back is validated here
+// before use. See gltf_loader.h for the contract and docs/decisions/load.md (D-load-*) for the
+// tolerated spec violations.
 #include "bwthumb/core/gltf_loader.h"
 
 #include <tiny_gltf.h>
@@ -283,6 +283,12 @@ class Loader {
   Result<const PrimitiveGeometry*> geometry(int mesh, int prim, const std::vector<double>& weights);
   Result<Mat4> localMatrix(int node);
   Status validateNodes();
+  Result<std::vector<int>> sceneRoots(const LoadOptions& options,
+                                      const std::vector<uint32_t>& parents);
+  std::vector<uint8_t> belowRoots(const std::vector<int>& roots) const;
+  Result<bool> nodePlacements(int index, const Mat4& world, std::vector<Mat4>* placements);
+  Status planInstances(int index, const std::vector<Mat4>& placements, bool instanced,
+                       uint64_t* triangles);
   Status plan(const LoadOptions& options);
   Status decodeDracoPrimitives(const Deadline& deadline);
   Status emit();
@@ -630,14 +636,10 @@ Status Loader::validateNodes() {
   return Ok{};
 }
 
-// Chooses the scene, walks it and records every mesh placement; checks node and triangle limits
-// before anything is decoded or emitted.
-Status Loader::plan(const LoadOptions& options) {
+// plan(), step 1: the scene to draw (D-load-8) and its root nodes; sets report.scene.
+Result<std::vector<int>> Loader::sceneRoots(const LoadOptions& options,
+                                            const std::vector<uint32_t>& parents) {
   auto& report = soup_.report;
-  report.nodes_in_file = m_.nodes.size();
-  report.scenes_in_file = m_.scenes.size();
-  if (auto st = validateNodes(); !st) return st;
-
   std::vector<int> roots;
   if (options.scene) {
     if (*options.scene < 0 || static_cast<size_t>(*options.scene) >= m_.scenes.size())
@@ -651,9 +653,6 @@ Status Loader::plan(const LoadOptions& options) {
   } else {
     report.scene = 0;
   }
-  std::vector<uint32_t> parents(m_.nodes.size(), 0);
-  for (const auto& n : m_.nodes)
-    for (int c : n.children) ++parents[static_cast<size_t>(c)];
   if (m_.scenes.empty()) {
     warn("file has no scenes; drawing all root nodes");
     for (size_t i = 0; i < m_.nodes.size(); ++i)
@@ -665,24 +664,140 @@ Status Loader::plan(const LoadOptions& options) {
       roots.push_back(r);
     }
   }
-  // D-load-1: every node is drawn at most once. A scene root that is also a descendant of another
-  // root is drawn under that parent only; a node with several parents under the first one reached.
+  return roots;
+}
+
+// plan(), step 2 (D-load-1): which nodes are descendants of some root. A scene root that is also
+// a descendant of another root is drawn under that parent only.
+std::vector<uint8_t> Loader::belowRoots(const std::vector<int>& roots) const {
   std::vector<uint8_t> below(m_.nodes.size(), 0);
-  {
-    std::vector<int> stack;
-    for (int r : roots)
-      for (int c : m_.nodes[static_cast<size_t>(r)].children) stack.push_back(c);
-    while (!stack.empty()) {
-      const int n = stack.back();
-      stack.pop_back();
-      if (below[static_cast<size_t>(n)]) continue;
-      below[static_cast<size_t>(n)] = 1;
-      for (int c : m_.nodes[static_cast<size_t>(n)].children) stack.push_back(c);
+  std::vector<int> stack;
+  for (int r : roots)
+    for (int c : m_.nodes[static_cast<size_t>(r)].children) stack.push_back(c);
+  while (!stack.empty()) {
+    const int n = stack.back();
+    stack.pop_back();
+    if (below[static_cast<size_t>(n)]) continue;
+    below[static_cast<size_t>(n)] = 1;
+    for (int c : m_.nodes[static_cast<size_t>(n)].children) stack.push_back(c);
+  }
+  return below;
+}
+
+// plan(), step 3: the world matrices a node's mesh is drawn with, appended to `placements`, and
+// the node's count against max_nodes (D-load-6): its EXT_mesh_gpu_instancing instances when it
+// has any, else one placement (none without a mesh). Returns whether the node is GPU-instanced.
+Result<bool> Loader::nodePlacements(int index, const Mat4& world, std::vector<Mat4>* placements) {
+  auto& report = soup_.report;
+  const tinygltf::Node& node = m_.nodes[static_cast<size_t>(index)];
+  bool instanced = false;
+  auto gi = node.extensions.find("EXT_mesh_gpu_instancing");
+  if (node.mesh >= 0 && gi != node.extensions.end() && gi->second.IsObject() &&
+      gi->second.Has("attributes") && gi->second.Get("attributes").IsObject()) {
+    const tinygltf::Value& attrs = gi->second.Get("attributes");
+    const std::string name = "node " + std::to_string(index) + " EXT_mesh_gpu_instancing";
+    int acc[3] = {-1, -1, -1};
+    const char* keys[3] = {"TRANSLATION", "ROTATION", "SCALE"};
+    uint64_t count = 0;
+    bool any = false;
+    for (int k = 0; k < 3; ++k) {
+      uint64_t v = 0;
+      if (!attrs.Has(keys[k])) continue;
+      if (!extUnsigned(attrs, keys[k], &v, true) || v >= m_.accessors.size())
+        return malformed(name + " refers to a missing accessor");
+      acc[k] = static_cast<int>(v);
+      const uint64_t c = m_.accessors[v].count;
+      if (any && c != count) return malformed(name + " accessors differ in count");
+      count = c;
+      any = true;
+    }
+    if (any) {
+      instanced = true;
+      if (count > limits_.max_nodes || report.node_instances > limits_.max_nodes - count)
+        return makeError(ErrorCode::kTooManyNodes, "too many node instances");
+      report.node_instances += count;
+      std::vector<float> t, r, s;
+      for (int k = 0; k < 3; ++k) {
+        if (acc[k] < 0) continue;
+        auto v = readAccessor<float>(acc[k], k == 1 ? 4 : 3, false, name + " " + keys[k]);
+        if (!v) return std::move(v).error();
+        (k == 0 ? t : k == 1 ? r : s) = std::move(v).value();
+      }
+      for (uint64_t i = 0; i < count; ++i) {
+        double tt[3] = {0, 0, 0}, rr[4] = {0, 0, 0, 1}, ss[3] = {1, 1, 1};
+        for (int c = 0; c < 3; ++c) {
+          if (!t.empty()) tt[c] = t[i * 3 + c];
+          if (!s.empty()) ss[c] = s[i * 3 + c];
+        }
+        for (int c = 0; c < 4 && !r.empty(); ++c) rr[c] = r[i * 4 + c];
+        const Mat4 w = world * trs(tt, rr, ss);
+        if (!finiteMatrix(w))
+          return makeError(ErrorCode::kInvalidGeometry, name + " has a non-finite transform");
+        placements->push_back(w);
+      }
+    } else {
+      warn(name + " has no attributes; ignored");
     }
   }
+  if (!instanced) {
+    if (report.node_instances >= limits_.max_nodes)
+      return makeError(ErrorCode::kTooManyNodes, "too many node instances");
+    ++report.node_instances;
+    if (node.mesh >= 0) placements->push_back(world);
+  }
+  return instanced;
+}
+
+// plan(), step 4: one PlannedInstance per placement of the node's mesh, with the morph weights in
+// effect; adds the mesh's declared triangles to `triangles` and checks max_triangles (D-load-6).
+Status Loader::planInstances(int index, const std::vector<Mat4>& placements, bool instanced,
+                             uint64_t* triangles) {
+  const tinygltf::Node& node = m_.nodes[static_cast<size_t>(index)];
+  const auto& mesh = m_.meshes[static_cast<size_t>(node.mesh)];
+  uint64_t mesh_tris = 0;
+  for (uint64_t t : declared_[static_cast<size_t>(node.mesh)]) mesh_tris += t;
+  for (size_t i = 0; i < placements.size(); ++i) {
+    PlannedInstance p;
+    p.instance.node = index;
+    p.instance.mesh = node.mesh;
+    p.instance.gpu_instance = instanced ? static_cast<int32_t>(i) : -1;
+    p.instance.node_name = node.name;
+    p.instance.mesh_name = mesh.name;
+    p.instance.world = placements[i];
+    p.weights = node.weights.empty() ? mesh.weights : node.weights;
+    if (!allFinite(p.weights))
+      return makeError(ErrorCode::kInvalidGeometry,
+                       "node " + std::to_string(index) + " has non-finite morph weights");
+    if (mesh_tris > limits_.max_triangles || *triangles > limits_.max_triangles - mesh_tris)
+      return makeError(ErrorCode::kTooManyTriangles, "the scene has more triangles than allowed (" +
+                                                         std::to_string(limits_.max_triangles) +
+                                                         ")");
+    *triangles += mesh_tris;
+    planned_.push_back(std::move(p));
+  }
+  return Ok{};
+}
+
+// Chooses the scene, walks it and records every mesh placement; checks node and triangle limits
+// before anything is decoded or emitted. Steps: sceneRoots, belowRoots, then a depth-first walk
+// that calls nodePlacements and planInstances per drawn node.
+Status Loader::plan(const LoadOptions& options) {
+  auto& report = soup_.report;
+  report.nodes_in_file = m_.nodes.size();
+  report.scenes_in_file = m_.scenes.size();
+  if (auto st = validateNodes(); !st) return st;
+
+  std::vector<uint32_t> parents(m_.nodes.size(), 0);
+  for (const auto& n : m_.nodes)
+    for (int c : n.children) ++parents[static_cast<size_t>(c)];
+  auto roots = sceneRoots(options, parents);
+  if (!roots) return std::move(roots).error();
+  // D-load-1: every node is drawn at most once. A scene root that is also a descendant of another
+  // root is drawn under that parent only; a node with several parents under the first one reached.
+  const std::vector<uint8_t> below = belowRoots(*roots);
   std::vector<uint8_t> drawn(m_.nodes.size(), 0);
   std::vector<std::pair<int, Mat4>> stack;
-  for (auto r = roots.rbegin(); r != roots.rend(); ++r) {
+  for (auto r = roots->rbegin(); r != roots->rend(); ++r) {
     if (below[static_cast<size_t>(*r)]) {
       warn("node " + std::to_string(*r) +
            " is listed in the scene but is a child of another node; drawn once");
@@ -721,85 +836,10 @@ Status Loader::plan(const LoadOptions& options) {
                        "node " + std::to_string(index) + " has a non-finite world transform");
 
     std::vector<Mat4> placements;  // world matrices of this node's mesh (gpu instances or one)
-    bool instanced = false;
-    auto gi = node.extensions.find("EXT_mesh_gpu_instancing");
-    if (node.mesh >= 0 && gi != node.extensions.end() && gi->second.IsObject() &&
-        gi->second.Has("attributes") && gi->second.Get("attributes").IsObject()) {
-      const tinygltf::Value& attrs = gi->second.Get("attributes");
-      const std::string name = "node " + std::to_string(index) + " EXT_mesh_gpu_instancing";
-      int acc[3] = {-1, -1, -1};
-      const char* keys[3] = {"TRANSLATION", "ROTATION", "SCALE"};
-      uint64_t count = 0;
-      bool any = false;
-      for (int k = 0; k < 3; ++k) {
-        uint64_t v = 0;
-        if (!attrs.Has(keys[k])) continue;
-        if (!extUnsigned(attrs, keys[k], &v, true) || v >= m_.accessors.size())
-          return malformed(name + " refers to a missing accessor");
-        acc[k] = static_cast<int>(v);
-        const uint64_t c = m_.accessors[v].count;
-        if (any && c != count) return malformed(name + " accessors differ in count");
-        count = c;
-        any = true;
-      }
-      if (any) {
-        instanced = true;
-        if (count > limits_.max_nodes || report.node_instances > limits_.max_nodes - count)
-          return makeError(ErrorCode::kTooManyNodes, "too many node instances");
-        report.node_instances += count;
-        std::vector<float> t, r, s;
-        for (int k = 0; k < 3; ++k) {
-          if (acc[k] < 0) continue;
-          auto v = readAccessor<float>(acc[k], k == 1 ? 4 : 3, false, name + " " + keys[k]);
-          if (!v) return std::move(v).error();
-          (k == 0 ? t : k == 1 ? r : s) = std::move(v).value();
-        }
-        for (uint64_t i = 0; i < count; ++i) {
-          double tt[3] = {0, 0, 0}, rr[4] = {0, 0, 0, 1}, ss[3] = {1, 1, 1};
-          for (int c = 0; c < 3; ++c) {
-            if (!t.empty()) tt[c] = t[i * 3 + c];
-            if (!s.empty()) ss[c] = s[i * 3 + c];
-          }
-          for (int c = 0; c < 4 && !r.empty(); ++c) rr[c] = r[i * 4 + c];
-          const Mat4 w = world * trs(tt, rr, ss);
-          if (!finiteMatrix(w))
-            return makeError(ErrorCode::kInvalidGeometry, name + " has a non-finite transform");
-          placements.push_back(w);
-        }
-      } else {
-        warn(name + " has no attributes; ignored");
-      }
-    }
-    if (!instanced) {
-      if (report.node_instances >= limits_.max_nodes)
-        return makeError(ErrorCode::kTooManyNodes, "too many node instances");
-      ++report.node_instances;
-      if (node.mesh >= 0) placements.push_back(world);
-    }
-    if (node.mesh >= 0) {
-      const auto& mesh = m_.meshes[static_cast<size_t>(node.mesh)];
-      uint64_t mesh_tris = 0;
-      for (uint64_t t : declared_[static_cast<size_t>(node.mesh)]) mesh_tris += t;
-      for (size_t i = 0; i < placements.size(); ++i) {
-        PlannedInstance p;
-        p.instance.node = index;
-        p.instance.mesh = node.mesh;
-        p.instance.gpu_instance = instanced ? static_cast<int32_t>(i) : -1;
-        p.instance.node_name = node.name;
-        p.instance.mesh_name = mesh.name;
-        p.instance.world = placements[i];
-        p.weights = node.weights.empty() ? mesh.weights : node.weights;
-        if (!allFinite(p.weights))
-          return makeError(ErrorCode::kInvalidGeometry,
-                           "node " + std::to_string(index) + " has non-finite morph weights");
-        if (mesh_tris > limits_.max_triangles || triangles > limits_.max_triangles - mesh_tris)
-          return makeError(ErrorCode::kTooManyTriangles,
-                           "the scene has more triangles than allowed (" +
-                               std::to_string(limits_.max_triangles) + ")");
-        triangles += mesh_tris;
-        planned_.push_back(std::move(p));
-      }
-    }
+    auto instanced = nodePlacements(index, world, &placements);
+    if (!instanced) return std::move(instanced).error();
+    if (node.mesh >= 0)
+      if (auto st = planInstances(index, placements, *instanced, &triangles); !st) return st;
     const auto& children = node.children;
     for (auto c = children.rbegin(); c != children.rend(); ++c) stack.push_back({*c, world});
   }

@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Runs work whose cost cannot be bounded from outside (a third-party decoder fed hostile bytes) in
 // a forked child process that the caller can reclaim: it is killed with SIGKILL when it passes its
-// CPU budget or the job's deadline, and a crash inside it ends only the child (docs/decisions.md
-// D-load-11). Private to the engine; Linux only.
+// CPU budget or the job's deadline, and a crash inside it ends only the child
+// (docs/decisions/load.md D-load-11). Private to the engine; Linux only.
 #pragma once
 
 #include <chrono>

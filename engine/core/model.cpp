@@ -116,15 +116,19 @@ Obb computeObb(const std::vector<Vec3>& points) {
   return obbMeasure(by_pca, eps) < obbMeasure(by_axes, eps) * (1 - 1e-6) ? by_pca : by_axes;
 }
 
-Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, const Deadline& deadline) {
-  auto expired = [] {
-    return makeError(ErrorCode::kDeadlineExceeded, "the thumbnail was not finished within the deadline",
-                     "deadline passed in stage weld");
-  };
-  const size_t tri_count = soup.triangles.size();
-  if (tri_count == 0) return makeError(ErrorCode::kEmptyScene, "the scene contains no triangles");
-  assert(soup.positions.size() == 3 * tri_count);
+namespace {
 
+// The steps of buildModel, in order (D-model-1, D-model-2). Each is a free function over the model
+// being built; buildModel only strings them together.
+
+Error deadlineInWeld() {
+  return makeError(ErrorCode::kDeadlineExceeded,
+                   "the thumbnail was not finished within the deadline",
+                   "deadline passed in stage weld");
+}
+
+// World-space bounds of the soup: kInvalidGeometry for non-finite positions or zero extent.
+Result<Aabb> worldBounds(const MeshSoup& soup) {
   Aabb world;
   for (const Vec3f& p : soup.positions) {
     Vec3 d = p.toDouble();
@@ -136,134 +140,157 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
   const double longest = std::max({extent.x, extent.y, extent.z});
   if (!(longest > 0) || !std::isfinite(longest))
     return makeError(ErrorCode::kInvalidGeometry, "the model's bounds have zero extent");
+  return world;
+}
 
-  Model model;
-  model.instances = soup.instances;
-  model.world_center = world.center();
-  model.world_scale = 2.0 / longest;
+// The weld grid over the world bounds: cells at least 4*tol wide and at most 2^20 per axis, so
+// that a cell (with one cell of margin on each side) packs into a 64-bit key.
+struct WeldGrid {
+  Aabb world;
+  double tol = 0, tol2 = 0, cell = 0, inv_cell = 0;
+  uint64_t cells[3] = {0, 0, 0};
 
-  // Weld within each mesh instance: bit-identical corners first, then distinct positions closer
-  // than tol (see the grid below).
-  const double tol = std::max(options.weld_tolerance * world.diagonal(), 1e-30);
-  const double tol2 = tol * tol;
-  // Weld grid: cells at least 4*tol wide and at most 2^20 per axis, so that a cell (with one cell
-  // of margin on each side) packs into a 64-bit key.
-  const Vec3 world_extent = world.extent();
-  const double cell =
-      std::max({4 * tol, world_extent.x / (1 << 20), world_extent.y / (1 << 20), world_extent.z / (1 << 20)});
-  const double inv_cell = 1.0 / cell;
-  uint64_t cells[3];
-  for (int k = 0; k < 3; ++k) cells[k] = static_cast<uint64_t>(world_extent[k] * inv_cell) + 3;
-  std::vector<uint32_t> corner_vertex(soup.positions.size());
-  // Welded vertices of a group of consecutive instances, numbered from 0 within the group, and the
-  // scratch tables of one instance.
-  struct WeldGroup {
-    std::vector<Vec3> welded_world;
-    std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
-    std::vector<uint32_t> distinct_corner, distinct_to_welded;
-    std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
-  };
-  // Welds the corners of triangles [run_begin, run_end), one mesh instance, into `g`; writes
-  // corner_vertex of those corners (group-local ids). False when the deadline expired.
-  auto weldInstance = [&](size_t run_begin, size_t run_end, WeldGroup& g) {
-    const uint32_t inst = soup.triangles[run_begin].instance;
-    const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
-    // Bit-identical corners first (indexed primitives flattened into the soup). With the loader's
-    // vertex ids, corners of one accessor vertex are found by a direct table over the instance's id
-    // range; otherwise by hashing the position bits.
-    g.distinct_corner.clear();
-    if (deadline.expired()) return false;
-    uint32_t id_lo = UINT32_MAX, id_hi = 0;
-    if (soup.corner_ids.size() == soup.positions.size())
-      for (size_t c = c_begin; c < c_end; ++c) {
-        id_lo = std::min(id_lo, soup.corner_ids[c]);
-        id_hi = std::max(id_hi, soup.corner_ids[c]);
+  WeldGrid(const Aabb& bounds, double weld_tolerance) : world(bounds) {
+    tol = std::max(weld_tolerance * world.diagonal(), 1e-30);
+    tol2 = tol * tol;
+    const Vec3 world_extent = world.extent();
+    cell = std::max({4 * tol, world_extent.x / (1 << 20), world_extent.y / (1 << 20),
+                     world_extent.z / (1 << 20)});
+    inv_cell = 1.0 / cell;
+    for (int k = 0; k < 3; ++k) cells[k] = static_cast<uint64_t>(world_extent[k] * inv_cell) + 3;
+  }
+  uint64_t keyOf(int64_t x, int64_t y, int64_t z) const {
+    return (static_cast<uint64_t>(x + 1) * cells[1] + static_cast<uint64_t>(y + 1)) * cells[2] +
+           static_cast<uint64_t>(z + 1);
+  }
+};
+
+// Welded vertices of a group of consecutive instances, numbered from 0 within the group, and the
+// scratch tables of one instance.
+struct WeldGroup {
+  std::vector<Vec3> welded_world;
+  std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
+  std::vector<uint32_t> distinct_corner, distinct_to_welded;
+  std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
+};
+
+// Welds the corners of triangles [run_begin, run_end), one mesh instance, into `g`; writes
+// `corner_vertex` of those corners (group-local ids). False when the deadline expired.
+bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, size_t run_end,
+                  const Deadline& deadline, WeldGroup& g, std::vector<uint32_t>& corner_vertex) {
+  const uint32_t inst = soup.triangles[run_begin].instance;
+  const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
+  // Bit-identical corners first (indexed primitives flattened into the soup). With the loader's
+  // vertex ids, corners of one accessor vertex are found by a direct table over the instance's id
+  // range; otherwise by hashing the position bits.
+  g.distinct_corner.clear();
+  if (deadline.expired()) return false;
+  uint32_t id_lo = UINT32_MAX, id_hi = 0;
+  if (soup.corner_ids.size() == soup.positions.size())
+    for (size_t c = c_begin; c < c_end; ++c) {
+      id_lo = std::min(id_lo, soup.corner_ids[c]);
+      id_hi = std::max(id_hi, soup.corner_ids[c]);
+    }
+  if (id_lo <= id_hi && id_hi - id_lo < 4 * (c_end - c_begin)) {
+    g.id_distinct.assign(static_cast<size_t>(id_hi - id_lo) + 1, UINT32_MAX);
+    for (size_t c = c_begin; c < c_end; ++c) {
+      uint32_t& d = g.id_distinct[soup.corner_ids[c] - id_lo];
+      if (d == UINT32_MAX) {
+        d = static_cast<uint32_t>(g.distinct_corner.size());
+        g.distinct_corner.push_back(static_cast<uint32_t>(c));
       }
-    if (id_lo <= id_hi && id_hi - id_lo < 4 * (c_end - c_begin)) {
-      g.id_distinct.assign(static_cast<size_t>(id_hi - id_lo) + 1, UINT32_MAX);
-      for (size_t c = c_begin; c < c_end; ++c) {
-        uint32_t& d = g.id_distinct[soup.corner_ids[c] - id_lo];
-        if (d == UINT32_MAX) {
-          d = static_cast<uint32_t>(g.distinct_corner.size());
-          g.distinct_corner.push_back(static_cast<uint32_t>(c));
+      corner_vertex[c] = d;
+    }
+  } else {
+    // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
+    FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
+    for (size_t c = c_begin; c < c_end; ++c) {
+      if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
+      const Vec3f& p = soup.positions[c];
+      const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
+                         std::bit_cast<uint32_t>(p.z)};
+      bool inserted = false;
+      corner_vertex[c] =
+          exact.findOrInsert(key, static_cast<uint32_t>(g.distinct_corner.size()), &inserted);
+      if (inserted) g.distinct_corner.push_back(static_cast<uint32_t>(c));
+    }
+  }
+  // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
+  // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
+  // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
+  FlatIndex<uint64_t, U64Hash> cell_head(g.distinct_corner.size() + 16);  // cell -> latest vertex
+  g.distinct_to_welded.resize(g.distinct_corner.size());
+  for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
+    const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
+    int64_t c[3], near[3];
+    for (int k = 0; k < 3; ++k) {
+      const double cell_coord = (p[k] - grid.world.lo[k]) * grid.inv_cell;
+      c[k] = static_cast<int64_t>(std::floor(cell_coord));
+      const double f =
+          (cell_coord - static_cast<double>(c[k])) * grid.cell;  // offset in the cell, world units
+      near[k] = f < grid.tol ? -1 : (grid.cell - f < grid.tol ? 1 : 0);
+    }
+    uint32_t found = UINT32_MAX;
+    const uint64_t own = grid.keyOf(c[0], c[1], c[2]);
+    uint32_t* own_head = cell_head.find(own);  // valid until the next insertion
+    for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
+      if (((k & 1) && !near[0]) || ((k & 2) && !near[1]) || ((k & 4) && !near[2])) continue;
+      const uint32_t* head = k == 0 ? own_head
+                                    : cell_head.find(grid.keyOf(c[0] + ((k & 1) ? near[0] : 0),
+                                                                c[1] + ((k & 2) ? near[1] : 0),
+                                                                c[2] + ((k & 4) ? near[2] : 0)));
+      if (head == nullptr) continue;
+      for (uint32_t v = *head; v != UINT32_MAX; v = g.next_in_cell[v]) {
+        const Vec3 delta = g.welded_world[v] - p;
+        if (dot(delta, delta) <= grid.tol2) {
+          found = v;
+          break;
         }
-        corner_vertex[c] = d;
       }
-    } else {
-      // Sized for about 6 corners per distinct position (closed indexed meshes); grows when needed.
-      FlatIndex<ExactKey, ExactHash> exact((c_end - c_begin) / 6 + 16);
-      for (size_t c = c_begin; c < c_end; ++c) {
-        if ((c & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
-        const Vec3f& p = soup.positions[c];
-        const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
-                           std::bit_cast<uint32_t>(p.z)};
+    }
+    if (found == UINT32_MAX) {
+      found = static_cast<uint32_t>(g.welded_world.size());
+      g.welded_world.push_back(p);
+      if (own_head != nullptr) {
+        g.next_in_cell.push_back(*own_head);
+        *own_head = found;
+      } else {
         bool inserted = false;
-        corner_vertex[c] =
-            exact.findOrInsert(key, static_cast<uint32_t>(g.distinct_corner.size()), &inserted);
-        if (inserted) g.distinct_corner.push_back(static_cast<uint32_t>(c));
+        cell_head.findOrInsert(own, found, &inserted);
+        g.next_in_cell.push_back(UINT32_MAX);
       }
     }
-    // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
-    // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
-    // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
-    FlatIndex<uint64_t, U64Hash> cell_head(g.distinct_corner.size() + 16);  // cell -> latest vertex
-    g.distinct_to_welded.resize(g.distinct_corner.size());
-    for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
-      const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
-      int64_t c[3], near[3];
-      for (int k = 0; k < 3; ++k) {
-        const double grid = (p[k] - world.lo[k]) * inv_cell;
-        c[k] = static_cast<int64_t>(std::floor(grid));
-        const double f = (grid - static_cast<double>(c[k])) * cell;  // offset in the cell, world units
-        near[k] = f < tol ? -1 : (cell - f < tol ? 1 : 0);
-      }
-      auto keyOf = [&](int64_t x, int64_t y, int64_t z) {
-        return (static_cast<uint64_t>(x + 1) * cells[1] + static_cast<uint64_t>(y + 1)) * cells[2] +
-               static_cast<uint64_t>(z + 1);
-      };
-      uint32_t found = UINT32_MAX;
-      const uint64_t own = keyOf(c[0], c[1], c[2]);
-      uint32_t* own_head = cell_head.find(own);  // valid until the next insertion
-      for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
-        if (((k & 1) && !near[0]) || ((k & 2) && !near[1]) || ((k & 4) && !near[2])) continue;
-        const uint32_t* head = k == 0 ? own_head
-                                      : cell_head.find(keyOf(c[0] + ((k & 1) ? near[0] : 0),
-                                                             c[1] + ((k & 2) ? near[1] : 0),
-                                                             c[2] + ((k & 4) ? near[2] : 0)));
-        if (head == nullptr) continue;
-        for (uint32_t v = *head; v != UINT32_MAX; v = g.next_in_cell[v]) {
-          const Vec3 delta = g.welded_world[v] - p;
-          if (dot(delta, delta) <= tol2) {
-            found = v;
-            break;
-          }
-        }
-      }
-      if (found == UINT32_MAX) {
-        found = static_cast<uint32_t>(g.welded_world.size());
-        g.welded_world.push_back(p);
-        if (own_head != nullptr) {
-          g.next_in_cell.push_back(*own_head);
-          *own_head = found;
-        } else {
-          bool inserted = false;
-          cell_head.findOrInsert(own, found, &inserted);
-          g.next_in_cell.push_back(UINT32_MAX);
-        }
-      }
-      g.distinct_to_welded[d] = found;
-    }
-    for (size_t c = c_begin; c < c_end; ++c) corner_vertex[c] = g.distinct_to_welded[corner_vertex[c]];
-    return true;
-  };
-  // The soup groups triangles by instance, and welding never crosses instances, so the hash tables
-  // stay the size of one instance (mostly in cache). Instances are cut into contiguous groups of
-  // about equal triangle counts, welded on `options.threads` threads; each group numbers its welded
-  // vertices from 0 and the groups are concatenated in order, which gives exactly the numbering of
-  // one pass over all instances.
-  std::vector<size_t> run_starts;  // first triangle of each instance run, plus tri_count
+    g.distinct_to_welded[d] = found;
+  }
+  for (size_t c = c_begin; c < c_end; ++c)
+    corner_vertex[c] = g.distinct_to_welded[corner_vertex[c]];
+  return true;
+}
+
+// The weld's output before normalisation: per group of instances its welded world positions, and
+// per soup corner its welded vertex (group-local until normaliseInto offsets it).
+struct Welded {
+  std::vector<size_t> run_starts;  // first triangle of each instance run, plus the soup's count
+  std::vector<size_t> group_first_run;  // first run of each group, plus the run count
+  std::vector<WeldGroup> groups;
+  std::vector<uint32_t> corner_vertex;
+};
+
+// Step 1, weld: within each mesh instance, bit-identical corners first, then distinct positions
+// closer than tol. The soup groups triangles by instance, and welding never crosses instances, so
+// the hash tables stay the size of one instance (mostly in cache). Instances are cut into
+// contiguous groups of about equal triangle counts, welded on `options.threads` threads; each group
+// numbers its welded vertices from 0 and the groups are concatenated in order (normaliseInto),
+// which gives exactly the numbering of one pass over all instances. False when the deadline
+// expired.
+bool weldInstances(const MeshSoup& soup, const WeldGrid& grid, const ModelOptions& options,
+                   const Deadline& deadline, Welded* out) {
+  const size_t tri_count = soup.triangles.size();
+  out->corner_vertex.resize(soup.positions.size());
+  std::vector<size_t>& run_starts = out->run_starts;
   for (size_t t = 0; t < tri_count; ++t)
-    if (t == 0 || soup.triangles[t].instance != soup.triangles[t - 1].instance) run_starts.push_back(t);
+    if (t == 0 || soup.triangles[t].instance != soup.triangles[t - 1].instance)
+      run_starts.push_back(t);
   const size_t runs = run_starts.size();
   run_starts.push_back(tri_count);
   constexpr size_t kParallelWeldMinTriangles = 1u << 15;
@@ -271,94 +298,112 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
                          ? std::min<int>(static_cast<int>(resolveThreads(options.threads)),
                                          static_cast<int>(std::min<size_t>(runs, 256)))
                          : 1;
-  std::vector<size_t> group_first_run(static_cast<size_t>(groups) + 1, runs);
+  std::vector<size_t>& group_first_run = out->group_first_run;
+  group_first_run.assign(static_cast<size_t>(groups) + 1, runs);
   group_first_run[0] = 0;
   for (int gi = 1, r = 0; gi < groups; ++gi) {
     const size_t target = tri_count * static_cast<size_t>(gi) / static_cast<size_t>(groups);
     while (static_cast<size_t>(r) < runs && run_starts[static_cast<size_t>(r)] < target) ++r;
-    group_first_run[static_cast<size_t>(gi)] = std::max(group_first_run[static_cast<size_t>(gi) - 1],
-                                                        static_cast<size_t>(r));
+    group_first_run[static_cast<size_t>(gi)] =
+        std::max(group_first_run[static_cast<size_t>(gi) - 1], static_cast<size_t>(r));
   }
-  std::vector<WeldGroup> weld_groups(static_cast<size_t>(groups));
+  out->groups.resize(static_cast<size_t>(groups));
   std::atomic<bool> weld_expired{false};
   forEachBand(groups, groups, [&](int gi, int, int) {
     const auto g = static_cast<size_t>(gi);
     for (size_t r = group_first_run[g]; r < group_first_run[g + 1]; ++r) {
       if (weld_expired.load(std::memory_order_relaxed) ||
-          !weldInstance(run_starts[r], run_starts[r + 1], weld_groups[g])) {
+          !weldInstance(soup, grid, run_starts[r], run_starts[r + 1], deadline, out->groups[g],
+                        out->corner_vertex)) {
         weld_expired.store(true, std::memory_order_relaxed);
         return;
       }
     }
   });
-  if (weld_expired.load()) return expired();
-  // Concatenate the groups in order: normalised vertices, and corner ids offset by the vertices of
-  // the groups before.
-  size_t welded = 0;
-  for (const WeldGroup& g : weld_groups) welded += g.welded_world.size();
-  model.vertices.reserve(welded);
-  for (size_t g = 0; g < weld_groups.size(); ++g) {
-    const auto offset = static_cast<uint32_t>(model.vertices.size());
-    if (offset > 0)
-      for (size_t c = 3 * run_starts[group_first_run[g]]; c < 3 * run_starts[group_first_run[g + 1]]; ++c)
-        corner_vertex[c] += offset;
-    for (const Vec3& w : weld_groups[g].welded_world)
-      model.vertices.push_back(Vec3f::from((w - model.world_center) * model.world_scale));
-    weld_groups[g] = {};
-  }
+  return !weld_expired.load();
+}
 
-  // Triangles, dropping the ones that welding or zero area made degenerate.
+// Step 2, normalise (D-model-2): concatenates the groups in order into model->vertices, centred on
+// model->world_center and scaled by model->world_scale, and offsets each corner's vertex by the
+// vertices of the groups before. Frees each group once copied (no concatenated world copy).
+void normaliseInto(Welded& welded, Model* model) {
+  size_t count = 0;
+  for (const WeldGroup& g : welded.groups) count += g.welded_world.size();
+  model->vertices.reserve(count);
+  for (size_t g = 0; g < welded.groups.size(); ++g) {
+    const auto offset = static_cast<uint32_t>(model->vertices.size());
+    if (offset > 0)
+      for (size_t c = 3 * welded.run_starts[welded.group_first_run[g]];
+           c < 3 * welded.run_starts[welded.group_first_run[g + 1]]; ++c)
+        welded.corner_vertex[c] += offset;
+    for (const Vec3& w : welded.groups[g].welded_world)
+      model->vertices.push_back(Vec3f::from((w - model->world_center) * model->world_scale));
+    welded.groups[g] = {};
+  }
+}
+
+// Step 3, drop degenerates: keeps the triangles whose welded corners are distinct and whose
+// normalised area is above options.degenerate_area; counts the others. kEmptyScene when none is
+// left.
+Status dropDegenerates(const std::vector<uint32_t>& corner_vertex, size_t tri_count,
+                       const ModelOptions& options, Model* model) {
   const double min_area2 = options.degenerate_area * 4.0;  // normalised diag^2 is ~4..12
-  model.triangles.reserve(tri_count);
-  model.triangle_source.reserve(tri_count);
+  model->triangles.reserve(tri_count);
+  model->triangle_source.reserve(tri_count);
   for (size_t t = 0; t < tri_count; ++t) {
-    std::array<uint32_t, 3> tri{corner_vertex[3 * t], corner_vertex[3 * t + 1], corner_vertex[3 * t + 2]};
+    std::array<uint32_t, 3> tri{corner_vertex[3 * t], corner_vertex[3 * t + 1],
+                                corner_vertex[3 * t + 2]};
     if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
-      ++model.degenerate_dropped;
+      ++model->degenerate_dropped;
       continue;
     }
-    Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
-         c = model.vertices[tri[2]].toDouble();
+    Vec3 a = model->vertices[tri[0]].toDouble(), b = model->vertices[tri[1]].toDouble(),
+         c = model->vertices[tri[2]].toDouble();
     double area2 = length(cross(b - a, c - a));
     if (!(area2 > min_area2)) {
-      ++model.degenerate_dropped;
+      ++model->degenerate_dropped;
       continue;
     }
-    model.triangles.push_back(tri);
-    model.triangle_source.push_back(static_cast<uint32_t>(t));
+    model->triangles.push_back(tri);
+    model->triangle_source.push_back(static_cast<uint32_t>(t));
   }
-  if (model.triangles.empty())
+  if (model->triangles.empty())
     return makeError(ErrorCode::kEmptyScene, "every triangle of the model is degenerate");
-  if (model.degenerate_dropped > 0)
-    model.warnings.push_back(std::to_string(model.degenerate_dropped) + " degenerate triangles dropped");
+  if (model->degenerate_dropped > 0)
+    model->warnings.push_back(std::to_string(model->degenerate_dropped) +
+                              " degenerate triangles dropped");
+  return Ok{};
+}
 
-  // Connected components by shared edges. Triangles incident to each vertex in CSR form (counting
-  // sort, linear and cache-friendly); for each edge (a, b) the triangles around the endpoint with
-  // fewer of them that also hold the other endpoint are united with it (scanning the smaller list
-  // keeps fans cheap: a hub vertex of degree d would otherwise cost d^2).
-  const auto kept = static_cast<uint32_t>(model.triangles.size());
+// Step 4, components (D-model-1): connected components by shared edges, numbered in order of
+// their first triangle. Triangles incident to each vertex in CSR form (counting sort, linear and
+// cache-friendly); for each edge (a, b) the triangles around the endpoint with fewer of them that
+// also hold the other endpoint are united with it (scanning the smaller list keeps fans cheap: a
+// hub vertex of degree d would otherwise cost d^2). False when the deadline expired.
+bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model) {
+  const auto kept = static_cast<uint32_t>(model->triangles.size());
   DisjointSets sets(kept);
   {
-    std::vector<uint32_t> start(model.vertices.size() + 1, 0);
-    for (const auto& tri : model.triangles)
+    std::vector<uint32_t> start(model->vertices.size() + 1, 0);
+    for (const auto& tri : model->triangles)
       for (uint32_t v : tri) ++start[v + 1];
     std::partial_sum(start.begin(), start.end(), start.begin());
     std::vector<uint32_t> incident(start.back());
     {
       std::vector<uint32_t> fill(start.begin(), start.end() - 1);
       for (uint32_t t = 0; t < kept; ++t)
-        for (uint32_t v : model.triangles[t]) incident[fill[v]++] = t;
+        for (uint32_t v : model->triangles[t]) incident[fill[v]++] = t;
     }
     for (uint32_t t = 0; t < kept; ++t) {
-      if ((t & 0xFFFF) == 0xFFFF && deadline.expired()) return expired();
-      const auto& tri = model.triangles[t];
+      if ((t & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
+      const auto& tri = model->triangles[t];
       for (int k = 0; k < 3; ++k) {
         uint32_t a = tri[k], b = tri[(k + 1) % 3];
         if (start[a + 1] - start[a] > start[b + 1] - start[b]) std::swap(a, b);
         for (uint32_t i = start[a]; i < start[a + 1]; ++i) {
           const uint32_t u = incident[i];
           if (u <= t) continue;  // each pair once, from its lower triangle
-          const auto& other = model.triangles[u];
+          const auto& other = model->triangles[u];
           if (other[0] == b || other[1] == b || other[2] == b) sets.unite(t, u);
         }
       }
@@ -366,44 +411,77 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options, cons
   }
 
   std::vector<uint32_t> root_to_component(kept, UINT32_MAX);
-  model.triangle_component.resize(kept);
+  model->triangle_component.resize(kept);
   for (uint32_t t = 0; t < kept; ++t) {
     uint32_t r = sets.find(t);
     if (root_to_component[r] == UINT32_MAX) {
-      root_to_component[r] = static_cast<uint32_t>(model.components.size());
+      root_to_component[r] = static_cast<uint32_t>(model->components.size());
       Component comp;
-      comp.instance = soup.triangles[model.triangle_source[t]].instance;
+      comp.instance = soup.triangles[model->triangle_source[t]].instance;
       comp.mesh = comp.instance < soup.instances.size() ? soup.instances[comp.instance].mesh : -1;
-      model.components.push_back(std::move(comp));
+      model->components.push_back(std::move(comp));
     }
     const uint32_t ci = root_to_component[r];
-    model.triangle_component[t] = ci;
-    model.components[ci].triangles.push_back(t);
+    model->triangle_component[t] = ci;
+    model->components[ci].triangles.push_back(t);
   }
+  return true;
+}
 
+// Step 5, OBBs: per component its sorted vertex list, surface area, bounds and oriented bounding
+// box (computeObb), all in normalised space.
+void measureComponents(Model* model) {
   std::vector<Vec3> points;
-  std::vector<uint32_t> seen_by(model.vertices.size(), UINT32_MAX);  // last component listing a vertex
-  for (uint32_t ci = 0; ci < model.components.size(); ++ci) {
-    Component& comp = model.components[ci];
+  std::vector<uint32_t> seen_by(model->vertices.size(),
+                                UINT32_MAX);  // last component listing a vertex
+  for (uint32_t ci = 0; ci < model->components.size(); ++ci) {
+    Component& comp = model->components[ci];
     for (uint32_t t : comp.triangles) {
-      const auto& tri = model.triangles[t];
+      const auto& tri = model->triangles[t];
       for (uint32_t v : tri)
         if (seen_by[v] != ci) {
           seen_by[v] = ci;
           comp.vertices.push_back(v);
         }
-      Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
-           c = model.vertices[tri[2]].toDouble();
+      Vec3 a = model->vertices[tri[0]].toDouble(), b = model->vertices[tri[1]].toDouble(),
+           c = model->vertices[tri[2]].toDouble();
       comp.area += 0.5 * length(cross(b - a, c - a));
     }
     std::sort(comp.vertices.begin(), comp.vertices.end());
     points.clear();
     for (uint32_t v : comp.vertices) {
-      points.push_back(model.vertices[v].toDouble());
+      points.push_back(model->vertices[v].toDouble());
       comp.bounds.extend(points.back());
     }
     comp.obb = computeObb(points);
   }
+}
+
+}  // namespace
+
+Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
+                         const Deadline& deadline) {
+  const size_t tri_count = soup.triangles.size();
+  if (tri_count == 0) return makeError(ErrorCode::kEmptyScene, "the scene contains no triangles");
+  assert(soup.positions.size() == 3 * tri_count);
+  auto world = worldBounds(soup);
+  if (!world) return std::move(world).error();
+  const Vec3 extent = world->extent();
+
+  Model model;
+  model.instances = soup.instances;
+  model.world_center = world->center();
+  model.world_scale = 2.0 / std::max({extent.x, extent.y, extent.z});
+
+  Welded welded;
+  if (!weldInstances(soup, WeldGrid(*world, options.weld_tolerance), options, deadline, &welded))
+    return deadlineInWeld();
+  normaliseInto(welded, &model);
+  if (auto st = dropDegenerates(welded.corner_vertex, tri_count, options, &model); !st)
+    return std::move(st).error();
+  welded = {};
+  if (!findComponents(soup, deadline, &model)) return deadlineInWeld();
+  measureComponents(&model);
   return model;
 }
 

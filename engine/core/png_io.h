@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // PNG encoding with libpng directly. OpenCV's imgcodecs module would do the same, but it drags ~120
 // shared libraries (GDAL, HDF5, ...) into every process: ~0.4 s of start-up and ~40 MB of RSS per
-// `bwthumb render` and per server (docs/decisions.md D-perf-1).
+// `bwthumb render` and per server (docs/decisions/encode.md D-encode-7).
 #pragma once
 
 #include <cstdint>

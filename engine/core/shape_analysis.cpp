@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 4: congruent components (§5.1, after Yang et al. 2015) and sharp edges (§6.1).
-// Decisions D5 and D-congruence-1..5 in docs/decisions.md.
+// Stages `congruence` (§5.1, after Yang et al. 2015) and `sharp edges` (§6.1). Decisions:
+// docs/decisions/congruence.md (D-congruence-1..7) and docs/decisions/sharp-edges.md (D-sharp-1).
 #include "bwthumb/core/shape_analysis.h"
 #include "disjoint_sets.h"
 
@@ -984,7 +984,7 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
   return graph;
 }
 
-// §6.1 sharp edges with the D5 reading of the 80° threshold (angle between face normals).
+// §6.1 sharp edges with the D-sharp-1 reading of the 80° threshold (angle between face normals).
 std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions& options) {
   const double cos_limit = std::cos(options.min_normal_angle_deg * std::numbers::pi / 180);
   const size_t tri_count = model.triangles.size();

@@ -50,7 +50,7 @@ struct ServerConfig {
   uint64_t cache_bytes = 64ull << 20;  // result cache (LRU) size; 0 disables
   uint64_t drain_ms = 0;           // after SIGTERM, keep serving this long with /readyz = 503
   uint32_t resolution = 0;         // analysis long side (px) unless a request overrides it; 0: the
-                                   // output-size policy (api::defaultInternalLongSide, D-perf-1)
+                                   // output-size policy (api::defaultInternalLongSide, D-camera-5)
   unsigned render_threads = 1;     // Embree and patch-stage threads per job (workers already fill the cores)
   std::vector<std::string> api_keys;  // when non-empty, /v1/* requires Authorization: Bearer KEY
   bool log_requests = true;        // one JSON line per request on stdout

@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bwthumb-server: %s\n", config.error().public_message.c_str());
     return 2;
   }
-  // One malloc arena (malloc_arenas, D-server-rss): glibc's malloc_trim returns the free pages of
+  // One malloc arena (malloc_arenas, D-server-4): glibc's malloc_trim returns the free pages of
   // every arena's bins but never the free top of a non-main arena, so memory freed by the 32 HTTP
   // threads' own arenas (upload bodies) stayed resident when idle: 122 MB after a burst of 40
   // uploads, 24 MB with one arena, same throughput within the noise of the 2-core VM.

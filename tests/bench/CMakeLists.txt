@@ -2,7 +2,9 @@ find_package(benchmark REQUIRED)
 file(GLOB BWTHUMB_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 if(BWTHUMB_BENCH_SOURCES)
   add_executable(bwthumb_bench ${BWTHUMB_BENCH_SOURCES})
-  target_link_libraries(bwthumb_bench PRIVATE bwthumb_test_support benchmark::benchmark bwthumb_warnings)
+  # bwthumb_server_lib: worker_pool_bench.cpp measures the server's idle trim.
+  target_link_libraries(bwthumb_bench PRIVATE bwthumb_test_support bwthumb_server_lib benchmark::benchmark
+                        bwthumb_warnings)
 endif()
 
 # Measurement helper for scripts/bench.sh: the Embree floor, image agreement, the DoG+Potrace baseline.

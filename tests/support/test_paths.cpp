@@ -34,7 +34,9 @@ void writeFileBytes(const std::filesystem::path& path, const std::vector<uint8_t
 }
 
 std::filesystem::path outputDir(const std::string& name) {
-  auto dir = std::filesystem::current_path() / "test-output" / name;
+  std::filesystem::path root = BWTHUMB_TEST_OUTPUT_DIR;
+  if (const char* env = std::getenv("BWTHUMB_TEST_OUTPUT"); env && *env) root = env;
+  auto dir = root / name;
   std::filesystem::create_directories(dir);
   return dir;
 }

@@ -21,7 +21,8 @@ inline constexpr const char* kNoCorpus =
 std::vector<uint8_t> readFileBytes(const std::filesystem::path& path);
 void writeFileBytes(const std::filesystem::path& path, const std::vector<uint8_t>& bytes);
 
-// A scratch folder under the build tree, created on demand: build/test-output/<name>.
+// A scratch folder under the build tree, created on demand: <build dir>/test-output/<name>
+// ($BWTHUMB_TEST_OUTPUT/<name> when set), wherever the test binary runs from.
 std::filesystem::path outputDir(const std::string& name);
 
 }  // namespace bwthumb::test

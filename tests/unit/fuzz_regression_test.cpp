@@ -5,11 +5,15 @@
 // report. And each must be cheap (docs/reliability.md, "Bounded decoding"): an input of <= 64 KiB
 // costs at most 100 ms of loader CPU in a release build; the test allows 10x that (times
 // BWTHUMB_TEST_SLOWDOWN in the sanitizer phases), counting the isolated decoders' CPU too.
+// A folder without inputs fails (a replay of nothing cannot fail). Inputs listed in
+// tests/fuzz/regressions/expected.tsv (the hand-made hostile files of make_regressions.py) must
+// also give the listed outcome: "ok" or an error name (engine::errorCodeName).
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <sstream>
 
 #include "../fuzz/accessor_input.h"
@@ -28,10 +32,31 @@ constexpr size_t kSmallInput = 64u << 10;
 
 
 
-// Calls `replay(bytes)` for every checked-in input of `target`; returns how many there were.
-// Inputs of <= 64 KiB must cost at most kCheapSeconds of CPU.
-int replayAll(const std::string& target, const std::function<void(const std::string&)>& replay) {
+// "target/name" -> expected outcome, from tests/fuzz/regressions/expected.tsv.
+std::map<std::string, std::string> expectedOutcomes() {
+  std::map<std::string, std::string> out;
+  std::ifstream f(fs::path(BWTHUMB_SOURCE_DIR) / "tests/fuzz/regressions/expected.tsv");
+  std::string line;
+  while (std::getline(f, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const auto tab = line.find('\t');
+    if (tab != std::string::npos) out[line.substr(0, tab)] = line.substr(tab + 1);
+  }
+  return out;
+}
+
+// "ok" or the error's name.
+template <class T>
+std::string outcome(const Result<T>& r) {
+  return r.ok() ? "ok" : errorCodeName(r.error().code);
+}
+
+// Calls `replay(bytes)` for every checked-in input of `target`; fails when there is none. Inputs of
+// <= 64 KiB must cost at most kCheapSeconds of CPU; listed inputs must give their outcome.
+void replayAll(const std::string& target,
+               const std::function<std::string(const std::string&)>& replay) {
   const fs::path dir = fs::path(BWTHUMB_SOURCE_DIR) / "tests/fuzz/regressions" / target;
+  static const auto expected = expectedOutcomes();
   int n = 0;
   for (const auto& e : fs::directory_iterator(dir)) {
     if (!e.is_regular_file() || e.path().filename().string()[0] == '.') continue;
@@ -40,16 +65,21 @@ int replayAll(const std::string& target, const std::function<void(const std::str
     ss << f.rdbuf();
     const std::string bytes = ss.str();
     const double c0 = test::cpuSecondsWithChildren();
-    replay(bytes);
+    const std::string got = replay(bytes);
     const double cpu = test::cpuSecondsWithChildren() - c0;
     if (bytes.size() <= kSmallInput) {
-      EXPECT_LT(cpu, kCheapSeconds * test::slowdown()) << e.path() << " (" << bytes.size() << " bytes)";
+      EXPECT_LT(cpu, kCheapSeconds * test::slowdown())
+          << e.path() << " (" << bytes.size() << " bytes)";
     }
-    std::printf("%s: %zu bytes, %.1f ms CPU\n", e.path().filename().c_str(), bytes.size(),
-                cpu * 1e3);
+    const std::string key = target + "/" + e.path().filename().string();
+    if (auto want = expected.find(key); want != expected.end()) {
+      EXPECT_EQ(got, want->second) << key;
+    }
+    std::printf("%s: %zu bytes, %.1f ms CPU, %s\n", key.c_str(), bytes.size(), cpu * 1e3,
+                got.c_str());
     ++n;
   }
-  return n;
+  EXPECT_GT(n, 0) << dir << " holds no inputs";
 }
 
 Limits fuzzLimits() {
@@ -67,28 +97,30 @@ void expectClean(const Result<MeshSoup>& r, const std::string& what) {
 }
 
 TEST(FuzzRegressions, GltfInputsLoadOrFailCleanly) {
-  const int n = replayAll("gltf", [](const std::string& bytes) {
+  replayAll("gltf", [](const std::string& bytes) {
     const auto framed = fuzz::unframe(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
     ModelInput input;
     input.model = ByteView(reinterpret_cast<const uint8_t*>(framed.model.data()), framed.model.size());
     for (const auto& [name, b] : framed.resources)
       input.resources[name] = ByteView(reinterpret_cast<const uint8_t*>(b.data()), b.size());
-    expectClean(loadGltf(input, {.scene = framed.scene}, fuzzLimits()), "gltf input");
+    const auto r = loadGltf(input, {.scene = framed.scene}, fuzzLimits());
+    expectClean(r, "gltf input");
+    return outcome(r);
   });
-  // The slow-draco input of issue #20 is there at least: an empty folder means a broken checkout.
-  EXPECT_GT(n, 0) << "tests/fuzz/regressions/gltf holds no inputs";
 }
 
 TEST(FuzzRegressions, AccessorInputsLoadOrFailCleanly) {
   replayAll("accessors", [](const std::string& bytes) {
-    if (bytes.size() < fuzz::kAccessorHeaderSize) return;
+    if (bytes.size() < fuzz::kAccessorHeaderSize) return std::string("short");
     const auto* data = reinterpret_cast<const uint8_t*>(bytes.data());
     const std::string json = fuzz::toGltf(fuzz::decodeHeader(data), bytes.size() - fuzz::kAccessorHeaderSize);
     ModelInput input;
     input.model = ByteView(reinterpret_cast<const uint8_t*>(json.data()), json.size());
     input.resources["b.bin"] =
         ByteView(data + fuzz::kAccessorHeaderSize, bytes.size() - fuzz::kAccessorHeaderSize);
-    expectClean(loadGltf(input, {}, fuzzLimits()), "accessor input");
+    const auto r = loadGltf(input, {}, fuzzLimits());
+    expectClean(r, "accessor input");
+    return outcome(r);
   });
 }
 
@@ -100,29 +132,31 @@ TEST(FuzzRegressions, PrepassInputsFailCleanly) {
     if (!r.ok()) {
       EXPECT_NE(r.error().code, ErrorCode::kInternal);
     }
+    return outcome(r);
   });
 }
 
 TEST(FuzzRegressions, DracoInputsDecodeOrFailCleanly) {
-  const int n = replayAll("draco", [](const std::string& bytes) {
+  replayAll("draco", [](const std::string& bytes) {
     const auto job = fuzz::dracoJob(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
-    if (!job) return;
+    if (!job) return std::string("short");
     auto r = gltf::decodeDraco({*job}, Deadline::never());
     if (!r.ok()) {
       EXPECT_NE(r.error().code, ErrorCode::kInternal) << r.error().internal_message;
     }
+    return outcome(r);
   });
-  EXPECT_GT(n, 0) << "tests/fuzz/regressions/draco holds no inputs";
 }
 
 TEST(FuzzRegressions, MeshoptInputsDecodeOrFailCleanly) {
   replayAll("meshopt", [](const std::string& bytes) {
     const auto view = fuzz::meshoptView(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
-    if (!view) return;
+    if (!view) return std::string("short");
     auto r = gltf::decodeMeshopt(*view, "regression");
     if (!r.ok()) {
       EXPECT_NE(r.error().code, ErrorCode::kInternal);
     }
+    return outcome(r);
   });
 }
 

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The loader's cost bounds (docs/decisions.md D-load-10..12, docs/reliability.md "Bounded
+// The loader's cost bounds (docs/decisions/load.md D-load-10..12, docs/reliability.md "Bounded
 // decoding" and "Scene-graph amplification"): the isolated Draco decoder and what reclaims it,
 // Draco headers against the accessors, node references counted in the pre-pass, and the peak
 // memory of a scene that lists one root millions of times.

@@ -105,7 +105,7 @@ TEST(ErrorTable, EveryCodeMapsToA4xxOr5xx) {
 }
 
 
-// D-perf-1: the analysis resolution follows the largest requested output side unless
+// D-camera-5: the analysis resolution follows the largest requested output side unless
 // `resolution` is given; `scale` keeps the paper's 1600 px.
 TEST(Params, ResolutionPolicyFollowsTheOutputSize) {
   EXPECT_EQ(defaultInternalLongSide(32), 320u);

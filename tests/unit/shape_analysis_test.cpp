@@ -587,7 +587,8 @@ TEST(SharpEdges, BoundaryAndNonManifoldEdgesAreNotSharp) {
 }
 
 TEST(SharpEdges, ThresholdIsTheAngleBetweenNormals) {
-  // D5: a 90° box corner is sharp with the default 80°, and not sharp when the threshold is 95°.
+  // D-sharp-1: a 90° box corner is sharp with the default 80°, and not sharp when the threshold is
+  // 95°.
   const Model model = build(test::unitCube());
   SharpEdgeOptions options;
   options.min_normal_angle_deg = 95;

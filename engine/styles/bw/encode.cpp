@@ -1,5 +1,5 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 8: PNG (bilevel, grey) and SVG (Potrace, §8.1) encoders of a realised layout (§6.3, §8.2).
+// SPDX-License-Identifier: GPL-3.0-or-later Stage `encode`: PNG (bilevel, grey) and SVG (Potrace,
+// §8.1) encoders of a realised layout (§6.3, §8.2).
 #include "bwthumb/styles/bw/encode.h"
 
 #include <potracelib.h>

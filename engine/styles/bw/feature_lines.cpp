@@ -1,6 +1,6 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 7 (§6.1): projection of sharp edges through the Camera. Kept apart from realise.cpp so that
-// the realisation does not pull the camera code into binaries that do not need it.
+// SPDX-License-Identifier: GPL-3.0-or-later Stage `realise` (§6.1; docs/architecture.md):
+// projection of sharp edges through the Camera. Kept apart from realise.cpp so that the realisation
+// does not pull the camera code into binaries that do not need it.
 #include <cassert>
 
 #include "bwthumb/styles/bw/realise.h"

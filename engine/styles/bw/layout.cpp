@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 6: abstraction layout optimisation (paper §6, Eq. 1-13; user constraints §6.4).
+// Stage `layout`: abstraction layout optimisation (paper §6, Eq. 1-13; user constraints §6.4).
 //
 // The halo label h_ij of a boundary occurs only in its own triplet (Eq. 10-11), so it is maximised
 // out: equal colours score max(s_merge, s_halo), different colours max(s_contrast, s_invalid).

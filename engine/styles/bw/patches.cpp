@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Rendering-based segmentation into 2D patches and the directed patch graph (paper §5.2), with the
-// per-patch and per-boundary measures that §6 Eq. 2-7 and 13 consume. Decisions: docs/decisions.md
-// D-patch-1..7.
+// per-patch and per-boundary measures that §6 Eq. 2-7 and 13 consume. Decisions:
+// docs/decisions/patches.md D-patch-1..7.
 #include "bwthumb/styles/bw/patches.h"
 #include "core/bands.h"
 #include "core/disjoint_sets.h"

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 7: feature-line tracing (§6.1) and layout realisation (§6.2).
+// Stage `realise`: feature-line tracing (§6.1) and layout realisation (§6.2).
 #include "bwthumb/styles/bw/realise.h"
 
 #include <algorithm>

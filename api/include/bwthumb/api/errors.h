@@ -1,5 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// The one table that maps engine error codes to HTTP statuses and stable problem codes.
+// The HTTP status and title of each engine error code. The stable problem code is the engine's own
+// name (engine::errorCodeName, the one table of names).
 #pragma once
 
 #include <string>
@@ -11,7 +12,8 @@ namespace bwthumb::api {
 struct ErrorMapping {
   engine::ErrorCode code;
   int http_status;
-  const char* problem_code;  // stable, machine-readable (RFC 9457 extension member "code")
+  const char* problem_code;  // engine::errorCodeName(code): stable, machine-readable (the
+                             // RFC 9457 extension member "code")
   const char* title;         // short human title
 };
 

@@ -42,9 +42,10 @@ std::string formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json,
 // The names parseRenderParams accepts (documented in api/openapi.json; a test checks both agree).
 const std::vector<std::string>& renderParamNames();
 
-// The analysis resolution's long side for a request (docs/decisions.md D-perf-1): `resolution` if
-// given; 1600 (§5.2) when `scale` is given (Width = 35 - 30 s is defined at 1600 px); otherwise
-// defaultInternalLongSide of the largest requested output side (256 when no size is given).
+// The analysis resolution's long side for a request (docs/decisions/camera-render.md D-camera-5):
+// `resolution` if given; 1600 (§5.2) when `scale` is given (Width = 35 - 30 s is defined at 1600
+// px); otherwise defaultInternalLongSide of the largest requested output side (256 when no size is
+// given).
 uint32_t internalLongSide(const RenderParams& p);
 
 // The resolution policy for an output long side in pixels: the lowest analysis long side (at least
@@ -54,11 +55,11 @@ uint32_t internalLongSide(const RenderParams& p);
 uint32_t defaultInternalLongSide(uint32_t output_long_side);
 inline constexpr uint32_t kPaperInternalLongSide = 1600;
 
-// The size policy (docs/decisions.md D-quality-1) for `size=`/`width=`+`height=` requests without
-// `scale` or `resolution`: the minimum feature width in output pixels for an output long side
-// (used when min_feature is not given), and the closed black outline drawn along the silhouette
-// (output pixels; D-quality-2). `scale=` and `resolution=` requests keep the paper's min_feature 5
-// and no outline.
+// The size policy (docs/decisions/quality.md D-quality-1) for `size=`/`width=`+`height=` requests
+// without `scale` or `resolution`: the minimum feature width in output pixels for an output long
+// side (used when min_feature is not given), and the closed black outline drawn along the
+// silhouette (output pixels; D-quality-2). `scale=` and `resolution=` requests keep the paper's
+// min_feature 5 and no outline.
 double defaultMinFeature(uint32_t output_long_side);
 double defaultOutlineWidth(double min_feature);
 

@@ -6,12 +6,12 @@
 
 namespace bwthumb::api {
 
-// glibc malloc settings for a process that runs thumbnail jobs (docs/decisions.md D-perf-2). A job
-// allocates a few tens of MiB of pixel-sized buffers and frees them within milliseconds. With
-// glibc's defaults each of them is a fresh mmap, returned on free, so every job faults its memory
-// in again 4 KiB at a time (on the development VM about 3 ms per MiB: half of a small model's whole
-// time). These settings keep freed memory in the heap for reuse and back the heap with transparent
-// huge pages where the kernel allows them (THP "madvise" mode).
+// glibc malloc settings for a process that runs thumbnail jobs (docs/decisions/server.md
+// D-server-7). A job allocates a few tens of MiB of pixel-sized buffers and frees them within
+// milliseconds. With glibc's defaults each of them is a fresh mmap, returned on free, so every job
+// faults its memory in again 4 KiB at a time (on the development VM about 3 ms per MiB: half of a
+// small model's whole time). These settings keep freed memory in the heap for reuse and back the
+// heap with transparent huge pages where the kernel allows them (THP "madvise" mode).
 struct AllocatorOptions {
   bool enabled = true;                          // false: leave glibc's defaults
   size_t mmap_threshold_bytes = 32u << 20;      // blocks below come from the heap (glibc max 32 MiB)

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 1: glTF 2.0 bytes -> MeshSoup (world-space triangle soup).
+// Stage `load`: glTF 2.0 bytes -> MeshSoup (world-space triangle soup).
 //
 // The loader never touches the filesystem or the network. External resources are handed in by the
 // caller as a URI -> bytes map; a URI that is not supplied, contains "..", is absolute, or has a
@@ -62,7 +62,7 @@ struct LoadReport {
   std::vector<std::string> extensions_used;
   std::vector<std::string> extensions_required;
   std::vector<std::string> warnings;  // human-readable, one line each, safe for clients;
-                                      // deduplicated, at most 32 (docs/decisions.md D-load-9)
+                                      // deduplicated, at most 32 (docs/decisions/load.md D-load-9)
 };
 
 struct MeshSoup {
@@ -85,7 +85,7 @@ struct MeshSoup {
 // they bound. Triangles keep the file's winding; under a mirroring world matrix (det < 0) two
 // corners are swapped so that front faces stay front faces. Instances appear in depth-first scene
 // order, soup triangles grouped by instance, then primitive, then file order. Tolerated spec
-// violations and all other choices: docs/decisions.md D-load-1..9.
+// violations and all other choices: docs/decisions/load.md D-load-1..9.
 Result<MeshSoup> loadGltf(const ModelInput& input, const LoadOptions& options,
                           const Limits& limits);
 

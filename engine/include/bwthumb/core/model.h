@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 2: MeshSoup -> Model: welding by position, connected components by shared edges,
+// Stage `model`: MeshSoup -> Model: welding by position, connected components by shared edges,
 // normalisation into [-1,1]^3 (paper §5.1) and an oriented bounding box per component.
 #pragma once
 

@@ -1,6 +1,6 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 3: camera and Embree render buffers (paper §5.2: face-ID render at the analysis
-// resolution, viewing distance 5.0, 60° field of view).
+// SPDX-License-Identifier: GPL-3.0-or-later Stages `camera` and `render`: camera and Embree render
+// buffers (paper §5.2: face-ID render at the analysis resolution, viewing distance 5.0, 60° field
+// of view).
 #pragma once
 
 #include <cstdint>
@@ -57,11 +57,11 @@ struct Camera {
 // Limits::max_internal_side is checked by the pipeline before this stage).
 constexpr int kMaxRenderSide = 16384;
 
-// Fits the camera to the model (docs/decisions.md "Camera framing"): the eye looks at the origin
-// from `distance` (perspective) and the image window is the sub-rectangle of the fov_deg frustum
-// (perspective) or the world-unit rectangle (orthographic) that holds the projection of every model
-// vertex, centred, with `margin` free on each side, at the aspect ratio of width x height.
-// Fails with kInvalidParameter for non-finite or out-of-range view values (fov_deg outside
+// Fits the camera to the model (docs/decisions/camera-render.md D-camera-2): the eye looks at the
+// origin from `distance` (perspective) and the image window is the sub-rectangle of the fov_deg
+// frustum (perspective) or the world-unit rectangle (orthographic) that holds the projection of
+// every model vertex, centred, with `margin` free on each side, at the aspect ratio of width x
+// height. Fails with kInvalidParameter for non-finite or out-of-range view values (fov_deg outside
 // (0, 170], margin outside [0, 0.45], a perspective distance that does not put the whole model in
 // front of the eye) or a non-positive size; kTooManyPixels when a side exceeds kMaxRenderSide;
 // kEmptyScene for a model without vertices.

@@ -11,8 +11,11 @@
 
 namespace bwthumb::engine {
 
-// Stable error codes. api/ maps each to an HTTP status and a machine-readable string in one table
-// (api/src/error_table.cpp); add a code there when adding one here.
+// Stable error codes. errorCodeName (engine/core/result.cpp) is the one table of their
+// machine-readable names, used by the CLI's manifests and, as the problem `code`, by the service;
+// api/src/errors.cpp adds the HTTP status and title of each. Adding a code: a name in
+// errorCodeName, a row in api/src/errors.cpp (a static_assert there checks the count and order),
+// an entry in api/openapi.json's Problem `code` enum (test ErrorTable.*). kInternal stays last.
 enum class ErrorCode {
   kMalformedModel,       // not parseable as glTF 2.0 (JSON, GLB container, references, accessors)
   kUnsupportedModel,     // valid glTF that uses something we refuse (required geometry extension)
@@ -30,6 +33,10 @@ enum class ErrorCode {
   kInternal,             // a bug or an unexpected library failure; never caused by input alone
 };
 
+inline constexpr int kErrorCodeCount = static_cast<int>(ErrorCode::kInternal) + 1;
+
+// The stable, machine-readable name of a code ("malformed_model"); "internal" for a value that is
+// not an ErrorCode.
 const char* errorCodeName(ErrorCode code);
 
 struct Error {

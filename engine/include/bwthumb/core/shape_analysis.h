@@ -1,5 +1,5 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 4 (paper §5.1, §6.1): congruent components (the shape graph) and sharp edges.
+// SPDX-License-Identifier: GPL-3.0-or-later Stages `congruence` and `sharp edges` (paper §5.1,
+// §6.1): congruent components (the shape graph) and sharp edges.
 #pragma once
 
 #include <array>
@@ -19,9 +19,11 @@ struct CongruenceOptions {
   // Shape test (D-congruence-2): after aligning OBB frames by the 4 proper axis flips (and the
   // axis permutations / in-plane rotations among near-equal extents, then ICP), the RMS
   // point-to-surface distance, both directions, relative to the larger OBB diagonal, must be below
-  // shape_tolerance, and the maximum below 3 * shape_tolerance. Mirrored alignments (determinant
-  // -1) are never tried: reflective symmetry does not make parts congruent (§5.1, Fig. 12;
-  // D-congruence-1).
+  // shape_tolerance, and the maximum below 3 * shape_tolerance. Reflective symmetry does not make
+  // parts congruent (§5.1, Fig. 12; D-congruence-1): a pass is accepted only for a proper rigid
+  // motion (determinant +1). When no proper alignment fits directly, the same alignments with one
+  // axis reflected are tried before ICP; one that fits marks a mirror image, not congruent, and
+  // skips ICP (D-congruence-7, ShapeGraph::mirror_images).
   double shape_tolerance = 0.02;
   uint32_t max_sample_points =
       256;  // points per component for the shape test (clamped to 8..65536)
@@ -69,7 +71,7 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
 // literally (interior angle) that excludes right angles, the commonest feature of man-made shapes,
 // which the paper's figures do draw. We therefore apply the 80° to the angle between the two face
 // normals: an edge is sharp when the normals differ by more than 80° (interior angle below 100°).
-// Decision D5 in docs/decisions.md.
+// Decision D-sharp-1 in docs/decisions/sharp-edges.md.
 struct SharpEdgeOptions {
   double min_normal_angle_deg = 80.0;
 };

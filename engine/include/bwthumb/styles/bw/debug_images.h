@@ -1,7 +1,7 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Debug visualisations of the render buffers (stage 3), encoded as PNG for the gallery and tests.
-// Every function returns the PNG file bytes, or an empty vector when encoding fails. Background
-// pixels are white. Thread-safe (pure functions of their arguments).
+// SPDX-License-Identifier: GPL-3.0-or-later Debug visualisations of the render buffers (stage
+// `render`), encoded as PNG for the gallery and tests. Every function returns the PNG file bytes,
+// or an empty vector when encoding fails. Background pixels are white. Thread-safe (pure functions
+// of their arguments).
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
-// SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 8: encoders of a realised layout into bytes. All functions are pure (OpenCV and potracelib
-// keep no shared state per call) and safe to call concurrently.
+// SPDX-License-Identifier: GPL-3.0-or-later Stage `encode`: encoders of a realised layout into
+// bytes. All functions are pure (OpenCV and potracelib keep no shared state per call) and safe to
+// call concurrently.
 #pragma once
 
 #include <cstdint>
@@ -52,13 +52,13 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
 // kMaxOutputSide] or an empty layout, and with kInternal when the codec fails.
 //
 // png: 1-bit bilevel PNG, ink thresholded at 50% of the output pixel. With a transparent
-// background OpenCV cannot write a 1-bit image with alpha (and libpng is not linked), so it is an
-// 8-bit RGBA PNG holding only opaque black, opaque white and fully transparent pixels (alpha
-// thresholded at 50% cover, colour by the ink share of the covered part); decision D-encode-1.
+// background (a 1-bit PNG has no alpha) it is an 8-bit RGBA PNG holding only opaque black, opaque
+// white and fully transparent pixels (alpha thresholded at 50% cover, colour by the ink share of
+// the covered part); decision D-encode-1. Written by libpng (engine/core/png_io.h).
 Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOptions& options);
 // gray: 8-bit anti-aliased grayscale PNG at maximum compression (the smallest over the zlib
 // strategies). With a transparent background: RGBA with R = G = B = grey (un-premultiplied) and
-// alpha = cover, because OpenCV's PNG writer has no grey+alpha mode (D-encode-1).
+// alpha = cover (D-encode-1).
 Result<std::vector<uint8_t>> encodeGray(const LayoutImage& layout, const EncodeOptions& options);
 // svg: Potrace over the full-resolution layout, scaled to the output box; turdsize and alphamax
 // derived from Width (potraceParams, D-encode-3). White background: a white <rect> and one black

@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 6 (paper §6, Eq. 1-13): labelling of patch colours and halos by max-product belief
+// Stage `layout` (paper §6, Eq. 1-13): labelling of patch colours and halos by max-product belief
 // propagation, with an exact solver for small graphs; user colour constraints (§6.4).
 #pragma once
 

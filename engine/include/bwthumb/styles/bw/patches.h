@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 5 (paper §5.2): pixel flooding into 2D patches and the directed patch graph.
+// Stage `patches` (paper §5.2): pixel flooding into 2D patches and the directed patch graph.
 #pragma once
 
 #include <array>
@@ -26,7 +26,7 @@ struct PatchOptions {
   uint32_t min_boundary_px = 1;
   // Floor of the depth range that normalises d(B), in normalised model units (the model's longest
   // side spans 2). Keeps flat scenes seen face-on from turning tiny steps into d(B) ~ 1.
-  // docs/decisions.md D-patch-3.
+  // docs/decisions/patches.md D-patch-3.
   double min_depth_range = 0.5;
   // Threads for flooding and measuring (row bands; the result does not depend on the count);
   // 0: hardware concurrency. Front ends set it with RenderOptions::threads.

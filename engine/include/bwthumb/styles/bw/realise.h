@@ -1,5 +1,5 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
-// Stage 7 (paper §6.1, §6.2): feature lines and the realised black-and-white raster.
+// Stage `realise` (paper §6.1, §6.2): feature lines and the realised black-and-white raster.
 // All functions are pure (no shared state) and safe to call concurrently.
 #pragma once
 
@@ -109,8 +109,8 @@ struct LayoutImage {
 LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
                           const std::vector<FeatureLine>& lines, double width_px);
 
-// Realisation choices beyond the paper's §6.2 (docs/decisions.md D-quality-2). The defaults are
-// the paper's realisation.
+// Realisation choices beyond the paper's §6.2 (docs/decisions/quality.md D-quality-2). The defaults
+// are the paper's realisation.
 struct RealiseOptions {
   double width_px = 5.0;    // Width, analysis pixels (halo band Width, line band Width)
   // Closed outline: every foreground pixel whose Euclidean distance to the background (or the
