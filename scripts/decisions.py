@@ -6,6 +6,10 @@
     python3 scripts/decisions.py --check   # CTest `decisions_index`: fails when the index is stale,
                                            # an ID is duplicated or off-scheme, a cited test does not
                                            # exist, or a D-... reference anywhere names no decision
+    python3 scripts/decisions.py --take BRANCH STAGE   # merge aid: appends what BRANCH added to the
+                                           # old docs/decisions.md (since its merge base with HEAD)
+                                           # to docs/decisions/STAGE.md, headings as "## D-...",
+                                           # then rewrites the index; review and renumber by hand
 
 A decision is a heading `## D-<prefix>-<N> — <title>` in a stage file; its tests are the
 backticked names in its text that are GoogleTest tests (`Suite.Name`, `Suite.*`, or a bare `Name`
@@ -159,7 +163,29 @@ def references(ids):
     return problems, warnings
 
 
+def take(branch, stage):
+    """Moves the lines `branch` added to the old single file into docs/decisions/<stage>.md."""
+    import subprocess
+    git = ["git", "-C", str(ROOT)]
+    base = subprocess.run(git + ["merge-base", "HEAD", branch], check=True, capture_output=True,
+                          text=True).stdout.strip()
+    diff = subprocess.run(git + ["diff", base, branch, "--", "docs/decisions.md"], check=True,
+                          capture_output=True, text=True).stdout
+    added = [l[1:] for l in diff.splitlines() if l.startswith("+") and not l.startswith("+++")]
+    text = "\n".join(added).strip("\n")
+    text = re.sub(r"(?m)^#{2,4} (D-[a-z]+-\w+)\s*[:—-]+\s*", r"## \1 — ", text)
+    # The branch's own section heading (## Exoskeleton ...) becomes the file's title: dropped.
+    text = re.sub(r"(?m)^#{1,3} (?!D-).*\n+", "", text).strip("\n")
+    target = DIR / f"{stage}.md"
+    current = target.read_text().replace(": filled by the style's branch.", ".")
+    target.write_text(current.rstrip("\n") + "\n\n" + text + "\n")
+    print(f"{len(added)} lines from {branch} appended to {target.relative_to(ROOT)}")
+
+
 def main():
+    if sys.argv[1:2] == ["--take"] and len(sys.argv) == 4:
+        take(sys.argv[2], sys.argv[3])
+        sys.argv = sys.argv[:1]
     check = "--check" in sys.argv[1:]
     rows, ids, problems = decisions()
     text = INDEX.read_text()
