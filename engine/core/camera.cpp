@@ -5,7 +5,7 @@
 #include <numbers>
 #include <string>
 
-#include "bwthumb/core/render.h"
+#include "bwthumb/core/camera.h"
 
 namespace bwthumb::engine {
 namespace {

@@ -8,7 +8,8 @@
 #include <random>
 
 #include "bwthumb/core/model.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 #include "scenes.h"
 
 namespace bwthumb::engine {

@@ -6,7 +6,8 @@
 #include <cstdint>
 
 #include "bwthumb/styles/bw/patches.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 
 namespace bwthumb::test {
 

@@ -11,7 +11,8 @@
 #include "bwthumb/styles/bw/patches.h"
 #include "bwthumb/styles/bw/realise.h"
 #include "bwthumb/core/render.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 #include "scenes.h"
 #include "test_paths.h"
 

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Congruent components (§5.1) and sharp edges (§6.1) on analytic scenes.
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 
 #include <gtest/gtest.h>
 

@@ -10,7 +10,8 @@
 
 #include "bwthumb/core/model.h"
 #include "bwthumb/styles/bw/patches.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 
 namespace bwthumb::engine {
 

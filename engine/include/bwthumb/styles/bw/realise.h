@@ -9,7 +9,8 @@
 #include "bwthumb/styles/bw/layout.h"
 #include "bwthumb/styles/bw/patches.h"
 #include "bwthumb/core/render.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 
 namespace bwthumb::engine {
 

@@ -1,5 +1,6 @@
-// SPDX-License-Identifier: GPL-3.0-or-later Stages `congruence` and `sharp edges` (paper §5.1,
-// §6.1): congruent components (the shape graph) and sharp edges.
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage `congruence` (paper §5.1, after Yang et al. 2015): congruent components, the shape graph.
+// Decisions: docs/decisions/congruence.md.
 #pragma once
 
 #include <array>
@@ -66,27 +67,5 @@ struct ShapeGraph {
 // shared state).
 ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& options,
                                    const Deadline& deadline);
-
-// §6.1 calls an edge sharp when its two faces meet at an "acute dihedral angle (< 80°)". Read
-// literally (interior angle) that excludes right angles, the commonest feature of man-made shapes,
-// which the paper's figures do draw. We therefore apply the 80° to the angle between the two face
-// normals: an edge is sharp when the normals differ by more than 80° (interior angle below 100°).
-// Decision D-sharp-1 in docs/decisions/sharp-edges.md.
-struct SharpEdgeOptions {
-  double min_normal_angle_deg = 80.0;
-};
-
-// A sharp edge of the welded mesh: two vertices and the component it belongs to.
-struct SharpEdge {
-  uint32_t v0 = 0, v1 = 0;
-  uint32_t component = 0;
-};
-
-// Sharp edges of every component: manifold edges (exactly two faces) meeting at a sharp angle.
-// Boundary and non-manifold edges are not sharp. Sorted by (component, v0, v1), v0 < v1.
-// An edge with a degenerate face (normal not computable) is not sharp; when the two faces traverse
-// the edge in the same direction (inconsistent winding) one normal is flipped before comparing.
-// Vertex indices are Model::vertices indices (the welded mesh). Thread-safe.
-std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions& options);
 
 }  // namespace bwthumb::engine
