@@ -93,7 +93,7 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
 }
 
 uint32_t defaultInternalLongSide(uint32_t output_long_side) {
-  // {largest output long side, analysis long side}, from the agreement table of D-perf-1.
+  // {largest output long side, analysis long side}, from the agreement table of D-camera-5.
   static constexpr std::pair<uint32_t, uint32_t> kTable[] = {
       {64, 320}, {128, 640}, {256, 640}, {512, 640}, {1024, 1024},
   };

@@ -499,7 +499,7 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
   const unsigned render_threads = config.render_threads;
   const engine::Limits limits = config.limits;
   // A job that waited in the queue past 3/4 of its deadline is not started: it would most likely
-  // time out, so it is answered 503 (retry elsewhere or later), not 504 (D-server-queue).
+  // time out, so it is answered 503 (retry elsewhere or later), not 504 (D-server-3).
   // Only a job that waits behind others can be refused so: one taken by an idle worker starts
   // whatever its deadline (a tiny deadline_ms is then a 504, as asked).
   const bool behind_others = pool.queued() > 0 || pool.running() >= pool.workers();
