@@ -343,6 +343,11 @@ struct Service::Impl {
                                           std::shared_ptr<const Upload> up, const api::RenderParams& params,
                                           const engine::Deadline& deadline, json* log_line,
                                           std::vector<engine::StageTime>* timings, std::string* model_hash);
+  bool answerFromCache(const httplib::Request& req, httplib::Response& res, const std::string& etag, json* log_line);
+  std::variant<RenderOutcome, ProblemInfo> submit(httplib::Response& res, std::shared_ptr<const Upload> up,
+                                                  const api::RenderParams& params, const engine::Deadline& deadline);
+  void deliver(httplib::Response& res, std::shared_ptr<const CachedResponse> response, const std::string& etag,
+               bool gz, const std::vector<engine::StageTime>& timings);
 
   // Asynchronous jobs (POST/GET/DELETE /v1/jobs...) and content-addressed models (/v1/models...).
   void createJob(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
@@ -472,10 +477,30 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
   res.set_header("ETag", etag);
   res.set_header("Cache-Control", "public, max-age=31536000, immutable");
   res.set_header("Vary", vary());
+  if (answerFromCache(req, res, etag, log_line)) return std::nullopt;
+
+  // 5. Submit to a render worker and wait until the deadline; 6. deliver.
+  auto outcome = submit(res, std::move(up), params, deadline);
+  if (auto* refused = std::get_if<ProblemInfo>(&outcome)) return *refused;
+  RenderOutcome& done = std::get<RenderOutcome>(outcome);
+  *timings = done.timings;
+  if (done.error) {
+    if (done.error->code == ErrorCode::kInternal && !done.error->internal_message.empty())
+      (*log_line)["internal"] = done.error->internal_message;
+    if (done.error->code == ErrorCode::kDeadlineExceeded) metrics.rejection("deadline");
+    return problemFor(*done.error);
+  }
+  deliver(res, std::move(done.response), etag, gz, *timings);
+  return std::nullopt;
+}
+
+// 4. Conditional request and the result cache: true when answered (304 or a cached body).
+bool Service::Impl::answerFromCache(const httplib::Request& req, httplib::Response& res, const std::string& etag,
+                                    json* log_line) {
   if (noneMatchHits(req.get_header_value("If-None-Match"), etag)) {
     res.status = 304;
     (*log_line)["cache"] = "not_modified";
-    return std::nullopt;
+    return true;
   }
   auto answer = [&](const CachedResponse& r) {
     for (const auto& [k, v] : r.headers) res.set_header(k, v);
@@ -487,12 +512,20 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
       metrics.cacheHit();
       answer(*hit);
       (*log_line)["cache"] = "hit";
-      return std::nullopt;
+      return true;
     }
     metrics.cacheMiss();
   }
 
-  // 5. Submit to a render worker and wait until the deadline.
+  return false;
+}
+
+// 5. Runs the render on a worker and waits until the deadline. A ProblemInfo when the job was
+// refused (queue full, queued past its deadline), otherwise the worker's outcome.
+std::variant<RenderOutcome, ProblemInfo> Service::Impl::submit(httplib::Response& res,
+                                                               std::shared_ptr<const Upload> up,
+                                                               const api::RenderParams& params,
+                                                               const engine::Deadline& deadline) {
   auto state = std::make_shared<JobState>();
   auto shared_upload = up;
   auto job_params = std::make_shared<api::RenderParams>(params);
@@ -557,17 +590,16 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
     res.set_header("Retry-After", "1");
     return ProblemInfo{503, "busy", "Busy", "the thumbnail waited for a worker for most of its deadline; retry shortly"};
   }
-  *timings = state->timings;
-  if (state->error) {
-    if (state->error->code == ErrorCode::kInternal && !state->error->internal_message.empty())
-      (*log_line)["internal"] = state->error->internal_message;
-    if (state->error->code == ErrorCode::kDeadlineExceeded) metrics.rejection("deadline");
-    auto p = problemFor(*state->error);
-    lock.unlock();
-    return p;
-  }
-  std::shared_ptr<const CachedResponse> response = state->response;
-  lock.unlock();
+  RenderOutcome outcome;
+  outcome.error = std::move(state->error);
+  outcome.response = std::move(state->response);
+  outcome.timings = std::move(state->timings);
+  return outcome;
+}
+
+// 6. The rendered body: gzip when negotiated, into the result cache, with its Server-Timing.
+void Service::Impl::deliver(httplib::Response& res, std::shared_ptr<const CachedResponse> response,
+                            const std::string& etag, bool gz, const std::vector<engine::StageTime>& timings) {
   if (gz) {
     auto z = std::make_shared<CachedResponse>(*response);
     std::string packed = gzip(z->body);
@@ -578,9 +610,10 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
     response = std::move(z);
   }
   if (config.cache_bytes > 0) cache.put(etag, response);
-  if (!timings->empty()) res.set_header("Server-Timing", serverTiming(*timings));
-  answer(*response);
-  return std::nullopt;
+  if (!timings.empty()) res.set_header("Server-Timing", serverTiming(timings));
+  for (const auto& [k, v] : response->headers) res.set_header(k, v);
+  res.status = 200;
+  res.set_content(response->body, response->content_type);
 }
 
 namespace {

@@ -161,7 +161,9 @@ TEST_F(Http, EtagAnd304AndCacheHit) {
 // Another size and another view of one upload reuse its Prepared model: no load or weld stage in
 // Server-Timing, a prepared-cache hit in the metrics, and the picture of a fresh server.
 TEST_F(Http, AnotherSizeOrViewReusesThePreparedModel) {
-  auto c = server_->client();
+  ServerProcess own({"--workers=1", "--admin_port=0"});  // its own caches: no earlier cube in them
+  ASSERT_TRUE(own.ok()) << own.startLog();
+  auto c = own.client();
   const std::string body = cubeGlb();
   auto hits = [&] {
     auto m = c->Get("/metrics");
