@@ -54,5 +54,11 @@ data:
       "callback_hosts": [],
       "model_dir": "",
       "model_store_bytes": 268435456,
-      "url_signing_keys": []
+      "url_signing_keys": [],
+      "_redis": "redis_url empty: embedded only. redis://HOST[:PORT][/DB]: Redis holds the second level of the result cache, the models and the job queue for every instance (docs/deploy.md).",
+      "redis_url": "",
+      "redis_prefix": "bwthumb",
+      "redis_timeout_ms": 250,
+      "redis_cache_ttl_ms": 86400000,
+      "redis_cache_max_entry_bytes": 8388608
     }

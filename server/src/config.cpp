@@ -8,6 +8,8 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "shared_store.h"
+
 namespace bwthumb::server {
 
 using engine::ErrorCode;
@@ -30,7 +32,8 @@ const std::vector<std::string>& configKeys() {
       "idle_trim_ms",  "malloc_arenas",  "playground",
       "job_workers",   "job_queue",      "max_jobs",          "job_ttl_ms",
       "job_deadline_ms", "callback_hosts", "model_dir",       "model_store_bytes",
-      "url_signing_keys"};
+      "url_signing_keys", "redis_url",  "redis_prefix",     "redis_timeout_ms",
+      "redis_cache_ttl_ms", "redis_cache_max_entry_bytes"};
   return kKeys;
 }
 
@@ -115,6 +118,23 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
     }
     return engine::Ok{};
   }
+  if (key == "redis_url") {
+    if (!value.empty()) {
+      auto a = parseRedisUrl(value);
+      if (!a) return bad(key, a.error().public_message);
+    }
+    c->redis_url = value;
+    return engine::Ok{};
+  }
+  if (key == "redis_prefix") {
+    if (value.empty() || value.size() > 64 || value.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.:") != std::string::npos)
+      return bad(key, "must be 1 to 64 letters, digits or _-.:");
+    c->redis_prefix = value;
+    return engine::Ok{};
+  }
+  if (key == "redis_timeout_ms") return num(&c->redis_timeout_ms, 1, 60'000);
+  if (key == "redis_cache_ttl_ms") return num(&c->redis_cache_ttl_ms, 1000, 365ull * 86'400'000);
+  if (key == "redis_cache_max_entry_bytes") return num(&c->redis_cache_max_entry_bytes, 1024, 512ull << 20);
   if (key == "malloc_arenas") return num(&c->malloc_arenas, 0, 1024);
   if (key == "idle_trim_ms") return num(&c->idle_trim_ms, 0, 3'600'000);
   if (key == "admin_port") {

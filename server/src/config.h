@@ -43,6 +43,12 @@ struct ServerConfig {
   uint64_t model_store_bytes = 256ull << 20;  // in-memory model store size (LRU)
   std::vector<std::string> url_signing_keys;  // HMAC-SHA-256 keys of GET model URLs (first signs,
                                               // any verifies); none: no signature required
+  // The shared store (docs/deploy.md, "Several instances sharing Redis"): "" = embedded only.
+  std::string redis_url;                 // redis://HOST[:PORT][/DB]: result cache level 2, models, jobs
+  std::string redis_prefix = "bwthumb";  // every key starts with PREFIX ':'
+  uint64_t redis_timeout_ms = 250;       // connect and per socket read/write; past it: local-only
+  uint64_t redis_cache_ttl_ms = 86'400'000;        // a shared cache entry's lifetime
+  uint64_t redis_cache_max_entry_bytes = 8ull << 20;  // larger results are cached locally only
   bool playground = true;               // GET / and /playground serve the playground page
   std::vector<std::string> cors_origins;  // origins answered with CORS headers (exact match); none
   unsigned malloc_arenas = 1;          // glibc malloc arenas (M_ARENA_MAX); 0: glibc's default

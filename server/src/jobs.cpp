@@ -1,6 +1,11 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "jobs.h"
 
+#include <nlohmann/json.hpp>
+
+#include "model_store.h"
+#include "shared_store.h"
+
 namespace bwthumb::server {
 
 const char* jobStatusName(JobStatus s) {
@@ -32,20 +37,34 @@ bool JobStore::add(std::shared_ptr<Job> job) {
   std::lock_guard<std::mutex> lock(mu_);
   if (jobs_.size() >= max_) sweepLocked();
   if (jobs_.size() >= max_) return false;
+  if (shared_ && shared_->up()) job->shared = true;  // the publisher makes it visible to every instance
   jobs_[job->id] = std::move(job);
   return true;
 }
 
 std::shared_ptr<Job> JobStore::find(const std::string& id) {
-  std::lock_guard<std::mutex> lock(mu_);
-  sweepLocked();
-  auto it = jobs_.find(id);
-  return it == jobs_.end() ? nullptr : it->second;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    sweepLocked();
+    auto it = jobs_.find(id);
+    if (it != jobs_.end()) return it->second;  // runs or ran here: this instance knows best
+  }
+  if (shared_ && shared_->up()) return fetchShared(id);
+  return nullptr;
 }
 
 bool JobStore::erase(const std::string& id) {
-  std::lock_guard<std::mutex> lock(mu_);
-  return jobs_.erase(id) > 0;
+  bool erased = false;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    erased = jobs_.erase(id) > 0;
+  }
+  if (shared_ && shared_->up()) {
+    const std::string rec = shared_->key("job:" + id);
+    auto r = shared_->command({"DEL", rec, rec + ":input", rec + ":result"});
+    if (r && r->type == RedisReply::Type::kInteger && r->integer > 0) erased = true;
+  }
+  return erased;
 }
 
 void JobStore::cancelAll() {
@@ -61,6 +80,329 @@ std::map<JobStatus, size_t> JobStore::counts() const {
     out[job->status]++;
   }
   return out;
+}
+
+// ---- Shared mode (redis_url) ----
+
+namespace {
+
+using nlohmann::json;
+using SysClock = std::chrono::system_clock;
+
+constexpr auto kPublishEvery = std::chrono::milliseconds(250);
+constexpr auto kHeartbeatEvery = std::chrono::milliseconds(1000);
+constexpr int64_t kLostAfterMs = 10'000;
+constexpr auto kPendingTtlExtra = std::chrono::hours(24);  // a record not yet ended: job_ttl_ms + this
+
+int64_t msOf(SysClock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(t.time_since_epoch()).count();
+}
+SysClock::time_point timeOf(int64_t ms) { return SysClock::time_point(std::chrono::milliseconds(ms)); }
+int64_t nowMs() { return msOf(SysClock::now()); }
+
+int rankOf(JobStatus s) {
+  switch (s) {
+    case JobStatus::kQueued: return 0;
+    case JobStatus::kRunning: return 1;
+    default: return 2;
+  }
+}
+
+std::optional<JobStatus> statusOf(const std::string& name) {
+  for (auto st : {JobStatus::kQueued, JobStatus::kRunning, JobStatus::kDone, JobStatus::kFailed, JobStatus::kCancelled})
+    if (name == jobStatusName(st)) return st;
+  return std::nullopt;
+}
+
+// The record's state field. The caller holds job.mu.
+json stateJson(const Job& job) {
+  json j{{"id", job.id},           {"etag", job.etag},         {"model_sha256", job.model_hash},
+         {"canonical", job.canonical}, {"callback", job.callback}, {"created", msOf(job.created)},
+         {"status", jobStatusName(job.status)}, {"stage", job.stage}, {"stages_done", job.stages_done},
+         {"started", msOf(job.started)}, {"finished", msOf(job.finished)}};
+  if (job.problem)
+    j["problem"] = {{"status", job.problem->status}, {"code", job.problem->code}, {"title", job.problem->title},
+                    {"detail", job.problem->detail}};
+  json t = json::array();
+  for (const auto& st : job.timings) t.push_back({st.name, st.ms});
+  j["timings"] = t;
+  return j;
+}
+
+// A Job from a state field; nullptr when it is not one.
+std::shared_ptr<Job> jobFromState(const std::string& text) {
+  json j = json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return nullptr;
+  try {
+    auto status = statusOf(j.at("status").get<std::string>());
+    if (!status) return nullptr;
+    auto job = std::make_shared<Job>();
+    job->id = j.at("id").get<std::string>();
+    job->etag = j.at("etag").get<std::string>();
+    job->model_hash = j.at("model_sha256").get<std::string>();
+    job->canonical = j.at("canonical").get<std::string>();
+    job->callback = j.at("callback").get<std::string>();
+    job->created = timeOf(j.at("created").get<int64_t>());
+    job->status = *status;
+    job->stage = j.at("stage").get<std::string>();
+    job->stages_done = j.at("stages_done").get<unsigned>();
+    job->started = timeOf(j.at("started").get<int64_t>());
+    job->finished = timeOf(j.at("finished").get<int64_t>());
+    if (j.contains("problem")) {
+      const auto& p = j["problem"];
+      job->problem = ProblemInfo{p.at("status").get<int>(), p.at("code").get<std::string>(), p.at("title").get<std::string>(),
+                                 p.at("detail").get<std::string>()};
+    }
+    for (const auto& t : j.at("timings")) job->timings.push_back({t.at(0).get<std::string>(), t.at(1).get<double>()});
+    job->shared = true;
+    return job;
+  } catch (const json::exception&) {
+    return nullptr;
+  }
+}
+
+// Sets the record's rank, state and heartbeat unless it has ended already or would go backwards
+// (a late "running" never overwrites "done"; the first end wins, as in finishJob).
+constexpr const char* kPublishScript = R"lua(
+local cur = tonumber(redis.call('HGET', KEYS[1], 'rank') or '-1')
+local new = tonumber(ARGV[1])
+if cur == 2 or new < cur then return 0 end
+redis.call('HSET', KEYS[1], 'rank', ARGV[1], 'state', ARGV[2], 'seen', ARGV[4])
+redis.call('PEXPIRE', KEYS[1], ARGV[3])
+return 1
+)lua";
+
+}  // namespace
+
+api::KeyValues effectiveQuery(const api::KeyValues& query, const api::RenderParams& params) {
+  api::KeyValues out;
+  bool has_resolution = false;
+  for (const auto& kv : query) {
+    if (kv.first == "format") continue;
+    has_resolution |= kv.first == "resolution";
+    out.push_back(kv);
+  }
+  for (auto f : params.formats) out.emplace_back("format", api::formatName(f));
+  if (params.resolution && !has_resolution) out.emplace_back("resolution", std::to_string(*params.resolution));
+  return out;
+}
+
+JobStore::~JobStore() { stopShared(); }
+
+void JobStore::startShared(Runner runner) {
+  if (!shared_) return;
+  runner_ = std::move(runner);
+  dispatcher_ = std::thread([this] { dispatchLoop(); });
+  publisher_ = std::thread([this] { publishLoop(); });
+}
+
+void JobStore::stopShared() {
+  {
+    std::lock_guard<std::mutex> lock(thread_mu_);
+    if (stop_) return;
+    stop_ = true;
+  }
+  thread_cv_.notify_all();
+  if (dispatcher_.joinable()) dispatcher_.join();
+  if (publisher_.joinable()) publisher_.join();
+}
+
+bool JobStore::publish(const Job& job, bool heartbeat_only) {
+  (void)heartbeat_only;
+  std::string state;
+  int rank = 0;
+  bool done = false;
+  std::shared_ptr<const CachedResponse> response;
+  {
+    std::lock_guard<std::mutex> lock(job.mu);
+    state = stateJson(job).dump();
+    rank = rankOf(job.status);
+    done = job.status == JobStatus::kDone;
+    response = job.response;
+  }
+  const auto ttl = rank == 2 ? ttl_ : ttl_ + std::chrono::duration_cast<std::chrono::milliseconds>(kPendingTtlExtra);
+  const std::string rec = shared_->key("job:" + job.id);
+  if (done && response && !shared_->set(rec + ":result", serializeResponse(*response), std::max(ttl, std::chrono::milliseconds(1))))
+    return false;
+  auto r = shared_->command({"EVAL", kPublishScript, "1", rec, std::to_string(rank), state,
+                             std::to_string(std::max<int64_t>(1, ttl.count())), std::to_string(nowMs())});
+  return r && !r->isError();
+}
+
+bool JobStore::submit(const std::shared_ptr<Job>& job, std::shared_ptr<const Upload> up, const api::KeyValues& query,
+                      const std::function<bool()>& local) {
+  if (shared_ && shared_->up() && runner_.submit) {
+    const std::string queue = shared_->key("jobs:queue"), rec = shared_->key("job:" + job->id);
+    auto len = shared_->command({"LLEN", queue});
+    if (len && len->type == RedisReply::Type::kInteger && len->integer >= static_cast<long long>(max_)) return false;
+    json q = json::array();
+    for (const auto& [k, v] : query) q.push_back({k, v});
+    const auto pending_ttl = ttl_ + std::chrono::duration_cast<std::chrono::milliseconds>(kPendingTtlExtra);
+    if (len && shared_->set(rec + ":input", serializeUpload(*up), pending_ttl) && publish(*job, false)) {
+      auto h = shared_->command({"HSET", rec, "query", q.dump()});
+      auto pushed = h && !h->isError() ? shared_->command({"RPUSH", queue, job->id}) : std::nullopt;
+      if (pushed && !pushed->isError()) {
+        // Whichever instance takes it owns it now; until then every one answers from the record.
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          jobs_.erase(job->id);
+        }
+        thread_cv_.notify_all();
+        return true;
+      }
+    }
+    // The store failed on the way: run it here, as without redis_url.
+  }
+  return local();
+}
+
+void JobStore::requestCancel(Job& job) {
+  job.cancel->store(true);
+  if (shared_ && shared_->up() && job.shared) shared_->command({"HSET", shared_->key("job:" + job.id), "cancel", "1"});
+}
+
+std::shared_ptr<Job> JobStore::fetchShared(const std::string& id) {
+  const std::string rec = shared_->key("job:" + id);
+  auto r = shared_->command({"HMGET", rec, "state", "cancel", "seen"});
+  if (!r || r->type != RedisReply::Type::kArray || r->elements.size() != 3 ||
+      r->elements[0].type != RedisReply::Type::kString)
+    return nullptr;
+  auto job = jobFromState(r->elements[0].str);
+  if (!job || job->id != id) return nullptr;
+  const bool cancel = r->elements[1].str == "1";
+  const int64_t seen = r->elements[2].type == RedisReply::Type::kString ? std::atoll(r->elements[2].str.c_str()) : 0;
+  const auto now = SysClock::now();
+  if (job->status == JobStatus::kQueued && cancel) {
+    job->status = JobStatus::kCancelled;
+    job->problem = ProblemInfo{410, "job_cancelled", "Job cancelled", "the job was cancelled"};
+    job->finished = now;
+  } else if (job->status == JobStatus::kRunning && nowMs() - seen > kLostAfterMs) {
+    job->status = JobStatus::kFailed;
+    job->problem = ProblemInfo{503, "job_lost", "Job lost",
+                               "the instance running the job stopped reporting (restarted or unreachable); submit it again"};
+    job->finished = now;
+  } else if (job->status == JobStatus::kDone) {
+    auto bytes = shared_->get(rec + ":result");
+    auto parsed = bytes ? parseCachedResponse(*bytes) : std::nullopt;
+    if (!parsed) {
+      job->status = JobStatus::kFailed;
+      job->problem = ProblemInfo{503, "job_result_unavailable", "Job result unavailable",
+                                 "the job is done but its result cannot be read from the shared store now; retry shortly"};
+    } else {
+      job->response = std::make_shared<const CachedResponse>(std::move(*parsed));
+    }
+  }
+  if (cancel) job->cancel->store(true);
+  job->ended_at = std::chrono::steady_clock::now();
+  return job;
+}
+
+void JobStore::dispatchLoop() {
+  const std::string queue = shared_->key("jobs:queue");
+  bool took = false;
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lock(thread_mu_);
+      if (!took) thread_cv_.wait_for(lock, std::chrono::milliseconds(100), [&] { return stop_; });
+      if (stop_) return;
+    }
+    took = false;
+    if (!shared_->up() || !runner_.idle()) continue;
+    auto popped = shared_->command({"LPOP", queue});
+    if (!popped || popped->type != RedisReply::Type::kString) continue;
+    took = true;
+    const std::string id = popped->str, rec = shared_->key("job:" + id);
+    auto r = shared_->command({"HMGET", rec, "state", "cancel", "query"});
+    if (!r || r->type != RedisReply::Type::kArray || r->elements.size() != 3) {
+      if (!r) shared_->command({"LPUSH", queue, id});  // the store failed mid-way: put it back
+      continue;
+    }
+    auto job = r->elements[0].type == RedisReply::Type::kString ? jobFromState(r->elements[0].str) : nullptr;
+    if (!job) continue;  // expired or deleted
+    if (job->status != JobStatus::kQueued) continue;
+    if (r->elements[1].str == "1") {
+      finishJob(*job, JobStatus::kCancelled, ProblemInfo{410, "job_cancelled", "Job cancelled", "the job was cancelled"},
+                nullptr, {});
+      publish(*job, false);
+      continue;
+    }
+    api::KeyValues query;
+    json q = json::parse(r->elements[2].str, nullptr, false);
+    if (q.is_array())
+      for (const auto& kv : q)
+        if (kv.is_array() && kv.size() == 2 && kv[0].is_string() && kv[1].is_string())
+          query.emplace_back(kv[0].get<std::string>(), kv[1].get<std::string>());
+    auto input = shared_->get(rec + ":input");
+    auto up = input ? parseStoredModel(*input) : std::nullopt;
+    if (!up) {
+      if (!shared_->up()) continue;
+      finishJob(*job, JobStatus::kFailed,
+                ProblemInfo{500, "job_input_lost", "Job input lost", "the job's model is no longer in the shared store"},
+                nullptr, {});
+      publish(*job, false);
+      continue;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      jobs_[id] = job;  // this instance runs it: it answers from its own record from now on
+    }
+    if (!runner_.submit(job, std::make_shared<const Upload>(std::move(*up)), query)) {
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        jobs_.erase(id);
+      }
+      shared_->command({"LPUSH", queue, id});  // back to the head for an instance with room
+      took = false;
+    }
+  }
+}
+
+void JobStore::publishLoop() {
+  std::map<std::string, std::chrono::steady_clock::time_point> last;
+  for (;;) {
+    bool stopping = false;
+    {
+      std::unique_lock<std::mutex> lock(thread_mu_);
+      thread_cv_.wait_for(lock, kPublishEvery, [&] { return stop_; });
+      stopping = stop_;
+    }
+    std::vector<std::shared_ptr<Job>> mine;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (const auto& [id, job] : jobs_)
+        if (job->shared) mine.push_back(job);
+    }
+    if (shared_->up()) {
+      const auto now = std::chrono::steady_clock::now();
+      std::map<std::string, std::string> seen_now;
+      for (const auto& job : mine) {
+        std::string state;
+        bool running = false;
+        {
+          std::lock_guard<std::mutex> lock(job->mu);
+          state = stateJson(*job).dump();
+          running = job->status == JobStatus::kRunning;
+        }
+        auto it = published_.find(job->id);
+        const bool changed = it == published_.end() || it->second != state;
+        const bool beat = running && now - last[job->id] >= kHeartbeatEvery;
+        if ((changed || beat) && publish(*job, !changed)) {
+          seen_now[job->id] = state;
+          last[job->id] = now;
+        } else if (it != published_.end()) {
+          seen_now[job->id] = changed ? std::string() : it->second;
+        }
+        if (running) {
+          auto c = shared_->command({"HGET", shared_->key("job:" + job->id), "cancel"});
+          if (c && c->type == RedisReply::Type::kString && c->str == "1") job->cancel->store(true);
+        }
+      }
+      published_.swap(seen_now);
+      for (auto it = last.begin(); it != last.end();)
+        it = published_.count(it->first) ? std::next(it) : last.erase(it);
+    }
+    if (stopping) return;  // the pass above published the final states
+  }
 }
 
 void finishJob(Job& job, JobStatus status, std::optional<ProblemInfo> problem,

@@ -1,23 +1,40 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Asynchronous jobs (POST /v1/jobs): records of renders that run on their own worker pool, kept
-// for job_ttl_ms after they end. In-process; thread-safe.
+// for job_ttl_ms after they end. In-process by default; thread-safe.
+//
+// Shared mode (a SharedStore, config redis_url, while it is up): a job's record lives in Redis
+// (PREFIX:job:ID, a hash: rank, state JSON, cancel, seen), its input beside it (PREFIX:job:ID:input)
+// and its result (PREFIX:job:ID:result); submit() pushes the id onto PREFIX:jobs:queue, and every
+// instance's dispatcher thread takes ids from there whenever one of its job workers is idle, so
+// any instance runs any job, and find() on any instance answers from the record. The instance that
+// runs a job publishes its progress (at most every 250 ms, and a heartbeat every second) and reads
+// the record's cancel flag; a running record whose heartbeat is older than 10 s is reported failed
+// (job_lost). Redis down: jobs created meanwhile are local (as without redis_url), jobs whose record
+// was in Redis are unknown until it is back (docs/decisions.md D-server-shared-3).
 #pragma once
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <functional>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
+
+#include "bwthumb/api/params.h"
 
 #include "bwthumb/engine.h"
 #include "result_cache.h"
 #include "upload.h"
 
 namespace bwthumb::server {
+
+class SharedStore;
 
 enum class JobStatus { kQueued, kRunning, kDone, kFailed, kCancelled };
 const char* jobStatusName(JobStatus s);
@@ -31,6 +48,7 @@ struct Job {
   std::string callback;       // URL told when the job ends ("" = none)
   std::chrono::system_clock::time_point created;
   std::shared_ptr<std::atomic<bool>> cancel = std::make_shared<std::atomic<bool>>(false);
+  bool shared = false;        // its record is in the shared store (this instance publishes it)
 
   mutable std::mutex mu;
   JobStatus status = JobStatus::kQueued;
@@ -45,9 +63,35 @@ struct Job {
   bool ended() const { return status == JobStatus::kDone || status == JobStatus::kFailed || status == JobStatus::kCancelled; }
 };
 
+// The render query a job can be run from on any instance: `query` without its format= and with
+// the negotiated formats (and resolution, when the server's default applied) written out, so that
+// parsing it gives `params` again.
+api::KeyValues effectiveQuery(const api::KeyValues& query, const api::RenderParams& params);
+
 class JobStore {
  public:
-  JobStore(size_t max_jobs, std::chrono::milliseconds ttl) : max_(max_jobs), ttl_(ttl) {}
+  JobStore(size_t max_jobs, std::chrono::milliseconds ttl, SharedStore* shared = nullptr)
+      : max_(max_jobs), ttl_(ttl), shared_(shared) {}
+  ~JobStore();  // stops the shared-mode threads
+  JobStore(const JobStore&) = delete;
+  JobStore& operator=(const JobStore&) = delete;
+
+  // How this instance runs a job taken from the shared queue: `idle` says a job worker is free
+  // now, `submit` hands the job (already in this store) to a worker (false: refused). Shared mode
+  // only; starts the dispatcher and publisher threads. Call once, before serving.
+  struct Runner {
+    std::function<bool()> idle;
+    std::function<bool(std::shared_ptr<Job>, std::shared_ptr<const Upload>, const api::KeyValues&)> submit;
+  };
+  void startShared(Runner runner);
+  // Queues `job` (added before): on the shared queue while the shared store is up (`query` is its
+  // effectiveQuery), else through `local` (the embedded job pool). False when refused (full).
+  bool submit(const std::shared_ptr<Job>& job, std::shared_ptr<const Upload> up, const api::KeyValues& query,
+              const std::function<bool()>& local);
+  // DELETE of a job that has not ended: sets its cancel flag, here and in its shared record.
+  void requestCancel(Job& job);
+  // Stops the shared-mode threads (shutdown: no more jobs are taken from the shared queue).
+  void stopShared();
   // Adds `job` (its id already set); false when max_jobs records are held (after dropping the
   // expired ones).
   bool add(std::shared_ptr<Job> job);
@@ -60,10 +104,22 @@ class JobStore {
 
  private:
   void sweepLocked();
+  // Shared mode.
+  std::shared_ptr<Job> fetchShared(const std::string& id);   // a snapshot built from the record
+  bool publish(const Job& job, bool heartbeat_only);          // record <- this job's state
+  void dispatchLoop();
+  void publishLoop();
   mutable std::mutex mu_;
   size_t max_;
   std::chrono::milliseconds ttl_;
   std::map<std::string, std::shared_ptr<Job>> jobs_;
+  SharedStore* shared_;  // not owned; null: in-process only
+  Runner runner_;
+  std::mutex thread_mu_;
+  std::condition_variable thread_cv_;
+  bool stop_ = false;
+  std::thread dispatcher_, publisher_;
+  std::map<std::string, std::string> published_;  // id -> state JSON last published (publisher thread)
 };
 
 // Marks the job ended (status, stage and times), under its lock.

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "shared_store.h"
+
 namespace bwthumb::server {
 
 namespace {
@@ -114,11 +116,33 @@ std::optional<Upload> parseStoredModel(const std::string& in) {
   return up;
 }
 
-ModelStore::ModelStore(std::string dir, uint64_t capacity_bytes) : dir_(std::move(dir)), capacity_(capacity_bytes) {}
+ModelStore::ModelStore(std::string dir, uint64_t capacity_bytes, SharedStore* shared)
+    : dir_(std::move(dir)), capacity_(capacity_bytes), shared_(shared) {}
+
+engine::Result<bool> ModelStore::put(const std::string& sha, const Upload& up) {
+  auto created = putLocal(sha, up);
+  if (!created || !shared_) return created;
+  // SET NX: the first writer wins (equal bytes, the key is their hash); best-effort.
+  if (shared_->set(shared_->key("model:" + sha), serializeUpload(up), std::chrono::milliseconds(0), true)) shared_writes_++;
+  return created;
+}
+
+std::shared_ptr<const Upload> ModelStore::get(const std::string& sha) {
+  if (auto local = getLocal(sha)) return local;
+  if (!shared_ || !shared_->up()) return nullptr;
+  auto bytes = shared_->get(shared_->key("model:" + sha));
+  if (!bytes) return nullptr;
+  auto up = parseStoredModel(*bytes);
+  if (!up) return nullptr;
+  shared_hits_++;
+  auto stored = std::make_shared<const Upload>(std::move(*up));
+  (void)putLocal(sha, *stored);  // a local copy (a full memory store just drops older ones)
+  return stored;
+}
 
 std::string ModelStore::pathFor(const std::string& sha) const { return dir_ + "/" + sha + ".bwmodel"; }
 
-engine::Result<bool> ModelStore::put(const std::string& sha, const Upload& up) {
+engine::Result<bool> ModelStore::putLocal(const std::string& sha, const Upload& up) {
   if (!dir_.empty()) {
     struct stat st {};
     if (::stat(pathFor(sha).c_str(), &st) == 0) return false;
@@ -146,7 +170,7 @@ engine::Result<bool> ModelStore::put(const std::string& sha, const Upload& up) {
   return true;
 }
 
-std::shared_ptr<const Upload> ModelStore::get(const std::string& sha) {
+std::shared_ptr<const Upload> ModelStore::getLocal(const std::string& sha) {
   if (!dir_.empty()) {
     std::ifstream f(pathFor(sha), std::ios::binary);
     if (!f) return nullptr;

@@ -30,6 +30,7 @@
 #include "negotiate.h"
 #include "render_job.h"
 #include "result_cache.h"
+#include "shared_store.h"
 #include "upload.h"
 #include "worker_pool.h"
 
@@ -236,13 +237,31 @@ struct Service::Impl {
         http(connectionLimits(config, false), problemBodyFn(), refusalFn()),
         pool(config.effectiveWorkers(), config.queue, std::chrono::milliseconds(config.idle_trim_ms)),
         job_pool(config.job_workers, config.job_queue, std::chrono::milliseconds(config.idle_trim_ms)),
-        jobs(config.max_jobs, std::chrono::milliseconds(config.job_ttl_ms)),
-        models(config.model_dir, config.model_store_bytes),
-        cache(config.cache_bytes),
+        shared(sharedStoreFor(config)),
+        jobs(config.max_jobs, std::chrono::milliseconds(config.job_ttl_ms), shared.get()),
+        models(config.model_dir, config.model_store_bytes, shared.get()),
+        cache(config.cache_bytes, shared.get(),
+              SharedCacheOptions{std::chrono::milliseconds(config.redis_cache_ttl_ms), config.redis_cache_max_entry_bytes}),
         openapi(servedOpenApi(config)) {
     live_ = liveOf(config);
     if (config.admin_port >= 0)
       admin = std::make_unique<GuardedServer>(connectionLimits(config, true), problemBodyFn(), refusalFn());
+    if (shared) startSharedJobs();
+  }
+  // redis_url: this instance's job workers also take jobs any instance queued (JobStore::Runner).
+  void startSharedJobs() {
+    jobs.startShared(
+        {[this] { return job_pool.queued() == 0 && job_pool.running() < job_pool.workers(); },
+         [this](std::shared_ptr<Job> job, std::shared_ptr<const Upload> up, const api::KeyValues& query) {
+           auto negotiated = negotiate(query, "", std::nullopt);
+           if (auto* refused = std::get_if<ProblemInfo>(&negotiated)) {
+             finishJob(*job, JobStatus::kFailed, *refused, nullptr, {});
+             return true;
+           }
+           return job_pool.trySubmit([this, job, up, params = std::get<api::RenderParams>(std::move(negotiated))] {
+             runJob(job, up, params);
+           });
+         }});
   }
 
   ServerConfig config;  // as at start-up; the keys SIGHUP may change are read through live()
@@ -267,6 +286,15 @@ struct Service::Impl {
   std::thread admin_thread;
   WorkerPool pool;
   WorkerPool job_pool;  // asynchronous jobs: their own workers, so heavy jobs never hold a sync slot
+  std::unique_ptr<SharedStore> shared;  // redis_url: Redis behind jobs, models and cache; else null
+  static std::unique_ptr<SharedStore> sharedStoreFor(const ServerConfig& c) {
+    if (c.redis_url.empty()) return nullptr;
+    SharedStoreOptions o;
+    o.address = *parseRedisUrl(c.redis_url);  // validated by applyConfigValue
+    o.timeout = std::chrono::milliseconds(c.redis_timeout_ms);
+    o.prefix = c.redis_prefix;
+    return std::make_unique<SharedStore>(std::move(o));
+  }
   JobStore jobs;
   ModelStore models;
   ResultCache cache;
@@ -479,14 +507,17 @@ std::optional<ProblemInfo> Service::Impl::answerRender(const httplib::Request& r
     res.set_content(r.body, r.content_type);
   };
   if (config.cache_bytes > 0) {
-    if (auto hit = cache.get(etag)) {
+    CacheLevel level = CacheLevel::kMiss;
+    if (auto hit = cache.get(etag, &level)) {
       metrics.cacheHit();
       answer(*hit);
-      (*log_line)["cache"] = "hit";
+      res.set_header("X-Cache", level == CacheLevel::kShared ? "hit-shared" : "hit");
+      (*log_line)["cache"] = level == CacheLevel::kShared ? "hit_shared" : "hit";
       return std::nullopt;
     }
     metrics.cacheMiss();
   }
+  res.set_header("X-Cache", "miss");
 
   // 5. Submit to a render worker and wait until the deadline.
   auto state = std::make_shared<JobState>();
@@ -684,7 +715,9 @@ void Service::Impl::createJob(const httplib::Request& req, httplib::Response& re
     std::lock_guard<std::mutex> lock(job->mu);
     done = job->ended();
   }
-  if (!done && !job_pool.trySubmit([this, job, up, params] { runJob(job, up, params); })) {
+  if (!done && !jobs.submit(job, up, effectiveQuery(render_query, params), [&] {
+        return job_pool.trySubmit([this, job, up, params] { runJob(job, up, params); });
+      })) {
     jobs.erase(job->id);
     metrics.rejection("job_queue_full");
     res.set_header("Retry-After", "5");
@@ -772,7 +805,7 @@ void Service::Impl::jobRoute(const httplib::Request& req, httplib::Response& res
       res.status = 204;
       return done();
     }
-    job->cancel->store(true);
+    jobs.requestCancel(*job);
     const bool queued = job->status == JobStatus::kQueued;
     lock.unlock();
     // A queued job ends now; a running one at the pipeline's next check.
@@ -980,6 +1013,13 @@ void Service::Impl::healthRoutes(GuardedServer& s) {
                     std::to_string(counts.count(st) ? counts.at(st) : 0) + "\n";
           text += "# HELP bwthumb_models_stored Content-addressed models held in memory.\n# TYPE bwthumb_models_stored gauge\n";
           text += "bwthumb_models_stored " + std::to_string(models.entries()) + "\n";
+          if (shared) {
+            text += shared->metricsText() + cache.metricsText();
+            text += "# HELP bwthumb_shared_models_total Models read from (hit) or written to (stored) the shared store.\n"
+                    "# TYPE bwthumb_shared_models_total counter\nbwthumb_shared_models_total{result=\"hit\"} " +
+                    std::to_string(models.sharedHits()) + "\nbwthumb_shared_models_total{result=\"stored\"} " +
+                    std::to_string(models.sharedWrites()) + "\n";
+          }
           text += processMetrics();
           text += "# HELP bwthumb_queue_capacity Render jobs that may wait beyond the running ones (config queue).\n"
                   "# TYPE bwthumb_queue_capacity gauge\nbwthumb_queue_capacity " + std::to_string(config.queue) + "\n";
@@ -1123,6 +1163,7 @@ bool Service::serve() {
   impl_->pool.shutdown();  // finishes queued jobs (their HTTP threads have already answered)
   impl_->jobs.cancelAll();  // asynchronous jobs live in this process only: stop them
   impl_->job_pool.shutdown();
+  impl_->jobs.stopShared();  // after the pool: the final states are published
   if (impl_->admin) impl_->admin->stop();
   if (impl_->admin_thread.joinable()) impl_->admin_thread.join();
   return ok || impl_->stopped.load();
