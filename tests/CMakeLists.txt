@@ -52,6 +52,12 @@ set_tests_properties(deploy_k8s PROPERTIES LABELS deploy SKIP_RETURN_CODE 77)
 add_test(NAME backfill_queue COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/queue_backfill.py
          --cli $<TARGET_FILE:bwthumb> --corpus ${PROJECT_SOURCE_DIR}/../shared/corpus)
 set_tests_properties(backfill_queue PROPERTIES LABELS deploy SKIP_RETURN_CODE 77 TIMEOUT 600)
+# Three servers sharing one real redis-server on loopback (redis_url): result cache, models and
+# jobs across instances, then redis-server SIGKILLed (local-only, one warning each) and restarted
+# (sharing resumes); ~20 s. Exit 77 = skipped (no redis-server).
+add_test(NAME shared_redis COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/shared_redis.py
+         --server $<TARGET_FILE:bwthumb-server>)
+set_tests_properties(shared_redis PROPERTIES LABELS deploy SKIP_RETURN_CODE 77 TIMEOUT 300)
 
 # The playground page in headless Chromium (python3-selenium; scripts/install-deps.sh --tests).
 # Exit 77 = skipped (no browser, driver or corpus). Screenshots: build/browser/*.png.

@@ -9,12 +9,21 @@
 #
 #   tests/deploy/scale_out.sh [BUILD_DIR]        (or: bash scripts/scale-out.sh, which builds first)
 #   SCALE_OUT_MODE=overload tests/deploy/scale_out.sh [BUILD_DIR]
+#   SCALE_OUT_MODE=shared tests/deploy/scale_out.sh [BUILD_DIR]
 #
 # Overload mode: no failures injected; the three instances get queue=$SCALE_OUT_QUEUE (4) and
 # $SCALE_OUT_CLIENTS clients (default 4 x capacity, capacity = 3 x (workers + queue) requests
 # held at once) post back to back for $SCALE_OUT_SECONDS (60) without waiting on a 503. Passes
 # when every answer that reached a client is 200 or 503 with Retry-After: no 502 ("no live
 # upstreams" when nginx marks every instance down), no 504, no connection error.
+#
+# Shared mode (the Redis-backed setup): a redis-server on 127.0.0.1:$SCALE_OUT_PORT+10 (no
+# persistence, in the temp dir), the three instances with redis_url and their result cache on, and
+# the same seeded mix of $SCALE_OUT_REQUESTS (400) requests over $SCALE_OUT_DISTINCT (40) parameter
+# sets (tests/deploy/hit_ratio.py, $clients clients) sent three times, each with its own parameters:
+# through nginx to the 3 instances, directly to 1 instance, and through nginx again after
+# redis-server is SIGKILLed (the local-only fallback). Passes when every answer is a 200 PNG and
+# the 3-instance hit ratio is within 5 percentage points of the 1-instance one (about 40 s).
 #
 # Takes about 60-70 s (3 s start-up, 40 s + 10 s of load, a few seconds of checks and clean-up).
 # Talks to 127.0.0.1 only: ports $SCALE_OUT_PORT (nginx, default 18080) and the next three.
@@ -32,7 +41,8 @@ here=$repo/tests/deploy
 build=${1:-${BWTHUMB_BUILD_DIR:-$repo/build}}
 server=${SCALE_OUT_SERVER:-$build/bin/bwthumb-server}
 mode=${SCALE_OUT_MODE:-failures}
-[[ $mode == failures || $mode == overload ]] || { echo "SCALE_OUT_MODE must be failures or overload" >&2; exit 2; }
+[[ $mode == failures || $mode == overload || $mode == shared ]] ||
+  { echo "SCALE_OUT_MODE must be failures, overload or shared" >&2; exit 2; }
 workers=${SCALE_OUT_WORKERS:-1}
 queue_arg=()
 if [[ $mode == overload ]]; then
@@ -48,6 +58,12 @@ baseline_seconds=${SCALE_OUT_BASELINE_SECONDS:-10}
 query=${SCALE_OUT_QUERY:-size=64}
 lb_port=${SCALE_OUT_PORT:-18080}
 ports=($((lb_port + 1)) $((lb_port + 2)) $((lb_port + 3)))
+redis_port=$((lb_port + 10))
+cache_args=(--cache_bytes=0)
+if [[ $mode == shared ]]; then
+  cache_args=(--redis_url="redis://127.0.0.1:$redis_port" --redis_prefix=scaleout)
+  command -v redis-server >/dev/null || { echo "shared mode needs redis-server (bash scripts/install-deps.sh --tests)" >&2; exit 2; }
+fi
 drain_ms=2000
 
 t_script=$(($(date +%s%N) / 1000000))
@@ -121,7 +137,7 @@ log "model: $model ($(stat -c %s "$model") bytes), query: $query"
 # --- instances --------------------------------------------------------------------------------
 start_instance() {  # $1 = index 0..2
   local i=$1 port=${ports[$1]}
-  "$server" --host=127.0.0.1 --port="$port" --admin_port=0 --workers="$workers" --cache_bytes=0 --drain_ms=$drain_ms \
+  "$server" --host=127.0.0.1 --port="$port" --admin_port=0 --workers="$workers" "${cache_args[@]}" --drain_ms=$drain_ms \
     "${queue_arg[@]}" --log_requests=false >>"$tmp/server-$i.log" 2>&1 &
   pid[$i]=$!
 }
@@ -133,6 +149,14 @@ wait_healthy() {  # $1 = port; up to 10 s
   done
   return 1
 }
+if [[ $mode == shared ]]; then
+  if (exec 3<>"/dev/tcp/127.0.0.1/$redis_port") 2>/dev/null; then die "127.0.0.1:$redis_port is already in use"; fi
+  redis-server --port "$redis_port" --bind 127.0.0.1 --save "" --appendonly no --dir "$tmp" \
+    --maxmemory 256mb --maxmemory-policy volatile-lru >"$tmp/redis.log" 2>&1 &
+  pid[redis]=$!
+  for _ in $(seq 100); do (exec 3<>"/dev/tcp/127.0.0.1/$redis_port") 2>/dev/null && break; sleep 0.1; done
+  log "redis-server on 127.0.0.1:$redis_port"
+fi
 for i in 0 1 2; do start_instance $i; done
 for i in 0 1 2; do wait_healthy "${ports[$i]}" || die "instance $i (port ${ports[$i]}) did not come up: $(tail -3 "$tmp/server-$i.log")"; done
 
@@ -145,7 +169,7 @@ for i in 1 2; do  # the first render of a process is slower (library start-up): 
   curl -sS -o /dev/null --max-time 30 --data-binary @"$model" -H 'Content-Type: model/gltf-binary' \
     "http://127.0.0.1:${ports[$i]}/v1/thumbnails?$query" || true
 done
-log "3 instances up on ${ports[*]} (workers=$workers each, cache off, drain_ms=$drain_ms)"
+log "3 instances up on ${ports[*]} (workers=$workers each, ${cache_args[*]}, drain_ms=$drain_ms)"
 
 python3 "$here/nginx_loopback.py" --conf "${SCALE_OUT_CONF:-$repo/deploy/nginx/bwthumb.conf}" --prefix "$tmp" \
   --listen "$lb_port" --upstream "$(IFS=,; echo "${ports[*]}")" \
@@ -180,6 +204,40 @@ if [[ $mode == overload ]]; then
   if [[ $failures != 0 ]]; then log "FAIL: $failures client answers were neither 200 nor 503 with Retry-After"; exit 1; fi
   log "PASS: only 200 and 503 with Retry-After reached the clients"
   exit 0
+fi
+
+# --- shared: the hit ratio of 3 instances sharing Redis against 1 instance -------------------------
+if [[ $mode == shared ]]; then
+  mix=(--model "$model" --distinct "${SCALE_OUT_DISTINCT:-40}" --requests "${SCALE_OUT_REQUESTS:-400}"
+       --clients "$clients" --seed "${SCALE_OUT_SEED:-1}")
+  load_start=$(cut -d' ' -f1-3 /proc/loadavg)
+  rc=0
+  python3 "$here/hit_ratio.py" --port "$lb_port" "${mix[@]}" --salt azimuth=11 --label "3 instances + Redis via nginx" \
+    --out "$tmp/three.json" || rc=1
+  python3 "$here/hit_ratio.py" --port "${ports[0]}" "${mix[@]}" --salt azimuth=12 --label "1 instance directly" \
+    --out "$tmp/one.json" || rc=1
+  kill -KILL "${pid[redis]}"
+  wait "${pid[redis]}" 2>/dev/null || true
+  log "redis-server SIGKILLed"
+  python3 "$here/hit_ratio.py" --port "$lb_port" "${mix[@]}" --salt azimuth=13 --label "3 instances via nginx, Redis killed" \
+    --out "$tmp/down.json" || rc=1
+  warnings=$(cat "$tmp"/server-*.log | grep -c '"event":"shared_store_down"' || true)
+  print_load_average
+  echo "== shared: 3 instances sharing redis-server vs 1 instance ($(nproc) cores, workers=$workers, $clients clients) =="
+  python3 - "$tmp/three.json" "$tmp/one.json" "$tmp/down.json" "$warnings" <<'EOF' || rc=1
+import json, sys
+three, one, down = (json.load(open(p)) for p in sys.argv[1:4])
+for r in (three, one, down):
+    print(f"  {r['label']:<40} hit ratio {r['hit_ratio']:.3f} (ideal {r['ideal_hit_ratio']:.3f}; "
+          f"{r['miss']} miss, {r['hit']} local, {r['hit-shared']} shared, {r['failures']} failures, {r['seconds']} s)")
+d = 100 * (one["hit_ratio"] - three["hit_ratio"])
+print(f"  3 instances vs 1: {d:+.1f} percentage points lower (target: within 5); local-only fallback: "
+      f"{100 * (one['hit_ratio'] - down['hit_ratio']):+.1f} points lower; shared_store_down warnings: {sys.argv[4]}")
+sys.exit(0 if abs(d) <= 5 and not (three["failures"] or one["failures"] or down["failures"]) else 1)
+EOF
+  if [[ $warnings != 3 ]]; then log "FAIL: expected one shared_store_down warning per instance, got $warnings"; rc=1; fi
+  if ((rc == 0)); then log "PASS: 3 instances sharing Redis within 5 points of 1 instance; no request failed, Redis down included"; fi
+  exit $rc
 fi
 
 # --- load through nginx, with failures injected ---------------------------------------------------
