@@ -78,6 +78,10 @@ spec:
               value: "5000"
             - name: BWTHUMB_LOG_REQUESTS
               value: "true"
+            # The shared store (deploy/k8s/redis.yaml): results, models and jobs shared by every
+            # pod. Remove it for independent pods; an unreachable Redis only means local-only.
+            - name: BWTHUMB_REDIS_URL
+              value: redis://bwthumb-redis:6379
           resources:
             # CPU = workers (Guaranteed QoS: requests = limits, no CFS throttling surprises).
             # Memory: 2 running jobs x max_decoded_bytes (1 GiB) + buffered uploads (queue 16 +
