@@ -76,3 +76,15 @@ spec:
             severity: warn
           annotations:
             summary: A pod has reported not ready (draining or a wedged worker pool) for 5 minutes.
+        - alert: BwthumbSharedStoreDown
+          expr: |
+            min by (pod) (bwthumb_shared_store_up) == 0
+          for: 5m
+          labels:
+            severity: warn
+          annotations:
+            summary: A pod has served local-only for 5 minutes (its shared store, redis_url, is unreachable).
+            description: >-
+              Requests still succeed, but results, models and jobs are not shared: hit ratio and
+              job visibility across pods drop. Check deploy/k8s/redis.yaml (bwthumb-redis); the
+              pods reconnect on their own once it answers.

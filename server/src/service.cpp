@@ -149,6 +149,11 @@ std::string servedOpenApi(const ServerConfig& c) {
       {"max_headers", c.max_headers},             {"max_connections", c.max_connections},
       {"deadline_ms", c.deadline_ms},             {"header_timeout_ms", c.header_timeout_ms},
       {"body_timeout_ms", c.body_timeout_ms},     {"read_timeout_ms", c.read_timeout_ms}};
+  // Whether results, models and jobs are shared (the address is not published).
+  doc["info"]["x-bwthumb-shared-store"] = {{"enabled", !c.redis_url.empty()},
+                                           {"redis_timeout_ms", c.redis_timeout_ms},
+                                           {"redis_cache_ttl_ms", c.redis_cache_ttl_ms},
+                                           {"redis_cache_max_entry_bytes", c.redis_cache_max_entry_bytes}};
   return doc.dump(2);
 }
 

@@ -77,7 +77,7 @@ def image_env(repo):
 def exported_metrics(repo):
     """{series name: type} of server/src/metrics.cpp (histograms also give _bucket/_sum/_count),
     and the label names it writes."""
-    src = "".join((repo / "server" / "src" / f).read_text(encoding="utf-8") for f in ("metrics.cpp", "service.cpp"))
+    src = "".join((repo / "server" / "src" / f).read_text(encoding="utf-8") for f in ("metrics.cpp", "service.cpp", "shared_store.cpp", "result_cache.cpp"))
     names = {}
     for name, kind in re.findall(r"# TYPE (bwthumb_[a-z_]+) (counter|gauge|histogram)", src):
         names[name] = kind
