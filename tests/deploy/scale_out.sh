@@ -231,8 +231,9 @@ for r in (three, one, down):
     print(f"  {r['label']:<40} hit ratio {r['hit_ratio']:.3f} (ideal {r['ideal_hit_ratio']:.3f}; "
           f"{r['miss']} miss, {r['hit']} local, {r['hit-shared']} shared, {r['failures']} failures, {r['seconds']} s)")
 d = 100 * (one["hit_ratio"] - three["hit_ratio"])
-print(f"  3 instances vs 1: {d:+.1f} percentage points lower (target: within 5); local-only fallback: "
-      f"{100 * (one['hit_ratio'] - down['hit_ratio']):+.1f} points lower; shared_store_down warnings: {sys.argv[4]}")
+print(f"  hit ratio of 3 instances minus 1 instance: {-d:+.1f} percentage points (target: within 5); "
+      f"local-only fallback minus 1 instance: {100 * (down['hit_ratio'] - one['hit_ratio']):+.1f} points; "
+      f"shared_store_down warnings: {sys.argv[4]}")
 sys.exit(0 if abs(d) <= 5 and not (three["failures"] or one["failures"] or down["failures"]) else 1)
 EOF
   if [[ $warnings != 3 ]]; then log "FAIL: expected one shared_store_down warning per instance, got $warnings"; rc=1; fi
