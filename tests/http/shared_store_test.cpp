@@ -3,6 +3,7 @@
 // an unreachable store, and (with a real redis-server on loopback; skipped without one) the two
 // cache levels, the shared model index, the TTL and size cap, an outage and the reconnect.
 // tests/deploy/shared_redis.py runs the same across three server processes.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
@@ -61,6 +62,11 @@ class RedisChild {
   bool start() {
     pid_ = ::fork();
     if (pid_ == 0) {
+      const int null_fd = ::open("/dev/null", O_WRONLY);  // its log is not the test's output
+      if (null_fd >= 0) {
+        ::dup2(null_fd, 1);
+        ::dup2(null_fd, 2);
+      }
       const std::string port = std::to_string(port_);
       ::execl("/usr/bin/redis-server", "redis-server", "--port", port.c_str(), "--bind", "127.0.0.1", "--save", "",
               "--appendonly", "no", "--dir", "/tmp", static_cast<char*>(nullptr));
