@@ -37,7 +37,10 @@ bool JobStore::add(std::shared_ptr<Job> job) {
   std::lock_guard<std::mutex> lock(mu_);
   if (jobs_.size() >= max_) sweepLocked();
   if (jobs_.size() >= max_) return false;
-  if (shared_ && shared_->up()) job->shared = true;  // the publisher makes it visible to every instance
+  if (shared_ && shared_->up()) {  // the publisher makes it visible to every instance
+    job->shared = true;
+    attach(*job);
+  }
   jobs_[job->id] = std::move(job);
   return true;
 }
@@ -207,22 +210,30 @@ void JobStore::stopShared() {
   if (publisher_.joinable()) publisher_.join();
 }
 
-bool JobStore::publish(const Job& job, bool heartbeat_only) {
-  (void)heartbeat_only;
+void JobStore::attach(Job& job) {
+  job.on_end = [this, id = job.id](const std::string& state, const std::shared_ptr<const CachedResponse>& response) {
+    if (shared_->up()) publishState(id, 2, state, response);
+  };
+}
+
+bool JobStore::publish(const Job& job) {
   std::string state;
   int rank = 0;
-  bool done = false;
   std::shared_ptr<const CachedResponse> response;
   {
     std::lock_guard<std::mutex> lock(job.mu);
     state = stateJson(job).dump();
     rank = rankOf(job.status);
-    done = job.status == JobStatus::kDone;
-    response = job.response;
+    if (job.status == JobStatus::kDone) response = job.response;
   }
+  return publishState(job.id, rank, state, response);
+}
+
+bool JobStore::publishState(const std::string& id, int rank, const std::string& state,
+                            const std::shared_ptr<const CachedResponse>& response) {
   const auto ttl = rank == 2 ? ttl_ : ttl_ + std::chrono::duration_cast<std::chrono::milliseconds>(kPendingTtlExtra);
-  const std::string rec = shared_->key("job:" + job.id);
-  if (done && response && !shared_->set(rec + ":result", serializeResponse(*response), std::max(ttl, std::chrono::milliseconds(1))))
+  const std::string rec = shared_->key("job:" + id);
+  if (response && !shared_->set(rec + ":result", serializeResponse(*response), std::max(ttl, std::chrono::milliseconds(1))))
     return false;
   auto r = shared_->command({"EVAL", kPublishScript, "1", rec, std::to_string(rank), state,
                              std::to_string(std::max<int64_t>(1, ttl.count())), std::to_string(nowMs())});
@@ -238,18 +249,21 @@ bool JobStore::submit(const std::shared_ptr<Job>& job, std::shared_ptr<const Upl
     json q = json::array();
     for (const auto& [k, v] : query) q.push_back({k, v});
     const auto pending_ttl = ttl_ + std::chrono::duration_cast<std::chrono::milliseconds>(kPendingTtlExtra);
-    if (len && shared_->set(rec + ":input", serializeUpload(*up), pending_ttl) && publish(*job, false)) {
+    if (len && shared_->set(rec + ":input", serializeUpload(*up), pending_ttl) && publish(*job)) {
       auto h = shared_->command({"HSET", rec, "query", q.dump()});
+      // Whichever instance takes it owns it; until then every one answers from the record. The
+      // local record goes before the push: this instance's own dispatcher may take it at once.
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        jobs_.erase(job->id);
+      }
       auto pushed = h && !h->isError() ? shared_->command({"RPUSH", queue, job->id}) : std::nullopt;
       if (pushed && !pushed->isError()) {
-        // Whichever instance takes it owns it now; until then every one answers from the record.
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          jobs_.erase(job->id);
-        }
         thread_cv_.notify_all();
         return true;
       }
+      std::lock_guard<std::mutex> lock(mu_);
+      jobs_[job->id] = job;
     }
     // The store failed on the way: run it here, as without redis_url.
   }
@@ -323,7 +337,7 @@ void JobStore::dispatchLoop() {
     if (r->elements[1].str == "1") {
       finishJob(*job, JobStatus::kCancelled, ProblemInfo{410, "job_cancelled", "Job cancelled", "the job was cancelled"},
                 nullptr, {});
-      publish(*job, false);
+      publish(*job);
       continue;
     }
     api::KeyValues query;
@@ -339,9 +353,10 @@ void JobStore::dispatchLoop() {
       finishJob(*job, JobStatus::kFailed,
                 ProblemInfo{500, "job_input_lost", "Job input lost", "the job's model is no longer in the shared store"},
                 nullptr, {});
-      publish(*job, false);
+      publish(*job);
       continue;
     }
+    attach(*job);
     {
       std::lock_guard<std::mutex> lock(mu_);
       jobs_[id] = job;  // this instance runs it: it answers from its own record from now on
@@ -386,7 +401,7 @@ void JobStore::publishLoop() {
         auto it = published_.find(job->id);
         const bool changed = it == published_.end() || it->second != state;
         const bool beat = running && now - last[job->id] >= kHeartbeatEvery;
-        if ((changed || beat) && publish(*job, !changed)) {
+        if ((changed || beat) && publish(*job)) {
           seen_now[job->id] = state;
           last[job->id] = now;
         } else if (it != published_.end()) {
@@ -415,6 +430,8 @@ void finishJob(Job& job, JobStatus status, std::optional<ProblemInfo> problem,
   job.timings = std::move(timings);
   job.finished = std::chrono::system_clock::now();
   job.ended_at = std::chrono::steady_clock::now();
+  // Shared mode: the record says "ended" before anyone here can read it (they need job.mu).
+  if (job.on_end) job.on_end(stateJson(job).dump(), job.status == JobStatus::kDone ? job.response : nullptr);
 }
 
 }  // namespace bwthumb::server

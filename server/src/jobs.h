@@ -49,6 +49,9 @@ struct Job {
   std::chrono::system_clock::time_point created;
   std::shared_ptr<std::atomic<bool>> cancel = std::make_shared<std::atomic<bool>>(false);
   bool shared = false;        // its record is in the shared store (this instance publishes it)
+  // Shared mode: called by finishJob with the final state (JSON) and response while job.mu is
+  // held, so that no one here sees the job ended before the shared record says so.
+  std::function<void(const std::string& state, const std::shared_ptr<const CachedResponse>& response)> on_end;
 
   mutable std::mutex mu;
   JobStatus status = JobStatus::kQueued;
@@ -106,7 +109,10 @@ class JobStore {
   void sweepLocked();
   // Shared mode.
   std::shared_ptr<Job> fetchShared(const std::string& id);   // a snapshot built from the record
-  bool publish(const Job& job, bool heartbeat_only);          // record <- this job's state
+  bool publish(const Job& job);                               // record <- this job's state
+  bool publishState(const std::string& id, int rank, const std::string& state,
+                    const std::shared_ptr<const CachedResponse>& response);
+  void attach(Job& job);                                      // sets job.on_end
   void dispatchLoop();
   void publishLoop();
   mutable std::mutex mu_;

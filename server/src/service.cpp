@@ -1192,6 +1192,9 @@ std::string Service::reload(const ServerConfig& fresh) {
   differs("deadline_ms", fresh.deadline_ms != c.deadline_ms);
   differs("max_body_bytes", fresh.max_body_bytes != c.max_body_bytes);
   differs("cache_bytes", fresh.cache_bytes != c.cache_bytes);
+  differs("redis_*", fresh.redis_url != c.redis_url || fresh.redis_prefix != c.redis_prefix ||
+                        fresh.redis_timeout_ms != c.redis_timeout_ms || fresh.redis_cache_ttl_ms != c.redis_cache_ttl_ms ||
+                        fresh.redis_cache_max_entry_bytes != c.redis_cache_max_entry_bytes);
   differs("limits", fresh.limits.max_triangles != c.limits.max_triangles || fresh.limits.max_nodes != c.limits.max_nodes ||
                         fresh.limits.max_input_bytes != c.limits.max_input_bytes ||
                         fresh.limits.max_decoded_bytes != c.limits.max_decoded_bytes ||
