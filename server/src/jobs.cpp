@@ -50,7 +50,11 @@ std::shared_ptr<Job> JobStore::find(const std::string& id) {
     std::lock_guard<std::mutex> lock(mu_);
     sweepLocked();
     auto it = jobs_.find(id);
-    if (it != jobs_.end()) return it->second;  // runs or ran here: this instance knows best
+    if (it != jobs_.end()) {
+      std::lock_guard<std::mutex> job_lock(it->second->mu);
+      // Runs or ran here: this instance knows best (unless it handed the job back at shutdown).
+      if (!(it->second->handed_back && it->second->ended())) return it->second;
+    }
   }
   if (shared_ && shared_->up()) return fetchShared(id);
   return nullptr;
@@ -72,7 +76,14 @@ bool JobStore::erase(const std::string& id) {
 
 void JobStore::cancelAll() {
   std::lock_guard<std::mutex> lock(mu_);
-  for (const auto& [id, job] : jobs_) job->cancel->store(true);
+  const bool hand_back = shared_ && shared_->up() && runner_.submit;
+  for (const auto& [id, job] : jobs_) {
+    if (hand_back && job->from_queue) {
+      std::lock_guard<std::mutex> job_lock(job->mu);
+      job->handed_back = !job->ended();
+    }
+    job->cancel->store(true);
+  }
 }
 
 std::map<JobStatus, size_t> JobStore::counts() const {
@@ -166,6 +177,16 @@ std::shared_ptr<Job> jobFromState(const std::string& text) {
 
 // Sets the record's rank, state and heartbeat unless it has ended already or would go backwards
 // (a late "running" never overwrites "done"; the first end wins, as in finishJob).
+// Hands a job back: its record to "queued" (unless it has ended meanwhile) and its id to the head
+// of the queue (KEYS[2]).
+constexpr const char* kHandBackScript = R"lua(
+local cur = tonumber(redis.call('HGET', KEYS[1], 'rank') or '-1')
+if cur == 2 or cur == -1 then return 0 end
+redis.call('HSET', KEYS[1], 'rank', '0', 'state', ARGV[1], 'seen', ARGV[2])
+redis.call('LPUSH', KEYS[2], ARGV[3])
+return 1
+)lua";
+
 constexpr const char* kPublishScript = R"lua(
 local cur = tonumber(redis.call('HGET', KEYS[1], 'rank') or '-1')
 local new = tonumber(ARGV[1])
@@ -211,9 +232,26 @@ void JobStore::stopShared() {
 }
 
 void JobStore::attach(Job& job) {
-  job.on_end = [this, id = job.id](const std::string& state, const std::shared_ptr<const CachedResponse>& response) {
-    if (shared_->up()) publishState(id, 2, state, response);
+  job.on_end = [this](const Job& ended) {
+    if (!shared_->up()) return;
+    if (ended.handed_back && ended.status == JobStatus::kCancelled && handBack(ended)) return;
+    publishState(ended.id, 2, stateJson(ended).dump(), ended.status == JobStatus::kDone ? ended.response : nullptr);
   };
+}
+
+bool JobStore::handBack(const Job& job) {
+  json state = stateJson(job);  // as it was when queued
+  state["status"] = jobStatusName(JobStatus::kQueued);
+  state["stage"] = "";
+  state["stages_done"] = 0;
+  state["started"] = 0;
+  state["finished"] = 0;
+  state.erase("problem");
+  state["timings"] = json::array();
+  const std::string rec = shared_->key("job:" + job.id);
+  auto r = shared_->command({"EVAL", kHandBackScript, "2", rec, shared_->key("jobs:queue"), state.dump(),
+                             std::to_string(nowMs()), job.id});
+  return r && r->type == RedisReply::Type::kInteger && r->integer == 1;
 }
 
 bool JobStore::publish(const Job& job) {
@@ -356,6 +394,7 @@ void JobStore::dispatchLoop() {
       publish(*job);
       continue;
     }
+    job->from_queue = true;
     attach(*job);
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -395,6 +434,7 @@ void JobStore::publishLoop() {
         bool running = false;
         {
           std::lock_guard<std::mutex> lock(job->mu);
+          if (job->handed_back) continue;  // another instance owns it from now on (cancelAll)
           state = stateJson(*job).dump();
           running = job->status == JobStatus::kRunning;
         }
@@ -431,7 +471,7 @@ void finishJob(Job& job, JobStatus status, std::optional<ProblemInfo> problem,
   job.finished = std::chrono::system_clock::now();
   job.ended_at = std::chrono::steady_clock::now();
   // Shared mode: the record says "ended" before anyone here can read it (they need job.mu).
-  if (job.on_end) job.on_end(stateJson(job).dump(), job.status == JobStatus::kDone ? job.response : nullptr);
+  if (job.on_end) job.on_end(job);
 }
 
 }  // namespace bwthumb::server

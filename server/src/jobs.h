@@ -49,15 +49,17 @@ struct Job {
   std::chrono::system_clock::time_point created;
   std::shared_ptr<std::atomic<bool>> cancel = std::make_shared<std::atomic<bool>>(false);
   bool shared = false;        // its record is in the shared store (this instance publishes it)
-  // Shared mode: called by finishJob with the final state (JSON) and response while job.mu is
-  // held, so that no one here sees the job ended before the shared record says so.
-  std::function<void(const std::string& state, const std::shared_ptr<const CachedResponse>& response)> on_end;
+  bool from_queue = false;    // taken from the shared queue (its input is in the shared store)
+  // Shared mode: called by finishJob with the job ended, while job.mu is held, so that no one
+  // here sees the job ended before the shared record says so.
+  std::function<void(const Job&)> on_end;
 
   mutable std::mutex mu;
   JobStatus status = JobStatus::kQueued;
   std::string stage;          // the last pipeline stage completed
   unsigned stages_done = 0;
   std::chrono::system_clock::time_point started, finished;
+  bool handed_back = false;   // shutdown: cancelled here to be queued again for another instance
   std::optional<ProblemInfo> problem;                 // when failed or cancelled
   std::shared_ptr<const CachedResponse> response;     // when done
   std::vector<engine::StageTime> timings;
@@ -100,7 +102,10 @@ class JobStore {
   bool add(std::shared_ptr<Job> job);
   std::shared_ptr<Job> find(const std::string& id);
   bool erase(const std::string& id);
-  // Sets every job's cancel flag (shutdown: running jobs stop at their next stage check).
+  // Sets every job's cancel flag (shutdown: running jobs stop at their next stage check). Shared
+  // mode, store up: a job of the shared queue is not cancelled but handed back: once it stops
+  // here, its record returns to "queued" and its id to the head of the queue, so that another
+  // instance runs it (a rolling update does not cancel jobs).
   void cancelAll();
   // Counts by status, for /metrics.
   std::map<JobStatus, size_t> counts() const;
@@ -113,6 +118,7 @@ class JobStore {
   bool publishState(const std::string& id, int rank, const std::string& state,
                     const std::shared_ptr<const CachedResponse>& response);
   void attach(Job& job);                                      // sets job.on_end
+  bool handBack(const Job& job);                              // see cancelAll
   void dispatchLoop();
   void publishLoop();
   mutable std::mutex mu_;

@@ -11,7 +11,9 @@
   4. redis-server SIGKILLed mid-run: every request still succeeds (local-only), each instance
      writes exactly ONE shared_store_down warning line, bwthumb_shared_store_up is 0, jobs still run;
   5. redis-server restarted on the same port: each instance writes one shared_store_up line,
-     bwthumb_shared_store_up is 1 again, and a new result rendered on C is a hit-shared on A.
+     bwthumb_shared_store_up is 1 again, and a new result rendered on C is a hit-shared on A;
+  6. the instance running a job (a 300k-triangle model) is SIGTERMed: it exits 0 and hands the
+     job back, and another instance runs it to the end (a rolling update cancels no job).
 
     shared_redis.py --server build/bin/bwthumb-server [--keep]
 
@@ -286,6 +288,39 @@ def main():
         jid = json.loads(body)["id"] if st == 202 else "0" * 24
         jd = wait_job(a, jid)
         f.check(jd is not None and jd["status"] == "done", "a job posted to B after the restart is seen done on A")
+
+        # 6. SIGTERM of the instance running a job hands it back to the queue.
+        dense_path = tmp / "dense.glb"
+        subprocess.run([sys.executable, str(HERE / "make_dense_model.py"), str(dense_path), "300000"], check=True,
+                       stdout=subprocess.DEVNULL)
+        dense = dense_path.read_bytes()
+        st, _, body = http("POST", f"{a.url}/v1/jobs?size=256&resolution=1024", dense,
+                           {"Content-Type": GLB, "Accept": "image/png"})
+        hid = json.loads(body)["id"] if st == 202 else "0" * 24
+        owner = None
+        deadline = time.time() + 30
+        while owner is None and time.time() < deadline:
+            for s in servers:
+                if (metric(s.admin, "bwthumb_jobs", 'status="running"') or 0) >= 1:
+                    owner = s
+            time.sleep(0.05)
+        f.check(owner is not None, f"the 300k-triangle job runs on {owner.name if owner else 'no instance'}")
+        if owner:
+            rest = [s for s in servers if s is not owner]
+            done_before = sum(metric(s.admin, "bwthumb_jobs", 'status="done"') or 0 for s in rest)
+            owner.proc.send_signal(signal.SIGTERM)
+            try:
+                rc = owner.proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                rc = None
+            f.check(rc == 0, f"{owner.name} drained and exited 0 after SIGTERM (got {rc})")
+            other = next(s for s in servers if s is not owner)
+            hd = wait_job(other, hid, timeout=120)
+            f.check(hd is not None and hd["status"] == "done",
+                    f"the job handed back by {owner.name} ends done on another instance (got {hd and hd['status']})")
+            done_after = sum(metric(s.admin, "bwthumb_jobs", 'status="done"') or 0 for s in rest)
+            f.check(done_after - done_before == 1, f"... and it ran there: one more done record on the others "
+                                                   f"({done_before:.0f} -> {done_after:.0f})")
     finally:
         for s in servers:
             s.stop()

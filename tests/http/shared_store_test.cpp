@@ -2,7 +2,7 @@
 // The shared store (redis_url): address parsing, the serialized forms, the local-only behaviour of
 // an unreachable store, and (with a real redis-server on loopback; skipped without one) the two
 // cache levels, the shared model index, the TTL and size cap, an outage and the reconnect.
-// tests/deploy/shared_redis.py runs the same across three server processes.
+// tests/deploy/shared_redis.py runs the same across three server processes (and the hand-back at SIGTERM).
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
