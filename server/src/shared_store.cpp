@@ -5,8 +5,6 @@
 
 #include <cstdio>
 #include <ctime>
-#include <nlohmann/json.hpp>
-#include <regex>
 
 namespace bwthumb::server {
 
@@ -36,18 +34,55 @@ RedisReply convert(const redisReply* x) {
 
 }  // namespace
 
+// (No <regex> here: it tripled this file's compile time.)
 engine::Result<SharedStoreAddress> parseRedisUrl(const std::string& url) {
-  static const std::regex kUrl(R"(redis://([A-Za-z0-9.\-]+|\[[0-9A-Fa-f:]+\])(?::(\d{1,5}))?(?:/(\d{1,2}))?/?)");
-  std::smatch m;
-  if (!std::regex_match(url, m, kUrl))
-    return engine::makeError(engine::ErrorCode::kInvalidParameter, "must be redis://HOST[:PORT][/DB] (got '" + url + "')");
+  auto bad = [&](const std::string& why) {
+    return engine::makeError(engine::ErrorCode::kInvalidParameter, why + " (got '" + url + "')");
+  };
+  auto digits = [](const std::string& s, size_t max_len) {
+    return !s.empty() && s.size() <= max_len && s.find_first_not_of("0123456789") == std::string::npos;
+  };
+  const std::string scheme = "redis://";
+  if (url.compare(0, scheme.size(), scheme) != 0) return bad("must be redis://HOST[:PORT][/DB]");
+  std::string rest = url.substr(scheme.size());
+  if (!rest.empty() && rest.back() == '/') rest.pop_back();
+  std::string path;
+  if (const size_t slash = rest.find('/'); slash != std::string::npos) {
+    path = rest.substr(slash + 1);
+    rest = rest.substr(0, slash);
+    if (!digits(path, 2)) return bad("the database after '/' must be a number");
+  }
   SharedStoreAddress a;
-  a.host = m[1].str();
-  if (a.host.front() == '[') a.host = a.host.substr(1, a.host.size() - 2);
-  if (m[2].matched) a.port = std::stoi(m[2].str());
-  if (a.port < 1 || a.port > 65535) return engine::makeError(engine::ErrorCode::kInvalidParameter, "port must be within [1, 65535]");
-  if (m[3].matched) a.db = std::stoi(m[3].str());
-  if (a.db > 15) return engine::makeError(engine::ErrorCode::kInvalidParameter, "database must be within [0, 15]");
+  std::string port;
+  if (!rest.empty() && rest.front() == '[') {  // [IPv6]
+    const size_t close = rest.find(']');
+    if (close == std::string::npos || close < 2) return bad("must be redis://HOST[:PORT][/DB]");
+    a.host = rest.substr(1, close - 1);
+    if (a.host.find_first_not_of("0123456789abcdefABCDEF:") != std::string::npos) return bad("bad IPv6 address");
+    rest = rest.substr(close + 1);
+    if (!rest.empty()) {
+      if (rest.front() != ':') return bad("must be redis://HOST[:PORT][/DB]");
+      port = rest.substr(1);
+      if (port.empty()) return bad("empty port");
+    }
+  } else {
+    const size_t colon = rest.find(':');
+    a.host = rest.substr(0, colon);
+    if (colon != std::string::npos) {
+      port = rest.substr(colon + 1);
+      if (port.empty()) return bad("empty port");
+    }
+    static const char kHostChars[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789.-";
+    if (a.host.empty() || a.host.find_first_not_of(kHostChars) != std::string::npos)
+      return bad("must be redis://HOST[:PORT][/DB] with a host name or address (no user or password)");
+  }
+  if (!port.empty()) {
+    if (!digits(port, 5)) return bad("the port must be a number");
+    a.port = std::stoi(port);
+  }
+  if (a.port < 1 || a.port > 65535) return bad("port must be within [1, 65535]");
+  if (!path.empty()) a.db = std::stoi(path);
+  if (a.db > 15) return bad("database must be within [0, 15]");
   return a;
 }
 
@@ -92,8 +127,18 @@ void SharedStore::warn(const std::string& level, const std::string& event, const
   gmtime_r(&now, &g);
   char ts[32];
   std::strftime(ts, sizeof ts, "%Y-%m-%dT%H:%M:%SZ", &g);
-  nlohmann::json line{{"time", ts}, {"level", level}, {"event", event}, {"redis", where}, {"detail", detail}};
-  std::fprintf(stderr, "%s\n", line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
+  // A JSON line (hand-written: nlohmann::json here doubled this file's compile time).
+  auto quoted = [](const std::string& v) {
+    std::string out = "\"";
+    for (unsigned char ch : v) {
+      if (ch == '"' || ch == '\\') out += '\\';
+      out += ch < 0x20 || ch >= 0x7f ? '?' : static_cast<char>(ch);
+    }
+    return out + "\"";
+  };
+  const std::string line = "{\"detail\":" + quoted(detail) + ",\"event\":" + quoted(event) + ",\"level\":" +
+                           quoted(level) + ",\"redis\":" + quoted(where) + ",\"time\":" + quoted(ts) + "}";
+  std::fprintf(stderr, "%s\n", line.c_str());
   std::fflush(stderr);
 }
 
