@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "jobs.h"
 
-#include <nlohmann/json.hpp>
+#include <charconv>
+#include <cstdlib>
 
 #include "model_store.h"
 #include "shared_store.h"
@@ -100,7 +101,6 @@ std::map<JobStatus, size_t> JobStore::counts() const {
 
 namespace {
 
-using nlohmann::json;
 using SysClock = std::chrono::system_clock;
 
 constexpr auto kPublishEvery = std::chrono::milliseconds(250);
@@ -128,51 +128,101 @@ std::optional<JobStatus> statusOf(const std::string& name) {
   return std::nullopt;
 }
 
-// The record's state field. The caller holds job.mu.
-json stateJson(const Job& job) {
-  json j{{"id", job.id},           {"etag", job.etag},         {"model_sha256", job.model_hash},
-         {"canonical", job.canonical}, {"callback", job.callback}, {"created", msOf(job.created)},
-         {"status", jobStatusName(job.status)}, {"stage", job.stage}, {"stages_done", job.stages_done},
-         {"started", msOf(job.started)}, {"finished", msOf(job.finished)}};
-  if (job.problem)
-    j["problem"] = {{"status", job.problem->status}, {"code", job.problem->code}, {"title", job.problem->title},
-                    {"detail", job.problem->detail}};
-  json t = json::array();
-  for (const auto& st : job.timings) t.push_back({st.name, st.ms});
-  j["timings"] = t;
-  return j;
+// Key-value text of the records (no JSON library here: it quadrupled this file's compile time):
+// per pair, KEY SP DECIMAL-LENGTH LF VALUE LF. Readable with redis-cli; unpackPairs is strict.
+using Pairs = std::vector<std::pair<std::string, std::string>>;
+
+std::string packPairs(const Pairs& kv) {
+  std::string out;
+  for (const auto& [k, v] : kv) out += k + " " + std::to_string(v.size()) + "\n" + v + "\n";
+  return out;
+}
+
+std::optional<Pairs> unpackPairs(const std::string& in) {
+  Pairs out;
+  size_t at = 0;
+  while (at < in.size()) {
+    const size_t nl = in.find('\n', at), sp = in.find(' ', at);
+    if (nl == std::string::npos || sp == std::string::npos || sp > nl) return std::nullopt;
+    size_t len = 0;
+    auto [p, ec] = std::from_chars(in.data() + sp + 1, in.data() + nl, len);
+    if (ec != std::errc() || p != in.data() + nl || in.size() - (nl + 1) < len + 1 || in[nl + 1 + len] != '\n')
+      return std::nullopt;
+    out.emplace_back(in.substr(at, sp - at), in.substr(nl + 1, len));
+    at = nl + 1 + len + 1;
+  }
+  return out;
+}
+
+template <typename T>
+bool number(const std::string& s, T* v) {
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), *v);
+  return !s.empty() && ec == std::errc() && p == s.data() + s.size();
+}
+
+// The record's state field. The caller holds job.mu. `as_queued`: the state it had when queued.
+std::string stateText(const Job& job, bool as_queued = false) {
+  Pairs kv{{"id", job.id},
+           {"etag", job.etag},
+           {"model_sha256", job.model_hash},
+           {"canonical", job.canonical},
+           {"callback", job.callback},
+           {"created", std::to_string(msOf(job.created))},
+           {"status", jobStatusName(as_queued ? JobStatus::kQueued : job.status)},
+           {"stage", as_queued ? "" : job.stage},
+           {"stages_done", std::to_string(as_queued ? 0 : job.stages_done)},
+           {"started", std::to_string(as_queued ? 0 : msOf(job.started))},
+           {"finished", std::to_string(as_queued ? 0 : msOf(job.finished))}};
+  if (job.problem && !as_queued) {
+    kv.emplace_back("problem_status", std::to_string(job.problem->status));
+    kv.emplace_back("problem_code", job.problem->code);
+    kv.emplace_back("problem_title", job.problem->title);
+    kv.emplace_back("problem_detail", job.problem->detail);
+  }
+  if (!as_queued)
+    for (const auto& t : job.timings) kv.emplace_back("timing", t.name + "=" + std::to_string(t.ms));
+  return packPairs(kv);
 }
 
 // A Job from a state field; nullptr when it is not one.
 std::shared_ptr<Job> jobFromState(const std::string& text) {
-  json j = json::parse(text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return nullptr;
-  try {
-    auto status = statusOf(j.at("status").get<std::string>());
-    if (!status) return nullptr;
-    auto job = std::make_shared<Job>();
-    job->id = j.at("id").get<std::string>();
-    job->etag = j.at("etag").get<std::string>();
-    job->model_hash = j.at("model_sha256").get<std::string>();
-    job->canonical = j.at("canonical").get<std::string>();
-    job->callback = j.at("callback").get<std::string>();
-    job->created = timeOf(j.at("created").get<int64_t>());
-    job->status = *status;
-    job->stage = j.at("stage").get<std::string>();
-    job->stages_done = j.at("stages_done").get<unsigned>();
-    job->started = timeOf(j.at("started").get<int64_t>());
-    job->finished = timeOf(j.at("finished").get<int64_t>());
-    if (j.contains("problem")) {
-      const auto& p = j["problem"];
-      job->problem = ProblemInfo{p.at("status").get<int>(), p.at("code").get<std::string>(), p.at("title").get<std::string>(),
-                                 p.at("detail").get<std::string>()};
+  auto kv = unpackPairs(text);
+  if (!kv) return nullptr;
+  auto job = std::make_shared<Job>();
+  std::optional<JobStatus> status;
+  int64_t created = 0, started = 0, finished = 0;
+  ProblemInfo problem{0, "", "", ""};
+  bool ok = true;
+  for (const auto& [k, v] : *kv) {
+    if (k == "id") job->id = v;
+    else if (k == "etag") job->etag = v;
+    else if (k == "model_sha256") job->model_hash = v;
+    else if (k == "canonical") job->canonical = v;
+    else if (k == "callback") job->callback = v;
+    else if (k == "status") status = statusOf(v);
+    else if (k == "stage") job->stage = v;
+    else if (k == "stages_done") ok &= number(v, &job->stages_done);
+    else if (k == "created") ok &= number(v, &created);
+    else if (k == "started") ok &= number(v, &started);
+    else if (k == "finished") ok &= number(v, &finished);
+    else if (k == "problem_status") ok &= number(v, &problem.status);
+    else if (k == "problem_code") problem.code = v;
+    else if (k == "problem_title") problem.title = v;
+    else if (k == "problem_detail") problem.detail = v;
+    else if (k == "timing") {
+      const size_t eq = v.rfind('=');
+      if (eq == std::string::npos) return nullptr;
+      job->timings.push_back({v.substr(0, eq), std::atof(v.c_str() + eq + 1)});
     }
-    for (const auto& t : j.at("timings")) job->timings.push_back({t.at(0).get<std::string>(), t.at(1).get<double>()});
-    job->shared = true;
-    return job;
-  } catch (const json::exception&) {
-    return nullptr;
   }
+  if (!ok || !status || job->id.empty()) return nullptr;
+  job->status = *status;
+  job->created = timeOf(created);
+  job->started = timeOf(started);
+  job->finished = timeOf(finished);
+  if (problem.status != 0) job->problem = problem;
+  job->shared = true;
+  return job;
 }
 
 // Sets the record's rank, state and heartbeat unless it has ended already or would go backwards
@@ -235,21 +285,13 @@ void JobStore::attach(Job& job) {
   job.on_end = [this](const Job& ended) {
     if (!shared_->up()) return;
     if (ended.handed_back && ended.status == JobStatus::kCancelled && handBack(ended)) return;
-    publishState(ended.id, 2, stateJson(ended).dump(), ended.status == JobStatus::kDone ? ended.response : nullptr);
+    publishState(ended.id, 2, stateText(ended), ended.status == JobStatus::kDone ? ended.response : nullptr);
   };
 }
 
 bool JobStore::handBack(const Job& job) {
-  json state = stateJson(job);  // as it was when queued
-  state["status"] = jobStatusName(JobStatus::kQueued);
-  state["stage"] = "";
-  state["stages_done"] = 0;
-  state["started"] = 0;
-  state["finished"] = 0;
-  state.erase("problem");
-  state["timings"] = json::array();
   const std::string rec = shared_->key("job:" + job.id);
-  auto r = shared_->command({"EVAL", kHandBackScript, "2", rec, shared_->key("jobs:queue"), state.dump(),
+  auto r = shared_->command({"EVAL", kHandBackScript, "2", rec, shared_->key("jobs:queue"), stateText(job, true),
                              std::to_string(nowMs()), job.id});
   return r && r->type == RedisReply::Type::kInteger && r->integer == 1;
 }
@@ -260,7 +302,7 @@ bool JobStore::publish(const Job& job) {
   std::shared_ptr<const CachedResponse> response;
   {
     std::lock_guard<std::mutex> lock(job.mu);
-    state = stateJson(job).dump();
+    state = stateText(job);
     rank = rankOf(job.status);
     if (job.status == JobStatus::kDone) response = job.response;
   }
@@ -284,11 +326,9 @@ bool JobStore::submit(const std::shared_ptr<Job>& job, std::shared_ptr<const Upl
     const std::string queue = shared_->key("jobs:queue"), rec = shared_->key("job:" + job->id);
     auto len = shared_->command({"LLEN", queue});
     if (len && len->type == RedisReply::Type::kInteger && len->integer >= static_cast<long long>(max_)) return false;
-    json q = json::array();
-    for (const auto& [k, v] : query) q.push_back({k, v});
     const auto pending_ttl = ttl_ + std::chrono::duration_cast<std::chrono::milliseconds>(kPendingTtlExtra);
     if (len && shared_->set(rec + ":input", serializeUpload(*up), pending_ttl) && publish(*job)) {
-      auto h = shared_->command({"HSET", rec, "query", q.dump()});
+      auto h = shared_->command({"HSET", rec, "query", packPairs(query)});
       // Whichever instance takes it owns it; until then every one answers from the record. The
       // local record goes before the push: this instance's own dispatcher may take it at once.
       {
@@ -378,12 +418,7 @@ void JobStore::dispatchLoop() {
       publish(*job);
       continue;
     }
-    api::KeyValues query;
-    json q = json::parse(r->elements[2].str, nullptr, false);
-    if (q.is_array())
-      for (const auto& kv : q)
-        if (kv.is_array() && kv.size() == 2 && kv[0].is_string() && kv[1].is_string())
-          query.emplace_back(kv[0].get<std::string>(), kv[1].get<std::string>());
+    api::KeyValues query = unpackPairs(r->elements[2].str).value_or(api::KeyValues{});
     auto input = shared_->get(rec + ":input");
     auto up = input ? parseStoredModel(*input) : std::nullopt;
     if (!up) {
@@ -435,7 +470,7 @@ void JobStore::publishLoop() {
         {
           std::lock_guard<std::mutex> lock(job->mu);
           if (job->handed_back) continue;  // another instance owns it from now on (cancelAll)
-          state = stateJson(*job).dump();
+          state = stateText(*job);
           running = job->status == JobStatus::kRunning;
         }
         auto it = published_.find(job->id);

@@ -3,7 +3,7 @@
 // for job_ttl_ms after they end. In-process by default; thread-safe.
 //
 // Shared mode (a SharedStore, config redis_url, while it is up): a job's record lives in Redis
-// (PREFIX:job:ID, a hash: rank, state JSON, cancel, seen), its input beside it (PREFIX:job:ID:input)
+// (PREFIX:job:ID, a hash: rank, state (key-value text), cancel, seen), its input beside it (PREFIX:job:ID:input)
 // and its result (PREFIX:job:ID:result); submit() pushes the id onto PREFIX:jobs:queue, and every
 // instance's dispatcher thread takes ids from there whenever one of its job workers is idle, so
 // any instance runs any job, and find() on any instance answers from the record. The instance that
@@ -131,7 +131,7 @@ class JobStore {
   std::condition_variable thread_cv_;
   bool stop_ = false;
   std::thread dispatcher_, publisher_;
-  std::map<std::string, std::string> published_;  // id -> state JSON last published (publisher thread)
+  std::map<std::string, std::string> published_;  // id -> state text last published (publisher thread)
 };
 
 // Marks the job ended (status, stage and times), under its lock.
