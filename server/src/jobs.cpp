@@ -256,7 +256,7 @@ api::KeyValues effectiveQuery(const api::KeyValues& query, const api::RenderPara
     has_resolution |= kv.first == "resolution";
     out.push_back(kv);
   }
-  for (auto f : params.formats) out.emplace_back("format", api::formatName(f));
+  for (auto f : params.formats) out.emplace_back("format", std::string(engine::formatName(f)));
   if (params.resolution && !has_resolution) out.emplace_back("resolution", std::to_string(*params.resolution));
   return out;
 }

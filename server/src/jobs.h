@@ -10,7 +10,7 @@
 // runs a job publishes its progress (at most every 250 ms, and a heartbeat every second) and reads
 // the record's cancel flag; a running record whose heartbeat is older than 10 s is reported failed
 // (job_lost). Redis down: jobs created meanwhile are local (as without redis_url), jobs whose record
-// was in Redis are unknown until it is back (docs/decisions.md D-server-shared-3).
+// was in Redis are unknown until it is back (docs/decisions/server.md D-server-10).
 #pragma once
 
 #include <atomic>

@@ -4,7 +4,7 @@
 // With a SharedStore (config redis_url), Redis is the index and the bytes every instance sees:
 // put() also writes PREFIX:model:SHA (the serialized upload, no TTL: a model stays until deleted
 // by an operator), get() falls back to it on a local miss and keeps what it found locally. Redis
-// down: local only (docs/decisions.md D-server-shared-1).
+// down: local only (docs/decisions/server.md D-server-8).
 #pragma once
 
 #include <atomic>
