@@ -1,0 +1,476 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The exoskeleton network: parts (§4.1), select and propagate (§4.2), S-VSA per part with the
+// priors its processed neighbours left on its boundary (§4.3), merging (Algorithm 1 lines 13-14)
+// and the curves (§5.2).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <queue>
+#include <set>
+#include <tuple>
+
+#include "curves_internal.h"
+
+namespace bwthumb::engine::exo {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+struct UnionFind {
+  std::vector<uint32_t> parent;
+  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t find(uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+};
+
+struct MergeStats {
+  Vec3 s;         // Σ A_t N_t
+  double a = 0;   // Σ A_t
+};
+
+// Plain L2,1 error of a patch with the optimal proxy: Σ A_t |N_t - N|² = 2A - 2|Σ A_t N_t|.
+double l21(const MergeStats& m) { return std::max(0.0, 2.0 * m.a - 2.0 * length(m.s)); }
+
+// Greedy merging of adjacent patches of one part (§4.3 "Further considerations"): the pair whose
+// union raises the plain L2,1 error the least per union area first, while that rise is below
+// merge_error or while more than `target` patches are alive (target 0: no budget). Relabels
+// `label` (per Model triangle) on the listed triangles; returns the merges.
+uint32_t greedyMerge(const MeshTopology& topo, const std::vector<uint32_t>& triangles,
+                     const std::vector<uint32_t>& triangle_part, std::vector<uint32_t>* label,
+                     std::vector<MergeStats>* stats, size_t live, size_t target,
+                     double merge_error) {
+  const size_t np = stats->size();
+  std::vector<std::set<uint32_t>> adj(np);
+  for (uint32_t t : triangles)
+    for (uint32_t nb : topo.neighbour[t]) {
+      if (nb == kNone || triangle_part[nb] != triangle_part[t]) continue;
+      const uint32_t a = (*label)[t], b = (*label)[nb];
+      if (a != b && a != kNone && b != kNone) {
+        adj[a].insert(b);
+        adj[b].insert(a);
+      }
+    }
+  UnionFind uf(np);
+  std::vector<uint32_t> version(np, 0);
+  using Item = std::tuple<double, uint32_t, uint32_t, uint32_t, uint32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  auto cost = [&](uint32_t i, uint32_t j) {
+    const MergeStats &x = (*stats)[i], &y = (*stats)[j];
+    MergeStats u{x.s + y.s, x.a + y.a};
+    return u.a > 0 ? (l21(u) - l21(x) - l21(y)) / u.a : 0.0;
+  };
+  for (uint32_t i = 0; i < np; ++i)
+    for (uint32_t j : adj[i])
+      if (i < j) queue.emplace(cost(i, j), i, j, 0u, 0u);
+  uint32_t merges = 0;
+  while (!queue.empty()) {
+    const auto [c, i, j, vi, vj] = queue.top();
+    queue.pop();
+    if (uf.find(i) != i || uf.find(j) != j || version[i] != vi || version[j] != vj) continue;
+    if (c > merge_error && (target == 0 || live <= target)) break;
+    // Merge the smaller adjacency into the larger.
+    uint32_t keep = i, gone = j;
+    if (adj[keep].size() < adj[gone].size()) std::swap(keep, gone);
+    uf.parent[gone] = keep;
+    (*stats)[keep].s += (*stats)[gone].s;
+    (*stats)[keep].a += (*stats)[gone].a;
+    for (uint32_t q : adj[gone]) {
+      adj[q].erase(gone);
+      if (q != keep) {
+        adj[q].insert(keep);
+        adj[keep].insert(q);
+      }
+    }
+    adj[keep].erase(gone);
+    adj[gone].clear();
+    ++version[keep];
+    --live;
+    ++merges;
+    for (uint32_t q : adj[keep]) {
+      const uint32_t a = std::min(keep, q), b = std::max(keep, q);
+      queue.emplace(cost(a, b), a, b, version[a], version[b]);
+    }
+  }
+  for (uint32_t t : triangles)
+    if ((*label)[t] != kNone) (*label)[t] = uf.find((*label)[t]);
+  return merges;
+}
+
+uint64_t edgeKey(uint32_t a, uint32_t b) {
+  if (a > b) std::swap(a, b);
+  return (uint64_t{a} << 32) | b;
+}
+
+// Processing order of §4.2 over the part graph, per connected piece of it.
+std::vector<uint32_t> processingOrder(const std::vector<PartInfo>& parts, Order order) {
+  const size_t np = parts.size();
+  std::vector<uint32_t> result;
+  std::vector<uint8_t> seen(np, 0);
+  std::vector<uint32_t> piece(np, kNone);
+  std::vector<std::vector<uint32_t>> pieces;
+  for (uint32_t p = 0; p < np; ++p) {
+    if (piece[p] != kNone) continue;
+    pieces.emplace_back();
+    std::vector<uint32_t> stack{p};
+    piece[p] = static_cast<uint32_t>(pieces.size() - 1);
+    while (!stack.empty()) {
+      const uint32_t q = stack.back();
+      stack.pop_back();
+      pieces.back().push_back(q);
+      for (uint32_t r : parts[q].neighbours)
+        if (piece[r] == kNone) {
+          piece[r] = piece[p];
+          stack.push_back(r);
+        }
+    }
+    std::sort(pieces.back().begin(), pieces.back().end());
+  }
+  auto bfs = [&](std::vector<uint32_t> roots) {
+    std::queue<uint32_t> queue;
+    for (uint32_t r : roots)
+      if (!seen[r]) {
+        seen[r] = 1;
+        queue.push(r);
+      }
+    while (!queue.empty()) {
+      const uint32_t q = queue.front();
+      queue.pop();
+      result.push_back(q);
+      for (uint32_t r : parts[q].neighbours)
+        if (!seen[r]) {
+          seen[r] = 1;
+          queue.push(r);
+        }
+    }
+  };
+  auto hops = [&](uint32_t root) {  // eccentricity of root within its piece
+    std::map<uint32_t, uint32_t> dist{{root, 0}};
+    std::queue<uint32_t> queue;
+    queue.push(root);
+    uint32_t worst = 0;
+    while (!queue.empty()) {
+      const uint32_t q = queue.front();
+      queue.pop();
+      worst = std::max(worst, dist[q]);
+      for (uint32_t r : parts[q].neighbours)
+        if (dist.emplace(r, dist[q] + 1).second) queue.push(r);
+    }
+    return worst;
+  };
+  for (const auto& members : pieces) {
+    std::vector<uint32_t> roots;
+    if (order == Order::kExtremities) {
+      // D-exo-3: extremities are the parts with at most one neighbour; a piece without any (a
+      // cube's faces) starts at its smallest-degree, then smallest part.
+      for (uint32_t p : members)
+        if (parts[p].neighbours.size() <= 1) roots.push_back(p);
+      if (roots.empty()) {
+        uint32_t best = members[0];
+        for (uint32_t p : members)
+          if (std::make_tuple(parts[p].neighbours.size(), parts[p].area) <
+              std::make_tuple(parts[best].neighbours.size(), parts[best].area))
+            best = p;
+        roots.push_back(best);
+      }
+    } else {
+      // The core: the part of least eccentricity, the largest among those (pieces of up to 256
+      // parts are searched exhaustively, larger ones take the largest part).
+      uint32_t best = members[0];
+      if (members.size() <= 256) {
+        uint32_t best_e = hops(best);
+        for (uint32_t p : members) {
+          const uint32_t e = hops(p);
+          if (e < best_e || (e == best_e && parts[p].area > parts[best].area)) {
+            best = p;
+            best_e = e;
+          }
+        }
+      } else {
+        for (uint32_t p : members)
+          if (parts[p].area > parts[best].area) best = p;
+      }
+      roots.push_back(best);
+    }
+    bfs(roots);
+  }
+  return result;
+}
+
+// The vertex of the region farthest (edge-length Dijkstra) from `sources`.
+uint32_t farthestVertex(const Model& model, const std::vector<uint32_t>& triangles,
+                        const std::vector<uint32_t>& vertices, const std::vector<uint32_t>& sources) {
+  auto local = [&](uint32_t v) {
+    return static_cast<uint32_t>(std::lower_bound(vertices.begin(), vertices.end(), v) - vertices.begin());
+  };
+  std::vector<std::vector<std::pair<uint32_t, double>>> adj(vertices.size());
+  for (uint32_t t : triangles) {
+    const auto& tri = model.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = local(tri[k]), b = local(tri[(k + 1) % 3]);
+      const double len = length(model.vertices[tri[k]].toDouble() - model.vertices[tri[(k + 1) % 3]].toDouble());
+      adj[a].emplace_back(b, len);
+      adj[b].emplace_back(a, len);
+    }
+  }
+  std::vector<double> dist(vertices.size(), 1e300);
+  using Item = std::pair<double, uint32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (uint32_t s : sources) {
+    dist[local(s)] = 0;
+    queue.emplace(0.0, local(s));
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > dist[v]) continue;
+    for (const auto& [w, len] : adj[v])
+      if (d + len < dist[w]) {
+        dist[w] = d + len;
+        queue.emplace(dist[w], w);
+      }
+  }
+  uint32_t best = kNone;
+  double best_d = 0;
+  for (uint32_t v = 0; v < vertices.size(); ++v)
+    if (dist[v] < 1e300 && dist[v] > best_d) {
+      best_d = dist[v];
+      best = vertices[v];
+    }
+  return best;
+}
+
+}  // namespace
+
+Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
+                             const std::vector<SharpEdge>& /*sharp_edges*/, const RayScene& scene,
+                             const NetworkOptions& options, const Deadline& deadline) {
+  if (model.triangles.empty()) return makeError(ErrorCode::kEmptyScene, "the model has no triangles");
+  const size_t n = model.triangles.size();
+  Network net;
+  Aabb box;
+  for (const auto& v : model.vertices) box.extend(v.toDouble());
+  net.diagonal = box.diagonal();
+  auto t0 = Clock::now();
+  const MeshTopology topo = buildTopology(model);
+  net.timings.push_back({"topology", msSince(t0)});
+  t0 = Clock::now();
+  auto parts = segmentParts(model, topo, scene, options.parts, deadline);
+  if (!parts) return std::move(parts).error();
+  net.triangle_part = std::move(parts->triangle_part);
+  net.timings.push_back({"parts", msSince(t0)});
+  t0 = Clock::now();
+  // Part graph.
+  const uint32_t np = parts->count;
+  net.parts.resize(np);
+  std::vector<std::vector<uint32_t>> members(np);
+  std::vector<std::set<uint32_t>> neighbours(np);
+  for (uint32_t t = 0; t < n; ++t) {
+    const uint32_t p = net.triangle_part[t];
+    members[p].push_back(t);
+    net.parts[p].component = model.triangle_component[t];
+    net.parts[p].area += topo.area[t];
+    for (uint32_t nb : topo.neighbour[t])
+      if (nb != kNone && net.triangle_part[nb] != p) neighbours[p].insert(net.triangle_part[nb]);
+  }
+  for (uint32_t p = 0; p < np; ++p) net.parts[p].neighbours.assign(neighbours[p].begin(), neighbours[p].end());
+  const std::vector<uint32_t> order = processingOrder(net.parts, options.order);
+  // Select and propagate.
+  net.triangle_patch.assign(n, kNone);
+  std::vector<uint8_t> processed(np, 0);
+  double fields_ms = 0, svsa_ms = 0;
+  for (uint32_t rank = 0; rank < order.size(); ++rank) {
+    if (deadline.expired()) return makeError(ErrorCode::kDeadlineExceeded, "deadline exceeded");
+    const uint32_t part = order[rank];
+    net.parts[part].order = rank;
+    auto tf = Clock::now();
+    SvsaRegion region;
+    region.triangles = members[part];
+    region.vertices = regionVertices(model, region.triangles);
+    // ∂R and the prior arcs: runs of boundary edges whose far side lies in one processed patch.
+    std::map<uint32_t, std::vector<std::array<uint32_t, 2>>> by_source;
+    for (uint32_t t : region.triangles) {
+      const auto& tri = model.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t nb = topo.neighbour[t][k];
+        if (nb != kNone && net.triangle_part[nb] == part) continue;
+        const uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        if (a == b) continue;
+        region.boundary.push_back(a);
+        region.boundary.push_back(b);
+        if (nb != kNone && processed[net.triangle_part[nb]])
+          by_source[net.triangle_patch[nb]].push_back({a, b});
+      }
+    }
+    std::sort(region.boundary.begin(), region.boundary.end());
+    region.boundary.erase(std::unique(region.boundary.begin(), region.boundary.end()), region.boundary.end());
+    std::vector<std::vector<uint32_t>> ones;
+    for (auto& [source, edges] : by_source) {
+      // Connected runs: union-find over the edges' vertices.
+      std::map<uint32_t, uint32_t> id;
+      for (const auto& e : edges) {
+        id.emplace(e[0], static_cast<uint32_t>(id.size()));
+        id.emplace(e[1], static_cast<uint32_t>(id.size()));
+      }
+      UnionFind uf(id.size());
+      for (const auto& e : edges) uf.parent[uf.find(id[e[0]])] = uf.find(id[e[1]]);
+      std::map<uint32_t, size_t> arc_of_root;
+      const size_t first = region.priors.size();
+      for (const auto& e : edges) {
+        const uint32_t root = uf.find(id[e[0]]);
+        auto [it, fresh] = arc_of_root.emplace(root, region.priors.size());
+        if (fresh) {
+          region.priors.emplace_back();
+          ones.emplace_back();
+        }
+        region.priors[it->second].edges.push_back(e);
+        ones[it->second].push_back(e[0]);
+        ones[it->second].push_back(e[1]);
+      }
+      for (size_t i = first; i < ones.size(); ++i) {
+        std::sort(ones[i].begin(), ones[i].end());
+        ones[i].erase(std::unique(ones[i].begin(), ones[i].end()), ones[i].end());
+      }
+    }
+    net.parts[part].priors = static_cast<uint32_t>(region.priors.size());
+    std::vector<uint32_t> dirichlet = region.boundary;
+    // D-exo-3: one prior covering all of ∂R (an extremity reached last) would give h = 1
+    // everywhere under Eq. 1; h = 0 is pinned at the vertex geodesically farthest from it.
+    if (ones.size() == 1 && ones[0].size() == region.boundary.size()) {
+      const uint32_t far = farthestVertex(model, region.triangles, region.vertices, ones[0]);
+      if (far != kNone && !std::binary_search(ones[0].begin(), ones[0].end(), far)) dirichlet.push_back(far);
+    }
+    region.fields = harmonicFields(model, region.triangles, region.vertices, dirichlet, ones);
+    fields_ms += msSince(tf);
+    tf = Clock::now();
+    SvsaResult svsa = runSvsa(model, topo, region, options.svsa);
+    net.svsa_iterations += svsa.iterations;
+    // Over-segmentation merging inside the region, then global patch ids.
+    const uint32_t base = static_cast<uint32_t>(net.patches.size());
+    std::vector<MergeStats> stats(svsa.patches.size());
+    for (size_t i = 0; i < region.triangles.size(); ++i) {
+      const uint32_t t = region.triangles[i];
+      net.triangle_patch[t] = svsa.label[i];
+      stats[svsa.label[i]].s += topo.normal[t] * topo.area[t];
+      stats[svsa.label[i]].a += topo.area[t];
+    }
+    net.merges += greedyMerge(topo, region.triangles, net.triangle_part, &net.triangle_patch, &stats,
+                              svsa.patches.size(), 0, options.svsa.merge_error);
+    std::map<uint32_t, uint32_t> renumber;
+    for (uint32_t t : region.triangles) {
+      auto [it, fresh] = renumber.emplace(net.triangle_patch[t], base + static_cast<uint32_t>(renumber.size()));
+      if (fresh) {
+        const SvsaPatch& sp = svsa.patches[net.triangle_patch[t]];
+        net.patches.push_back(PatchInfo{.part = part, .normal = sp.normal, .prior = sp.prior});
+      }
+      net.triangle_patch[t] = it->second;
+    }
+    processed[part] = 1;
+    svsa_ms += msSince(tf);
+  }
+  net.timings.push_back({"harmonic", fields_ms});
+  net.timings.push_back({"svsa", svsa_ms});
+  // Patch budget over the whole model.
+  t0 = Clock::now();
+  {
+    std::vector<MergeStats> stats(net.patches.size());
+    for (uint32_t t = 0; t < n; ++t) {
+      stats[net.triangle_patch[t]].s += topo.normal[t] * topo.area[t];
+      stats[net.triangle_patch[t]].a += topo.area[t];
+    }
+    if (options.patch_budget > 0 && net.patches.size() > options.patch_budget) {
+      std::vector<uint32_t> all(n);
+      std::iota(all.begin(), all.end(), 0u);
+      net.merges += greedyMerge(topo, all, net.triangle_part, &net.triangle_patch, &stats,
+                                net.patches.size(), options.patch_budget, -1.0);
+    }
+    // Compact the ids; patch normals and areas from the statistics.
+    std::vector<uint32_t> renumber(net.patches.size(), kNone);
+    std::vector<PatchInfo> patches;
+    for (uint32_t t = 0; t < n; ++t) {
+      uint32_t& p = net.triangle_patch[t];
+      if (renumber[p] == kNone) {
+        renumber[p] = static_cast<uint32_t>(patches.size());
+        PatchInfo info = net.patches[p];
+        info.normal = normalize(stats[p].s);
+        info.area = stats[p].a;
+        info.distortion = l21(stats[p]);
+        patches.push_back(info);
+      }
+      p = renumber[p];
+    }
+    net.patches = std::move(patches);
+  }
+  net.timings.push_back({"merge", msSince(t0)});
+  t0 = Clock::now();
+  net.curves = extractCurves(model, topo, net.triangle_part, net.triangle_patch,
+                             options.bezier_tolerance * net.diagonal);
+  net.timings.push_back({"curves", msSince(t0)});
+  (void)edgeKey;
+  return net;
+}
+
+NetworkMeasures measureNetwork(const Network& network, const Model& model,
+                               const std::vector<SharpEdge>& sharp_edges) {
+  NetworkMeasures m;
+  m.curves = static_cast<uint32_t>(network.curves.size());
+  std::map<uint32_t, std::vector<size_t>> perceptual_at;  // vertex -> perceptual curves through it
+  std::set<uint32_t> curve_vertices;
+  std::set<uint64_t> curve_edges;
+  for (size_t c = 0; c < network.curves.size(); ++c) {
+    const Curve& curve = network.curves[c];
+    (curve.type == CurveType::kPerceptual ? m.perceptual : m.normal_based) += 1;
+    for (size_t i = 0; i < curve.vertices.size(); ++i) {
+      curve_vertices.insert(curve.vertices[i]);
+      if (i > 0) curve_edges.insert(edgeKey(curve.vertices[i - 1], curve.vertices[i]));
+      if (curve.type == CurveType::kPerceptual) perceptual_at[curve.vertices[i]].push_back(c);
+    }
+  }
+  auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
+  for (const Curve& curve : network.curves) {
+    if (curve.type != CurveType::kNormalBased || curve.closed) continue;
+    for (int end = 0; end < 2; ++end) {
+      ++m.normal_ends;
+      const size_t nv = curve.vertices.size();
+      const uint32_t v = end == 0 ? curve.vertices[0] : curve.vertices[nv - 1];
+      const uint32_t w = end == 0 ? curve.vertices[std::min<size_t>(nv - 1, 2)] : curve.vertices[nv >= 3 ? nv - 3 : 0];
+      auto it = perceptual_at.find(v);
+      if (it == perceptual_at.end()) {
+        ++m.fragmented_ends;
+        continue;
+      }
+      // Crossing angle with the perceptual curve's local direction at v.
+      const Curve& p = network.curves[it->second.front()];
+      size_t k = 0;
+      while (k < p.vertices.size() && p.vertices[k] != v) ++k;
+      const uint32_t a = p.vertices[k > 0 ? k - 1 : k], b = p.vertices[k + 1 < p.vertices.size() ? k + 1 : k];
+      const Vec3 tp = normalize(pos(b) - pos(a)), tn = normalize(pos(w) - pos(v));
+      const double c = std::abs(dot(tp, tn));
+      m.crossing_deg.push_back(std::acos(std::clamp(c, 0.0, 1.0)) * 180.0 / 3.14159265358979323846);
+    }
+  }
+  // Sharp-edge coverage: an edge counts when it is a curve edge or both its ends are within one
+  // edge of a curve vertex.
+  std::set<uint32_t> near = curve_vertices;
+  for (const auto& tri : model.triangles)
+    for (int k = 0; k < 3; ++k)
+      if (curve_vertices.count(tri[k])) {
+        near.insert(tri[(k + 1) % 3]);
+        near.insert(tri[(k + 2) % 3]);
+      }
+  for (const SharpEdge& e : sharp_edges) {
+    const double len = length(pos(e.v0) - pos(e.v1));
+    m.sharp_length += len;
+    if (curve_edges.count(edgeKey(e.v0, e.v1)) || (near.count(e.v0) && near.count(e.v1)))
+      m.sharp_covered += len;
+  }
+  return m;
+}
+
+}  // namespace bwthumb::engine::exo

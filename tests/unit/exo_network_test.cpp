@@ -1,0 +1,511 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The exoskeleton network (issue #16): analytic shapes with known answers.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <queue>
+#include <set>
+#include <tuple>
+
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/ray_scene.h"
+#include "bwthumb/styles/exo/network.h"
+#include "scenes.h"
+
+namespace bwthumb::engine::exo {
+namespace {
+
+using test::SceneDesc;
+using test::SceneMesh;
+
+Model modelOf(const std::vector<SceneMesh>& meshes) {
+  SceneDesc scene;
+  for (size_t i = 0; i < meshes.size(); ++i) {
+    scene.meshes.push_back(meshes[i]);
+    scene.nodes.push_back({"n" + std::to_string(i), static_cast<int>(i), Mat4::identity()});
+  }
+  auto model = buildModel(test::toSoup(scene), {});
+  EXPECT_TRUE(model.ok());
+  return std::move(model).value();
+}
+
+// Box [lo, hi] with each face an n x n grid (vertices repeated per face; the model welds them).
+SceneMesh gridBox(Vec3 lo, Vec3 hi, int n) {
+  SceneMesh m;
+  m.name = "gridbox";
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side < 2; ++side) {
+      const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+      const auto base = static_cast<uint32_t>(m.positions.size());
+      for (int i = 0; i <= n; ++i)
+        for (int j = 0; j <= n; ++j) {
+          Vec3 p;
+          p[axis] = side ? hi[axis] : lo[axis];
+          p[u] = lo[u] + (hi[u] - lo[u]) * i / n;
+          p[v] = lo[v] + (hi[v] - lo[v]) * j / n;
+          m.positions.push_back(p);
+        }
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          const uint32_t a = base + static_cast<uint32_t>(i * (n + 1) + j), b = a + static_cast<uint32_t>(n + 1);
+          // (u, v, axis) is right-handed: u x v = +axis, so (a, b, b+1) faces +axis.
+          if (side) {
+            m.triangles.push_back({a, b, b + 1});
+            m.triangles.push_back({a, b + 1, a + 1});
+          } else {
+            m.triangles.push_back({a, b + 1, b});
+            m.triangles.push_back({a, a + 1, b + 1});
+          }
+        }
+    }
+  return m;
+}
+
+// Cylinder along Y: `segments` around, `rings` bands on the barrel, caps as fans of `cap_rings`
+// rings. caps == false leaves an open tube.
+SceneMesh gridCylinder(double r, double h, int segments, int rings, bool caps, int cap_rings = 3) {
+  SceneMesh m;
+  m.name = "cylinder";
+  auto ring = [&](double y, double radius) {
+    const auto base = static_cast<uint32_t>(m.positions.size());
+    for (int i = 0; i < segments; ++i) {
+      const double a = 2 * std::numbers::pi * i / segments;
+      m.positions.push_back({radius * std::cos(a), y, radius * std::sin(a)});
+    }
+    return base;
+  };
+  auto idx = [&](uint32_t base, int i) { return base + static_cast<uint32_t>(i % segments); };
+  std::vector<uint32_t> bases;
+  for (int k = 0; k <= rings; ++k) bases.push_back(ring(-h / 2 + h * k / rings, r));
+  for (int k = 0; k < rings; ++k)
+    for (int i = 0; i < segments; ++i) {
+      const uint32_t a = idx(bases[k], i), b = idx(bases[k], i + 1), c = idx(bases[k + 1], i),
+                     d = idx(bases[k + 1], i + 1);
+      m.triangles.push_back({a, c, d});
+      m.triangles.push_back({a, d, b});
+    }
+  if (caps)
+    for (int side = 0; side < 2; ++side) {
+      const double y = side ? h / 2 : -h / 2;
+      uint32_t outer = side ? bases.back() : bases.front();
+      for (int k = cap_rings - 1; k >= 0; --k) {
+        if (k == 0) {
+          const auto c = static_cast<uint32_t>(m.positions.size());
+          m.positions.push_back({0, y, 0});
+          for (int i = 0; i < segments; ++i) {
+            if (side) m.triangles.push_back({c, idx(outer, i + 1), idx(outer, i)});
+            else m.triangles.push_back({c, idx(outer, i), idx(outer, i + 1)});
+          }
+          break;
+        }
+        const uint32_t inner = ring(y, r * k / cap_rings);
+        for (int i = 0; i < segments; ++i) {
+          const uint32_t a = idx(outer, i), b = idx(outer, i + 1), c = idx(inner, i), d = idx(inner, i + 1);
+          if (side) {
+            m.triangles.push_back({a, d, b});
+            m.triangles.push_back({a, c, d});
+          } else {
+            m.triangles.push_back({a, b, d});
+            m.triangles.push_back({a, d, c});
+          }
+        }
+        outer = inner;
+      }
+    }
+  return m;
+}
+
+RayScene sceneOf(const Model& model) {
+  auto s = RayScene::build(model, {}, Deadline::never());
+  EXPECT_TRUE(s.ok());
+  return s.ok() ? *s : RayScene{};
+}
+
+Result<Network> networkOf(const Model& model, const NetworkOptions& options = {}) {
+  const RayScene scene = sceneOf(model);
+  return buildNetwork(model, ShapeGraph{}, findSharpEdges(model, {}), scene, options, Deadline::never());
+}
+
+Vec3 pos(const Model& m, uint32_t v) { return m.vertices[v].toDouble(); }
+
+TEST(ExoNetwork, CubeCurvesAreItsTwelveEdges) {
+  for (Order order : {Order::kExtremities, Order::kCore}) {
+    const Model model = modelOf({gridBox({-1, -1, -1}, {1, 1, 1}, 6)});
+    NetworkOptions options;
+    options.order = order;
+    auto net = networkOf(model, options);
+    ASSERT_TRUE(net.ok());
+    ASSERT_EQ(net->curves.size(), 12u);
+    std::set<std::pair<uint32_t, uint32_t>> corners;
+    for (const Curve& c : net->curves) {
+      EXPECT_FALSE(c.closed);
+      const Vec3 a = pos(model, c.vertices.front()), b = pos(model, c.vertices.back());
+      // Both ends are cube corners, two edges long, and every vertex lies on the segment.
+      for (const Vec3& p : {a, b})
+        for (int k = 0; k < 3; ++k) EXPECT_NEAR(std::abs(p[k]), 1.0, 1e-6);
+      EXPECT_NEAR(length(b - a), 2.0, 1e-6);
+      EXPECT_NEAR(c.length, 2.0, 1e-6);
+      ASSERT_FALSE(c.beziers.empty());
+      for (const auto& piece : c.beziers) EXPECT_LT(piece.max_error, 1e-9);
+      corners.insert(std::minmax(c.vertices.front(), c.vertices.back()));
+    }
+    EXPECT_EQ(corners.size(), 12u);  // 12 distinct corner pairs
+  }
+}
+
+TEST(ExoNetwork, CylinderPartBoundariesAreTheRims) {
+  const double r = 0.5, h = 2.0;
+  const Model model = modelOf({gridCylinder(r, h, 32, 8, true)});
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  // Caps and barrel are parts of their own; every part boundary edge is a rim edge and every rim
+  // edge is on a perceptual curve.
+  EXPECT_EQ(net->parts.size(), 3u);
+  std::set<std::pair<uint32_t, uint32_t>> perceptual;
+  for (const Curve& c : net->curves) {
+    if (c.type != CurveType::kPerceptual) continue;
+    for (size_t i = 1; i < c.vertices.size(); ++i) perceptual.insert(std::minmax(c.vertices[i - 1], c.vertices[i]));
+    for (uint32_t v : c.vertices) {
+      const Vec3 p = pos(model, v);
+      EXPECT_NEAR(std::abs(p.y), 1.0, 1e-6);  // normalised: height 2 spans [-1, 1]
+      EXPECT_NEAR(std::hypot(p.x, p.z), 0.5, 1e-6);
+    }
+  }
+  EXPECT_EQ(perceptual.size(), 64u);  // 2 rims x 32 edges
+}
+
+TEST(ExoHarmonic, TubeFieldIsLinearInHeightAndHarmonic) {
+  // An open tube is intrinsically flat: the cotangent Laplacian reproduces the linear solution of
+  // Eq. 1 with h = 1 on the top rim and 0 on the bottom rim exactly.
+  const Model model = modelOf({gridCylinder(0.5, 2.0, 24, 10, false)});
+  std::vector<uint32_t> tris(model.triangles.size());
+  for (uint32_t t = 0; t < tris.size(); ++t) tris[t] = t;
+  const auto verts = regionVertices(model, tris);
+  std::vector<uint32_t> top, bottom, dirichlet;
+  for (uint32_t v : verts) {
+    const double y = model.vertices[v].y;
+    if (y > 1 - 1e-6) top.push_back(v);
+    if (y < -1 + 1e-6) bottom.push_back(v);
+  }
+  ASSERT_EQ(top.size(), 24u);
+  ASSERT_EQ(bottom.size(), 24u);
+  dirichlet = top;
+  dirichlet.insert(dirichlet.end(), bottom.begin(), bottom.end());
+  const auto fields = harmonicFields(model, tris, verts, dirichlet, {top, bottom});
+  ASSERT_EQ(fields.size(), 2u);
+  for (size_t i = 0; i < verts.size(); ++i) {
+    const double y = model.vertices[verts[i]].y;
+    EXPECT_NEAR(fields[0][i], (y + 1) / 2, 1e-9);
+    EXPECT_NEAR(fields[1][i], (1 - y) / 2, 1e-9);
+  }
+  EXPECT_LT(harmonicResidual(model, tris, verts, fields[0], dirichlet), 1e-10);
+}
+
+TEST(ExoHarmonic, BoundaryValuesAndMaximumPrinciple) {
+  // A box with one face removed (open, irregular Dirichlet data): one arc of the rim is 1.
+  SceneMesh box = gridBox({-1, -1, -1}, {1, 1, 1}, 5);
+  box.triangles.erase(box.triangles.begin(), box.triangles.begin() + 50);  // the -X face
+  const Model model = modelOf({box});
+  std::vector<uint32_t> tris(model.triangles.size());
+  for (uint32_t t = 0; t < tris.size(); ++t) tris[t] = t;
+  const auto verts = regionVertices(model, tris);
+  std::vector<uint32_t> rim, ones;
+  for (uint32_t v : verts)
+    if (model.vertices[v].x < -1 + 1e-6) {
+      rim.push_back(v);
+      if (model.vertices[v].y > 0.1) ones.push_back(v);
+    }
+  ASSERT_FALSE(ones.empty());
+  const auto h = harmonicFields(model, tris, verts, rim, {ones})[0];
+  for (size_t i = 0; i < verts.size(); ++i) {
+    const bool on_rim = std::binary_search(rim.begin(), rim.end(), verts[i]);
+    const bool one = std::binary_search(ones.begin(), ones.end(), verts[i]);
+    if (on_rim) {
+      EXPECT_EQ(h[i], one ? 1.0 : 0.0);
+    } else {
+      EXPECT_GT(h[i], 0.0);   // strict maximum principle inside
+      EXPECT_LT(h[i], 1.0);
+    }
+  }
+  EXPECT_LT(harmonicResidual(model, tris, verts, h, rim), 1e-10);
+}
+
+// A sphere-like test surface (a box grid projected onto the unit sphere).
+Model sphereModel(int n) {
+  SceneMesh box = gridBox({-1, -1, -1}, {1, 1, 1}, n);
+  for (auto& p : box.positions) p = normalize(p);
+  return modelOf({box});
+}
+
+SvsaRegion wholeRegion(const Model& model) {
+  SvsaRegion region;
+  region.triangles.resize(model.triangles.size());
+  for (uint32_t t = 0; t < region.triangles.size(); ++t) region.triangles[t] = t;
+  region.vertices = regionVertices(model, region.triangles);
+  return region;
+}
+
+// Reference plain VSA (Cohen-Steiner et al. 2004) written independently of svsa.cpp: seeds,
+// flooding by a priority queue ordered by (error, triangle, proxy), area-weighted normal fit.
+std::vector<uint32_t> referenceVsa(const Model& model, const MeshTopology& topo,
+                                   std::vector<uint32_t> label, int iterations) {
+  const size_t n = model.triangles.size();
+  size_t k = 0;
+  for (uint32_t l : label)
+    if (l != kNone) k = std::max<size_t>(k, l + 1);
+  for (int it = 0; it < iterations; ++it) {
+    std::vector<Vec3> proxy(k);
+    for (size_t t = 0; t < n; ++t)
+      if (label[t] != kNone) proxy[label[t]] += topo.normal[t] * topo.area[t];
+    for (auto& p : proxy) p = normalize(p);
+    auto err = [&](size_t t, size_t p) {
+      const Vec3 d = topo.normal[t] - proxy[p];
+      return dot(d, d) * topo.area[t];
+    };
+    std::vector<uint32_t> seed(k, kNone);
+    std::vector<double> best(k, 1e300);
+    for (size_t t = 0; t < n; ++t)
+      if (label[t] != kNone && err(t, label[t]) < best[label[t]]) {
+        best[label[t]] = err(t, label[t]);
+        seed[label[t]] = static_cast<uint32_t>(t);
+      }
+    std::vector<uint32_t> next(n, kNone);
+    std::priority_queue<std::tuple<double, uint32_t, uint32_t>, std::vector<std::tuple<double, uint32_t, uint32_t>>, std::greater<>> q;
+    for (size_t p = 0; p < k; ++p) next[seed[p]] = static_cast<uint32_t>(p);
+    for (size_t p = 0; p < k; ++p)
+      for (uint32_t nb : topo.neighbour[seed[p]])
+        if (nb != kNone && next[nb] == kNone) q.emplace(err(nb, p), nb, static_cast<uint32_t>(p));
+    while (!q.empty()) {
+      auto [e, t, p] = q.top();
+      q.pop();
+      if (next[t] != kNone) continue;
+      next[t] = p;
+      for (uint32_t nb : topo.neighbour[t])
+        if (nb != kNone && next[nb] == kNone) q.emplace(err(nb, p), nb, p);
+    }
+    if (next == label) break;
+    label = next;
+  }
+  return label;
+}
+
+TEST(ExoSvsa, WithoutPriorsItIsPlainVsa) {
+  const Model model = sphereModel(8);
+  const MeshTopology topo = buildTopology(model);
+  const SvsaRegion region = wholeRegion(model);
+  const std::vector<uint32_t> seeds{0, 97, 200, 311, 377};
+  SvsaOptions options;
+  options.max_iterations = 100;
+  const SvsaResult result = runSvsa(model, topo, region, options, seeds, /*insert=*/false);
+  ASSERT_EQ(result.patches.size(), seeds.size());
+  EXPECT_LT(result.iterations, options.max_iterations);  // converged
+  // The same start as runSvsa: the seed triangles alone.
+  std::vector<uint32_t> initial(model.triangles.size(), kNone);
+  for (uint32_t p = 0; p < seeds.size(); ++p) initial[seeds[p]] = p;
+  const std::vector<uint32_t> reference = referenceVsa(model, topo, initial, 100);
+  EXPECT_EQ(reference, result.label);
+  // And the result is a fixed point of one more reference iteration.
+  EXPECT_EQ(referenceVsa(model, topo, result.label, 1), result.label);
+  // Fixed point: proxies are the optimal fits of their patches, and the energy never increased in
+  // the last iterations.
+  std::vector<Vec3> sum(result.patches.size());
+  for (size_t t = 0; t < model.triangles.size(); ++t) sum[result.label[t]] += topo.normal[t] * topo.area[t];
+  for (size_t p = 0; p < result.patches.size(); ++p) {
+    const Vec3 n = normalize(sum[p]);
+    EXPECT_NEAR(length(n - result.patches[p].normal), 0.0, 1e-12);
+  }
+  ASSERT_GE(result.energy.size(), 2u);
+  EXPECT_DOUBLE_EQ(result.energy.back(), result.energy[result.energy.size() - 2]);
+  // Every patch is connected (flooding).
+  for (size_t p = 0; p < result.patches.size(); ++p) {
+    std::vector<uint8_t> seen(model.triangles.size(), 0);
+    std::vector<uint32_t> stack{result.patches[p].seed};
+    seen[result.patches[p].seed] = 1;
+    size_t count = 0;
+    while (!stack.empty()) {
+      const uint32_t t = stack.back();
+      stack.pop_back();
+      ++count;
+      for (uint32_t nb : topo.neighbour[t])
+        if (nb != kNone && !seen[nb] && result.label[nb] == p) {
+          seen[nb] = 1;
+          stack.push_back(nb);
+        }
+    }
+    EXPECT_EQ(count, static_cast<size_t>(std::count(result.label.begin(), result.label.end(), p)));
+  }
+}
+
+TEST(ExoSvsa, NoPriorInsertionReachesTheErrorBound) {
+  const Model model = sphereModel(8);
+  const MeshTopology topo = buildTopology(model);
+  SvsaOptions options;
+  options.max_patches = 12;
+  options.insert_error = 0.05;
+  const SvsaResult result = runSvsa(model, topo, wholeRegion(model), options);
+  double l21 = 0, area = 0;
+  for (size_t t = 0; t < model.triangles.size(); ++t) {
+    const Vec3 d = topo.normal[t] - result.patches[result.label[t]].normal;
+    l21 += dot(d, d) * topo.area[t];
+    area += topo.area[t];
+  }
+  EXPECT_TRUE(l21 / area <= options.insert_error || result.patches.size() == 12u)
+      << l21 / area << " with " << result.patches.size();
+  EXPECT_EQ(result.insertions + 1, static_cast<int>(result.patches.size()));
+}
+
+TEST(ExoSvsa, AttachmentNeverMovesATaggedTriangle) {
+  // An open tube whose rims are four prior arcs (two per rim), as a barrel between two processed
+  // caps with two patches each.
+  const Model model = modelOf({gridCylinder(0.5, 2.0, 24, 12, false)});
+  const MeshTopology topo = buildTopology(model);
+  SvsaRegion region = wholeRegion(model);
+  std::vector<std::vector<uint32_t>> ones(4);
+  for (const auto& tri : model.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = tri[k], b = tri[(k + 1) % 3];
+      const Vec3 pa = pos(model, a), pb = pos(model, b);
+      if (std::abs(pa.y - pb.y) > 1e-9 || std::abs(std::abs(pa.y) - 1) > 1e-6) continue;
+      const int arc = (pa.y > 0 ? 2 : 0) + ((pa.x + pb.x) > 0 ? 1 : 0);
+      if (region.priors.size() < 4) region.priors.resize(4);
+      region.priors[static_cast<size_t>(arc)].edges.push_back({a, b});
+      ones[static_cast<size_t>(arc)].push_back(a);
+      ones[static_cast<size_t>(arc)].push_back(b);
+    }
+  for (auto& o : ones) {
+    std::sort(o.begin(), o.end());
+    o.erase(std::unique(o.begin(), o.end()), o.end());
+  }
+  for (uint32_t v : region.vertices)
+    if (std::abs(std::abs(model.vertices[v].y) - 1) < 1e-6) region.boundary.push_back(v);
+  region.fields = harmonicFields(model, region.triangles, region.vertices, region.boundary, ones);
+  SvsaOptions options;
+  options.max_patches = 7;
+  options.insert_error = 0.0;  // insert up to the cap
+  const SvsaResult result = runSvsa(model, topo, region, options, {}, true, /*record_tags=*/true);
+  ASSERT_FALSE(result.tagged.empty());
+  size_t checked = 0;
+  for (size_t it = 0; it < result.tagged.size(); ++it) {
+    const auto& after = it + 1 < result.before.size() ? result.before[it + 1] : result.label;
+    for (const auto& [t, p] : result.tagged[it]) {
+      EXPECT_EQ(result.before[it][t], p);  // a tag is only given inside its own patch
+      EXPECT_EQ(after[t], p) << "iteration " << it << " moved tagged triangle " << t;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 0u);
+  // Continuity: every prior arc's edges stay inside one patch, the one created for it.
+  for (size_t i = 0; i < region.priors.size(); ++i) {
+    std::set<uint32_t> patches;
+    for (const auto& e : region.priors[i].edges)
+      for (uint32_t t = 0; t < model.triangles.size(); ++t) {
+        const auto& tri = model.triangles[t];
+        const int hits = (tri[0] == e[0] || tri[1] == e[0] || tri[2] == e[0]) +
+                         (tri[0] == e[1] || tri[1] == e[1] || tri[2] == e[1]);
+        if (hits == 2) patches.insert(result.label[t]);
+      }
+    EXPECT_EQ(patches.size(), 1u) << "prior " << i;
+    ASSERT_FALSE(patches.empty());
+    EXPECT_EQ(result.patches[*patches.begin()].prior, static_cast<int>(i));
+  }
+  EXPECT_EQ(result.patches.size(), 7u);
+}
+
+TEST(ExoBezier, FitsStayWithinTolerance) {
+  for (double tol : {0.05, 0.01, 0.002}) {
+    std::vector<Vec3> pts;
+    for (int i = 0; i <= 200; ++i) {  // a helix with a kink
+      const double t = i / 200.0 * 4 * std::numbers::pi;
+      pts.push_back({std::cos(t), std::sin(t), 0.1 * t + (i > 120 ? 0.3 * (i - 120) / 80.0 : 0.0)});
+    }
+    const auto pieces = fitBeziers(pts, tol);
+    ASSERT_FALSE(pieces.empty());
+    EXPECT_EQ(pieces.front().first_sample, 0u);
+    EXPECT_EQ(pieces.back().last_sample, 200u);
+    for (size_t i = 0; i < pieces.size(); ++i) {
+      if (i > 0) {
+        EXPECT_EQ(pieces[i].first_sample, pieces[i - 1].last_sample);
+      }
+      EXPECT_LE(pieces[i].max_error, tol);
+      EXPECT_EQ(pieces[i].curve.p[0], pts[pieces[i].first_sample]);
+      EXPECT_EQ(pieces[i].curve.p[3], pts[pieces[i].last_sample]);
+      // Independent check: every covered sample is within tol of the curve (dense nearest point).
+      for (uint32_t s = pieces[i].first_sample; s <= pieces[i].last_sample; ++s) {
+        double best = 1e300;
+        for (int k = 0; k <= 2000; ++k) best = std::min(best, length(pieces[i].curve.at(k / 2000.0) - pts[s]));
+        EXPECT_LE(best, tol + 1e-9);
+      }
+    }
+  }
+  // A closed circle is split and each half fits.
+  std::vector<Vec3> circle;
+  for (int i = 0; i <= 64; ++i) {
+    const double a = 2 * std::numbers::pi * (i % 64) / 64;
+    circle.push_back({std::cos(a), std::sin(a), 0});
+  }
+  const auto pieces = fitBeziers(circle, 0.01);
+  EXPECT_GE(pieces.size(), 2u);
+  for (const auto& p : pieces) EXPECT_LE(p.max_error, 0.01);
+}
+
+TEST(ExoNetwork, HostileMeshesGiveANetworkOrAClearError) {
+  // One triangle.
+  {
+    SceneMesh m{"tri", {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, {{0, 1, 2}}};
+    const Model model = modelOf({m});
+    auto net = networkOf(model);
+    ASSERT_TRUE(net.ok());
+    EXPECT_EQ(net->curves.size(), 1u);  // its boundary, a closed loop
+    EXPECT_TRUE(net->curves[0].closed);
+  }
+  // A non-manifold fan: three triangles on one edge, plus a zero-area triangle.
+  {
+    SceneMesh m{"fan",
+                {{0, 0, 0}, {0, 1, 0}, {1, 0, 0}, {-1, 0, 0}, {0, 0, 1}, {0, 2, 0}},
+                {{0, 1, 2}, {0, 1, 3}, {0, 1, 4}, {0, 1, 5}}};
+    const Model model = modelOf({m});
+    auto net = networkOf(model);
+    ASSERT_TRUE(net.ok());
+    EXPECT_FALSE(net->curves.empty());
+    for (const Curve& c : net->curves) EXPECT_GE(c.vertices.size(), 2u);
+  }
+  // No triangle at all.
+  {
+    Model empty;
+    auto net = buildNetwork(empty, ShapeGraph{}, {}, RayScene{}, {}, Deadline::never());
+    ASSERT_FALSE(net.ok());
+    EXPECT_EQ(net.error().code, ErrorCode::kEmptyScene);
+  }
+}
+
+TEST(ExoNetwork, CoreOrderPinsTheSinglePriorOfAnExtremity) {
+  // Core order on a capped cylinder: the barrel first, the caps last, each with one prior arc when
+  // the barrel has one patch along the rim; the run must finish with the rims as curves.
+  const Model model = modelOf({gridCylinder(0.5, 2.0, 32, 8, true)});
+  NetworkOptions options;
+  options.order = Order::kCore;
+  auto net = networkOf(model, options);
+  ASSERT_TRUE(net.ok());
+  EXPECT_EQ(net->parts.size(), 3u);
+  uint32_t barrel = 0;
+  for (uint32_t p = 0; p < net->parts.size(); ++p)
+    if (net->parts[p].neighbours.size() == 2) barrel = p;
+  EXPECT_EQ(net->parts[barrel].order, 0u);
+  for (uint32_t p = 0; p < net->parts.size(); ++p)
+    if (p != barrel) {
+      EXPECT_GE(net->parts[p].priors, 1u);
+    }
+}
+
+TEST(ExoNetwork, DeadlineStopsTheBuild) {
+  const Model model = sphereModel(6);
+  auto net = buildNetwork(model, ShapeGraph{}, {}, RayScene{}, {}, Deadline::after(std::chrono::milliseconds(-1)));
+  ASSERT_FALSE(net.ok());
+  EXPECT_EQ(net.error().code, ErrorCode::kDeadlineExceeded);
+}
+
+}  // namespace
+}  // namespace bwthumb::engine::exo
