@@ -18,3 +18,9 @@ add_test(NAME quality_corpus COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/quali
          --bin $<TARGET_FILE_DIR:bwthumb_benchtool> --out ${CMAKE_BINARY_DIR}/quality-test
          --check ${PROJECT_SOURCE_DIR}/docs/perf/quality.json)
 set_tests_properties(quality_corpus PROPERTIES LABELS quality SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# The exoskeleton style over the corpus (issue #16): measures table and contact sheets
+# (scripts/exo-sheet.sh writes docs/perf/exoskeleton.md and docs/exoskeleton-sheet*.png).
+add_executable(bwthumb_exotool ${CMAKE_CURRENT_SOURCE_DIR}/tools/exo_tool.cpp)
+target_include_directories(bwthumb_exotool SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(bwthumb_exotool PRIVATE bwthumb_api bwthumb_engine ${OpenCV_LIBS} bwthumb_warnings)

@@ -1,0 +1,176 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The exoskeleton drawing (issue #16 items 5-6): visibility, formats, the size policy, and every
+// corpus model in every format.
+#include <gtest/gtest.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+
+#include "bwthumb/api/model_files.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/model.h"
+#include "bwthumb/core/ray_scene.h"
+#include "bwthumb/core/render.h"
+#include "bwthumb/styles/exo/draw.h"
+#include "scenes.h"
+#include "test_paths.h"
+
+namespace bwthumb::engine::exo {
+namespace {
+
+struct Built {
+  Model model;
+  RayScene scene;
+  Network network;
+};
+
+Built build(const test::SceneDesc& desc, const NetworkOptions& options = {}) {
+  Built b;
+  auto model = buildModel(test::toSoup(desc), {});
+  EXPECT_TRUE(model.ok());
+  b.model = std::move(model).value();
+  auto scene = RayScene::build(b.model, {}, Deadline::never());
+  EXPECT_TRUE(scene.ok());
+  b.scene = *scene;
+  auto net = buildNetwork(b.model, ShapeGraph{}, {}, b.scene, options, Deadline::never());
+  EXPECT_TRUE(net.ok());
+  b.network = std::move(net).value();
+  return b;
+}
+
+Camera frontCamera(const Model& model, int size) {
+  ViewParams view;
+  view.azimuth_deg = 0;
+  view.elevation_deg = 0;
+  auto camera = makeCamera(view, model, size, size);
+  EXPECT_TRUE(camera.ok());
+  return *camera;
+}
+
+TEST(ExoDraw, ACurveBehindABoxIsHidden) {
+  // A small box behind a big one, seen from the front (+Z): the small box's edges are hidden.
+  test::SceneDesc desc;
+  desc.meshes.push_back(test::boxMesh("big", {-1, -1, 0}, {1, 1, 1}));
+  desc.meshes.push_back(test::boxMesh("small", {-0.3, -0.3, -1}, {0.3, 0.3, -0.5}));
+  desc.nodes.push_back({"big", 0, Mat4::identity()});
+  desc.nodes.push_back({"small", 1, Mat4::identity()});
+  const Built b = build(desc);
+  const Camera camera = frontCamera(b.model, 256);
+  DrawOptions options;
+  options.max_curves = 1000;
+  options.hidden = Hidden::kDashed;
+  auto drawing = drawNetwork(b.network, b.model, b.scene, camera, options, Deadline::never());
+  ASSERT_TRUE(drawing.ok());
+  size_t small_curves = 0, big_front = 0;
+  for (const DrawnCurve& c : drawing->curves) {
+    const Curve& curve = b.network.curves[c.curve];
+    const uint32_t comp = b.model.triangle_component[0] == curve.component ? 0 : 1;
+    (void)comp;
+    const Vec3 p = b.model.vertices[curve.vertices[curve.vertices.size() / 2]].toDouble();
+    if (p.z < 0) {  // a curve of the small box
+      ++small_curves;
+      EXPECT_EQ(c.visible_share, 0.0) << "curve " << c.curve;
+      for (const auto& piece : c.pieces) EXPECT_FALSE(piece.visible);
+    } else if (p.z > 0.99 * b.model.vertices[curve.vertices[0]].z && curve.vertices.size() > 1 &&
+               std::abs(b.model.vertices[curve.vertices[0]].z - p.z) < 1e-6 && p.z > 0.0) {
+      // an edge of the big box's front face (constant z = front)
+      if (c.visible_share > 0.9) ++big_front;
+    }
+  }
+  EXPECT_EQ(small_curves, 12u);
+  EXPECT_GE(big_front, 4u);
+  // Omitted by default: no hidden piece is drawn.
+  options.hidden = Hidden::kOmit;
+  auto omitted = drawNetwork(b.network, b.model, b.scene, camera, options, Deadline::never());
+  ASSERT_TRUE(omitted.ok());
+  for (const DrawnCurve& c : omitted->curves)
+    for (const auto& piece : c.pieces) EXPECT_TRUE(piece.visible);
+}
+
+TEST(ExoDraw, FormatsAndSizePolicy) {
+  const Built b = build(test::table());
+  for (int size : {64, 256}) {
+    const Camera camera = *makeCamera(ViewParams{}, b.model, size, size);
+    for (Format f : {Format::kPng, Format::kGray, Format::kSvg, Format::kJson}) {
+      DrawOptions options;
+      options.format = f;
+      auto d = drawNetwork(b.network, b.model, b.scene, camera, options, Deadline::never());
+      ASSERT_TRUE(d.ok());
+      EXPECT_FALSE(d->curves.empty());
+      EXPECT_FALSE(d->silhouette.empty());
+      EXPECT_LE(d->curves.size(), static_cast<size_t>(std::max(12, size / 3)));
+      if (f == Format::kJson) {
+        EXPECT_TRUE(d->bytes.empty());
+      } else if (f == Format::kSvg) {
+        const std::string svg(d->bytes.begin(), d->bytes.end());
+        EXPECT_NE(svg.find("<g id=\"perceptual\""), std::string::npos);
+        EXPECT_NE(svg.find("<g id=\"silhouette\""), std::string::npos);
+        // One <path> per drawn curve (visible pieces) plus one per silhouette outline.
+        size_t paths = 0;
+        for (size_t at = svg.find("<path"); at != std::string::npos; at = svg.find("<path", at + 1)) ++paths;
+        EXPECT_EQ(paths, d->curves.size() + d->silhouette.size());
+      } else {
+        const cv::Mat img = cv::imdecode(d->bytes, cv::IMREAD_UNCHANGED);
+        ASSERT_FALSE(img.empty());
+        EXPECT_EQ(img.cols, size);
+        EXPECT_EQ(img.type(), CV_8UC1);
+        double lo, hi;
+        cv::minMaxLoc(img, &lo, &hi);
+        EXPECT_LT(lo, 64);    // dark lines
+        EXPECT_EQ(hi, 255);   // white paper
+        // Anti-aliased: intermediate grey values exist.
+        int mid = 0;
+        for (int y = 0; y < img.rows; ++y)
+          for (int x = 0; x < img.cols; ++x) mid += img.at<uint8_t>(y, x) > 40 && img.at<uint8_t>(y, x) < 215;
+        EXPECT_GT(mid, 0);
+      }
+    }
+  }
+  // The line widths grow with the size; the 64 px drawing keeps fewer curves than the 1024 px one.
+  auto small = drawNetwork(b.network, b.model, b.scene, *makeCamera(ViewParams{}, b.model, 64, 64), {}, Deadline::never());
+  auto large = drawNetwork(b.network, b.model, b.scene, *makeCamera(ViewParams{}, b.model, 1024, 1024), {}, Deadline::never());
+  ASSERT_TRUE(small.ok() && large.ok());
+  EXPECT_LT(small->silhouette_width_px, large->silhouette_width_px);
+  EXPECT_LE(small->curves.size(), large->curves.size());
+  // glb is not this style's format.
+  DrawOptions glb;
+  glb.format = Format::kGlb;
+  auto bad = drawNetwork(b.network, b.model, b.scene, *makeCamera(ViewParams{}, b.model, 64, 64), glb, Deadline::never());
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().code, ErrorCode::kInvalidParameter);
+}
+
+TEST(ExoDraw, EveryCorpusModelRendersInAllFormats) {
+  BWTHUMB_REQUIRE_CORPUS(corpus);
+  int models = 0;
+  for (const auto& path : api::pickModelVariants(corpus / "valid")) {
+    auto files = api::readModelFiles(path, Limits{}.max_input_bytes);
+    if (!files) continue;
+    auto soup = loadGltf(files->input(), {}, Limits{});
+    if (!soup) continue;  // the loader's own tests cover failures
+    auto model = buildModel(*soup, {});
+    if (!model) continue;
+    auto scene = RayScene::build(*model, {}, Deadline::never());
+    ASSERT_TRUE(scene.ok()) << path;
+    auto net = buildNetwork(*model, ShapeGraph{}, findSharpEdges(*model, {}), *scene, {}, Deadline::never());
+    ASSERT_TRUE(net.ok()) << path;
+    EXPECT_FALSE(net->curves.empty()) << path;
+    const Camera camera = *makeCamera(ViewParams{}, *model, 128, 128);
+    for (Format f : {Format::kPng, Format::kGray, Format::kSvg, Format::kJson}) {
+      DrawOptions options;
+      options.format = f;
+      auto d = drawNetwork(*net, *model, *scene, camera, options, Deadline::never());
+      ASSERT_TRUE(d.ok()) << path << " " << formatName(f);
+      EXPECT_FALSE(d->silhouette.empty()) << path;
+      if (f != Format::kJson) {
+        EXPECT_FALSE(d->bytes.empty()) << path;
+      }
+    }
+    ++models;
+  }
+  EXPECT_GT(models, 20);
+}
+
+}  // namespace
+}  // namespace bwthumb::engine::exo
