@@ -299,6 +299,7 @@ TEST(ExoSvsa, WithoutPriorsItIsPlainVsa) {
   const std::vector<uint32_t> seeds{0, 97, 200, 311, 377};
   SvsaOptions options;
   options.max_iterations = 100;
+  options.convergence_share = 0;
   const SvsaResult result = runSvsa(model, topo, region, options, seeds, /*insert=*/false);
   ASSERT_EQ(result.patches.size(), seeds.size());
   EXPECT_LT(result.iterations, options.max_iterations);  // converged
@@ -479,6 +480,26 @@ TEST(ExoNetwork, HostileMeshesGiveANetworkOrAClearError) {
     ASSERT_FALSE(net.ok());
     EXPECT_EQ(net.error().code, ErrorCode::kEmptyScene);
   }
+}
+
+TEST(ExoNetwork, AnUnweldedSeamIsNotACurve) {
+  // A quad as two meshes of one triangle each: the shared diagonal is a seam (D-exo-8), the four
+  // outer edges are curves.
+  SceneMesh a{"a", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}}, {{0, 1, 2}}};
+  SceneMesh b{"b", {{0, 0, 0}, {1, 1, 0}, {0, 1, 0}}, {{0, 1, 2}}};
+  const Model model = modelOf({a, b});
+  ASSERT_EQ(model.components.size(), 2u);
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  double total = 0;
+  for (const Curve& c : net->curves) {
+    total += c.length;
+    for (size_t i = 1; i < c.vertices.size(); ++i) {
+      const Vec3 d = pos(model, c.vertices[i]) - pos(model, c.vertices[i - 1]);
+      EXPECT_TRUE(std::abs(d.x) < 1e-9 || std::abs(d.y) < 1e-9) << "a diagonal edge is drawn";
+    }
+  }
+  EXPECT_NEAR(total, 8.0, 1e-6);  // normalised: the quad spans [-1, 1]^2
 }
 
 TEST(ExoNetwork, CoreOrderPinsTheSinglePriorOfAnExtremity) {

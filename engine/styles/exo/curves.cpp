@@ -62,8 +62,29 @@ Fit fitOne(const std::vector<Vec3>& pts, size_t a, size_t b) {
       if (std::abs(den) > 1e-300) u[i] = std::clamp(u[i] - dot(d, d1) / den, 0.0, 1.0);
     }
   }
+  // Guard against ill-conditioned fits: inner control points farther from the samples' box than
+  // its diagonal fall back to the chord thirds.
+  Aabb box;
+  for (size_t i = a; i <= b; ++i) box.extend(pts[i]);
+  const double reach = std::max(box.diagonal(), 1e-12);
+  for (int k = 1; k <= 2; ++k) {
+    const Vec3 q = fit.curve.p[static_cast<size_t>(k)];
+    const Vec3 c{std::clamp(q.x, box.lo.x, box.hi.x), std::clamp(q.y, box.lo.y, box.hi.y), std::clamp(q.z, box.lo.z, box.hi.z)};
+    if (!isFinite(q) || length(q - c) > reach) fit.curve.p = {p0, p0 + (p3 - p0) / 3.0, p0 + (p3 - p0) * (2.0 / 3.0), p3};
+  }
+  // Error at the samples and between them (the curve must not swing out between two samples).
   for (size_t i = 0; i < u.size(); ++i) {
-    const double e = length(fit.curve.at(u[i]) - pts[a + i]);
+    double e = length(fit.curve.at(u[i]) - pts[a + i]);
+    if (i + 1 < u.size()) {
+      const Vec3 mid = (pts[a + i] + pts[a + i + 1]) * 0.5;
+      const Vec3 seg = pts[a + i + 1] - pts[a + i];
+      const Vec3 q = fit.curve.at(0.5 * (u[i] + u[i + 1]));
+      // distance from q to the segment
+      const double l2 = dot(seg, seg);
+      const double s = l2 > 0 ? std::clamp(dot(q - pts[a + i], seg) / l2, 0.0, 1.0) : 0.0;
+      e = std::max(e, length(q - (pts[a + i] + seg * s)));
+      (void)mid;
+    }
     if (e > fit.error) {
       fit.error = e;
       fit.worst = a + i;
@@ -79,7 +100,7 @@ void fitRange(const std::vector<Vec3>& pts, size_t a, size_t b, double tol,
     out->push_back(BezierPiece{fit.curve, static_cast<uint32_t>(a), static_cast<uint32_t>(b), fit.error});
     return;
   }
-  size_t split = std::clamp(fit.worst, a + 1, b - 1);
+  const size_t split = std::clamp(fit.worst == a ? (a + b) / 2 : fit.worst, a + 1, b - 1);
   fitRange(pts, a, split, tol, out);
   fitRange(pts, split, b, tol, out);
 }
@@ -132,6 +153,39 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
         e.angle = std::acos(std::clamp(dot(topo.normal[t], topo.normal[nb]), -1.0, 1.0));
       }
       edges.emplace(std::make_pair(a, b), e);  // a non-manifold edge: the first triangle's view
+    }
+  }
+  // D-exo-8: an open edge whose twin by position is an open edge of another piece (unwelded
+  // primitives, split exports) with a face normal within kSeamAngle is a seam, not a boundary.
+  constexpr double kSeamCos = 0.866;  // 30°
+  {
+    struct Open {
+      std::array<float, 6> key;
+      uint32_t a, b;
+      Vec3 normal;
+    };
+    std::vector<Open> open;
+    for (uint32_t t = 0; t < model.triangles.size(); ++t) {
+      const auto& tri = model.triangles[t];
+      for (int k = 0; k < 3; ++k) {
+        if (topo.neighbour[t][k] != kNone) continue;
+        uint32_t a = tri[k], b = tri[(k + 1) % 3];
+        if (a == b) continue;
+        Vec3f pa = model.vertices[a], pb = model.vertices[b];
+        if (std::tie(pb.x, pb.y, pb.z) < std::tie(pa.x, pa.y, pa.z)) std::swap(pa, pb);
+        open.push_back({{pa.x, pa.y, pa.z, pb.x, pb.y, pb.z}, std::min(a, b), std::max(a, b), topo.normal[t]});
+      }
+    }
+    std::sort(open.begin(), open.end(), [](const Open& x, const Open& y) { return x.key < y.key; });
+    for (size_t i = 0; i < open.size();) {
+      size_t j = i + 1;
+      while (j < open.size() && open[j].key == open[i].key) ++j;
+      if (j - i == 2 && (open[i].a != open[i + 1].a || open[i].b != open[i + 1].b) &&
+          std::abs(dot(open[i].normal, open[i + 1].normal)) >= kSeamCos) {
+        edges.erase({open[i].a, open[i].b});
+        edges.erase({open[i + 1].a, open[i + 1].b});
+      }
+      i = j;
     }
   }
   std::vector<NetEdge> list;

@@ -338,6 +338,39 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
         ones[i].erase(std::unique(ones[i].begin(), ones[i].end()), ones[i].end());
       }
     }
+    // D-exo-10: arcs shorter than min_prior_share of ∂R are not priors (their edges stay h = 0
+    // sinks), and at most max_priors of the longest are kept: a neighbour's small patches would
+    // otherwise each force a patch here.
+    {
+      auto arcLength = [&](const Prior& prior) {
+        double len = 0;
+        for (const auto& e : prior.edges) len += length(model.vertices[e[0]].toDouble() - model.vertices[e[1]].toDouble());
+        return len;
+      };
+      double boundary_length = 0;
+      for (uint32_t t : region.triangles)
+        for (int k = 0; k < 3; ++k) {
+          const uint32_t nb = topo.neighbour[t][k];
+          if (nb != kNone && net.triangle_part[nb] == part) continue;
+          const auto& tri = model.triangles[t];
+          boundary_length += length(model.vertices[tri[k]].toDouble() - model.vertices[tri[(k + 1) % 3]].toDouble());
+        }
+      std::vector<std::pair<double, size_t>> by_length;
+      for (size_t i = 0; i < region.priors.size(); ++i) by_length.emplace_back(arcLength(region.priors[i]), i);
+      std::stable_sort(by_length.begin(), by_length.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      std::vector<size_t> keep;
+      for (const auto& [len, i] : by_length)
+        if (len >= options.min_prior_share * boundary_length && keep.size() < options.max_priors) keep.push_back(i);
+      std::sort(keep.begin(), keep.end());
+      std::vector<Prior> priors;
+      std::vector<std::vector<uint32_t>> kept_ones;
+      for (size_t i : keep) {
+        priors.push_back(std::move(region.priors[i]));
+        kept_ones.push_back(std::move(ones[i]));
+      }
+      region.priors = std::move(priors);
+      ones = std::move(kept_ones);
+    }
     net.parts[part].priors = static_cast<uint32_t>(region.priors.size());
     std::vector<uint32_t> dirichlet = region.boundary;
     // D-exo-3: one prior covering all of ∂R (an extremity reached last) would give h = 1

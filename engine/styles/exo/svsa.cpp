@@ -101,8 +101,11 @@ class Solver {
       label_[0] = 0;
       patches_.push_back(Patch{});
     }
+    // Rounds before an insertion relax at most kRoundIterations times; a full run follows the
+    // last insertion (D-exo-5).
+    constexpr int kRoundIterations = 6;
     for (;;) {
-      lloyd(&result, record_tags);
+      lloyd(&result, record_tags, insert ? std::min(kRoundIterations, options_.max_iterations) : options_.max_iterations);
       if (!insert || static_cast<int>(patches_.size()) >= options_.max_patches) break;
       double l21 = 0, area = 0;
       for (const auto& p : patches_) {
@@ -110,9 +113,20 @@ class Solver {
         area += p.area;
       }
       if (area <= 0 || l21 / area <= options_.insert_error) break;
-      if (!insertPatch()) break;
-      ++result.insertions;
+      // Several insertions per round (into distinct patches, worst first) halve the Lloyd runs
+      // on large regions (D-exo-5); one at a time while fewer than four patches exist.
+      const int room = options_.max_patches - static_cast<int>(patches_.size());
+      const int batch = std::clamp(static_cast<int>(patches_.size()) / 2, 1, room);
+      int inserted = 0;
+      std::vector<uint8_t> used(patches_.size(), 0);
+      for (int k = 0; k < batch; ++k) {
+        if (!insertPatch(&used)) break;
+        ++inserted;
+      }
+      if (inserted == 0) break;
+      result.insertions += inserted;
     }
+    if (insert) lloyd(&result, record_tags, options_.max_iterations);
     result.label = label_;
     for (const auto& p : patches_)
       result.patches.push_back(SvsaPatch{.normal = p.normal, .seed = p.seed, .prior = p.prior,
@@ -167,9 +181,9 @@ class Solver {
     }
   }
 
-  void lloyd(SvsaResult* result, bool record_tags) {
+  void lloyd(SvsaResult* result, bool record_tags, int max_iterations) {
     const size_t n = label_.size();
-    for (int it = 0; it < options_.max_iterations; ++it) {
+    for (int it = 0; it < max_iterations; ++it) {
       fit();
       // Seeding: the triangle of each patch that best fits its proxy.
       std::vector<double> best(patches_.size(), 1e300);
@@ -229,27 +243,36 @@ class Solver {
         patches_.push_back(Patch{.normal = normal_[scan], .seed = static_cast<uint32_t>(scan)});
         pushNeighbours(static_cast<uint32_t>(scan));
       }
-      const bool converged = next == label_;
+      size_t changed = 0;
+      for (size_t t = 0; t < n; ++t) changed += next[t] != label_[t];
+      const bool converged =
+          changed == 0 || static_cast<double>(changed) <= options_.convergence_share * static_cast<double>(n);
       label_ = std::move(next);
       ++result->iterations;
       fit();
       double energy = 0;
       for (const auto& p : patches_) energy += p.distortion;
+      // Also converged when the energy stalls (relative change below 1e-4): the greedy flooding
+      // can swap a few tied triangles back and forth forever (D-exo-5).
+      const bool stalled = options_.convergence_share > 0 && it > 0 && !result->energy.empty() &&
+                           std::abs(result->energy.back() - energy) <= 1e-4 * std::max(result->energy.back(), 1e-300);
       result->energy.push_back(energy);
-      if (converged) break;
+      if (converged || stalled) break;
     }
   }
 
   // Farthest-point insertion (§4.3): the worst triangle, not touching ∂R, of the patch with the
   // largest distortion (next patches in order when that one has none).
-  bool insertPatch() {
-    std::vector<uint32_t> order(patches_.size());
+  bool insertPatch(std::vector<uint8_t>* used) {
+    std::vector<uint32_t> order(used->size());
     for (size_t p = 0; p < order.size(); ++p) order[p] = static_cast<uint32_t>(p);
     std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
       return patches_[a].distortion > patches_[b].distortion;
     });
     for (uint32_t p : order) {
+      if ((*used)[p]) continue;
       if (patches_[p].distortion <= 0) return false;
+      (*used)[p] = 1;
       uint32_t worst = kNone;
       double worst_e = -1;
       for (size_t t = 0; t < label_.size(); ++t) {

@@ -79,8 +79,8 @@ int main(int argc, char** argv) {
   fs::create_directories(out);
   std::ostringstream md;
   md << "| model | triangles | parts | patches | curves (perc./normal) | fragmented ends | crossing median ° | "
-        "sharp covered | BVH ms | parts ms | harmonic ms | S-VSA ms | curves ms | network ms | draw 256 ms |\n"
-        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "sharp covered | S-VSA iterations | BVH ms | parts ms | harmonic ms | S-VSA ms | curves ms | network ms | draw 256 ms |\n"
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   struct Cell {
     std::string name;
     std::vector<cv::Mat> images;  // per size
@@ -141,10 +141,10 @@ int main(int argc, char** argv) {
     cells.push_back(std::move(cell));
     char row[512];
     std::snprintf(row, sizeof row,
-                  "| %s | %zu | %zu | %zu | %u (%u/%u) | %u/%u | %.0f | %.0f%% | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
+                  "| %s | %zu | %zu | %zu | %u (%u/%u) | %u/%u | %.0f | %.0f%% | %d | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
                   name.c_str(), model->triangles.size(), net->parts.size(), net->patches.size(), m.curves, m.perceptual,
                   m.normal_based, m.fragmented_ends, m.normal_ends, median(m.crossing_deg),
-                  m.sharp_length > 0 ? 100.0 * m.sharp_covered / m.sharp_length : 100.0, bvh_ms, stage("parts"),
+                  m.sharp_length > 0 ? 100.0 * m.sharp_covered / m.sharp_length : 100.0, net->svsa_iterations, bvh_ms, stage("parts"),
                   stage("harmonic"), stage("svsa"), stage("curves"), net_ms, draw256);
     md << row;
     std::fputs(row, stdout);

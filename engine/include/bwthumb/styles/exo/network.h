@@ -102,11 +102,14 @@ double harmonicResidual(const Model& model, const std::vector<uint32_t>& triangl
 
 struct SvsaOptions {
   double alpha = 0.0;             // Eq. 3's α (0: Eq. 2 alone; the paper uses 10 for Fig. 4B)
-  int max_iterations = 40;        // per Lloyd run (the paper converges in < 25)
+  int max_iterations = 25;        // per Lloyd run (the paper converges in < 25)
+  // A Lloyd run has converged when at most this share of the region's triangles changed patch in
+  // the last flooding (0: only an unchanged partition). D-exo-5.
+  double convergence_share = 0.002;
   // Insertion (farthest-point heuristic) while the region's mean distortion per area exceeds
   // insert_error and it has fewer than max_patches patches. Dimensionless (|ΔN|² is in [0, 4]).
-  double insert_error = 0.02;
-  int max_patches = 8;            // per region, including one per prior
+  double insert_error = 0.03;
+  int max_patches = 6;            // per region, including one per prior
   // Algorithm 1 line 13, "R is over-segmented" (D-exo-6): two adjacent patches of a region are
   // merged while their union's plain L2,1 error exceeds the sum of theirs by less than
   // merge_error times the union's area. Dimensionless.
@@ -204,8 +207,14 @@ struct NetworkOptions {
   // Greedy merging to this many patches over the whole model (0: no merging). Patches containing
   // a prior are never merged with each other (D-exo-6).
   uint32_t patch_budget = 0;
+  // Prior arcs (§4.2) shorter than this share of the region's boundary length are dropped, and a
+  // region keeps at most max_priors of the longest (D-exo-10).
+  double min_prior_share = 0.08;
+  uint32_t max_priors = 4;
   // Bézier tolerance, fraction of the model's bounding-box diagonal (§5.2: "least squares sense").
-  double bezier_tolerance = 0.004;
+  // 1.2% smooths the staircase of patch boundaries on coarse meshes (§5.2: the fit "removes minor
+  // artifacts (e.g., jagged edges)"; D-exo-7).
+  double bezier_tolerance = 0.012;
 };
 
 struct StageTiming {
