@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "bwthumb/api/exo_json.h"
 #include "bwthumb/api/model_files.h"
 #include "bwthumb/core/gltf_loader.h"
 #include "bwthumb/core/model.h"
@@ -133,6 +134,24 @@ TEST(ExoDraw, FormatsAndSizePolicy) {
   ASSERT_TRUE(small.ok() && large.ok());
   EXPECT_LT(small->silhouette_width_px, large->silhouette_width_px);
   EXPECT_LE(small->curves.size(), large->curves.size());
+  // The json view: curves in world coordinates, pieces in pixels.
+  {
+    DrawOptions options;
+    options.format = Format::kJson;
+    auto d = drawNetwork(b.network, b.model, b.scene, *makeCamera(ViewParams{}, b.model, 128, 128), options, Deadline::never());
+    ASSERT_TRUE(d.ok());
+    const auto j = api::exoJson(b.model, b.network, &*d);
+    EXPECT_EQ(j["curves"].size(), b.network.curves.size());
+    EXPECT_EQ(j["parts"].size(), b.network.parts.size());
+    EXPECT_EQ(j["drawing"]["curves"].size(), d->curves.size());
+    // A Bézier end point is a model vertex mapped back to world space.
+    const Curve& c0 = b.network.curves[0];
+    const Vec3 v = b.model.vertices[c0.vertices[0]].toDouble() / b.model.world_scale + b.model.world_center;
+    const auto& p = j["curves"][0]["beziers"][0][0];
+    EXPECT_NEAR(p[0].get<double>(), v.x, 1e-6);
+    EXPECT_NEAR(p[1].get<double>(), v.y, 1e-6);
+    EXPECT_NEAR(p[2].get<double>(), v.z, 1e-6);
+  }
   // glb is not this style's format.
   DrawOptions glb;
   glb.format = Format::kGlb;
