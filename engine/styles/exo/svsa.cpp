@@ -2,6 +2,7 @@
 // Structure-aware variational shape approximation (S-VSA, §4.3, Algorithm 1) on one region.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <queue>
 #include <tuple>
 #include <unordered_map>
@@ -103,7 +104,7 @@ class Solver {
     }
     // Rounds before an insertion relax at most kRoundIterations times; a full run follows the
     // last insertion (D-exo-5).
-    constexpr int kRoundIterations = 6;
+    constexpr int kRoundIterations = 4;
     for (;;) {
       lloyd(&result, record_tags, insert ? std::min(kRoundIterations, options_.max_iterations) : options_.max_iterations);
       if (!insert || static_cast<int>(patches_.size()) >= options_.max_patches) break;
@@ -113,10 +114,10 @@ class Solver {
         area += p.area;
       }
       if (area <= 0 || l21 / area <= options_.insert_error) break;
-      // Several insertions per round (into distinct patches, worst first) halve the Lloyd runs
-      // on large regions (D-exo-5); one at a time while fewer than four patches exist.
+      // Several insertions per round (into distinct patches, worst first): the patch count at
+      // most doubles per round, so 1 -> 6 patches takes 3 rounds instead of 5 (D-exo-5).
       const int room = options_.max_patches - static_cast<int>(patches_.size());
-      const int batch = std::clamp(static_cast<int>(patches_.size()) / 2, 1, room);
+      const int batch = std::clamp(static_cast<int>(patches_.size()), 1, room);
       int inserted = 0;
       std::vector<uint8_t> used(patches_.size(), 0);
       for (int k = 0; k < batch; ++k) {
@@ -220,9 +221,21 @@ class Solver {
         if (patches_[p].seed != kNone) next[patches_[p].seed] = static_cast<uint32_t>(p);
       for (size_t t = 0; t < n; ++t)
         if (tag_[t] != kNone) next[t] = tag_[t];
+      // Only an entry that would pop before every pending entry of the same triangle can win (the
+      // tagged triangles that could refuse an entry are assigned up front), so worse duplicates
+      // are not pushed: the same partition with a third of the queue traffic.
+      std::vector<double> pending_e(n, std::numeric_limits<double>::infinity());
+      std::vector<uint32_t> pending_p(n, kNone);
       auto pushNeighbours = [&](uint32_t t) {
-        for (uint32_t nb : nb_[t])
-          if (nb != kNone && next[nb] == kNone) queue.emplace(distortion(nb, next[t]), nb, next[t]);
+        const uint32_t p = next[t];
+        for (uint32_t nb : nb_[t]) {
+          if (nb == kNone || next[nb] != kNone) continue;
+          const double e = distortion(nb, p);
+          if (e > pending_e[nb] || (e == pending_e[nb] && p >= pending_p[nb])) continue;
+          pending_e[nb] = e;
+          pending_p[nb] = p;
+          queue.emplace(e, nb, p);
+        }
       };
       for (size_t t = 0; t < n; ++t)
         if (next[t] != kNone) pushNeighbours(static_cast<uint32_t>(t));

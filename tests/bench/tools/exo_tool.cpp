@@ -5,7 +5,8 @@
 //
 //   bwthumb_exotool --corpus ../shared/corpus/valid --out /tmp/exo [--sizes 64,256,1024]
 //                   [--order extremities|core] [--budget N] [--only NAME] [--table FILE.md]
-//                   [--sheet FILE.png] [--sheet-large FILE.png] [--formats png,svg,gray]
+//                   [--sheet FILE.png] [--sheet-large FILE.png] [--large NAME,...]
+//                   [--formats png,svg,gray]
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -56,6 +57,7 @@ int main(int argc, char** argv) {
   std::vector<int> sizes{64, 256, 1024};
   std::vector<std::string> formats{"png", "svg"};
   std::string only, table, sheet, sheet_large;
+  std::vector<std::string> large{"2CylinderEngine", "CesiumMilkTruck", "Duck", "Fox", "SheenChair", "LightsPunctualLamp"};
   exo::NetworkOptions nopt;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
@@ -71,6 +73,7 @@ int main(int argc, char** argv) {
     else if (a == "--table") table = v;
     else if (a == "--sheet") sheet = v;
     else if (a == "--sheet-large") sheet_large = v;
+    else if (a == "--large") large = split(v);
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -183,7 +186,7 @@ int main(int argc, char** argv) {
   if (!sheet_large.empty() && !cells.empty()) {
     std::vector<cv::Mat> big;
     for (const auto& c : cells)
-      if (c.images.size() >= 3 && big.size() < 6) {
+      if (c.images.size() >= 3 && big.size() < 6 && std::find(large.begin(), large.end(), c.name) != large.end()) {
         cv::Mat im = c.images[2].clone();
         cv::putText(im, c.name, {12, 36}, cv::FONT_HERSHEY_SIMPLEX, 1.0, cv::Scalar(0), 2, cv::LINE_AA);
         cv::rectangle(im, cv::Rect(0, 0, im.cols, im.rows), cv::Scalar(200), 2);
