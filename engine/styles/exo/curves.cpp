@@ -160,7 +160,7 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
   constexpr double kSeamCos = 0.866;  // 30°
   {
     struct Open {
-      std::array<float, 6> key;
+      std::array<int64_t, 6> key;  // end positions quantised to 1e-5 normalised units
       uint32_t a, b;
       Vec3 normal;
     };
@@ -171,9 +171,11 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
         if (topo.neighbour[t][k] != kNone) continue;
         uint32_t a = tri[k], b = tri[(k + 1) % 3];
         if (a == b) continue;
-        Vec3f pa = model.vertices[a], pb = model.vertices[b];
-        if (std::tie(pb.x, pb.y, pb.z) < std::tie(pa.x, pa.y, pa.z)) std::swap(pa, pb);
-        open.push_back({{pa.x, pa.y, pa.z, pb.x, pb.y, pb.z}, std::min(a, b), std::max(a, b), topo.normal[t]});
+        auto q = [](float x) { return static_cast<int64_t>(std::llround(static_cast<double>(x) * 1e5)); };
+        std::array<int64_t, 3> qa{q(model.vertices[a].x), q(model.vertices[a].y), q(model.vertices[a].z)};
+        std::array<int64_t, 3> qb{q(model.vertices[b].x), q(model.vertices[b].y), q(model.vertices[b].z)};
+        if (qb < qa) std::swap(qa, qb);
+        open.push_back({{qa[0], qa[1], qa[2], qb[0], qb[1], qb[2]}, std::min(a, b), std::max(a, b), topo.normal[t]});
       }
     }
     std::sort(open.begin(), open.end(), [](const Open& x, const Open& y) { return x.key < y.key; });
