@@ -15,6 +15,7 @@
 #include "bwthumb/core/render.h"
 #include "bwthumb/styles/exo/draw.h"
 #include "scenes.h"
+#include "test_env.h"
 #include "test_paths.h"
 
 namespace bwthumb::engine::exo {
@@ -170,6 +171,10 @@ TEST(ExoDraw, EveryCorpusModelRendersInAllFormats) {
     if (!soup) continue;  // the loader's own tests cover failures
     auto model = buildModel(*soup, {});
     if (!model) continue;
+    // The largest models (Buggy, GearboxAssy, ToyCar, 2CylinderEngine: 100k-650k triangles) are
+    // covered by bwthumb_exotool / docs/perf/exoskeleton.md; they would cost minutes here, and
+    // ten times that in the sanitizer phases.
+    if (model->triangles.size() > (test::kSanitized ? 10000u : 50000u)) continue;
     auto scene = RayScene::build(*model, {}, Deadline::never());
     ASSERT_TRUE(scene.ok()) << path;
     auto net = buildNetwork(*model, ShapeGraph{}, findSharpEdges(*model, {}), *scene, {}, Deadline::never());
@@ -188,7 +193,7 @@ TEST(ExoDraw, EveryCorpusModelRendersInAllFormats) {
     }
     ++models;
   }
-  EXPECT_GT(models, 20);
+  EXPECT_GT(models, test::kSanitized ? 15 : 20);
 }
 
 }  // namespace
