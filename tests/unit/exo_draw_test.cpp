@@ -153,6 +153,20 @@ TEST(ExoDraw, FormatsAndSizePolicy) {
     EXPECT_NEAR(p[1].get<double>(), v.y, 1e-6);
     EXPECT_NEAR(p[2].get<double>(), v.z, 1e-6);
   }
+  // drawRequest: the camera from the request's view and size, the request's format.
+  {
+    Request request;
+    request.format = Format::kSvg;
+    request.width = 96;
+    request.height = 64;
+    auto d = drawRequest(b.network, b.model, b.scene, request, Deadline::never());
+    ASSERT_TRUE(d.ok());
+    EXPECT_EQ(d->format, Format::kSvg);
+    EXPECT_EQ(d->width, 96);
+    EXPECT_EQ(d->height, 64);
+    request.width = 0;
+    EXPECT_FALSE(drawRequest(b.network, b.model, b.scene, request, Deadline::never()).ok());
+  }
   // glb is not this style's format.
   DrawOptions glb;
   glb.format = Format::kGlb;

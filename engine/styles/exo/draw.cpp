@@ -368,4 +368,13 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
   return drawing;
 }
 
+Result<Drawing> drawRequest(const Network& network, const Model& model, const RayScene& scene,
+                            const Request& request, const Deadline& deadline) {
+  auto camera = makeCamera(request.view, model, request.width, request.height);
+  if (!camera) return std::move(camera).error();
+  DrawOptions options = request.draw;
+  options.format = request.format;
+  return drawNetwork(network, model, scene, *camera, options, deadline);
+}
+
 }  // namespace bwthumb::engine::exo

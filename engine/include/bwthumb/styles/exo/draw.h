@@ -88,4 +88,11 @@ struct Request {
   DrawOptions draw;               // draw.format is overridden by `format`
 };
 
+// One request over a built network: makeCamera(request.view, model, width, height), then
+// drawNetwork with request.draw and request.format. Fails like makeCamera and drawNetwork. The
+// facade's dispatch for the exoskeleton style is buildNetwork (once per distinct
+// Request::network) followed by this, once per request.
+Result<Drawing> drawRequest(const Network& network, const Model& model, const RayScene& scene,
+                            const Request& request, const Deadline& deadline);
+
 }  // namespace bwthumb::engine::exo
