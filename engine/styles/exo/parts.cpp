@@ -16,8 +16,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 // At most this many triangles get their own SDF rays; larger regions are sampled with a stride and
-// filled from the nearest sampled triangle (D-exo-1: bounds the rays at 500k).
-constexpr size_t kMaxSdfTriangles = 20000;
+// filled from the nearest sampled triangle (D-exo-1: bounds the rays at 250k).
+constexpr size_t kMaxSdfTriangles = 10000;
 constexpr size_t kMinSdfRegionTriangles = 64;
 constexpr double kMinSdfRegionShare = 0.05;
 

@@ -6,7 +6,7 @@
 //   bwthumb_exotool --corpus ../shared/corpus/valid --out /tmp/exo [--sizes 64,256,1024]
 //                   [--order extremities|core] [--budget N] [--only NAME] [--table FILE.md]
 //                   [--sheet FILE.png] [--sheet-large FILE.png] [--large NAME,...]
-//                   [--formats png,svg,gray]
+//                   [--formats png,svg,gray] [--hidden omit|dashed]
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -59,6 +59,7 @@ int main(int argc, char** argv) {
   std::string only, table, sheet, sheet_large;
   std::vector<std::string> large{"2CylinderEngine", "CesiumMilkTruck", "Duck", "Fox", "SheenChair", "LightsPunctualLamp"};
   exo::NetworkOptions nopt;
+  bool hidden = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
     if (a == "--corpus") corpus = v;
@@ -70,6 +71,7 @@ int main(int argc, char** argv) {
     else if (a == "--order") nopt.order = v == "core" ? exo::Order::kCore : exo::Order::kExtremities;
     else if (a == "--budget") nopt.patch_budget = static_cast<uint32_t>(std::stoul(v));
     else if (a == "--only") only = v;
+    else if (a == "--hidden") hidden = v == "dashed";
     else if (a == "--table") table = v;
     else if (a == "--sheet") sheet = v;
     else if (a == "--sheet-large") sheet_large = v;
@@ -127,6 +129,7 @@ int main(int argc, char** argv) {
       for (const auto& f : formats) {
         exo::DrawOptions d;
         d.format = *formatByName(f);
+        if (hidden) d.hidden = exo::Hidden::kDashed;
         t0 = Clock::now();
         auto drawing = exo::drawNetwork(*net, *model, *scene, *camera, d, Deadline::never());
         const double ms = msSince(t0);
