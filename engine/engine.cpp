@@ -510,6 +510,18 @@ Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
       if (!outputs) return std::move(outputs).error();
       return StyleResult{bw::Rendered{std::move(analysis).value(), std::move(outputs).value()}};
     }
+    // The exoskeleton (styles/exo/): the shared ray scene at MEDIUM quality (shape-diameter,
+    // visibility and silhouette rays: many per triangle), the shape analysis, one network.
+    Result<StyleResult> operator()(const exo::Request& r) const {
+      auto shape = prepared->shapeAnalysis();
+      if (!shape) return std::move(shape).error();
+      auto scene = prepared->rayScene(BuildQuality::kMedium, deadline);
+      if (!scene) return std::move(scene).error();
+      auto rendered = exo::renderRequest(prepared->model, (*shape)->shapes, (*shape)->sharp_edges,
+                                         *scene, r, deadline);
+      if (!rendered) return std::move(rendered).error();
+      return StyleResult{std::move(rendered).value()};
+    }
   };
   return std::visit(Visitor{prepared, limits, deadline}, request);
 }

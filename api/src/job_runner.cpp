@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "bwthumb/api/job_runner.h"
 
+#include "bwthumb/api/exo_json.h"
+
 #include <type_traits>
 
 #include "bwthumb/api/json_view.h"
@@ -79,6 +81,22 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
         r.render.normals = options.debug_normals;
         return r;
       }
+      case Style::kExoskeleton: {
+        // Same output boxes and formats as the B&W style; min_feature (when given) is the drawing's
+        // minimum curve length in output pixels (D-exo-9).
+        engine::exo::Request r;
+        if (options.render_outputs)
+          for (const auto& o : outputRequests(params, analysis.internal_long_side)) {
+            engine::exo::OutputRequest e;
+            e.format = o.format;
+            e.width = o.width;
+            e.height = o.height;
+            e.view = analysis.view;
+            if (params.min_feature_given) e.draw.min_feature = params.min_feature;
+            r.outputs.push_back(e);
+          }
+        return r;
+      }
     }
     return engine::bw::Request{};
   }();
@@ -99,6 +117,11 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
             job.timings = r.analysis.timings;
             for (const auto& o : r.outputs)
               job.timings.insert(job.timings.end(), o.timings.begin(), o.timings.end());
+          } else {
+            job.timings = job.prepared->timings;
+            for (const auto& t : r.network->timings) job.timings.push_back({"exo_" + t.name, t.ms});
+            for (const auto& o : r.outputs)
+              for (const auto& t : o.drawing.timings) job.timings.push_back({"exo_draw_" + t.name, t.ms});
           }
         },
         job.result);
@@ -136,6 +159,10 @@ std::string outputBody(const JobResult& job, size_t i, int json_indent) {
         if constexpr (std::is_same_v<T, engine::bw::Rendered>) {
           if (out.request.format == engine::Format::kJson)
             return layoutJson(r.analysis, out)
+                .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+        } else {
+          if (out.request.format == engine::Format::kJson)
+            return exoJson(job.prepared->model, *r.network, &out.drawing)
                 .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
         }
         return std::string(out.bytes.begin(), out.bytes.end());

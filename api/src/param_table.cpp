@@ -138,9 +138,10 @@ constexpr double kMaxSide = 16384;  // parse bound; Limits bound the render (Par
 std::vector<ParamSpec> makeTable() {
   std::vector<ParamSpec> t;
   t.push_back({
-      .name = "style", .type = ParamType::kEnum, .values = {"bw"}, .default_value = "bw",
-      .metavar = "bw",
-      .doc = "Abstraction style: bw (black-and-white masses, the default).",
+      .name = "style", .type = ParamType::kEnum, .values = {"bw", "exoskeleton"}, .default_value = "bw",
+      .metavar = "bw|exoskeleton",
+      .doc = "Abstraction style: bw (black-and-white masses, the default) or exoskeleton (a line "
+             "drawing of the model's curve network: part boundaries and normal-based features).",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         return withEnum(s, v, [&](size_t i) { p.style = kStyles[i].style; });
       },

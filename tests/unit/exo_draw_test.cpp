@@ -8,7 +8,10 @@
 #include <string>
 
 #include "bwthumb/api/exo_json.h"
+#include "bwthumb/api/job_runner.h"
 #include "bwthumb/api/model_files.h"
+#include "bwthumb/api/params.h"
+#include "synthetic_gltf.h"
 #include "bwthumb/core/gltf_loader.h"
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
@@ -155,7 +158,7 @@ TEST(ExoDraw, FormatsAndSizePolicy) {
   }
   // drawRequest: the camera from the request's view and size, the request's format.
   {
-    Request request;
+    OutputRequest request;
     request.format = Format::kSvg;
     request.width = 96;
     request.height = 64;
@@ -167,12 +170,48 @@ TEST(ExoDraw, FormatsAndSizePolicy) {
     request.width = 0;
     EXPECT_FALSE(drawRequest(b.network, b.model, b.scene, request, Deadline::never()).ok());
   }
+  // renderRequest: one network, one drawing per output, bytes moved out.
+  {
+    Request request;
+    request.outputs.push_back({.format = Format::kPng, .width = 64, .height = 64});
+    request.outputs.push_back({.format = Format::kJson, .width = 128, .height = 128});
+    auto r = renderRequest(b.model, ShapeGraph{}, {}, b.scene, request, Deadline::never());
+    ASSERT_TRUE(r.ok());
+    ASSERT_EQ(r->outputs.size(), 2u);
+    EXPECT_FALSE(r->outputs[0].bytes.empty());
+    EXPECT_TRUE(r->outputs[0].drawing.bytes.empty());
+    EXPECT_TRUE(r->outputs[1].bytes.empty());
+    EXPECT_EQ(r->network->curves.size(), b.network.curves.size());
+  }
   // glb is not this style's format.
   DrawOptions glb;
   glb.format = Format::kGlb;
   auto bad = drawNetwork(b.network, b.model, b.scene, *makeCamera(ViewParams{}, b.model, 64, 64), glb, Deadline::never());
   ASSERT_FALSE(bad.ok());
   EXPECT_EQ(bad.error().code, ErrorCode::kInvalidParameter);
+}
+
+TEST(ExoDraw, StyleExoskeletonThroughTheJobRunner) {
+  // style=exoskeleton end to end: parameters, the facade's exo alternative, bytes and json.
+  const test::GltfFile file = test::writeGltf(test::table(), {});
+  auto params = api::parseRenderParams({{"style", "exoskeleton"}, {"size", "64,128"}, {"format", "png,svg,json"}});
+  ASSERT_TRUE(params.ok()) << params.error().public_message;
+  auto job = api::runJob(file.input(), *params, {}, Limits{}, Deadline::never());
+  ASSERT_TRUE(job.ok()) << job.error().public_message;
+  ASSERT_TRUE(std::holds_alternative<exo::Rendered>(job->result));
+  ASSERT_EQ(api::outputCount(*job), 6u);
+  for (size_t i = 0; i < 6; ++i) {
+    const std::string body = api::outputBody(*job, i, -1);
+    EXPECT_FALSE(body.empty()) << i;
+    const Format f = api::outputFormat(*job, i);
+    if (f == Format::kJson) {
+      EXPECT_EQ(body.rfind("{", 0), 0u);
+    } else if (f == Format::kSvg) {
+      EXPECT_NE(body.find("<svg"), std::string::npos);
+    } else {
+      EXPECT_EQ(body.substr(1, 3), "PNG");
+    }
+  }
 }
 
 TEST(ExoDraw, EveryCorpusModelRendersInAllFormats) {

@@ -117,7 +117,7 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
   EXPECT_EQ(base.rfind(std::string(kParamsVersion) + ";style=bw;", 0), 0u) << base;
   // One non-default value per row (width and height go together); each changes the canonical text.
   const std::vector<std::pair<std::string, KeyValues>> changed = {
-      {"style", {{"style", "bw"}}},
+      {"style", {{"style", "exoskeleton"}}},
       {"size", {{"size", "64"}}},
       {"width", {{"width", "300"}, {"height", "256"}}},
       {"height", {{"width", "256"}, {"height", "300"}}},
@@ -138,7 +138,6 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
   std::set<std::string> seen_forms{base};
   for (const auto& [name, kv] : changed) {
     covered.insert(name);
-    if (name == "style") continue;  // one style so far: its default is its only value
     auto p = parseRenderParams(kv);
     ASSERT_TRUE(p.ok()) << name << ": " << p.error().public_message;
     EXPECT_TRUE(seen_forms.insert(canonicalParams(*p)).second)

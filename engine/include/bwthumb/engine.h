@@ -35,6 +35,7 @@
 #include "bwthumb/styles/bw/layout.h"
 #include "bwthumb/styles/bw/patches.h"
 #include "bwthumb/styles/bw/realise.h"
+#include "bwthumb/styles/exo/draw.h"
 
 namespace bwthumb::engine {
 
@@ -191,8 +192,8 @@ struct Rendered {
 
 // The closed set of styles. Adding a style adds an alternative to both; std::visit in the facade,
 // api/ and the CLI then fails to compile until every place handles it.
-using StyleRequest = std::variant<bw::Request>;
-using StyleResult = std::variant<bw::Rendered>;
+using StyleRequest = std::variant<bw::Request, exo::Request>;
+using StyleResult = std::variant<bw::Rendered, exo::Rendered>;
 
 class Engine {
  public:

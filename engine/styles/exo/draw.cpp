@@ -369,12 +369,31 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
 }
 
 Result<Drawing> drawRequest(const Network& network, const Model& model, const RayScene& scene,
-                            const Request& request, const Deadline& deadline) {
+                            const OutputRequest& request, const Deadline& deadline) {
   auto camera = makeCamera(request.view, model, request.width, request.height);
   if (!camera) return std::move(camera).error();
   DrawOptions options = request.draw;
   options.format = request.format;
   return drawNetwork(network, model, scene, *camera, options, deadline);
+}
+
+Result<Rendered> renderRequest(const Model& model, const ShapeGraph& shapes,
+                               const std::vector<SharpEdge>& sharp_edges, const RayScene& scene,
+                               const Request& request, const Deadline& deadline) {
+  auto network = buildNetwork(model, shapes, sharp_edges, scene, request.network, deadline);
+  if (!network) return std::move(network).error();
+  Rendered rendered;
+  rendered.network = std::make_shared<const Network>(std::move(network).value());
+  for (const OutputRequest& o : request.outputs) {
+    auto drawing = drawRequest(*rendered.network, model, scene, o, deadline);
+    if (!drawing) return std::move(drawing).error();
+    Output out;
+    out.request = o;
+    out.bytes = std::move(drawing->bytes);
+    out.drawing = std::move(drawing).value();
+    rendered.outputs.push_back(std::move(out));
+  }
+  return rendered;
 }
 
 }  // namespace bwthumb::engine::exo

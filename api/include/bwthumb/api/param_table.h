@@ -19,15 +19,17 @@ namespace bwthumb::api {
 struct RenderParams;
 
 // The styles of the product (engine::StyleRequest's alternatives, by query name).
-enum class Style { kBw };
+enum class Style { kBw, kExoskeleton };
 struct StyleInfo {
   Style style;
   std::string_view name;  // style=NAME
   std::string_view doc;
 };
-inline constexpr std::array<StyleInfo, 1> kStyles{{
+inline constexpr std::array<StyleInfo, 2> kStyles{{
     {Style::kBw, "bw",
      "black-and-white abstraction (Scale-aware Black-and-White Abstraction of 3D Shapes)"},
+    {Style::kExoskeleton, "exoskeleton",
+     "curve-network line drawing (EXOSKELETON: Curve network abstraction for 3D shapes)"},
 }};
 // nullopt for an unknown name.
 std::optional<Style> styleByName(std::string_view name);
@@ -37,7 +39,7 @@ std::string styleList();
 
 // Bit per style: ParamSpec::styles.
 constexpr unsigned styleBit(Style s) { return 1u << static_cast<unsigned>(s); }
-inline constexpr unsigned kAllStyles = styleBit(Style::kBw);
+inline constexpr unsigned kAllStyles = styleBit(Style::kBw) | styleBit(Style::kExoskeleton);
 
 enum class ParamType {
   kInteger,  // decimal integer within [min, max]

@@ -10,6 +10,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "bwthumb/core/limits.h"
@@ -79,20 +80,41 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
                             const Camera& camera, const DrawOptions& options,
                             const Deadline& deadline);
 
-// One output of the style, as the facade's request variant carries it.
-struct Request {
+// One output of the style.
+struct OutputRequest {
   Format format = Format::kPng;
   int width = 256, height = 256;  // output box, pixels
   ViewParams view;
-  NetworkOptions network;         // view-independent; equal options share one Network
   DrawOptions draw;               // draw.format is overridden by `format`
 };
 
-// One request over a built network: makeCamera(request.view, model, width, height), then
-// drawNetwork with request.draw and request.format. Fails like makeCamera and drawNetwork. The
-// facade's dispatch for the exoskeleton style is buildNetwork (once per distinct
-// Request::network) followed by this, once per request.
+// The style's alternative of the facade's StyleRequest: one network (view-independent, built once)
+// and its drawings.
+struct Request {
+  NetworkOptions network;
+  std::vector<OutputRequest> outputs;
+};
+
+struct Output {
+  OutputRequest request;
+  std::vector<uint8_t> bytes;  // moved out of drawing.bytes; empty for kJson
+  Drawing drawing;
+};
+
+// The style's alternative of StyleResult.
+struct Rendered {
+  std::shared_ptr<const Network> network;
+  std::vector<Output> outputs;
+};
+
+// One output over a built network: makeCamera(request.view, model, width, height), then
+// drawNetwork with request.draw and request.format. Fails like makeCamera and drawNetwork.
 Result<Drawing> drawRequest(const Network& network, const Model& model, const RayScene& scene,
-                            const Request& request, const Deadline& deadline);
+                            const OutputRequest& request, const Deadline& deadline);
+
+// The whole style over a model: buildNetwork once, drawRequest per output. Fails like those.
+Result<Rendered> renderRequest(const Model& model, const ShapeGraph& shapes,
+                               const std::vector<SharpEdge>& sharp_edges, const RayScene& scene,
+                               const Request& request, const Deadline& deadline);
 
 }  // namespace bwthumb::engine::exo
