@@ -192,7 +192,7 @@ std::vector<ParamSpec> makeTable() {
   });
   t.push_back({
       .name = "min_feature", .type = ParamType::kNumber, .min = 0.5, .max = 64, .metavar = "PX",
-      .doc = "Minimum recognisable width in output pixels. Default: the size policy (docs/decisions.md "
+      .doc = "Minimum recognisable width in output pixels. Default: the size policy (docs/decisions/quality.md "
              "D-quality-1: 2 "
              "up to 160 px, 2.5 up to 384, 4 up to 768, 5 above; with closed outline, chained feature "
              "lines, white bases and congruent colours); 5 with scale or resolution (the paper).",
@@ -320,7 +320,7 @@ std::vector<ParamSpec> makeTable() {
   t.push_back({
       .name = "resolution", .type = ParamType::kInteger, .min = 64, .max = kMaxSide, .metavar = "PX",
       .limit = "max_internal_side",
-      .doc = "Analysis long side in pixels (default: the output-size policy of docs/decisions.md D-perf-1, "
+      .doc = "Analysis long side in pixels (default: the output-size policy of docs/decisions/camera-render.md D-camera-5, "
              "e.g. 640 for a 256-px output; 1600 as in §5.2 with scale=; resolution=1600 restores the paper everywhere).",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         return withInteger(s, v, [&](long long n) { p.resolution = static_cast<uint32_t>(n); });

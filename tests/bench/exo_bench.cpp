@@ -14,6 +14,7 @@
 
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
+#include "bwthumb/core/camera.h"
 #include "bwthumb/core/render.h"
 #include "bwthumb/styles/exo/draw.h"
 #include "bwthumb/styles/exo/network.h"

@@ -15,6 +15,7 @@
 #include "bwthumb/core/gltf_loader.h"
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
+#include "bwthumb/core/camera.h"
 #include "bwthumb/core/render.h"
 #include "bwthumb/styles/exo/draw.h"
 #include "scenes.h"

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Congruent components (§5.1) and sharp edges (§6.1) on analytic scenes.
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 
 #include <gtest/gtest.h>
 
@@ -587,7 +588,8 @@ TEST(SharpEdges, BoundaryAndNonManifoldEdgesAreNotSharp) {
 }
 
 TEST(SharpEdges, ThresholdIsTheAngleBetweenNormals) {
-  // D5: a 90° box corner is sharp with the default 80°, and not sharp when the threshold is 95°.
+  // D-sharp-1: a 90° box corner is sharp with the default 80°, and not sharp when the threshold is
+  // 95°.
   const Model model = build(test::unitCube());
   SharpEdgeOptions options;
   options.min_normal_angle_deg = 95;

@@ -24,8 +24,10 @@
 #include "bwthumb/core/gltf_loader.h"
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
+#include "bwthumb/core/camera.h"
 #include "bwthumb/core/render.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 #include "bwthumb/styles/exo/draw.h"
 #include "bwthumb/styles/exo/network.h"
 

@@ -16,6 +16,7 @@
 #include "bwthumb/core/limits.h"
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
+#include "bwthumb/core/camera.h"
 #include "bwthumb/core/render.h"
 #include "bwthumb/core/result.h"
 #include "bwthumb/output.h"

@@ -7,7 +7,7 @@
 //   priors passed on breadth first)--> patches --extractCurves--> Network (3D curves, cacheable)
 //
 // Everything here is in the Model's normalised space. Deterministic (no randomness, no threads).
-// Decisions where the paper is silent: docs/decisions.md, section "Exoskeleton" (D-exo-N).
+// Decisions where the paper is silent: docs/decisions/exoskeleton.md (D-exo-N).
 #pragma once
 
 #include <array>
@@ -20,7 +20,8 @@
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
 #include "bwthumb/core/result.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
+#include "bwthumb/core/sharp_edges.h"
 
 namespace bwthumb::engine::exo {
 
@@ -48,7 +49,7 @@ enum class PartMethod {
 struct PartOptions {
   PartMethod method = PartMethod::kSharpAndSdf;
   // Edges whose face normals differ by more than this bound parts (the project's sharp-edge
-  // threshold, D5). Degrees.
+  // threshold, D-sharp-1). Degrees.
   double crease_angle_deg = 80.0;
   // Shape diameter function (Shapira et al., as CGAL Surface_mesh_segmentation): rays per triangle
   // in a cone of cone_angle_deg around the inward normal, Embree rays through the RayScene.
