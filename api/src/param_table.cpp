@@ -180,7 +180,7 @@ std::vector<ParamSpec> makeTable() {
     });
   }
   t.push_back({
-      .name = "scale", .type = ParamType::kNumber, .min = 0, .max = 1, .metavar = "S",
+      .name = "scale", .type = ParamType::kNumber, .min = 0, .max = 1, .styles = styleBit(Style::kBw), .metavar = "S",
       .doc = "Scale s in [0,1] (paper §6.3): Width = 35 − 30·s analysis pixels; without size, the "
              "output size is 5·1600/Width.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
@@ -275,7 +275,7 @@ std::vector<ParamSpec> makeTable() {
   });
   t.push_back({
       .name = "background", .type = ParamType::kEnum, .values = {"white", "transparent"},
-      .default_value = "white", .metavar = "white|transparent", .doc = "white or transparent.",
+      .default_value = "white", .styles = styleBit(Style::kBw), .metavar = "white|transparent", .doc = "white or transparent.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         return withEnum(s, v, [&](size_t i) {
           p.background = i == 0 ? engine::Background::kWhite : engine::Background::kTransparent;
@@ -285,7 +285,7 @@ std::vector<ParamSpec> makeTable() {
   });
   t.push_back({
       .name = "invert", .type = ParamType::kBoolean, .default_value = "false",
-      .doc = "Swap black and white of the shape.", .caseless = true,
+      .styles = styleBit(Style::kBw), .doc = "Swap black and white of the shape.", .caseless = true,
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         auto b = parseBoolean(s, v);
         if (!b) return Status(std::move(b).error());
@@ -295,7 +295,7 @@ std::vector<ParamSpec> makeTable() {
       .canonical = [](const RenderParams& p, std::ostream& os) { os << p.invert; },
   });
   t.push_back({
-      .name = "fix", .type = ParamType::kString, .list = true, .metavar = "COMPONENT=black|white",
+      .name = "fix", .type = ParamType::kString, .list = true, .styles = styleBit(Style::kBw), .metavar = "COMPONENT=black|white",
       .doc = "Colour constraints (§6.4): COMPONENT=black|white, comma list or repeated; component ids "
              "from the json format or `bwthumb inspect`.",
       .caseless = true,
@@ -318,7 +318,7 @@ std::vector<ParamSpec> makeTable() {
       },
   });
   t.push_back({
-      .name = "resolution", .type = ParamType::kInteger, .min = 64, .max = kMaxSide, .metavar = "PX",
+      .name = "resolution", .type = ParamType::kInteger, .min = 64, .max = kMaxSide, .styles = styleBit(Style::kBw), .metavar = "PX",
       .limit = "max_internal_side",
       .doc = "Analysis long side in pixels (default: the output-size policy of docs/decisions/camera-render.md D-camera-5, "
              "e.g. 640 for a 256-px output; 1600 as in §5.2 with scale=; resolution=1600 restores the paper everywhere).",

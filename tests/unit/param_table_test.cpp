@@ -167,3 +167,24 @@ TEST(ParamTable, CliUsageHasOneLinePerRow) {
 
 }  // namespace
 }  // namespace bwthumb::api
+
+namespace bwthumb::api {
+namespace {
+
+// A parameter of another style is refused by name, not silently ignored.
+TEST(ParamTable, ParametersOfAnotherStyleAreRefused) {
+  for (const auto& spec : paramTable()) {
+    if (spec.styles == kAllStyles || spec.default_value.empty()) continue;
+    for (const auto& style : kStyles) {
+      if (spec.styles & styleBit(style.style)) continue;
+      auto p = parseRenderParams({{"style", std::string(style.name)}, {std::string(spec.name), std::string(spec.default_value)}});
+      ASSERT_FALSE(p.ok()) << spec.name << " with style " << style.name;
+      EXPECT_NE(p.error().public_message.find("does not apply to style"), std::string::npos);
+    }
+  }
+  EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"invert", "true"}}).ok());
+  EXPECT_TRUE(parseRenderParams({{"style", "exoskeleton"}, {"size", "64"}, {"azimuth", "10"}}).ok());
+}
+
+}  // namespace
+}  // namespace bwthumb::api
