@@ -7,7 +7,10 @@ find_package(PNG REQUIRED)
 file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/engine.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/styles/bw/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/styles/bw/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/styles/fill/*.cpp)
+# The fill style's library-heavy units are object libraries of their own (below).
+list(FILTER BWTHUMB_ENGINE_SOURCES EXCLUDE REGEX "/styles/fill/(volume|ransac|analysis)\\.cpp$")
 add_library(bwthumb_engine STATIC ${BWTHUMB_ENGINE_SOURCES})
 target_include_directories(bwthumb_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -17,3 +20,30 @@ target_link_libraries(bwthumb_engine
   PRIVATE bwthumb_warnings embree TBB::tbb TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
           opencv_core opencv_imgproc PNG::PNG bwthumb_potrace)
 # Not OpenCV's imgcodecs: its dependencies cost every process ~0.4 s and ~40 MB (src/png_io.h).
+
+# The fill style (styles/fill): OpenVDB only in styles/fill/volume.cpp, CGAL only in
+# styles/fill/ransac.cpp, Eigen only in styles/fill/analysis.cpp. Each is an object library of its
+# own so that their flags (CGAL's -frounding-math, include paths) reach no other translation unit.
+# Debian's FindOpenVDB.cmake (/usr/lib/x86_64-linux-gnu/cmake/OpenVDB) insists on Boost's iostreams
+# CMake package, which no header we include needs; the shared library carries its own dependencies
+# (Blosc, zlib), so the library plus Imath (whose half-float table the headers use) is enough.
+find_path(OPENVDB_INCLUDE_DIR openvdb/openvdb.h REQUIRED)
+find_library(OPENVDB_LIBRARY openvdb REQUIRED)
+find_library(IMATH_LIBRARY NAMES Imath-3_1 Imath REQUIRED)  # OpenVDB's half type (inline in headers)
+find_package(CGAL 5.5 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+set(BWTHUMB_FILL_HEAVY_volume ${CMAKE_CURRENT_SOURCE_DIR}/styles/fill/volume.cpp)
+set(BWTHUMB_FILL_HEAVY_ransac ${CMAKE_CURRENT_SOURCE_DIR}/styles/fill/ransac.cpp)
+set(BWTHUMB_FILL_HEAVY_analysis ${CMAKE_CURRENT_SOURCE_DIR}/styles/fill/analysis.cpp)
+foreach(part volume ransac analysis)
+  add_library(bwthumb_fill_${part} OBJECT ${BWTHUMB_FILL_HEAVY_${part}})
+  target_include_directories(bwthumb_fill_${part} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                                          ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(bwthumb_fill_${part} PRIVATE bwthumb_warnings)
+  target_link_libraries(bwthumb_engine PRIVATE bwthumb_fill_${part})
+endforeach()
+target_include_directories(bwthumb_fill_volume SYSTEM PRIVATE ${OPENVDB_INCLUDE_DIR})
+target_link_libraries(bwthumb_fill_volume PRIVATE TBB::tbb)
+target_link_libraries(bwthumb_fill_ransac PRIVATE CGAL::CGAL)
+target_link_libraries(bwthumb_fill_analysis PRIVATE Eigen3::Eigen)
+target_link_libraries(bwthumb_engine PRIVATE ${OPENVDB_LIBRARY} ${IMATH_LIBRARY})

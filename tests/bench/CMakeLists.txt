@@ -18,3 +18,7 @@ add_test(NAME quality_corpus COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/quali
          --bin $<TARGET_FILE_DIR:bwthumb_benchtool> --out ${CMAKE_BINARY_DIR}/quality-test
          --check ${PROJECT_SOURCE_DIR}/docs/perf/quality.json)
 set_tests_properties(quality_corpus PROPERTIES LABELS quality SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# The fill style's measurements and gallery (docs/perf/fill.md): one model, one pattern, per stage.
+add_executable(bwthumb_filltool ${CMAKE_CURRENT_SOURCE_DIR}/tools/fill_tool.cpp)
+target_link_libraries(bwthumb_filltool PRIVATE bwthumb_api bwthumb_engine bwthumb_warnings)
