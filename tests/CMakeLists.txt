@@ -17,6 +17,12 @@ target_compile_definitions(bwthumb_test_support PUBLIC
 file(GLOB BWTHUMB_UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(bwthumb_unit_tests ${BWTHUMB_UNIT_TESTS})
 target_link_libraries(bwthumb_unit_tests PRIVATE bwthumb_test_support bwthumb_api GTest::gtest_main bwthumb_warnings)
+# The only CGAL unit of the tests (the fill style's printable checks): an object library so that
+# CGAL's flags (-frounding-math) reach no other test source.
+find_package(CGAL 5.5 REQUIRED)
+add_library(bwthumb_unit_cgal OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/unit_cgal/fill_printable_cgal_test.cpp)
+target_link_libraries(bwthumb_unit_cgal PRIVATE bwthumb_test_support CGAL::CGAL bwthumb_warnings)
+target_link_libraries(bwthumb_unit_tests PRIVATE bwthumb_unit_cgal)
 gtest_discover_tests(bwthumb_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # HTTP tests against a real server on loopback.

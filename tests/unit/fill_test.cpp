@@ -241,9 +241,11 @@ TEST(Fill, SameSeedSameBytesOtherSeedOtherGrowth) {
 // patterns, and a GLB that loads back through our own loader with the same triangle count.
 TEST(Fill, EveryPatternOnASphereGivesAMeshAndALoadableGlb) {
   auto scene = single(sphereMesh(1, 16, 24));
+  for (int dec = 0; dec < 2; ++dec)
   for (Pattern p : kAllPatterns) {
     FillOptions o = fast();
     o.pattern = p;
+    o.decimate = dec != 0;
     auto run = stylizeScene(scene, o);
     ASSERT_TRUE(run.result.ok()) << patternName(p);
     const Segment& seg = run.result->segments[0];
@@ -258,7 +260,7 @@ TEST(Fill, EveryPatternOnASphereGivesAMeshAndALoadableGlb) {
       }
     size_t open = 0;
     for (const auto& [edge, n] : edges) open += n != 2;
-    EXPECT_EQ(open, 0u) << patternName(p);
+    EXPECT_EQ(open, 0u) << patternName(p) << " decimate " << dec;
     auto glb = writeGlb(*run.result);
     ASSERT_TRUE(glb.ok());
     auto soup = loadGltf(ModelInput{ByteView(glb->data(), glb->size()), {}}, {}, Limits{});

@@ -556,6 +556,33 @@ uint32_t connectPieces(Field* field, double radius) {
       if (c[a] + 1 < n[a]) fn(idx + static_cast<size_t>(stride[a]));
     }
   };
+  // Enclosed cavities (empty voxels the outside cannot reach through 6-connected empty voxels)
+  // become solid: a trapped void would be a second surface of the printed piece (D-fill-6).
+  {
+    std::vector<char> outside(total, 0);
+    std::deque<size_t> flood;
+    for (size_t s = 0; s < total; ++s) {
+      int x, y, z;
+      coords(s, &x, &y, &z);
+      const bool border = x == 0 || y == 0 || z == 0 || x + 1 == nx || y + 1 == ny || z + 1 == nz;
+      if (border && !(field->v[s] < 0)) {
+        outside[s] = 1;
+        flood.push_back(s);
+      }
+    }
+    while (!flood.empty()) {
+      const size_t cur = flood.front();
+      flood.pop_front();
+      forNeighbours(cur, [&](size_t nb) {
+        if (!outside[nb] && !(field->v[nb] < 0)) {
+          outside[nb] = 1;
+          flood.push_back(nb);
+        }
+      });
+    }
+    for (size_t s = 0; s < total; ++s)
+      if (!outside[s] && !(field->v[s] < 0)) field->v[s] = -0.5f * static_cast<float>(field->h);
+  }
   for (size_t s = 0; s < total; ++s) {
     if (label[s] >= 0 || !(field->v[s] < 0)) continue;
     const int32_t id = static_cast<int32_t>(sizes.size());

@@ -199,22 +199,36 @@ Box3i boxAround(const Aabb& bounds, double h, int margin) {
   return b;
 }
 
-// Decimates to at most max_triangles while no vertex moves more than half a voxel (meshoptimizer
-// collapses edges onto existing vertices, so the vertices stay a subset of the input's).
-RawMesh decimate(const RawMesh& in, uint32_t max_triangles, double h) {
-  if (in.triangles.empty()) return in;
+// Every undirected edge used by exactly two triangles, in opposite directions (closed, manifold
+// along edges, consistently oriented).
+bool closedManifold(const std::vector<std::array<uint32_t, 3>>& triangles) {
+  std::vector<uint64_t> directed;
+  directed.reserve(triangles.size() * 3);
+  for (const auto& t : triangles)
+    for (int e = 0; e < 3; ++e)
+      directed.push_back(uint64_t{t[static_cast<size_t>(e)]} << 32 | t[static_cast<size_t>((e + 1) % 3)]);
+  std::sort(directed.begin(), directed.end());
+  for (size_t i = 0; i < directed.size(); ++i) {
+    if (i > 0 && directed[i] == directed[i - 1]) return false;  // a directed edge twice
+    const uint64_t reverse = (directed[i] << 32) | (directed[i] >> 32);
+    if (!std::binary_search(directed.begin(), directed.end(), reverse)) return false;
+  }
+  return true;
+}
+
+RawMesh simplify(const RawMesh& in, uint32_t max_triangles, double max_error) {
   std::vector<uint32_t> indices;
   indices.reserve(in.triangles.size() * 3);
   for (const auto& t : in.triangles) indices.insert(indices.end(), t.begin(), t.end());
   Aabb box;
   for (const auto& v : in.vertices) box.extend(v.toDouble());
-  const double extent = std::max({box.extent().x, box.extent().y, box.extent().z, h});
+  const double extent = std::max({box.extent().x, box.extent().y, box.extent().z, max_error});
   std::vector<uint32_t> out(indices.size());
   const size_t target = std::min<size_t>(indices.size(), size_t{max_triangles} * 3);
   float error = 0;
   const size_t count = meshopt_simplify(out.data(), indices.data(), indices.size(),
                                         &in.vertices[0].x, in.vertices.size(), sizeof(Vec3f),
-                                        target, static_cast<float>(0.5 * h / extent), 0, &error);
+                                        target, static_cast<float>(max_error / extent), 0, &error);
   out.resize(count);
   std::vector<Vec3f> vertices(in.vertices.size());
   const size_t unique = meshopt_optimizeVertexFetch(vertices.data(), out.data(), out.size(),
@@ -225,6 +239,21 @@ RawMesh decimate(const RawMesh& in, uint32_t max_triangles, double h) {
   r.vertices = std::move(vertices);
   for (size_t i = 0; i + 2 < out.size(); i += 3) r.triangles.push_back({out[i], out[i + 1], out[i + 2]});
   return r;
+}
+
+// Decimates to at most max_triangles while no vertex moves more than half a voxel (meshoptimizer
+// collapses edges onto existing vertices, so the vertices stay a subset of the input's). Edge
+// collapses can zip two nearby sheets into a non-manifold edge (seen on thin tube and Voronoi
+// walls): the result must stay closed and manifold when the input was, else a quarter-voxel bound is
+// tried, else the undecimated mesh is kept (D-fill-9).
+RawMesh decimate(const RawMesh& in, uint32_t max_triangles, double h) {
+  if (in.triangles.empty()) return in;
+  const bool was_manifold = closedManifold(in.triangles);
+  for (double bound : {0.5 * h, 0.25 * h}) {
+    RawMesh r = simplify(in, max_triangles, bound);
+    if (!was_manifold || closedManifold(r.triangles)) return r;
+  }
+  return in;
 }
 
 Mesh toWorld(const RawMesh& raw, const Model& model) {
@@ -263,7 +292,9 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
   if (options.printable) thickness = std::max(thickness, 2.0 * options.min_wall);
   thickness = std::max(thickness, 2.0 * h);
   const double epsilon = std::max(2.0 * options.epsilon, 2.0 * h);
-  const double band_voxels = std::max(6.0, std::ceil((1.5 * thickness + epsilon + thickness) / h) + 2);
+  // Rings read the depth down to 1.5 thicknesses, splines and branches down to t/2 + epsilon.
+  const double band_voxels =
+      std::max(4.0, std::ceil(std::max(1.5 * thickness, 0.5 * thickness + epsilon) / h) + 1);
   const int margin = static_cast<int>(band_voxels) + 2;
   watch.lap("segments");
 
@@ -361,8 +392,9 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
       RawMesh raw = generated.explicit_mesh ? std::move(generated.mesh) : detail::meshField(generated.field);
       watch.lap("meshing");
       seg.raw_triangles = raw.triangles.size();
-      RawMesh reduced = generated.explicit_mesh ? std::move(raw)
-                                                : decimate(raw, options.max_triangles_per_segment, h);
+      RawMesh reduced = generated.explicit_mesh || !options.decimate
+                            ? std::move(raw)
+                            : decimate(raw, options.max_triangles_per_segment, h);
       seg.mesh = toWorld(reduced, model);
       out.pieces += detail::countPieces(reduced.triangles, reduced.vertices.size());
       watch.lap("decimation");
@@ -379,9 +411,11 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     watch.lap("connectors");
     RawMesh raw = detail::meshField(global);
     watch.lap("meshing");
-    RawMesh reduced = decimate(raw, options.max_triangles_per_segment *
-                                        static_cast<uint32_t>(std::max<size_t>(1, groups.size())),
-                               h);
+    RawMesh reduced = !options.decimate
+                          ? std::move(raw)
+                          : decimate(raw, options.max_triangles_per_segment *
+                                              static_cast<uint32_t>(std::max<size_t>(1, groups.size())),
+                                     h);
     out.pieces = detail::countPieces(reduced.triangles, reduced.vertices.size());
     out.combined = toWorld(reduced, model);
     watch.lap("decimation");

@@ -71,6 +71,7 @@ RawMesh meshField(const Field& field) {
   RawMesh mesh;
   const double h = field.h;
   const float clamp = static_cast<float>(3.0 * h);
+  const float nudge = static_cast<float>(0.01 * h);
   try {
     auto grid = openvdb::FloatGrid::create(clamp);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(h));
@@ -84,6 +85,11 @@ RawMesh meshField(const Field& field) {
           float v = field.v[field.index(i, j, k)];
           if (!(v < clamp)) continue;  // background (also NaN, never produced)
           v = std::max(v, -clamp);
+          // A sample exactly on the level set (a box face through voxel centres) makes OpenVDB put
+          // the dual points of neighbouring cells on the same spot: coincident vertices and
+          // zero-area triangles, which a printer's slicer (and CGAL) reads as self-intersections.
+          // Samples within 1% of a voxel of zero are pushed to that distance, keeping their side.
+          if (std::abs(v) < nudge) v = v < 0 ? -nudge : nudge;
           any_inside = any_inside || v < 0;
           acc.setValue(openvdb::Coord(i, j, k), v);
         }

@@ -53,7 +53,7 @@ MeshSoup syntheticSoup(size_t triangles) {
     soup.instances.push_back(m);
   }
   // Sphere (instance 0) with most of the triangles.
-  const int rings = std::max(8, static_cast<int>(std::sqrt(static_cast<double>(triangles) * 0.8 / 2)));
+  const int rings = std::max(8, static_cast<int>(std::sqrt(static_cast<double>(triangles) * 0.8 / 4)));
   const int sectors = 2 * rings;
   auto sp = [&](int r, int s) {
     const double phi = std::numbers::pi * r / rings, th = 2 * std::numbers::pi * s / sectors;
@@ -206,9 +206,11 @@ int main(int argc, char** argv) {
   for (size_t i = 0; i < stylized->timings.size(); ++i)
     std::printf("%s\"%s\": %.1f", i ? ", " : "", stylized->timings[i].stage.c_str(),
                 stylized->timings[i].ms);
+  const double cpu_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+                       static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
   std::printf("}, \"stylize_ms\": %.1f, \"glb_bytes\": %zu, \"output_triangles\": %zu, "
-              "\"pieces\": %u, \"peak_rss_mb\": %.1f}\n",
-              ms(t2, t3), glb->size(), out_tris, stylized->pieces,
+              "\"pieces\": %u, \"process_cpu_s\": %.2f, \"peak_rss_mb\": %.1f}\n",
+              ms(t2, t3), glb->size(), out_tris, stylized->pieces, cpu_s,
               static_cast<double>(u.ru_maxrss) / 1024.0);
   return 0;
 }

@@ -150,6 +150,7 @@ struct FillOptions {
   double min_segment_share = 0.002;
   uint32_t max_segments = 48;
   uint32_t max_triangles_per_segment = 60000;  // decimation target (meshoptimizer)
+  bool decimate = true;  // false: keep volumeToMesh's triangles (no vertex moves at all)
   uint32_t ransac_samples = 6000;              // surface samples per segment for RANSAC
 };
 
