@@ -280,6 +280,8 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
   out.voxel = h;
 
   const auto groups = buildSegments(model, options, h);
+  double total_area = 0;
+  for (const auto& c : model.components) total_area += c.area;
   for (const auto& [index, pattern] : options.segment_pattern) {
     (void)pattern;
     if (index >= groups.size())
@@ -347,7 +349,15 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     detail::pcaOfVolume(volume, &seg.evidence);
     watch.lap("pca");
     std::vector<Vec3> points, normals;
-    detail::sampleSurface(geometry, options.ransac_samples, mix(options.seed, s), &points, &normals);
+    // RANSAC samples in proportion to the segment's share of the surface (small parts need few;
+    // the detection cost grows with the samples), between 800 and ransac_samples.
+    double segment_area = 0;
+    for (uint32_t c : seg.components) segment_area += model.components[c].area;
+    const double share = total_area > 0 ? segment_area / total_area : 1.0;
+    const uint32_t samples = std::min(
+        options.ransac_samples,
+        std::max<uint32_t>(800, static_cast<uint32_t>(4.0 * share * options.ransac_samples)));
+    detail::sampleSurface(geometry, samples, mix(options.seed, s), &points, &normals);
     seg.evidence.ransac_samples = points.size();
     seg.evidence.primitives = detail::detectPrimitives(points, normals, geometry.bounds.diagonal(),
                                                        mix(options.seed, s + 0x5151));

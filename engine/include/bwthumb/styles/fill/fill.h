@@ -151,7 +151,8 @@ struct FillOptions {
   uint32_t max_segments = 48;
   uint32_t max_triangles_per_segment = 60000;  // decimation target (meshoptimizer)
   bool decimate = true;  // false: keep volumeToMesh's triangles (no vertex moves at all)
-  uint32_t ransac_samples = 6000;              // surface samples per segment for RANSAC
+  uint32_t ransac_samples = 6000;              // RANSAC samples of the whole model: a segment gets
+                                               // 4x its area share of them, 800 at least, this at most
 };
 
 // Validates ranges; an empty string when valid, else a message naming the bad field.
