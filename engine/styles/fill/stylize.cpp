@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <numeric>
 
@@ -83,18 +84,28 @@ class Stopwatch {
   void lap(const char* stage) {
     const auto now = std::chrono::steady_clock::now();
     const double ms = std::chrono::duration<double, std::milli>(now - last_).count();
+    const double cpu = cpuMs();
+    const double cpu_ms = cpu - last_cpu_;
     last_ = now;
+    last_cpu_ = cpu;
     for (auto& t : *timings_)
       if (t.stage == stage) {
         t.ms += ms;
+        t.cpu_ms += cpu_ms;
         return;
       }
-    timings_->push_back({stage, ms});
+    timings_->push_back({stage, ms, cpu_ms});
   }
 
  private:
+  static double cpuMs() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+  }
   std::vector<Timing>* timings_;
   std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+  double last_cpu_ = cpuMs();
 };
 
 uint64_t mix(uint64_t a, uint64_t b) {

@@ -9,7 +9,7 @@
 //       Loads MODEL, runs buildModel + findCongruentComponents + fill::stylize, writes
 //       OUTDIR/<stem>-<pattern>.glb and (thumb=1) OUTDIR/<stem>-<pattern>.png, the stylized
 //       model through the B&W style at size px, plus OUTDIR/<stem>-input.png. Prints one JSON line:
-//       {model, triangles, segments, patterns, stages: {name: ms}, stylize_ms, glb_bytes,
+//       {model, triangles, segments, patterns, stages: {name: [wall ms, process CPU ms]}, stylize_ms, glb_bytes,
 //       output_triangles, peak_rss_mb}.
 #include <sys/resource.h>
 
@@ -204,8 +204,8 @@ int main(int argc, char** argv) {
               name.c_str(), model->triangles.size(), stylized->segments.size(), patterns.c_str(),
               ms(t0, t1), ms(t1, t2));
   for (size_t i = 0; i < stylized->timings.size(); ++i)
-    std::printf("%s\"%s\": %.1f", i ? ", " : "", stylized->timings[i].stage.c_str(),
-                stylized->timings[i].ms);
+    std::printf("%s\"%s\": [%.1f, %.1f]", i ? ", " : "", stylized->timings[i].stage.c_str(),
+                stylized->timings[i].ms, stylized->timings[i].cpu_ms);
   const double cpu_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
                        static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
   std::printf("}, \"stylize_ms\": %.1f, \"glb_bytes\": %zu, \"output_triangles\": %zu, "

@@ -120,7 +120,8 @@ struct Segment {
 
 struct Timing {
   std::string stage;
-  double ms = 0;
+  double ms = 0;      // wall time
+  double cpu_ms = 0;  // CPU time of the whole process (all threads) over the same interval
 };
 
 struct Stylized {
