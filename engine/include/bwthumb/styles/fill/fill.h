@@ -24,7 +24,7 @@
 #include "bwthumb/core/limits.h"
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/result.h"
-#include "bwthumb/core/shape_analysis.h"
+#include "bwthumb/core/congruence.h"
 #include "bwthumb/output.h"
 
 namespace bwthumb::engine::fill {
