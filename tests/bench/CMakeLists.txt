@@ -26,3 +26,6 @@ set_tests_properties(quality_corpus PROPERTIES LABELS quality SKIP_RETURN_CODE 7
 add_executable(bwthumb_exotool ${CMAKE_CURRENT_SOURCE_DIR}/tools/exo_tool.cpp)
 target_include_directories(bwthumb_exotool SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(bwthumb_exotool PRIVATE bwthumb_api bwthumb_engine ${OpenCV_LIBS} bwthumb_warnings)
+# The fill style's measurements and gallery (docs/perf/fill.md): one model, one pattern, per stage.
+add_executable(bwthumb_filltool ${CMAKE_CURRENT_SOURCE_DIR}/tools/fill_tool.cpp)
+target_link_libraries(bwthumb_filltool PRIVATE bwthumb_api bwthumb_engine bwthumb_warnings)
