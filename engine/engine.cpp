@@ -2,6 +2,7 @@
 // The pipeline, written out once. Each stage is timed and followed by a deadline check.
 #include "bwthumb/engine.h"
 
+#include "bwthumb/core/load_model.h"
 #include "core/bands.h"
 
 #include <algorithm>
@@ -49,7 +50,7 @@ Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions&
 
   LoadOptions load = options.load;
   load.deadline = deadline;
-  auto soup = loadGltf(input, load, limits);
+  auto soup = loadModel(input, load, limits);  // any input format (load_model.h)
   if (!soup) return std::move(soup).error();
   // D-quality-3: inward-facing shells around the scene (sky boxes) are not drawn.
   if (const auto shells = enclosingShells(*soup); !shells.empty() && shells.size() < soup->instances.size()) {

@@ -4,7 +4,7 @@
 # replays the checked-in regressions (tests/fuzz/regressions/TARGET/*), then fuzzes each target for
 # SECONDS (default 30). Usage: scripts/fuzz.sh [SECONDS] [TARGET...]
 # Targets: gltf (the whole loader), prepass, accessors, draco, meshopt (one loader part each),
-# params, upload.
+# stl, obj, ply, off, 3mf (the other input formats), model (format sniffing), params, upload.
 # Long run:  scripts/fuzz.sh 3600 gltf    (the grown corpus build-fuzz/corpus/TARGET is kept and reused)
 # Slow units: in the loader targets an input whose loader work costs more than
 # $BWTHUMB_FUZZ_SLOW_CPU_MS of CPU time (default 1000: ASan build, 10x the release loader's 100 ms
@@ -24,7 +24,7 @@ cd "$(dirname "$0")/.."
 seconds="${1:-30}"
 shift || true
 targets=("$@")
-if ((${#targets[@]} == 0)); then targets=(gltf prepass accessors draco meshopt params upload head); fi
+if ((${#targets[@]} == 0)); then targets=(gltf prepass accessors draco meshopt stl obj ply off 3mf model params upload head); fi
 build_dir="${BWTHUMB_FUZZ_BUILD_DIR:-build-fuzz}"
 corpus="${BWTHUMB_CORPUS:-../shared/corpus}"
 export BWTHUMB_FUZZ_SLOW_CPU_MS="${BWTHUMB_FUZZ_SLOW_CPU_MS:-1000}"

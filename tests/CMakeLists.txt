@@ -1,4 +1,5 @@
 find_package(GTest REQUIRED)
+find_package(ZLIB REQUIRED)  # tests/support/format_writers.cpp: CRC-32 of hand-made 3MF packages
 include(GoogleTest)
 
 # Test support: synthetic model generation (tinygltf writer, Draco and meshopt encoders).
@@ -8,7 +9,7 @@ target_include_directories(bwthumb_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DI
 target_include_directories(bwthumb_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(bwthumb_test_support PUBLIC bwthumb_engine GTest::gtest ${OpenCV_LIBS}
                       PRIVATE bwthumb_warnings TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
-                              nlohmann_json::nlohmann_json)
+                              nlohmann_json::nlohmann_json ZLIB::ZLIB)
 target_compile_definitions(bwthumb_test_support PUBLIC
   BWTHUMB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   BWTHUMB_DEFAULT_CORPUS="${PROJECT_SOURCE_DIR}/../shared/corpus")

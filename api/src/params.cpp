@@ -302,7 +302,7 @@ std::string canonicalParams(const RenderParams& p) {
   if (p.min_feature_given || p.scale || p.resolution) os << p.min_feature;
   else os << "policy";
   os << ";format=";
-  for (auto f : p.formats) os << formatName(f) << ',';
+  for (auto f : p.formats) os << api::formatName(f) << ',';
   os << ";az=" << p.view.azimuth_deg << ";el=" << p.view.elevation_deg << ";roll=" << p.view.roll_deg
      << ";proj=" << static_cast<int>(p.view.projection) << ";up=" << static_cast<int>(p.view.up)
      << ";scene=" << (p.scene ? *p.scene : -1) << ";bg=" << static_cast<int>(p.background)

@@ -21,6 +21,7 @@
 #include "bwthumb/core/gltf_loader.h"
 #include "fuzz_input.h"
 #include "scenes.h"
+#include "format_writers.h"
 #include "synthetic_gltf.h"
 
 namespace fs = std::filesystem;
@@ -208,6 +209,26 @@ int main(int argc, char** argv) {
             put(out / "upload", base + "-raw", request("?size=32,64&format=png,json", "model/gltf-binary", str(file.model)));
         }
       }
+    }
+  }
+  // The other input formats: each synthetic scene's soup in every writer's form (format_writers.h).
+  for (const auto& [sname, scene] : scenes) {
+    test::GltfWriteOptions o;
+    o.encoding = test::GltfEncoding::kGlb;
+    const auto file = test::writeGltf(scene, o);
+    auto soup = engine::loadGltf({engine::ByteView(file.model.data(), file.model.size()), {}}, {}, {});
+    if (!soup) continue;
+    const std::pair<const char*, std::vector<uint8_t>> forms[] = {
+        {"stl", test::writeStlBinary(*soup)}, {"stl", test::writeStlAscii(*soup)},
+        {"obj", test::writeObj(*soup)},       {"ply", test::writePly(*soup, false)},
+        {"ply", test::writePly(*soup, true)}, {"ply", test::writePly(*soup, true, true)},
+        {"off", test::writeOff(*soup)},       {"3mf", test::write3mf(*soup)},
+        {"3mf", test::write3mf(*soup, true)}};
+    int k = 0;
+    for (const auto& [target, bytes] : forms) {
+      const std::string name = std::string(sname) + "-" + std::to_string(k++);
+      put(out / target, name, str(bytes));
+      put(out / "model", std::string(target) + "-" + name, str(bytes));
     }
   }
   // Corpus models (skipping big ones: the fuzzer's time is better spent on mutations).

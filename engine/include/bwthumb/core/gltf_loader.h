@@ -16,6 +16,7 @@
 
 #include "bwthumb/core/geometry.h"
 #include "bwthumb/core/limits.h"
+#include "bwthumb/core/model_format.h"
 #include "bwthumb/core/result.h"
 
 namespace bwthumb::engine {
@@ -33,6 +34,9 @@ struct ModelInput {
 struct LoadOptions {
   std::optional<int> scene;  // glTF scene index; default: the file's `scene`, else 0
   Deadline deadline;         // Draco decoding is abandoned (kDeadlineExceeded) when it passes
+  // loadModel only: what the media type or file extension says (modelFormatFromMediaType /
+  // modelFormatFromFileName); the content decides where it can (D-format-1).
+  ModelFormat format_hint = ModelFormat::kUnknown;
 };
 
 // Where one soup triangle came from.
@@ -52,6 +56,8 @@ struct MeshInstance {
 };
 
 struct LoadReport {
+  ModelFormat format = ModelFormat::kUnknown;  // the format that was read (its up-axis convention:
+                                               // zUpByConvention)
   uint64_t triangles_in_meshes = 0;  // triangles counted once per glTF mesh (before instancing)
   uint64_t triangles_in_scene = 0;   // triangles emitted into the soup (after instancing)
   uint64_t nodes_in_file = 0;
