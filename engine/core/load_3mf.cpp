@@ -11,6 +11,7 @@
 #include <Model/COM/NMR_DLLInterfaces.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -59,6 +60,12 @@ struct TriangleRecord {
   float p[9];
   uint32_t v[3];
 };
+
+std::string hex(uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%X", v);
+  return buf;
+}
 
 uint32_t readLe(const uint8_t* p, int n) {
   uint32_t v = 0;
@@ -115,7 +122,10 @@ class Walker {
     if (lib3mf_model_queryreader(model, "3mf", &reader) != LIB3MF_OK) return kLibraryFailed;
     const LIB3MFRESULT read = lib3mf_reader_readfrombuffer(reader, const_cast<BYTE*>(bytes.data()), bytes.size());
     if (read != LIB3MF_OK) {
-      header_->library_error = static_cast<uint32_t>(read);
+      DWORD code = static_cast<DWORD>(read);
+      LPCSTR message = nullptr;
+      lib3mf_getlasterror(reader, &code, &message);
+      header_->library_error = code;
       return kReadFailed;
     }
     PLib3MFModelBuildItemIterator* items = nullptr;
@@ -278,7 +288,7 @@ Result<MeshSoup> load3mf(ByteView bytes, const LoadOptions& options, const Limit
     case kOk: break;
     case kReadFailed:
       return makeError(ErrorCode::kMalformedModel, "3mf: not a valid 3MF package",
-                       "lib3mf error " + std::to_string(header->library_error));
+                       "lib3mf error 0x" + hex(header->library_error));
     case kTooManyTriangles:
       return makeError(ErrorCode::kTooManyTriangles,
                        "the model has more triangles than allowed (" + std::to_string(limits.max_triangles) + ")");

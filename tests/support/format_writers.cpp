@@ -209,6 +209,10 @@ std::vector<uint8_t> write3mf(const MeshSoup& soup, bool instance_transforms) {
     std::map<uint32_t, uint32_t> local;
     std::string verts, faces;
     for (size_t t : tris) {
+      // 3MF requires three distinct vertex indices (lib3mf refuses the package otherwise); such
+      // degenerate triangles are dropped by buildModel from every other format too.
+      const uint32_t* g3 = &ix.corners[t * 3];
+      if (g3[0] == g3[1] || g3[1] == g3[2] || g3[0] == g3[2]) continue;
       faces += "<triangle";
       for (int k = 0; k < 3; ++k) {
         const uint32_t g = ix.corners[t * 3 + k];

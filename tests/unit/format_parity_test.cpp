@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -78,6 +79,9 @@ TEST(FormatParity, CorpusModelsGiveTheSameThumbnailInEveryFormat) {
     ASSERT_TRUE(files.ok()) << name;
     auto soup = loadGltf(files->input(), {}, Limits{});
     if (!soup) continue;  // the corpus tests cover glTF failures
+    // The two largest models (Buggy, GearboxAssy: ~100 s of the run) only with
+    // BWTHUMB_PARITY_ALL=1, to keep the suite's time in CI.
+    if (soup->triangleCount() > 200'000 && std::getenv("BWTHUMB_PARITY_ALL") == nullptr) continue;
     auto reference = thumbnail(files->input());
     if (!reference) continue;
     ++models;
@@ -85,8 +89,12 @@ TEST(FormatParity, CorpusModelsGiveTheSameThumbnailInEveryFormat) {
              std::to_string(soup->instances.size()) + " |";
     for (const auto& w : writers) {
       const std::vector<uint8_t> bytes = w.write(*soup);
+      if (bytes.size() > Limits{}.max_input_bytes) {  // e.g. ASCII STL of a 500k-triangle model
+        table += " > input limit |";
+        continue;
+      }
       auto img = thumbnail(ModelInput{ByteView(bytes.data(), bytes.size()), {}});
-      ASSERT_TRUE(img.ok()) << name << " as " << w.name << ": " << img.error().public_message;
+      ASSERT_TRUE(img.ok()) << name << " as " << w.name << ": " << img.error().public_message << " / " << img.error().internal_message;
       const double share = differingShare(*reference, *img);
       ++cells;
       char cell[32];
