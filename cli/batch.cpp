@@ -390,7 +390,9 @@ int cmdBatch(int argc, char** argv) {
     for (auto it = fs::recursive_directory_iterator(in_root, ec); !ec && it != fs::recursive_directory_iterator();
          it.increment(ec)) {
       auto ext = it->path().extension().string();
-      if (it->is_regular_file() && (ext == ".gltf" || ext == ".glb")) models.push_back(it->path());
+      if (it->is_regular_file() && (ext == ".gltf" || ext == ".glb" ||
+                                    engine::modelFormatFromFileName(ext) != engine::ModelFormat::kUnknown))
+        models.push_back(it->path());
     }
     std::sort(models.begin(), models.end());
   }

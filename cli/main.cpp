@@ -21,6 +21,7 @@
 #include "bwthumb/api/model_files.h"
 #include "bwthumb/api/params.h"
 #include "bwthumb/api/process.h"
+#include "bwthumb/core/load_model.h"
 #include "bwthumb/engine.h"
 #include "gallery.h"
 #include "job.h"
@@ -44,8 +45,9 @@ int cmdInspect(int argc, char** argv) {
   if (!files) return fail(files.error());
   engine::LoadOptions lo;
   lo.scene = params->scene;
+  lo.format_hint = files->format_hint;
   auto t0 = std::chrono::steady_clock::now();
-  auto soup = engine::loadGltf(files->input(), lo, limits);
+  auto soup = engine::loadModel(files->input(), lo, limits);
   if (!soup) return fail(soup.error());
   auto model = engine::buildModel(*soup, {});
   if (!model) return fail(model.error());

@@ -22,6 +22,8 @@ nlohmann::json inspectJson(const engine::LoadReport& report, const engine::Model
                     {"degenerate_dropped", model.degenerate_dropped}};
   j["vertices_after_welding"] = model.vertices.size();
   j["nodes"] = {{"in_file", report.nodes_in_file}, {"instances", report.node_instances}};
+  j["format"] = engine::modelFormatName(report.format);
+  j["z_up_by_convention"] = engine::zUpByConvention(report.format);
   j["scene"] = report.scene;
   j["scenes"] = report.scenes_in_file;
   j["extensions_used"] = report.extensions_used;

@@ -57,6 +57,10 @@ engine::Result<ModelFiles> readModelFiles(const std::filesystem::path& path, uin
     return makeError(ErrorCode::kMissingResource, "cannot read " + path.string());
   }
   f.total_bytes = f.model.size();
+  f.format_hint = engine::modelFormatFromFileName(path.filename().string());
+  // Only glTF names external buffers; the other formats are one file (load_model.h).
+  const auto format = engine::sniffModelFormat(engine::ByteView(f.model.data(), f.model.size()), f.format_hint);
+  if (format != engine::ModelFormat::kGltf && format != engine::ModelFormat::kGlb) return f;
   auto uris = engine::externalBufferUris(engine::ByteView(f.model.data(), f.model.size()));
   if (!uris) return std::move(uris).error();
   std::error_code ec;

@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -225,7 +226,7 @@ class Walker {
       }
     }
     header_->triangles += nt;
-    header_->triangles_in_objects += nt;
+    if (seen_objects_.insert(id).second) header_->triangles_in_objects += nt;  // once per object
     ++header_->instances;
     return kOk;
   }
@@ -235,6 +236,7 @@ class Walker {
   TriangleRecord* triangles_;
   size_t instance_capacity_, triangle_capacity_;
   Limits limits_;
+  std::set<uint32_t> seen_objects_;
 };
 
 }  // namespace

@@ -179,12 +179,8 @@ ModelFormat sniffModelFormat(std::span<const uint8_t> b, ModelFormat hint) {
     case ModelFormat::kStlAscii:
       if (text && startsWith(b, "solid")) return ModelFormat::kStlAscii;
       return b.size() >= 84 || !text ? ModelFormat::kStlBinary : ModelFormat::kStlAscii;
-    case ModelFormat::kObj:
-      return text ? ModelFormat::kObj : ModelFormat::kUnknown;
-    case ModelFormat::kGltf:
-      return text ? ModelFormat::kGltf : ModelFormat::kUnknown;
     default:
-      return ModelFormat::kUnknown;
+      return hint;  // that format's loader then says what is wrong with the bytes
   }
 }
 
@@ -225,7 +221,9 @@ Result<MeshSoup> loadModel(const ModelInput& input, const LoadOptions& options, 
   } catch (const std::bad_alloc&) {
     return makeError(ErrorCode::kDecodedTooLarge, "model needs too much memory");
   }
-  return makeError(ErrorCode::kUnsupportedModel,
+  // kMalformedModel, as for bytes that are no glTF: clients see the same 400 as before other
+  // formats were read (D-format-1).
+  return makeError(ErrorCode::kMalformedModel,
                    "the model format is not recognised (glTF 2.0, STL, OBJ, PLY, OFF and 3MF are read)");
 }
 

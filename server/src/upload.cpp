@@ -12,11 +12,15 @@ namespace bwthumb::server {
 
 std::optional<ProblemInfo> checkContentType(const std::string& content_type) {
   // Media types are case-insensitive (RFC 9110 §8.3.1).
+  // The other formats (STL, OBJ, PLY, OFF, 3MF): the engine sniffs the content (load_model.h).
   static const std::set<std::string> kTypes{"model/gltf-binary", "model/gltf+json", "application/octet-stream",
-                                            "application/json", "multipart/form-data"};
+                                            "application/json", "multipart/form-data", "model/stl",
+                                            "application/sla", "model/obj", "model/3mf", "model/x-ply",
+                                            "model/x-off"};
   if (!kTypes.count(mediaType(content_type)))
     return ProblemInfo{415, "unsupported_media_type", "Unsupported media type",
-                       "Content-Type must be model/gltf-binary, model/gltf+json, application/octet-stream, "
+                       "Content-Type must be model/gltf-binary, model/gltf+json, model/stl, application/sla, "
+                       "model/obj, model/3mf, model/x-ply, model/x-off, application/octet-stream, "
                        "application/json or multipart/form-data"};
   return std::nullopt;
 }

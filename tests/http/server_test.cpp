@@ -12,6 +12,8 @@
 #include <thread>
 
 #include "bwthumb/api/params.h"
+#include "bwthumb/core/gltf_loader.h"
+#include "format_writers.h"
 #include "scenes.h"
 #include "server_process.h"
 #include "synthetic_gltf.h"
@@ -96,6 +98,40 @@ TEST_F(Http, GlbBodyGivesPngOfRequestedSize) {
   ASSERT_FALSE(img.empty());
   EXPECT_EQ(img.cols, 128);
   EXPECT_EQ(img.rows, 128);
+}
+
+// Issue #14: STL, OBJ, PLY, OFF and 3MF bodies, raw under their media types (or octet-stream: the
+// engine sniffs) and as the multipart `model` part. OBJ and 3MF keep the two boxes as instances and
+// give the glTF output byte for byte; STL/PLY/OFF fuse them into one mesh (docs/perf/formats.md).
+TEST_F(Http, OtherFormatsRawAndAsMultipartParts) {
+  const std::string glb_bytes = cubeGlb();
+  auto soup = engine::loadGltf({engine::ByteView(reinterpret_cast<const uint8_t*>(glb_bytes.data()), glb_bytes.size()), {}},
+                               {}, {});
+  ASSERT_TRUE(soup.ok());
+  auto c = server_->client();
+  auto reference = c->Post("/v1/thumbnails?size=64&format=png", glb_bytes, "model/gltf-binary");
+  ASSERT_TRUE(reference);
+  ASSERT_EQ(reference->status, 200);
+  const std::pair<const char*, std::string> bodies[] = {
+      {"model/stl", toString(writeStlBinary(*soup))},    {"application/sla", toString(writeStlAscii(*soup))},
+      {"model/obj", toString(writeObj(*soup))},          {"model/x-ply", toString(writePly(*soup, true))},
+      {"model/x-off", toString(writeOff(*soup))},        {"model/3mf", toString(write3mf(*soup))},
+      {"application/octet-stream", toString(write3mf(*soup))}};
+  for (const auto& [type, body] : bodies) {
+    auto r = c->Post("/v1/thumbnails?size=64&format=png", body, type);
+    ASSERT_TRUE(r) << type;
+    ASSERT_EQ(r->status, 200) << type << ": " << r->body;
+    EXPECT_EQ(r->get_header_value("Content-Type"), "image/png") << type;
+    const bool keeps_instances = body.starts_with("PK") || std::string(type) == "model/obj";
+    if (keeps_instances) {
+      EXPECT_EQ(r->body, reference->body) << type;
+    }
+    httplib::MultipartFormDataItems items{{"model", body, "model.bin", type}};
+    auto m = c->Post("/v1/thumbnails?size=64&format=png", items);
+    ASSERT_TRUE(m) << type;
+    ASSERT_EQ(m->status, 200) << type << " multipart: " << m->body;
+    EXPECT_EQ(m->body, r->body) << type << " multipart";
+  }
 }
 
 TEST_F(Http, FormatFromAcceptAndSvg) {

@@ -115,11 +115,15 @@ TEST(Formats, BinaryStlWhoseHeaderSaysSolidIsBinary) {
 }
 
 TEST(Formats, UnrecognisedBytesAreUnsupported) {
-  expectCode(load(text("hello world, this is not a model\n")), ErrorCode::kUnsupportedModel, "prose");
+  expectCode(load(text("hello world, this is not a model\n")), ErrorCode::kMalformedModel, "prose");
   std::vector<uint8_t> noise(1000);
   for (size_t i = 0; i < noise.size(); ++i) noise[i] = static_cast<uint8_t>(i * 131 + 7);
-  expectCode(load(noise), ErrorCode::kUnsupportedModel, "noise");
-  expectCode(load({}), ErrorCode::kUnsupportedModel, "empty");
+  expectCode(load(noise), ErrorCode::kMalformedModel, "noise");
+  expectCode(load({}), ErrorCode::kMalformedModel, "empty");
+  // With a hint the hinted loader says what is wrong (here: no ZIP central directory).
+  auto r = load(noise, {}, ModelFormat::k3mf);
+  expectCode(r, ErrorCode::kMalformedModel, "noise as 3mf");
+  EXPECT_NE(r.error().public_message.find("3mf"), std::string::npos) << r.error().public_message;
 }
 
 TEST(FormatsHostile, StlWhoseTriangleCountLies) {
@@ -127,7 +131,7 @@ TEST(FormatsHostile, StlWhoseTriangleCountLies) {
   stl[80] = 0xE8;  // declares 1000
   stl[81] = 0x03;
   // Without a hint the size rule does not hold: not recognised; with the STL hint: says why.
-  expectCode(load(stl), ErrorCode::kUnsupportedModel, "lying count, no hint");
+  expectCode(load(stl), ErrorCode::kMalformedModel, "lying count, no hint");
   expectCode(load(stl, {}, ModelFormat::kStlBinary), ErrorCode::kMalformedModel, "lying count, model/stl");
   // 2^32 - 1 triangles declared in a file of one.
   stl.resize(84 + 50);
@@ -284,6 +288,8 @@ TEST(FormatsHostile, ThreeMfPackages) {
   ASSERT_TRUE(r.ok()) << r.error().public_message;
   EXPECT_EQ(r->instances.size(), 6u);
   EXPECT_EQ(r->triangleCount(), 72u);
+  EXPECT_EQ(r->report.triangles_in_meshes, 12u);  // one object, placed six times
+  EXPECT_EQ(r->report.nodes_in_file, 2u);         // build items
   for (const auto& inst : r->instances) EXPECT_EQ(inst.mesh, 1);  // one mesh: congruent without a test
   // Instance 4 = second build item, second component: translated by (2, 0, 10).
   EXPECT_FLOAT_EQ(r->positions[4 * 36 + 0].x, box.positions[0].x + 2);

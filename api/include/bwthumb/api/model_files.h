@@ -16,6 +16,7 @@ struct ModelFiles {
   std::vector<uint8_t> model;
   std::map<std::string, std::vector<uint8_t>> resources;  // by URI as written in the model
   uint64_t total_bytes = 0;
+  engine::ModelFormat format_hint = engine::ModelFormat::kUnknown;  // from the file name's extension
 
   engine::ModelInput input() const;  // views into this object; keep it alive
 };

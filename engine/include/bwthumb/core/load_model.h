@@ -21,8 +21,9 @@
 
 namespace bwthumb::engine {
 
-// Fails like loadGltf, and with kUnsupportedModel when the format is not recognised (or is a
-// variant not read: binary OFF, PLY without faces, 3MF beam lattices only). ModelInput::resources
+// Fails like loadGltf: kMalformedModel also when neither the content nor the hint names a format,
+// kUnsupportedModel for a variant that is not read (binary OFF, PLY without faces, OBJ faces over
+// 255 corners). ModelInput::resources
 // are used by glTF only (OBJ material libraries are never read).
 Result<MeshSoup> loadModel(const ModelInput& input, const LoadOptions& options, const Limits& limits);
 

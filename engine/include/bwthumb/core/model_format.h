@@ -39,9 +39,10 @@ ModelFormat modelFormatFromFileName(std::string_view file_name);
 
 // The format of `bytes` by content (D-format-1): magic numbers first (glTF, PK\3\4, ply, OFF),
 // then the binary STL size rule (84 + 50 n bytes), then the text forms (glTF JSON, ASCII STL,
-// OBJ). `hint` (media type or extension) decides only what the content leaves open: a binary STL
-// whose count does not match its size, a binary file that is nothing else. kUnknown when neither
-// content nor hint names a format. O(min(size, 64 KiB)).
+// OBJ). `hint` (media type or extension) decides only what the content leaves open (a binary STL
+// whose count does not match its size, bytes that are nothing recognisable): then the hinted
+// format's loader reports what is wrong. kUnknown when neither content nor hint names a format.
+// O(min(size, 64 KiB)).
 ModelFormat sniffModelFormat(std::span<const uint8_t> bytes, ModelFormat hint = ModelFormat::kUnknown);
 
 }  // namespace bwthumb::engine
