@@ -5,6 +5,7 @@
 // the model stage cleanly.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
