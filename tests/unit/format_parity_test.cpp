@@ -18,6 +18,7 @@
 #include "bwthumb/core/load_model.h"
 #include "bwthumb/engine.h"
 #include "format_writers.h"
+#include "test_env.h"
 #include "test_paths.h"
 
 namespace bwthumb::engine {
@@ -80,8 +81,10 @@ TEST(FormatParity, CorpusModelsGiveTheSameThumbnailInEveryFormat) {
     auto soup = loadGltf(files->input(), {}, Limits{});
     if (!soup) continue;  // the corpus tests cover glTF failures
     // The two largest models (Buggy, GearboxAssy: ~100 s of the run) only with
-    // BWTHUMB_PARITY_ALL=1, to keep the suite's time in CI.
-    if (soup->triangleCount() > 200'000 && std::getenv("BWTHUMB_PARITY_ALL") == nullptr) continue;
+    // BWTHUMB_PARITY_ALL=1, and under a sanitizer only models up to 20k triangles, to keep the
+    // suite's time in CI.
+    const uint64_t max_triangles = test::kSanitized ? 20'000 : 200'000;
+    if (soup->triangleCount() > max_triangles && std::getenv("BWTHUMB_PARITY_ALL") == nullptr) continue;
     auto reference = thumbnail(files->input());
     if (!reference) continue;
     ++models;
