@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "bwthumb/api/param_table.h"
 #include "bwthumb/engine.h"
 
 namespace bwthumb::api {
@@ -16,6 +17,7 @@ namespace bwthumb::api {
 using KeyValues = std::vector<std::pair<std::string, std::string>>;
 
 struct RenderParams {
+  Style style = Style::kBw;           // style=bw (param_table.h)
   std::vector<int> sizes;             // size=N[,N...]: square boxes
   std::optional<int> width, height;   // width=W&height=H: one box
   std::optional<double> scale;        // §6.3 scale s in [0,1]
@@ -36,15 +38,15 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv);
 
 // Format names: png, gray, svg, json.
 std::optional<engine::Format> parseFormat(const std::string& name);
-const char* formatName(engine::Format f);
 std::string formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json, .glb
 
 // The names parseRenderParams accepts (documented in api/openapi.json; a test checks both agree).
 const std::vector<std::string>& renderParamNames();
 
-// The analysis resolution's long side for a request (docs/decisions.md D-perf-1): `resolution` if
-// given; 1600 (§5.2) when `scale` is given (Width = 35 - 30 s is defined at 1600 px); otherwise
-// defaultInternalLongSide of the largest requested output side (256 when no size is given).
+// The analysis resolution's long side for a request (docs/decisions/camera-render.md D-camera-5):
+// `resolution` if given; 1600 (§5.2) when `scale` is given (Width = 35 - 30 s is defined at 1600
+// px); otherwise defaultInternalLongSide of the largest requested output side (256 when no size is
+// given).
 uint32_t internalLongSide(const RenderParams& p);
 
 // The resolution policy for an output long side in pixels: the lowest analysis long side (at least
@@ -54,11 +56,11 @@ uint32_t internalLongSide(const RenderParams& p);
 uint32_t defaultInternalLongSide(uint32_t output_long_side);
 inline constexpr uint32_t kPaperInternalLongSide = 1600;
 
-// The size policy (docs/decisions.md D-quality-1) for `size=`/`width=`+`height=` requests without
-// `scale` or `resolution`: the minimum feature width in output pixels for an output long side
-// (used when min_feature is not given), and the closed black outline drawn along the silhouette
-// (output pixels; D-quality-2). `scale=` and `resolution=` requests keep the paper's min_feature 5
-// and no outline.
+// The size policy (docs/decisions/quality.md D-quality-1) for `size=`/`width=`+`height=` requests
+// without `scale` or `resolution`: the minimum feature width in output pixels for an output long
+// side (used when min_feature is not given), and the closed black outline drawn along the
+// silhouette (output pixels; D-quality-2). `scale=` and `resolution=` requests keep the paper's
+// min_feature 5 and no outline.
 double defaultMinFeature(uint32_t output_long_side);
 double defaultOutlineWidth(double min_feature);
 
@@ -66,7 +68,10 @@ double defaultOutlineWidth(double min_feature);
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);
 engine::AnalysisOptions analysisOptions(const RenderParams& p);
 
-// Canonical text of every parameter that changes the output (sorted, defaults filled) for ETags.
+// Canonical text of every parameter of the request's style, in table order with defaults filled,
+// for ETags, cache keys and batch manifests: "p2;style=bw;size=64,;...". kParamsVersion changes
+// whenever a parameter's meaning or default does (the server prefixes its engine version).
+inline constexpr const char* kParamsVersion = "p2";
 std::string canonicalParams(const RenderParams& p);
 
 }  // namespace bwthumb::api

@@ -6,7 +6,7 @@
 // positions finite and within 1e16 (D-load-3), file winding kept (flipped under mirroring
 // transforms), kDeadlineExceeded when options.deadline passes. Thread-safe (no shared state).
 //
-// How each format maps onto the soup (docs/decisions.md D-format-*):
+// How each format maps onto the soup (docs/decisions/formats.md D-format-*):
 //   STL   one mesh instance per solid (binary: one); no vertex ids (the weld hashes positions).
 //   OBJ   one instance per object/group (`o`, `g`), mesh index = its order; polygons fanned.
 //   PLY   one instance; the `vertex` element's x, y, z and the `face` element's vertex_indices.

@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // The model file formats the loader reads, their names, media types and extensions, and the
-// content sniffing that picks a loader (docs/decisions.md D-format-1, D-format-2). Pure functions.
+// content sniffing that picks a loader (docs/decisions/formats.md D-format-1, D-format-2). Pure functions.
 #pragma once
 
 #include <cstdint>
