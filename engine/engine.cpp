@@ -14,6 +14,7 @@
 #include <thread>
 #include <type_traits>
 
+#include "bwthumb/core/load_model.h"
 #include "core/bands.h"
 #include "steps.h"
 
@@ -141,7 +142,7 @@ Result<std::shared_ptr<const Prepared>> Engine::prepare(const ModelInput& input,
                           [&]() -> Status {
                             LoadOptions load = options.load;
                             load.deadline = deadline;
-                            auto loaded = loadGltf(input, load, limits);
+                            auto loaded = loadModel(input, load, limits);
                             if (!loaded) return std::move(loaded).error();
                             // D-quality-3: inward-facing shells around the scene (sky boxes) are
                             // not drawn.
