@@ -516,8 +516,10 @@ bool RayScene::inside(const Vec3& point) const {
   return 2 * votes > kInsideRays;
 }
 
-Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
-                                    const RenderOptions& options, const Deadline& deadline) {
+namespace {
+
+// The camera's image size: positive and at most kMaxRenderSide per side.
+Status checkRenderSize(const Camera& camera) {
   if (camera.width <= 0 || camera.height <= 0)
     return makeError(ErrorCode::kInvalidParameter, "render size must be positive",
                      "renderBuffers: camera size not positive");
@@ -525,6 +527,14 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
     return makeError(
         ErrorCode::kTooManyPixels, "render resolution too large",
         "renderBuffers: " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  return Ok{};
+}
+
+}  // namespace
+
+Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
+                                    const RenderOptions& options, const Deadline& deadline) {
+  if (auto ok = checkRenderSize(camera); !ok) return std::move(ok).error();
   RaySceneOptions so;
   so.threads = options.threads;
   so.quality = options.build_quality;
@@ -539,13 +549,7 @@ Result<RenderBuffers> renderBuffers(const Model& model, const Camera& camera,
 
 Result<RenderBuffers> renderBuffers(const RayScene& scene, const Camera& camera,
                                     const RenderOptions& options, const Deadline& deadline) {
-  if (camera.width <= 0 || camera.height <= 0)
-    return makeError(ErrorCode::kInvalidParameter, "render size must be positive",
-                     "renderBuffers: camera size not positive");
-  if (camera.width > kMaxRenderSide || camera.height > kMaxRenderSide)
-    return makeError(
-        ErrorCode::kTooManyPixels, "render resolution too large",
-        "renderBuffers: " + std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  if (auto ok = checkRenderSize(camera); !ok) return std::move(ok).error();
   const RayScene::Impl* impl = RaySceneAccess::impl(scene);
   if (!impl)
     return makeError(ErrorCode::kEmptyScene, "the model has no geometry",
