@@ -52,7 +52,9 @@ if ((${#npm_want[@]} > 0)); then
   for p in "${npm_want[@]}"; do
     if [[ ! -f "$npm_root/$p/package.json" ]]; then
       echo "install-deps: npm install -g $p" >&2
-      $SUDO npm install -g --no-fund --no-audit "$p" >/dev/null
+      # Not fatal: without the registry the tests that need the package skip with a message.
+      $SUDO npm install -g --no-fund --no-audit "$p" >/dev/null ||
+        echo "install-deps: npm install -g $p failed; the tests that need it will skip" >&2
     fi
   done
 fi
