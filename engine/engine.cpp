@@ -228,14 +228,25 @@ bw::Request bw::Request::from(const AnalysisOptions& options, std::vector<Output
   return r;
 }
 
+namespace {
+
+// The analysis resolution and output aspect of a B&W view request.
+Status checkViewSize(uint32_t internal_long_side, double aspect, const Limits& limits) {
+  if (internal_long_side < 16 || internal_long_side > limits.max_internal_side)
+    return makeError(ErrorCode::kTooManyPixels,
+                     "the analysis resolution is outside the allowed range");
+  if (!(aspect >= 1.0 / 64 && aspect <= 64))
+    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+  return Ok{};
+}
+
+}  // namespace
+
 Result<Analysis> Engine::analyseView(std::shared_ptr<const Prepared> prepared,
                                      const bw::Request& request, const Limits& limits,
                                      const Deadline& deadline) {
-  if (request.internal_long_side < 16 || request.internal_long_side > limits.max_internal_side)
-    return makeError(ErrorCode::kTooManyPixels,
-                     "the analysis resolution is outside the allowed range");
-  if (!(request.aspect >= 1.0 / 64 && request.aspect <= 64))
-    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+  if (auto ok = checkViewSize(request.internal_long_side, request.aspect, limits); !ok)
+    return std::move(ok).error();
 
   Analysis a;
   a.prepared = std::move(prepared);
@@ -259,10 +270,6 @@ Result<Analysis> Engine::analyseView(std::shared_ptr<const Prepared> prepared,
             auto camera = makeCamera(request.view, p.model, width, height);
             if (!camera) return std::move(camera).error();
             a.camera = *camera;
-            if (a.camera.width > kMaxRenderSide || a.camera.height > kMaxRenderSide)
-              return makeError(ErrorCode::kTooManyPixels, "render resolution too large");
-            if (p.model.triangles.empty())
-              return makeError(ErrorCode::kEmptyScene, "the model has no geometry");
             const BuildQuality quality =
                 resolveBuildQuality(request.render.build_quality,
                                     static_cast<size_t>(width) * height, p.model.triangles.size());
@@ -310,11 +317,9 @@ Result<Analysis> Engine::analyseView(std::shared_ptr<const Prepared> prepared,
 
 Result<Analysis> Engine::analyse(const ModelInput& input, const AnalysisOptions& options,
                                  const Limits& limits, const Deadline& deadline) {
-  if (options.internal_long_side < 16 || options.internal_long_side > limits.max_internal_side)
-    return makeError(ErrorCode::kTooManyPixels,
-                     "the analysis resolution is outside the allowed range");
-  if (!(options.aspect >= 1.0 / 64 && options.aspect <= 64))
-    return makeError(ErrorCode::kInvalidParameter, "the output aspect ratio is outside [1/64, 64]");
+  // Checked before prepare too, so a bad request costs no load.
+  if (auto ok = checkViewSize(options.internal_long_side, options.aspect, limits); !ok)
+    return std::move(ok).error();
   auto prepared = prepare(input, options.prepareOptions(), limits, deadline);
   if (!prepared) return std::move(prepared).error();
   return analyseView(std::move(prepared).value(), bw::Request::from(options), limits, deadline);

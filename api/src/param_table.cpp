@@ -133,12 +133,19 @@ Status withEnum(const ParamSpec& spec, const std::string& value, F store) {
   return Ok{};
 }
 
-constexpr double kMaxSide = 16384;  // parse bound; Limits bound the render (ParamSpec::limit)
+constexpr double kMaxSide = 16384;
+
+// The style row's values: kStyles in order (its apply maps the index back to kStyles).
+std::vector<std::string_view> styleNames() {
+  std::vector<std::string_view> names;
+  for (const auto& s : kStyles) names.push_back(s.name);
+  return names;
+}  // parse bound; Limits bound the render (ParamSpec::limit)
 
 std::vector<ParamSpec> makeTable() {
   std::vector<ParamSpec> t;
   t.push_back({
-      .name = "style", .type = ParamType::kEnum, .values = {"bw", "exoskeleton"}, .default_value = "bw",
+      .name = "style", .type = ParamType::kEnum, .values = styleNames(), .default_value = "bw",
       .metavar = "bw|exoskeleton",
       .doc = "Abstraction style: bw (black-and-white masses, the default) or exoskeleton (a line "
              "drawing of the model's curve network: part boundaries and normal-based features).",
