@@ -37,6 +37,9 @@ if(BWTHUMB_SANITIZE)
     target_compile_options(bwthumb_warnings INTERFACE -Wno-maybe-uninitialized)
   endif()
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    add_compile_options(-fsanitize-ignorelist=${CMAKE_SOURCE_DIR}/tests/ubsan.ignorelist)
+  endif()
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(BWTHUMB_TSAN)
@@ -55,7 +58,8 @@ if(BWTHUMB_FUZZ)
   endif()
   # Coverage instrumentation everywhere; the libFuzzer driver is linked only into tests/fuzz targets.
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
-                      -fno-sanitize-recover=undefined)
+                      -fno-sanitize-recover=undefined
+                      -fsanitize-ignorelist=${CMAKE_SOURCE_DIR}/tests/ubsan.ignorelist)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

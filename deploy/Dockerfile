@@ -4,7 +4,7 @@
 #   docker build -f deploy/Dockerfile -t bwthumb:0.1.0 .
 #   docker run --rm -p 127.0.0.1:8080:8080 bwthumb:0.1.0
 # tests/deploy/check_deploy.py (CTest: deploy_files) keeps this file in step with
-# scripts/install-deps.sh and with `ldd` of the built binaries.
+# scripts/install-deps.sh, and runs the runtime root filesystem of the built binaries under chroot.
 
 # ---- build ------------------------------------------------------------------------------------
 FROM debian:12 AS build
@@ -26,31 +26,27 @@ COPY engine/ engine/
 COPY api/ api/
 COPY server/ server/
 COPY cli/ cli/
+COPY deploy/runtime_closure.py deploy/
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release \
       -DBWTHUMB_BUILD_TESTS=OFF -DBWTHUMB_BUILD_BENCH=OFF \
  && cmake --build /build --target bwthumb-server bwthumb \
- && strip /build/bin/bwthumb-server /build/bin/bwthumb
+ && strip /build/bin/bwthumb-server /build/bin/bwthumb \
+ && python3 deploy/runtime_closure.py /rootfs /build/bin/bwthumb-server /build/bin/bwthumb
 
 # ---- runtime ----------------------------------------------------------------------------------
-FROM debian:12 AS runtime
-ARG DEBIAN_FRONTEND=noninteractive
-# The shared libraries the binaries load, as Debian packages: ldd build/bin/bwthumb-server ->
-# dpkg -S -> package (libc6, libgcc-s1, libstdc++6 are in every base image). Regenerate with
-#   python3 tests/deploy/check_deploy.py --server build/bin/bwthumb-server --print-runtime-packages
-# The binaries link OpenCV core/imgproc only (PNG goes through libpng, not imgcodecs, whose GDAL and
-# image-format dependencies cost ~0.4 s and ~40 MB per process; docs/decisions/encode.md D-encode-7).
-# Listed explicitly so the image holds nothing else.
-RUN apt-get update \
- && apt-get install -y --no-install-recommends \
-      lib3mf1 libblas3 libbrotli1 libbsd0 libbz2-1.0 libcpp-httplib0.11 libdraco7 libembree3-3 libgfortran5 libglvnd0 libhiredis0.14 \
-      libglx0 liblapack3 libmd0 libmeshoptimizer2d libopencv-core406 libopencv-imgproc406 \
-      libpng16-16 libpotrace0 libquadmath0 libssl3 libstb0 libtbb12 libtinygltf2d libuuid1 libx11-6 libxau6 \
-      libxcb1 libxdmcp6 libzip4 zlib1g \
- && rm -rf /var/lib/apt/lists/* \
+FROM debian:12-slim AS runtime
+# No apt here: /rootfs holds the two binaries and exactly the shared libraries `ldd` resolves for
+# them (34 from 31 Debian packages, ~80 MB), each with its package's copyright file, and
+# usr/share/doc/bwthumb/runtime-libraries.tsv naming package and version (rebuild the image when
+# Debian updates one). Installing the same packages with apt would add ~200 MB the processes never
+# map: libopencv-core406 depends on libglx0, which depends on Mesa's libglx-mesa0, the DRI drivers
+# and LLVM 15 (deploy/runtime_closure.py, docs/deploy.md). The binaries link OpenCV core/imgproc
+# only (PNG goes through libpng, not imgcodecs: docs/decisions/encode.md D-encode-7).
+COPY --from=build /rootfs/ /
+RUN ldconfig \
  && groupadd --system --gid 10001 bwthumb \
  && useradd --system --uid 10001 --gid bwthumb --no-create-home --home-dir /nonexistent \
       --shell /usr/sbin/nologin bwthumb
-COPY --from=build /build/bin/bwthumb-server /build/bin/bwthumb /usr/local/bin/
 COPY --from=build /src/LICENSE /usr/share/doc/bwthumb/LICENSE
 COPY config/bwthumb.json /etc/bwthumb/bwthumb.json
 # The file holds the defaults; the environment overrides single keys (BWTHUMB_<KEY>), flags beat both.

@@ -9,9 +9,12 @@ deploy/Dockerfile:
   * every stage is FROM debian:12 (bookworm); the build stage installs exactly the BUILD_PACKAGES
     of scripts/install-deps.sh; every package named exists in Debian 12 (`apt-cache show`);
   * every COPY source exists in the repository and is let through by deploy/Dockerfile.dockerignore;
-  * the runtime packages cover `ldd` of bwthumb-server (and of bwthumb beside it): each resolved
-    library's package (`dpkg -S`) is listed or is in every Debian base image (libc6, libgcc-s1,
-    libstdc++6); and nothing listed is unneeded;
+  * the runtime stage installs no packages: it copies the root filesystem deploy/runtime_closure.py
+    writes in the build stage (the binaries and the shared libraries `ldd` resolves for them, each
+    from a Debian package, minus the base image's libc6, libgcc-s1, libstdc++6) and runs ldconfig;
+  * that root filesystem, written here from the built binaries and completed with only the base
+    packages' libraries and the loader, runs the CLI (a cube to PNG) and the server (/healthz)
+    under chroot (when run as root; skipped with a message otherwise);
   * config copied to /etc/bwthumb/bwthumb.json, BWTHUMB_HOST=0.0.0.0, ENV keys are server options,
     EXPOSE = port, non-root USER, HEALTHCHECK on /healthz using only installed tools, STOPSIGNAL SIGTERM.
 deploy/systemd: stop timeout > deadline_ms + drain_ms, SIGTERM, restart, hardening, env-file keys.
@@ -33,8 +36,9 @@ sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import deploylib  # noqa: E402
 
-# Packages in every Debian base image that the C++ runtime needs (never listed in the Dockerfile).
-BASE_PACKAGES = {"libc6", "libgcc-s1", "libstdc++6"}
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "deploy"))
+import runtime_closure  # noqa: E402
+
 # Binaries Debian marks Essential (always present): a HEALTHCHECK may use these without installing.
 ESSENTIAL_TOOLS = {"bash", "sh", "test", "true", "cat", "grep", "sed", "timeout", "sleep"}
 # Tools that come from a non-essential package.
@@ -140,63 +144,6 @@ def apt_missing(names):
     return sorted(n for n in names if n not in found)
 
 
-def path_spellings(path):
-    """The spellings dpkg may know a library by: as given and symlink-resolved, with and without
-    the /usr prefix (Debian 12 is /usr-merged; dpkg records whichever path the package ships)."""
-    out = []
-    for p in (path, os.path.realpath(path)):
-        out += [p, p[4:] if p.startswith("/usr/") else "/usr" + p]
-    return list(dict.fromkeys(out))
-
-
-def owning_packages(paths):
-    """{path: Debian package shipping it, or None}. One `dpkg -S` run for all (each run reads the
-    whole file database, so one per library would take minutes)."""
-    spellings = {p: path_spellings(p) for p in paths}
-    every = sorted({s for ss in spellings.values() for s in ss})
-    r = subprocess.run(["dpkg", "-S"] + every, capture_output=True, text=True)
-    owner = {}
-    for line in r.stdout.splitlines():
-        if line.startswith("diversion") or ": " not in line:
-            continue
-        pkgs, _, file = line.partition(": ")
-        owner.setdefault(file.strip(), pkgs.split(",")[0].split(":")[0].strip())
-    return {p: next((owner[s] for s in ss if s in owner), None) for p, ss in spellings.items()}
-
-
-def ldd_libraries(binary):
-    """{soname: resolved path} of `ldd binary`; raises on unresolved libraries."""
-    r = subprocess.run(["ldd", str(binary)], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise RuntimeError(f"ldd {binary} failed: {r.stderr.strip() or r.stdout.strip()}")
-    libs, missing = {}, []
-    for line in r.stdout.splitlines():
-        m = re.match(r"\s*(\S+)\s+=>\s+(\S+)\s+\(", line)
-        if m:
-            libs[m.group(1)] = m.group(2)
-        elif "not found" in line:
-            missing.append(line.strip())
-    if missing:
-        raise RuntimeError(f"ldd {binary}: unresolved: {'; '.join(missing)}")
-    return libs
-
-
-def needed_packages(binaries):
-    """{package: {sonames}} over the given binaries, and the libraries no package owns."""
-    libs = {}
-    for b in binaries:
-        libs.update(ldd_libraries(b))
-    owner = owning_packages(sorted(set(libs.values())))
-    pkgs, orphans = {}, []
-    for so, path in sorted(libs.items()):
-        p = owner[path]
-        if p is None:
-            orphans.append(f"{so} ({path})")
-        else:
-            pkgs.setdefault(p, set()).add(so)
-    return pkgs, orphans
-
-
 # ---------------------------------------------------------------------------------------------
 
 def check_dockerfile(c, repo, binaries, keys, config):
@@ -220,10 +167,17 @@ def check_dockerfile(c, repo, binaries, keys, config):
             "build stage installs exactly scripts/install-deps.sh BUILD_PACKAGES"
             f" (only in Dockerfile: {sorted(set(build_pkgs) - set(wanted))},"
             f" only in install-deps.sh: {sorted(set(wanted) - set(build_pkgs))})")
-    for label, pkgs in (("build", build_pkgs), ("runtime", runtime_pkgs)):
-        dups = sorted({p for p in pkgs if pkgs.count(p) > 1})
-        c.check(not dups, f"{label} stage lists each package once (duplicates: {dups})")
-    c.check(bool(runtime_pkgs), "runtime stage installs its shared-library packages")
+    dups = sorted({p for p in build_pkgs if build_pkgs.count(p) > 1})
+    c.check(not dups, f"build stage lists each package once (duplicates: {dups})")
+    c.check(not runtime_pkgs, f"runtime stage installs no packages (it copies the library closure): {runtime_pkgs}")
+    build_runs = " ".join(rest for op, rest in build["ins"] if op == "RUN")
+    c.check("deploy/runtime_closure.py" in build_runs and "bwthumb-server" in build_runs,
+            "build stage writes the runtime root filesystem with deploy/runtime_closure.py")
+    runtime_copies = [rest for op, rest in runtime["ins"] if op == "COPY" and "--from=" in rest]
+    c.check(any(re.search(r"\s/\s*$", rest) for rest in runtime_copies),
+            f"runtime stage copies that root filesystem to / ({runtime_copies})")
+    c.check(any(re.search(r"\bldconfig\b", rest) for op, rest in runtime["ins"] if op == "RUN"),
+            "runtime stage runs ldconfig (the closure's /etc/ld.so.conf.d entry)")
 
     all_pkgs = sorted(set(build_pkgs) | set(runtime_pkgs))
     missing = apt_missing(all_pkgs)
@@ -297,19 +251,110 @@ def check_dockerfile(c, repo, binaries, keys, config):
     c.check("bwthumb-server" in ep, "ENTRYPOINT/CMD starts bwthumb-server")
     c.check(any(re.search(r"\buseradd\b", r) for r in rt.get("RUN", [])), "runtime stage creates its user")
 
-    # Shared libraries.
+    # Shared libraries: the closure covers ldd, every library comes from a package, and it runs.
     try:
-        needed, orphans = needed_packages(binaries)
+        libs = runtime_closure.closure(binaries)
     except RuntimeError as e:
         c.check(False, str(e))
         return
-    c.check(not orphans, f"every library ldd resolves belongs to a Debian package (orphans: {orphans})")
-    uncovered = {p: sorted(s) for p, s in needed.items() if p not in runtime_pkgs and p not in BASE_PACKAGES}
-    c.check(not uncovered, f"runtime packages cover ldd of {', '.join(map(str, binaries))}; add: {uncovered}")
-    unneeded = sorted(set(runtime_pkgs) - set(needed) - set(TOOL_PACKAGES.values()))
-    c.check(not unneeded, f"runtime stage installs only needed library packages; not loaded by the binaries: {unneeded}")
-    listed_base = sorted(set(runtime_pkgs) & BASE_PACKAGES)
-    c.check(not listed_base, f"base-image packages are not listed ({listed_base})")
+    c.check(bool(libs), f"ldd resolves the libraries of {', '.join(map(str, binaries))}")
+    check_rootfs_runs(c, binaries, libs)
+
+
+CUBE_OFF = """OFF
+8 12 0
+-1 -1 -1
+1 -1 -1
+1 1 -1
+-1 1 -1
+-1 -1 1
+1 -1 1
+1 1 1
+-1 1 1
+3 0 2 1
+3 0 3 2
+3 4 5 6
+3 4 6 7
+3 0 1 5
+3 0 5 4
+3 2 3 7
+3 2 7 6
+3 1 2 6
+3 1 6 5
+3 0 4 7
+3 0 7 3
+"""
+
+
+def free_port():
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def check_rootfs_runs(c, binaries, libs):
+    """The image's root filesystem minus the base image's userland: runtime_closure's output plus
+    the base packages' libraries and the loader. Under chroot nothing else is reachable, so a
+    library the closure misses (also one loaded with dlopen on these paths) fails here."""
+    if os.geteuid() != 0 or not shutil.which("chroot") or not shutil.which("ldconfig"):
+        print("SKIP: the chroot run of the runtime root filesystem needs root (chroot, ldconfig)")
+        return
+    import tempfile
+    import time
+    import urllib.request
+    with tempfile.TemporaryDirectory(prefix="bwthumb-rootfs-") as tmp:
+        root = pathlib.Path(tmp)
+        runtime_closure.write_rootfs(root, [str(b) for b in binaries])
+        base_dir = root / "lib/x86_64-linux-gnu"
+        base_dir.mkdir(parents=True)
+        for so, path, pkg in libs:
+            if pkg in runtime_closure.BASE_PACKAGES:
+                shutil.copyfile(os.path.realpath(path), base_dir / so)
+        interp = runtime_closure.ldd(binaries[0])[1]
+        if not c.check(interp is not None, "ldd names the program interpreter"):
+            return
+        (root / interp.lstrip("/")).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(os.path.realpath(interp), root / interp.lstrip("/"))
+        (root / interp.lstrip("/")).chmod(0o755)
+        (root / "etc/ld.so.conf").write_text("include /etc/ld.so.conf.d/*.conf\n/lib/x86_64-linux-gnu\n")
+        (root / "tmp").mkdir(mode=0o1777)
+        subprocess.run(["ldconfig", "-r", str(root)], check=True)
+        (root / "cube.off").write_text(CUBE_OFF)
+        cli = [b for b in binaries if b.name == "bwthumb"]
+        if cli:
+            r = subprocess.run(["chroot", str(root), "/usr/local/bin/bwthumb", "render", "/cube.off", "-o",
+                                "/tmp/cube.png", "--size", "64"], capture_output=True, text=True, timeout=60)
+            out = root / "tmp/cube.png"
+            c.check(r.returncode == 0 and out.exists() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n",
+                    f"the CLI renders a cube to PNG under chroot of the runtime root filesystem"
+                    f" (exit {r.returncode}: {r.stderr.strip()[:300]})")
+        port, admin = free_port(), free_port()
+        server = subprocess.Popen(["chroot", str(root), "/usr/local/bin/bwthumb-server", "--host=127.0.0.1",
+                                   f"--port={port}", f"--admin_port={admin}", "--model_dir=/tmp/models"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        ok, why = False, ""
+        try:
+            for _ in range(100):
+                if server.poll() is not None:
+                    why = f"exit {server.returncode}: {server.stderr.read().strip()[:300]}"
+                    break
+                try:
+                    with urllib.request.urlopen(f"http://127.0.0.1:{admin}/healthz", timeout=2) as resp:
+                        ok = resp.status == 200
+                        break
+                except OSError as e:
+                    why = str(e)
+                    time.sleep(0.1)
+        finally:
+            if server.poll() is None:
+                server.terminate()
+                try:
+                    server.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    server.kill()
+                    server.wait()
+        c.check(ok, f"the server starts under chroot of the runtime root filesystem and /healthz is 200 ({why})")
 
 
 def seconds(value):
@@ -431,7 +476,7 @@ def main():
     ap.add_argument("--server", type=pathlib.Path, required=True, help="built bwthumb-server")
     ap.add_argument("--cli", type=pathlib.Path, help="built bwthumb (default: beside --server, if present)")
     ap.add_argument("--print-runtime-packages", action="store_true",
-                    help="print the runtime package list the binaries need and exit")
+                    help="print the packages whose libraries the runtime closure copies, and exit")
     args = ap.parse_args()
     repo = args.repo.resolve()
     for tool in ("dpkg", "apt-cache", "ldd"):
@@ -447,11 +492,8 @@ def main():
             return 1
 
     if args.print_runtime_packages:
-        needed, orphans = needed_packages(binaries)
-        for p in sorted(set(needed) - BASE_PACKAGES):
+        for p in sorted({pkg for _, _, pkg in runtime_closure.closure(binaries)} - runtime_closure.BASE_PACKAGES):
             print(p)
-        for o in orphans:
-            print(f"# not from a package: {o}", file=sys.stderr)
         return 0
 
     c = deploylib.Checker("check_deploy")
