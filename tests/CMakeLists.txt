@@ -27,6 +27,18 @@ target_link_libraries(bwthumb_unit_cgal PRIVATE bwthumb_test_support CGAL::CGAL 
 target_link_libraries(bwthumb_unit_tests PRIVATE bwthumb_unit_cgal)
 gtest_discover_tests(bwthumb_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# ThreadSanitizer builds (scripts/tsan.sh) run only the unit tests of the threads a job starts
+# itself; this binary holds the six sources that have them instead of compiling every unit test
+# (and the CGAL one) under TSan. CTest names: threads.SUITE.NAME, label threads.
+if(BWTHUMB_TSAN)
+  add_executable(bwthumb_thread_tests
+    ${CMAKE_CURRENT_SOURCE_DIR}/unit/engine_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/unit/model_test.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/unit/patches_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/unit/prepared_test.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/unit/realise_pipeline_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/unit/render_test.cpp)
+  target_link_libraries(bwthumb_thread_tests PRIVATE bwthumb_test_support bwthumb_api GTest::gtest_main bwthumb_warnings)
+  gtest_discover_tests(bwthumb_thread_tests TEST_PREFIX "threads." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS threads)
+endif()
+
 # HTTP tests against a real server on loopback.
 file(GLOB BWTHUMB_HTTP_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/http/*.cpp)
 if(BWTHUMB_HTTP_TESTS)
