@@ -29,13 +29,19 @@ gtest_discover_tests(bwthumb_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS u
 
 # ThreadSanitizer builds (scripts/tsan.sh) run only the unit tests of the threads a job starts
 # itself; this binary holds the six sources that have them instead of compiling every unit test
-# (and the CGAL one) under TSan. CTest names: threads.SUITE.NAME, label threads.
+# (and the CGAL one) under TSan. CTest names: threads.SUITE.NAME, label threads, registered in TSan
+# builds only; elsewhere the target exists (excluded from "all") so that a normal tree can check
+# it links.
+set(BWTHUMB_THREAD_TEST_SOURCES engine_test model_test patches_test prepared_test realise_pipeline_test render_test)
+list(TRANSFORM BWTHUMB_THREAD_TEST_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/unit/)
+list(TRANSFORM BWTHUMB_THREAD_TEST_SOURCES APPEND .cpp)
 if(BWTHUMB_TSAN)
-  add_executable(bwthumb_thread_tests
-    ${CMAKE_CURRENT_SOURCE_DIR}/unit/engine_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/unit/model_test.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/unit/patches_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/unit/prepared_test.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/unit/realise_pipeline_test.cpp ${CMAKE_CURRENT_SOURCE_DIR}/unit/render_test.cpp)
-  target_link_libraries(bwthumb_thread_tests PRIVATE bwthumb_test_support bwthumb_api GTest::gtest_main bwthumb_warnings)
+  add_executable(bwthumb_thread_tests ${BWTHUMB_THREAD_TEST_SOURCES})
+else()
+  add_executable(bwthumb_thread_tests EXCLUDE_FROM_ALL ${BWTHUMB_THREAD_TEST_SOURCES})
+endif()
+target_link_libraries(bwthumb_thread_tests PRIVATE bwthumb_test_support bwthumb_api GTest::gtest_main bwthumb_warnings)
+if(BWTHUMB_TSAN)
   gtest_discover_tests(bwthumb_thread_tests TEST_PREFIX "threads." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS threads)
 endif()
 
