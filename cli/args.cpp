@@ -124,6 +124,7 @@ std::optional<engine::Format> formatFromPath(const std::string& path) {
   if (ends(".png")) return engine::Format::kPng;
   if (ends(".svg")) return engine::Format::kSvg;
   if (ends(".json")) return engine::Format::kJson;
+  if (ends(".glb")) return engine::Format::kGlb;
   return std::nullopt;
 }
 

@@ -71,8 +71,11 @@ int cmdRender(int argc, char** argv) {
   if (params->formats.empty()) {
     if (args->output.empty()) params->formats.push_back(engine::Format::kPng);
     else if (auto f = formatFromPath(args->output)) params->formats.push_back(*f);
-    else return fail("cannot tell the format from '" + args->output + "': use --format png|gray|svg|json");
+    else return fail("cannot tell the format from '" + args->output + "': use --format png|gray|svg|json|glb");
   }
+  if (params->style != api::Style::kFill &&
+      std::find(params->formats.begin(), params->formats.end(), engine::Format::kGlb) != params->formats.end())
+    return fail("a .glb output is made only by --style fill");
   Job job;
   job.model = args->positional[0];
   if (!args->output.empty()) {

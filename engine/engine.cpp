@@ -161,6 +161,26 @@ Result<std::shared_ptr<const Prepared>> Engine::prepare(const ModelInput& input,
       !ok)
     return std::move(ok).error();
 
+  return finishPrepare(std::move(prepared), std::move(*soup), options, deadline);
+}
+
+Result<std::shared_ptr<const Prepared>> Engine::prepareSoup(MeshSoup soup,
+                                                            const PrepareOptions& options,
+                                                            const Deadline& deadline) {
+  auto prepared = std::make_shared<Prepared>();
+  prepared->threads = resolveThreads(options.threads);
+  prepared->report = soup.report;
+  return finishPrepare(std::move(prepared), std::move(soup), options, deadline);
+}
+
+// Weld and shape analysis of a loaded soup (prepare and prepareSoup).
+Result<std::shared_ptr<const Prepared>> Engine::finishPrepare(std::shared_ptr<Prepared> prepared,
+                                                              MeshSoup soup_in,
+                                                              const PrepareOptions& options,
+                                                              const Deadline& deadline) {
+  Prepared& p = *prepared;
+  Steps steps(deadline, &p.timings);
+  std::optional<MeshSoup> soup(std::move(soup_in));
   if (auto ok = steps.run("weld",
                           [&]() -> Status {
                             ModelOptions model_options = options.model;
@@ -499,6 +519,126 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
 }
 
 // ---------------------------------------------------------------------------------------------
+// The fill style
+
+namespace {
+
+bool isThumbnail(Format f) { return f == Format::kPng || f == Format::kGray || f == Format::kSvg; }
+
+uint64_t stylizedTriangles(const fill::Stylized& s) {
+  uint64_t n = s.combined.triangles.size();
+  for (const auto& seg : s.segments) n += seg.mesh.triangles.size();
+  return n;
+}
+
+void appendPrefixed(const std::vector<StageTime>& from, const char* prefix,
+                    std::vector<StageTime>* to) {
+  for (const auto& t : from) to->push_back({prefix + t.name, t.ms});
+}
+
+// fill::stylize over the Prepared model and its congruence classes (D-fill-4), then the outputs:
+// the GLB written once, the thumbnails from one preparation and one view analysis of the stylized
+// model (prepareSoup: no GLB is parsed back).
+Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepared,
+                                  const fill::Request& r, const Limits& limits,
+                                  const Deadline& deadline) {
+  if (r.options.resolution > limits.max_fill_voxels)
+    return makeError(ErrorCode::kTooManyPixels,
+                     "the fill grid of " + std::to_string(r.options.resolution) +
+                         " voxels exceeds the limit of " + std::to_string(limits.max_fill_voxels));
+  if (r.outputs.empty() || r.outputs.size() > limits.max_outputs)
+    return makeError(
+        ErrorCode::kInvalidParameter,
+        "between 1 and " + std::to_string(limits.max_outputs) + " outputs may be requested");
+  std::vector<OutputRequest> thumbnails;
+  for (const auto& o : r.outputs)
+    if (isThumbnail(o.format)) thumbnails.push_back(o);
+  if (!thumbnails.empty())  // before the expensive part, so a bad box costs nothing
+    if (auto ok = checkViewSize(r.view.internal_long_side, r.view.aspect, limits); !ok)
+      return std::move(ok).error();
+  for (const auto& o : thumbnails)
+    if (auto ok = checkRequest(o, limits); !ok) return std::move(ok).error();
+
+  auto shape = prepared->shapeAnalysis();
+  if (!shape) return std::move(shape).error();
+  fill::Rendered out;
+  fill::FillOptions options = r.options;
+  options.threads = prepared->threads;  // the job's threads (one setting for every stage)
+  auto stylized = fill::stylize(prepared->model, (*shape)->shapes, options, deadline);
+  if (!stylized) return std::move(stylized).error();
+  for (const auto& t : stylized->timings) out.timings.push_back({"fill_" + t.stage, t.ms});
+  const uint64_t triangles = stylizedTriangles(*stylized);
+  if (triangles > limits.max_fill_triangles)
+    return makeError(ErrorCode::kTooManyTriangles,
+                     "the stylized model has " + std::to_string(triangles) +
+                         " triangles, more than the limit of " +
+                         std::to_string(limits.max_fill_triangles));
+  out.stylized = std::make_shared<const fill::Stylized>(std::move(stylized).value());
+  if (deadline.expired()) return deadlineError("fill");
+  deadline.completed("fill");
+
+  Steps steps(deadline, &out.timings);
+  std::vector<uint8_t> glb;
+  if (std::any_of(r.outputs.begin(), r.outputs.end(),
+                  [](const OutputRequest& o) { return o.format == Format::kGlb; }))
+    if (auto ok = steps.run("fill_glb",
+                            [&]() -> Status {
+                              auto bytes = fill::writeGlb(*out.stylized, r.glb);
+                              if (!bytes) return std::move(bytes).error();
+                              if (bytes->size() > limits.max_fill_bytes)
+                                return makeError(ErrorCode::kDecodedTooLarge,
+                                                 "the stylized model's GLB has " +
+                                                     std::to_string(bytes->size()) +
+                                                     " bytes, more than the limit of " +
+                                                     std::to_string(limits.max_fill_bytes));
+                              glb = std::move(bytes).value();
+                              return Ok{};
+                            });
+        !ok)
+      return std::move(ok).error();
+
+  std::vector<Output> drawn;
+  if (!thumbnails.empty()) {
+    PrepareOptions po;
+    po.threads = prepared->threads;
+    auto model = Engine::prepareSoup(fill::toSoup(*out.stylized), po, deadline);
+    if (!model) return std::move(model).error();
+    out.thumbnail_model = std::move(model).value();
+    bw::Request view = r.view;
+    view.outputs = thumbnails;
+    auto analysis = Engine::analyseView(out.thumbnail_model, view, limits, deadline);
+    if (!analysis) return std::move(analysis).error();
+    appendPrefixed(analysis->timings, "thumb_", &out.timings);
+    auto outputs = Engine::renderAll(*analysis, thumbnails, limits, deadline);
+    if (!outputs) return std::move(outputs).error();
+    drawn = std::move(outputs).value();
+    for (const auto& o : drawn) appendPrefixed(o.timings, "thumb_", &out.timings);
+  }
+  size_t next_thumbnail = 0;
+  for (const auto& o : r.outputs) {
+    fill::Output result;
+    result.request = o;
+    result.media_type = std::string(mediaType(o.format));
+    switch (o.format) {
+      case Format::kGlb:
+        result.bytes = glb;
+        break;
+      case Format::kJson:
+        break;
+      case Format::kPng:
+      case Format::kGray:
+      case Format::kSvg:
+        result.bytes = std::move(drawn[next_thumbnail++].bytes);
+        break;
+    }
+    out.outputs.push_back(std::move(result));
+  }
+  return out;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
 // Dispatch over the styles
 
 Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
@@ -525,6 +665,11 @@ Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
       if (!scene) return std::move(scene).error();
       auto rendered = exo::renderRequest(prepared->model, (*shape)->shapes, (*shape)->sharp_edges,
                                          *scene, r, deadline);
+      if (!rendered) return std::move(rendered).error();
+      return StyleResult{std::move(rendered).value()};
+    }
+    Result<StyleResult> operator()(const fill::Request& r) const {
+      auto rendered = renderFill(prepared, r, limits, deadline);
       if (!rendered) return std::move(rendered).error();
       return StyleResult{std::move(rendered).value()};
     }

@@ -2,12 +2,25 @@
 #include "bwthumb/api/job_runner.h"
 
 #include "bwthumb/api/exo_json.h"
+#include "bwthumb/api/fill_json.h"
 
 #include <type_traits>
 
 #include "bwthumb/api/json_view.h"
 
 namespace bwthumb::api {
+
+namespace {
+
+// One overload per style: std::visit over a StyleResult fails to compile until a new style has one.
+template <class... F>
+struct PerStyle : F... {
+  using F::operator()...;
+};
+template <class... F>
+PerStyle(F...) -> PerStyle<F...>;
+
+}  // namespace
 
 std::shared_ptr<const engine::Prepared> PreparedCache::get(const std::string& key) {
   std::lock_guard lock(mutex_);
@@ -97,6 +110,17 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
           }
         return r;
       }
+      case Style::kFill: {
+        // The stylized model is view-independent; its thumbnails take the B&W request's view,
+        // boxes and Width policy.
+        engine::fill::Request r;
+        r.options = params.fill;
+        r.view = engine::bw::Request::from(analysis);
+        r.view.render.threads = 0;
+        r.view.patches.threads = 0;
+        if (options.render_outputs) r.outputs = outputRequests(params, analysis.internal_long_side);
+        return r;
+      }
     }
     return engine::bw::Request{};
   }();
@@ -110,21 +134,26 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
     auto rendered = engine::Engine::render(job.prepared, request, limits, deadline);
     if (!rendered) return std::move(rendered).error();
     job.result = std::move(rendered).value();
-    std::visit(
-        [&](const auto& r) {
-          using T = std::decay_t<decltype(r)>;
-          if constexpr (std::is_same_v<T, engine::bw::Rendered>) {
-            job.timings = r.analysis.timings;
-            for (const auto& o : r.outputs)
-              job.timings.insert(job.timings.end(), o.timings.begin(), o.timings.end());
-          } else {
-            job.timings = job.prepared->timings;
-            for (const auto& t : r.network->timings) job.timings.push_back({"exo_" + t.name, t.ms});
-            for (const auto& o : r.outputs)
-              for (const auto& t : o.drawing.timings) job.timings.push_back({"exo_draw_" + t.name, t.ms});
-          }
-        },
-        job.result);
+    std::visit(PerStyle{
+                   [&](const engine::bw::Rendered& r) {
+                     job.timings = r.analysis.timings;
+                     for (const auto& o : r.outputs)
+                       job.timings.insert(job.timings.end(), o.timings.begin(), o.timings.end());
+                   },
+                   [&](const engine::exo::Rendered& r) {
+                     job.timings = job.prepared->timings;
+                     for (const auto& t : r.network->timings)
+                       job.timings.push_back({"exo_" + t.name, t.ms});
+                     for (const auto& o : r.outputs)
+                       for (const auto& t : o.drawing.timings)
+                         job.timings.push_back({"exo_draw_" + t.name, t.ms});
+                   },
+                   [&](const engine::fill::Rendered& r) {
+                     job.timings = job.prepared->timings;
+                     job.timings.insert(job.timings.end(), r.timings.begin(), r.timings.end());
+                   },
+               },
+               job.result);
   }
   if (job.prepared_from_cache) {
     // The prepared model's own stages did not run for this job.
@@ -146,26 +175,45 @@ engine::Format outputFormat(const JobResult& job, size_t i) {
   return std::visit([i](const auto& r) { return r.outputs[i].request.format; }, job.result);
 }
 
-const engine::OutputRequest* bwOutputRequest(const JobResult& job, size_t i) {
-  const auto* bw = std::get_if<engine::bw::Rendered>(&job.result);
-  return bw ? &bw->outputs[i].request : nullptr;
+const engine::OutputRequest* outputRequest(const JobResult& job, size_t i) {
+  return std::visit(PerStyle{
+                        [i](const engine::bw::Rendered& r) -> const engine::OutputRequest* {
+                          return &r.outputs[i].request;
+                        },
+                        [](const engine::exo::Rendered&) -> const engine::OutputRequest* {
+                          return nullptr;
+                        },
+                        [i](const engine::fill::Rendered& r) -> const engine::OutputRequest* {
+                          return &r.outputs[i].request;
+                        },
+                    },
+                    job.result);
 }
 
 std::string outputBody(const JobResult& job, size_t i, int json_indent) {
+  auto dump = [json_indent](const nlohmann::json& j) {
+    return j.dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+  };
+  auto bytes = [](const std::vector<uint8_t>& b) { return std::string(b.begin(), b.end()); };
   return std::visit(
-      [&](const auto& r) -> std::string {
-        using T = std::decay_t<decltype(r)>;
-        const auto& out = r.outputs[i];
-        if constexpr (std::is_same_v<T, engine::bw::Rendered>) {
-          if (out.request.format == engine::Format::kJson)
-            return layoutJson(r.analysis, out)
-                .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
-        } else {
-          if (out.request.format == engine::Format::kJson)
-            return exoJson(job.prepared->model, *r.network, &out.drawing)
-                .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
-        }
-        return std::string(out.bytes.begin(), out.bytes.end());
+      PerStyle{
+          [&](const engine::bw::Rendered& r) -> std::string {
+            const auto& out = r.outputs[i];
+            if (out.request.format == engine::Format::kJson) return dump(layoutJson(r.analysis, out));
+            return bytes(out.bytes);
+          },
+          [&](const engine::exo::Rendered& r) -> std::string {
+            const auto& out = r.outputs[i];
+            if (out.request.format == engine::Format::kJson)
+              return dump(exoJson(job.prepared->model, *r.network, &out.drawing));
+            return bytes(out.bytes);
+          },
+          [&](const engine::fill::Rendered& r) -> std::string {
+            const auto& out = r.outputs[i];
+            if (out.request.format == engine::Format::kJson)
+              return dump(fillJson(job.prepared->model, *r.stylized));
+            return bytes(out.bytes);
+          },
       },
       job.result);
 }

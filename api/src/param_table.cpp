@@ -142,13 +142,140 @@ std::vector<std::string_view> styleNames() {
   return names;
 }  // parse bound; Limits bound the render (ParamSpec::limit)
 
+// The fill style's rows (engine::fill::FillOptions; lengths are fractions of the model's longest
+// side, styles/fill/fill.h).
+std::vector<std::string_view> patternValues() {
+  std::vector<std::string_view> names{"auto"};
+  for (auto pattern : engine::fill::kAllPatterns) names.push_back(engine::fill::patternName(pattern));
+  return names;
+}
+
+// A length option of FillOptions in [0, max].
+template <double engine::fill::FillOptions::*kMember>
+ParamSpec fillLength(std::string_view name, std::string_view default_value, double max,
+                     std::string_view doc) {
+  return {
+      .name = name, .type = ParamType::kNumber, .min = 0, .max = max, .default_value = default_value,
+      .styles = styleBit(Style::kFill), .metavar = "F", .doc = doc,
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withNumber(s, v, [&](double x) { p.fill.*kMember = x; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.fill.*kMember; },
+  };
+}
+
+void addFillRows(std::vector<ParamSpec>* t) {
+  constexpr unsigned kFill = styleBit(Style::kFill);
+  t->push_back({
+      .name = "pattern", .type = ParamType::kEnum, .values = patternValues(), .default_value = "auto",
+      .styles = kFill, .metavar = "auto|PATTERN",
+      .doc = "Fill pattern of every segment: auto (the top-ranked pattern per segment, §5.3) or one of "
+             "parallel_planes, crossed_planes, rings, tubes, splines, spirals, voronoi, branches.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) {
+          if (i == 0) p.fill.pattern.reset();
+          else p.fill.pattern = engine::fill::kAllPatterns[i - 1];
+        });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        os << (p.fill.pattern ? engine::fill::patternName(*p.fill.pattern) : "auto");
+      },
+  });
+  t->push_back({
+      .name = "segment_pattern", .type = ParamType::kString, .list = true, .styles = kFill,
+      .metavar = "SEGMENT=PATTERN",
+      .doc = "Pattern of one segment, overriding pattern: SEGMENT=PATTERN, comma list or repeated; "
+             "segment indices and their ranking from format=json.",
+      .caseless = true,
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& item) {
+        const auto eq = item.find('=');
+        if (eq == std::string::npos) return Status(badParam(s.name, "must be SEGMENT=PATTERN"));
+        ParamSpec id_spec = s;
+        id_spec.min = 0;
+        id_spec.max = 1023;
+        auto id = parseInteger(id_spec, item.substr(0, eq));
+        if (!id) return Status(std::move(id).error());
+        const auto pattern = engine::fill::patternByName(item.substr(eq + 1));
+        if (!pattern)
+          return Status(badParam(s.name, "'" + item.substr(eq + 1, 16) + "' is not a pattern"));
+        p.fill.segment_pattern[static_cast<uint32_t>(*id)] = *pattern;
+        return Status(Ok{});
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        for (const auto& [seg, pattern] : p.fill.segment_pattern)
+          os << seg << '=' << engine::fill::patternName(pattern) << ',';
+      },
+  });
+  t->push_back({
+      .name = "seed", .type = ParamType::kInteger, .min = 0, .max = 4294967295.0, .default_value = "1",
+      .styles = kFill, .metavar = "N",
+      .doc = "Random seed of every random choice (RANSAC, samples, Voronoi seeds); equal seeds give "
+             "equal bytes.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.fill.seed = static_cast<uint64_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.fill.seed; },
+  });
+  t->push_back({
+      .name = "printable", .type = ParamType::kBoolean, .default_value = "false", .styles = kFill,
+      .doc = "One closed, manifold piece for 3D printing: the pattern pieces joined by connectors "
+             "(docs/decisions/fill.md D-fill-6).",
+      .caseless = true,
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        auto b = parseBoolean(s, v);
+        if (!b) return Status(std::move(b).error());
+        p.fill.printable = *b;
+        return Status(Ok{});
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.fill.printable; },
+  });
+  using engine::fill::FillOptions;
+  t->push_back(fillLength<&FillOptions::spacing>(
+      "spacing", "0", 1,
+      "Pattern spacing along the main axis, as a fraction of the model's longest side; 0: from the "
+      "segment's PCA eigenvalues (§5.1)."));
+  t->push_back(fillLength<&FillOptions::thickness>(
+      "thickness", "0", 0.5,
+      "Wall and tube diameter, as a fraction of the model's longest side; 0: 2.5 voxels."));
+  t->push_back(fillLength<&FillOptions::epsilon>(
+      "epsilon", "0.01", 0.5,
+      "Depth of the growth band below the surface (ε of §6.1), as a fraction of the model's longest "
+      "side."));
+  t->push_back(fillLength<&FillOptions::min_wall>(
+      "min_wall", "0.008", 0.1,
+      "With printable: minimum wall and connector diameter, as a fraction of the model's longest "
+      "side."));
+  t->push_back({
+      .name = "voxels", .type = ParamType::kInteger, .min = 16, .max = 512, .default_value = "192",
+      .styles = kFill, .metavar = "N",
+      .doc = "Grid resolution: voxels along the longest side of the model's bounding box (the "
+             "requested detail; time and memory grow with its cube). The server's max_fill_voxels "
+             "bounds it (384 by default).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.fill.resolution = static_cast<uint32_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.fill.resolution; },
+  });
+  t->push_back({
+      .name = "max_segments", .type = ParamType::kInteger, .min = 1, .max = 1024, .default_value = "48",
+      .styles = kFill, .metavar = "N",
+      .doc = "At most this many segments (connected components by area; smaller ones join the "
+             "nearest kept segment, §4).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.fill.max_segments = static_cast<uint32_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.fill.max_segments; },
+  });
+}
+
 std::vector<ParamSpec> makeTable() {
   std::vector<ParamSpec> t;
   t.push_back({
       .name = "style", .type = ParamType::kEnum, .values = styleNames(), .default_value = "bw",
-      .metavar = "bw|exoskeleton",
-      .doc = "Abstraction style: bw (black-and-white masses, the default) or exoskeleton (a line "
-             "drawing of the model's curve network: part boundaries and normal-based features).",
+      .metavar = "bw|exoskeleton|fill",
+      .doc = "Abstraction style: bw (black-and-white masses, the default), exoskeleton (a line "
+             "drawing of the model's curve network: part boundaries and normal-based features) or "
+             "fill (a new 3D model made of fill patterns: format=glb, or its B&W thumbnail).",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         return withEnum(s, v, [&](size_t i) { p.style = kStyles[i].style; });
       },
@@ -215,13 +342,16 @@ std::vector<ParamSpec> makeTable() {
       },
   });
   t.push_back({
-      .name = "format", .type = ParamType::kEnum, .list = true, .values = {"png", "gray", "svg", "json"},
-      .metavar = "png|gray|svg|json[,..]",
+      .name = "format", .type = ParamType::kEnum, .list = true, .values = {"png", "gray", "svg", "json", "glb"},
+      .metavar = "png|gray|svg|json|glb[,..]",
       .doc = "Output format(s): png (1-bit), gray (8-bit anti-aliased), svg (Potrace), json (patch graph "
-             "and labels). Comma list allowed. Default: from Accept, else png.",
+             "and labels; style=fill: segments, evidence, ranking and parameters), glb (style=fill only: "
+             "the stylized model). Comma list allowed. Default: from Accept, else png.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         auto f = parseFormat(v);
         if (!f) return Status(badParam(s.name, enumError(s, v)));
+        if (*f == engine::Format::kGlb && p.style != Style::kFill)
+          return Status(badParam(s.name, "glb is made only by style=fill"));
         if (std::find(p.formats.begin(), p.formats.end(), *f) == p.formats.end()) p.formats.push_back(*f);
         return Status(Ok{});
       },
@@ -282,7 +412,8 @@ std::vector<ParamSpec> makeTable() {
   });
   t.push_back({
       .name = "background", .type = ParamType::kEnum, .values = {"white", "transparent"},
-      .default_value = "white", .styles = styleBit(Style::kBw), .metavar = "white|transparent", .doc = "white or transparent.",
+      .default_value = "white", .styles = styleBit(Style::kBw) | styleBit(Style::kFill),
+      .metavar = "white|transparent", .doc = "white or transparent.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         return withEnum(s, v, [&](size_t i) {
           p.background = i == 0 ? engine::Background::kWhite : engine::Background::kTransparent;
@@ -292,7 +423,8 @@ std::vector<ParamSpec> makeTable() {
   });
   t.push_back({
       .name = "invert", .type = ParamType::kBoolean, .default_value = "false",
-      .styles = styleBit(Style::kBw), .doc = "Swap black and white of the shape.", .caseless = true,
+      .styles = styleBit(Style::kBw) | styleBit(Style::kFill), .doc = "Swap black and white of the shape.",
+      .caseless = true,
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         auto b = parseBoolean(s, v);
         if (!b) return Status(std::move(b).error());
@@ -325,7 +457,8 @@ std::vector<ParamSpec> makeTable() {
       },
   });
   t.push_back({
-      .name = "resolution", .type = ParamType::kInteger, .min = 64, .max = kMaxSide, .styles = styleBit(Style::kBw), .metavar = "PX",
+      .name = "resolution", .type = ParamType::kInteger, .min = 64, .max = kMaxSide,
+      .styles = styleBit(Style::kBw) | styleBit(Style::kFill), .metavar = "PX",
       .limit = "max_internal_side",
       .doc = "Analysis long side in pixels (default: the output-size policy of docs/decisions/camera-render.md D-camera-5, "
              "e.g. 640 for a 256-px output; 1600 as in §5.2 with scale=; resolution=1600 restores the paper everywhere).",
@@ -334,6 +467,7 @@ std::vector<ParamSpec> makeTable() {
       },
       .canonical = [](const RenderParams& p, std::ostream& os) { os << internalLongSide(p); },
   });
+  addFillRows(&t);
   return t;
 }
 

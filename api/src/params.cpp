@@ -39,9 +39,7 @@ std::string lowerCase(std::string s) {
 }  // namespace
 
 std::optional<engine::Format> parseFormat(const std::string& name) {
-  auto f = engine::formatByName(name);
-  if (f == engine::Format::kGlb) return std::nullopt;  // the B&W style draws no 3D model
-  return f;
+  return engine::formatByName(name);
 }
 
 std::string formatExtension(engine::Format f) {
@@ -147,6 +145,9 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
   std::vector<engine::OutputRequest> out;
   for (const Box& b : boxes)
     for (engine::Format f : p.formats) {
+      if (p.style == Style::kFill && &b != &boxes.front() &&
+          (f == engine::Format::kGlb || f == engine::Format::kJson))
+        continue;  // the stylized model and its structures do not depend on the box
       engine::OutputRequest r;
       r.format = f;
       r.width = b.w;

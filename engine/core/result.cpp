@@ -34,6 +34,9 @@ std::string Limits::validate() const {
   if (max_output_side < 8 || max_output_side > 16384)
     return "max_output_side must be within [8, 16384]";
   if (max_outputs == 0 || max_outputs > 256) return "max_outputs must be within [1, 256]";
+  if (max_fill_voxels < 16 || max_fill_voxels > 512) return "max_fill_voxels must be within [16, 512]";
+  if (max_fill_triangles == 0) return "max_fill_triangles must be positive";
+  if (max_fill_bytes == 0) return "max_fill_bytes must be positive";
   return {};
 }
 

@@ -27,6 +27,7 @@ const std::vector<std::string>& configKeys() {
       "drain_ms",      "resolution",     "render_threads",    "api_keys",
       "log_requests",  "max_input_bytes", "max_triangles",    "max_nodes",
       "max_decoded_bytes", "max_internal_side", "max_output_side", "max_outputs",
+      "max_fill_voxels", "max_fill_triangles", "max_fill_bytes",
       "header_timeout_ms", "keep_alive_ms", "linger_ms", "max_connections", "max_header_bytes",
       "max_headers",   "admin_port",     "admin_threads",     "cors_origins",
       "idle_trim_ms",  "malloc_arenas",  "playground",
@@ -183,6 +184,9 @@ engine::Status applyConfigValue(ServerConfig* c, const std::string& key, const s
   if (key == "max_internal_side") return num(&l.max_internal_side, 64, 16384);
   if (key == "max_output_side") return num(&l.max_output_side, 8, 16384);
   if (key == "max_outputs") return num(&l.max_outputs, 1, 256);
+  if (key == "max_fill_voxels") return num(&l.max_fill_voxels, 16, 512);
+  if (key == "max_fill_triangles") return num(&l.max_fill_triangles, 1, kMax);
+  if (key == "max_fill_bytes") return num(&l.max_fill_bytes, 1, kMax);
   return makeError(ErrorCode::kInvalidParameter, "unknown config option '" + key + "'");
 }
 

@@ -111,18 +111,20 @@ std::string_view opaqueTag(std::string_view tag) {
 
 }  // namespace
 
-std::optional<engine::Format> negotiateFormat(std::string_view accept) {
+std::optional<engine::Format> negotiateFormat(std::string_view accept, bool offer_glb) {
   if (trim(accept).empty()) return engine::Format::kPng;
   std::vector<Range> ranges;
   for (auto item : members(accept)) ranges.push_back(parseRange(item));
-  static constexpr std::array<std::pair<const char*, engine::Format>, 3> kOffered{{
+  static constexpr std::array<std::pair<const char*, engine::Format>, 4> kOffered{{
       {"image/png", engine::Format::kPng},
       {"image/svg+xml", engine::Format::kSvg},
       {"application/json", engine::Format::kJson},
+      {"model/gltf-binary", engine::Format::kGlb},
   }};
   std::optional<engine::Format> best;
   double best_q = 0;
   for (const auto& [type, format] : kOffered) {
+    if (format == engine::Format::kGlb && !offer_glb) continue;
     const double q = qualityOf(ranges, type);
     if (q > best_q) {
       best_q = q;

@@ -15,8 +15,9 @@ namespace bwthumb::server {
 // The output format an `Accept` header prefers (RFC 9110 §12.5.1): the media range with the
 // highest q among image/png (png), image/svg+xml (svg) and application/json (json); a more specific
 // range overrides a less specific one for the same type; q=0 excludes. Ties go to png, then svg,
-// then json. An absent or empty header means png. nullopt: none of them is acceptable (406).
-std::optional<engine::Format> negotiateFormat(std::string_view accept);
+// then json. An absent or empty header means png. With offer_glb (style=fill) model/gltf-binary
+// (glb) is offered too, last in the ties. nullopt: none of them is acceptable (406).
+std::optional<engine::Format> negotiateFormat(std::string_view accept, bool offer_glb = false);
 
 // True when `accept_encoding` allows gzip (RFC 9110 §12.5.3: "gzip" or "*" with q > 0, and gzip
 // not excluded by q=0).

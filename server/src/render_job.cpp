@@ -101,6 +101,7 @@ std::string etagFor(const Upload& up, const std::string& canonical) {
 namespace {
 
 std::string outputFilename(const engine::OutputRequest& r) {
+  if (r.format == engine::Format::kGlb) return "model.glb";  // the fill style's stylized model
   std::string box = r.width == r.height ? std::to_string(r.width)
                                         : std::to_string(r.width) + "x" + std::to_string(r.height);
   return "thumbnail-" + box + api::formatExtension(r.format);
@@ -117,7 +118,7 @@ std::shared_ptr<CachedResponse> buildResponse(const api::JobResult& job) {
     const std::string boundary = "bwthumb-" + boundaryToken();
     r->content_type = "multipart/mixed; boundary=" + boundary;
     for (size_t i = 0; i < n; ++i) {
-      const auto* req = api::bwOutputRequest(job, i);
+      const auto* req = api::outputRequest(job, i);
       r->body += "--" + boundary + "\r\nContent-Type: " + std::string(engine::mediaType(api::outputFormat(job, i))) +
                  "\r\nContent-Disposition: attachment; filename=\"" + (req ? outputFilename(*req) : "thumbnail") +
                  "\"\r\n\r\n";
@@ -170,9 +171,9 @@ bool compressible(const std::string& media_type) {
 
 // The media type of the answer to `params`, known before rendering (for the ETag and encoding).
 std::string answerMediaType(const api::RenderParams& p) {
-  const size_t boxes = p.width ? 1 : std::max<size_t>(1, p.sizes.size());
-  if (boxes * p.formats.size() != 1) return "multipart/mixed";
-  return std::string(engine::mediaType(p.formats[0]));
+  const auto outputs = api::outputRequests(p, api::internalLongSide(p));
+  if (outputs.size() != 1) return "multipart/mixed";
+  return std::string(engine::mediaType(outputs[0].format));
 }
 
 

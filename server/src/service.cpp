@@ -148,6 +148,8 @@ std::string servedOpenApi(const ServerConfig& c) {
       {"max_nodes", l.max_nodes},                 {"max_decoded_bytes", l.max_decoded_bytes},
       {"max_internal_side", l.max_internal_side}, {"max_output_side", l.max_output_side},
       {"max_outputs", l.max_outputs},             {"max_header_bytes", c.max_header_bytes},
+      {"max_fill_voxels", l.max_fill_voxels},     {"max_fill_triangles", l.max_fill_triangles},
+      {"max_fill_bytes", l.max_fill_bytes},
       {"max_headers", c.max_headers},             {"max_connections", c.max_connections},
       {"deadline_ms", c.deadline_ms},             {"header_timeout_ms", c.header_timeout_ms},
       {"body_timeout_ms", c.body_timeout_ms},     {"read_timeout_ms", c.read_timeout_ms}};
@@ -417,15 +419,21 @@ std::variant<api::RenderParams, ProblemInfo> Service::Impl::negotiate(const api:
                                                                       std::optional<engine::Format> format) {
   auto params = api::parseRenderParams(query);
   if (!params) return problemFor(params.error());
+  const bool fill = params->style == api::Style::kFill;
   if (format) {
     if (!params->formats.empty())
       return ProblemInfo{400, "invalid_parameter", "A request parameter is invalid",
                          "parameter 'format': this URL names its format by its extension"};
+    if (*format == engine::Format::kGlb && !fill)
+      return ProblemInfo{400, "invalid_parameter", "A request parameter is invalid",
+                         "a .glb model is made only by style=fill"};
     params->formats.push_back(*format);
   } else if (params->formats.empty()) {
-    auto f = negotiateFormat(accept);
+    auto f = negotiateFormat(accept, fill);
     if (!f) return ProblemInfo{406, "not_acceptable", "Not acceptable",
-                               "Accept must allow image/png, image/svg+xml or application/json (or use format=)"};
+                               fill ? "Accept must allow image/png, image/svg+xml, application/json or "
+                                      "model/gltf-binary (or use format=)"
+                                    : "Accept must allow image/png, image/svg+xml or application/json (or use format=)"};
     params->formats.push_back(*f);
   }
   if (!params->resolution && config.resolution != 0) params->resolution = config.resolution;
@@ -985,6 +993,7 @@ void Service::Impl::modelThumbnail(const httplib::Request& req, httplib::Respons
   const engine::Format format = ext == "svg" ? engine::Format::kSvg
                                 : ext == "json" ? engine::Format::kJson
                                 : ext == "gray.png" ? engine::Format::kGray
+                                : ext == "glb" ? engine::Format::kGlb
                                                     : engine::Format::kPng;
   auto up = models.get(sha);
   if (!up) return fail({404, "model_not_found", "No such model", "no model " + sha + " is stored (PUT it first)"});
@@ -1161,7 +1170,7 @@ void Service::Impl::routes() {
   http.Put(R"(/v1/models/([^/]+))", [this](const httplib::Request& req, httplib::Response& res,
                                            const httplib::ContentReader& reader) { putModel(req, res, reader); });
   http.Get(R"(/v1/models/([0-9a-f]{64}))", [this](const httplib::Request& req, httplib::Response& res) { getModel(req, res); });
-  http.Get(R"(/v1/models/([0-9a-f]{64})/thumbnail\.(png|svg|json|gray\.png))",
+  http.Get(R"(/v1/models/([0-9a-f]{64})/thumbnail\.(png|svg|json|gray\.png|glb))",
            [this](const httplib::Request& req, httplib::Response& res) { modelThumbnail(req, res); });
   auto not_allowed = [this](const httplib::Request& req, httplib::Response& res) {
     res.set_header("Allow", "POST, OPTIONS");

@@ -57,6 +57,9 @@ TEST(Config, FileDocumentsEveryKeyWithTheEmbeddedDefault) {
   EXPECT_EQ(f.limits.max_internal_side, d.limits.max_internal_side);
   EXPECT_EQ(f.limits.max_output_side, d.limits.max_output_side);
   EXPECT_EQ(f.limits.max_outputs, d.limits.max_outputs);
+  EXPECT_EQ(f.limits.max_fill_voxels, d.limits.max_fill_voxels);
+  EXPECT_EQ(f.limits.max_fill_triangles, d.limits.max_fill_triangles);
+  EXPECT_EQ(f.limits.max_fill_bytes, d.limits.max_fill_bytes);
 }
 
 TEST(Config, EnvironmentThenFlagsOverride) {

@@ -92,22 +92,35 @@ TEST(ParamTable, MatchesOpenApiBothWays) {
   }
 }
 
+// The first style a row applies to, as a style= pair (rows of one style are tried with it).
+KeyValues styleFor(const ParamSpec& spec) {
+  for (const auto& s : kStyles)
+    if (spec.styles & styleBit(s.style)) return {{"style", std::string(s.name)}};
+  return {};
+}
+
+KeyValues with(KeyValues kv, const std::string& key, const std::string& value) {
+  kv.emplace_back(key, value);
+  return kv;
+}
+
 TEST(ParamTable, EveryRowParsesItsDefaultAndRejectsGarbage) {
   for (const auto& spec : paramTable()) {
     const std::string name(spec.name);
+    const KeyValues style = styleFor(spec);
     if (!spec.default_value.empty()) {
-      auto p = parseRenderParams({{name, std::string(spec.default_value)}});
+      auto p = parseRenderParams(with(style, name, std::string(spec.default_value)));
       EXPECT_TRUE(p.ok()) << name << "=" << spec.default_value << ": "
                           << (p.ok() ? "" : p.error().public_message);
     }
-    auto bad = parseRenderParams({{name, "%bogus"}});
+    auto bad = parseRenderParams(with(style, name, "%bogus"));
     if (spec.type == ParamType::kBoolean) continue;  // empty-or-word booleans: "%bogus" fails too
     ASSERT_FALSE(bad.ok()) << name;
     EXPECT_NE(bad.error().public_message.find(name), std::string::npos) << bad.error().public_message;
     if (spec.type == ParamType::kInteger || spec.type == ParamType::kNumber) {
       std::ostringstream above;
       above << spec.max * 2 + 1;
-      EXPECT_FALSE(parseRenderParams({{name, above.str()}}).ok()) << name << " accepts " << above.str();
+      EXPECT_FALSE(parseRenderParams(with(style, name, above.str())).ok()) << name << " accepts " << above.str();
     }
   }
 }
@@ -133,9 +146,19 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
       {"background", {{"background", "transparent"}}},
       {"invert", {{"invert", "true"}}},
       {"fix", {{"fix", "1=black"}}},
-      {"resolution", {{"resolution", "800"}}}};
+      {"resolution", {{"resolution", "800"}}},
+      {"pattern", {{"style", "fill"}, {"pattern", "rings"}}},
+      {"segment_pattern", {{"style", "fill"}, {"segment_pattern", "2=voronoi"}}},
+      {"seed", {{"style", "fill"}, {"seed", "7"}}},
+      {"printable", {{"style", "fill"}, {"printable", "true"}}},
+      {"spacing", {{"style", "fill"}, {"spacing", "0.1"}}},
+      {"thickness", {{"style", "fill"}, {"thickness", "0.02"}}},
+      {"epsilon", {{"style", "fill"}, {"epsilon", "0.03"}}},
+      {"min_wall", {{"style", "fill"}, {"min_wall", "0.01"}}},
+      {"voxels", {{"style", "fill"}, {"voxels", "96"}}},
+      {"max_segments", {{"style", "fill"}, {"max_segments", "4"}}}};
   std::set<std::string> covered;
-  std::set<std::string> seen_forms{base};
+  std::set<std::string> seen_forms{base, canonicalParams(*parseRenderParams({{"style", "fill"}}))};
   for (const auto& [name, kv] : changed) {
     covered.insert(name);
     auto p = parseRenderParams(kv);
@@ -183,7 +206,51 @@ TEST(ParamTable, ParametersOfAnotherStyleAreRefused) {
     }
   }
   EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"invert", "true"}}).ok());
+  EXPECT_FALSE(parseRenderParams({{"pattern", "rings"}}).ok());  // bw has no fill pattern
+  EXPECT_TRUE(parseRenderParams({{"style", "fill"}, {"pattern", "rings"}, {"invert", "true"}}).ok());
   EXPECT_TRUE(parseRenderParams({{"style", "exoskeleton"}, {"size", "64"}, {"azimuth", "10"}}).ok());
+}
+
+}  // namespace
+}  // namespace bwthumb::api
+
+namespace bwthumb::api {
+namespace {
+
+// glb is the fill style's format only; fill's parameters land in FillOptions.
+TEST(ParamTable, FillParametersAndGlb) {
+  auto bw = parseRenderParams({{"format", "glb"}});
+  ASSERT_FALSE(bw.ok());
+  EXPECT_NE(bw.error().public_message.find("style=fill"), std::string::npos) << bw.error().public_message;
+  auto p = parseRenderParams({{"style", "fill"}, {"format", "glb,png"}, {"pattern", "Voronoi"},
+                              {"segment_pattern", "0=rings,3=tubes"}, {"seed", "9"},
+                              {"printable", "yes"}, {"voxels", "64"}, {"spacing", "0.05"}});
+  ASSERT_TRUE(p.ok()) << p.error().public_message;
+  EXPECT_EQ(p->fill.pattern, engine::fill::Pattern::kVoronoi);
+  ASSERT_EQ(p->fill.segment_pattern.size(), 2u);
+  EXPECT_EQ(p->fill.segment_pattern.at(3), engine::fill::Pattern::kTubes);
+  EXPECT_EQ(p->fill.seed, 9u);
+  EXPECT_TRUE(p->fill.printable);
+  EXPECT_EQ(p->fill.resolution, 64u);
+  EXPECT_DOUBLE_EQ(p->fill.spacing, 0.05);
+  EXPECT_TRUE(engine::fill::validate(p->fill).empty());
+  // Size-independent outputs once; thumbnails per box.
+  p->sizes = {64, 128};
+  const auto outputs = outputRequests(*p, internalLongSide(*p));
+  ASSERT_EQ(outputs.size(), 3u);
+  EXPECT_EQ(outputs[0].format, engine::Format::kGlb);
+  EXPECT_EQ(outputs[1].format, engine::Format::kPng);
+  EXPECT_EQ(outputs[2].format, engine::Format::kPng);
+  EXPECT_EQ(outputs[2].width, 128);
+  for (const KeyValues& bad : {KeyValues{{"style", "fill"}, {"segment_pattern", "1"}},
+                               KeyValues{{"style", "fill"}, {"segment_pattern", "x=rings"}},
+                               KeyValues{{"style", "fill"}, {"segment_pattern", "1=cubes"}},
+                               KeyValues{{"style", "fill"}, {"pattern", "cubes"}},
+                               KeyValues{{"style", "fill"}, {"voxels", "8"}}}) {
+    auto r = parseRenderParams(bad);
+    ASSERT_FALSE(r.ok()) << bad.back().first << "=" << bad.back().second;
+    EXPECT_NE(r.error().public_message.find(bad.back().first), std::string::npos) << r.error().public_message;
+  }
 }
 
 }  // namespace

@@ -37,6 +37,7 @@
 #include "bwthumb/styles/bw/patches.h"
 #include "bwthumb/styles/bw/realise.h"
 #include "bwthumb/styles/exo/draw.h"
+#include "bwthumb/styles/fill/fill.h"
 
 namespace bwthumb::engine {
 
@@ -191,10 +192,45 @@ struct Rendered {
 
 }  // namespace bw
 
+// ---------------------------------------------------------------------------------------------
+// The fill style (styles/fill/, paper "Non-Realistic 3D Object Stylization"): a new 3D model made
+// of fill patterns, view-independent (the Prepared model and its congruence classes), and its
+// thumbnails.
+
+namespace fill {
+
+// One fill request: the stylized model is made once, then every output is drawn from it, in order:
+// glb (writeGlb), json (the Stylized structures; api/ serialises), png/gray/svg (the stylized
+// model, as a soup, welded and analysed like an input, then rendered through the B&W style with
+// `view` and the output's box, Width and options).
+struct Request {
+  FillOptions options;
+  GlbOptions glb;
+  bw::Request view;                    // view and analysis resolution (its outputs are ignored)
+  std::vector<OutputRequest> outputs;  // glb and json read only `format`
+};
+
+struct Output {
+  OutputRequest request;
+  std::vector<uint8_t> bytes;  // empty for json
+  std::string media_type;
+};
+
+struct Rendered {
+  std::shared_ptr<const Stylized> stylized;
+  // The stylized model prepared for the thumbnails (null when no thumbnail was asked for).
+  std::shared_ptr<const Prepared> thumbnail_model;
+  std::vector<Output> outputs;
+  // fill_<stage> (Stylized::timings), then glb, then the thumbnails' stages (weld, render, ...).
+  std::vector<StageTime> timings;
+};
+
+}  // namespace fill
+
 // The closed set of styles. Adding a style adds an alternative to both; std::visit in the facade,
 // api/ and the CLI then fails to compile until every place handles it.
-using StyleRequest = std::variant<bw::Request, exo::Request>;
-using StyleResult = std::variant<bw::Rendered, exo::Rendered>;
+using StyleRequest = std::variant<bw::Request, exo::Request, fill::Request>;
+using StyleResult = std::variant<bw::Rendered, exo::Rendered, fill::Rendered>;
 
 class Engine {
  public:
@@ -204,7 +240,14 @@ class Engine {
                                                          const PrepareOptions& options,
                                                          const Limits& limits,
                                                          const Deadline& deadline);
-  // One style over a prepared model.
+  // The same from a soup already in memory (no load step; the report is the soup's). The fill
+  // style's thumbnails prepare the stylized model this way.
+  static Result<std::shared_ptr<const Prepared>> prepareSoup(MeshSoup soup,
+                                                             const PrepareOptions& options,
+                                                             const Deadline& deadline);
+  // One style over a prepared model. The fill style fails with kTooManyPixels when its grid
+  // exceeds Limits::max_fill_voxels, kTooManyTriangles / kDecodedTooLarge when the stylized model
+  // exceeds max_fill_triangles / its GLB max_fill_bytes, and like fill::stylize.
   static Result<StyleResult> render(std::shared_ptr<const Prepared> prepared,
                                     const StyleRequest& request, const Limits& limits,
                                     const Deadline& deadline);
@@ -224,6 +267,12 @@ class Engine {
                                                const Limits& limits, const Deadline& deadline);
   static Result<Output> renderOutput(const Analysis& analysis, const OutputRequest& request,
                                      const Limits& limits, const Deadline& deadline);
+
+ private:
+  static Result<std::shared_ptr<const Prepared>> finishPrepare(std::shared_ptr<Prepared> prepared,
+                                                               MeshSoup soup,
+                                                               const PrepareOptions& options,
+                                                               const Deadline& deadline);
 };
 
 }  // namespace bwthumb::engine

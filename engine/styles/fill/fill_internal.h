@@ -65,16 +65,17 @@ struct SegmentVolume {
 
 // ---- volume.cpp (OpenVDB) ----
 // Unsigned distance (normalised units) to the triangles at every voxel centre of `box`, exact within
-// band_voxels voxels and band_voxels * h beyond. Fails with kDeadlineExceeded or kInternal.
+// band_voxels voxels and band_voxels * h beyond, computed with at most `threads` threads (0: all
+// cores). Fails with kDeadlineExceeded or kInternal.
 Result<Field> unsignedDistance(const SegmentGeometry& geometry, const Box3i& box, double h,
-                               double band_voxels, const Deadline& deadline);
+                               double band_voxels, unsigned threads, const Deadline& deadline);
 // Triangles of the zero level set of `field` (negative inside), normalised space, outward winding,
 // shared vertices (OpenVDB volumeToMesh, adaptivity 0, quads split along the shorter diagonal).
 struct RawMesh {
   std::vector<Vec3f> vertices;
   std::vector<std::array<uint32_t, 3>> triangles;
 };
-RawMesh meshField(const Field& field);
+RawMesh meshField(const Field& field, unsigned threads);
 
 // ---- ransac.cpp (CGAL) ----
 // Efficient RANSAC (plane, sphere, cylinder, cone) on oriented surface samples; deterministic for a

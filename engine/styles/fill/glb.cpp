@@ -156,6 +156,7 @@ Result<std::vector<uint8_t>> writeGlb(const Stylized& stylized, const GlbOptions
 MeshSoup toSoup(const Stylized& stylized) {
   MeshSoup soup;
   const auto meshes = meshesOf(stylized);
+  size_t vertex_ids = 0;
   for (size_t i = 0; i < meshes.size(); ++i) {
     MeshInstance inst;
     inst.node = static_cast<int32_t>(i);
@@ -164,10 +165,17 @@ MeshSoup toSoup(const Stylized& stylized) {
     inst.mesh_name = meshes[i].name;
     soup.instances.push_back(inst);
     const Mesh& m = *meshes[i].mesh;
+    // Corner ids: the mesh's own vertex indices, one contiguous range per instance (the weld then
+    // needs no hashing).
+    const auto first_id = static_cast<uint32_t>(vertex_ids);
     for (const auto& t : m.triangles) {
-      for (uint32_t v : t) soup.positions.push_back(m.vertices[v]);
+      for (uint32_t v : t) {
+        soup.positions.push_back(m.vertices[v]);
+        soup.corner_ids.push_back(first_id + v);
+      }
       soup.triangles.push_back({static_cast<uint32_t>(i), 0});
     }
+    vertex_ids += m.vertices.size();
   }
   soup.report.triangles_in_meshes = soup.triangles.size();
   soup.report.triangles_in_scene = soup.triangles.size();

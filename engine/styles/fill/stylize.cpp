@@ -66,6 +66,7 @@ std::string validate(const FillOptions& o) {
   if (o.max_segments < 1 || o.max_segments > 1024) return "max_segments must be in [1, 1024]";
   if (o.max_triangles_per_segment < 100) return "max_triangles_per_segment must be at least 100";
   if (o.ransac_samples > 200000) return "ransac_samples must be at most 200000";
+  if (o.threads > 1024) return "threads must be at most 1024";
   return {};
 }
 
@@ -335,7 +336,7 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     // The signed distance field (D-fill-1, D-fill-2).
     const std::vector<uint8_t> inside = detail::insideVote(geometry, box, h);
     watch.lap("inside vote");
-    auto distance = detail::unsignedDistance(geometry, box, h, band_voxels, deadline);
+    auto distance = detail::unsignedDistance(geometry, box, h, band_voxels, options.threads, deadline);
     if (!distance.ok()) return std::move(distance).error();
     watch.lap("distance field");
     SegmentVolume volume;
@@ -410,7 +411,7 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
           }
       watch.lap("patterns");
     } else {
-      RawMesh raw = generated.explicit_mesh ? std::move(generated.mesh) : detail::meshField(generated.field);
+      RawMesh raw = generated.explicit_mesh ? std::move(generated.mesh) : detail::meshField(generated.field, options.threads);
       watch.lap("meshing");
       seg.raw_triangles = raw.triangles.size();
       RawMesh reduced = generated.explicit_mesh || !options.decimate
@@ -430,7 +431,7 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     if (deadline.expired()) return deadlineError("connectors");
     out.connectors = detail::connectPieces(&global, std::max(0.5 * thickness, options.min_wall));
     watch.lap("connectors");
-    RawMesh raw = detail::meshField(global);
+    RawMesh raw = detail::meshField(global, options.threads);
     watch.lap("meshing");
     RawMesh reduced = !options.decimate
                           ? std::move(raw)

@@ -5,6 +5,7 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/VolumeToMesh.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -28,10 +29,17 @@ struct DeadlineInterrupter : openvdb::util::NullInterrupter {
   const Deadline& deadline;
 };
 
+// OpenVDB parallelises with TBB over every core by default; the job's thread budget bounds it (and
+// on a busy machine idle TBB workers spinning between the many small per-segment calls would cost
+// CPU without progress).
+tbb::task_arena arenaFor(unsigned threads) {
+  return tbb::task_arena(threads == 0 ? tbb::task_arena::automatic : static_cast<int>(threads));
+}
+
 }  // namespace
 
 Result<Field> unsignedDistance(const SegmentGeometry& geometry, const Box3i& box, double h,
-                               double band_voxels, const Deadline& deadline) {
+                               double band_voxels, unsigned threads, const Deadline& deadline) {
   initOpenVdb();
   Field out;
   out.reset(box, h, static_cast<float>(band_voxels * h));
@@ -49,8 +57,11 @@ Result<Field> unsignedDistance(const SegmentGeometry& geometry, const Box3i& box
     // (OPENVDB_USE_EXPLICIT_INSTANTIATION), so this TU does not compile the whole template
     // (2 min of CPU otherwise); the virtual wasInterrupted still reaches the deadline.
     openvdb::util::NullInterrupter& base = interrupter;
-    auto grid = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(
-        base, *xform, points, triangles, quads, static_cast<float>(band_voxels));
+    openvdb::FloatGrid::Ptr grid;
+    arenaFor(threads).execute([&] {
+      grid = openvdb::tools::meshToUnsignedDistanceField<openvdb::FloatGrid>(
+          base, *xform, points, triangles, quads, static_cast<float>(band_voxels));
+    });
     if (deadline.expired())
       return makeError(ErrorCode::kDeadlineExceeded, "the deadline passed", "fill: distance field");
     for (auto it = grid->cbeginValueOn(); it; ++it) {
@@ -66,7 +77,7 @@ Result<Field> unsignedDistance(const SegmentGeometry& geometry, const Box3i& box
   return out;
 }
 
-RawMesh meshField(const Field& field) {
+RawMesh meshField(const Field& field, unsigned threads) {
   initOpenVdb();
   RawMesh mesh;
   const double h = field.h;
@@ -97,7 +108,8 @@ RawMesh meshField(const Field& field) {
     std::vector<openvdb::Vec3s> points;
     std::vector<openvdb::Vec3I> triangles;
     std::vector<openvdb::Vec4I> quads;
-    openvdb::tools::volumeToMesh(*grid, points, triangles, quads, 0.0, 0.0, true);
+    arenaFor(threads).execute(
+        [&] { openvdb::tools::volumeToMesh(*grid, points, triangles, quads, 0.0, 0.0, true); });
     mesh.vertices.reserve(points.size());
     for (const auto& p : points) mesh.vertices.push_back({p.x(), p.y(), p.z()});
     mesh.triangles.reserve(triangles.size() + 2 * quads.size());

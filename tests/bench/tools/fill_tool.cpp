@@ -4,6 +4,7 @@
 //
 //   bwthumb_filltool MODEL OUTDIR [key=value ...]
 //       keys: pattern=auto|<name>  resolution=N  printable=0|1  seed=N  size=PX  thumb=0|1
+//             threads=N (OpenVDB's TBB arena; 1 as in a server job, 0 all cores)
 //             synthetic=TRIANGLES (ignore MODEL; a sphere-and-boxes scene of about that many
 //             triangles)
 //       Loads MODEL, runs buildModel + findCongruentComponents + fill::stylize, writes
@@ -117,6 +118,8 @@ int main(int argc, char** argv) {
       options.resolution = static_cast<uint32_t>(std::stoul(value));
     } else if (key == "printable") {
       options.printable = value == "1";
+    } else if (key == "threads") {
+      options.threads = static_cast<unsigned>(std::stoul(value));
     } else if (key == "seed") {
       options.seed = std::stoull(value);
     } else if (key == "size") {

@@ -75,7 +75,9 @@ const std::vector<std::string>& jobWarnings(const JobResult& job);
 // Outputs of the job, in request order.
 size_t outputCount(const JobResult& job);
 engine::Format outputFormat(const JobResult& job, size_t i);
-const engine::OutputRequest* bwOutputRequest(const JobResult& job, size_t i);  // null: not bw
+// The box and format of output i (bw and fill; null for the exoskeleton, whose outputs have their own
+// request type).
+const engine::OutputRequest* outputRequest(const JobResult& job, size_t i);
 // The body of output i: the encoded bytes, or for json the JSON document (`json_indent` as
 // nlohmann::json::dump: -1 compact).
 std::string outputBody(const JobResult& job, size_t i, int json_indent);

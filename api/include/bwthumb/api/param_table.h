@@ -19,17 +19,20 @@ namespace bwthumb::api {
 struct RenderParams;
 
 // The styles of the product (engine::StyleRequest's alternatives, by query name).
-enum class Style { kBw, kExoskeleton };
+enum class Style { kBw, kExoskeleton, kFill };
 struct StyleInfo {
   Style style;
   std::string_view name;  // style=NAME
   std::string_view doc;
 };
-inline constexpr std::array<StyleInfo, 2> kStyles{{
+inline constexpr std::array<StyleInfo, 3> kStyles{{
     {Style::kBw, "bw",
      "black-and-white abstraction (Scale-aware Black-and-White Abstraction of 3D Shapes)"},
     {Style::kExoskeleton, "exoskeleton",
      "curve-network line drawing (EXOSKELETON: Curve network abstraction for 3D shapes)"},
+    {Style::kFill, "fill",
+     "a new 3D model of fill patterns, GLB, and its B&W thumbnail (Non-Realistic 3D Object "
+     "Stylization)"},
 }};
 // nullopt for an unknown name.
 std::optional<Style> styleByName(std::string_view name);
@@ -39,7 +42,8 @@ std::string styleList();
 
 // Bit per style: ParamSpec::styles.
 constexpr unsigned styleBit(Style s) { return 1u << static_cast<unsigned>(s); }
-inline constexpr unsigned kAllStyles = styleBit(Style::kBw) | styleBit(Style::kExoskeleton);
+inline constexpr unsigned kAllStyles =
+    styleBit(Style::kBw) | styleBit(Style::kExoskeleton) | styleBit(Style::kFill);
 
 enum class ParamType {
   kInteger,  // decimal integer within [min, max]

@@ -30,13 +30,14 @@ struct RenderParams {
   bool invert = false;
   std::map<uint32_t, engine::Color> fix;  // fix=COMPONENT=black|white (repeatable / comma list)
   std::optional<uint32_t> resolution;     // analysis long side override (default: policy)
+  engine::fill::FillOptions fill;         // style=fill: pattern, segment_pattern, seed, ...
 };
 
 // Every key must be known; repeated keys are allowed only for list parameters (size, format, fix).
 // Errors are kInvalidParameter with a message naming the parameter and the accepted values.
 engine::Result<RenderParams> parseRenderParams(const KeyValues& kv);
 
-// Format names: png, gray, svg, json.
+// Format names: png, gray, svg, json, and glb (only the fill style makes it: see the format row).
 std::optional<engine::Format> parseFormat(const std::string& name);
 std::string formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json, .glb
 
@@ -64,7 +65,8 @@ inline constexpr uint32_t kPaperInternalLongSide = 1600;
 double defaultMinFeature(uint32_t output_long_side);
 double defaultOutlineWidth(double min_feature);
 
-// Expands into engine requests: one per (box, format). `formats` must be non-empty.
+// Expands into engine requests: one per (box, format), box-major; with style=fill the
+// size-independent formats (glb, json) once, with the first box. `formats` must be non-empty.
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);
 engine::AnalysisOptions analysisOptions(const RenderParams& p);
 

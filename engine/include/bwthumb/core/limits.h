@@ -20,6 +20,11 @@ struct Limits {
   uint32_t max_internal_side = 4096;          // px: the analysis resolution's long side
   uint32_t max_output_side = 4096;            // px: an output's width or height
   uint32_t max_outputs = 16;                  // outputs (sizes x formats) in one request
+  // The fill style's generated model (styles/fill/fill.h): grid voxels along the longest side,
+  // triangles of the stylized model, bytes of its GLB.
+  uint32_t max_fill_voxels = 384;
+  uint64_t max_fill_triangles = 3'000'000;
+  uint64_t max_fill_bytes = 128ull << 20;
 
   // Returns an empty string when valid, else a message naming the bad field.
   std::string validate() const;

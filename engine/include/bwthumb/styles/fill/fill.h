@@ -154,6 +154,7 @@ struct FillOptions {
   bool decimate = true;  // false: keep volumeToMesh's triangles (no vertex moves at all)
   uint32_t ransac_samples = 6000;              // RANSAC samples of the whole model: a segment gets
                                                // 4x its area share of them, 800 at least, this at most
+  unsigned threads = 1;  // OpenVDB's (TBB) work runs in an arena of this many threads; 0: all cores
 };
 
 // Validates ranges; an empty string when valid, else a message naming the bad field.
@@ -179,12 +180,7 @@ Result<std::vector<uint8_t>> writeGlb(const Stylized& stylized, const GlbOptions
 // printable mesh), ready for buildModel and the B&W pipeline.
 MeshSoup toSoup(const Stylized& stylized);
 
-// One request of the fill style (the facade's request variant holds it): the output format and the
-// style's options. Thumbnails (png, gray, svg) render toSoup() through the B&W style with the
-// request's view parameters; json serialises Stylized (api/).
-struct Request {
-  Format format = Format::kGlb;
-  FillOptions options;
-};
+// The facade's request and result of this style (fill::Request, fill::Rendered) are declared in
+// bwthumb/engine.h beside the other styles': its thumbnails go through the B&W style.
 
 }  // namespace bwthumb::engine::fill

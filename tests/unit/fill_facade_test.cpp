@@ -1,0 +1,134 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// The fill style through the facade and api/ (issue #17 item 5): Engine::render with a
+// fill::Request (GLB, JSON, thumbnails from the stylized soup without re-parsing), the configured
+// limits, and api::runJob's outputs and JSON document.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <nlohmann/json.hpp>
+
+#include "bwthumb/api/job_runner.h"
+#include "bwthumb/engine.h"
+#include "scenes.h"
+#include "synthetic_gltf.h"
+
+namespace bwthumb::engine {
+namespace {
+
+std::shared_ptr<const Prepared> prepareScene(const test::SceneDesc& scene) {
+  auto p = Engine::prepareSoup(test::toSoup(scene), PrepareOptions{}, Deadline::never());
+  EXPECT_TRUE(p.ok());
+  return p.ok() ? *p : nullptr;
+}
+
+fill::Request request(std::vector<Format> formats, uint32_t voxels = 48) {
+  fill::Request r;
+  r.options.resolution = voxels;
+  r.view.internal_long_side = 320;
+  for (Format f : formats) {
+    OutputRequest o;
+    o.format = f;
+    o.width = o.height = 96;
+    o.width_px = widthForSize(96, 320, 2.5);
+    r.outputs.push_back(o);
+  }
+  return r;
+}
+
+TEST(FillFacade, GlbJsonAndThumbnailsInRequestOrder) {
+  auto prepared = prepareScene(test::table());
+  ASSERT_TRUE(prepared);
+  auto rendered = Engine::render(prepared, request({Format::kPng, Format::kGlb, Format::kJson, Format::kSvg}),
+                                 Limits{}, Deadline::never());
+  ASSERT_TRUE(rendered.ok()) << rendered.error().internal_message;
+  const auto& r = std::get<fill::Rendered>(*rendered);
+  ASSERT_EQ(r.outputs.size(), 4u);
+  EXPECT_EQ(r.outputs[0].media_type, "image/png");
+  EXPECT_EQ(r.outputs[0].bytes[1], 'P');
+  EXPECT_EQ(std::string(r.outputs[1].bytes.begin(), r.outputs[1].bytes.begin() + 4), "glTF");
+  EXPECT_EQ(r.outputs[1].media_type, "model/gltf-binary");
+  EXPECT_TRUE(r.outputs[2].bytes.empty());
+  EXPECT_NE(std::string(r.outputs[3].bytes.begin(), r.outputs[3].bytes.end()).find("<svg"), std::string::npos);
+  ASSERT_TRUE(r.stylized);
+  EXPECT_EQ(r.stylized->segments.size(), 5u);  // the table's top and four legs
+  // The thumbnails' model is the stylized one, not the input.
+  ASSERT_TRUE(r.thumbnail_model);
+  uint64_t stylized_triangles = 0;
+  for (const auto& s : r.stylized->segments) stylized_triangles += s.mesh.triangles.size();
+  EXPECT_EQ(r.thumbnail_model->model.triangles.size(), stylized_triangles);
+  EXPECT_EQ(r.thumbnail_model->model.components.size() >= r.stylized->segments.size(), true);
+  // The GLB bytes are those of writeGlb.
+  auto direct = fill::writeGlb(*r.stylized);
+  ASSERT_TRUE(direct.ok());
+  EXPECT_EQ(*direct, r.outputs[1].bytes);
+  bool timed = false;
+  for (const auto& t : r.timings) timed |= t.name == "fill_distance field";
+  EXPECT_TRUE(timed);
+}
+
+TEST(FillFacade, NoThumbnailNoSecondModel) {
+  auto prepared = prepareScene(test::boxOnBox());
+  auto rendered = Engine::render(prepared, request({Format::kGlb}), Limits{}, Deadline::never());
+  ASSERT_TRUE(rendered.ok());
+  EXPECT_FALSE(std::get<fill::Rendered>(*rendered).thumbnail_model);
+}
+
+TEST(FillFacade, LimitsAreConfiguration) {
+  auto prepared = prepareScene(test::boxOnBox());
+  Limits l;
+  l.max_fill_voxels = 32;
+  auto voxels = Engine::render(prepared, request({Format::kGlb}, 48), l, Deadline::never());
+  ASSERT_FALSE(voxels.ok());
+  EXPECT_EQ(voxels.error().code, ErrorCode::kTooManyPixels);
+  l = Limits{};
+  l.max_fill_triangles = 100;
+  auto triangles = Engine::render(prepared, request({Format::kGlb}), l, Deadline::never());
+  ASSERT_FALSE(triangles.ok());
+  EXPECT_EQ(triangles.error().code, ErrorCode::kTooManyTriangles);
+  l = Limits{};
+  l.max_fill_bytes = 1000;
+  auto bytes = Engine::render(prepared, request({Format::kGlb}), l, Deadline::never());
+  ASSERT_FALSE(bytes.ok());
+  EXPECT_EQ(bytes.error().code, ErrorCode::kDecodedTooLarge);
+  // Bad thumbnail boxes fail before the stylization.
+  auto big = request({Format::kPng});
+  big.outputs[0].width = 100000;
+  auto box = Engine::render(prepared, big, Limits{}, Deadline::never());
+  ASSERT_FALSE(box.ok());
+  EXPECT_EQ(box.error().code, ErrorCode::kTooManyPixels);
+  // The deadline is checked.
+  auto late = Engine::render(prepared, request({Format::kGlb}), Limits{}, Deadline::after(std::chrono::milliseconds(-1)));
+  ASSERT_FALSE(late.ok());
+  EXPECT_EQ(late.error().code, ErrorCode::kDeadlineExceeded);
+}
+
+TEST(FillFacade, RunJobJsonHasRankingAndEvidencePerSegment) {
+  const auto glb = test::writeGltf(test::table(), {});
+  ModelInput input{ByteView(glb.model.data(), glb.model.size()), {}};
+  auto params = api::parseRenderParams({{"style", "fill"}, {"format", "json,glb"}, {"voxels", "48"},
+                                        {"segment_pattern", "1=tubes"}});
+  ASSERT_TRUE(params.ok()) << params.error().public_message;
+  auto job = api::runJob(input, *params, {}, Limits{}, Deadline::never());
+  ASSERT_TRUE(job.ok()) << job.error().internal_message;
+  ASSERT_EQ(api::outputCount(*job), 2u);
+  EXPECT_EQ(api::outputFormat(*job, 1), Format::kGlb);
+  ASSERT_NE(api::outputRequest(*job, 1), nullptr);
+  const auto doc = nlohmann::json::parse(api::outputBody(*job, 0, -1));
+  EXPECT_EQ(doc["style"], "fill");
+  ASSERT_EQ(doc["segments"].size(), 5u);
+  EXPECT_EQ(doc["segments"][1]["pattern"], "tubes");
+  for (const auto& s : doc["segments"]) {
+    EXPECT_EQ(s["ranking"].size(), static_cast<size_t>(fill::kPatternCount));
+    EXPECT_EQ(s["evidence"]["eigenvalues"].size(), 3u);
+    EXPECT_GT(s["evidence"]["interior_voxels"].get<uint64_t>(), 0u);
+    EXPECT_EQ(s["params"]["origin"].size(), 3u);
+  }
+  // Congruent legs (segments 1-4) share the ranking of the first of them (D-fill-4).
+  EXPECT_EQ(doc["segments"][2]["ranking"], doc["segments"][3]["ranking"]);
+  bool stage = false;
+  for (const auto& t : job->timings) stage |= t.name == "fill_ransac";
+  EXPECT_TRUE(stage);
+}
+
+}  // namespace
+}  // namespace bwthumb::engine
