@@ -132,3 +132,33 @@ TEST(FillFacade, RunJobJsonHasRankingAndEvidencePerSegment) {
 
 }  // namespace
 }  // namespace bwthumb::engine
+
+namespace bwthumb::engine::fill {
+namespace {
+
+// D-fill-11: the narrow band of each pattern gives the same mesh as a wide band.
+TEST(FillBand, NarrowBandGivesTheSameMesh) {
+  auto model = buildModel(test::toSoup(test::table()), {});
+  ASSERT_TRUE(model.ok());
+  const ShapeGraph shapes = findCongruentComponents(*model, {}, Deadline::never());
+  for (Pattern p : {Pattern::kCrossedPlanes, Pattern::kParallelPlanes, Pattern::kTubes, Pattern::kVoronoi,
+                    Pattern::kRings, Pattern::kSplines}) {
+    FillOptions narrow;
+    narrow.resolution = 64;
+    narrow.pattern = p;
+    narrow.decimate = false;
+    FillOptions wide = narrow;
+    wide.band_voxels = 8;
+    auto a = stylize(*model, shapes, narrow, Deadline::never());
+    auto b = stylize(*model, shapes, wide, Deadline::never());
+    ASSERT_TRUE(a.ok() && b.ok());
+    ASSERT_EQ(a->segments.size(), b->segments.size());
+    for (size_t s = 0; s < a->segments.size(); ++s) {
+      EXPECT_EQ(a->segments[s].mesh.triangles, b->segments[s].mesh.triangles) << patternName(p) << " segment " << s;
+      EXPECT_EQ(a->segments[s].mesh.vertices, b->segments[s].mesh.vertices) << patternName(p) << " segment " << s;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace bwthumb::engine::fill

@@ -67,6 +67,7 @@ std::string validate(const FillOptions& o) {
   if (o.max_triangles_per_segment < 100) return "max_triangles_per_segment must be at least 100";
   if (o.ransac_samples > 200000) return "ransac_samples must be at most 200000";
   if (o.threads > 1024) return "threads must be at most 1024";
+  if (o.band_voxels > 64) return "band_voxels must be at most 64";
   return {};
 }
 
@@ -268,6 +269,28 @@ RawMesh decimate(const RawMesh& in, uint32_t max_triangles, double h) {
   return in;
 }
 
+// D-fill-11: the distance band (voxels) a pattern reads. Meshing uses only cells with a sign change,
+// whose corners lie within one voxel of the level set, and clamps the field to 3 voxels: clipping
+// patterns (max(sdf, pattern) with pattern >= -0.75 t) need the distance exact to 3 voxels;
+// rings to their wall depth 1.5 t plus one voxel; growth patterns read depths down to
+// t / 2 + epsilon (their band of samples) plus one voxel.
+double patternBand(Pattern pattern, double thickness, double epsilon, double h) {
+  switch (pattern) {
+    case Pattern::kParallelPlanes:
+    case Pattern::kCrossedPlanes:
+    case Pattern::kTubes:
+    case Pattern::kVoronoi:
+      return std::max(3.0, std::ceil(0.75 * thickness / h) + 1);
+    case Pattern::kRings:
+      return std::max(3.0, std::ceil(1.5 * thickness / h) + 1);
+    case Pattern::kSplines:
+    case Pattern::kSpirals:
+    case Pattern::kBranches:
+      return std::max(3.0, std::ceil((0.5 * thickness + epsilon) / h) + 1);
+  }
+  return std::ceil(std::max(1.5 * thickness, 0.5 * thickness + epsilon) / h) + 1;
+}
+
 Mesh toWorld(const RawMesh& raw, const Model& model) {
   Mesh m;
   m.vertices.reserve(raw.vertices.size());
@@ -333,27 +356,33 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     const SegmentGeometry geometry = geometryOf(model, seg.components);
     const Box3i box = boxAround(geometry.bounds, h, margin);
 
-    // The signed distance field (D-fill-1, D-fill-2).
+    // The inside vote (D-fill-1) decides whether the segment has a volume. With one, the analysis
+    // needs only the sign, and the distance field is computed after the pattern is chosen, with
+    // the band that pattern reads (D-fill-11); without one (D-fill-2) the thickened surface needs
+    // the distance first.
     const std::vector<uint8_t> inside = detail::insideVote(geometry, box, h);
-    watch.lap("inside vote");
-    auto distance = detail::unsignedDistance(geometry, box, h, band_voxels, options.threads, deadline);
-    if (!distance.ok()) return std::move(distance).error();
-    watch.lap("distance field");
-    SegmentVolume volume;
-    volume.band = band_voxels * h;
-    volume.sdf = std::move(distance.value());
     uint64_t inside_count = 0;
-    for (size_t i = 0; i < inside.size(); ++i) inside_count += inside[i];
-    if (inside_count < 8) {
+    for (uint8_t v : inside) inside_count += v;
+    watch.lap("inside vote");
+    SegmentVolume volume;
+    volume.thickened = inside_count < 8;
+    if (volume.thickened) {
+      auto distance = detail::unsignedDistance(geometry, box, h, band_voxels, options.threads, deadline);
+      if (!distance.ok()) return std::move(distance).error();
+      watch.lap("distance field");
+      volume.band = band_voxels * h;
+      volume.sdf = std::move(distance.value());
       // No volume (an open sheet, a flat plate, a single triangle): the surface thickened by half
       // a wall (D-fill-2).
-      volume.thickened = true;
       const float w = static_cast<float>(std::max(1.5 * h, 0.75 * thickness));
       for (auto& v : volume.sdf.v) v -= w;
       volume.sdf.outside -= w;
     } else {
+      const float b = static_cast<float>(band_voxels * h);
+      volume.band = band_voxels * h;
+      volume.sdf.reset(box, h, b);
       for (size_t i = 0; i < inside.size(); ++i)
-        if (inside[i]) volume.sdf.v[i] = -volume.sdf.v[i];
+        if (inside[i]) volume.sdf.v[i] = -b;
     }
     for (float v : volume.sdf.v) volume.inside += v < 0;
 
@@ -396,6 +425,18 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     seg.params = detail::deriveParams(pattern, seg.evidence, options, h, mix(options.seed, s + 0xF111));
     watch.lap("ranking");
     if (deadline.expired()) return deadlineError("pattern generation");
+    if (!volume.thickened) {
+      const double band = options.band_voxels > 0
+                              ? static_cast<double>(options.band_voxels)
+                              : patternBand(pattern, seg.params.thickness, seg.params.epsilon, h);
+      auto distance = detail::unsignedDistance(geometry, box, h, band, options.threads, deadline);
+      if (!distance.ok()) return std::move(distance).error();
+      volume.band = band * h;
+      volume.sdf = std::move(distance.value());
+      for (size_t i = 0; i < inside.size(); ++i)
+        if (inside[i]) volume.sdf.v[i] = -volume.sdf.v[i];
+      watch.lap("distance field");
+    }
 
     // Generation and clipping (§6).
     detail::PatternOutput generated = detail::generatePattern(volume, &seg.params, options.printable);

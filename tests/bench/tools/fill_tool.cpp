@@ -5,6 +5,7 @@
 //   bwthumb_filltool MODEL OUTDIR [key=value ...]
 //       keys: pattern=auto|<name>  resolution=N  printable=0|1  seed=N  size=PX  thumb=0|1
 //             threads=N (OpenVDB's TBB arena; 1 as in a server job, 0 all cores)
+//             band=N (distance band in voxels; 0: the pattern's, D-fill-11)
 //             synthetic=TRIANGLES (ignore MODEL; a sphere-and-boxes scene of about that many
 //             triangles)
 //       Loads MODEL, runs buildModel + findCongruentComponents + fill::stylize, writes
@@ -118,6 +119,8 @@ int main(int argc, char** argv) {
       options.resolution = static_cast<uint32_t>(std::stoul(value));
     } else if (key == "printable") {
       options.printable = value == "1";
+    } else if (key == "band") {
+      options.band_voxels = static_cast<uint32_t>(std::stoul(value));
     } else if (key == "threads") {
       options.threads = static_cast<unsigned>(std::stoul(value));
     } else if (key == "seed") {

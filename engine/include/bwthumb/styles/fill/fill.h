@@ -155,6 +155,9 @@ struct FillOptions {
   uint32_t ransac_samples = 6000;              // RANSAC samples of the whole model: a segment gets
                                                // 4x its area share of them, 800 at least, this at most
   unsigned threads = 1;  // OpenVDB's (TBB) work runs in an arena of this many threads; 0: all cores
+  // Distance band in voxels; 0: the band the chosen pattern reads (D-fill-11). A wider band gives
+  // the same mesh at more cost.
+  uint32_t band_voxels = 0;
 };
 
 // Validates ranges; an empty string when valid, else a message naming the bad field.
