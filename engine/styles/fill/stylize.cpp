@@ -203,6 +203,36 @@ SegmentGeometry geometryOf(const Model& model, const std::vector<uint32_t>& comp
   return g;
 }
 
+// D-fill-12: the segment's triangles as OpenVDB's distance field reads them. Its cost is mostly
+// the voxelisation of every triangle (a flood over the voxels near it), so triangles much smaller
+// than a voxel cost without changing the field: they are simplified (meshoptimizer, borders
+// locked) while the surface moves by at most kDistanceGeometryError voxels by meshoptimizer's
+// error measure, far below the half voxel that the output's own decimation allows. The inside
+// vote and RANSAC keep the original triangles.
+constexpr double kDistanceGeometryError = 0.25;  // voxels
+constexpr size_t kDistanceGeometryMinTriangles = 512;
+
+SegmentGeometry distanceGeometry(const SegmentGeometry& g, double h) {
+  if (g.triangles.size() < kDistanceGeometryMinTriangles) return g;
+  std::vector<uint32_t> indices;
+  indices.reserve(g.triangles.size() * 3);
+  for (const auto& t : g.triangles) indices.insert(indices.end(), t.begin(), t.end());
+  const Vec3 e = g.bounds.extent();
+  const double extent = std::max({e.x, e.y, e.z, h});
+  std::vector<uint32_t> out(indices.size());
+  const size_t count = meshopt_simplify(out.data(), indices.data(), indices.size(), &g.vertices[0].x,
+                                        g.vertices.size(), sizeof(Vec3f), 0,
+                                        static_cast<float>(kDistanceGeometryError * h / extent),
+                                        meshopt_SimplifyLockBorder, nullptr);
+  if (count == 0 || count >= indices.size()) return g;
+  SegmentGeometry r;
+  r.bounds = g.bounds;
+  r.vertices = g.vertices;  // unreferenced vertices are harmless to the distance field
+  r.triangles.reserve(count / 3);
+  for (size_t i = 0; i + 2 < count; i += 3) r.triangles.push_back({out[i], out[i + 1], out[i + 2]});
+  return r;
+}
+
 Box3i boxAround(const Aabb& bounds, double h, int margin) {
   Box3i b;
   for (int a = 0; a < 3; ++a) {
@@ -355,6 +385,10 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
                                : static_cast<uint32_t>(s + 1u) << 20;
     const SegmentGeometry geometry = geometryOf(model, seg.components);
     const Box3i box = boxAround(geometry.bounds, h, margin);
+    // decimate=false: no simplification anywhere (D-fill-12).
+    const SegmentGeometry distance_geometry =
+        options.decimate ? distanceGeometry(geometry, h) : geometry;
+    watch.lap("distance input");
 
     // The inside vote (D-fill-1) decides whether the segment has a volume. With one, the analysis
     // needs only the sign, and the distance field is computed after the pattern is chosen, with
@@ -367,7 +401,7 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     SegmentVolume volume;
     volume.thickened = inside_count < 8;
     if (volume.thickened) {
-      auto distance = detail::unsignedDistance(geometry, box, h, band_voxels, options.threads, deadline);
+      auto distance = detail::unsignedDistance(distance_geometry, box, h, band_voxels, options.threads, deadline);
       if (!distance.ok()) return std::move(distance).error();
       watch.lap("distance field");
       volume.band = band_voxels * h;
@@ -429,7 +463,7 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
       const double band = options.band_voxels > 0
                               ? static_cast<double>(options.band_voxels)
                               : patternBand(pattern, seg.params.thickness, seg.params.epsilon, h);
-      auto distance = detail::unsignedDistance(geometry, box, h, band, options.threads, deadline);
+      auto distance = detail::unsignedDistance(distance_geometry, box, h, band, options.threads, deadline);
       if (!distance.ok()) return std::move(distance).error();
       volume.band = band * h;
       volume.sdf = std::move(distance.value());
