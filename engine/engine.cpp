@@ -566,7 +566,11 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
   options.threads = prepared->threads;  // the job's threads (one setting for every stage)
   auto stylized = fill::stylize(prepared->model, (*shape)->shapes, options, deadline);
   if (!stylized) return std::move(stylized).error();
-  for (const auto& t : stylized->timings) out.timings.push_back({"fill_" + t.stage, t.ms});
+  for (const auto& t : stylized->timings) {  // stage names as tokens (Server-Timing metric names)
+    std::string name = "fill_" + t.stage;
+    std::replace(name.begin(), name.end(), ' ', '_');
+    out.timings.push_back({std::move(name), t.ms});
+  }
   const uint64_t triangles = stylizedTriangles(*stylized);
   if (triangles > limits.max_fill_triangles)
     return makeError(ErrorCode::kTooManyTriangles,

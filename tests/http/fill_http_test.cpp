@@ -74,7 +74,7 @@ TEST_F(FillHttp, GlbIsTheStylizedModelOneNodePerSegment) {
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200) << r->body;
   EXPECT_EQ(r->get_header_value("Content-Type"), "model/gltf-binary");
-  EXPECT_NE(r->get_header_value("Server-Timing").find("fill_distance field"), std::string::npos)
+  EXPECT_NE(r->get_header_value("Server-Timing").find("fill_distance_field"), std::string::npos)
       << r->get_header_value("Server-Timing");
   expectGlb(r->body);
   uint32_t json_length = 0;

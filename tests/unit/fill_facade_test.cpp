@@ -62,7 +62,7 @@ TEST(FillFacade, GlbJsonAndThumbnailsInRequestOrder) {
   ASSERT_TRUE(direct.ok());
   EXPECT_EQ(*direct, r.outputs[1].bytes);
   bool timed = false;
-  for (const auto& t : r.timings) timed |= t.name == "fill_distance field";
+  for (const auto& t : r.timings) timed |= t.name == "fill_distance_field";
   EXPECT_TRUE(timed);
 }
 

@@ -221,7 +221,8 @@ struct Rendered {
   // The stylized model prepared for the thumbnails (null when no thumbnail was asked for).
   std::shared_ptr<const Prepared> thumbnail_model;
   std::vector<Output> outputs;
-  // fill_<stage> (Stylized::timings), then glb, then the thumbnails' stages (weld, render, ...).
+  // fill_<stage> (Stylized::timings, spaces as '_'), then fill_glb, then the thumbnails' stages as
+  // thumb_<stage> (weld, render, ...).
   std::vector<StageTime> timings;
 };
 
