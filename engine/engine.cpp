@@ -545,7 +545,8 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
   if (r.options.resolution > limits.max_fill_voxels)
     return makeError(ErrorCode::kTooManyPixels,
                      "the fill grid of " + std::to_string(r.options.resolution) +
-                         " voxels exceeds the limit of " + std::to_string(limits.max_fill_voxels));
+                         " voxels exceeds the limit max_fill_voxels = " +
+                         std::to_string(limits.max_fill_voxels));
   if (r.outputs.empty() || r.outputs.size() > limits.max_outputs)
     return makeError(
         ErrorCode::kInvalidParameter,
@@ -575,7 +576,7 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
   if (triangles > limits.max_fill_triangles)
     return makeError(ErrorCode::kTooManyTriangles,
                      "the stylized model has " + std::to_string(triangles) +
-                         " triangles, more than the limit of " +
+                         " triangles, more than the limit max_fill_triangles = " +
                          std::to_string(limits.max_fill_triangles));
   out.stylized = std::make_shared<const fill::Stylized>(std::move(stylized).value());
   if (deadline.expired()) return deadlineError("fill");
@@ -593,7 +594,7 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
                                 return makeError(ErrorCode::kDecodedTooLarge,
                                                  "the stylized model's GLB has " +
                                                      std::to_string(bytes->size()) +
-                                                     " bytes, more than the limit of " +
+                                                     " bytes, more than the limit max_fill_bytes = " +
                                                      std::to_string(limits.max_fill_bytes));
                               glb = std::move(bytes).value();
                               return Ok{};
