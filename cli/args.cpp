@@ -45,6 +45,12 @@ engine::Result<Args> parseArgs(int argc, char** argv, int first) {
       a.help = true;
       continue;
     }
+    if (arg == "-f") {  // short for --format
+      auto v = need(arg);
+      if (!v) return std::move(v).error();
+      a.params.emplace_back("format", *v);
+      continue;
+    }
     if (arg == "-o" || arg == "-j") {
       auto v = need(arg);
       if (!v) return std::move(v).error();

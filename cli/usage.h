@@ -11,7 +11,8 @@ namespace bwthumb::cli {
 inline constexpr const char* kInspectUsage = "usage: bwthumb inspect MODEL [--scene N]\n";
 
 inline constexpr const char* kRenderUsageHead =
-    "usage: bwthumb render MODEL [-o OUT] [render options] [--debug-buffers DIR] [--timings]\n"
+    "usage: bwthumb render MODEL [-o OUT] [-f FORMAT] [render options] [--debug-buffers DIR] [--timings]\n"
+    "  -f FORMAT is --format; --style fill -f glb writes the stylized model (also from -o NAME.glb).\n"
     "  Render options (the query parameters of the HTTP API, same names with '-' for '_'):\n";
 
 // The render usage: the head above and one line per row of the parameter table.
