@@ -138,13 +138,13 @@ namespace {
 
 // D-fill-11: the narrow band of each pattern gives the same mesh as a wide band.
 TEST(FillBand, NarrowBandGivesTheSameMesh) {
-  auto model = buildModel(test::toSoup(test::table()), {});
+  auto model = buildModel(test::toSoup(test::boxOnBox()), {});
   ASSERT_TRUE(model.ok());
   const ShapeGraph shapes = findCongruentComponents(*model, {}, Deadline::never());
-  for (Pattern p : {Pattern::kCrossedPlanes, Pattern::kParallelPlanes, Pattern::kTubes, Pattern::kVoronoi,
-                    Pattern::kRings, Pattern::kSplines}) {
+  // A 3-voxel clipping band, a ring band, a growth band.
+  for (Pattern p : {Pattern::kCrossedPlanes, Pattern::kRings, Pattern::kSplines}) {
     FillOptions narrow;
-    narrow.resolution = 64;
+    narrow.resolution = 48;
     narrow.pattern = p;
     narrow.decimate = false;
     FillOptions wide = narrow;

@@ -94,6 +94,7 @@ TEST(ParamTable, MatchesOpenApiBothWays) {
 
 // The first style a row applies to, as a style= pair (rows of one style are tried with it).
 KeyValues styleFor(const ParamSpec& spec) {
+  if (spec.name == "style") return {};
   for (const auto& s : kStyles)
     if (spec.styles & styleBit(s.style)) return {{"style", std::string(s.name)}};
   return {};
