@@ -42,10 +42,11 @@ ARG DEBIAN_FRONTEND=noninteractive
 # Listed explicitly so the image holds nothing else.
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      lib3mf1 libblas3 libbrotli1 libbsd0 libbz2-1.0 libcpp-httplib0.11 libdraco7 libembree3-3 libgfortran5 libglvnd0 libhiredis0.14 \
-      libglx0 liblapack3 libmd0 libmeshoptimizer2d libopencv-core406 libopencv-imgproc406 \
-      libpng16-16 libpotrace0 libquadmath0 libssl3 libstb0 libtbb12 libtinygltf2d libuuid1 libx11-6 libxau6 \
-      libxcb1 libxdmcp6 libzip4 zlib1g \
+      lib3mf1 libblas3 libblosc1 libboost-iostreams1.74.0 libbrotli1 libbsd0 libbz2-1.0 libcpp-httplib0.11 \
+      libdraco7 libembree3-3 libgfortran5 libglvnd0 libglx0 libhiredis0.14 libimath-3-1-29 liblapack3 \
+      liblog4cplus-2.0.5 liblz4-1 liblzma5 libmd0 libmeshoptimizer2d libopencv-core406 libopencv-imgproc406 \
+      libopenvdb10.0 libpng16-16 libpotrace0 libquadmath0 libsnappy1v5 libssl3 libstb0 libtbb12 libtinygltf2d \
+      libuuid1 libx11-6 libxau6 libxcb1 libxdmcp6 libzip4 libzstd1 zlib1g \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 bwthumb \
  && useradd --system --uid 10001 --gid bwthumb --no-create-home --home-dir /nonexistent \
