@@ -18,6 +18,16 @@
 //       (prepare + render), then of a 64-px PNG and of another view (azimuth 120) reusing that job's
 //       Prepared from an api::PreparedCache, REPEATS times after a warm-up. Prints JSON {cold_ms,
 //       other_size_ms, other_view_ms} (medians).
+//   bwthumb_benchtool stages SIZE THREADS REPEATS MODEL...
+//       Every 3D stage against its own floor (docs/perf/floor.md), REPEATS times per model after a
+//       warm-up, stage and floor alternating so that both see the same load. Stages run one after
+//       the other with the pipeline's options for a SIZE-px PNG (THREADS threads); floors:
+//         load        memcpy of the input bytes plus a write of the soup's corner positions
+//         weld        one pass over the soup's corners: one hash insert of each position
+//         congruence  one shape descriptor per component: mean and covariance of its vertices
+//         sharp_edges one pass over the edges: one hash insert of each triangle side
+//         render      BVH build + one primary ray per pixel (as `floor`, its own camera)
+//       Prints a Markdown table (medians, ms) with stage ÷ floor per stage, the worst stage named.
 //   bwthumb_benchtool agree A.png B.png
 //       Fraction of pixels with equal grey value (both images must have the same size).
 //   bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg
@@ -36,6 +46,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
+#include <cstring>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -51,9 +63,13 @@
 #include "bwthumb/api/params.h"
 #include "bwthumb/api/process.h"
 #include "bwthumb/engine.h"
+#include "bwthumb/core/congruence.h"
 #include "bwthumb/core/gltf_loader.h"
+#include "bwthumb/core/load_model.h"
 #include "bwthumb/core/model.h"
+#include "bwthumb/core/ray_scene.h"
 #include "bwthumb/core/render.h"
+#include "bwthumb/core/sharp_edges.h"
 #include "quality.h"
 
 namespace {
@@ -74,6 +90,7 @@ int usage() {
   std::fprintf(stderr,
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
                "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
+               "       bwthumb_benchtool stages SIZE THREADS REPEATS MODEL...\n"
                "       bwthumb_benchtool agree A.png B.png\n"
                "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n"
                "       bwthumb_benchtool quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]\n"
@@ -229,6 +246,182 @@ int cmdPipeline(int argc, char** argv) {
   return 0;
 }
 
+// ---------------------------------------------------------------------------------------------
+// stages: each 3D stage against its floor.
+
+// Linear-probing set of 64-bit keys (the floors' "one hash insert"); returns the distinct count.
+size_t countDistinct(const uint64_t* keys, size_t n) {
+  size_t cap = 64;
+  while (cap < 2 * n) cap *= 2;
+  std::vector<uint64_t> slots(cap, ~uint64_t{0});
+  size_t distinct = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const uint64_t k = keys[i];
+    uint64_t h = k * 0x9E3779B97F4A7C15ull;
+    h ^= h >> 29;
+    for (size_t j = h & (cap - 1);; j = (j + 1) & (cap - 1)) {
+      if (slots[j] == k) break;
+      if (slots[j] == ~uint64_t{0}) {
+        slots[j] = k, ++distinct;
+        break;
+      }
+    }
+  }
+  return distinct;
+}
+
+volatile size_t g_sink;  // keeps the floors' results alive
+
+double floorLoad(const engine::ModelInput& input, const engine::MeshSoup& soup) {
+  const auto t0 = Clock::now();
+  size_t bytes = input.model.size();
+  for (const auto& [uri, view] : input.resources) bytes += view.size();
+  std::vector<uint8_t> copy(bytes);
+  size_t at = 0;
+  std::memcpy(copy.data(), input.model.data(), input.model.size());
+  at += input.model.size();
+  for (const auto& [uri, view] : input.resources) {
+    std::memcpy(copy.data() + at, view.data(), view.size());
+    at += view.size();
+  }
+  std::vector<engine::Vec3f> positions(soup.positions.size());
+  std::memcpy(positions.data(), soup.positions.data(), positions.size() * sizeof(engine::Vec3f));
+  g_sink = copy[bytes / 2] + static_cast<size_t>(positions[positions.size() / 2].x);
+  return msSince(t0);
+}
+
+double floorWeld(const engine::MeshSoup& soup) {
+  const auto t0 = Clock::now();
+  std::vector<uint64_t> keys(soup.positions.size());
+  for (size_t c = 0; c < keys.size(); ++c) {
+    const engine::Vec3f& p = soup.positions[c];
+    keys[c] = (uint64_t{std::bit_cast<uint32_t>(p.x)} << 32 | std::bit_cast<uint32_t>(p.y)) ^
+              (uint64_t{std::bit_cast<uint32_t>(p.z)} * 0xFF51AFD7ED558CCDull);
+  }
+  g_sink = countDistinct(keys.data(), keys.size());
+  return msSince(t0);
+}
+
+double floorCongruence(const engine::Model& model) {
+  const auto t0 = Clock::now();
+  double acc = 0;
+  for (const auto& comp : model.components) {
+    engine::Vec3 mean;
+    for (uint32_t v : comp.vertices) mean += model.vertices[v].toDouble();
+    mean = mean / static_cast<double>(std::max<size_t>(1, comp.vertices.size()));
+    double cov[6] = {};
+    for (uint32_t v : comp.vertices) {
+      const engine::Vec3 d = model.vertices[v].toDouble() - mean;
+      cov[0] += d.x * d.x, cov[1] += d.x * d.y, cov[2] += d.x * d.z;
+      cov[3] += d.y * d.y, cov[4] += d.y * d.z, cov[5] += d.z * d.z;
+    }
+    acc += cov[0] + cov[3] + cov[5];
+  }
+  g_sink = static_cast<size_t>(acc);
+  return msSince(t0);
+}
+
+double floorSharpEdges(const engine::Model& model) {
+  const auto t0 = Clock::now();
+  std::vector<uint64_t> keys(3 * model.triangles.size());
+  for (size_t t = 0; t < model.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = model.triangles[t][k], b = model.triangles[t][(k + 1) % 3];
+      keys[3 * t + k] = uint64_t{std::min(a, b)} << 32 | std::max(a, b);
+    }
+  g_sink = countDistinct(keys.data(), keys.size());
+  return msSince(t0);
+}
+
+int cmdStages(int argc, char** argv) {
+  if (argc < 6) return usage();
+  const int size = std::atoi(argv[2]);
+  const auto threads = static_cast<unsigned>(std::max(0, std::atoi(argv[3])));
+  const int repeats = std::max(1, std::atoi(argv[4]));
+  auto params = api::parseRenderParams({{"size", std::to_string(size)}, {"format", "png"}});
+  if (!params) return std::fprintf(stderr, "bad size %s\n", argv[2]), 1;
+  const uint32_t internal = api::internalLongSide(*params);
+  engine::AnalysisOptions options = api::analysisOptions(*params);
+  options.render.threads = threads;
+  options.patches.threads = threads;
+  const unsigned resolved = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
+  const char* names[] = {"load", "weld", "congruence", "sharp_edges", "render"};
+  std::printf("| model | triangles | components |");
+  for (const char* n : names) std::printf(" %s ms | floor | ÷ |", n);
+  std::printf(" worst |\n|---|---|---|");
+  for (size_t i = 0; i < std::size(names); ++i) std::printf("---|---|---|");
+  std::printf("---|\n");
+  engine::Limits limits;
+  for (int mi = 5; mi < argc; ++mi) {
+    auto files = api::readModelFiles(argv[mi], limits.max_input_bytes);
+    if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[mi]), 1;
+    const engine::ModelInput input = files->input();
+    std::vector<double> stage[5], floor[5];
+    size_t triangles = 0, components = 0;
+    for (int r = 0; r <= repeats; ++r) {
+      double s[5], f[5];
+      auto t0 = Clock::now();
+      auto soup = engine::loadModel(input, options.load, limits);
+      s[0] = msSince(t0);
+      if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[mi]), 1;
+      f[0] = floorLoad(input, *soup);
+      engine::ModelOptions mo = options.model;
+      mo.threads = resolved;
+      t0 = Clock::now();
+      auto model = engine::buildModel(*soup, mo, engine::Deadline::never());
+      s[1] = msSince(t0);
+      if (!model) return std::fprintf(stderr, "cannot build %s\n", argv[mi]), 1;
+      f[1] = floorWeld(*soup);
+      soup = engine::MeshSoup{};
+      t0 = Clock::now();
+      auto shapes = engine::findCongruentComponents(*model, options.congruence, engine::Deadline::never());
+      s[2] = msSince(t0);
+      f[2] = floorCongruence(*model);
+      t0 = Clock::now();
+      auto sharp = engine::findSharpEdges(*model, options.sharp_edges);
+      s[3] = msSince(t0);
+      f[3] = floorSharpEdges(*model);
+      g_sink = shapes.classes.size() + sharp.size();
+      auto cam = engine::makeCamera(options.view, *model, static_cast<int>(internal), static_cast<int>(internal));
+      if (!cam) return std::fprintf(stderr, "no camera for %s\n", argv[mi]), 1;
+      t0 = Clock::now();
+      engine::RaySceneOptions so;
+      so.threads = resolved;
+      so.quality = engine::resolveBuildQuality(options.render.build_quality,
+                                               size_t{internal} * internal, model->triangles.size());
+      auto scene = engine::RayScene::build(*model, so, engine::Deadline::never());
+      if (!scene) return std::fprintf(stderr, "no ray scene for %s\n", argv[mi]), 1;
+      engine::RenderOptions ro = options.render;
+      ro.threads = resolved;
+      auto buffers = engine::renderBuffers(*scene, *cam, ro, engine::Deadline::never());
+      s[4] = msSince(t0);
+      if (!buffers) return std::fprintf(stderr, "render failed for %s\n", argv[mi]), 1;
+      double best = std::numeric_limits<double>::infinity();
+      for (RTCBuildQuality q : {RTC_BUILD_QUALITY_LOW, RTC_BUILD_QUALITY_MEDIUM}) {
+        auto [bm, tm] = buildAndTrace(*model, *cam, q, resolved);
+        best = std::min(best, bm + tm);
+      }
+      f[4] = best;
+      triangles = model->triangles.size(), components = model->components.size();
+      if (r == 0) continue;  // warm-up
+      for (int k = 0; k < 5; ++k) stage[k].push_back(s[k]), floor[k].push_back(f[k]);
+    }
+    std::string name = argv[mi];
+    if (const auto slash = name.find_last_of('/'); slash != std::string::npos) name = name.substr(slash + 1);
+    std::printf("| %s | %zu | %zu |", name.c_str(), triangles, components);
+    double worst = 0;
+    const char* worst_name = "";
+    for (int k = 0; k < 5; ++k) {
+      const double sm = median(stage[k]), fm = std::max(median(floor[k]), 1e-3);
+      std::printf(" %.2f | %.2f | %.1f |", sm, fm, sm / fm);
+      if (sm / fm > worst) worst = sm / fm, worst_name = names[k];
+    }
+    std::printf(" %s %.1f |\n", worst_name, worst);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
 int cmdPrepared(int argc, char** argv) {
   if (argc != 6) return usage();
   const int size = std::atoi(argv[3]);
@@ -350,6 +543,7 @@ int main(int argc, char** argv) {
   const std::string cmd = argv[1];
   if (cmd == "floor") return cmdFloor(argc, argv);
   if (cmd == "pipeline") return cmdPipeline(argc, argv);
+  if (cmd == "stages") return cmdStages(argc, argv);
   if (cmd == "quality") return bwthumb::bench::cmdQuality(argc, argv);
   if (cmd == "why") return bwthumb::bench::cmdWhy(argc, argv);
   if (cmd == "montage") return bwthumb::bench::cmdMontage(argc, argv);
