@@ -220,9 +220,9 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
   // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
   FlatIndex<uint64_t, U64Hash> cell_head(g.distinct_corner.size() + 16);  // cell -> latest vertex
   g.distinct_to_welded.resize(g.distinct_corner.size());
-  for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
+  // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
+  auto cellOf = [&](size_t d, int64_t c[3], int64_t near[3]) {
     const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
-    int64_t c[3], near[3];
     for (int k = 0; k < 3; ++k) {
       const double cell_coord = (p[k] - grid.world.lo[k]) * grid.inv_cell;
       c[k] = static_cast<int64_t>(std::floor(cell_coord));
@@ -230,6 +230,11 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
           (cell_coord - static_cast<double>(c[k])) * grid.cell;  // offset in the cell, world units
       near[k] = f < grid.tol ? -1 : (grid.cell - f < grid.tol ? 1 : 0);
     }
+    return p;
+  };
+  for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
+    int64_t c[3], near[3];
+    const Vec3 p = cellOf(d, c, near);
     uint32_t found = UINT32_MAX;
     const uint64_t own = grid.keyOf(c[0], c[1], c[2]);
     uint32_t* own_head = cell_head.find(own);  // valid until the next insertion
@@ -380,15 +385,24 @@ Status dropDegenerates(const std::vector<uint32_t>& corner_vertex, size_t tri_co
 // cache-friendly); for each edge (a, b) the triangles around the endpoint with fewer of them that
 // also hold the other endpoint are united with it (scanning the smaller list keeps fans cheap: a
 // hub vertex of degree d would otherwise cost d^2). False when the deadline expired.
-bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model) {
+// Triangles incident to each vertex in CSR form: those of vertex v are incident[start[v] ..
+// start[v + 1]), ascending.
+struct VertexTriangles {
+  std::vector<uint32_t> start, incident;
+};
+
+bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model,
+                    VertexTriangles* csr) {
   const auto kept = static_cast<uint32_t>(model->triangles.size());
   DisjointSets sets(kept);
   {
-    std::vector<uint32_t> start(model->vertices.size() + 1, 0);
+    std::vector<uint32_t>& start = csr->start;
+    start.assign(model->vertices.size() + 1, 0);
     for (const auto& tri : model->triangles)
       for (uint32_t v : tri) ++start[v + 1];
     std::partial_sum(start.begin(), start.end(), start.begin());
-    std::vector<uint32_t> incident(start.back());
+    std::vector<uint32_t>& incident = csr->incident;
+    incident.resize(start.back());
     {
       std::vector<uint32_t> fill(start.begin(), start.end() - 1);
       for (uint32_t t = 0; t < kept; ++t)
@@ -429,25 +443,30 @@ bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model
 }
 
 // Step 5, OBBs: per component its sorted vertex list, surface area, bounds and oriented bounding
-// box (computeObb), all in normalised space.
-void measureComponents(Model* model) {
+// box (computeObb), all in normalised space. The vertex lists come out sorted and unique from one
+// pass over the vertices in order and their incident triangles (no sort).
+void measureComponents(const VertexTriangles& csr, Model* model) {
+  {
+    std::vector<uint32_t> listed_up_to(model->components.size(), UINT32_MAX);  // last vertex added
+    const auto vertex_count = static_cast<uint32_t>(model->vertices.size());
+    for (uint32_t v = 0; v < vertex_count; ++v)
+      for (uint32_t i = csr.start[v]; i < csr.start[v + 1]; ++i) {
+        const uint32_t ci = model->triangle_component[csr.incident[i]];
+        if (listed_up_to[ci] != v) {
+          listed_up_to[ci] = v;
+          model->components[ci].vertices.push_back(v);
+        }
+      }
+  }
   std::vector<Vec3> points;
-  std::vector<uint32_t> seen_by(model->vertices.size(),
-                                UINT32_MAX);  // last component listing a vertex
   for (uint32_t ci = 0; ci < model->components.size(); ++ci) {
     Component& comp = model->components[ci];
     for (uint32_t t : comp.triangles) {
       const auto& tri = model->triangles[t];
-      for (uint32_t v : tri)
-        if (seen_by[v] != ci) {
-          seen_by[v] = ci;
-          comp.vertices.push_back(v);
-        }
       Vec3 a = model->vertices[tri[0]].toDouble(), b = model->vertices[tri[1]].toDouble(),
            c = model->vertices[tri[2]].toDouble();
       comp.area += 0.5 * length(cross(b - a, c - a));
     }
-    std::sort(comp.vertices.begin(), comp.vertices.end());
     points.clear();
     for (uint32_t v : comp.vertices) {
       points.push_back(model->vertices[v].toDouble());
@@ -480,8 +499,9 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
   if (auto st = dropDegenerates(welded.corner_vertex, tri_count, options, &model); !st)
     return std::move(st).error();
   welded = {};
-  if (!findComponents(soup, deadline, &model)) return deadlineInWeld();
-  measureComponents(&model);
+  VertexTriangles csr;
+  if (!findComponents(soup, deadline, &model, &csr)) return deadlineInWeld();
+  measureComponents(csr, &model);
   return model;
 }
 

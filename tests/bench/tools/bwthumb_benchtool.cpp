@@ -257,8 +257,11 @@ size_t countDistinct(const uint64_t* keys, size_t n) {
   size_t distinct = 0;
   for (size_t i = 0; i < n; ++i) {
     const uint64_t k = keys[i];
-    uint64_t h = k * 0x9E3779B97F4A7C15ull;
-    h ^= h >> 29;
+    uint64_t h = k ^ (k >> 30);  // splitmix64 finaliser, as the engine's tables
+    h *= 0xBF58476D1CE4E5B9ull;
+    h ^= h >> 27;
+    h *= 0x94D049BB133111EBull;
+    h ^= h >> 31;
     for (size_t j = h & (cap - 1);; j = (j + 1) & (cap - 1)) {
       if (slots[j] == k) break;
       if (slots[j] == ~uint64_t{0}) {
