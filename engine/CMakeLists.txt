@@ -10,6 +10,13 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # load_obj.cpp (the Debian header package; no runtime library).
 find_path(LIB3MF_INCLUDE_DIR Model/COM/NMR_DLLInterfaces.h PATH_SUFFIXES lib3mf REQUIRED)
 find_library(LIB3MF_LIBRARY 3MF REQUIRED)
+# lib3MF is not linked: core/load_3mf.cpp loads it by its soname on the first 3MF input (D-format-8).
+execute_process(COMMAND readelf -d ${LIB3MF_LIBRARY} OUTPUT_VARIABLE BWTHUMB_LIB3MF_DYNAMIC ERROR_QUIET)
+string(REGEX MATCH "soname: \\[([^]]+)\\]" _ "${BWTHUMB_LIB3MF_DYNAMIC}")
+set(BWTHUMB_LIB3MF_SONAME "${CMAKE_MATCH_1}")
+if(NOT BWTHUMB_LIB3MF_SONAME)
+  get_filename_component(BWTHUMB_LIB3MF_SONAME ${LIB3MF_LIBRARY} NAME)
+endif()
 # Layout (docs/architecture.md): core/ holds the stages every style shares (load, model, congruence,
 # sharp edges, camera, ray scene); styles/<name>/ one style each; engine.cpp the facade.
 file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS
@@ -21,13 +28,15 @@ file(GLOB BWTHUMB_ENGINE_SOURCES CONFIGURE_DEPENDS
 # The fill style's library-heavy units are object libraries of their own (below).
 list(FILTER BWTHUMB_ENGINE_SOURCES EXCLUDE REGEX "/styles/fill/(volume|ransac|analysis)\\.cpp$")
 add_library(bwthumb_engine STATIC ${BWTHUMB_ENGINE_SOURCES})
+set_property(SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/core/load_3mf.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+             BWTHUMB_LIB3MF_SONAME="${BWTHUMB_LIB3MF_SONAME}")
 target_include_directories(bwthumb_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                           PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(bwthumb_engine SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS} ${LIB3MF_INCLUDE_DIR})
 target_link_libraries(bwthumb_engine
   PUBLIC Threads::Threads
-  PRIVATE bwthumb_warnings embree TBB::tbb TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
-          opencv_core opencv_imgproc PNG::PNG bwthumb_potrace Eigen3::Eigen ${LIB3MF_LIBRARY})
+  PRIVATE bwthumb_warnings embree TBB::tbb TinyGLTF::TinyGLTF bwthumb_draco meshoptimizer::meshoptimizer
+          opencv_core opencv_imgproc PNG::PNG bwthumb_potrace Eigen3::Eigen ${CMAKE_DL_LIBS})
 # Not OpenCV's imgcodecs: its dependencies cost every process ~0.4 s and ~40 MB (src/png_io.h).
 
 # The fill style (styles/fill): OpenVDB only in styles/fill/volume.cpp, CGAL only in

@@ -8,7 +8,7 @@ add_library(bwthumb_test_support STATIC ${BWTHUMB_TEST_SUPPORT})
 target_include_directories(bwthumb_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_include_directories(bwthumb_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(bwthumb_test_support PUBLIC bwthumb_engine GTest::gtest ${OpenCV_LIBS}
-                      PRIVATE bwthumb_warnings TinyGLTF::TinyGLTF draco::draco meshoptimizer::meshoptimizer
+                      PRIVATE bwthumb_warnings TinyGLTF::TinyGLTF bwthumb_draco meshoptimizer::meshoptimizer
                               nlohmann_json::nlohmann_json ZLIB::ZLIB)
 target_compile_definitions(bwthumb_test_support PUBLIC
   BWTHUMB_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

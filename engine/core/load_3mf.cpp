@@ -8,7 +8,9 @@
 // components objects, composing transforms) and writes every placed mesh's triangles, as local
 // float positions plus vertex indices, into shared memory sized by the triangle and node limits;
 // the parent validates the counts and indices, transforms and checks positions (SoupBuilder).
+// The library is loaded on the first 3MF input, not at process start (D-format-8).
 #include <Model/COM/NMR_DLLInterfaces.h>
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -103,12 +105,52 @@ std::optional<uint64_t> declaredUncompressed(ByteView b, uint64_t* entries) {
   return std::nullopt;
 }
 
+// lib3mf's entry points, resolved from the shared library on the first 3MF input (D-format-8):
+// lib3MF and what it loads (libzip, libcrypto, ...) hold about a third of the symbol relocations
+// a process would otherwise do at start-up, for a format few inputs use.
+#define BWTHUMB_LIB3MF_FUNCTIONS(X) X(builditem_getobjectresource) X(builditem_getobjecttransform) X(builditem_hasobjecttransform) X(builditemiterator_getcurrent) X(builditemiterator_movenext) X(component_getobjectresource) X(component_gettransform) X(component_hastransform) X(componentsobject_getcomponent) X(componentsobject_getcomponentcount) X(createmodel) X(getlasterror) X(meshobject_gettrianglecount) X(meshobject_gettriangleindices) X(meshobject_getvertexcount) X(meshobject_getvertices) X(model_getbuilditems) X(model_queryreader) X(object_getnameutf8) X(object_iscomponentsobject) X(object_ismeshobject) X(reader_readfrombuffer) X(resource_getresourceid)
+
+struct Lib3mf {
+#define BWTHUMB_LIB3MF_POINTER(name) decltype(&NMR::lib3mf_##name) name = nullptr;
+  BWTHUMB_LIB3MF_FUNCTIONS(BWTHUMB_LIB3MF_POINTER)
+#undef BWTHUMB_LIB3MF_POINTER
+  bool loaded = false;
+  std::string error;  // why not, when not loaded
+};
+
+// Loaded once per process (thread-safe static initialisation) and never unloaded; in the parent,
+// before any fork, so that the child calls into an already mapped library.
+const Lib3mf& lib3mf() {
+  static const Lib3mf lib = [] {
+    Lib3mf l;
+    void* handle = dlopen(BWTHUMB_LIB3MF_SONAME, RTLD_NOW | RTLD_LOCAL);
+    if (handle == nullptr) {
+      const char* why = dlerror();
+      l.error = why != nullptr ? why : "dlopen failed";
+      return l;
+    }
+    bool ok = true;
+#define BWTHUMB_LIB3MF_RESOLVE(name)                                                     \
+  if (ok) {                                                                             \
+    l.name = reinterpret_cast<decltype(l.name)>(dlsym(handle, "lib3mf_" #name));         \
+    if (l.name == nullptr) ok = false, l.error = "no symbol lib3mf_" #name;              \
+  }
+    BWTHUMB_LIB3MF_FUNCTIONS(BWTHUMB_LIB3MF_RESOLVE)
+#undef BWTHUMB_LIB3MF_RESOLVE
+    l.loaded = ok;
+    return l;
+  }();
+  return lib;
+}
+
 // ---- The child: lib3mf reads, walks, writes. -------------------------------------------------
 
 class Walker {
  public:
-  Walker(uint8_t* base, size_t instance_capacity, size_t triangle_capacity, const Limits& limits)
-      : header_(reinterpret_cast<Header*>(base)),
+  Walker(const Lib3mf& lib, uint8_t* base, size_t instance_capacity, size_t triangle_capacity,
+         const Limits& limits)
+      : lib_(lib),
+        header_(reinterpret_cast<Header*>(base)),
         instances_(reinterpret_cast<InstanceRecord*>(base + sizeof(Header))),
         triangles_(reinterpret_cast<TriangleRecord*>(base + sizeof(Header) + instance_capacity * sizeof(InstanceRecord))),
         instance_capacity_(instance_capacity),
@@ -118,32 +160,32 @@ class Walker {
   int32_t run(ByteView bytes) {
     using namespace NMR;
     PLib3MFModel* model = nullptr;
-    if (lib3mf_createmodel(&model) != LIB3MF_OK) return kLibraryFailed;
+    if (lib_.createmodel(&model) != LIB3MF_OK) return kLibraryFailed;
     PLib3MFModelReader* reader = nullptr;
-    if (lib3mf_model_queryreader(model, "3mf", &reader) != LIB3MF_OK) return kLibraryFailed;
-    const LIB3MFRESULT read = lib3mf_reader_readfrombuffer(reader, const_cast<BYTE*>(bytes.data()), bytes.size());
+    if (lib_.model_queryreader(model, "3mf", &reader) != LIB3MF_OK) return kLibraryFailed;
+    const LIB3MFRESULT read = lib_.reader_readfrombuffer(reader, const_cast<BYTE*>(bytes.data()), bytes.size());
     if (read != LIB3MF_OK) {
       DWORD code = static_cast<DWORD>(read);
       LPCSTR message = nullptr;
-      lib3mf_getlasterror(reader, &code, &message);
+      lib_.getlasterror(reader, &code, &message);
       header_->library_error = code;
       return kReadFailed;
     }
     PLib3MFModelBuildItemIterator* items = nullptr;
-    if (lib3mf_model_getbuilditems(model, &items) != LIB3MF_OK) return kLibraryFailed;
+    if (lib_.model_getbuilditems(model, &items) != LIB3MF_OK) return kLibraryFailed;
     BOOL next = false;
     uint32_t item_index = 0;
-    while (lib3mf_builditemiterator_movenext(items, &next) == LIB3MF_OK && next) {
+    while (lib_.builditemiterator_movenext(items, &next) == LIB3MF_OK && next) {
       PLib3MFModelBuildItem* item = nullptr;
-      if (lib3mf_builditemiterator_getcurrent(items, &item) != LIB3MF_OK) return kLibraryFailed;
+      if (lib_.builditemiterator_getcurrent(items, &item) != LIB3MF_OK) return kLibraryFailed;
       ++header_->build_items;
       PLib3MFModelObjectResource* object = nullptr;
-      if (lib3mf_builditem_getobjectresource(item, &object) != LIB3MF_OK) return kReadFailed;
+      if (lib_.builditem_getobjectresource(item, &object) != LIB3MF_OK) return kReadFailed;
       Mat4 world;
       BOOL has = false;
-      if (lib3mf_builditem_hasobjecttransform(item, &has) == LIB3MF_OK && has) {
+      if (lib_.builditem_hasobjecttransform(item, &has) == LIB3MF_OK && has) {
         MODELTRANSFORM t;
-        if (lib3mf_builditem_getobjecttransform(item, &t) != LIB3MF_OK) return kReadFailed;
+        if (lib_.builditem_getobjecttransform(item, &t) != LIB3MF_OK) return kReadFailed;
         world = toMat4(t);
       }
       if (int32_t e = visit(object, world, item_index, 0); e != kOk) return e;
@@ -166,21 +208,21 @@ class Walker {
     using namespace NMR;
     if (depth > 32) return kTooDeep;
     BOOL is_mesh = false, is_components = false;
-    if (lib3mf_object_ismeshobject(object, &is_mesh) != LIB3MF_OK) return kLibraryFailed;
+    if (lib_.object_ismeshobject(object, &is_mesh) != LIB3MF_OK) return kLibraryFailed;
     if (is_mesh) return emitMesh(object, world, item);
-    if (lib3mf_object_iscomponentsobject(object, &is_components) != LIB3MF_OK || !is_components) return kOk;
+    if (lib_.object_iscomponentsobject(object, &is_components) != LIB3MF_OK || !is_components) return kOk;
     DWORD count = 0;
-    if (lib3mf_componentsobject_getcomponentcount(object, &count) != LIB3MF_OK) return kReadFailed;
+    if (lib_.componentsobject_getcomponentcount(object, &count) != LIB3MF_OK) return kReadFailed;
     for (DWORD i = 0; i < count; ++i) {
       PLib3MFModelComponent* component = nullptr;
-      if (lib3mf_componentsobject_getcomponent(object, i, &component) != LIB3MF_OK) return kReadFailed;
+      if (lib_.componentsobject_getcomponent(object, i, &component) != LIB3MF_OK) return kReadFailed;
       PLib3MFModelObjectResource* child = nullptr;
-      if (lib3mf_component_getobjectresource(component, &child) != LIB3MF_OK) return kReadFailed;
+      if (lib_.component_getobjectresource(component, &child) != LIB3MF_OK) return kReadFailed;
       Mat4 local;
       BOOL has = false;
-      if (lib3mf_component_hastransform(component, &has) == LIB3MF_OK && has) {
+      if (lib_.component_hastransform(component, &has) == LIB3MF_OK && has) {
         MODELTRANSFORM t;
-        if (lib3mf_component_gettransform(component, &t) != LIB3MF_OK) return kReadFailed;
+        if (lib_.component_gettransform(component, &t) != LIB3MF_OK) return kReadFailed;
         local = toMat4(t);
       }
       if (int32_t e = visit(child, world * local, item, depth + 1); e != kOk) return e;
@@ -192,13 +234,13 @@ class Walker {
     using namespace NMR;
     if (header_->instances >= instance_capacity_ || header_->instances >= limits_.max_nodes) return kTooManyNodes;
     DWORD nv = 0, nt = 0;
-    if (lib3mf_meshobject_getvertexcount(mesh, &nv) != LIB3MF_OK ||
-        lib3mf_meshobject_gettrianglecount(mesh, &nt) != LIB3MF_OK)
+    if (lib_.meshobject_getvertexcount(mesh, &nv) != LIB3MF_OK ||
+        lib_.meshobject_gettrianglecount(mesh, &nt) != LIB3MF_OK)
       return kReadFailed;
     if (nt > triangle_capacity_ - header_->triangles) return kTooManyTriangles;
     InstanceRecord& rec = instances_[header_->instances];
     DWORD id = 0;
-    lib3mf_resource_getresourceid(mesh, &id);
+    lib_.resource_getresourceid(mesh, &id);
     rec.object_id = id;
     rec.build_item = item;
     rec.first_triangle = header_->triangles;
@@ -207,14 +249,14 @@ class Walker {
     std::memcpy(rec.world, world.m.data(), sizeof(rec.world));
     ULONG needed = 0;
     std::memset(rec.name, 0, sizeof(rec.name));
-    lib3mf_object_getnameutf8(mesh, rec.name, sizeof(rec.name), &needed);
+    lib_.object_getnameutf8(mesh, rec.name, sizeof(rec.name), &needed);
     rec.name[sizeof(rec.name) - 1] = 0;
     if (nt > 0) {
       std::vector<MODELMESHVERTEX> vertices(nv);
       std::vector<MODELMESHTRIANGLE> indices(nt);
       DWORD got = 0;
-      if (nv > 0 && lib3mf_meshobject_getvertices(mesh, vertices.data(), nv, &got) != LIB3MF_OK) return kReadFailed;
-      if (lib3mf_meshobject_gettriangleindices(mesh, indices.data(), nt, &got) != LIB3MF_OK) return kReadFailed;
+      if (nv > 0 && lib_.meshobject_getvertices(mesh, vertices.data(), nv, &got) != LIB3MF_OK) return kReadFailed;
+      if (lib_.meshobject_gettriangleindices(mesh, indices.data(), nt, &got) != LIB3MF_OK) return kReadFailed;
       TriangleRecord* out = triangles_ + header_->triangles;
       for (DWORD t = 0; t < nt; ++t) {
         for (int k = 0; k < 3; ++k) {
@@ -231,6 +273,7 @@ class Walker {
     return kOk;
   }
 
+  const Lib3mf& lib_;
   Header* header_;
   InstanceRecord* instances_;
   TriangleRecord* triangles_;
@@ -243,6 +286,10 @@ class Walker {
 
 Result<MeshSoup> load3mf(ByteView bytes, const LoadOptions& options, const Limits& limits) {
   SoupBuilder soup(kF, limits, options.deadline);
+  const Lib3mf& lib = lib3mf();
+  if (!lib.loaded)
+    return makeError(ErrorCode::kUnsupportedModel, "3mf: 3MF input is not available on this installation",
+                     "cannot load " BWTHUMB_LIB3MF_SONAME ": " + lib.error);
   uint64_t entries = 0;
   const auto declared = declaredUncompressed(bytes, &entries);
   if (!declared) return malformed(kF, "not a ZIP package (no central directory)");
@@ -257,7 +304,7 @@ Result<MeshSoup> load3mf(ByteView bytes, const LoadOptions& options, const Limit
                      triangle_capacity * sizeof(TriangleRecord));
   if (shared.data() == nullptr) return makeError(ErrorCode::kDecodedTooLarge, "3mf: no memory for the decoded model");
   auto* header = new (shared.data()) Header();
-  Walker walker(shared.data(), instance_capacity, triangle_capacity, limits);
+  Walker walker(lib, shared.data(), instance_capacity, triangle_capacity, limits);
   auto child = [&]() -> int {
     int32_t e = kOutOfMemory;
     try {
