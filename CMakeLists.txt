@@ -73,7 +73,8 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(HIREDIS REQUIRED IMPORTED_TARGET hiredis)
 # Start-up (docs/perf/floor.md, "Start-up"): libraries with a narrow use (hashing, the Redis queue)
 # are linked from their static archives when Debian ships them, so that a process maps and
-# relocates fewer shared objects; otherwise the shared library.
+# relocates fewer shared objects; otherwise the shared library. The server keeps the shared
+# libcrypto: cpp-httplib brings libssl, which must see the same libcrypto.
 function(bwthumb_prefer_archive target archive)
   find_library(BWTHUMB_ARCHIVE_${target} NAMES ${archive})
   add_library(${target} INTERFACE)

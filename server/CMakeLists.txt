@@ -18,6 +18,6 @@ configure_file(${CMAKE_CURRENT_BINARY_DIR}/playground_embed.cpp.tmp ${CMAKE_CURR
 add_library(bwthumb_server_lib STATIC ${BWTHUMB_SERVER_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/openapi_embed.cpp
             ${CMAKE_CURRENT_BINARY_DIR}/playground_embed.cpp)
 target_include_directories(bwthumb_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(bwthumb_server_lib PUBLIC bwthumb_api PkgConfig::HTTPLIB bwthumb_crypto PRIVATE bwthumb_hiredis bwthumb_warnings)
+target_link_libraries(bwthumb_server_lib PUBLIC bwthumb_api PkgConfig::HTTPLIB OpenSSL::Crypto PRIVATE bwthumb_hiredis bwthumb_warnings)
 add_executable(bwthumb-server ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
 target_link_libraries(bwthumb-server PRIVATE bwthumb_server_lib bwthumb_warnings)
