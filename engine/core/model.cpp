@@ -380,17 +380,17 @@ Status dropDegenerates(const std::vector<uint32_t>& corner_vertex, size_t tri_co
   return Ok{};
 }
 
+// Step 4, components (D-model-1): connected components by shared edges, numbered in order of
+// their first triangle. Triangles incident to each vertex in CSR form (counting sort, linear and
+// cache-friendly); for each edge (a, b) the triangles around the endpoint with fewer of them that
+// also hold the other endpoint are united with it (scanning the smaller list keeps fans cheap: a
+// hub vertex of degree d would otherwise cost d^2). False when the deadline expired.
 // Triangles incident to each vertex in CSR form: those of vertex v are incident[start[v] ..
 // start[v + 1]), ascending.
 struct VertexTriangles {
   std::vector<uint32_t> start, incident;
 };
 
-// Step 4, components (D-model-1): connected components by shared edges, numbered in order of
-// their first triangle. Triangles incident to each vertex in CSR form (counting sort, linear and
-// cache-friendly); for each edge (a, b) of triangle t the later triangles in both endpoints' lists
-// are united with it (a sorted-list intersection: no reads of other triangles, and a hub vertex of
-// degree d costs d log d, not d^2). False when the deadline expired.
 bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model,
                     VertexTriangles* csr) {
   const auto kept = static_cast<uint32_t>(model->triangles.size());
@@ -412,32 +412,13 @@ bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model
       if ((t & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
       const auto& tri = model->triangles[t];
       for (int k = 0; k < 3; ++k) {
-        // The triangles after t holding edge (a, b): the intersection of the two ascending
-        // incident lists beyond t (each pair once, from its lower triangle). A merge, or binary
-        // searches from the shorter list into the longer one around hubs (poles and fans, where
-        // both endpoints can have thousands of triangles).
         uint32_t a = tri[k], b = tri[(k + 1) % 3];
         if (start[a + 1] - start[a] > start[b + 1] - start[b]) std::swap(a, b);
-        const uint32_t* ia = std::upper_bound(&incident[start[a]], &incident[0] + start[a + 1], t);
-        const uint32_t* const ea = &incident[0] + start[a + 1];
-        const uint32_t* ib = std::upper_bound(&incident[start[b]], &incident[0] + start[b + 1], t);
-        const uint32_t* const eb = &incident[0] + start[b + 1];
-        if (8 * (ea - ia) < eb - ib) {
-          for (; ia < ea && ib < eb; ++ia) {
-            ib = std::lower_bound(ib, eb, *ia);
-            if (ib < eb && *ib == *ia) sets.unite(t, *ia);
-          }
-        } else {
-          while (ia < ea && ib < eb) {
-            if (*ia < *ib) {
-              ++ia;
-            } else if (*ib < *ia) {
-              ++ib;
-            } else {
-              sets.unite(t, *ia);
-              ++ia, ++ib;
-            }
-          }
+        for (uint32_t i = start[a]; i < start[a + 1]; ++i) {
+          const uint32_t u = incident[i];
+          if (u <= t) continue;  // each pair once, from its lower triangle
+          const auto& other = model->triangles[u];
+          if (other[0] == b || other[1] == b || other[2] == b) sets.unite(t, u);
         }
       }
     }
