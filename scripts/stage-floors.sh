@@ -3,10 +3,10 @@
 # floors"): one Markdown table, stage ÷ floor per stage and the worst stage per model named.
 # Builds bwthumb_benchtool into build/ (or $BWTHUMB_BUILD_DIR) unless --no-build.
 #
-#   bash scripts/stage-floors.sh [--size 256] [--threads 2] [--reps 5] [--min-triangles N] [--no-build]
+#   bash scripts/stage-floors.sh [--size 256] [--threads 2] [--reps 5] [--min-triangles N] [--cpu] [--no-build]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-size=256 threads=2 reps=5 build=1 min_tris=0
+size=256 threads=2 reps=5 build=1 min_tris=0 cpu=()
 while (($#)); do
   case "$1" in
     --size) size="$2"; shift 2 ;;
@@ -14,6 +14,7 @@ while (($#)); do
     --reps) reps="$2"; shift 2 ;;
     --min-triangles) min_tris="$2"; shift 2 ;;
     --no-build) build=0; shift ;;
+    --cpu) cpu=(--cpu); shift ;;  # process CPU time (use with --threads 1 on a loaded machine)
     *) echo "stage-floors: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -25,10 +26,11 @@ build_dir="${BWTHUMB_BUILD_DIR:-build}"
 models=()
 for d in "$corpus"/*/; do
   for sub in glTF-Binary glTF glTF-Draco; do
-    f=$(find "$d$sub" -maxdepth 1 \( -name '*.glb' -o -name '*.gltf' \) 2>/dev/null | sort | head -1)
+    [[ -d "$d$sub" ]] || continue
+    f=$(find "$d$sub" -maxdepth 1 \( -name "*.glb" -o -name "*.gltf" \) | sort | head -1)
     if [[ -n "$f" ]]; then models+=("$f"); break; fi
   done
 done
-echo "load average: $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) cores; size $size px, $threads threads, median of $reps"
-"$build_dir/bin/bwthumb_benchtool" stages "$size" "$threads" "$reps" "${models[@]}" |
+echo "load average: $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) cores; size $size px, $threads threads, median of $reps; ${cpu[*]:-wall time}"
+"$build_dir/bin/bwthumb_benchtool" stages ${cpu[@]+"${cpu[@]}"} "$size" "$threads" "$reps" "${models[@]}" |
   awk -F'|' -v min="$min_tris" 'NR <= 2 || $3 + 0 >= min'

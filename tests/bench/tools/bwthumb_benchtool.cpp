@@ -18,7 +18,7 @@
 //       (prepare + render), then of a 64-px PNG and of another view (azimuth 120) reusing that job's
 //       Prepared from an api::PreparedCache, REPEATS times after a warm-up. Prints JSON {cold_ms,
 //       other_size_ms, other_view_ms} (medians).
-//   bwthumb_benchtool stages SIZE THREADS REPEATS MODEL...
+//   bwthumb_benchtool stages [--cpu] SIZE THREADS REPEATS MODEL...
 //       Every 3D stage against its own floor (docs/perf/floor.md), REPEATS times per model after a
 //       warm-up, stage and floor alternating so that both see the same load. Stages run one after
 //       the other with the pipeline's options for a SIZE-px PNG (THREADS threads); floors:
@@ -90,7 +90,7 @@ int usage() {
   std::fprintf(stderr,
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
                "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
-               "       bwthumb_benchtool stages SIZE THREADS REPEATS MODEL...\n"
+               "       bwthumb_benchtool stages [--cpu] SIZE THREADS REPEATS MODEL...\n"
                "       bwthumb_benchtool agree A.png B.png\n"
                "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n"
                "       bwthumb_benchtool quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]\n"
@@ -274,9 +274,24 @@ size_t countDistinct(const uint64_t* keys, size_t n) {
 }
 
 volatile size_t g_sink;  // keeps the floors' results alive
+bool g_cpu_clock = false;  // stages --cpu
+
+// The stages tool's clock: wall time, or the process's CPU time with --cpu.
+struct StageClock {
+  static Clock::time_point now() {
+    if (!g_cpu_clock) return Clock::now();
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return Clock::time_point(std::chrono::duration_cast<Clock::duration>(
+        std::chrono::seconds(ts.tv_sec) + std::chrono::nanoseconds(ts.tv_nsec)));
+  }
+};
+double stageMsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(StageClock::now() - t0).count();
+}
 
 double floorLoad(const engine::ModelInput& input, const engine::MeshSoup& soup) {
-  const auto t0 = Clock::now();
+  const auto t0 = StageClock::now();
   size_t bytes = input.model.size();
   for (const auto& [uri, view] : input.resources) bytes += view.size();
   std::vector<uint8_t> copy(bytes);
@@ -290,11 +305,11 @@ double floorLoad(const engine::ModelInput& input, const engine::MeshSoup& soup) 
   std::vector<engine::Vec3f> positions(soup.positions.size());
   std::memcpy(positions.data(), soup.positions.data(), positions.size() * sizeof(engine::Vec3f));
   g_sink = copy[bytes / 2] + static_cast<size_t>(positions[positions.size() / 2].x);
-  return msSince(t0);
+  return stageMsSince(t0);
 }
 
 double floorWeld(const engine::MeshSoup& soup) {
-  const auto t0 = Clock::now();
+  const auto t0 = StageClock::now();
   std::vector<uint64_t> keys(soup.positions.size());
   for (size_t c = 0; c < keys.size(); ++c) {
     const engine::Vec3f& p = soup.positions[c];
@@ -302,11 +317,11 @@ double floorWeld(const engine::MeshSoup& soup) {
               (uint64_t{std::bit_cast<uint32_t>(p.z)} * 0xFF51AFD7ED558CCDull);
   }
   g_sink = countDistinct(keys.data(), keys.size());
-  return msSince(t0);
+  return stageMsSince(t0);
 }
 
 double floorCongruence(const engine::Model& model) {
-  const auto t0 = Clock::now();
+  const auto t0 = StageClock::now();
   double acc = 0;
   for (const auto& comp : model.components) {
     engine::Vec3 mean;
@@ -321,11 +336,11 @@ double floorCongruence(const engine::Model& model) {
     acc += cov[0] + cov[3] + cov[5];
   }
   g_sink = static_cast<size_t>(acc);
-  return msSince(t0);
+  return stageMsSince(t0);
 }
 
 double floorSharpEdges(const engine::Model& model) {
-  const auto t0 = Clock::now();
+  const auto t0 = StageClock::now();
   std::vector<uint64_t> keys(3 * model.triangles.size());
   for (size_t t = 0; t < model.triangles.size(); ++t)
     for (int k = 0; k < 3; ++k) {
@@ -333,10 +348,16 @@ double floorSharpEdges(const engine::Model& model) {
       keys[3 * t + k] = uint64_t{std::min(a, b)} << 32 | std::max(a, b);
     }
   g_sink = countDistinct(keys.data(), keys.size());
-  return msSince(t0);
+  return stageMsSince(t0);
 }
 
 int cmdStages(int argc, char** argv) {
+  // --cpu: process CPU time instead of wall time, for runs with THREADS 1 on a loaded machine
+  // (a stage of 100 ms is preempted many times there, a floor of 1 ms hardly ever).
+  if (argc > 2 && std::string(argv[1 + 1]) == "--cpu") {
+    g_cpu_clock = true;
+    ++argv, --argc;
+  }
   if (argc < 6) return usage();
   const int size = std::atoi(argv[2]);
   const auto threads = static_cast<unsigned>(std::max(0, std::atoi(argv[3])));
@@ -363,31 +384,31 @@ int cmdStages(int argc, char** argv) {
     size_t triangles = 0, components = 0;
     for (int r = 0; r <= repeats; ++r) {
       double s[5], f[5];
-      auto t0 = Clock::now();
+      auto t0 = StageClock::now();
       auto soup = engine::loadModel(input, options.load, limits);
-      s[0] = msSince(t0);
+      s[0] = stageMsSince(t0);
       if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[mi]), 1;
       f[0] = floorLoad(input, *soup);
       engine::ModelOptions mo = options.model;
       mo.threads = resolved;
-      t0 = Clock::now();
+      t0 = StageClock::now();
       auto model = engine::buildModel(*soup, mo, engine::Deadline::never());
-      s[1] = msSince(t0);
+      s[1] = stageMsSince(t0);
       if (!model) return std::fprintf(stderr, "cannot build %s\n", argv[mi]), 1;
       f[1] = floorWeld(*soup);
       soup = engine::MeshSoup{};
-      t0 = Clock::now();
+      t0 = StageClock::now();
       auto shapes = engine::findCongruentComponents(*model, options.congruence, engine::Deadline::never());
-      s[2] = msSince(t0);
+      s[2] = stageMsSince(t0);
       f[2] = floorCongruence(*model);
-      t0 = Clock::now();
+      t0 = StageClock::now();
       auto sharp = engine::findSharpEdges(*model, options.sharp_edges);
-      s[3] = msSince(t0);
+      s[3] = stageMsSince(t0);
       f[3] = floorSharpEdges(*model);
       g_sink = shapes.classes.size() + sharp.size();
       auto cam = engine::makeCamera(options.view, *model, static_cast<int>(internal), static_cast<int>(internal));
       if (!cam) return std::fprintf(stderr, "no camera for %s\n", argv[mi]), 1;
-      t0 = Clock::now();
+      t0 = StageClock::now();
       engine::RaySceneOptions so;
       so.threads = resolved;
       so.quality = engine::resolveBuildQuality(options.render.build_quality,
@@ -397,12 +418,13 @@ int cmdStages(int argc, char** argv) {
       engine::RenderOptions ro = options.render;
       ro.threads = resolved;
       auto buffers = engine::renderBuffers(*scene, *cam, ro, engine::Deadline::never());
-      s[4] = msSince(t0);
+      s[4] = stageMsSince(t0);
       if (!buffers) return std::fprintf(stderr, "render failed for %s\n", argv[mi]), 1;
       double best = std::numeric_limits<double>::infinity();
       for (RTCBuildQuality q : {RTC_BUILD_QUALITY_LOW, RTC_BUILD_QUALITY_MEDIUM}) {
-        auto [bm, tm] = buildAndTrace(*model, *cam, q, resolved);
-        best = std::min(best, bm + tm);
+        const auto tq = StageClock::now();
+        buildAndTrace(*model, *cam, q, resolved);
+        best = std::min(best, stageMsSince(tq));
       }
       f[4] = best;
       triangles = model->triangles.size(), components = model->components.size();
