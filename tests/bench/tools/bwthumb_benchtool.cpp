@@ -38,6 +38,7 @@
 //   bwthumb_benchtool montage OUT.png CELL ROW...
 //       Picture-quality figures and contact sheets (tools/quality.h, docs/perf/quality.md).
 #include <embree3/rtcore.h>
+#include <sys/resource.h>
 #include <potracelib.h>
 
 #include <opencv2/core.hpp>
@@ -280,10 +281,16 @@ bool g_cpu_clock = false;  // stages --cpu
 struct StageClock {
   static Clock::time_point now() {
     if (!g_cpu_clock) return Clock::now();
+    // This process's threads plus its waited-for children (the Draco and 3MF readers run in a
+    // forked child, isolated_run.h).
     timespec ts{};
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    rusage children{};
+    getrusage(RUSAGE_CHILDREN, &children);
+    const auto us = [](const timeval& t) { return std::chrono::seconds(t.tv_sec) + std::chrono::microseconds(t.tv_usec); };
     return Clock::time_point(std::chrono::duration_cast<Clock::duration>(
-        std::chrono::seconds(ts.tv_sec) + std::chrono::nanoseconds(ts.tv_nsec)));
+        std::chrono::seconds(ts.tv_sec) + std::chrono::nanoseconds(ts.tv_nsec) + us(children.ru_utime) +
+        us(children.ru_stime)));
   }
 };
 double stageMsSince(Clock::time_point t0) {
@@ -352,8 +359,9 @@ double floorSharpEdges(const engine::Model& model) {
 }
 
 int cmdStages(int argc, char** argv) {
-  // --cpu: process CPU time instead of wall time, for runs with THREADS 1 on a loaded machine
-  // (a stage of 100 ms is preempted many times there, a floor of 1 ms hardly ever).
+  // --cpu: CPU time (the process's and its readers' children's) instead of wall time, for runs
+  // with THREADS 1 on a loaded machine (a stage of 100 ms is preempted many times there, a floor of
+  // 1 ms hardly ever).
   if (argc > 2 && std::string(argv[1 + 1]) == "--cpu") {
     g_cpu_clock = true;
     ++argv, --argc;
