@@ -77,11 +77,40 @@ def owning_packages(paths):
     return {p: next((owner[s] for s in ss if s in owner), None) for p, ss in spellings.items()}
 
 
+def system_libraries():
+    """{soname: path} of the loader's cache (`ldconfig -p`), the x86-64 entries."""
+    r = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True)
+    out = {}
+    for line in r.stdout.splitlines():
+        m = re.match(r"\s*(\S+)\s+\(([^)]*)\)\s+=>\s+(\S+)", line)
+        if m and "x86-64" in m.group(2):
+            out.setdefault(m.group(1), m.group(3))
+    return out
+
+
+def dlopened(binary, system):
+    """Sonames the binary names in its own bytes that the loader's cache knows and ldd does not
+    list: the libraries it loads with dlopen on first use (lib3mf, D-format-8). A soname merely
+    mentioned in a message is copied too, which costs bytes, never a failure."""
+    data = pathlib.Path(binary).read_bytes()
+    names = {m.decode() for m in re.findall(rb"(?<![A-Za-z0-9_.+-])(lib[A-Za-z0-9_+-]+\.so(?:\.[0-9]+)+)\x00", data)}
+    return {n: system[n] for n in sorted(names) if n in system}
+
+
 def closure(binaries):
-    """[(soname, path, package)] of every library the binaries load, base packages included."""
+    """[(soname, path, package)] of every library the binaries load (linked, or named for dlopen
+    with their own dependencies), base packages included."""
     libs = {}
+    system = None
     for b in binaries:
-        libs.update(ldd(b)[0])
+        linked = ldd(b)[0]
+        libs.update(linked)
+        if system is None:
+            system = system_libraries()
+        for so, path in dlopened(b, system).items():
+            if so not in linked:
+                libs[so] = path
+                libs.update(ldd(path)[0])
     owner = owning_packages(sorted(set(libs.values())))
     out = []
     for so, path in sorted(libs.items()):

@@ -286,6 +286,33 @@ CUBE_OFF = """OFF
 """
 
 
+def cube_3mf(path):
+    """The cube of CUBE_OFF as a minimal 3MF package (lib3mf is loaded with dlopen on the first
+    3MF input, so only a 3MF render shows that the closure has it and its libzip)."""
+    import zipfile
+    lines = CUBE_OFF.splitlines()[2:]
+    verts = [ln.split() for ln in lines[:8]]
+    tris = [ln.split()[1:] for ln in lines[8:20]]
+    model = ('<?xml version="1.0" encoding="UTF-8"?><model unit="millimeter" xml:lang="en-US" '
+             'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02"><resources>'
+             '<object id="1" type="model"><mesh><vertices>'
+             + "".join(f'<vertex x="{x}" y="{y}" z="{z}"/>' for x, y, z in verts)
+             + "</vertices><triangles>"
+             + "".join(f'<triangle v1="{a}" v2="{b}" v3="{c}"/>' for a, b, c in tris)
+             + '</triangles></mesh></object></resources><build><item objectid="1"/></build></model>')
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("[Content_Types].xml",
+                   '<?xml version="1.0" encoding="UTF-8"?><Types xmlns="http://schemas.openxmlformats.org/'
+                   'package/2006/content-types"><Default Extension="rels" ContentType="application/'
+                   'vnd.openxmlformats-package.relationships+xml"/><Default Extension="model" '
+                   'ContentType="application/vnd.ms-package.3dmanufacturing-3dmodel+xml"/></Types>')
+        z.writestr("_rels/.rels",
+                   '<?xml version="1.0" encoding="UTF-8"?><Relationships xmlns="http://schemas.'
+                   'openxmlformats.org/package/2006/relationships"><Relationship Target="/3D/3dmodel.model" '
+                   'Id="rel0" Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/></Relationships>')
+        z.writestr("3D/3dmodel.model", model)
+
+
 def free_port():
     import socket
     with socket.socket() as s:
@@ -321,13 +348,15 @@ def check_rootfs_runs(c, binaries, libs):
         (root / "tmp").mkdir(mode=0o1777)
         subprocess.run(["ldconfig", "-r", str(root)], check=True)
         (root / "cube.off").write_text(CUBE_OFF)
+        cube_3mf(root / "cube.3mf")
         cli = [b for b in binaries if b.name == "bwthumb"]
-        if cli:
-            r = subprocess.run(["chroot", str(root), "/usr/local/bin/bwthumb", "render", "/cube.off", "-o",
-                                "/tmp/cube.png", "--size", "64"], capture_output=True, text=True, timeout=60)
-            out = root / "tmp/cube.png"
+        for model in ("cube.off", "cube.3mf") if cli else ():
+            out = root / "tmp" / (model + ".png")
+            r = subprocess.run(["chroot", str(root), "/usr/local/bin/bwthumb", "render", "/" + model, "-o",
+                                "/tmp/" + model + ".png", "--size", "64"], capture_output=True, text=True,
+                               timeout=60)
             c.check(r.returncode == 0 and out.exists() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n",
-                    f"the CLI renders a cube to PNG under chroot of the runtime root filesystem"
+                    f"the CLI renders {model} to PNG under chroot of the runtime root filesystem"
                     f" (exit {r.returncode}: {r.stderr.strip()[:300]})")
         port, admin = free_port(), free_port()
         server = subprocess.Popen(["chroot", str(root), "/usr/local/bin/bwthumb-server", "--host=127.0.0.1",
