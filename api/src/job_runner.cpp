@@ -85,6 +85,9 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
         // Same output boxes and formats as the B&W style; min_feature (when given) is the drawing's
         // minimum curve length in output pixels (D-exo-9).
         engine::exo::Request r;
+        r.network.order = params.exo.order;
+        r.network.svsa.max_patches = static_cast<int>(params.exo.part_patches);
+        r.network.patch_budget = params.exo.patch_budget;
         if (options.render_outputs)
           for (const auto& o : outputRequests(params, analysis.internal_long_side)) {
             engine::exo::OutputRequest e;
@@ -93,6 +96,8 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
             e.height = o.height;
             e.view = analysis.view;
             if (params.min_feature_given) e.draw.min_feature = params.min_feature;
+            e.draw.hidden = params.exo.hidden;
+            e.draw.max_curves = params.exo.max_curves;
             r.outputs.push_back(e);
           }
         return r;

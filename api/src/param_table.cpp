@@ -215,10 +215,11 @@ std::vector<ParamSpec> makeTable() {
       },
   });
   t.push_back({
-      .name = "format", .type = ParamType::kEnum, .list = true, .values = {"png", "gray", "svg", "json"},
-      .metavar = "png|gray|svg|json[,..]",
+      .name = "format", .type = ParamType::kEnum, .list = true, .values = {"png", "gray", "svg", "json", "glb"},
+      .metavar = "png|gray|svg|json|glb[,..]",
       .doc = "Output format(s): png (1-bit), gray (8-bit anti-aliased), svg (Potrace), json (patch graph "
-             "and labels). Comma list allowed. Default: from Accept, else png.",
+             "and labels), glb (style=exoskeleton: the coarse mesh of its patches). Comma list allowed. "
+             "Default: from Accept, else png.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         auto f = parseFormat(v);
         if (!f) return Status(badParam(s.name, enumError(s, v)));
@@ -333,6 +334,61 @@ std::vector<ParamSpec> makeTable() {
         return withInteger(s, v, [&](long long n) { p.resolution = static_cast<uint32_t>(n); });
       },
       .canonical = [](const RenderParams& p, std::ostream& os) { os << internalLongSide(p); },
+  });
+  // style=exoskeleton only (docs/decisions/exoskeleton.md D-exo-13): the paper's GUI choices.
+  t.push_back({
+      .name = "order", .type = ParamType::kEnum, .values = {"extremities", "core"},
+      .default_value = "extremities", .styles = styleBit(Style::kExoskeleton), .metavar = "extremities|core",
+      .doc = "Select-and-propagate order of the parts (paper §4.2, Figure 4): extremities (roots at the "
+             "extremity parts, breadth first inwards) or core (from the most central part outwards).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) {
+          p.exo.order = i == 0 ? engine::exo::Order::kExtremities : engine::exo::Order::kCore;
+        });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.exo.order); },
+  });
+  t.push_back({
+      .name = "hidden", .type = ParamType::kEnum, .values = {"none", "dashed"}, .default_value = "none",
+      .styles = styleBit(Style::kExoskeleton), .metavar = "none|dashed",
+      .doc = "Curve pieces hidden behind the model: none (omitted) or dashed (thinner, mid grey, dashed).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) {
+          p.exo.hidden = i == 0 ? engine::exo::Hidden::kOmit : engine::exo::Hidden::kDashed;
+        });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.exo.hidden); },
+  });
+  t.push_back({
+      .name = "part_patches", .type = ParamType::kInteger, .min = 1, .max = 64, .default_value = "6",
+      .styles = styleBit(Style::kExoskeleton), .metavar = "N",
+      .doc = "Patches per part up to which S-VSA inserts new ones (paper §4.3, Algorithm 1: the paper's "
+             "per-part count); the patches of prior arcs count and are always kept. Fewer patches give "
+             "fewer normal-based curves.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.exo.part_patches = static_cast<uint32_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.exo.part_patches; },
+  });
+  t.push_back({
+      .name = "patch_budget", .type = ParamType::kInteger, .min = 0, .max = 1 << 20, .default_value = "0",
+      .styles = styleBit(Style::kExoskeleton), .metavar = "N",
+      .doc = "Patches of the whole model after greedy merging within parts (Algorithm 1 line 14); 0 "
+             "keeps every patch.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.exo.patch_budget = static_cast<uint32_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.exo.patch_budget; },
+  });
+  t.push_back({
+      .name = "max_curves", .type = ParamType::kInteger, .min = 0, .max = 100000, .default_value = "0",
+      .styles = styleBit(Style::kExoskeleton), .metavar = "N",
+      .doc = "Most curves drawn per output, the most important first (perceptual, long and sharp); 0: "
+             "the size policy (docs/decisions/exoskeleton.md D-exo-9).",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withInteger(s, v, [&](long long n) { p.exo.max_curves = static_cast<uint32_t>(n); });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.exo.max_curves; },
   });
   return t;
 }

@@ -40,7 +40,6 @@ std::string lowerCase(std::string s) {
 
 std::optional<engine::Format> parseFormat(const std::string& name) {
   auto f = engine::formatByName(name);
-  if (f == engine::Format::kGlb) return std::nullopt;  // the B&W style draws no 3D model
   return f;
 }
 
@@ -89,6 +88,9 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
   if (p.width && !p.sizes.empty())
     return makeError(ErrorCode::kInvalidParameter, "use either 'size' or 'width'/'height', not both");
   if (p.sizes.size() > 16) return badParam("size", "at most 16 sizes");
+  if (p.style == Style::kBw &&
+      std::find(p.formats.begin(), p.formats.end(), engine::Format::kGlb) != p.formats.end())
+    return badParam("format", "glb does not apply to style bw (the B&W style draws no 3D model)");
   return p;
 }
 

@@ -184,7 +184,34 @@ TEST(ExoDraw, FormatsAndSizePolicy) {
     EXPECT_TRUE(r->outputs[1].bytes.empty());
     EXPECT_EQ(r->network->curves.size(), b.network.curves.size());
   }
-  // glb is not this style's format.
+  // Outputs of one camera share the layout (visibility, silhouette); the bytes are those of a
+  // drawing of their own. glb is the coarse mesh (simplify.h), built once.
+  {
+    Request request;
+    for (Format f : {Format::kPng, Format::kGray, Format::kSvg, Format::kGlb, Format::kGlb})
+      request.outputs.push_back({.format = f, .width = 64, .height = 64});
+    request.simplify.compare = false;
+    auto r = renderRequest(b.model, ShapeGraph{}, {}, b.scene, request, Deadline::never());
+    ASSERT_TRUE(r.ok());
+    ASSERT_EQ(r->outputs.size(), 5u);
+    const Camera camera = *makeCamera(ViewParams{}, b.model, 64, 64);
+    for (size_t i = 0; i < 3; ++i) {
+      DrawOptions options;
+      options.format = request.outputs[i].format;
+      auto own = drawNetwork(b.network, b.model, b.scene, camera, options, Deadline::never());
+      ASSERT_TRUE(own.ok());
+      EXPECT_EQ(r->outputs[i].bytes, own->bytes) << formatName(options.format);
+      EXPECT_EQ(r->outputs[i].drawing.curves.size(), own->curves.size());
+      const bool shared = r->outputs[i].drawing.timings.size() > 0 &&
+                          r->outputs[i].drawing.timings[0].name == "layout_shared";
+      EXPECT_EQ(shared, i > 0) << i;
+    }
+    ASSERT_TRUE(r->simplified);
+    EXPECT_FALSE(r->simplify_report);
+    EXPECT_EQ(std::string(r->outputs[3].bytes.begin(), r->outputs[3].bytes.begin() + 4), "glTF");
+    EXPECT_EQ(r->outputs[3].bytes, r->outputs[4].bytes);
+  }
+  // glb is not a drawing.
   DrawOptions glb;
   glb.format = Format::kGlb;
   auto bad = drawNetwork(b.network, b.model, b.scene, *makeCamera(ViewParams{}, b.model, 64, 64), glb, Deadline::never());
@@ -213,6 +240,30 @@ TEST(ExoDraw, StyleExoskeletonThroughTheJobRunner) {
       EXPECT_EQ(body.substr(1, 3), "PNG");
     }
   }
+  // The style's own parameters reach the network and the drawing; glb carries its comparison.
+  auto own = api::parseRenderParams({{"style", "exoskeleton"}, {"size", "128"}, {"format", "json,glb"},
+                                     {"order", "core"}, {"max_curves", "3"}, {"part_patches", "1"}});
+  ASSERT_TRUE(own.ok()) << own.error().public_message;
+  auto job2 = api::runJob(file.input(), *own, {}, Limits{}, Deadline::never());
+  ASSERT_TRUE(job2.ok()) << job2.error().public_message;
+  const auto& r = std::get<exo::Rendered>(job2->result);
+  EXPECT_LE(r.outputs[0].drawing.curves.size(), 3u);
+  EXPECT_GT(r.outputs[0].drawing.curves_considered, 3u);
+  const std::string glb = api::outputBody(*job2, 1, -1);
+  EXPECT_EQ(glb.substr(0, 4), "glTF");
+  EXPECT_NE(glb.find("meshopt_simplify_hausdorff"), std::string::npos);
+  ASSERT_TRUE(r.simplify_report);
+  EXPECT_LT(r.simplify_report->hausdorff, 0.05);
+  // order=core changes the processing ranks of a model with more than two parts.
+  auto ext = api::parseRenderParams({{"style", "exoskeleton"}, {"size", "64"}, {"format", "json"}});
+  auto job3 = api::runJob(file.input(), *ext, {}, Limits{}, Deadline::never());
+  ASSERT_TRUE(job3.ok());
+  const auto& e = std::get<exo::Rendered>(job3->result);
+  ASSERT_EQ(e.network->parts.size(), r.network->parts.size());
+  bool differs = false;
+  for (size_t i = 0; i < e.network->parts.size(); ++i)
+    differs = differs || e.network->parts[i].order != r.network->parts[i].order;
+  EXPECT_TRUE(differs || e.network->parts.size() <= 2);
 }
 
 TEST(ExoDraw, EveryCorpusModelRendersInAllFormats) {
@@ -245,6 +296,10 @@ TEST(ExoDraw, EveryCorpusModelRendersInAllFormats) {
         EXPECT_FALSE(d->bytes.empty()) << path;
       }
     }
+    auto mesh = simplifyNetwork(*net, *model, {}, Deadline::never());
+    ASSERT_TRUE(mesh.ok()) << path;
+    EXPECT_FALSE(mesh->triangles.empty()) << path;
+    EXPECT_TRUE(writeSimplifiedGlb(*mesh, *model, nullptr).ok()) << path;
     ++models;
   }
   EXPECT_GT(models, test::kSanitized ? 15 : 20);

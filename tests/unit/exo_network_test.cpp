@@ -12,7 +12,9 @@
 
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/ray_scene.h"
+#include "bwthumb/core/gltf_loader.h"
 #include "bwthumb/styles/exo/network.h"
+#include "bwthumb/styles/exo/simplify.h"
 #include "scenes.h"
 
 namespace bwthumb::engine::exo {
@@ -526,6 +528,122 @@ TEST(ExoNetwork, DeadlineStopsTheBuild) {
   auto net = buildNetwork(model, ShapeGraph{}, {}, RayScene{}, {}, Deadline::after(std::chrono::milliseconds(-1)));
   ASSERT_FALSE(net.ok());
   EXPECT_EQ(net.error().code, ErrorCode::kDeadlineExceeded);
+}
+
+// ---- §5.3 simplification ----------------------------------------------------------------------
+
+// Every undirected edge of a closed, consistently oriented mesh is used once in each direction.
+void expectClosedAndOriented(const SimplifiedMesh& mesh) {
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (const auto& t : mesh.triangles)
+    for (int k = 0; k < 3; ++k) ++directed[{t[static_cast<size_t>(k)], t[static_cast<size_t>((k + 1) % 3)]}];
+  for (const auto& [e, n] : directed) {
+    EXPECT_EQ(n, 1) << "edge " << e.first << "-" << e.second << " used " << n << " times one way";
+    EXPECT_TRUE(directed.count({e.second, e.first})) << "edge " << e.first << "-" << e.second << " is open";
+  }
+}
+
+std::vector<Vec3> positions(const Model& m) {
+  std::vector<Vec3> out;
+  for (const auto& v : m.vertices) out.push_back(v.toDouble());
+  return out;
+}
+
+TEST(ExoSimplify, CubeBecomesItsEightCornersAndTwelveTriangles) {
+  const Model model = modelOf({gridBox({-1, -1, -1}, {1, 1, 1}, 6)});
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  auto mesh = simplifyNetwork(*net, model, {}, Deadline::never());
+  ASSERT_TRUE(mesh.ok());
+  EXPECT_EQ(mesh->vertices.size(), 8u);
+  EXPECT_EQ(mesh->triangles.size(), 12u);
+  EXPECT_EQ(mesh->empty_patches, 0u);
+  expectClosedAndOriented(*mesh);
+  for (const auto& v : mesh->vertices)
+    EXPECT_NEAR(std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)}), 1.0, 1e-6);
+  // Same orientation as the input: outward normals.
+  for (const auto& t : mesh->triangles) {
+    const Vec3 a = mesh->vertices[t[0]], b = mesh->vertices[t[1]], c = mesh->vertices[t[2]];
+    EXPECT_GT(dot(cross(b - a, c - a), (a + b + c) / 3.0), 0);
+  }
+  EXPECT_LT(hausdorffDistance(mesh->vertices, mesh->triangles, positions(model), model.triangles, 20000), 1e-6);
+}
+
+TEST(ExoSimplify, CylinderIsClosedAndWithinTheChordTolerance) {
+  const Model model = modelOf({gridCylinder(0.5, 1.5, 48, 12, true, 4)});
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  SimplifyOptions options;
+  auto mesh = simplifyNetwork(*net, model, options, Deadline::never());
+  ASSERT_TRUE(mesh.ok());
+  EXPECT_EQ(mesh->empty_patches, 0u);
+  expectClosedAndOriented(*mesh);
+  EXPECT_LT(mesh->triangles.size() * 4, model.triangles.size());
+  // The rims become polygons whose chords stay within the tolerance: the sagitta bound.
+  const double h = hausdorffDistance(mesh->vertices, mesh->triangles, positions(model), model.triangles, 50000);
+  EXPECT_LT(h, 2.5 * options.chord_tolerance * net->diagonal) << h / net->diagonal;
+  // A tighter tolerance gives more anchors and a closer mesh.
+  options.chord_tolerance /= 4;
+  auto fine = simplifyNetwork(*net, model, options, Deadline::never());
+  ASSERT_TRUE(fine.ok());
+  EXPECT_GT(fine->vertices.size(), mesh->vertices.size());
+  EXPECT_LT(hausdorffDistance(fine->vertices, fine->triangles, positions(model), model.triangles, 50000), h);
+}
+
+TEST(ExoSimplify, HausdorffOfKnownPairs) {
+  // The unit square z = 0 against the same square lifted by 0.25, and against its half x <= 0.5.
+  const std::vector<Vec3> sq{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  const std::vector<std::array<uint32_t, 3>> tris{{0, 1, 2}, {0, 2, 3}};
+  std::vector<Vec3> lifted = sq;
+  for (auto& v : lifted) v.z = 0.25;
+  EXPECT_NEAR(hausdorffDistance(sq, tris, lifted, tris, 1000), 0.25, 1e-6);
+  const std::vector<Vec3> half{{0, 0, 0}, {0.5, 0, 0}, {0.5, 1, 0}, {0, 1, 0}};
+  EXPECT_NEAR(hausdorffDistance(sq, tris, half, tris, 1000), 0.5, 1e-6);  // the far edge x = 1
+  EXPECT_NEAR(hausdorffDistance(sq, tris, sq, tris, 1000), 0.0, 1e-12);
+  EXPECT_TRUE(std::isinf(hausdorffDistance(sq, tris, {}, {}, 1000)));
+}
+
+TEST(ExoSimplify, GlbReadsBackWithItsReport) {
+  const Model model = modelOf({gridBox({-1, -1, -1}, {1, 1, 1}, 4), gridCylinder(0.3, 1, 32, 6, true)});
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  auto mesh = simplifyNetwork(*net, model, {}, Deadline::never());
+  ASSERT_TRUE(mesh.ok());
+  const SimplifyReport report = compareSimplification(model, *mesh, {});
+  EXPECT_EQ(report.triangles, mesh->triangles.size());
+  EXPECT_GT(report.meshopt_triangles, 0u);
+  EXPECT_LE(report.sloppy_triangles, report.triangles);
+  EXPECT_GT(report.hausdorff, 0);
+  EXPECT_LT(report.hausdorff, 0.05);
+  EXPECT_TRUE(std::isfinite(report.meshopt_hausdorff));
+  auto glb = writeSimplifiedGlb(*mesh, model, &report);
+  ASSERT_TRUE(glb.ok());
+  auto soup = loadGltf(ModelInput{ByteView(glb->data(), glb->size()), {}}, {}, Limits{});
+  ASSERT_TRUE(soup.ok()) << soup.error().public_message;
+  EXPECT_EQ(soup->triangleCount(), mesh->triangles.size());
+  const std::string text(glb->begin(), glb->end());
+  EXPECT_NE(text.find("bwthumb_exoskeleton"), std::string::npos);
+  EXPECT_NE(text.find("meshopt_sloppy_hausdorff"), std::string::npos);
+}
+
+TEST(ExoSimplify, HostileMeshesGiveAMeshOrNothing) {
+  // One triangle (an open patch whose three corners are anchors), a non-manifold fan.
+  SceneMesh one;
+  one.name = "one";
+  one.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  one.triangles = {{0, 1, 2}};
+  SceneMesh fan;
+  fan.name = "fan";
+  fan.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}};
+  fan.triangles = {{0, 1, 2}, {0, 1, 3}, {1, 0, 4}};
+  for (const auto& m : {one, fan}) {
+    const Model model = modelOf({m});
+    auto net = networkOf(model);
+    ASSERT_TRUE(net.ok()) << m.name;
+    auto mesh = simplifyNetwork(*net, model, {}, Deadline::never());
+    ASSERT_TRUE(mesh.ok()) << m.name;
+    EXPECT_EQ(mesh->triangles.size(), model.triangles.size()) << m.name;
+  }
 }
 
 }  // namespace

@@ -95,19 +95,31 @@ TEST(ParamTable, MatchesOpenApiBothWays) {
 TEST(ParamTable, EveryRowParsesItsDefaultAndRejectsGarbage) {
   for (const auto& spec : paramTable()) {
     const std::string name(spec.name);
+    // A row of other styles only is parsed with its first style.
+    KeyValues style;
+    if (!(spec.styles & styleBit(Style::kBw)))
+      for (const auto& s : kStyles)
+        if (spec.styles & styleBit(s.style)) {
+          style = {{"style", std::string(s.name)}};
+          break;
+        }
+    auto with = [&](KeyValues kv) {
+      kv.insert(kv.begin(), style.begin(), style.end());
+      return kv;
+    };
     if (!spec.default_value.empty()) {
-      auto p = parseRenderParams({{name, std::string(spec.default_value)}});
+      auto p = parseRenderParams(with({{name, std::string(spec.default_value)}}));
       EXPECT_TRUE(p.ok()) << name << "=" << spec.default_value << ": "
                           << (p.ok() ? "" : p.error().public_message);
     }
-    auto bad = parseRenderParams({{name, "%bogus"}});
+    auto bad = parseRenderParams(with({{name, "%bogus"}}));
     if (spec.type == ParamType::kBoolean) continue;  // empty-or-word booleans: "%bogus" fails too
     ASSERT_FALSE(bad.ok()) << name;
     EXPECT_NE(bad.error().public_message.find(name), std::string::npos) << bad.error().public_message;
     if (spec.type == ParamType::kInteger || spec.type == ParamType::kNumber) {
       std::ostringstream above;
       above << spec.max * 2 + 1;
-      EXPECT_FALSE(parseRenderParams({{name, above.str()}}).ok()) << name << " accepts " << above.str();
+      EXPECT_FALSE(parseRenderParams(with({{name, above.str()}})).ok()) << name << " accepts " << above.str();
     }
   }
 }
@@ -133,7 +145,12 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
       {"background", {{"background", "transparent"}}},
       {"invert", {{"invert", "true"}}},
       {"fix", {{"fix", "1=black"}}},
-      {"resolution", {{"resolution", "800"}}}};
+      {"resolution", {{"resolution", "800"}}},
+      {"order", {{"style", "exoskeleton"}, {"order", "core"}}},
+      {"hidden", {{"style", "exoskeleton"}, {"hidden", "dashed"}}},
+      {"part_patches", {{"style", "exoskeleton"}, {"part_patches", "2"}}},
+      {"patch_budget", {{"style", "exoskeleton"}, {"patch_budget", "40"}}},
+      {"max_curves", {{"style", "exoskeleton"}, {"max_curves", "30"}}}};
   std::set<std::string> covered;
   std::set<std::string> seen_forms{base};
   for (const auto& [name, kv] : changed) {
@@ -184,6 +201,38 @@ TEST(ParamTable, ParametersOfAnotherStyleAreRefused) {
   }
   EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"invert", "true"}}).ok());
   EXPECT_TRUE(parseRenderParams({{"style", "exoskeleton"}, {"size", "64"}, {"azimuth", "10"}}).ok());
+}
+
+}  // namespace
+}  // namespace bwthumb::api
+
+namespace bwthumb::api {
+namespace {
+
+// The exoskeleton's own parameters reach RenderParams::exo; glb is an exoskeleton format only.
+TEST(ParamTable, ExoskeletonParametersAndGlb) {
+  auto p = parseRenderParams({{"style", "exoskeleton"}, {"order", "CORE"}, {"hidden", "dashed"},
+                              {"part_patches", "3"}, {"patch_budget", "50"}, {"max_curves", "20"},
+                              {"format", "png,glb"}});
+  ASSERT_TRUE(p.ok()) << p.error().public_message;
+  EXPECT_EQ(p->exo.order, engine::exo::Order::kCore);
+  EXPECT_EQ(p->exo.hidden, engine::exo::Hidden::kDashed);
+  EXPECT_EQ(p->exo.part_patches, 3u);
+  EXPECT_EQ(p->exo.patch_budget, 50u);
+  EXPECT_EQ(p->exo.max_curves, 20u);
+  EXPECT_EQ(p->formats, (std::vector<engine::Format>{engine::Format::kPng, engine::Format::kGlb}));
+  auto defaults = parseRenderParams({{"style", "exoskeleton"}});
+  ASSERT_TRUE(defaults.ok());
+  EXPECT_EQ(defaults->exo.order, engine::exo::Order::kExtremities);
+  EXPECT_EQ(defaults->exo.hidden, engine::exo::Hidden::kOmit);
+  EXPECT_EQ(defaults->exo.part_patches, 6u);
+  EXPECT_EQ(defaults->exo.part_patches, static_cast<uint32_t>(engine::exo::SvsaOptions{}.max_patches));
+  EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"part_patches", "0"}}).ok());
+  EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"order", "middle"}}).ok());
+  EXPECT_FALSE(parseRenderParams({{"order", "core"}}).ok());  // style bw
+  auto glb = parseRenderParams({{"format", "glb"}});
+  ASSERT_FALSE(glb.ok());
+  EXPECT_NE(glb.error().public_message.find("format"), std::string::npos) << glb.error().public_message;
 }
 
 }  // namespace

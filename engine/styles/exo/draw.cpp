@@ -64,20 +64,31 @@ struct Sample {
 
 }  // namespace
 
-Result<Drawing> drawNetwork(const Network& network, const Model& model, const RayScene& scene,
-                            const Camera& camera, const DrawOptions& options,
-                            const Deadline& deadline) {
+namespace {
+
+// The format-independent part of a drawing (visibility, pieces, silhouette), shared by the outputs
+// of one request with the same camera and drawing options (renderRequest).
+struct Layout {
+  Drawing drawing;  // no bytes yet
+  cv::Mat mask;     // primary-ray hit mask with a free border pixel (empty without silhouette)
+  Widths widths{};
+};
+
+Result<Layout> layoutDrawing(const Network& network, const Model& model, const RayScene& scene,
+                             const Camera& camera, const DrawOptions& options, const Deadline& deadline) {
   if (camera.width <= 0 || camera.height <= 0)
     return makeError(ErrorCode::kInvalidParameter, "the output size must be positive");
   if (camera.width > kMaxRenderSide || camera.height > kMaxRenderSide)
     return makeError(ErrorCode::kTooManyPixels, "the output is too large");
   if (options.format == Format::kGlb)
     return makeError(ErrorCode::kInvalidParameter, "format glb is not available for the exoskeleton style");
-  Drawing drawing;
+  Layout layout;
+  Drawing& drawing = layout.drawing;
   drawing.format = options.format;
   drawing.width = camera.width;
   drawing.height = camera.height;
-  const Widths widths = widthsFor(camera.width, camera.height, options.line_scale);
+  layout.widths = widthsFor(camera.width, camera.height, options.line_scale);
+  const Widths& widths = layout.widths;
   const double min_feature = options.min_feature > 0 ? options.min_feature : 4.0;
   const int short_side = std::min(camera.width, camera.height);
   const uint32_t budget = options.max_curves > 0 ? options.max_curves
@@ -137,7 +148,7 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
         const Vec3 p = a + (b - a) * f;
         const bool vis = visible(p);
         cand.samples.push_back({cand.vertex_arc.back() + len * f, vis});
-        P2 q;
+        P2 q{};
         const bool ok = project(camera, p, &q);
         if (ok && prev_ok && vis && prev_vis) visible_px += std::hypot(q[0] - prev_px[0], q[1] - prev_px[1]);
         prev_px = q;
@@ -206,7 +217,7 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
   // 3. Silhouette: primary-ray mask at a supersampling factor, outer and hole contours.
   t0 = Clock::now();
   const int mask_ss = std::clamp(512 / std::max(1, short_side), 1, 4);
-  cv::Mat mask;
+  cv::Mat& mask = layout.mask;
   if (options.silhouette || options.format == Format::kGray) {
     const int mw = camera.width * mask_ss, mh = camera.height * mask_ss;
     mask = cv::Mat::zeros(mh + 2, mw + 2, CV_8UC1);  // one free pixel around for the contours
@@ -246,8 +257,16 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
   }
   drawing.timings.push_back({"silhouette", msSince(t0)});
 
-  // 4. Bytes.
-  t0 = Clock::now();
+  return layout;
+}
+
+// 4. Bytes of `options.format` from a layout.
+Status encodeDrawing(Layout& layout, const Camera& camera, const DrawOptions& options) {
+  Drawing& drawing = layout.drawing;
+  drawing.format = options.format;
+  const Widths& widths = layout.widths;
+  const cv::Mat& mask = layout.mask;
+  const auto t0 = Clock::now();
   if (options.format == Format::kSvg) {
     std::string svg;
     char buf[160];
@@ -365,7 +384,32 @@ Result<Drawing> drawNetwork(const Network& network, const Model& model, const Ra
       return makeError(ErrorCode::kInternal, "internal encoding error", "exo: PNG encoding failed");
   }
   drawing.timings.push_back({"encode", msSince(t0)});
-  return drawing;
+  return Ok{};
+}
+
+bool sameCamera(const Camera& a, const Camera& b) {
+  return a.projection == b.projection && a.eye == b.eye && a.forward == b.forward && a.right == b.right &&
+         a.up == b.up && a.x0 == b.x0 && a.x1 == b.x1 && a.y0 == b.y0 && a.y1 == b.y1 && a.width == b.width &&
+         a.height == b.height;
+}
+
+// Outputs that may share a layout: everything but the format, and a mask when the format needs one.
+bool sameLayout(const Camera& a, const DrawOptions& da, const Camera& b, const DrawOptions& db) {
+  const bool mask_a = da.silhouette || da.format == Format::kGray, mask_b = db.silhouette || db.format == Format::kGray;
+  return sameCamera(a, b) && da.hidden == db.hidden && da.silhouette == db.silhouette &&
+         da.min_feature == db.min_feature && da.max_curves == db.max_curves && da.line_scale == db.line_scale &&
+         (mask_a || !mask_b);
+}
+
+}  // namespace
+
+Result<Drawing> drawNetwork(const Network& network, const Model& model, const RayScene& scene,
+                            const Camera& camera, const DrawOptions& options,
+                            const Deadline& deadline) {
+  auto layout = layoutDrawing(network, model, scene, camera, options, deadline);
+  if (!layout) return std::move(layout).error();
+  if (auto ok = encodeDrawing(*layout, camera, options); !ok) return std::move(ok).error();
+  return std::move(layout->drawing);
 }
 
 Result<Drawing> drawRequest(const Network& network, const Model& model, const RayScene& scene,
@@ -384,13 +428,66 @@ Result<Rendered> renderRequest(const Model& model, const ShapeGraph& shapes,
   if (!network) return std::move(network).error();
   Rendered rendered;
   rendered.network = std::make_shared<const Network>(std::move(network).value());
+  struct CachedLayout {
+    Camera camera;
+    DrawOptions options;
+    std::shared_ptr<const Layout> layout;
+  };
+  std::vector<CachedLayout> layouts;
   for (const OutputRequest& o : request.outputs) {
-    auto drawing = drawRequest(*rendered.network, model, scene, o, deadline);
-    if (!drawing) return std::move(drawing).error();
+    if (o.format == Format::kGlb) {
+      Output out;
+      out.request = o;
+      out.drawing.format = Format::kGlb;
+      out.drawing.width = o.width;
+      out.drawing.height = o.height;
+      if (!rendered.simplified) {
+        auto t0 = Clock::now();
+        auto mesh = simplifyNetwork(*rendered.network, model, request.simplify, deadline);
+        if (!mesh) return std::move(mesh).error();
+        rendered.simplified = std::make_shared<const SimplifiedMesh>(std::move(mesh).value());
+        out.drawing.timings.push_back({"simplify", msSince(t0)});
+        if (request.simplify.compare) {
+          auto report = compareSimplification(model, *rendered.simplified, request.simplify);
+          out.drawing.timings.insert(out.drawing.timings.end(), report.timings.begin(), report.timings.end());
+          rendered.simplify_report = std::make_shared<const SimplifyReport>(std::move(report));
+        }
+      }
+      auto t0 = Clock::now();
+      auto glb = writeSimplifiedGlb(*rendered.simplified, model, rendered.simplify_report.get());
+      if (!glb) return std::move(glb).error();
+      out.bytes = std::move(glb).value();
+      out.drawing.timings.push_back({"glb", msSince(t0)});
+      rendered.outputs.push_back(std::move(out));
+      continue;
+    }
+    // One layout per camera and drawing options: png, svg, gray and json of a size share it.
+    auto camera = makeCamera(o.view, model, o.width, o.height);
+    if (!camera) return std::move(camera).error();
+    DrawOptions options = o.draw;
+    options.format = o.format;
+    const CachedLayout* cached = nullptr;
+    for (const auto& c : layouts)
+      if (sameLayout(c.camera, c.options, *camera, options)) cached = &c;
+    Layout layout;
+    if (cached) {
+      layout.drawing = cached->layout->drawing;
+      layout.drawing.timings = {{"layout_shared", 0.0}};
+      layout.mask = cached->layout->mask;  // shared pixels, read only
+      layout.widths = cached->layout->widths;
+    } else {
+      auto made = layoutDrawing(*rendered.network, model, scene, *camera, options, deadline);
+      if (!made) return std::move(made).error();
+      layout = std::move(made).value();
+      auto keep = std::make_shared<Layout>(layout);
+      keep->drawing.timings.clear();
+      layouts.push_back({*camera, options, std::move(keep)});
+    }
+    if (auto ok = encodeDrawing(layout, *camera, options); !ok) return std::move(ok).error();
     Output out;
     out.request = o;
-    out.bytes = std::move(drawing->bytes);
-    out.drawing = std::move(drawing).value();
+    out.bytes = std::move(layout.drawing.bytes);
+    out.drawing = std::move(layout.drawing);
     rendered.outputs.push_back(std::move(out));
   }
   return rendered;

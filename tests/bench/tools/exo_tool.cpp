@@ -6,7 +6,9 @@
 //   bwthumb_exotool --corpus ../shared/corpus/valid --out /tmp/exo [--sizes 64,256,1024]
 //                   [--order extremities|core] [--budget N] [--only NAME] [--table FILE.md]
 //                   [--sheet FILE.png] [--sheet-large FILE.png] [--large NAME,...]
-//                   [--formats png,svg,gray] [--hidden omit|dashed]
+//                   [--formats png,svg,gray] [--hidden omit|dashed] [--part-patches N]
+//                   [--max-curves N] [--simplify FILE.md] [--glb DIR]
+// Inward-facing shells (sky boxes) are removed as Engine::prepare does (D-quality-3).
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -30,6 +32,7 @@
 #include "bwthumb/core/sharp_edges.h"
 #include "bwthumb/styles/exo/draw.h"
 #include "bwthumb/styles/exo/network.h"
+#include "bwthumb/styles/exo/simplify.h"
 
 namespace fs = std::filesystem;
 using namespace bwthumb;
@@ -62,6 +65,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> large{"2CylinderEngine", "CesiumMilkTruck", "Duck", "Fox", "SheenChair", "LightsPunctualLamp"};
   exo::NetworkOptions nopt;
   bool hidden = false;
+  uint32_t max_curves = 0;
+  std::string simplify_table;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
     if (a == "--corpus") corpus = v;
@@ -78,6 +83,9 @@ int main(int argc, char** argv) {
     else if (a == "--sheet") sheet = v;
     else if (a == "--sheet-large") sheet_large = v;
     else if (a == "--large") large = split(v);
+    else if (a == "--part-patches") nopt.svsa.max_patches = std::stoi(v);
+    else if (a == "--max-curves") max_curves = static_cast<uint32_t>(std::stoul(v));
+    else if (a == "--simplify") simplify_table = v;
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -93,6 +101,10 @@ int main(int argc, char** argv) {
     std::vector<cv::Mat> images;  // per size
   };
   std::vector<Cell> cells;
+  std::ostringstream sd;
+  sd << "| model | input triangles | exoskeleton triangles | anchors | empty patches | Hausdorff | "
+        "meshopt_simplify triangles | its Hausdorff | meshopt sloppy triangles | its Hausdorff | simplify ms | "
+        "Hausdorff ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& path : api::pickModelVariants(corpus)) {
     const std::string name = path.parent_path().parent_path().filename().string();
     if (!only.empty() && name != only) continue;
@@ -103,6 +115,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s: %s\n", name.c_str(), soup.error().public_message.c_str());
       continue;
     }
+    if (const auto shells = enclosingShells(*soup); !shells.empty() && shells.size() < soup->instances.size())
+      removeInstanceTriangles(&*soup, shells);
     auto model = buildModel(*soup, {});
     if (!model) continue;
     const auto sharp = findSharpEdges(*model, {});
@@ -132,6 +146,7 @@ int main(int argc, char** argv) {
         exo::DrawOptions d;
         d.format = *formatByName(f);
         if (hidden) d.hidden = exo::Hidden::kDashed;
+        d.max_curves = max_curves;
         t0 = Clock::now();
         auto drawing = exo::drawNetwork(*net, *model, *scene, *camera, d, Deadline::never());
         const double ms = msSince(t0);
@@ -147,6 +162,28 @@ int main(int argc, char** argv) {
       }
     }
     cells.push_back(std::move(cell));
+    if (!simplify_table.empty()) {
+      t0 = Clock::now();
+      auto mesh = exo::simplifyNetwork(*net, *model, {}, Deadline::never());
+      const double simplify_ms = msSince(t0);
+      if (mesh) {
+        t0 = Clock::now();
+        const auto r = exo::compareSimplification(*model, *mesh, {});
+        const double compare_ms = msSince(t0);
+        auto glb = exo::writeSimplifiedGlb(*mesh, *model, &r);
+        if (glb)
+          std::ofstream(out / (name + ".exo.glb"), std::ios::binary)
+              .write(reinterpret_cast<const char*>(glb->data()), static_cast<std::streamsize>(glb->size()));
+        char srow[512];
+        std::snprintf(srow, sizeof srow,
+                      "| %s | %u | %u | %u | %u | %.2f%% | %u | %.2f%% | %u | %.2f%% | %.0f | %.0f |\n", name.c_str(),
+                      r.input_triangles, r.triangles, r.anchors, mesh->empty_patches, 100 * r.hausdorff,
+                      r.meshopt_triangles, 100 * r.meshopt_hausdorff, r.sloppy_triangles, 100 * r.sloppy_hausdorff,
+                      simplify_ms, compare_ms);
+        sd << srow;
+        std::fputs(srow, stdout);
+      }
+    }
     char row[512];
     std::snprintf(row, sizeof row,
                   "| %s | %zu | %zu | %zu | %u (%u/%u) | %u/%u | %.0f | %.0f%% | %d | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
@@ -159,6 +196,7 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (!table.empty()) std::ofstream(table) << md.str();
+  if (!simplify_table.empty()) std::ofstream(simplify_table) << sd.str();
   // Contact sheet: columns of (64 | 256) cells with the model name; the large sheet puts the
   // largest size of the first six models in a 3 x 2 grid.
   if (!sheet.empty() && !cells.empty()) {

@@ -30,6 +30,14 @@ struct RenderParams {
   bool invert = false;
   std::map<uint32_t, engine::Color> fix;  // fix=COMPONENT=black|white (repeatable / comma list)
   std::optional<uint32_t> resolution;     // analysis long side override (default: policy)
+  // style=exoskeleton only (D-exo-13): NetworkOptions / DrawOptions fields.
+  struct Exo {
+    engine::exo::Order order = engine::exo::Order::kExtremities;  // order=
+    engine::exo::Hidden hidden = engine::exo::Hidden::kOmit;      // hidden=
+    uint32_t part_patches = 6;                                    // SvsaOptions::max_patches
+    uint32_t patch_budget = 0;                                    // NetworkOptions::patch_budget
+    uint32_t max_curves = 0;                                      // DrawOptions::max_curves
+  } exo;
 };
 
 // Every key must be known; repeated keys are allowed only for list parameters (size, format, fix).

@@ -21,6 +21,7 @@
 #include "bwthumb/core/result.h"
 #include "bwthumb/output.h"
 #include "bwthumb/styles/exo/network.h"
+#include "bwthumb/styles/exo/simplify.h"
 
 namespace bwthumb::engine::exo {
 
@@ -91,8 +92,11 @@ struct OutputRequest {
 
 // The style's alternative of the facade's StyleRequest: one network (view-independent, built once)
 // and its drawings.
+// An output of format kGlb is the coarse mesh of the patches (simplify.h, §5.3), built once per
+// request whatever the number of glb outputs.
 struct Request {
   NetworkOptions network;
+  SimplifyOptions simplify;
   std::vector<OutputRequest> outputs;
 };
 
@@ -106,6 +110,9 @@ struct Output {
 struct Rendered {
   std::shared_ptr<const Network> network;
   std::vector<Output> outputs;
+  // With a glb output: the coarse mesh and (SimplifyOptions::compare) its comparison.
+  std::shared_ptr<const SimplifiedMesh> simplified;
+  std::shared_ptr<const SimplifyReport> simplify_report;
 };
 
 // One output over a built network: makeCamera(request.view, model, width, height), then
@@ -113,7 +120,8 @@ struct Rendered {
 Result<Drawing> drawRequest(const Network& network, const Model& model, const RayScene& scene,
                             const OutputRequest& request, const Deadline& deadline);
 
-// The whole style over a model: buildNetwork once, drawRequest per output. Fails like those.
+// The whole style over a model: buildNetwork once, drawRequest per output (simplifyNetwork and
+// writeSimplifiedGlb for kGlb). Fails like those.
 Result<Rendered> renderRequest(const Model& model, const ShapeGraph& shapes,
                                const std::vector<SharpEdge>& sharp_edges, const RayScene& scene,
                                const Request& request, const Deadline& deadline);
