@@ -100,6 +100,25 @@ TEST_F(Http, GlbBodyGivesPngOfRequestedSize) {
   EXPECT_EQ(img.rows, 128);
 }
 
+// Issue #16: the exoskeleton's own parameters over HTTP, format=glb for that style only.
+TEST_F(Http, ExoskeletonGlbAndItsParameters) {
+  auto c = server_->client();
+  auto r = c->Post("/v1/thumbnails?style=exoskeleton&size=64&format=glb&order=core&part_patches=2",
+                   cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_EQ(r->get_header_value("Content-Type"), "model/gltf-binary");
+  EXPECT_EQ(r->body.substr(0, 4), "glTF");
+  EXPECT_NE(r->body.find("bwthumb_exoskeleton"), std::string::npos);
+  auto bw = c->Post("/v1/thumbnails?size=64&format=glb", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(bw);
+  EXPECT_EQ(bw->status, 400);
+  auto other = c->Post("/v1/thumbnails?size=64&order=core", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->status, 400);
+  EXPECT_NE(other->body.find("does not apply to style"), std::string::npos) << other->body;
+}
+
 // Issue #14: STL, OBJ, PLY, OFF and 3MF bodies, raw under their media types (or octet-stream: the
 // engine sniffs) and as the multipart `model` part. OBJ and 3MF keep the two boxes as instances and
 // give the glTF output byte for byte; STL/PLY/OFF fuse them into one mesh (docs/perf/formats.md).

@@ -170,6 +170,47 @@ Result<Layout> layoutDrawing(const Network& network, const Model& model, const R
   drawing.curves_considered = static_cast<uint32_t>(candidates.size());
   std::stable_sort(candidates.begin(), candidates.end(),
                    [](const Candidate& a, const Candidate& b) { return a.importance > b.importance; });
+  if (candidates.size() > budget && options.part_decay < 1) {
+    // Diminishing returns per part (D-exo-9): each curve already kept on one of a candidate's parts
+    // scales its importance by part_decay. Lazy greedy: scores only fall, so a candidate whose
+    // rescored value still leads is the best.
+    auto partsOf = [&](const Candidate& c) {
+      std::array<uint32_t, 2> parts{kNone, kNone};
+      const Curve& curve = network.curves[c.curve];
+      for (int k = 0; k < 2; ++k)
+        if (curve.patches[static_cast<size_t>(k)] != kNone && curve.patches[static_cast<size_t>(k)] < network.patches.size())
+          parts[static_cast<size_t>(k)] = network.patches[curve.patches[static_cast<size_t>(k)]].part;
+      return parts;
+    };
+    std::vector<uint32_t> kept_on(network.parts.size(), 0);
+    auto score = [&](const Candidate& c) {
+      uint32_t n = 0;
+      for (uint32_t part : partsOf(c))
+        if (part != kNone && part < kept_on.size()) n = std::max(n, kept_on[part]);
+      return c.importance * std::pow(options.part_decay, n);
+    };
+    using Entry = std::pair<double, uint32_t>;  // (score, candidate index); ties: lower index first
+    auto worse = [](const Entry& a, const Entry& b) { return a.first < b.first || (a.first == b.first && a.second > b.second); };
+    std::vector<Entry> heap;
+    for (uint32_t i = 0; i < candidates.size(); ++i) heap.push_back({candidates[i].importance, i});
+    std::make_heap(heap.begin(), heap.end(), worse);
+    std::vector<Candidate> kept;
+    while (kept.size() < budget && !heap.empty()) {
+      std::pop_heap(heap.begin(), heap.end(), worse);
+      Entry e = heap.back();
+      heap.pop_back();
+      const double now = score(candidates[e.second]);
+      if (now < e.first && !heap.empty() && now < heap.front().first) {
+        heap.push_back({now, e.second});
+        std::push_heap(heap.begin(), heap.end(), worse);
+        continue;
+      }
+      for (uint32_t part : partsOf(candidates[e.second]))
+        if (part != kNone && part < kept_on.size()) ++kept_on[part];
+      kept.push_back(std::move(candidates[e.second]));
+    }
+    candidates = std::move(kept);
+  }
   if (candidates.size() > budget) candidates.resize(budget);
   drawing.timings.push_back({"visibility", msSince(t0)});
 
@@ -396,7 +437,7 @@ bool sameCamera(const Camera& a, const Camera& b) {
 // Outputs that may share a layout: everything but the format, and a mask when the format needs one.
 bool sameLayout(const Camera& a, const DrawOptions& da, const Camera& b, const DrawOptions& db) {
   const bool mask_a = da.silhouette || da.format == Format::kGray, mask_b = db.silhouette || db.format == Format::kGray;
-  return sameCamera(a, b) && da.hidden == db.hidden && da.silhouette == db.silhouette &&
+  return sameCamera(a, b) && da.hidden == db.hidden && da.silhouette == db.silhouette && da.part_decay == db.part_decay &&
          da.min_feature == db.min_feature && da.max_curves == db.max_curves && da.line_scale == db.line_scale &&
          (mask_a || !mask_b);
 }

@@ -494,9 +494,12 @@ SimplifyReport compareSimplification(const Model& model, const SimplifiedMesh& m
     }
   const double diagonal = std::hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]);
   const double scale = diagonal > 0 ? 1 / diagonal : 0;
+  // Four samples per input triangle, at least 20k, at most the option (D-exo-15).
+  const uint32_t samples = static_cast<uint32_t>(
+      std::clamp<size_t>(4 * model.triangles.size(), std::min<size_t>(20000, options.hausdorff_samples),
+                         options.hausdorff_samples));
   auto t0 = Clock::now();
-  r.hausdorff = hausdorffDistance(mesh.vertices, mesh.triangles, input, model.triangles,
-                                  options.hausdorff_samples) * scale;
+  r.hausdorff = hausdorffDistance(mesh.vertices, mesh.triangles, input, model.triangles, samples) * scale;
   r.timings.push_back({"hausdorff", msSince(t0)});
 
   std::vector<uint32_t> indices;
@@ -507,7 +510,7 @@ SimplifyReport compareSimplification(const Model& model, const SimplifiedMesh& m
     std::vector<std::array<uint32_t, 3>> tris(count / 3);
     for (size_t i = 0; i < tris.size(); ++i) tris[i] = {idx[3 * i], idx[3 * i + 1], idx[3 * i + 2]};
     *triangles = static_cast<uint32_t>(tris.size());
-    *h = hausdorffDistance(input, tris, input, model.triangles, options.hausdorff_samples) * scale;
+    *h = hausdorffDistance(input, tris, input, model.triangles, samples) * scale;
   };
   std::vector<uint32_t> simplified(indices.size());
   t0 = Clock::now();

@@ -41,6 +41,10 @@ struct DrawOptions {
   // At most this many curves, the most important first (perceptual before normal-based, longer
   // and sharper first). 0: by the output size, max(12, short side / 3).
   uint32_t max_curves = 0;
+  // Diminishing returns per part when the budget cuts (D-exo-9): each curve already kept on a
+  // candidate's part multiplies its importance by this factor, so that one large part (a cloth,
+  // a base) does not take the whole budget. 1: plain ranking.
+  double part_decay = 0.6;
   // Line widths in output pixels are line_scale times the size policy of D-exo-9
   // (perceptual 1.8, normal-based 1.2, silhouette 2.6 at 256 px, growing with sqrt(size/256),
   // never below 1.2 / 0.9 / 1.6).

@@ -30,8 +30,9 @@ struct SimplifyOptions {
   // Rounds of interior anchors: in each, every flood region of a patch whose farthest vertex from
   // the patch's coarse triangles exceeds the chord tolerance gets that vertex as an anchor.
   int interior_rounds = 4;
-  // Surface samples per mesh for the Hausdorff distance (each way; vertices and triangle
-  // centroids first, then area-proportional points).
+  // Most surface samples per mesh for the Hausdorff distance (each way; vertices and triangle
+  // centroids first, then area-proportional points); compareSimplification takes four per input
+  // triangle, at least 20k.
   uint32_t hausdorff_samples = 100000;
   // Run meshoptimizer and the Hausdorff distances (compareSimplification) for the GLB's report.
   bool compare = true;
