@@ -94,6 +94,37 @@ TEST(ExoDraw, ACurveBehindABoxIsHidden) {
     for (const auto& piece : c.pieces) EXPECT_TRUE(piece.visible);
 }
 
+TEST(ExoDraw, TheBudgetIsSharedBetweenParts) {
+  // A big box beside a small one, a budget of 9 curves (the big box shows 9 edges): the plain
+  // ranking gives them all to the big box; diminishing returns per part (D-exo-9) leave room for
+  // the small one.
+  test::SceneDesc desc;
+  desc.meshes.push_back(test::boxMesh("big", {-1, -1, -1}, {1, 1, 1}));
+  desc.meshes.push_back(test::boxMesh("small", {1.5, -1, -1}, {2.1, -0.4, -0.4}));
+  desc.nodes.push_back({"big", 0, Mat4::identity()});
+  desc.nodes.push_back({"small", 1, Mat4::identity()});
+  const Built b = build(desc);
+  const Camera camera = *makeCamera(ViewParams{}, b.model, 256, 256);
+  auto onSmall = [&](const Drawing& d) {
+    size_t n = 0;
+    for (const DrawnCurve& c : d.curves)
+      n += b.model.vertices[b.network.curves[c.curve].vertices[0]].x > 0.45;
+    return n;
+  };
+  DrawOptions options;
+  options.max_curves = 9;
+  options.part_decay = 1;
+  auto plain = drawNetwork(b.network, b.model, b.scene, camera, options, Deadline::never());
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain->curves.size(), 9u);
+  EXPECT_EQ(onSmall(*plain), 0u);
+  options.part_decay = DrawOptions{}.part_decay;
+  auto shared = drawNetwork(b.network, b.model, b.scene, camera, options, Deadline::never());
+  ASSERT_TRUE(shared.ok());
+  EXPECT_EQ(shared->curves.size(), 9u);
+  EXPECT_GE(onSmall(*shared), 2u);
+}
+
 TEST(ExoDraw, FormatsAndSizePolicy) {
   const Built b = build(test::table());
   for (int size : {64, 256}) {
