@@ -39,8 +39,7 @@ std::string lowerCase(std::string s) {
 }  // namespace
 
 std::optional<engine::Format> parseFormat(const std::string& name) {
-  auto f = engine::formatByName(name);
-  return f;
+  return engine::formatByName(name);
 }
 
 std::string formatExtension(engine::Format f) {
@@ -88,9 +87,6 @@ engine::Result<RenderParams> parseRenderParams(const KeyValues& kv) {
   if (p.width && !p.sizes.empty())
     return makeError(ErrorCode::kInvalidParameter, "use either 'size' or 'width'/'height', not both");
   if (p.sizes.size() > 16) return badParam("size", "at most 16 sizes");
-  if (p.style == Style::kBw &&
-      std::find(p.formats.begin(), p.formats.end(), engine::Format::kGlb) != p.formats.end())
-    return badParam("format", "glb does not apply to style bw (the B&W style draws no 3D model)");
   return p;
 }
 
@@ -149,6 +145,9 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
   std::vector<engine::OutputRequest> out;
   for (const Box& b : boxes)
     for (engine::Format f : p.formats) {
+      if (p.style == Style::kFill && &b != &boxes.front() &&
+          (f == engine::Format::kGlb || f == engine::Format::kJson))
+        continue;  // the stylized model and its structures do not depend on the box
       engine::OutputRequest r;
       r.format = f;
       r.width = b.w;

@@ -38,13 +38,14 @@ struct RenderParams {
     uint32_t patch_budget = 0;                                    // NetworkOptions::patch_budget
     uint32_t max_curves = 0;                                      // DrawOptions::max_curves
   } exo;
+  engine::fill::FillOptions fill;         // style=fill: pattern, segment_pattern, seed, ...
 };
 
 // Every key must be known; repeated keys are allowed only for list parameters (size, format, fix).
 // Errors are kInvalidParameter with a message naming the parameter and the accepted values.
 engine::Result<RenderParams> parseRenderParams(const KeyValues& kv);
 
-// Format names: png, gray, svg, json.
+// Format names: png, gray, svg, json, and glb (only the fill style makes it: see the format row).
 std::optional<engine::Format> parseFormat(const std::string& name);
 std::string formatExtension(engine::Format f);  // .png, .gray.png, .svg, .json, .glb
 
@@ -72,7 +73,8 @@ inline constexpr uint32_t kPaperInternalLongSide = 1600;
 double defaultMinFeature(uint32_t output_long_side);
 double defaultOutlineWidth(double min_feature);
 
-// Expands into engine requests: one per (box, format). `formats` must be non-empty.
+// Expands into engine requests: one per (box, format), box-major; with style=fill the
+// size-independent formats (glb, json) once, with the first box. `formats` must be non-empty.
 std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_t internal_long_side);
 engine::AnalysisOptions analysisOptions(const RenderParams& p);
 
