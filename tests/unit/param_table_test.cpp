@@ -247,7 +247,9 @@ TEST(ParamTable, ExoskeletonParametersAndGlb) {
   auto glb = parseRenderParams({{"format", "glb"}});
   ASSERT_FALSE(glb.ok());
   EXPECT_NE(glb.error().public_message.find("format"), std::string::npos) << glb.error().public_message;
-// glb is the fill style's format only; fill's parameters land in FillOptions.
+}
+
+// glb is the fill style's format (and the exoskeleton's); fill's parameters land in FillOptions.
 TEST(ParamTable, FillParametersAndGlb) {
   auto bw = parseRenderParams({{"format", "glb"}});
   ASSERT_FALSE(bw.ok());
