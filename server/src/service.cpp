@@ -424,9 +424,9 @@ std::variant<api::RenderParams, ProblemInfo> Service::Impl::negotiate(const api:
     if (!params->formats.empty())
       return ProblemInfo{400, "invalid_parameter", "A request parameter is invalid",
                          "parameter 'format': this URL names its format by its extension"};
-    if (*format == engine::Format::kGlb && !fill)
+    if (*format == engine::Format::kGlb && !fill && params->style != api::Style::kExoskeleton)
       return ProblemInfo{400, "invalid_parameter", "A request parameter is invalid",
-                         "a .glb model is made only by style=fill"};
+                         "a .glb model is made only by style=fill and style=exoskeleton"};
     params->formats.push_back(*format);
   } else if (params->formats.empty()) {
     auto f = negotiateFormat(accept, fill);

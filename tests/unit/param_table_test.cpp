@@ -148,6 +148,11 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
       {"invert", {{"invert", "true"}}},
       {"fix", {{"fix", "1=black"}}},
       {"resolution", {{"resolution", "800"}}},
+      {"order", {{"style", "exoskeleton"}, {"order", "core"}}},
+      {"hidden", {{"style", "exoskeleton"}, {"hidden", "dashed"}}},
+      {"part_patches", {{"style", "exoskeleton"}, {"part_patches", "2"}}},
+      {"patch_budget", {{"style", "exoskeleton"}, {"patch_budget", "40"}}},
+      {"max_curves", {{"style", "exoskeleton"}, {"max_curves", "30"}}},
       {"pattern", {{"style", "fill"}, {"pattern", "rings"}}},
       {"segment_pattern", {{"style", "fill"}, {"segment_pattern", "2=voronoi"}}},
       {"seed", {{"style", "fill"}, {"seed", "7"}}},
@@ -218,7 +223,33 @@ TEST(ParamTable, ParametersOfAnotherStyleAreRefused) {
 namespace bwthumb::api {
 namespace {
 
-// glb is the fill style's format only; fill's parameters land in FillOptions.
+// The exoskeleton's own parameters reach RenderParams::exo; glb is an exoskeleton format too.
+TEST(ParamTable, ExoskeletonParametersAndGlb) {
+  auto p = parseRenderParams({{"style", "exoskeleton"}, {"order", "CORE"}, {"hidden", "dashed"},
+                              {"part_patches", "3"}, {"patch_budget", "50"}, {"max_curves", "20"},
+                              {"format", "png,glb"}});
+  ASSERT_TRUE(p.ok()) << p.error().public_message;
+  EXPECT_EQ(p->exo.order, engine::exo::Order::kCore);
+  EXPECT_EQ(p->exo.hidden, engine::exo::Hidden::kDashed);
+  EXPECT_EQ(p->exo.part_patches, 3u);
+  EXPECT_EQ(p->exo.patch_budget, 50u);
+  EXPECT_EQ(p->exo.max_curves, 20u);
+  EXPECT_EQ(p->formats, (std::vector<engine::Format>{engine::Format::kPng, engine::Format::kGlb}));
+  auto defaults = parseRenderParams({{"style", "exoskeleton"}});
+  ASSERT_TRUE(defaults.ok());
+  EXPECT_EQ(defaults->exo.order, engine::exo::Order::kExtremities);
+  EXPECT_EQ(defaults->exo.hidden, engine::exo::Hidden::kOmit);
+  EXPECT_EQ(defaults->exo.part_patches, 6u);
+  EXPECT_EQ(defaults->exo.part_patches, static_cast<uint32_t>(engine::exo::SvsaOptions{}.max_patches));
+  EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"part_patches", "0"}}).ok());
+  EXPECT_FALSE(parseRenderParams({{"style", "exoskeleton"}, {"order", "middle"}}).ok());
+  EXPECT_FALSE(parseRenderParams({{"order", "core"}}).ok());  // style bw
+  auto glb = parseRenderParams({{"format", "glb"}});
+  ASSERT_FALSE(glb.ok());
+  EXPECT_NE(glb.error().public_message.find("format"), std::string::npos) << glb.error().public_message;
+}
+
+// glb is the fill style's format (and the exoskeleton's); fill's parameters land in FillOptions.
 TEST(ParamTable, FillParametersAndGlb) {
   auto bw = parseRenderParams({{"format", "glb"}});
   ASSERT_FALSE(bw.ok());
