@@ -375,15 +375,18 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
         traced->boundary_clearance_px == flo.boundary_clearance_px &&
         traced->chain_gap_px == flo.chain_gap_px) {
       r.lines = traced->lines;
-      keepFeatureLines(a.graph, req.width_px, flo, &r.lines);
+      keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     } else {
       r.lines = traceFeatureLines(a.model(), a.camera, a.buffers, a.graph, a.sharpEdges(),
                                   req.width_px, flo);
       *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px,
                  r.lines};
+      if (flo.alike_congruent) keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     }
     r.image = realiseLayout(a.graph, r.labels, r.lines,
-                            RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
+                            RealiseOptions{.width_px = req.width_px,
+                                           .outline_px = req.outline_px,
+                                           .shapes = &a.shapes()});
     return Ok{};
   });
   if (!realised) return std::move(realised).error();

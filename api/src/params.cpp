@@ -163,6 +163,7 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         // D-quality-4: runs within 3 analysis px (across the 1-px clearance either side of a
         // patch boundary, junctions, small breaks) are one line for the length test.
         r.feature_lines.chain_gap_px = 3;
+        r.feature_lines.alike_congruent = true;  // D-quality-8
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6
       }

@@ -34,6 +34,8 @@
 #include "bwthumb/api/model_files.h"
 #include "bwthumb/api/params.h"
 #include "bwthumb/styles/bw/debug_images.h"
+#include "bwthumb/styles/bw/encode.h"
+#include "bwthumb/styles/bw/realise.h"
 #include "bwthumb/engine.h"
 
 namespace bwthumb::bench {
@@ -217,7 +219,30 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
       }
     }
 
+    // Stages of the realisation, for the cause of an inconsistent class (issue #12 item 6): black
+    // output masks of the colours alone, + halos, + lines, + outline (the product's own pixels).
+    std::vector<cv::Mat> stage_black;
+    auto stageBlack = [&]() {
+      if (!stage_black.empty()) return;
+      engine::Labels no_halo = out.labels;
+      std::fill(no_halo.halo.begin(), no_halo.halo.end(), 0);
+      std::vector<engine::FeatureLine> no_lines;
+      const engine::LayoutImage imgs[3] = {
+          engine::realiseLayout(g, no_halo, no_lines, out.request.width_px),
+          engine::realiseLayout(g, out.labels, no_lines, out.request.width_px),
+          engine::realiseLayout(g, out.labels, out.feature_lines, out.request.width_px)};
+      for (const engine::LayoutImage& l : imgs) {
+        const engine::Downsampled d = engine::downsampleLayout(l, W, H, false);
+        cv::Mat m(H, W, CV_8U);
+        for (int y = 0; y < H; ++y)
+          for (int x = 0; x < W; ++x) m.at<uint8_t>(y, x) = d.ink[static_cast<size_t>(y) * W + x] >= 128;
+        stage_black.push_back(m);
+      }
+      stage_black.push_back(black);
+    };
+
     // Consistency over congruence classes with >= 2 visible members.
+    std::string inconsistent_why;  // per member: component:patches=colours/halos/lines/final black %
     int classes = 0, by_label = 0, by_pixels = 0;
     std::string inconsistent;  // per inconsistent class: component=black% list
     // Visible: at least 4 output pixels; analysis pixels first as a cheap filter.
@@ -246,22 +271,38 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
         for (size_t k = 0; k < shares.size(); ++k)
           inconsistent += (k ? "," : "") + std::to_string(members_seen[k]) + "=" +
                           std::to_string(static_cast<int>(std::lround(100 * shares[k])));
+        stageBlack();
+        inconsistent_why += inconsistent_why.empty() ? "" : ";";
+        for (size_t k = 0; k < shares.size(); ++k) {
+          const uint32_t c = members_seen[k];
+          const cv::Mat& m = maskOf(c);
+          const int n = cv::countNonZero(m);
+          int patches = 0;
+          for (const engine::Patch& p : g.patches) patches += p.component == c;
+          inconsistent_why += (k ? "," : "") + std::to_string(c) + ":" + std::to_string(patches) + "=";
+          for (size_t st = 0; st < stage_black.size(); ++st)
+            inconsistent_why += (st ? "/" : "") + std::to_string(static_cast<int>(
+                                    std::lround(100.0 * cv::countNonZero(m & stage_black[st]) / n)));
+        }
       }
     }
 
     // Clarity residue.
     const double diameter = stroke;
     cv::Mat white = 1 - black;
-    const uint64_t residue = openingResidue(black, diameter, 0) + openingResidue(white, diameter, 1);
+    const uint64_t residue_black = openingResidue(black, diameter, 0);
+    const uint64_t residue = residue_black + openingResidue(white, diameter, 1);
     const double clarity = sil_px ? static_cast<double>(residue) / static_cast<double>(sil_px) : 0.0;
 
     std::printf("{\"model\": \"%s\", \"size\": %d, \"internal\": %u, \"width_px\": %.3f, \"stroke\": %.3f, "
                 "\"outline\": %.4f, \"large\": %d, \"not_distinct\": %d, \"not_distinct_components\": \"%s\", "
-                "\"classes\": %d, \"consistent_label\": %d, \"consistent_pixels\": %d, \"inconsistent\": \"%s\", \"clarity\": %.4f, "
+                "\"classes\": %d, \"consistent_label\": %d, \"consistent_pixels\": %d, \"inconsistent\": \"%s\", "
+                "\"inconsistent_why\": \"%s\", \"clarity\": %.4f, \"clarity_black\": %.4f, "
                 "\"bytes\": %zu, \"halos\": %u, \"lines\": %u, \"patches\": %zu, \"solver\": \"%s\", "
                 "\"ms\": %.2f}\n",
                 jsonEscape(name).c_str(), size, internal, out.request.width_px, stroke, outline, large,
-                not_distinct, nd_list.c_str(), classes, by_label, by_pixels, inconsistent.c_str(), clarity, out.bytes.size(),
+                not_distinct, nd_list.c_str(), classes, by_label, by_pixels, inconsistent.c_str(), inconsistent_why.c_str(), clarity,
+                sil_px ? static_cast<double>(residue_black) / static_cast<double>(sil_px) : 0.0, out.bytes.size(),
                 out.halos_drawn, out.lines_drawn, g.patches.size(), out.labels.stats.solver.c_str(), ms);
     std::fflush(stdout);
   }

@@ -29,6 +29,11 @@ struct FeatureLineOptions {
   // test of §6.1 uses the chain's length (the sum of its runs' lengths). 0: off (the paper: every
   // run on its own). The size policy sets it; it is independent of Width.
   int chain_gap_px = 0;
+  // Congruent components keep lines alike (D-quality-8): with a ShapeGraph given to
+  // keepFeatureLines, the chains of each member of a congruence class are ranked by length, and
+  // the k-th chain of every member passes the length test when the k-th chain of some member does
+  // (D(P_L) > Width stays per run). False: every chain on its own (the paper).
+  bool alike_congruent = false;
   // Threads that rasterise the projected edges (0: hardware concurrency); the lines do not depend
   // on it. Engine::renderAll uses the analysis's thread count (AnalysisOptions::render.threads).
   unsigned threads = 1;
@@ -39,6 +44,7 @@ struct FeatureLine {
   uint32_t patch = 0;
   double length_px = 0;                 // traced length in analysis pixels
   double chain_length_px = 0;           // length of the chain it belongs to (>= length_px)
+  uint32_t chain = 0;                   // chain id: the smallest pixel index of the chain
   std::vector<uint32_t> pixels;         // pixel indices (y * width + x) on the line
   bool kept = false;                    // passed Length > W_F*Width (Length: the chain's) and
                                         // D(P_L) > Width
@@ -75,8 +81,10 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
 
 // Sets FeatureLine::kept for `width_px` (§6.1: Length > W_F * Width and D(P_L) > Width). Everything
 // else about the lines does not depend on Width, so lines traced once serve every Width.
+// With `shapes` and FeatureLineOptions::alike_congruent, the length test is made per class and
+// chain rank (D-quality-8).
 void keepFeatureLines(const PatchGraph& graph, double width_px, const FeatureLineOptions& options,
-                      std::vector<FeatureLine>* lines);
+                      std::vector<FeatureLine>* lines, const ShapeGraph* shapes = nullptr);
 
 // Projects the visible sharp edges into the patch image (depth-tested against the buffers), traces
 // them into lines per patch, and decides which are kept at `width_px` (§6.1). Edges with an
@@ -118,6 +126,11 @@ struct RealiseOptions {
   // image border) is at most this many analysis pixels is black, after halos and lines, so that
   // no white patch or halo opens the silhouette. 0: off (the paper).
   double outline_px = 0;
+  // With outline_px > 0 and `shapes` (D-quality-8): every white patch of a component whose
+  // congruence class has >= 2 components in the image also gets the black rim of outline_px along
+  // its boundary with other components, so that a white member inside the silhouette looks like
+  // its twin on the silhouette. Not owned; must outlive the call.
+  const ShapeGraph* shapes = nullptr;
 };
 // As above, then the outline of RealiseOptions::outline_px.
 LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
