@@ -384,9 +384,7 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
       if (flo.alike_congruent) keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     }
     r.image = realiseLayout(a.graph, r.labels, r.lines,
-                            RealiseOptions{.width_px = req.width_px,
-                                           .outline_px = req.outline_px,
-                                           .shapes = &a.shapes()});
+                            RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
     return Ok{};
   });
   if (!realised) return std::move(realised).error();

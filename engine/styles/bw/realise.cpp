@@ -176,8 +176,16 @@ void chainFeatureLines(const PatchGraph& g, const std::vector<uint32_t>& line_pi
     }
   }
   std::vector<double> total(lines->size(), 0.0);
-  for (uint32_t l = 0; l < lines->size(); ++l) total[chains.find(l)] += (*lines)[l].length_px;
-  for (uint32_t l = 0; l < lines->size(); ++l) (*lines)[l].chain_length_px = total[chains.find(l)];
+  std::vector<uint32_t> first(lines->size(), UINT32_MAX);
+  for (uint32_t l = 0; l < lines->size(); ++l) {
+    const uint32_t root = chains.find(l);
+    total[root] += (*lines)[l].length_px;
+    first[root] = std::min(first[root], (*lines)[l].chain);
+  }
+  for (uint32_t l = 0; l < lines->size(); ++l) {
+    (*lines)[l].chain_length_px = total[chains.find(l)];
+    (*lines)[l].chain = first[chains.find(l)];
+  }
 }
 
 }  // namespace
@@ -299,7 +307,10 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
     }
     lines[static_cast<size_t>(line_of_root[root])].pixels.push_back(line_pixels[a]);
   }
-  for (FeatureLine& line : lines) line.chain_length_px = line.length_px;
+  for (FeatureLine& line : lines) {
+    line.chain_length_px = line.length_px;
+    line.chain = line.pixels.front();  // pixels ascend
+  }
   if (options.chain_gap_px > 0) chainFeatureLines(graph, line_pixels, options.chain_gap_px, &lines);
   keepFeatureLines(graph, width_px, options, &lines);
   std::stable_sort(lines.begin(), lines.end(),
@@ -308,11 +319,76 @@ std::vector<FeatureLine> traceProjectedFeatureLines(const std::vector<ProjectedE
 }
 
 void keepFeatureLines(const PatchGraph& graph, double width_px, const FeatureLineOptions& options,
-                      std::vector<FeatureLine>* lines) {
-  for (FeatureLine& line : *lines) {
-    assert(line.patch < graph.patches.size());
-    line.kept = line.chain_length_px > options.w_f * width_px &&
-                graph.patches[line.patch].max_dt_px > width_px;
+                      std::vector<FeatureLine>* lines, const ShapeGraph* shapes) {
+  const double need = options.w_f * width_px;
+  std::vector<uint8_t> long_enough(lines->size());
+  for (size_t l = 0; l < lines->size(); ++l) {
+    assert((*lines)[l].patch < graph.patches.size());
+    long_enough[l] = (*lines)[l].chain_length_px > need;
+  }
+  if (options.alike_congruent && shapes != nullptr) {
+    // D-quality-8: chains per component (id, length), ranked longest first; rank k of a class
+    // passes when the rank-k chain of any member passes.
+    const auto classOf = [&](uint32_t c) -> int64_t {
+      return c < shapes->component_class.size() &&
+                     shapes->classes[shapes->component_class[c]].size() >= 2
+                 ? static_cast<int64_t>(shapes->component_class[c])
+                 : -1;
+    };
+    struct Chain {
+      int64_t cls;
+      uint32_t component, id;
+      double length;
+    };
+    std::vector<Chain> chains;
+    for (const FeatureLine& line : *lines) {
+      const uint32_t c = graph.patches[line.patch].component;
+      const int64_t k = classOf(c);
+      if (k >= 0) chains.push_back({k, c, line.chain, line.chain_length_px});
+    }
+    std::sort(chains.begin(), chains.end(), [](const Chain& a, const Chain& b) {
+      if (a.cls != b.cls) return a.cls < b.cls;
+      if (a.component != b.component) return a.component < b.component;
+      if (a.length != b.length) return a.length > b.length;
+      return a.id < b.id;
+    });
+    chains.erase(std::unique(chains.begin(), chains.end(),
+                             [](const Chain& a, const Chain& b) {
+                               return a.component == b.component && a.id == b.id;
+                             }),
+                 chains.end());
+    // (class, rank) -> passes; (component, chain id) -> (class, rank).
+    using RankKey = std::pair<int64_t, uint32_t>;
+    using ChainKey = std::pair<uint32_t, uint32_t>;
+    std::vector<std::pair<RankKey, bool>> rank_pass;
+    std::vector<std::pair<ChainKey, RankKey>> rank_of;
+    for (size_t i = 0; i < chains.size();) {
+      size_t j = i;
+      while (j < chains.size() && chains[j].component == chains[i].component) ++j;
+      for (size_t k = i; k < j; ++k) {
+        const RankKey key{chains[k].cls, static_cast<uint32_t>(k - i)};
+        rank_pass.push_back({key, chains[k].length > need});
+        rank_of.push_back({{chains[k].component, chains[k].id}, key});
+      }
+      i = j;
+    }
+    std::sort(rank_pass.begin(), rank_pass.end());
+    std::sort(rank_of.begin(), rank_of.end());
+    for (size_t l = 0; l < lines->size(); ++l) {
+      const ChainKey ck{graph.patches[(*lines)[l].patch].component, (*lines)[l].chain};
+      const auto it = std::lower_bound(rank_of.begin(), rank_of.end(), ck,
+                                       [](const auto& e, const ChainKey& k) { return e.first < k; });
+      if (it == rank_of.end() || it->first != ck) continue;
+      // Any member passing at this rank: the sorted range of the key ends with `true` then.
+      const auto last = std::upper_bound(rank_pass.begin(), rank_pass.end(),
+                                         std::make_pair(it->second, true));
+      long_enough[l] = last != rank_pass.begin() && std::prev(last)->first == it->second &&
+                       std::prev(last)->second;
+    }
+  }
+  for (size_t l = 0; l < lines->size(); ++l) {
+    FeatureLine& line = (*lines)[l];
+    line.kept = long_enough[l] && graph.patches[line.patch].max_dt_px > width_px;
   }
 }
 

@@ -126,11 +126,6 @@ struct RealiseOptions {
   // image border) is at most this many analysis pixels is black, after halos and lines, so that
   // no white patch or halo opens the silhouette. 0: off (the paper).
   double outline_px = 0;
-  // With outline_px > 0 and `shapes` (D-quality-8): every white patch of a component whose
-  // congruence class has >= 2 components in the image also gets the black rim of outline_px along
-  // its boundary with other components, so that a white member inside the silhouette looks like
-  // its twin on the silhouette. Not owned; must outlive the call.
-  const ShapeGraph* shapes = nullptr;
 };
 // As above, then the outline of RealiseOptions::outline_px.
 LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
