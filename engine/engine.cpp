@@ -400,6 +400,7 @@ Status encodeInto(const LayoutImage& image, const OutputRequest& req, Output* ou
   eo.background = req.background;
   eo.invert = req.invert;
   eo.width_px = req.width_px;
+  eo.clean_stroke_px = req.clean_stroke_px;
   switch (req.format) {
     case Format::kPng: {
       auto bytes = encodePng(image, eo);

@@ -90,7 +90,97 @@ Result<std::vector<uint8_t>> smallestPng(const cv::Mat& image, bool bilevel) {
   return best;
 }
 
+// The digital disk of cleanStrokes: offsets (dx, dy) in [0, n)^2.
+std::vector<cv::Point> digitalDisk(double diameter) {
+  const int n = static_cast<int>(std::floor(diameter));
+  const double c = (n - 1) / 2.0;
+  std::vector<cv::Point> disk;
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x)
+      if ((x - c) * (x - c) + (y - c) * (y - c) <= diameter * diameter / 4 + 1e-9) disk.emplace_back(x, y);
+  return disk;
+}
+
 }  // namespace
+
+uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
+                      std::vector<uint8_t>* black, int max_passes) {
+  assert(black->size() == static_cast<size_t>(width) * height && share.size() == black->size());
+  if (!(diameter >= 2) || width <= 0 || height <= 0) return 0;
+  const std::vector<cv::Point> disk = digitalDisk(diameter);
+  const int n = static_cast<int>(std::floor(diameter));
+  cv::Mat kernel(n, n, CV_8U, cv::Scalar(0)), reflected;
+  for (const cv::Point& q : disk) kernel.at<uint8_t>(q.y, q.x) = 1;
+  cv::flip(kernel, reflected, -1);
+  const int a = n / 2;
+  constexpr double kInf = 1e30;
+  // Evidence lost by giving pixel i colour c (1 black, 0 white); 0 when it has c already.
+  auto flipCost = [&](int x, int y, uint8_t c) -> double {
+    if (x < 0 || y < 0 || x >= width || y >= height) return c ? kInf : 0.0;  // outside: white
+    const size_t i = static_cast<size_t>(y) * width + x;
+    if ((*black)[i] == c) return 0.0;
+    return std::abs(share[i] - 127.5) / 127.5 + 1e-3;
+  };
+  auto cheapestDisk = [&](int x, int y, uint8_t c, cv::Point* origin) {
+    double best = kInf;
+    for (const cv::Point& s : disk) {
+      const int ox = x - s.x, oy = y - s.y;
+      double cost = 0;
+      for (const cv::Point& q : disk) {
+        cost += flipCost(ox + q.x, oy + q.y, c);
+        if (cost >= best) break;
+      }
+      if (cost < best) best = cost, *origin = {ox, oy};
+    }
+    return best;
+  };
+  uint64_t changed = 0;
+  const int pad = n;
+  for (int pass = 0; pass < max_passes; ++pass) {
+    uint64_t changed_now = 0;
+    for (uint8_t c : {uint8_t{0}, uint8_t{1}}) {
+      // Pixels of colour c outside every disk of colour c: the residue of an opening.
+      cv::Mat mask(height + 2 * pad, width + 2 * pad, CV_8U, cv::Scalar(c ? 0 : 1));
+      for (int y = 0; y < height; ++y) {
+        uint8_t* row = mask.ptr<uint8_t>(y + pad) + pad;
+        for (int x = 0; x < width; ++x) row[x] = (*black)[static_cast<size_t>(y) * width + x] == c;
+      }
+      cv::Mat eroded, opened;
+      cv::erode(mask, eroded, kernel, cv::Point(a, a), 1, cv::BORDER_CONSTANT, cv::Scalar(c ? 0 : 1));
+      cv::dilate(eroded, opened, reflected, cv::Point(n - 1 - a, n - 1 - a), 1, cv::BORDER_CONSTANT,
+                 cv::Scalar(0));
+      for (int y = 0; y < height; ++y) {
+        const uint8_t* m = mask.ptr<uint8_t>(y + pad) + pad;
+        const uint8_t* o = opened.ptr<uint8_t>(y + pad) + pad;
+        for (int x = 0; x < width; ++x) {
+          if (!m[x] || o[x]) continue;
+          const size_t i = static_cast<size_t>(y) * width + x;
+          if ((*black)[i] != c) continue;  // changed earlier in this pass
+          cv::Point origin;
+          const double complete = cheapestDisk(x, y, c, &origin);
+          if (complete == 0) continue;  // supported by now
+          const double drop = flipCost(x, y, c ? 0 : 1);
+          // White strokes (halos, lines, gaps between parts) are widened whenever possible;
+          // black ones are widened up to one pixel of evidence more than removing them costs.
+          if (complete < kInf && (c == 0 || complete <= drop + 1.0)) {
+            for (const cv::Point& q : disk) {
+              const int qx = origin.x + q.x, qy = origin.y + q.y;
+              if (qx < 0 || qy < 0 || qx >= width || qy >= height) continue;
+              uint8_t& v = (*black)[static_cast<size_t>(qy) * width + qx];
+              if (v != c) v = c, ++changed_now;
+            }
+          } else if (drop < kInf) {
+            (*black)[i] = c ? 0 : 1;
+            ++changed_now;
+          }
+        }
+      }
+    }
+    changed += changed_now;
+    if (changed_now == 0) break;
+  }
+  return changed;
+}
 
 FitRect fitLayout(int layout_width, int layout_height, int out_width, int out_height) {
   assert(layout_width > 0 && layout_height > 0 && out_width > 0 && out_height > 0);
@@ -163,10 +253,45 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
 
 Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOptions& options) {
   if (Status s = validate(layout, options); !s) return Error(s.error());
-  const bool with_cover = options.invert || options.background != Background::kWhite;
+  const bool clean = options.clean_stroke_px >= 2 && options.background == Background::kWhite;
+  const bool with_cover = options.invert || options.background != Background::kWhite || clean;
   const Downsampled d = downsampleLayout(layout, options.width, options.height, with_cover);
   if (options.background == Background::kWhite) {
     cv::Mat grey(d.height, d.width, CV_8U);
+    if (clean) {
+      // D-quality-9, then the closed outline of D-quality-2 again: a silhouette pixel (covered,
+      // with an uncovered 4-neighbour or on the border) without black in its 3 x 3 turns black.
+      const size_t count = static_cast<size_t>(d.width) * d.height;
+      std::vector<uint8_t> share(count), black(count);
+      for (size_t i = 0; i < count; ++i) {
+        share[i] = blackShare(d, i, options.invert);
+        black[i] = share[i] >= 128;
+      }
+      cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black);
+      auto covered = [&](int x, int y) {
+        return x >= 0 && y >= 0 && x < d.width && y < d.height &&
+               d.cover[static_cast<size_t>(y) * d.width + x] >= 128;
+      };
+      auto blackAt = [&](int x, int y) {
+        return x >= 0 && y >= 0 && x < d.width && y < d.height &&
+               black[static_cast<size_t>(y) * d.width + x];
+      };
+      for (int y = 0; y < d.height; ++y)
+        for (int x = 0; x < d.width; ++x) {
+          if (!covered(x, y) ||
+              (covered(x - 1, y) && covered(x + 1, y) && covered(x, y - 1) && covered(x, y + 1)))
+            continue;
+          bool near = false;
+          for (int dy = -1; dy <= 1 && !near; ++dy)
+            for (int dx = -1; dx <= 1 && !near; ++dx) near = blackAt(x + dx, y + dy);
+          if (!near) black[static_cast<size_t>(y) * d.width + x] = 1;
+        }
+      for (int y = 0; y < d.height; ++y) {
+        uint8_t* row = grey.ptr<uint8_t>(y);
+        for (int x = 0; x < d.width; ++x) row[x] = black[static_cast<size_t>(y) * d.width + x] ? 0 : 255;
+      }
+      return smallestPng(grey, /*bilevel=*/true);
+    }
     for (int y = 0; y < d.height; ++y) {
       uint8_t* row = grey.ptr<uint8_t>(y);
       for (int x = 0; x < d.width; ++x) {

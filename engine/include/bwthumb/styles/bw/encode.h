@@ -20,6 +20,10 @@ struct EncodeOptions {
   Background background = Background::kWhite;
   bool invert = false;             // swap black and white (background stays as chosen)
   double width_px = 5.0;           // Width used for this layout (ties Potrace options, §6.3)
+  // D-quality-9 (1-bit PNG on a white background only): after thresholding, every black and white
+  // stroke is made at least this many output pixels wide where the ink allows (cleanStrokes);
+  // 0: off (the paper's plain 50% threshold).
+  double clean_stroke_px = 0;
 };
 
 // Output sizes accepted by every encoder (each side); outside this range: kInvalidParameter.
@@ -47,6 +51,19 @@ struct Downsampled {
 // [kMinOutputSide, kMaxOutputSide].
 Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_height,
                              bool with_cover = true);
+
+// D-quality-9: strokes of at least `diameter` output pixels in a 1-bit picture. `black` (1 =
+// black, row-major width x height) is changed so that, where possible, every pixel of either
+// colour lies in a digital disk of that diameter (the pixels of an n x n block, n = floor(diameter),
+// whose centres lie within diameter / 2 of its centre) of its own colour; outside the picture
+// counts as white. A pixel without such a disk either changes colour or has the cheapest disk
+// through it completed, whichever costs less ink evidence (|share - 127.5| / 127.5 per changed
+// pixel, `share` the black share 0..255 per pixel); completing is preferred up to one pixel of
+// evidence, so thin features widen rather than vanish; white strokes (halos, lines, gaps between
+// parts) are always widened when a disk through them can be completed inside the picture. At most
+// `max_passes` passes; returns the pixels changed. diameter < 2: nothing changes.
+uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
+                      std::vector<uint8_t>* black, int max_passes = 4);
 
 // All encoders fail with kInvalidParameter for an output side outside [kMinOutputSide,
 // kMaxOutputSide] or an empty layout, and with kInternal when the codec fails.
