@@ -164,7 +164,8 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         // patch boundary, junctions, small breaks) are one line for the length test.
         r.feature_lines.chain_gap_px = 3;
         r.feature_lines.alike_congruent = true;  // D-quality-8
-        r.clean_stroke_px = mf;                    // D-quality-9
+        // D-quality-9: up to 3-px strokes (sizes <= 384 px); wider disks cost ~90 ms at 1024 px.
+        r.clean_stroke_px = mf < 4 ? mf : 0;
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6
       }

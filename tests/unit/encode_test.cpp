@@ -311,6 +311,57 @@ TEST(Encode, BilevelPngIsOneBitAtRequestedSize) {
   EXPECT_EQ(m.at<uint8_t>(5, 5), 255);
 }
 
+// True when every pixel of either colour lies in a 2 x 2 block of its own colour (outside: white).
+bool strokesAtLeastTwo(int w, int h, const std::vector<uint8_t>& black) {
+  auto colour = [&](int x, int y) -> int {
+    return x < 0 || y < 0 || x >= w || y >= h ? 0 : black[static_cast<size_t>(y) * w + x];
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      bool ok = false;
+      for (int oy = y - 1; oy <= y && !ok; ++oy)
+        for (int ox = x - 1; ox <= x && !ok; ++ox)
+          ok = colour(ox, oy) == colour(x, y) && colour(ox + 1, oy) == colour(x, y) &&
+               colour(ox, oy + 1) == colour(x, y) && colour(ox + 1, oy + 1) == colour(x, y);
+      if (!ok) return false;
+    }
+  return true;
+}
+
+// D-quality-9: a 1-px white gap between two black blocks is widened (not filled), a 1-px black
+// line with some ink beside it is widened, an isolated faint black speck is removed; diameter < 2
+// changes nothing.
+TEST(Encode, CleanStrokesWidensThinStrokesAndDropsSpecks) {
+  const int w = 24, h = 12;
+  std::vector<uint8_t> share(static_cast<size_t>(w) * h, 0);
+  auto set = [&](int x, int y, uint8_t v) { share[static_cast<size_t>(y) * w + x] = v; };
+  for (int y = 2; y < 10; ++y) {
+    for (int x = 1; x < 6; ++x) set(x, y, 255);    // block A
+    set(6, y, 100);                                // 1-px gap, 39% ink
+    for (int x = 7; x < 12; ++x) set(x, y, 255);   // block B
+    set(16, y, 200);                               // 1-px black line
+    set(17, y, 100);                               // with some ink beside it
+  }
+  set(21, 5, 140);  // faint speck
+  std::vector<uint8_t> black(share.size());
+  for (size_t i = 0; i < share.size(); ++i) black[i] = share[i] >= 128;
+  std::vector<uint8_t> same = black;
+  EXPECT_EQ(cleanStrokes(w, h, 1.5, share, &same), 0u);
+  EXPECT_EQ(same, black);
+  EXPECT_FALSE(strokesAtLeastTwo(w, h, black));
+  EXPECT_GT(cleanStrokes(w, h, 2.0, share, &black), 0u);
+  EXPECT_TRUE(strokesAtLeastTwo(w, h, black));
+  auto at = [&](int x, int y) { return black[static_cast<size_t>(y) * w + x]; };
+  for (int y = 2; y < 10; ++y) {
+    EXPECT_EQ(at(6, y), 0) << y;   // the gap stays white ...
+    EXPECT_EQ(at(3, y), 1) << y;   // ... between two black blocks
+    EXPECT_EQ(at(9, y), 1) << y;
+    EXPECT_EQ(at(16, y), 1) << y;  // the line stays, 2 px wide
+    EXPECT_EQ(at(15, y) + at(17, y), 1) << y;
+  }
+  EXPECT_EQ(at(21, 5), 0);
+}
+
 TEST(Encode, GrayPngIsEightBitAntiAliased) {
   const LayoutImage img = sampleLayout();
   for (const auto& s : kSizes) {

@@ -382,6 +382,49 @@ TEST(FeatureLines, ChainsAcrossSmallGapsBeforeTheLengthTest) {
   EXPECT_FALSE(chained[0].kept);
 }
 
+// D-quality-8: with alike_congruent, the k-th longest chain of every member of a congruence class
+// passes the length test when the k-th chain of some member does; D(P) > Width stays per patch,
+// and components without a twin keep the paper's test.
+TEST(FeatureLines, CongruentComponentsKeepLinesAlikeByChainRank) {
+  PatchGraph g;
+  g.width = 100;
+  g.height = 1;
+  for (uint32_t c : {0u, 1u, 2u, 3u}) {
+    Patch p;
+    p.component = c;
+    p.max_dt_px = c == 3 ? 4.0 : 20.0;  // component 3: a patch too thin for lines
+    g.patches.push_back(p);
+  }
+  ShapeGraph shapes;
+  shapes.component_class = {0, 0, 1, 0};
+  shapes.classes = {{0, 1, 3}, {2}};
+  auto line = [](uint32_t patch, uint32_t first_pixel, double length) {
+    FeatureLine l;
+    l.patch = patch;
+    l.pixels = {first_pixel};
+    l.chain = first_pixel;
+    l.length_px = l.chain_length_px = length;
+    return l;
+  };
+  // Need > W_F * Width = 50. Component 0: chains of 60 and 20; 1: 30 and 25; 2 (alone): 30; 3: 60.
+  std::vector<FeatureLine> lines = {line(0, 0, 60), line(0, 1, 20), line(1, 2, 30), line(1, 3, 25),
+                                    line(2, 4, 30), line(3, 5, 60)};
+  FeatureLineOptions o;
+  keepFeatureLines(g, 5.0, o, &lines, &shapes);  // alike_congruent off: the paper's test
+  EXPECT_TRUE(lines[0].kept);
+  EXPECT_FALSE(lines[2].kept);
+  o.alike_congruent = true;
+  keepFeatureLines(g, 5.0, o, &lines, &shapes);
+  EXPECT_TRUE(lines[0].kept);   // rank 0 passes on component 0 ...
+  EXPECT_TRUE(lines[2].kept);   // ... so component 1's longest chain is kept too
+  EXPECT_FALSE(lines[1].kept);  // rank 1: 20 and 25, no member passes
+  EXPECT_FALSE(lines[3].kept);
+  EXPECT_FALSE(lines[4].kept);  // no twin: 30 < 50
+  EXPECT_FALSE(lines[5].kept);  // passes by length, but D(P) = 4 <= Width
+  keepFeatureLines(g, 5.0, o, &lines, nullptr);  // without the classes: the paper's test
+  EXPECT_FALSE(lines[2].kept);
+}
+
 TEST(Realise, KeptFeatureLineIsWidthWideInOppositeColourInsideItsPatch) {
   FlatScene s = flatScene();
   auto lines =

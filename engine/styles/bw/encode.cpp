@@ -114,70 +114,82 @@ uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<
   cv::flip(kernel, reflected, -1);
   const int a = n / 2;
   constexpr double kInf = 1e30;
-  // Evidence lost by giving pixel i colour c (1 black, 0 white); 0 when it has c already.
+  // Evidence lost by giving pixel (x, y) colour c (1 black, 0 white); 0 when it has c already.
   auto flipCost = [&](int x, int y, uint8_t c) -> double {
     if (x < 0 || y < 0 || x >= width || y >= height) return c ? kInf : 0.0;  // outside: white
     const size_t i = static_cast<size_t>(y) * width + x;
     if ((*black)[i] == c) return 0.0;
     return std::abs(share[i] - 127.5) / 127.5 + 1e-3;
   };
-  auto cheapestDisk = [&](int x, int y, uint8_t c, cv::Point* origin) {
-    double best = kInf;
-    for (const cv::Point& s : disk) {
-      const int ox = x - s.x, oy = y - s.y;
-      double cost = 0;
-      for (const cv::Point& q : disk) {
-        cost += flipCost(ox + q.x, oy + q.y, c);
-        if (cost >= best) break;
-      }
-      if (cost < best) best = cost, *origin = {ox, oy};
-    }
-    return best;
-  };
+  cv::Mat bits(height, width, CV_8U, black->data());  // wraps *black
+
+  // Work inside a region of interest: residue lies within n px of black pixels at first, and
+  // within 2n px of the pixels changed by the previous pass after it.
   uint64_t changed = 0;
   const int pad = n;
-  for (int pass = 0; pass < max_passes; ++pass) {
-    uint64_t changed_now = 0;
+  cv::Rect roi = cv::boundingRect(bits);
+  int grow = n + 1;
+  const cv::Rect image(0, 0, width, height);
+  for (int pass = 0; pass < max_passes && !roi.empty(); ++pass) {
+    roi = cv::Rect(roi.x - grow, roi.y - grow, roi.width + 2 * grow, roi.height + 2 * grow) & image;
+    const cv::Rect padded(roi.x - pad, roi.y - pad, roi.width + 2 * pad, roi.height + 2 * pad);
+    const cv::Rect inside = padded & image;
+    const int top = inside.y - padded.y, left = inside.x - padded.x;
+    const int bottom = padded.br().y - inside.br().y, right = padded.br().x - inside.br().x;
+    int cx0 = width, cy0 = height, cx1 = -1, cy1 = -1;  // pixels changed in this pass
+    auto mark = [&](int x, int y) {
+      cx0 = std::min(cx0, x), cx1 = std::max(cx1, x);
+      cy0 = std::min(cy0, y), cy1 = std::max(cy1, y);
+    };
     for (uint8_t c : {uint8_t{0}, uint8_t{1}}) {
-      // Pixels of colour c outside every disk of colour c: the residue of an opening.
-      cv::Mat mask(height + 2 * pad, width + 2 * pad, CV_8U, cv::Scalar(c ? 0 : 1));
-      for (int y = 0; y < height; ++y) {
-        uint8_t* row = mask.ptr<uint8_t>(y + pad) + pad;
-        for (int x = 0; x < width; ++x) row[x] = (*black)[static_cast<size_t>(y) * width + x] == c;
-      }
-      cv::Mat eroded, opened;
-      cv::erode(mask, eroded, kernel, cv::Point(a, a), 1, cv::BORDER_CONSTANT, cv::Scalar(c ? 0 : 1));
+      // Pixels of colour c outside every disk of colour c: the residue of an opening, over the
+      // region and pad pixels around it (outside the picture: white).
+      cv::Mat own, mask, eroded, opened;
+      cv::compare(bits(inside), c, own, cv::CMP_EQ);
+      cv::copyMakeBorder(own, mask, top, bottom, left, right, cv::BORDER_CONSTANT, cv::Scalar(c ? 0 : 255));
+      cv::erode(mask, eroded, kernel, cv::Point(a, a), 1, cv::BORDER_CONSTANT, cv::Scalar(c ? 0 : 255));
       cv::dilate(eroded, opened, reflected, cv::Point(n - 1 - a, n - 1 - a), 1, cv::BORDER_CONSTANT,
                  cv::Scalar(0));
-      for (int y = 0; y < height; ++y) {
-        const uint8_t* m = mask.ptr<uint8_t>(y + pad) + pad;
-        const uint8_t* o = opened.ptr<uint8_t>(y + pad) + pad;
-        for (int x = 0; x < width; ++x) {
-          if (!m[x] || o[x]) continue;
-          const size_t i = static_cast<size_t>(y) * width + x;
-          if ((*black)[i] != c) continue;  // changed earlier in this pass
-          cv::Point origin;
-          const double complete = cheapestDisk(x, y, c, &origin);
-          if (complete == 0) continue;  // supported by now
-          const double drop = flipCost(x, y, c ? 0 : 1);
-          // White strokes (halos, lines, gaps between parts) are widened whenever possible;
-          // black ones are widened up to one pixel of evidence more than removing them costs.
-          if (complete < kInf && (c == 0 || complete <= drop + 1.0)) {
-            for (const cv::Point& q : disk) {
-              const int qx = origin.x + q.x, qy = origin.y + q.y;
-              if (qx < 0 || qy < 0 || qx >= width || qy >= height) continue;
-              uint8_t& v = (*black)[static_cast<size_t>(qy) * width + qx];
-              if (v != c) v = c, ++changed_now;
-            }
-          } else if (drop < kInf) {
-            (*black)[i] = c ? 0 : 1;
-            ++changed_now;
+      cv::Mat residue = mask & ~opened;
+      const cv::Rect core(roi.x - padded.x, roi.y - padded.y, roi.width, roi.height);
+      std::vector<cv::Point> points;
+      cv::findNonZero(residue(core), points);
+      if (points.empty()) continue;
+      for (const cv::Point& pt : points) {
+        const int x = pt.x + roi.x, y = pt.y + roi.y;
+        const size_t i = static_cast<size_t>(y) * width + x;
+        if ((*black)[i] != c) continue;  // changed earlier in this sweep
+        // The cheapest disk through (x, y) to complete.
+        cv::Point origin;
+        double complete = kInf;
+        for (const cv::Point& s : disk) {
+          const int ox = x - s.x, oy = y - s.y;
+          double cost = 0;
+          for (const cv::Point& q : disk) {
+            cost += flipCost(ox + q.x, oy + q.y, c);
+            if (cost >= complete) break;
           }
+          if (cost < complete) complete = cost, origin = {ox, oy};
+        }
+        if (complete == 0) continue;  // supported by now
+        const double drop = flipCost(x, y, c ? 0 : 1);
+        // White strokes (halos, lines, gaps between parts) are widened whenever possible; black
+        // ones are widened up to one pixel of evidence more than removing them costs.
+        if (complete < kInf && (c == 0 || complete <= drop + 1.0)) {
+          for (const cv::Point& q : disk) {
+            const int qx = origin.x + q.x, qy = origin.y + q.y;
+            if (qx < 0 || qy < 0 || qx >= width || qy >= height) continue;
+            uint8_t& v = (*black)[static_cast<size_t>(qy) * width + qx];
+            if (v != c) v = c, ++changed, mark(qx, qy);
+          }
+        } else if (drop < kInf) {
+          (*black)[i] = c ? 0 : 1;
+          ++changed, mark(x, y);
         }
       }
     }
-    changed += changed_now;
-    if (changed_now == 0) break;
+    roi = cx1 < 0 ? cv::Rect() : cv::Rect(cx0, cy0, cx1 - cx0 + 1, cy1 - cy0 + 1);
+    grow = 2 * n;
   }
   return changed;
 }

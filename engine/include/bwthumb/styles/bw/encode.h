@@ -63,7 +63,7 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
 // parts) are always widened when a disk through them can be completed inside the picture. At most
 // `max_passes` passes; returns the pixels changed. diameter < 2: nothing changes.
 uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
-                      std::vector<uint8_t>* black, int max_passes = 4);
+                      std::vector<uint8_t>* black, int max_passes = 2);
 
 // All encoders fail with kInvalidParameter for an output side outside [kMinOutputSide,
 // kMaxOutputSide] or an empty layout, and with kInternal when the codec fails.
