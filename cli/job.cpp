@@ -5,6 +5,7 @@
 
 #include "args.h"
 #include "bwthumb/api/job_runner.h"
+#include "bwthumb/api/json_view.h"
 #include "bwthumb/styles/bw/debug_images.h"
 #include "durable_file.h"
 
@@ -29,11 +30,15 @@ engine::Status runJob(const Job& job, const api::ModelFiles& files, const api::R
   options.threads = render_threads;
   options.debug_normals = !debug_dir.empty();  // the normal and shaded debug images
   options.render_outputs = !job.requests.empty();
+  options.format_hint = files.format_hint;
   api::RenderParams job_params = params;
   auto ran = api::runJob(files.input(), job_params, options, engine::Limits{}, engine::Deadline::never());
   if (!ran) return std::move(ran).error();
   for (const auto& w : api::jobWarnings(*ran))
     std::fprintf(stderr, "bwthumb: warning: %s: %s\n", job.model.string().c_str(), w.c_str());
+  if (ran->view.auto_view || ran->view.auto_up)
+    std::fprintf(stderr, "bwthumb: view: %s: %s\n", job.model.string().c_str(),
+                 api::viewHeader(ran->view).c_str());
   const auto* bw = std::get_if<engine::bw::Rendered>(&ran->result);
   if (!debug_dir.empty() && bw) {
     const fs::path dir(debug_dir);

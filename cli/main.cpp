@@ -53,6 +53,21 @@ int cmdInspect(int argc, char** argv) {
   if (!model) return fail(model.error());
   auto shapes = engine::findCongruentComponents(*model, {}, engine::Deadline::never());
   auto j = api::inspectJson(soup->report, *model, &shapes);
+  // The view a render with these options would use (up=format, view=fixed by default).
+  engine::ViewParams view = api::analysisOptions(*params).view;
+  engine::RayScene scene;
+  if (view.auto_azimuth || view.auto_elevation) {
+    engine::RaySceneOptions so;
+    so.quality = engine::BuildQuality::kMedium;
+    auto built = engine::RayScene::build(*model, so, engine::Deadline::never());
+    if (!built) return fail(built.error());
+    scene = *built;
+  }
+  engine::ViewChoice choice;
+  auto resolved = engine::resolveView(*model, soup->report.format, scene, view, {},
+                                      engine::Deadline::never(), &choice);
+  if (!resolved) return fail(resolved.error());
+  j["view"] = api::viewChoiceJson(choice);
   j["file"] = args->positional[0];
   j["input_bytes"] = files->total_bytes;
   j["load_ms"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -8,7 +8,9 @@
 
 namespace bwthumb::cli {
 
-inline constexpr const char* kInspectUsage = "usage: bwthumb inspect MODEL [--scene N]\n";
+inline constexpr const char* kInspectUsage =
+    "usage: bwthumb inspect MODEL [--scene N] [--view fixed|auto] [--up format|y|z|auto] [--azimuth D]\n"
+    "  [--elevation D]: the load report, the welded model and the view a render would use\n";
 
 inline constexpr const char* kRenderUsageHead =
     "usage: bwthumb render MODEL [-o OUT] [render options] [--debug-buffers DIR] [--timings]\n"

@@ -240,7 +240,39 @@ Status checkViewSize(uint32_t internal_long_side, double aspect, const Limits& l
   return Ok{};
 }
 
+// The analysis image size of a B&W request (long side and aspect of the output box).
+std::pair<int, int> viewSize(const bw::Request& request) {
+  const uint32_t long_side = request.internal_long_side;
+  if (request.aspect >= 1)
+    return {static_cast<int>(long_side),
+            std::max(1, static_cast<int>(std::lround(long_side / request.aspect)))};
+  return {std::max(1, static_cast<int>(std::lround(long_side * request.aspect))),
+          static_cast<int>(long_side)};
+}
+
 }  // namespace
+
+BuildQuality Engine::sceneQuality(const Prepared& prepared, const StyleRequest& request) {
+  if (const auto* bw = std::get_if<bw::Request>(&request)) {
+    const auto [width, height] = viewSize(*bw);
+    return resolveBuildQuality(bw->render.build_quality, static_cast<size_t>(width) * height,
+                               prepared.model.triangles.size());
+  }
+  return BuildQuality::kMedium;
+}
+
+Result<ViewParams> Engine::resolveView(const Prepared& prepared, const ViewParams& view,
+                                       BuildQuality quality, const Deadline& deadline,
+                                       ViewChoice* choice, const ViewChoiceOptions& options) {
+  RayScene scene;
+  if (view.auto_azimuth || view.auto_elevation) {
+    auto built = prepared.rayScene(quality, deadline);
+    if (!built) return std::move(built).error();
+    scene = *built;
+  }
+  return engine::resolveView(prepared.model, prepared.report.format, scene, view, options,
+                             deadline, choice);
+}
 
 Result<Analysis> Engine::analyseView(std::shared_ptr<const Prepared> prepared,
                                      const bw::Request& request, const Limits& limits,
@@ -258,21 +290,17 @@ Result<Analysis> Engine::analyseView(std::shared_ptr<const Prepared> prepared,
   if (auto ok = steps.run(
           "render",
           [&]() -> Status {
-            int width, height;
-            const uint32_t long_side = request.internal_long_side;
-            if (request.aspect >= 1) {
-              width = static_cast<int>(long_side);
-              height = std::max(1, static_cast<int>(std::lround(long_side / request.aspect)));
-            } else {
-              height = static_cast<int>(long_side);
-              width = std::max(1, static_cast<int>(std::lround(long_side * request.aspect)));
+            const auto [width, height] = viewSize(request);
+            const BuildQuality quality = sceneQuality(p, request);
+            a.view = request.view;
+            if (!a.view.resolved()) {
+              auto resolved = resolveView(p, request.view, quality, deadline);
+              if (!resolved) return std::move(resolved).error();
+              a.view = *resolved;
             }
-            auto camera = makeCamera(request.view, p.model, width, height);
+            auto camera = makeCamera(a.view, p.model, width, height);
             if (!camera) return std::move(camera).error();
             a.camera = *camera;
-            const BuildQuality quality =
-                resolveBuildQuality(request.render.build_quality,
-                                    static_cast<size_t>(width) * height, p.model.triangles.size());
             auto scene = p.rayScene(quality, deadline);
             if (!scene) return std::move(scene).error();
             RenderOptions render = request.render;
@@ -351,15 +379,8 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
   lo.width_px = req.width_px;
   lo.fixed = req.fixed;
   if (req.separate_bases) {
-    // World up: the model axis closest to the image's up direction.
-    const Vec3 axes[3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
-    Vec3 up = axes[1];
-    double best = -1;
-    for (const Vec3& ax : axes) {
-      const double d = std::abs(dot(ax, a.camera.up));
-      if (d > best) best = d, up = dot(ax, a.camera.up) < 0 ? ax * -1.0 : ax;
-    }
-    for (uint32_t c : findBases(a.model(), a.graph, up)) lo.fixed.emplace(c, kWhite);
+    // World up: the view's upright frame (the up axis or up=auto's frame).
+    for (uint32_t c : findBases(a.model(), a.graph, a.camera.world_up)) lo.fixed.emplace(c, kWhite);
   }
   if (auto ok = steps.run("optimise",
                           [&]() -> Status {
@@ -518,11 +539,19 @@ Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
     }
     // The exoskeleton (styles/exo/): the shared ray scene at MEDIUM quality (shape-diameter,
     // visibility and silhouette rays: many per triangle), the shape analysis, one network.
-    Result<StyleResult> operator()(const exo::Request& r) const {
+    Result<StyleResult> operator()(const exo::Request& request) const {
       auto shape = prepared->shapeAnalysis();
       if (!shape) return std::move(shape).error();
-      auto scene = prepared->rayScene(BuildQuality::kMedium, deadline);
+      const BuildQuality quality = Engine::sceneQuality(*prepared, request);
+      auto scene = prepared->rayScene(quality, deadline);
       if (!scene) return std::move(scene).error();
+      exo::Request r = request;
+      for (auto& out : r.outputs)
+        if (!out.view.resolved()) {
+          auto resolved = Engine::resolveView(*prepared, out.view, quality, deadline);
+          if (!resolved) return std::move(resolved).error();
+          out.view = *resolved;
+        }
       auto rendered = exo::renderRequest(prepared->model, (*shape)->shapes, (*shape)->sharp_edges,
                                          *scene, r, deadline);
       if (!rendered) return std::move(rendered).error();

@@ -55,9 +55,12 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
                                  const JobOptions& options, const engine::Limits& limits,
                                  const engine::Deadline& deadline) {
   JobResult job;
-  const engine::AnalysisOptions analysis = analysisOptions(params);
+  engine::AnalysisOptions analysis = analysisOptions(params);
+  analysis.load.format_hint = options.format_hint;
   const bool cacheable = options.cache && !options.model_hash.empty();
-  const std::string key = cacheable ? preparedKey(options.model_hash, params) : std::string();
+  std::string key = cacheable ? preparedKey(options.model_hash, params) : std::string();
+  if (cacheable && options.format_hint != engine::ModelFormat::kUnknown)
+    key += std::string(";hint=") + engine::modelFormatName(options.format_hint);
   if (cacheable) job.prepared = options.cache->get(key);
   if (job.prepared) {
     job.prepared_from_cache = true;
@@ -67,6 +70,22 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
     auto prepared = engine::Engine::prepare(input, prepare, limits, deadline);
     if (!prepared) return std::move(prepared).error();
     job.prepared = std::move(prepared).value();
+  }
+
+  // view=auto / up=auto / up=format, resolved once for every output through the ray scene the
+  // style renders with (no second BVH).
+  {
+    engine::bw::Request probe;
+    probe.internal_long_side = analysis.internal_long_side;
+    probe.aspect = analysis.aspect;
+    probe.render = analysis.render;
+    const engine::BuildQuality quality =
+        params.style == Style::kBw
+            ? engine::Engine::sceneQuality(*job.prepared, probe)
+            : engine::Engine::sceneQuality(*job.prepared, engine::exo::Request{});
+    auto resolved = engine::Engine::resolveView(*job.prepared, analysis.view, quality, deadline, &job.view);
+    if (!resolved) return std::move(resolved).error();
+    analysis.view = *resolved;
   }
 
   // The request of the params' style (one alternative per engine::StyleRequest).
@@ -126,6 +145,7 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
         },
         job.result);
   }
+  if (job.view.auto_view || job.view.auto_up) job.timings.push_back({"view_choice", job.view.ms});
   if (job.prepared_from_cache) {
     // The prepared model's own stages did not run for this job.
     std::erase_if(job.timings, [](const engine::StageTime& t) {
@@ -157,13 +177,17 @@ std::string outputBody(const JobResult& job, size_t i, int json_indent) {
         using T = std::decay_t<decltype(r)>;
         const auto& out = r.outputs[i];
         if constexpr (std::is_same_v<T, engine::bw::Rendered>) {
-          if (out.request.format == engine::Format::kJson)
-            return layoutJson(r.analysis, out)
-                .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+          if (out.request.format == engine::Format::kJson) {
+            nlohmann::json j = layoutJson(r.analysis, out);
+            j["view"] = viewChoiceJson(job.view);
+            return j.dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+          }
         } else {
-          if (out.request.format == engine::Format::kJson)
-            return exoJson(job.prepared->model, *r.network, &out.drawing)
-                .dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+          if (out.request.format == engine::Format::kJson) {
+            nlohmann::json j = exoJson(job.prepared->model, *r.network, &out.drawing);
+            j["view"] = viewChoiceJson(job.view);
+            return j.dump(json_indent, ' ', false, nlohmann::json::error_handler_t::replace);
+          }
         }
         return std::string(out.bytes.begin(), out.bytes.end());
       },

@@ -13,6 +13,48 @@ nlohmann::json timingsJson(const std::vector<engine::StageTime>& timings) {
   return t;
 }
 
+nlohmann::json viewChoiceJson(const engine::ViewChoice& c) {
+  json j{{"azimuth", c.azimuth_deg},
+         {"elevation", c.elevation_deg},
+         {"auto_view", c.auto_view},
+         {"auto_up", c.auto_up},
+         {"up", {c.up.x, c.up.y, c.up.z}},
+         {"up_axis", c.up_name}};
+  if (c.auto_up) j["tipping_deg"] = c.tipping_deg;
+  if (c.auto_view) {
+    json cands = json::array();
+    for (const auto& s : c.scores)
+      cands.push_back({{"azimuth", s.azimuth_deg},
+                       {"elevation", s.elevation_deg},
+                       {"area", s.area},
+                       {"parts", s.parts},
+                       {"complexity", s.complexity},
+                       {"grazing", s.grazing},
+                       {"edge_on", s.edge_on},
+                       {"underside", s.underside},
+                       {"total", s.total}});
+    j["candidates"] = std::move(cands);
+  }
+  j["ms"] = c.ms;
+  return j;
+}
+
+std::string viewHeader(const engine::ViewChoice& c) {
+  char buf[160];
+  std::string up = c.up_name;
+  if (up == "auto") {
+    std::snprintf(buf, sizeof buf, "auto(%.4f,%.4f,%.4f)", c.up.x, c.up.y, c.up.z);
+    up = buf;
+  }
+  std::snprintf(buf, sizeof buf, "azimuth=%g; elevation=%g; up=%s", c.azimuth_deg, c.elevation_deg,
+                up.c_str());
+  std::string out = buf;
+  if (c.auto_view || c.auto_up)
+    out += std::string("; auto=") + (c.auto_view ? "view" : "") +
+           (c.auto_view && c.auto_up ? "," : "") + (c.auto_up ? "up" : "");
+  return out;
+}
+
 nlohmann::json inspectJson(const engine::LoadReport& report, const engine::Model& model,
                            const engine::ShapeGraph* shapes) {
   json j;

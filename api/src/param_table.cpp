@@ -230,20 +230,44 @@ std::vector<ParamSpec> makeTable() {
       },
   });
   t.push_back({
+      .name = "view", .type = ParamType::kEnum, .values = {"fixed", "auto"}, .default_value = "fixed",
+      .metavar = "fixed|auto",
+      .doc = "fixed: azimuth and elevation as given (default 35°, 25°); auto: chosen per model among "
+             "32 views of the upper hemisphere by low-resolution ray casts (docs/decisions/camera-render.md "
+             "D-camera-8); an explicit azimuth or elevation still wins. The angles used are returned in "
+             "X-Bwthumb-View.",
+      .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
+        return withEnum(s, v, [&](size_t i) { p.auto_view = i == 1; });
+      },
+      .canonical = [](const RenderParams& p, std::ostream& os) { os << (p.auto_view ? "auto" : "fixed"); },
+  });
+  t.push_back({
       .name = "azimuth", .type = ParamType::kNumber, .min = -360, .max = 360, .default_value = "35",
       .metavar = "D", .doc = "Camera azimuth in degrees around the up axis; 0 looks at the model's front (+Z).",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
-        return withNumber(s, v, [&](double x) { p.view.azimuth_deg = x; });
+        return withNumber(s, v, [&](double x) {
+          p.view.azimuth_deg = x;
+          p.azimuth_given = true;
+        });
       },
-      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.view.azimuth_deg; },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        if (p.auto_view && !p.azimuth_given) os << "auto";
+        else os << p.view.azimuth_deg;
+      },
   });
   t.push_back({
       .name = "elevation", .type = ParamType::kNumber, .min = -90, .max = 90, .default_value = "25",
       .metavar = "D", .doc = "Camera elevation in degrees above the horizon.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
-        return withNumber(s, v, [&](double x) { p.view.elevation_deg = x; });
+        return withNumber(s, v, [&](double x) {
+          p.view.elevation_deg = x;
+          p.elevation_given = true;
+        });
       },
-      .canonical = [](const RenderParams& p, std::ostream& os) { os << p.view.elevation_deg; },
+      .canonical = [](const RenderParams& p, std::ostream& os) {
+        if (p.auto_view && !p.elevation_given) os << "auto";
+        else os << p.view.elevation_deg;
+      },
   });
   t.push_back({
       .name = "roll", .type = ParamType::kNumber, .min = -360, .max = 360, .default_value = "0",
@@ -265,10 +289,17 @@ std::vector<ParamSpec> makeTable() {
       .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.view.projection); },
   });
   t.push_back({
-      .name = "up", .type = ParamType::kEnum, .values = {"y", "z"}, .default_value = "y", .metavar = "y|z",
-      .doc = "Up axis of the model: y (glTF) or z (Z-up exports).",
+      .name = "up", .type = ParamType::kEnum, .values = {"format", "y", "z", "auto"}, .default_value = "format",
+      .metavar = "format|y|z|auto",
+      .doc = "Up axis of the model: format (the input format's convention: z for STL and 3MF, y for glTF, "
+             "OBJ, PLY and OFF), y, z, or auto (detected from the geometry: the most stable resting pose, "
+             "docs/decisions/camera-render.md D-camera-7). The axis used is returned in X-Bwthumb-View.",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
-        return withEnum(s, v, [&](size_t i) { p.view.up = i == 0 ? engine::UpAxis::kY : engine::UpAxis::kZ; });
+        return withEnum(s, v, [&](size_t i) {
+          constexpr engine::UpAxis kAxes[] = {engine::UpAxis::kFromFormat, engine::UpAxis::kY,
+                                              engine::UpAxis::kZ, engine::UpAxis::kAuto};
+          p.view.up = kAxes[i];
+        });
       },
       .canonical = [](const RenderParams& p, std::ostream& os) { os << static_cast<int>(p.view.up); },
   });

@@ -178,6 +178,8 @@ engine::AnalysisOptions analysisOptions(const RenderParams& p) {
   engine::AnalysisOptions o;
   o.load.scene = p.scene;
   o.view = p.view;
+  o.view.auto_azimuth = p.auto_view && !p.azimuth_given;
+  o.view.auto_elevation = p.auto_view && !p.elevation_given;
   o.internal_long_side = internalLongSide(p);
   if (p.width) o.aspect = static_cast<double>(*p.width) / *p.height;
   return o;

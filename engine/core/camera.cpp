@@ -15,8 +15,33 @@ constexpr double kDegToRad = std::numbers::pi / 180.0;
 // Maps a direction of the upright frame (+Y up) to model space. For UpAxis::kZ the upright frame is
 // the model rotated by -90° about X ((x, y, z) -> (x, z, -y): +Z up, the Z-up front -Y becomes +Z),
 // so its inverse (x, y, z) -> (x, -z, y) takes camera vectors back into model space.
-Vec3 uprightToModel(const Vec3& v, UpAxis up) {
-  return up == UpAxis::kZ ? Vec3{v.x, -v.z, v.y} : v;
+// With an UprightFrame its axes are the images of the upright +X, +Y and +Z.
+Vec3 uprightToModel(const Vec3& v, const ViewParams& view) {
+  if (view.frame) return view.frame->right * v.x + view.frame->up * v.y + view.frame->front * v.z;
+  return view.up == UpAxis::kZ ? Vec3{v.x, -v.z, v.y} : v;
+}
+
+// The camera's axes for the view's angles (roll included); eye, window and size left unset.
+Camera orient(const ViewParams& view) {
+  Camera cam;
+  cam.projection = view.projection;
+  // Upright frame: camera on the unit sphere at (azimuth, elevation), +Y up. `right` comes from the
+  // azimuth alone so that elevations of ±90° (and beyond) stay well defined.
+  const double az = view.azimuth_deg * kDegToRad, el = view.elevation_deg * kDegToRad;
+  const Vec3 toward_eye{std::cos(el) * std::sin(az), std::sin(el), std::cos(el) * std::cos(az)};
+  const Vec3 forward = -toward_eye;
+  const Vec3 right0{std::cos(az), 0, -std::sin(az)};
+  const Vec3 up0 = cross(right0, forward);
+  // Roll turns the image content clockwise: the rolled image +x leans towards the unrolled up.
+  const double roll = view.roll_deg * kDegToRad, cr = std::cos(roll), sr = std::sin(roll);
+  const Vec3 right = right0 * cr + up0 * sr;
+  const Vec3 up = up0 * cr - right0 * sr;
+
+  cam.forward = normalize(uprightToModel(forward, view));
+  cam.right = normalize(uprightToModel(right, view));
+  cam.up = normalize(uprightToModel(up, view));
+  cam.world_up = normalize(uprightToModel(Vec3{0, 1, 0}, view));
+  return cam;
 }
 
 Error invalid(const std::string& what) {
@@ -71,29 +96,20 @@ Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width,
   if (model.vertices.empty())
     return makeError(ErrorCode::kEmptyScene, "the model has no geometry", "makeCamera: no vertices");
 
-  double radius = 0;  // bounding sphere about the origin
-  for (const Vec3f& v : model.vertices) radius = std::max(radius, length(v.toDouble()));
+  if (!view.resolved())
+    return invalid("the view's automatic angles or up axis are not resolved (resolveView)");
+  if (view.frame && !(view.frame->scale > 0 && std::isfinite(view.frame->scale)))
+    return invalid("the upright frame's scale must be positive");
 
-  Camera cam;
-  cam.projection = view.projection;
+  const Vec3 center = view.frame ? view.frame->center : Vec3{};
+  const double unit = view.frame ? view.frame->scale : 1.0;
+  double radius = 0;  // bounding sphere about the look-at point, in units of `unit`
+  for (const Vec3f& v : model.vertices) radius = std::max(radius, length(v.toDouble() - center));
+  radius /= unit;
+
+  Camera cam = orient(view);
   cam.width = width;
   cam.height = height;
-
-  // Upright frame: camera on the unit sphere at (azimuth, elevation), +Y up. `right` comes from the
-  // azimuth alone so that elevations of ±90° (and beyond) stay well defined.
-  const double az = view.azimuth_deg * kDegToRad, el = view.elevation_deg * kDegToRad;
-  const Vec3 toward_eye{std::cos(el) * std::sin(az), std::sin(el), std::cos(el) * std::cos(az)};
-  const Vec3 forward = -toward_eye;
-  const Vec3 right0{std::cos(az), 0, -std::sin(az)};
-  const Vec3 up0 = cross(right0, forward);
-  // Roll turns the image content clockwise: the rolled image +x leans towards the unrolled up.
-  const double roll = view.roll_deg * kDegToRad, cr = std::cos(roll), sr = std::sin(roll);
-  const Vec3 right = right0 * cr + up0 * sr;
-  const Vec3 up = up0 * cr - right0 * sr;
-
-  cam.forward = normalize(uprightToModel(forward, view.up));
-  cam.right = normalize(uprightToModel(right, view.up));
-  cam.up = normalize(uprightToModel(up, view.up));
 
   double eye_distance = view.distance;
   if (view.projection == Projection::kPerspective) {
@@ -103,7 +119,7 @@ Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width,
     // An orthographic image does not depend on the distance; only keep the eye plane in front.
     eye_distance = radius * 1.001 + 1.0;
   }
-  cam.eye = -cam.forward * eye_distance;
+  cam.eye = center - cam.forward * (eye_distance * unit);
 
   // Bounds of the projected vertices on the unit-distance plane (perspective) or the eye plane
   // (orthographic). All vertices, always: O(V) and far cheaper than the BVH build.
@@ -128,7 +144,7 @@ Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width,
   double scale = std::max((bx1 - bx0) / avail_w, (by1 - by0) / avail_h);
   if (!(scale > 0) || !std::isfinite(scale)) {
     // Everything projects to one point (not produced by buildModel); frame a tiny window.
-    scale = 1e-9 * std::max(1.0, eye_distance);
+    scale = 1e-9 * std::max(1.0, eye_distance * unit);
   }
   double cx = 0.5 * (bx0 + bx1), cy = 0.5 * (by0 + by1);
 
@@ -145,6 +161,29 @@ Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width,
   cam.x1 = cx + 0.5 * scale * width;
   cam.y0 = cy - 0.5 * scale * height;
   cam.y1 = cy + 0.5 * scale * height;
+  return cam;
+}
+
+Camera sphereCamera(const ViewParams& view, double radius, int width, int height) {
+  const Vec3 center = view.frame ? view.frame->center : Vec3{};
+  const double unit = view.frame ? view.frame->scale : 1.0;
+  Camera cam = orient(view);
+  cam.width = width;
+  cam.height = height;
+  double half;  // half the window's shorter side
+  if (view.projection == Projection::kPerspective) {
+    const double d = view.distance * unit;
+    cam.eye = center - cam.forward * d;
+    half = std::tan(std::asin(std::min(radius / d, 0.999)));
+  } else {
+    cam.eye = center - cam.forward * (radius * 1.001 + unit);
+    half = radius;
+  }
+  const double per_px = 2 * half / std::min(width, height);
+  cam.x0 = -0.5 * per_px * width;
+  cam.x1 = 0.5 * per_px * width;
+  cam.y0 = -0.5 * per_px * height;
+  cam.y1 = 0.5 * per_px * height;
   return cam;
 }
 

@@ -86,6 +86,8 @@ std::string etagFor(const Upload& up, const std::string& canonical) {
   };
   feed(kEngineVersion);
   feed(canonical);
+  // The hint can change the format read (D-format-1) and with it the default up axis.
+  if (up.format_hint != engine::ModelFormat::kUnknown) feed(engine::modelFormatName(up.format_hint));
   feed(up.model);
   for (const auto& [name, bytes] : up.resources) {
     feed(name);
@@ -126,6 +128,7 @@ std::shared_ptr<CachedResponse> buildResponse(const api::JobResult& job) {
     }
     r->body += "--" + boundary + "--\r\n";
   }
+  r->headers.emplace_back("X-Bwthumb-View", api::viewHeader(job.view));
   const auto& w = api::jobWarnings(job);
   if (!w.empty()) {
     std::string joined;
@@ -191,6 +194,7 @@ RenderOutcome runRender(const Upload& u, const api::RenderParams& params, unsign
       input.resources[name] = engine::ByteView(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
     api::JobOptions options;
     options.threads = render_threads;
+    options.format_hint = u.format_hint;
     if (prepared_cache) {
       options.cache = prepared_cache;
       options.model_hash = modelHash(u);

@@ -360,7 +360,7 @@ struct Service::Impl {
     const bool any = std::find(l->cors_origins.begin(), l->cors_origins.end(), "*") != l->cors_origins.end();
     res.set_header("Access-Control-Allow-Origin", any ? "*" : headerSafe(origin, 256));
     res.set_header("Access-Control-Expose-Headers",
-                   "ETag, X-Request-Id, X-Bwthumb-Warnings, Server-Timing, Retry-After, Content-Disposition");
+                   "ETag, X-Request-Id, X-Bwthumb-Warnings, X-Bwthumb-View, Server-Timing, Retry-After, Content-Disposition");
   }
   std::string vary() const { return live()->cors_origins.empty() ? "Accept, Accept-Encoding" : "Accept, Accept-Encoding, Origin"; }
 

@@ -86,6 +86,9 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
               return refuse(
                   ProblemInfo{400, "invalid_multipart", "Malformed multipart body", "more than one 'model' part"});
             current = &up->model;
+            up->format_hint = engine::modelFormatFromMediaType(part.content_type);
+            if (up->format_hint == engine::ModelFormat::kUnknown)
+              up->format_hint = engine::modelFormatFromFileName(part.filename);
           } else {
             if (part.name.empty() || part.name.size() > 1024 || up->resources.count(part.name)) {
               return refuse(ProblemInfo{400, "invalid_multipart", "Malformed multipart body",
@@ -109,6 +112,7 @@ std::optional<ProblemInfo> readUpload(const ServerConfig& config, const httplib:
       return ProblemInfo{400, "missing_model", "No model", "the multipart body has no non-empty 'model' part"};
     return std::nullopt;
   }
+  up->format_hint = engine::modelFormatFromMediaType(req.get_header_value("Content-Type"));
   bool ok = reader([&](const char* data, size_t len) {
     if (over(len)) return false;
     up->model.append(data, len);

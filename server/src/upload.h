@@ -11,6 +11,7 @@
 #include <optional>
 #include <string>
 
+#include "bwthumb/core/model_format.h"
 #include "config.h"
 
 namespace bwthumb::server {
@@ -26,6 +27,9 @@ struct Upload {
   std::string model;
   std::map<std::string, std::string> resources;  // multipart parts by name (the URI the model uses)
   uint64_t bytes = 0;                            // body bytes received (model + resources)
+  // What the Content-Type (raw body) or the model part's Content-Type, else its file name, says
+  // about the format (engine::LoadOptions::format_hint; the content decides where it can).
+  engine::ModelFormat format_hint = engine::ModelFormat::kUnknown;
 };
 
 // 415 unless the Content-Type's media type (parameters ignored) is one the service accepts.

@@ -31,6 +31,7 @@
 #include "bwthumb/core/result.h"
 #include "bwthumb/core/congruence.h"
 #include "bwthumb/core/sharp_edges.h"
+#include "bwthumb/core/view_choice.h"
 #include "bwthumb/output.h"
 #include "bwthumb/styles/bw/encode.h"
 #include "bwthumb/styles/bw/layout.h"
@@ -106,6 +107,7 @@ class Prepared {
 struct Analysis {
   std::shared_ptr<const Prepared> prepared;
   const ShapeAnalysis* shape = nullptr;  // into *prepared
+  ViewParams view;  // the request's view, resolved (resolveView)
   Camera camera;
   RenderBuffers buffers;
   PatchGraph graph;
@@ -209,8 +211,18 @@ class Engine {
                                     const StyleRequest& request, const Limits& limits,
                                     const Deadline& deadline);
 
-  // The B&W view analysis (camera, render, patches) over a prepared model. Fails with
-  // kEmptyScene when nothing is visible from the view.
+  // The ray-scene quality the style of `request` renders with (bw: resolveBuildQuality of its
+  // analysis size; exoskeleton: kMedium), so that view=auto casts through the same BVH.
+  static BuildQuality sceneQuality(const Prepared& prepared, const StyleRequest& request);
+  // view=auto / up=auto (view_choice.h) over the prepared model and its ray scene at `quality`
+  // (built only when an angle is automatic). Fails like resolveView and Prepared::rayScene.
+  static Result<ViewParams> resolveView(const Prepared& prepared, const ViewParams& view,
+                                        BuildQuality quality, const Deadline& deadline,
+                                        ViewChoice* choice = nullptr,
+                                        const ViewChoiceOptions& options = {});
+
+  // The B&W view analysis (camera, render, patches) over a prepared model; an unresolved view is
+  // resolved first (resolveView). Fails with kEmptyScene when nothing is visible from the view.
   static Result<Analysis> analyseView(std::shared_ptr<const Prepared> prepared,
                                       const bw::Request& request, const Limits& limits,
                                       const Deadline& deadline);

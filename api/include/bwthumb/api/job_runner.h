@@ -56,6 +56,9 @@ struct JobOptions {
   bool render_outputs = true;      // false: prepare and analyse only (CLI --debug-buffers alone)
   PreparedCache* cache = nullptr;  // with model_hash: reuse and keep Prepared models
   std::string model_hash;
+  // What the upload's media type or file name says (LoadOptions::format_hint); part of the
+  // Prepared cache key when known.
+  engine::ModelFormat format_hint = engine::ModelFormat::kUnknown;
 };
 
 struct JobResult {
@@ -63,6 +66,7 @@ struct JobResult {
   bool prepared_from_cache = false;
   engine::StyleResult result;
   std::vector<engine::StageTime> timings;  // every stage run for this job, in order
+  engine::ViewChoice view;  // the view used (angles, up axis; view=auto's scores)
 };
 
 // Runs `params` over `input`. Fails with the engine's errors.

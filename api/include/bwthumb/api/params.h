@@ -24,7 +24,14 @@ struct RenderParams {
   double min_feature = 5.0;           // output pixels (§6.3's 5)
   bool min_feature_given = false;     // min_feature= was in the request (else the size policy)
   std::vector<engine::Format> formats;  // format=png[,svg...]; empty = let the caller choose
-  engine::ViewParams view;
+  // up=format by default: the input format's convention (resolveView).
+  engine::ViewParams view = [] {
+    engine::ViewParams v;
+    v.up = engine::UpAxis::kFromFormat;
+    return v;
+  }();
+  bool auto_view = false;                      // view=auto
+  bool azimuth_given = false, elevation_given = false;  // explicit angles win over view=auto
   std::optional<int> scene;
   engine::Background background = engine::Background::kWhite;
   bool invert = false;
@@ -69,9 +76,9 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
 engine::AnalysisOptions analysisOptions(const RenderParams& p);
 
 // Canonical text of every parameter of the request's style, in table order with defaults filled,
-// for ETags, cache keys and batch manifests: "p2;style=bw;size=64,;...". kParamsVersion changes
+// for ETags, cache keys and batch manifests: "p3;style=bw;size=64,;...". kParamsVersion changes
 // whenever a parameter's meaning or default does (the server prefixes its engine version).
-inline constexpr const char* kParamsVersion = "p2";
+inline constexpr const char* kParamsVersion = "p3";
 std::string canonicalParams(const RenderParams& p);
 
 }  // namespace bwthumb::api

@@ -3,6 +3,8 @@
 // viewing distance 5.0, 60° field of view). Decisions: docs/decisions/camera-render.md.
 #pragma once
 
+#include <optional>
+
 #include "bwthumb/core/geometry.h"
 #include "bwthumb/core/model.h"
 #include "bwthumb/core/result.h"
@@ -10,7 +12,20 @@
 namespace bwthumb::engine {
 
 enum class Projection { kPerspective, kOrthographic };
-enum class UpAxis { kY, kZ };  // glTF is +Y up; kZ rotates Z-up exports so +Z is up
+// glTF is +Y up; kZ rotates Z-up exports so +Z is up. kFromFormat and kAuto are resolved by
+// resolveView (view_choice.h) into kY/kZ (the format's convention, zUpByConvention) or an
+// UprightFrame detected from the geometry; makeCamera rejects them unresolved.
+enum class UpAxis { kY, kZ, kFromFormat, kAuto };
+
+// An upright frame in normalised model space (resolveView for UpAxis::kAuto): orthonormal,
+// right-handed axes (right x up = front), and the box of the model in those axes: its centre and
+// half its longest side, so that the camera stands as it would before a model normalised in the
+// upright frame (paper §5.1: longest side spans [-1, 1]) whatever the file's orientation.
+struct UprightFrame {
+  Vec3 right{1, 0, 0}, up{0, 1, 0}, front{0, 0, 1};
+  Vec3 center;
+  double scale = 1.0;
+};
 
 // View around the normalised model. Azimuth rotates about the up axis, 0° looks at the model's
 // front (+Z, camera on +Z), positive turns the camera towards +X; elevation raises the camera above
@@ -24,6 +39,16 @@ struct ViewParams {
   double distance = 5.0;    // perspective eye distance from the origin (paper §5.2)
   double fov_deg = 60.0;    // perspective vertical field of view (paper §5.2)
   double margin = 0.06;     // fraction of the image's shorter side left free on each side
+  // view=auto (resolveView): choose azimuth and/or elevation from the candidates of
+  // ViewChoiceOptions; the angle not chosen automatically is taken from above.
+  bool auto_azimuth = false, auto_elevation = false;
+  // When set, the upright frame replaces `up` (resolveView sets it for UpAxis::kAuto).
+  std::optional<UprightFrame> frame;
+
+  bool resolved() const {
+    return !auto_azimuth && !auto_elevation &&
+           (frame || up == UpAxis::kY || up == UpAxis::kZ);
+  }
 };
 
 // A pinhole or orthographic camera whose image window is fitted to the model so that it fills
@@ -34,6 +59,7 @@ struct Camera {
   Vec3 forward;   // unit view direction
   Vec3 right;     // unit, image +x
   Vec3 up;        // unit, image -y (rows grow downwards)
+  Vec3 world_up{0, 1, 0};  // unit, the upright frame's up in model space
   // Image window on the plane at unit distance (perspective: tangent units; orthographic: world
   // units): x in [x0, x1] maps to columns [0, width], y in [y0, y1] maps to rows [height, 0].
   double x0 = -1, x1 = 1, y0 = -1, y1 = 1;
@@ -59,7 +85,13 @@ constexpr int kMaxRenderSide = 16384;
 // height. Fails with kInvalidParameter for non-finite or out-of-range view values (fov_deg outside
 // (0, 170], margin outside [0, 0.45], a perspective distance that does not put the whole model in
 // front of the eye) or a non-positive size; kTooManyPixels when a side exceeds kMaxRenderSide;
-// kEmptyScene for a model without vertices.
+// kEmptyScene for a model without vertices. With view.frame the eye looks at frame->center from
+// distance * frame->scale. Fails with kInvalidParameter for an unresolved view (!view.resolved()).
 Result<Camera> makeCamera(const ViewParams& view, const Model& model, int width, int height);
+
+// The camera of `view` whose window holds the sphere of `radius` about the look-at point (the
+// origin, or view.frame->center; radius in model units), square pixels, no margin: every candidate
+// view of resolveView sees the model at one scale. view must be resolved and valid for makeCamera.
+Camera sphereCamera(const ViewParams& view, double radius, int width, int height);
 
 }  // namespace bwthumb::engine
