@@ -109,7 +109,8 @@ TEST_F(Http, OtherFormatsRawAndAsMultipartParts) {
                                {}, {});
   ASSERT_TRUE(soup.ok());
   auto c = server_->client();
-  auto reference = c->Post("/v1/thumbnails?size=64&format=png", glb_bytes, "model/gltf-binary");
+  // up=y for all: STL and 3MF are Z-up by default (D-camera-6), checked below.
+  auto reference = c->Post("/v1/thumbnails?size=64&format=png&up=y", glb_bytes, "model/gltf-binary");
   ASSERT_TRUE(reference);
   ASSERT_EQ(reference->status, 200);
   const std::pair<const char*, std::string> bodies[] = {
@@ -118,7 +119,7 @@ TEST_F(Http, OtherFormatsRawAndAsMultipartParts) {
       {"model/x-off", toString(writeOff(*soup))},        {"model/3mf", toString(write3mf(*soup))},
       {"application/octet-stream", toString(write3mf(*soup))}};
   for (const auto& [type, body] : bodies) {
-    auto r = c->Post("/v1/thumbnails?size=64&format=png", body, type);
+    auto r = c->Post("/v1/thumbnails?size=64&format=png&up=y", body, type);
     ASSERT_TRUE(r) << type;
     ASSERT_EQ(r->status, 200) << type << ": " << r->body;
     EXPECT_EQ(r->get_header_value("Content-Type"), "image/png") << type;
@@ -127,11 +128,47 @@ TEST_F(Http, OtherFormatsRawAndAsMultipartParts) {
       EXPECT_EQ(r->body, reference->body) << type;
     }
     httplib::MultipartFormDataItems items{{"model", body, "model.bin", type}};
-    auto m = c->Post("/v1/thumbnails?size=64&format=png", items);
+    auto m = c->Post("/v1/thumbnails?size=64&format=png&up=y", items);
     ASSERT_TRUE(m) << type;
     ASSERT_EQ(m->status, 200) << type << " multipart: " << m->body;
     EXPECT_EQ(m->body, r->body) << type << " multipart";
+    // The default up axis is the format's convention, reported in X-Bwthumb-View.
+    auto d = c->Post("/v1/thumbnails?size=64&format=png", body, type);
+    ASSERT_TRUE(d) << type;
+    const bool z_up = body.starts_with("PK") || std::string(type) == "model/stl" || std::string(type) == "application/sla";
+    EXPECT_NE(d->get_header_value("X-Bwthumb-View").find(z_up ? "up=+z" : "up=+y"), std::string::npos)
+        << type << ": " << d->get_header_value("X-Bwthumb-View");
   }
+}
+
+// Issue #14: view=auto and up=auto through the server: the angles used come back in X-Bwthumb-View,
+// an explicit azimuth wins, and the JSON output carries every candidate's score.
+TEST_F(Http, AutoViewAndUpAreReported) {
+  auto c = server_->client();
+  auto fixed = c->Post("/v1/thumbnails?size=64&format=png", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(fixed);
+  ASSERT_EQ(fixed->status, 200);
+  EXPECT_EQ(fixed->get_header_value("X-Bwthumb-View"), "azimuth=35; elevation=25; up=+y");
+  auto automatic = c->Post("/v1/thumbnails?size=64&format=png&view=auto&up=auto", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(automatic);
+  ASSERT_EQ(automatic->status, 200) << automatic->body;
+  const std::string header = automatic->get_header_value("X-Bwthumb-View");
+  EXPECT_NE(header.find("; auto=view,up"), std::string::npos) << header;
+  EXPECT_NE(automatic->get_header_value("Server-Timing").find("view_choice;dur="), std::string::npos);
+  auto pinned = c->Post("/v1/thumbnails?size=64&format=png&view=auto&azimuth=100", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(pinned);
+  ASSERT_EQ(pinned->status, 200);
+  EXPECT_EQ(pinned->get_header_value("X-Bwthumb-View").rfind("azimuth=100; ", 0), 0u)
+      << pinned->get_header_value("X-Bwthumb-View");
+  auto json = c->Post("/v1/thumbnails?size=64&format=json&view=auto", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(json);
+  ASSERT_EQ(json->status, 200);
+  const auto j = nlohmann::json::parse(json->body);
+  EXPECT_EQ(j["view"]["candidates"].size(), 32u);
+  EXPECT_TRUE(j["view"]["auto_view"].get<bool>());
+  auto bad = c->Post("/v1/thumbnails?size=64&view=sideways", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 400);
 }
 
 TEST_F(Http, FormatFromAcceptAndSvg) {

@@ -124,6 +124,7 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
       {"scale", {{"scale", "0.5"}}},
       {"min_feature", {{"min_feature", "3"}}},
       {"format", {{"format", "svg"}}},
+      {"view", {{"view", "auto"}}},
       {"azimuth", {{"azimuth", "10"}}},
       {"elevation", {{"elevation", "5"}}},
       {"roll", {{"roll", "1"}}},
