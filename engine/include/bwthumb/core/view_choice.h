@@ -68,7 +68,7 @@ struct ViewChoiceOptions {
   // Score weights (ViewScore::total) and the tie tolerance on the total.
   double w_area = 1.0, w_parts = 1.0, w_complexity = 0.5;
   double w_grazing = 1.0, w_edge_on = 1.0, w_underside = 0.5;
-  double tie = 0.005;
+  double tie = 0.1;
 };
 
 // One candidate's terms, each in [0, 1]; total = w_area area + w_parts parts + w_complexity
