@@ -31,11 +31,12 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 void viewCost(benchmark::State& state, const ModelInput& input) {
   auto params = api::parseRenderParams({{"size", "256"}, {"format", "png"}});
   if (!params) std::abort();
-  ViewParams automatic = api::analysisOptions(*params).view;
-  automatic.auto_azimuth = automatic.auto_elevation = true;
+  ViewParams view_only = api::analysisOptions(*params).view;  // up=format
+  view_only.auto_azimuth = view_only.auto_elevation = true;
+  ViewParams automatic = view_only;
   automatic.up = UpAxis::kAuto;
   const Limits limits;
-  double thumb_ms = 0, view_ms = 0, cast_ms = 0;
+  double thumb_ms = 0, view_ms = 0, both_ms = 0;
   size_t triangles = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -48,19 +49,24 @@ void viewCost(benchmark::State& state, const ModelInput& input) {
     triangles = job->prepared->model.triangles.size();
     const BuildQuality quality =
         Engine::sceneQuality(*job->prepared, bw::Request::from(api::analysisOptions(*params)));
-    const auto t1 = std::chrono::steady_clock::now();
-    ViewChoice choice;
-    auto view = Engine::resolveView(*job->prepared, automatic, quality, Deadline::never(), &choice);
+    auto t1 = std::chrono::steady_clock::now();
+    auto view = Engine::resolveView(*job->prepared, view_only, quality, Deadline::never());
     if (!view) std::abort();
     view_ms += msSince(t1);
-    cast_ms += choice.ms;
+    t1 = std::chrono::steady_clock::now();
+    auto both = Engine::resolveView(*job->prepared, automatic, quality, Deadline::never());
+    if (!both) std::abort();
+    both_ms += msSince(t1);
     benchmark::DoNotOptimize(view->azimuth_deg);
+    benchmark::DoNotOptimize(both->azimuth_deg);
   }
   const double n = static_cast<double>(state.iterations());
   state.counters["tris"] = static_cast<double>(triangles);
   state.counters["thumb_ms"] = thumb_ms / n;
-  state.counters["auto_ms"] = view_ms / n;
-  state.counters["ratio_pct"] = 100 * view_ms / thumb_ms;
+  state.counters["view_ms"] = view_ms / n;
+  state.counters["view_up_ms"] = both_ms / n;
+  state.counters["view_pct"] = 100 * view_ms / thumb_ms;
+  state.counters["view_up_pct"] = 100 * both_ms / thumb_ms;
 }
 
 struct Models {

@@ -58,7 +58,7 @@ struct ViewChoiceOptions {
   // list is the default view (ViewParams' 35°, 25°) towards which ties go.
   std::vector<double> azimuths{35, 80, 125, 170, 215, 260, 305, 350};
   std::vector<double> elevations{25, 10, 40, 55};
-  int side = 48;  // square low-resolution cast per candidate, pixels
+  int side = 32;  // square low-resolution cast per candidate, pixels
   // A part is large when its surface area is at least this share of the model's (at most
   // max_parts parts, largest first); a large part is flat when its OBB's smallest side is under
   // flat_ratio times its largest and its middle side over twice flat_ratio times its largest.
