@@ -205,17 +205,26 @@ Result<UprightReport> detectUpright(const Model& model, const UprightOptions& o)
         break;
       }
   }
-  // Sign: the third moment of the surface along `right` is made non-negative (surface samples:
-  // the triangle centroids, area-weighted).
-  double third = 0;
+  // Sign: of the horizontal axis along which the surface is the more skewed (third moment over
+  // variance^1.5; surface samples: the triangle centroids, area-weighted), the third moment is made
+  // non-negative. A model symmetric about the plane normal to `right` (a chair's width) has no
+  // skew along it; its front-back skew then decides (front = right x up flips with right).
+  const Vec3 front = cross(right, up);
+  double m3r = 0, m3f = 0, m2r = 0, m2f = 0;
   for (const auto& t : model.triangles) {
     const Vec3 p0 = model.vertices[t[0]].toDouble(), p1 = model.vertices[t[1]].toDouble(),
                p2 = model.vertices[t[2]].toDouble();
     const double area = 0.5 * length(cross(p1 - p0, p2 - p0));
-    const double x = dot((p0 + p1 + p2) / 3.0 - s.centroid, right);
-    third += area * x * x * x;
+    const Vec3 c = (p0 + p1 + p2) / 3.0 - s.centroid;
+    const double x = dot(c, right), z = dot(c, front);
+    m2r += area * x * x;
+    m2f += area * z * z;
+    m3r += area * x * x * x;
+    m3f += area * z * z * z;
   }
-  if (third < 0) right = -right;
+  const double skew_r = m2r > 0 ? m3r / std::pow(m2r / s.area, 1.5) / s.area : 0;
+  const double skew_f = m2f > 0 ? m3f / std::pow(m2f / s.area, 1.5) / s.area : 0;
+  if ((std::abs(skew_r) >= std::abs(skew_f) ? skew_r : skew_f) < 0) right = -right;
 
   UprightFrame& f = report.frame;
   f.up = up;
