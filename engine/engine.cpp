@@ -669,6 +669,13 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
 // ---------------------------------------------------------------------------------------------
 // Dispatch over the styles
 
+// GCC 12 reports -Wmaybe-uninitialized on the exo::Rendered alternative's members while it
+// destroys the temporary StyleResult built from a bw::Rendered (a false positive of its variant
+// analysis at -O2; clang and the sanitizer builds see nothing). Scoped to this function.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
                                    const StyleRequest& request, const Limits& limits,
                                    const Deadline& deadline) {
@@ -712,5 +719,8 @@ Result<StyleResult> Engine::render(std::shared_ptr<const Prepared> prepared,
   };
   return std::visit(Visitor{prepared, limits, deadline}, request);
 }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
 
 }  // namespace bwthumb::engine
