@@ -36,7 +36,7 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release \
 # ---- runtime ----------------------------------------------------------------------------------
 FROM debian:12-slim AS runtime
 # No apt here: /rootfs holds the two binaries and exactly the shared libraries `ldd` resolves for
-# them (34 from 31 Debian packages, ~80 MB), each with its package's copyright file, and
+# them (42 from 39 Debian packages, ~150 MB; OpenVDB 57 MB, Embree 44 MB), each with its package's copyright file, and
 # usr/share/doc/bwthumb/runtime-libraries.tsv naming package and version (rebuild the image when
 # Debian updates one). Installing the same packages with apt would add ~200 MB the processes never
 # map: libopencv-core406 depends on libglx0, which depends on Mesa's libglx-mesa0, the DRI drivers

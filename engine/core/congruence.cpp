@@ -2,6 +2,7 @@
 // Stage `congruence` (§5.1, after Yang et al. 2015). Decisions: docs/decisions/congruence.md
 // (D-congruence-1..7).
 #include "bwthumb/core/congruence.h"
+#include "bwthumb/core/closest_point.h"
 #include "disjoint_sets.h"
 
 #include <algorithm>
@@ -141,30 +142,6 @@ void fitRigid(const std::vector<Vec3>& p, const std::vector<Vec3>& q, Mat3& rot,
            k * (x * y + w * z),     1 - k * (x * x + z * z), k * (y * z - w * x),
            k * (x * z - w * y),     k * (y * z + w * x),     1 - k * (x * x + y * y)};
   trans = qc - rot * pc;
-}
-
-// Closest point to p on triangle (a, b, c), by the Voronoi regions of its vertices and edges.
-Vec3 closestOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Vec3 bp = p - b;
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + ab * (d1 / (d1 - d3));
-  const Vec3 cp = p - c;
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + ac * (d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-  const double denom = va + vb + vc;
-  if (!(std::abs(denom) > 0)) return a;  // degenerate triangle: fall back to a vertex
-  const double v = vb / denom, w = vc / denom;
-  return a + ab * v + ac * w;
 }
 
 // Deterministic RNG (splitmix64): the same samples on every platform.
