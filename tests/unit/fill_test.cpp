@@ -164,13 +164,14 @@ TEST(Fill, CylinderGetsRingsPerpendicularToItsAxis) {
   EXPECT_GT(std::abs(dot(seg.params.axes[0], axis)), 0.995);
   ASSERT_FALSE(seg.mesh.triangles.empty());
   // The rings are slabs perpendicular to the axis: every vertex lies within the slab of a ring
-  // (half a thickness plus one voxel from a plane k * spacing along the axis).
+  // (half a thickness plus one voxel from a plane (k + 1/2) * spacing along the axis, D-fill-13).
   const double scale = run.model.world_scale;
   const double tol = 0.5 * seg.params.thickness + 1.5 * run.result->voxel;
   for (const auto& v : seg.mesh.vertices) {
     const Vec3 p = (v.toDouble() - run.model.world_center) * scale;
     const double u = dot(p - seg.params.origin, seg.params.axes[0]);
-    const double off = std::abs(u - seg.params.spacing[0] * std::round(u / seg.params.spacing[0]));
+    const double sp = seg.params.spacing[0];
+    const double off = std::abs(u - sp * (std::floor(u / sp) + 0.5));
     ASSERT_LE(off, tol);
   }
 }

@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -124,6 +125,66 @@ std::vector<uint8_t> insideVote(const SegmentGeometry& geometry, const Box3i& bo
   return votes;
 }
 
+namespace {
+
+// D-fill-13: where two or three eigenvalues are (nearly) equal, the eigenvectors of that
+// eigenspace are arbitrary (a cube's came out along its diagonals, so its crossed planes ran
+// corner to corner and the thumbnail was a diagonal lattice). The axes of a degenerate eigenspace
+// are then taken from the normals of the RANSAC planes with the most coverage that lie in it, so
+// a box's planes follow its faces. The well-defined axis (if any) and the eigenvalues stay.
+constexpr double kDegenerateRatio = 0.9;    // eigenvalue ratio above which two axes are "equal"
+constexpr double kMinPlaneCoverage = 0.05;  // planes with less of the surface do not steer axes
+constexpr double kPerpendicular = 0.2;      // |cos| below which a normal lies in the eigenspace
+
+Vec3 positiveLargest(Vec3 a) {
+  int big = 0;
+  for (int c = 1; c < 3; ++c)
+    if (std::abs(a[c]) > std::abs(a[big]) + 1e-12) big = c;
+  return a[big] < 0 ? -a : a;
+}
+
+// The normal of the highest-coverage plane perpendicular (within kPerpendicular) to every vector
+// of `fixed`, projected off them and normalised; nullopt when there is none.
+std::optional<Vec3> bestPlaneNormal(const std::vector<DetectedPrimitive>& primitives,
+                                    const std::vector<Vec3>& fixed) {
+  const DetectedPrimitive* best = nullptr;
+  for (const auto& p : primitives) {
+    if (p.type != Primitive::kPlane || p.coverage < kMinPlaneCoverage) continue;
+    bool in_space = true;
+    for (const Vec3& f : fixed) in_space = in_space && std::abs(dot(p.axis, f)) < kPerpendicular;
+    if (in_space && (best == nullptr || p.coverage > best->coverage)) best = &p;
+  }
+  if (best == nullptr) return std::nullopt;
+  Vec3 n = best->axis;
+  for (const Vec3& f : fixed) n = n - f * dot(n, f);
+  if (length(n) < 1e-9) return std::nullopt;
+  return positiveLargest(normalize(n));
+}
+
+void alignDegenerateAxes(const std::vector<DetectedPrimitive>& primitives, double ratio21,
+                         double ratio32, std::array<Vec3, 3>* axes) {
+  auto& a = *axes;
+  if (ratio21 > kDegenerateRatio && ratio32 > kDegenerateRatio) {  // all three equal
+    auto n0 = bestPlaneNormal(primitives, {});
+    if (!n0) return;
+    auto n1 = bestPlaneNormal(primitives, {*n0});
+    if (!n1) return;
+    a = {*n0, *n1, normalize(cross(*n0, *n1))};
+  } else if (ratio21 > kDegenerateRatio) {  // the two largest equal: axes[2] is defined
+    auto n0 = bestPlaneNormal(primitives, {a[2]});
+    if (!n0) return;
+    a[0] = *n0;
+    a[1] = normalize(cross(a[2], a[0]));
+  } else if (ratio32 > kDegenerateRatio) {  // the two smallest equal: axes[0] is defined
+    auto n1 = bestPlaneNormal(primitives, {a[0]});
+    if (!n1) return;
+    a[1] = *n1;
+    a[2] = normalize(cross(a[0], a[1]));
+  }
+}
+
+}  // namespace
+
 void pcaOfVolume(const SegmentVolume& volume, Evidence* evidence) {
   const Field& f = volume.sdf;
   const Box3i& b = f.box;
@@ -170,12 +231,13 @@ void pcaOfVolume(const SegmentVolume& volume, Evidence* evidence) {
     evidence->eigenvalues[static_cast<size_t>(r)] = std::max(0.0, solver.eigenvalues()(2 - r));
   }
   axes[2] = normalize(cross(axes[0], axes[1]));  // right-handed
-  evidence->axes = axes;
   evidence->centroid = Vec3{mean.x(), mean.y(), mean.z()} * f.h;
   const auto& l = evidence->eigenvalues;
   evidence->ratio21 = l[0] > 0 ? l[1] / l[0] : 1;
   evidence->ratio32 = l[1] > 0 ? l[2] / l[1] : 1;
   evidence->ratio31 = l[0] > 0 ? l[2] / l[0] : 1;
+  alignDegenerateAxes(evidence->primitives, evidence->ratio21, evidence->ratio32, &axes);
+  evidence->axes = axes;
   std::array<double, 3> lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
   for (int k = b.lo[2]; k < b.hi[2]; ++k)
     for (int j = b.lo[1]; j < b.hi[1]; ++j)

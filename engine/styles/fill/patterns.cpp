@@ -25,8 +25,11 @@ struct Rng {
   std::mt19937_64 g;
 };
 
+// Signed distance to the nearest of the slabs centred at (k + 1/2)·spacing from the segment's
+// centroid (D-fill-13: half a spacing off the centroid, so that on a segment of a whole number of
+// spacings, such as a box seen along its faces, no slab lies on a face and paints it solid).
 double slab(double u, double spacing, double thickness) {
-  return std::abs(u - spacing * std::round(u / spacing)) - 0.5 * thickness;
+  return std::abs(u - spacing * (std::floor(u / spacing) + 0.5)) - 0.5 * thickness;
 }
 
 // Voxels of the segment with depth (-sdf) in [lo, hi], as lattice coordinates.

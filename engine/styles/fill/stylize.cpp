@@ -420,9 +420,6 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     }
     for (float v : volume.sdf.v) volume.inside += v < 0;
 
-    // Analysis (§5.1).
-    detail::pcaOfVolume(volume, &seg.evidence);
-    watch.lap("pca");
     std::vector<Vec3> points, normals;
     // RANSAC samples in proportion to the segment's share of the surface (small parts need few;
     // the detection cost grows with the samples), between 800 and ransac_samples.
@@ -437,6 +434,9 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     seg.evidence.primitives = detail::detectPrimitives(points, normals, geometry.bounds.diagonal(),
                                                        mix(options.seed, s + 0x5151));
     watch.lap("ransac");
+    // Analysis (§5.1), after RANSAC: a degenerate PCA frame takes its axes from the planes (D-fill-13).
+    detail::pcaOfVolume(volume, &seg.evidence);
+    watch.lap("pca");
     detail::classify(&seg.evidence);
     seg.ranking = detail::rankPatterns(seg.evidence);
     seg.ranking_from = static_cast<uint32_t>(s);
