@@ -101,12 +101,10 @@ def closure(binaries):
     """[(soname, path, package)] of every library the binaries load (linked, or named for dlopen
     with their own dependencies), base packages included."""
     libs = {}
-    system = None
+    system = system_libraries()
     for b in binaries:
         linked = ldd(b)[0]
         libs.update(linked)
-        if system is None:
-            system = system_libraries()
         for so, path in dlopened(b, system).items():
             if so not in linked:
                 libs[so] = path

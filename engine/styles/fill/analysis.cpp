@@ -136,6 +136,7 @@ constexpr double kDegenerateRatio = 0.9;    // eigenvalue ratio above which two 
 constexpr double kMinPlaneCoverage = 0.05;  // planes with less of the surface do not steer axes
 constexpr double kPerpendicular = 0.2;      // |cos| below which a normal lies in the eigenspace
 
+// Sign convention of every axis: the component of largest magnitude is positive (deterministic).
 Vec3 positiveLargest(Vec3 a) {
   int big = 0;
   for (int c = 1; c < 3; ++c)
@@ -221,13 +222,7 @@ void pcaOfVolume(const SegmentVolume& volume, Evidence* evidence) {
   std::array<Vec3, 3> axes;
   for (int r = 0; r < 3; ++r) {
     const Eigen::Vector3d e = solver.eigenvectors().col(2 - r);
-    Vec3 axis{e.x(), e.y(), e.z()};
-    // Sign convention: the component of largest magnitude is positive (deterministic axes).
-    int big = 0;
-    for (int c = 1; c < 3; ++c)
-      if (std::abs(axis[c]) > std::abs(axis[big]) + 1e-12) big = c;
-    if (axis[big] < 0) axis = -axis;
-    axes[static_cast<size_t>(r)] = normalize(axis);
+    axes[static_cast<size_t>(r)] = normalize(positiveLargest(Vec3{e.x(), e.y(), e.z()}));
     evidence->eigenvalues[static_cast<size_t>(r)] = std::max(0.0, solver.eigenvalues()(2 - r));
   }
   axes[2] = normalize(cross(axes[0], axes[1]));  // right-handed
