@@ -36,8 +36,8 @@
 
 namespace bwthumb::server {
 
-extern const char* const kOpenApiText;
-extern const char* const kPlaygroundHtml;
+extern const char kOpenApiText[];
+extern const char kPlaygroundHtml[];
 
 const std::string& openApiDocument() {
   static const std::string kDoc(kOpenApiText);
