@@ -414,7 +414,12 @@ int cmdStages(int argc, char** argv) {
       s[3] = stageMsSince(t0);
       f[3] = floorSharpEdges(*model);
       g_sink = shapes.classes.size() + sharp.size();
-      auto cam = engine::makeCamera(options.view, *model, static_cast<int>(internal), static_cast<int>(internal));
+      // The render stage is priced at the default angles with the glTF up axis: the view choice
+      // (view=auto, up=auto) is not part of it.
+      engine::ViewParams view = options.view;
+      view.auto_azimuth = view.auto_elevation = false;
+      if (!view.resolved()) view.up = engine::UpAxis::kY;
+      auto cam = engine::makeCamera(view, *model, static_cast<int>(internal), static_cast<int>(internal));
       if (!cam) return std::fprintf(stderr, "no camera for %s\n", argv[mi]), 1;
       t0 = StageClock::now();
       engine::RaySceneOptions so;
