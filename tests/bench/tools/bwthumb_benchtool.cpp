@@ -28,6 +28,11 @@
 //         sharp_edges one pass over the edges: one hash insert of each triangle side
 //         render      BVH build + one primary ray per pixel (as `floor`, its own camera)
 //       Prints a Markdown table (medians, ms) with stage ÷ floor per stage, the worst stage named.
+//   bwthumb_benchtool digest MODEL...
+//       Per model one line: the counts and an FNV-1a hash of the welded model (vertices,
+//       triangles, components with their OBBs) and of the congruence graph (classes, edges,
+//       counters), for checking that an optimisation of weld or congruence changes no result
+//       (diff the output of two builds; the picture check is scripts/byte-identity.sh).
 //   bwthumb_benchtool agree A.png B.png
 //       Fraction of pixels with equal grey value (both images must have the same size).
 //   bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg
@@ -92,6 +97,7 @@ int usage() {
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
                "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
                "       bwthumb_benchtool stages [--cpu] SIZE THREADS REPEATS MODEL...\n"
+               "       bwthumb_benchtool digest MODEL...\n"
                "       bwthumb_benchtool agree A.png B.png\n"
                "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n"
                "       bwthumb_benchtool quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]\n"
@@ -460,6 +466,70 @@ int cmdStages(int argc, char** argv) {
   return 0;
 }
 
+// FNV-1a over raw bytes.
+struct Fnv {
+  uint64_t h = 0xCBF29CE484222325ull;
+  void add(const void* data, size_t n) {
+    const auto* b = static_cast<const uint8_t*>(data);
+    for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001B3ull;
+  }
+  template <class T>
+  void pod(const T& v) {
+    add(&v, sizeof v);
+  }
+  template <class T>
+  void vec(const std::vector<T>& v) {
+    pod(v.size());
+    if (!v.empty()) add(v.data(), v.size() * sizeof(T));
+  }
+};
+
+int cmdDigest(int argc, char** argv) {
+  if (argc < 3) return usage();
+  auto params = api::parseRenderParams({{"size", "256"}, {"format", "png"}});
+  const engine::AnalysisOptions options = api::analysisOptions(*params);
+  engine::Limits limits;
+  for (int mi = 2; mi < argc; ++mi) {
+    auto files = api::readModelFiles(argv[mi], limits.max_input_bytes);
+    if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[mi]), 1;
+    auto soup = engine::loadModel(files->input(), options.load, limits);
+    if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[mi]), 1;
+    Fnv soup_hash;
+    soup_hash.vec(soup->positions);
+    auto model = engine::buildModel(*soup, options.model, engine::Deadline::never());
+    if (!model) return std::fprintf(stderr, "cannot build %s\n", argv[mi]), 1;
+    Fnv model_hash;
+    model_hash.vec(model->vertices);
+    model_hash.vec(model->triangles);
+    model_hash.vec(model->triangle_component);
+    model_hash.vec(model->triangle_source);
+    for (const auto& c : model->components) {
+      model_hash.vec(c.triangles);
+      model_hash.vec(c.vertices);
+      model_hash.pod(c.area);
+      model_hash.pod(c.obb);
+      model_hash.pod(c.instance);
+      model_hash.pod(c.mesh);
+    }
+    const auto shapes = engine::findCongruentComponents(*model, options.congruence, engine::Deadline::never());
+    Fnv shape_hash;
+    shape_hash.vec(shapes.component_class);
+    for (const auto& c : shapes.classes) shape_hash.vec(c);
+    shape_hash.vec(shapes.edges);
+    for (uint64_t v : {shapes.shape_tests, shapes.candidate_pairs, shapes.instanced, shapes.mirror_images,
+                       shapes.without_partner})
+      shape_hash.pod(v);
+    std::string name = argv[mi];
+    if (const auto slash = name.find_last_of('/'); slash != std::string::npos) name = name.substr(slash + 1);
+    std::printf("%s soup %zu %016llx model %zu v %zu t %zu c %016llx shapes %zu classes %zu edges %016llx\n",
+                name.c_str(), soup->positions.size(), static_cast<unsigned long long>(soup_hash.h),
+                model->vertices.size(), model->triangles.size(), model->components.size(),
+                static_cast<unsigned long long>(model_hash.h), shapes.classes.size(), shapes.edges.size(),
+                static_cast<unsigned long long>(shape_hash.h));
+  }
+  return 0;
+}
+
 int cmdPrepared(int argc, char** argv) {
   if (argc != 6) return usage();
   const int size = std::atoi(argv[3]);
@@ -586,6 +656,7 @@ int main(int argc, char** argv) {
   if (cmd == "why") return bwthumb::bench::cmdWhy(argc, argv);
   if (cmd == "montage") return bwthumb::bench::cmdMontage(argc, argv);
   if (cmd == "agree") return cmdAgree(argc, argv);
+  if (cmd == "digest") return cmdDigest(argc, argv);
   if (cmd == "prepared") return cmdPrepared(argc, argv);
   if (cmd == "dog-svg") return cmdDogSvg(argc, argv);
   return usage();
