@@ -181,20 +181,25 @@ void dropInteriorPoints(std::vector<Vec2>& pts) {
   if (pts.size() < 64) return;
   static constexpr double kDirs[8][2] = {{1, 0},  {1, 1},   {0, 1},  {-1, 1},
                                          {-1, 0}, {-1, -1}, {0, -1}, {1, -1}};
+  // One pass for the 8 extremes: per direction the first point of largest value, as 8 passes.
   std::array<Vec2, 8> poly;
-  for (int d = 0; d < 8; ++d) {
-    double best = -std::numeric_limits<double>::infinity();
-    for (const Vec2& p : pts) {
+  std::array<double, 8> best;
+  best.fill(-std::numeric_limits<double>::infinity());
+  for (const Vec2& p : pts)
+    for (int d = 0; d < 8; ++d) {
       const double v = p[0] * kDirs[d][0] + p[1] * kDirs[d][1];
-      if (v > best) {
-        best = v;
+      if (v > best[d]) {
+        best[d] = v;
         poly[d] = p;
       }
     }
-  }
+  // cross2(poly[d], poly[d + 1], p) with the edge's differences computed once.
+  std::array<Vec2, 8> edge;
+  for (int d = 0; d < 8; ++d)
+    edge[d] = {poly[(d + 1) % 8][0] - poly[d][0], poly[(d + 1) % 8][1] - poly[d][1]};
   auto inside = [&](const Vec2& p) {
     for (int d = 0; d < 8; ++d)
-      if (!(cross2(poly[d], poly[(d + 1) % 8], p) > 0)) return false;
+      if (!(edge[d][0] * (p[1] - poly[d][1]) - edge[d][1] * (p[0] - poly[d][0]) > 0)) return false;
     return true;
   };
   pts.erase(std::remove_if(pts.begin(), pts.end(), inside), pts.end());
@@ -521,35 +526,32 @@ class ShapeData {
       inv_cell_[k] = dims_[k] / ext[k];
     }
     const size_t cells = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
-    // Counting sort of (cell, triangle) by cell: two passes over the triangles' cell ranges.
+    // Counting sort of (cell, triangle) by cell: the triangles' cell ranges once, then two passes
+    // over them (count, place).
     cell_start_.assign(cells + 1, 0);
-    std::vector<uint32_t> fill;
-    for (int pass = 0; pass < 2; ++pass) {
-      if (pass == 1) {
-        std::partial_sum(cell_start_.begin(), cell_start_.end(), cell_start_.begin());
-        cell_items_.resize(cell_start_[cells]);
-        fill.assign(cell_start_.begin(), cell_start_.end() - 1);
-      }
-      for (size_t t = 0; t < triangles_.size(); ++t) {
-        int a[3], b[3];
-        for (int k = 0; k < 3; ++k) {
-          const auto& tri = triangles_[t];
-          const double mn = std::min({tri[0][k], tri[1][k], tri[2][k]});
-          const double mx = std::max({tri[0][k], tri[1][k], tri[2][k]});
-          a[k] = cellOf(mn, k);
-          b[k] = cellOf(mx, k);
-        }
-        for (int z = a[2]; z <= b[2]; ++z)
-          for (int y = a[1]; y <= b[1]; ++y)
-            for (int x = a[0]; x <= b[0]; ++x) {
-              const size_t cell = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0] + x;
-              if (pass == 0)
-                ++cell_start_[cell + 1];
-              else
-                cell_items_[fill[cell]++] = static_cast<uint32_t>(t);
-            }
+    std::vector<std::array<uint8_t, 6>> ranges(triangles_.size());  // lo xyz, hi xyz (< 64)
+    for (size_t t = 0; t < triangles_.size(); ++t) {
+      const auto& tri = triangles_[t];
+      for (int k = 0; k < 3; ++k) {
+        const double mn = std::min({tri[0][k], tri[1][k], tri[2][k]});
+        const double mx = std::max({tri[0][k], tri[1][k], tri[2][k]});
+        ranges[t][k] = static_cast<uint8_t>(cellOf(mn, k));
+        ranges[t][k + 3] = static_cast<uint8_t>(cellOf(mx, k));
       }
     }
+    auto forCells = [&](const std::array<uint8_t, 6>& r, auto&& f) {
+      for (int z = r[2]; z <= r[5]; ++z)
+        for (int y = r[1]; y <= r[4]; ++y) {
+          const size_t row = (static_cast<size_t>(z) * dims_[1] + y) * dims_[0];
+          for (int x = r[0]; x <= r[3]; ++x) f(row + x);
+        }
+    };
+    for (const auto& r : ranges) forCells(r, [&](size_t cell) { ++cell_start_[cell + 1]; });
+    std::partial_sum(cell_start_.begin(), cell_start_.end(), cell_start_.begin());
+    cell_items_.resize(cell_start_[cells]);
+    std::vector<uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    for (size_t t = 0; t < ranges.size(); ++t)
+      forCells(ranges[t], [&](size_t cell) { cell_items_[fill[cell]++] = static_cast<uint32_t>(t); });
   }
 
   // Cell index along axis k, clamped to the grid (queries outside clamp to the border cells,
@@ -587,12 +589,20 @@ bool fitsOneWay(const std::vector<Vec3>& from, ShapeData& to, const Mat3& rot, c
   // can only reject what the full pass would also reject (any sample beyond th.max fails), so
   // the answer is the same as one pass in order; most non-congruent pairs and wrong candidate
   // rotations cost 32 queries instead of up to max_sample_points.
+  // The pre-pass's distances are kept and reused by the full pass (the same query gives the same
+  // distance), so a fitting motion costs no query twice.
   const size_t stride = std::max<size_t>(1, from.size() / 32);
+  std::array<double, 64> pre;
+  size_t kept = 0;
   if (stride > 1)
-    for (size_t i = 0; i < from.size(); i += stride)
-      if (!(to.distance(rot * from[i] + trans, th.max) <= th.max)) return false;
-  for (const Vec3& p : from) {
-    const double d = to.distance(rot * p + trans, th.max);
+    for (size_t i = 0; i < from.size(); i += stride) {
+      const double d = to.distance(rot * from[i] + trans, th.max);
+      if (!(d <= th.max)) return false;
+      if (kept < pre.size()) pre[kept++] = d;
+    }
+  for (size_t i = 0; i < from.size(); ++i) {
+    const bool cached = stride > 1 && i % stride == 0 && i / stride < kept;
+    const double d = cached ? pre[i / stride] : to.distance(rot * from[i] + trans, th.max);
     if (!(d <= th.max)) return false;
     *sum2 += d * d;
   }
