@@ -382,9 +382,9 @@ Status dropDegenerates(const std::vector<uint32_t>& corner_vertex, size_t tri_co
 
 // Step 4, components (D-model-1): connected components by shared edges, numbered in order of
 // their first triangle. Triangles incident to each vertex in CSR form (counting sort, linear and
-// cache-friendly); for each edge (a, b) the triangles around the endpoint with fewer of them that
-// also hold the other endpoint are united with it (scanning the smaller list keeps fans cheap: a
-// hub vertex of degree d would otherwise cost d^2). False when the deadline expired.
+// cache-friendly); at each vertex v the triangles around it are sorted by their other corners w > v
+// (a hub of degree d costs d log d), and those sharing an edge (v, w) are united. False when the
+// deadline expired.
 // Triangles incident to each vertex in CSR form: those of vertex v are incident[start[v] ..
 // start[v + 1]), ascending.
 struct VertexTriangles {
@@ -408,19 +408,33 @@ bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model
       for (uint32_t t = 0; t < kept; ++t)
         for (uint32_t v : model->triangles[t]) incident[fill[v]++] = t;
     }
-    for (uint32_t t = 0; t < kept; ++t) {
-      if ((t & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
-      const auto& tri = model->triangles[t];
-      for (int k = 0; k < 3; ++k) {
-        uint32_t a = tri[k], b = tri[(k + 1) % 3];
-        if (start[a + 1] - start[a] > start[b + 1] - start[b]) std::swap(a, b);
-        for (uint32_t i = start[a]; i < start[a + 1]; ++i) {
-          const uint32_t u = incident[i];
-          if (u <= t) continue;  // each pair once, from its lower triangle
-          const auto& other = model->triangles[u];
-          if (other[0] == b || other[1] == b || other[2] == b) sets.unite(t, u);
-        }
+    // Each edge (v, w), v < w, once at its lower endpoint v: the triangles around v as (w, t)
+    // for their corners w > v, sorted, so that the triangles sharing (v, w) are adjacent and are
+    // united in a chain. One pass over the incidence lists, each triangle read three times.
+    std::vector<uint64_t> around;  // w << 32 | t
+    const auto vertex_count = static_cast<uint32_t>(model->vertices.size());
+    for (uint32_t v = 0; v < vertex_count; ++v) {
+      if ((v & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
+      if (start[v + 1] - start[v] < 2) continue;
+      around.clear();
+      for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+        const uint32_t t = incident[i];
+        for (uint32_t w : model->triangles[t])
+          if (w > v) around.push_back(uint64_t{w} << 32 | t);
       }
+      if (around.size() <= 32) {
+        for (size_t i = 1; i < around.size(); ++i) {  // insertion sort
+          const uint64_t x = around[i];
+          size_t j = i;
+          for (; j > 0 && around[j - 1] > x; --j) around[j] = around[j - 1];
+          around[j] = x;
+        }
+      } else {
+        std::sort(around.begin(), around.end());
+      }
+      for (size_t i = 1; i < around.size(); ++i)
+        if ((around[i] >> 32) == (around[i - 1] >> 32))
+          sets.unite(static_cast<uint32_t>(around[i - 1]), static_cast<uint32_t>(around[i]));
     }
   }
 
