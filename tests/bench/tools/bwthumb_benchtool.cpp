@@ -22,7 +22,8 @@
 //       Every 3D stage against its own floor (docs/perf/floor.md), REPEATS times per model after a
 //       warm-up, stage and floor alternating so that both see the same load. Stages run one after
 //       the other with the pipeline's options for a SIZE-px PNG (THREADS threads); floors:
-//         load        memcpy of the input bytes plus a write of the soup's corner positions
+//         load        memcpy of the input bytes plus a write of the soup's corner positions, plus
+//                     libdraco's decode of each Draco stream of a Draco model (D-load-13)
 //         weld        one pass over the soup's corners: one hash insert of each position
 //         congruence  one shape descriptor per component: mean and covariance of its vertices
 //         sharp_edges one pass over the edges: one hash insert of each triangle side
@@ -42,7 +43,9 @@
 //   bwthumb_benchtool quality PATH [--sizes ...] [--only ...] [--out DIR] [key=value ...]
 //   bwthumb_benchtool montage OUT.png CELL ROW...
 //       Picture-quality figures and contact sheets (tools/quality.h, docs/perf/quality.md).
+#include <draco/compression/decode.h>
 #include <embree3/rtcore.h>
+#include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <potracelib.h>
 
@@ -303,6 +306,66 @@ double stageMsSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(StageClock::now() - t0).count();
 }
 
+// The Draco bitstreams of a glTF's primitives (KHR_draco_mesh_compression bufferViews), each once
+// (a .glb's BIN chunk or an external buffer by its URI); empty for any other file.
+std::vector<std::vector<char>> dracoStreams(const engine::ModelInput& input) {
+  std::vector<std::vector<char>> out;
+  const engine::ByteView m = input.model;
+  nlohmann::json doc;
+  engine::ByteView bin;
+  if (m.size() >= 20 && std::memcmp(m.data(), "glTF", 4) == 0) {
+    uint32_t json_len = 0;
+    std::memcpy(&json_len, m.data() + 12, 4);
+    if (20ull + json_len > m.size()) return out;
+    doc = nlohmann::json::parse(m.data() + 20, m.data() + 20 + json_len, nullptr, false);
+    const size_t at = 20ull + json_len;
+    uint32_t bin_len = 0;
+    if (at + 8 <= m.size()) std::memcpy(&bin_len, m.data() + at, 4);
+    if (at + 8 + bin_len <= m.size()) bin = engine::ByteView(m.data() + at + 8, bin_len);
+  } else {
+    doc = nlohmann::json::parse(m.data(), m.data() + m.size(), nullptr, false);
+  }
+  if (!doc.is_object() || !doc.contains("meshes")) return out;
+  std::vector<int> seen;
+  for (const auto& mesh : doc["meshes"])
+    for (const auto& prim : mesh.value("primitives", nlohmann::json::array())) {
+      const auto ext = prim.value("extensions", nlohmann::json::object());
+      if (!ext.contains("KHR_draco_mesh_compression")) continue;
+      const int view = ext["KHR_draco_mesh_compression"].value("bufferView", -1);
+      if (view < 0 || std::find(seen.begin(), seen.end(), view) != seen.end()) continue;
+      seen.push_back(view);
+      const auto& bv = doc["bufferViews"].at(static_cast<size_t>(view));
+      const auto& buffer = doc["buffers"].at(bv.value("buffer", 0));
+      engine::ByteView data = bin;
+      if (buffer.contains("uri")) {
+        const auto it = input.resources.find(buffer["uri"].get<std::string>());
+        if (it == input.resources.end()) continue;
+        data = it->second;
+      }
+      const size_t offset = bv.value("byteOffset", size_t{0}), length = bv.value("byteLength", size_t{0});
+      if (offset + length > data.size()) continue;
+      out.emplace_back(reinterpret_cast<const char*>(data.data()) + offset,
+                       reinterpret_cast<const char*>(data.data()) + offset + length);
+    }
+  return out;
+}
+
+// D-load-13: the floor of a Draco model's load adds libdraco's own decode of every Draco stream
+// (in this process, no child, no copy of its output).
+double floorDracoDecode(const std::vector<std::vector<char>>& streams) {
+  const auto t0 = StageClock::now();
+  size_t points = 0;
+  for (const auto& s : streams) {
+    draco::DecoderBuffer buffer;
+    buffer.Init(s.data(), s.size());
+    draco::Decoder decoder;
+    auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+    if (decoded.ok() && decoded.value()) points += decoded.value()->num_points();
+  }
+  g_sink = points;
+  return stageMsSince(t0);
+}
+
 double floorLoad(const engine::ModelInput& input, const engine::MeshSoup& soup) {
   const auto t0 = StageClock::now();
   size_t bytes = input.model.size();
@@ -394,6 +457,7 @@ int cmdStages(int argc, char** argv) {
     auto files = api::readModelFiles(argv[mi], limits.max_input_bytes);
     if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[mi]), 1;
     const engine::ModelInput input = files->input();
+    const auto draco = dracoStreams(input);
     std::vector<double> stage[5], floor[5];
     size_t triangles = 0, components = 0;
     for (int r = 0; r <= repeats; ++r) {
@@ -402,7 +466,7 @@ int cmdStages(int argc, char** argv) {
       auto soup = engine::loadModel(input, options.load, limits);
       s[0] = stageMsSince(t0);
       if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[mi]), 1;
-      f[0] = floorLoad(input, *soup);
+      f[0] = floorLoad(input, *soup) + (draco.empty() ? 0.0 : floorDracoDecode(draco));
       engine::ModelOptions mo = options.model;
       mo.threads = resolved;
       t0 = StageClock::now();
