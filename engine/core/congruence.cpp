@@ -551,7 +551,8 @@ class ShapeData {
     cell_items_.resize(cell_start_[cells]);
     std::vector<uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
     for (size_t t = 0; t < ranges.size(); ++t)
-      forCells(ranges[t], [&](size_t cell) { cell_items_[fill[cell]++] = static_cast<uint32_t>(t); });
+      forCells(ranges[t],
+               [&](size_t cell) { cell_items_[fill[cell]++] = static_cast<uint32_t>(t); });
   }
 
   // Cell index along axis k, clamped to the grid (queries outside clamp to the border cells,

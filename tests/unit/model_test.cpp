@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
 #include <random>
 
 #include "bwthumb/core/model.h"
@@ -98,6 +99,36 @@ TEST(Model, ComponentsJoinBySharedEdgesNotSharedVertices) {
   auto model = buildModel(soup, {});
   ASSERT_TRUE(model.ok());
   EXPECT_EQ(model->components.size(), 2u);
+}
+
+TEST(Model, ComponentsAroundAHubAndANonManifoldEdge) {
+  // Two open fans of 24 triangles meeting only at their hub (valence 48, more than the 32 entries
+  // the edge pass sorts by insertion) are two components; three triangles on one edge are one.
+  MeshSoup soup;
+  soup.instances.push_back({});
+  auto add = [&](Vec3f a, Vec3f b, Vec3f c) {
+    soup.positions.insert(soup.positions.end(), {a, b, c});
+    soup.triangles.push_back({0, 0});
+  };
+  const Vec3f hub{0, 0, 0};
+  for (int fan = 0; fan < 2; ++fan)
+    for (int i = 0; i < 24; ++i) {
+      auto rim = [&](int k) {
+        const float a = 0.1f * static_cast<float>(k) + (fan == 0 ? 0.0f : 3.2f);
+        return Vec3f{std::cos(a), std::sin(a), fan == 0 ? 0.0f : 0.5f};
+      };
+      add(hub, rim(i), rim(i + 1));
+    }
+  const Vec3f p{5, 0, 0}, q{6, 0, 0};
+  add(p, q, {5.5f, 1, 0});
+  add(q, p, {5.5f, -1, 0});
+  add(p, q, {5.5f, 0, 1});
+  auto model = buildModel(soup, {});
+  ASSERT_TRUE(model.ok());
+  ASSERT_EQ(model->components.size(), 3u);
+  EXPECT_EQ(model->components[0].triangles.size(), 24u);
+  EXPECT_EQ(model->components[1].triangles.size(), 24u);
+  EXPECT_EQ(model->components[2].triangles.size(), 3u);
 }
 
 TEST(Model, DegenerateTrianglesAreDroppedAndCounted) {
