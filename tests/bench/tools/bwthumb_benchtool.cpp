@@ -308,7 +308,18 @@ double stageMsSince(Clock::time_point t0) {
 
 // The Draco bitstreams of a glTF's primitives (KHR_draco_mesh_compression bufferViews), each once
 // (a .glb's BIN chunk or an external buffer by its URI); empty for any other file.
+std::vector<std::vector<char>> dracoStreamsOf(const engine::ModelInput& input);
+
+// As dracoStreamsOf, empty for a document it cannot read (the load stage reports those).
 std::vector<std::vector<char>> dracoStreams(const engine::ModelInput& input) {
+  try {
+    return dracoStreamsOf(input);
+  } catch (const nlohmann::json::exception&) {
+    return {};
+  }
+}
+
+std::vector<std::vector<char>> dracoStreamsOf(const engine::ModelInput& input) {
   std::vector<std::vector<char>> out;
   const engine::ByteView m = input.model;
   nlohmann::json doc;
