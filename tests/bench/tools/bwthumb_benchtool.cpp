@@ -22,12 +22,18 @@
 //       Every 3D stage against its own floor (docs/perf/floor.md), REPEATS times per model after a
 //       warm-up, stage and floor alternating so that both see the same load. Stages run one after
 //       the other with the pipeline's options for a SIZE-px PNG (THREADS threads); floors:
-//         load        memcpy of the input bytes plus a write of the soup's corner positions
+//         load        memcpy of the input bytes plus a write of the soup's corner positions, plus
+//                     libdraco's decode of each Draco stream of a Draco model (D-load-13)
 //         weld        one pass over the soup's corners: one hash insert of each position
 //         congruence  one shape descriptor per component: mean and covariance of its vertices
 //         sharp_edges one pass over the edges: one hash insert of each triangle side
 //         render      BVH build + one primary ray per pixel (as `floor`, its own camera)
 //       Prints a Markdown table (medians, ms) with stage ÷ floor per stage, the worst stage named.
+//   bwthumb_benchtool digest MODEL...
+//       Per model one line: the counts and an FNV-1a hash of the welded model (vertices,
+//       triangles, components with their OBBs) and of the congruence graph (classes, edges,
+//       counters), for checking that an optimisation of weld or congruence changes no result
+//       (diff the output of two builds; the picture check is scripts/byte-identity.sh).
 //   bwthumb_benchtool agree A.png B.png
 //       Fraction of pixels with equal grey value (both images must have the same size).
 //   bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg
@@ -37,7 +43,9 @@
 //   bwthumb_benchtool quality PATH [--sizes ...] [--only ...] [--out DIR] [key=value ...]
 //   bwthumb_benchtool montage OUT.png CELL ROW...
 //       Picture-quality figures and contact sheets (tools/quality.h, docs/perf/quality.md).
+#include <draco/compression/decode.h>
 #include <embree3/rtcore.h>
+#include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <potracelib.h>
 
@@ -92,6 +100,7 @@ int usage() {
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
                "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
                "       bwthumb_benchtool stages [--cpu] SIZE THREADS REPEATS MODEL...\n"
+               "       bwthumb_benchtool digest MODEL...\n"
                "       bwthumb_benchtool agree A.png B.png\n"
                "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n"
                "       bwthumb_benchtool quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]\n"
@@ -297,6 +306,77 @@ double stageMsSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(StageClock::now() - t0).count();
 }
 
+// The Draco bitstreams of a glTF's primitives (KHR_draco_mesh_compression bufferViews), each once
+// (a .glb's BIN chunk or an external buffer by its URI); empty for any other file.
+std::vector<std::vector<char>> dracoStreamsOf(const engine::ModelInput& input);
+
+// As dracoStreamsOf, empty for a document it cannot read (the load stage reports those).
+std::vector<std::vector<char>> dracoStreams(const engine::ModelInput& input) {
+  try {
+    return dracoStreamsOf(input);
+  } catch (const nlohmann::json::exception&) {
+    return {};
+  }
+}
+
+std::vector<std::vector<char>> dracoStreamsOf(const engine::ModelInput& input) {
+  std::vector<std::vector<char>> out;
+  const engine::ByteView m = input.model;
+  nlohmann::json doc;
+  engine::ByteView bin;
+  if (m.size() >= 20 && std::memcmp(m.data(), "glTF", 4) == 0) {
+    uint32_t json_len = 0;
+    std::memcpy(&json_len, m.data() + 12, 4);
+    if (20ull + json_len > m.size()) return out;
+    doc = nlohmann::json::parse(m.data() + 20, m.data() + 20 + json_len, nullptr, false);
+    const size_t at = 20ull + json_len;
+    uint32_t bin_len = 0;
+    if (at + 8 <= m.size()) std::memcpy(&bin_len, m.data() + at, 4);
+    if (at + 8 + bin_len <= m.size()) bin = engine::ByteView(m.data() + at + 8, bin_len);
+  } else {
+    doc = nlohmann::json::parse(m.data(), m.data() + m.size(), nullptr, false);
+  }
+  if (!doc.is_object() || !doc.contains("meshes")) return out;
+  std::vector<int> seen;
+  for (const auto& mesh : doc["meshes"])
+    for (const auto& prim : mesh.value("primitives", nlohmann::json::array())) {
+      const auto ext = prim.value("extensions", nlohmann::json::object());
+      if (!ext.contains("KHR_draco_mesh_compression")) continue;
+      const int view = ext["KHR_draco_mesh_compression"].value("bufferView", -1);
+      if (view < 0 || std::find(seen.begin(), seen.end(), view) != seen.end()) continue;
+      seen.push_back(view);
+      const auto& bv = doc["bufferViews"].at(static_cast<size_t>(view));
+      const auto& buffer = doc["buffers"].at(bv.value("buffer", 0));
+      engine::ByteView data = bin;
+      if (buffer.contains("uri")) {
+        const auto it = input.resources.find(buffer["uri"].get<std::string>());
+        if (it == input.resources.end()) continue;
+        data = it->second;
+      }
+      const size_t offset = bv.value("byteOffset", size_t{0}), length = bv.value("byteLength", size_t{0});
+      if (offset + length > data.size()) continue;
+      out.emplace_back(reinterpret_cast<const char*>(data.data()) + offset,
+                       reinterpret_cast<const char*>(data.data()) + offset + length);
+    }
+  return out;
+}
+
+// D-load-13: the floor of a Draco model's load adds libdraco's own decode of every Draco stream
+// (in this process, no child, no copy of its output).
+double floorDracoDecode(const std::vector<std::vector<char>>& streams) {
+  const auto t0 = StageClock::now();
+  size_t points = 0;
+  for (const auto& s : streams) {
+    draco::DecoderBuffer buffer;
+    buffer.Init(s.data(), s.size());
+    draco::Decoder decoder;
+    auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+    if (decoded.ok() && decoded.value()) points += decoded.value()->num_points();
+  }
+  g_sink = points;
+  return stageMsSince(t0);
+}
+
 double floorLoad(const engine::ModelInput& input, const engine::MeshSoup& soup) {
   const auto t0 = StageClock::now();
   size_t bytes = input.model.size();
@@ -388,6 +468,7 @@ int cmdStages(int argc, char** argv) {
     auto files = api::readModelFiles(argv[mi], limits.max_input_bytes);
     if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[mi]), 1;
     const engine::ModelInput input = files->input();
+    const auto draco = dracoStreams(input);
     std::vector<double> stage[5], floor[5];
     size_t triangles = 0, components = 0;
     for (int r = 0; r <= repeats; ++r) {
@@ -396,7 +477,7 @@ int cmdStages(int argc, char** argv) {
       auto soup = engine::loadModel(input, options.load, limits);
       s[0] = stageMsSince(t0);
       if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[mi]), 1;
-      f[0] = floorLoad(input, *soup);
+      f[0] = floorLoad(input, *soup) + (draco.empty() ? 0.0 : floorDracoDecode(draco));
       engine::ModelOptions mo = options.model;
       mo.threads = resolved;
       t0 = StageClock::now();
@@ -414,7 +495,12 @@ int cmdStages(int argc, char** argv) {
       s[3] = stageMsSince(t0);
       f[3] = floorSharpEdges(*model);
       g_sink = shapes.classes.size() + sharp.size();
-      auto cam = engine::makeCamera(options.view, *model, static_cast<int>(internal), static_cast<int>(internal));
+      // The render stage is priced at the default angles with the glTF up axis: the view choice
+      // (view=auto, up=auto) is not part of it.
+      engine::ViewParams view = options.view;
+      view.auto_azimuth = view.auto_elevation = false;
+      if (!view.resolved()) view.up = engine::UpAxis::kY;
+      auto cam = engine::makeCamera(view, *model, static_cast<int>(internal), static_cast<int>(internal));
       if (!cam) return std::fprintf(stderr, "no camera for %s\n", argv[mi]), 1;
       t0 = StageClock::now();
       engine::RaySceneOptions so;
@@ -451,6 +537,70 @@ int cmdStages(int argc, char** argv) {
     }
     std::printf(" %s %.1f |\n", worst_name, worst);
     std::fflush(stdout);
+  }
+  return 0;
+}
+
+// FNV-1a over raw bytes.
+struct Fnv {
+  uint64_t h = 0xCBF29CE484222325ull;
+  void add(const void* data, size_t n) {
+    const auto* b = static_cast<const uint8_t*>(data);
+    for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001B3ull;
+  }
+  template <class T>
+  void pod(const T& v) {
+    add(&v, sizeof v);
+  }
+  template <class T>
+  void vec(const std::vector<T>& v) {
+    pod(v.size());
+    if (!v.empty()) add(v.data(), v.size() * sizeof(T));
+  }
+};
+
+int cmdDigest(int argc, char** argv) {
+  if (argc < 3) return usage();
+  auto params = api::parseRenderParams({{"size", "256"}, {"format", "png"}});
+  const engine::AnalysisOptions options = api::analysisOptions(*params);
+  engine::Limits limits;
+  for (int mi = 2; mi < argc; ++mi) {
+    auto files = api::readModelFiles(argv[mi], limits.max_input_bytes);
+    if (!files) return std::fprintf(stderr, "cannot read %s\n", argv[mi]), 1;
+    auto soup = engine::loadModel(files->input(), options.load, limits);
+    if (!soup) return std::fprintf(stderr, "cannot load %s\n", argv[mi]), 1;
+    Fnv soup_hash;
+    soup_hash.vec(soup->positions);
+    auto model = engine::buildModel(*soup, options.model, engine::Deadline::never());
+    if (!model) return std::fprintf(stderr, "cannot build %s\n", argv[mi]), 1;
+    Fnv model_hash;
+    model_hash.vec(model->vertices);
+    model_hash.vec(model->triangles);
+    model_hash.vec(model->triangle_component);
+    model_hash.vec(model->triangle_source);
+    for (const auto& c : model->components) {
+      model_hash.vec(c.triangles);
+      model_hash.vec(c.vertices);
+      model_hash.pod(c.area);
+      model_hash.pod(c.obb);
+      model_hash.pod(c.instance);
+      model_hash.pod(c.mesh);
+    }
+    const auto shapes = engine::findCongruentComponents(*model, options.congruence, engine::Deadline::never());
+    Fnv shape_hash;
+    shape_hash.vec(shapes.component_class);
+    for (const auto& c : shapes.classes) shape_hash.vec(c);
+    shape_hash.vec(shapes.edges);
+    for (uint64_t v : {shapes.shape_tests, shapes.candidate_pairs, shapes.instanced, shapes.mirror_images,
+                       shapes.without_partner})
+      shape_hash.pod(v);
+    std::string name = argv[mi];
+    if (const auto slash = name.find_last_of('/'); slash != std::string::npos) name = name.substr(slash + 1);
+    std::printf("%s soup %zu %016llx model %zu v %zu t %zu c %016llx shapes %zu classes %zu edges %016llx\n",
+                name.c_str(), soup->positions.size(), static_cast<unsigned long long>(soup_hash.h),
+                model->vertices.size(), model->triangles.size(), model->components.size(),
+                static_cast<unsigned long long>(model_hash.h), shapes.classes.size(), shapes.edges.size(),
+                static_cast<unsigned long long>(shape_hash.h));
   }
   return 0;
 }
@@ -581,6 +731,7 @@ int main(int argc, char** argv) {
   if (cmd == "why") return bwthumb::bench::cmdWhy(argc, argv);
   if (cmd == "montage") return bwthumb::bench::cmdMontage(argc, argv);
   if (cmd == "agree") return cmdAgree(argc, argv);
+  if (cmd == "digest") return cmdDigest(argc, argv);
   if (cmd == "prepared") return cmdPrepared(argc, argv);
   if (cmd == "dog-svg") return cmdDogSvg(argc, argv);
   return usage();
