@@ -8,6 +8,7 @@
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -333,8 +334,17 @@ TEST(HttpLimits, BodyTrianglesDeadlineQueue) {
 
   ServerProcess fast({"--workers=1", "--queue=0", "--deadline_ms=10", "--resolution=4096", "--max_internal_side=4096"});
   ASSERT_TRUE(fast.ok()) << fast.startLog();
-  auto d = fast.client()->Post("/v1/thumbnails?size=1024&format=png,svg", glb(wheels(8)), "model/gltf-binary");
-  expectProblem(d, 504, "deadline_exceeded");
+  // A job still queued when its 10 ms run out is 503 busy (it never started, service.cpp); on a
+  // loaded machine (sanitizers, parallel tests) the worker can take longer than that to pick it up,
+  // so such an answer is retried: the check is that a started job past its deadline is a 504.
+  std::optional<httplib::Result> d;
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    d.emplace(fast.client()->Post("/v1/thumbnails?size=1024&format=png,svg", glb(wheels(8)), "model/gltf-binary"));
+    ASSERT_TRUE(*d) << "no response";
+    if ((*d)->status != 503) break;
+    expectProblem(*d, 503, "busy");
+  }
+  expectProblem(*d, 504, "deadline_exceeded");
   EXPECT_TRUE(healthy(fast));
 }
 
