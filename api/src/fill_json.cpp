@@ -54,7 +54,10 @@ json evidenceJson(const World& w, const fill::Evidence& e) {
           {"ratio31", e.ratio31},
           {"ransac_samples", e.ransac_samples},
           {"primitives", std::move(primitives)},
-          {"coverage", std::move(coverage)}};
+          {"coverage", std::move(coverage)},
+          {"tube_radius", w.length(e.tube_radius)},
+          {"centreline_length", w.length(e.centreline_length)},
+          {"thin", e.thin}};
 }
 
 json paramsJson(const World& w, const fill::PatternParams& p) {
@@ -70,7 +73,8 @@ json paramsJson(const World& w, const fill::PatternParams& p) {
           {"thickness", w.length(p.thickness)},
           {"epsilon", w.length(p.epsilon)},
           {"count", p.count},
-          {"seed", p.seed}};
+          {"seed", p.seed},
+          {"along_centreline", p.along_centreline}};
 }
 
 }  // namespace

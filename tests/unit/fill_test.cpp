@@ -60,6 +60,36 @@ SceneMesh sphereMesh(double radius, int rings, int sectors) {
   return m;
 }
 
+// A tube of radius r along half a circle of radius R in the XY plane (a lamp's stem, a bent
+// leg), capped at both ends.
+SceneMesh arcTubeMesh(double big_r, double r, int steps, int sides) {
+  SceneMesh m;
+  m.name = "arc";
+  for (int i = 0; i <= steps; ++i) {
+    const double th = std::numbers::pi * i / steps;
+    const Vec3 c{big_r * std::cos(th), big_r * std::sin(th), 0}, n{std::cos(th), std::sin(th), 0};
+    for (int j = 0; j < sides; ++j) {
+      const double ph = 2 * std::numbers::pi * j / sides;
+      m.positions.push_back(c + n * (r * std::cos(ph)) + Vec3{0, 0, r * std::sin(ph)});
+    }
+  }
+  const uint32_t S = static_cast<uint32_t>(sides);
+  auto at = [&](int i, int j) { return static_cast<uint32_t>(i) * S + static_cast<uint32_t>(j % sides); };
+  for (int i = 0; i < steps; ++i)
+    for (int j = 0; j < sides; ++j) {
+      m.triangles.push_back({at(i, j), at(i + 1, j), at(i, j + 1)});
+      m.triangles.push_back({at(i, j + 1), at(i + 1, j), at(i + 1, j + 1)});
+    }
+  const uint32_t c0 = static_cast<uint32_t>(m.positions.size());
+  m.positions.push_back({big_r, 0, 0});
+  m.positions.push_back({-big_r, 0, 0});
+  for (int j = 0; j < sides; ++j) {
+    m.triangles.push_back({c0, at(0, j + 1), at(0, j)});
+    m.triangles.push_back({c0 + 1, at(steps, j), at(steps, j + 1)});
+  }
+  return m;
+}
+
 SceneDesc single(SceneMesh mesh, Mat4 world = Mat4::identity()) {
   SceneDesc s;
   s.nodes.push_back({mesh.name, 0, world});
@@ -174,6 +204,111 @@ TEST(Fill, CylinderGetsRingsPerpendicularToItsAxis) {
     const double off = std::abs(u - sp * (std::floor(u / sp) + 0.5));
     ASSERT_LE(off, tol);
   }
+}
+
+// D-fill-14: a thin curved tube (a lamp's stem) is thin and tube-like; it gets a coil about its
+// centreline (one piece that stays inside the tube), where rings cut it into beads.
+TEST(Fill, ThinCurvedTubeGetsACoilAlongItsCentreline) {
+  const double big_r = 2.0, r = 0.09;
+  auto run = stylizeScene(single(arcTubeMesh(big_r, r, 64, 16)), fast(128));
+  ASSERT_TRUE(run.result.ok()) << run.result.error().internal_message;
+  ASSERT_EQ(run.result->segments.size(), 1u);
+  const Segment& seg = run.result->segments[0];
+  EXPECT_TRUE(seg.evidence.thin);
+  EXPECT_NEAR(seg.evidence.tube_radius / run.model.world_scale, r, 0.5 * r);
+  // The centreline is the half circle: pi R long (normalised: times world_scale).
+  EXPECT_NEAR(seg.evidence.centreline_length / run.model.world_scale, std::numbers::pi * big_r, 0.6);
+  EXPECT_EQ(seg.ranking.front().pattern, Pattern::kSpirals);
+  EXPECT_EQ(seg.ranking[1].pattern, Pattern::kSplines);
+  EXPECT_TRUE(seg.params.along_centreline);
+  EXPECT_EQ(run.result->pieces, 1u);
+  EXPECT_GE(seg.params.count, 8u);  // turns of the coil
+  const double tol = r + 1.5 * run.result->voxel / run.model.world_scale;
+  for (const auto& v : seg.mesh.vertices) {
+    const Vec3 p = v.toDouble();
+    const double off = std::hypot(std::hypot(p.x, p.y) - big_r, p.z);
+    ASSERT_LE(off, tol);
+  }
+  // The spline follows the centreline too: one piece.
+  FillOptions o = fast(128);
+  o.pattern = Pattern::kSplines;
+  auto splines = stylizeScene(single(arcTubeMesh(big_r, r, 64, 16)), o);
+  ASSERT_TRUE(splines.result.ok());
+  EXPECT_EQ(splines.result->pieces, 1u);
+  // What the coil replaces: rings on the thin tube fall apart into beads.
+  o.pattern = Pattern::kRings;
+  auto rings = stylizeScene(single(arcTubeMesh(big_r, r, 64, 16)), o);
+  ASSERT_TRUE(rings.result.ok());
+  EXPECT_GT(rings.result->pieces, 4u);
+}
+
+// D-fill-14: plates, bars and cubes are not thin tubes.
+TEST(Fill, PlatesBarsAndCubesAreNotThin) {
+  for (const auto& [lo, hi] : {std::pair<Vec3, Vec3>{{0, 0, 0}, {4, 4, 0.2}},
+                               std::pair<Vec3, Vec3>{{0, 0, 0}, {4, 1, 1}},
+                               std::pair<Vec3, Vec3>{{0, 0, 0}, {1, 1, 1}}}) {
+    auto run = stylizeScene(single(test::boxMesh("b", lo, hi)), fast(96));
+    ASSERT_TRUE(run.result.ok());
+    EXPECT_FALSE(run.result->segments[0].evidence.thin) << hi.x << " " << hi.y << " " << hi.z;
+    EXPECT_NE(run.result->segments[0].ranking.front().pattern, Pattern::kSpirals);
+  }
+}
+
+// D-fill-15, D-fill-16: crossed planes are meshed slab by slab: every slab is one closed piece of
+// a few hundred triangles (the union's crossings made the decimation fail and keep every
+// triangle), and a component of the thumbnail's model, so the B&W style can colour and halo the
+// slabs apart; the GLB keeps one node per segment.
+TEST(Fill, SlabsAreSeparateSmallPiecesAndThumbnailComponents) {
+  FillOptions o = fast(96);
+  o.pattern = Pattern::kCrossedPlanes;
+  auto run = stylizeScene(single(test::boxMesh("cube", {-1, -1, -1}, {1, 1, 1})), o);
+  ASSERT_TRUE(run.result.ok());
+  const Segment& seg = run.result->segments[0];
+  ASSERT_EQ(seg.piece_of_triangle.size(), seg.mesh.triangles.size());
+  std::set<uint32_t> pieces(seg.piece_of_triangle.begin(), seg.piece_of_triangle.end());
+  EXPECT_GE(seg.params.count, 14u);  // 8 slabs per family on a cube (D-fill-5), some may miss
+  EXPECT_EQ(pieces.size(), seg.params.count);
+  EXPECT_EQ(run.result->pieces, seg.params.count);  // each slab one closed plate
+  EXPECT_LT(seg.mesh.triangles.size(), 400u * seg.params.count);
+  EXPECT_GT(seg.raw_triangles, 20u * seg.mesh.triangles.size());
+  // Each slab is closed and manifold on its own.
+  for (uint32_t piece : pieces) {
+    std::vector<std::array<uint32_t, 3>> tris;
+    for (size_t t = 0; t < seg.mesh.triangles.size(); ++t)
+      if (seg.piece_of_triangle[t] == piece) tris.push_back(seg.mesh.triangles[t]);
+    std::map<std::pair<uint32_t, uint32_t>, int> directed;
+    for (const auto& t : tris)
+      for (int e = 0; e < 3; ++e) ++directed[{t[e], t[(e + 1) % 3]}];
+    for (const auto& [edge, n] : directed) {
+      ASSERT_EQ(n, 1);
+      ASSERT_EQ(directed.count({edge.second, edge.first}), 1u);
+    }
+  }
+  auto model = buildModel(toSoup(*run.result), {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(model->components.size(), pieces.size());
+  auto glb = writeGlb(*run.result);
+  ASSERT_TRUE(glb.ok());
+  EXPECT_LT(glb->size(), 1000000u);
+  // Growth patterns have no separable pieces.
+  o.pattern = Pattern::kBranches;
+  auto branches = stylizeScene(single(test::boxMesh("cube", {-1, -1, -1}, {1, 1, 1})), o);
+  ASSERT_TRUE(branches.result.ok());
+  EXPECT_TRUE(branches.result->segments[0].piece_of_triangle.empty());
+}
+
+// D-fill-16: the adaptive meshing and the decimation to the error bound keep a curved segment's
+// slab caps on its surface: every vertex of crossed planes on a sphere within one voxel of it.
+TEST(Fill, SlabPiecesOnASphereStayWithinAVoxelOfIt) {
+  FillOptions o = fast(96);
+  o.pattern = Pattern::kCrossedPlanes;
+  auto run = stylizeScene(single(sphereMesh(1, 24, 32)), o);
+  ASSERT_TRUE(run.result.ok());
+  const Segment& seg = run.result->segments[0];
+  ASSERT_FALSE(seg.mesh.triangles.empty());
+  const double voxel_world = run.result->voxel / run.model.world_scale;
+  for (const auto& v : seg.mesh.vertices) ASSERT_LE(length(v.toDouble()), 1.0 + voxel_world);
+  EXPECT_LT(seg.mesh.triangles.size(), seg.raw_triangles);
 }
 
 // Issue #17: a cone is classified cone-like (RANSAC, §5.1) and gets rings first (§5.3).

@@ -345,6 +345,21 @@ std::vector<RankedPattern> rankPatterns(const Evidence& e) {
                "RANSAC explains " + fmt(1 - irregular) + " of the surface"});
   r.push_back({Pattern::kSpirals, (irr ? 0.8 : 0.0) + 0.4 * irregular + 0.2 * dominant,
                "RANSAC explains " + fmt(1 - irregular) + " of the surface"});
+  // D-fill-14: a thin tube keeps its continuity: a coil about its centreline first, a wire along
+  // it second (slabs would cut it into beads).
+  if (e.thin) {
+    const std::string why = "thin tube (radius " + fmt(e.tube_radius) + ", centreline " +
+                            fmt(e.centreline_length) + "), follows its centreline";
+    for (auto& p : r) {
+      if (p.pattern == Pattern::kSpirals) {
+        p.score += 2.5;
+        p.reason = why;
+      } else if (p.pattern == Pattern::kSplines) {
+        p.score += 2.3;
+        p.reason = why;
+      }
+    }
+  }
   r.push_back({Pattern::kVoronoi, 0.05, "not proposed by the ranking (paper Fig. 3)"});
   r.push_back({Pattern::kBranches, 0.04, "not proposed by the ranking (paper Fig. 3)"});
   std::stable_sort(r.begin(), r.end(),

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "bwthumb/styles/fill/fill.h"
@@ -75,7 +76,7 @@ struct RawMesh {
   std::vector<Vec3f> vertices;
   std::vector<std::array<uint32_t, 3>> triangles;
 };
-RawMesh meshField(const Field& field, unsigned threads);
+RawMesh meshField(const Field& field, unsigned threads, double adaptivity = 0.0);
 
 // ---- ransac.cpp (CGAL) ----
 // Efficient RANSAC (plane, sphere, cylinder, cone) on oriented surface samples; deterministic for a
@@ -102,6 +103,7 @@ struct PatternOutput {
   Field field;  // the clipped pattern's field (negative inside) over the segment's box, or
   RawMesh mesh;  // an explicit sweep (splines, spirals without printable)
   bool explicit_mesh = false;
+  std::vector<Vec3> seeds;  // Voronoi: the cell seeds (for pieceLabels)
 };
 PatternParams deriveParams(Pattern pattern, const Evidence& evidence, const FillOptions& options,
                            double h, uint64_t seed);
@@ -109,6 +111,25 @@ PatternParams deriveParams(Pattern pattern, const Evidence& evidence, const Fill
 // patterns are rasterised into the field instead of swept (printable output).
 PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params,
                               bool volume_only);
+// D-fill-16: parallel and crossed planes piece by piece (without printable): every clipped slab (and
+// the spine of parallel planes) as the field max(sdf, piece) over the part of the segment's box
+// within 3 voxels of the piece, handed to `fn(field, index, total)` in order. Sets params->count
+// (slabs that reach the interior). The union of the pieces is the pattern of generatePattern.
+void forEachSlabPiece(const SegmentVolume& volume, PatternParams* params,
+                      const std::function<void(const Field&, uint32_t, uint32_t)>& fn);
+// D-fill-14: the thin-tube evidence of a segment with a volume (`volume.sdf` negative inside) of
+// surface area `area` (normalised units^2): fills tube_radius, centreline_length and thin.
+void thinEvidence(const SegmentVolume& volume, double area, Evidence* evidence);
+// The segment's centreline (D-fill-14): interior voxels binned by their 26-connected hop distance
+// from one end of the interior (the voxel farthest from the first interior voxel), `step` voxels
+// per bin; the centroid of every bin, in order along the part. Empty without interior voxels.
+std::vector<Vec3> centreline(const Field& sdf, int step);
+// D-fill-15: the pattern piece of every triangle of `mesh` (by its centroid): the ring, the tube
+// of the lattice, the Voronoi wall (pair of nearest seeds); numbered
+// 0.. in first-appearance order, at most max_pieces (later ones share by index modulo). Empty for
+// growth patterns (no separable pieces) and planes (meshed piece by piece, forEachSlabPiece).
+std::vector<uint32_t> pieceLabels(const PatternParams& params, const std::vector<Vec3>& seeds,
+                                  const RawMesh& mesh, uint32_t max_pieces);
 // Printable (D-fill-6): joins every 6-connected solid piece of `field` to the largest one by
 // voxel paths thickened to `radius` (normalised units). Returns the connectors added.
 uint32_t connectPieces(Field* field, double radius);

@@ -157,30 +157,49 @@ MeshSoup toSoup(const Stylized& stylized) {
   MeshSoup soup;
   const auto meshes = meshesOf(stylized);
   size_t vertex_ids = 0;
+  std::vector<uint32_t> local;  // mesh vertex -> id within the current piece
   for (size_t i = 0; i < meshes.size(); ++i) {
-    MeshInstance inst;
-    inst.node = static_cast<int32_t>(i);
-    inst.mesh = static_cast<int32_t>(i);
-    inst.node_name = meshes[i].name;
-    inst.mesh_name = meshes[i].name;
-    soup.instances.push_back(inst);
     const Mesh& m = *meshes[i].mesh;
-    // Corner ids: the mesh's own vertex indices, one contiguous range per instance (the weld then
-    // needs no hashing).
-    const auto first_id = static_cast<uint32_t>(vertex_ids);
-    for (const auto& t : m.triangles) {
-      for (uint32_t v : t) {
-        soup.positions.push_back(m.vertices[v]);
-        soup.corner_ids.push_back(first_id + v);
+    // D-fill-15: each pattern piece (slab, ring, tube, Voronoi wall) is an instance of its own, so
+    // the weld keeps the pieces apart and the B&W style sees one component per piece: its colours
+    // and halos then separate slabs that hide each other.
+    const std::vector<uint32_t>* pieces =
+        !stylized.printable && i < stylized.segments.size() &&
+                stylized.segments[i].piece_of_triangle.size() == m.triangles.size()
+            ? &stylized.segments[i].piece_of_triangle
+            : nullptr;
+    uint32_t piece_count = 1;
+    if (pieces)
+      for (uint32_t p : *pieces) piece_count = std::max(piece_count, p + 1);
+    std::vector<std::vector<uint32_t>> by_piece(piece_count);
+    for (uint32_t t = 0; t < m.triangles.size(); ++t) by_piece[pieces ? (*pieces)[t] : 0].push_back(t);
+    for (uint32_t p = 0; p < piece_count; ++p) {
+      if (by_piece[p].empty() && piece_count > 1) continue;
+      MeshInstance inst;
+      inst.node = static_cast<int32_t>(i);
+      inst.mesh = static_cast<int32_t>(i);
+      inst.node_name = meshes[i].name;
+      inst.mesh_name = piece_count > 1 ? meshes[i].name + " piece " + std::to_string(p) : meshes[i].name;
+      const auto instance = static_cast<uint32_t>(soup.instances.size());
+      soup.instances.push_back(inst);
+      // Corner ids: one contiguous range per instance (the weld then needs no hashing).
+      local.assign(m.vertices.size(), UINT32_MAX);
+      uint32_t next = 0;
+      for (uint32_t t : by_piece[p]) {
+        for (uint32_t v : m.triangles[t]) {
+          if (local[v] == UINT32_MAX) local[v] = next++;
+          soup.positions.push_back(m.vertices[v]);
+          soup.corner_ids.push_back(static_cast<uint32_t>(vertex_ids) + local[v]);
+        }
+        soup.triangles.push_back({instance, 0});
       }
-      soup.triangles.push_back({static_cast<uint32_t>(i), 0});
+      vertex_ids += next;
     }
-    vertex_ids += m.vertices.size();
   }
   soup.report.triangles_in_meshes = soup.triangles.size();
   soup.report.triangles_in_scene = soup.triangles.size();
   soup.report.nodes_in_file = meshes.size();
-  soup.report.node_instances = meshes.size();
+  soup.report.node_instances = soup.instances.size();
   soup.report.scenes_in_file = 1;
   return soup;
 }

@@ -87,26 +87,28 @@ std::vector<Vec3> catmullRom(const std::vector<Vec3>& c, int steps) {
   return out;
 }
 
-// §6.1: a generalized cylinder around the polyline with parallel-transport frames (Hanson and Ma):
-// the normal is carried from sample to sample by the minimal rotation taking one tangent to the
-// next, so the tube does not twist. Closed (capped), outward winding, appended to `mesh`.
-void sweepTube(const std::vector<Vec3>& path, double radius, int sides, RawMesh* mesh) {
-  if (path.size() < 2) return;
+// Parallel-transport frames along a polyline (Hanson and Ma): the normal is carried from sample to
+// sample by the minimal rotation taking one tangent to the next, so a sweep does not twist.
+struct Frames {
+  std::vector<Vec3> tangent, normal, binormal;
+};
+Frames transportFrames(const std::vector<Vec3>& path) {
+  Frames f;
   const size_t n = path.size();
-  std::vector<Vec3> tangent(n);
+  f.tangent.resize(n);
   for (size_t i = 0; i < n; ++i) {
     const Vec3 d = path[std::min(n - 1, i + 1)] - path[i == 0 ? 0 : i - 1];
-    tangent[i] = normalize(d);
+    f.tangent[i] = normalize(d);
   }
   for (size_t i = 0; i < n; ++i)
-    if (length(tangent[i]) == 0) tangent[i] = i > 0 ? tangent[i - 1] : Vec3{0, 0, 1};
-  Vec3 normal = std::abs(tangent[0].x) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
-  normal = normalize(normal - tangent[0] * dot(normal, tangent[0]));
-  const uint32_t base = static_cast<uint32_t>(mesh->vertices.size());
+    if (length(f.tangent[i]) == 0) f.tangent[i] = i > 0 ? f.tangent[i - 1] : Vec3{0, 0, 1};
+  if (n == 0) return f;
+  Vec3 normal = std::abs(f.tangent[0].x) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+  normal = normalize(normal - f.tangent[0] * dot(normal, f.tangent[0]));
   for (size_t i = 0; i < n; ++i) {
     if (i > 0) {
-      const Vec3 axis = cross(tangent[i - 1], tangent[i]);
-      const double s = length(axis), c = dot(tangent[i - 1], tangent[i]);
+      const Vec3 axis = cross(f.tangent[i - 1], f.tangent[i]);
+      const double s = length(axis), c = dot(f.tangent[i - 1], f.tangent[i]);
       if (s > 1e-12) {
         const Vec3 k = axis / s;
         const double angle = std::atan2(s, c);
@@ -114,15 +116,27 @@ void sweepTube(const std::vector<Vec3>& path, double radius, int sides, RawMesh*
         normal = normal * std::cos(angle) + cross(k, normal) * std::sin(angle) +
                  k * (dot(k, normal) * (1 - std::cos(angle)));
       }
-      normal = normalize(normal - tangent[i] * dot(normal, tangent[i]));
+      normal = normalize(normal - f.tangent[i] * dot(normal, f.tangent[i]));
     }
-    const Vec3 binormal = cross(tangent[i], normal);
+    f.normal.push_back(normal);
+    f.binormal.push_back(cross(f.tangent[i], normal));
+  }
+  return f;
+}
+
+// §6.1: a generalized cylinder around the polyline with parallel-transport frames. Closed
+// (capped), outward winding, appended to `mesh`.
+void sweepTube(const std::vector<Vec3>& path, double radius, int sides, RawMesh* mesh) {
+  if (path.size() < 2) return;
+  const size_t n = path.size();
+  const Frames f = transportFrames(path);
+  const uint32_t base = static_cast<uint32_t>(mesh->vertices.size());
+  for (size_t i = 0; i < n; ++i)
     for (int s = 0; s < sides; ++s) {
       const double phi = 2 * std::numbers::pi * s / sides;
       mesh->vertices.push_back(
-          Vec3f::from(path[i] + (normal * std::cos(phi) + binormal * std::sin(phi)) * radius));
+          Vec3f::from(path[i] + (f.normal[i] * std::cos(phi) + f.binormal[i] * std::sin(phi)) * radius));
     }
-  }
   const uint32_t S = static_cast<uint32_t>(sides);
   for (uint32_t i = 0; i + 1 < n; ++i)
     for (uint32_t s = 0; s < S; ++s) {
@@ -140,6 +154,45 @@ void sweepTube(const std::vector<Vec3>& path, double radius, int sides, RawMesh*
     mesh->triangles.push_back({c0, base + (s + 1) % S, base + s});
     mesh->triangles.push_back({c1, last + s, last + (s + 1) % S});
   }
+}
+
+// The polyline resampled at arc-length steps of `ds` (ends kept).
+std::vector<Vec3> resample(const std::vector<Vec3>& path, double ds) {
+  std::vector<Vec3> out;
+  if (path.size() < 2 || !(ds > 0)) return path;
+  out.push_back(path.front());
+  double carry = 0;  // arc length since the last output sample
+  for (size_t i = 0; i + 1 < path.size(); ++i) {
+    const Vec3 a = path[i], d = path[i + 1] - a;
+    const double len = length(d);
+    double t = ds - carry;
+    while (t <= len) {
+      out.push_back(a + d * (t / len));
+      t += ds;
+    }
+    carry = len - (t - ds);
+  }
+  if (length(out.back() - path.back()) > 0.25 * ds) out.push_back(path.back());
+  return out;
+}
+
+// Largest radius (from h, in steps of h, at most max_r) of a circle about `centre` in the plane of
+// (n, b) with at least 22 of its 24 samples inside the segment (§6.1: the enclosed radius whose
+// outside ratio stays under 10%). 0 when even r = h fails.
+double enclosedRadius(const Field& sdf, const Vec3& centre, const Vec3& n, const Vec3& b, double max_r) {
+  const double h = sdf.h;
+  double r = h, best = 0;
+  while (r < max_r) {
+    int in = 0;
+    for (int s = 0; s < 24; ++s) {
+      const double phi = 2 * std::numbers::pi * s / 24;
+      in += sdf.sample(centre + (n * std::cos(phi) + b * std::sin(phi)) * r) < 0;
+    }
+    if (in < 22) break;
+    best = r;
+    r += h;
+  }
+  return best;
 }
 
 // Splits a dense path where it leaves the segment (growth patterns need no clipping, §6, but a
@@ -184,6 +237,252 @@ struct FrameCoords {
 
 }  // namespace
 
+std::vector<Vec3> centreline(const Field& sdf, int step) {
+  const Box3i& b = sdf.box;
+  const int nx = b.size(0), ny = b.size(1), nz = b.size(2);
+  const size_t total = b.count();
+  size_t first = total;
+  for (size_t i = 0; i < total; ++i)
+    if (sdf.v[i] < 0) {
+      first = i;
+      break;
+    }
+  if (first == total || step < 1) return {};
+  std::vector<int32_t> hops(total, -1);
+  std::vector<size_t> queue;
+  // 26-connected breadth-first search over the interior; returns the last voxel reached.
+  auto bfs = [&](size_t start) {
+    std::fill(hops.begin(), hops.end(), -1);
+    queue.assign(1, start);
+    hops[start] = 0;
+    for (size_t q = 0; q < queue.size(); ++q) {
+      const size_t cur = queue[q];
+      const int x = static_cast<int>(cur % static_cast<size_t>(nx));
+      const int y = static_cast<int>((cur / static_cast<size_t>(nx)) % static_cast<size_t>(ny));
+      const int z = static_cast<int>(cur / (static_cast<size_t>(nx) * static_cast<size_t>(ny)));
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int X = x + dx, Y = y + dy, Z = z + dz;
+            if ((dx | dy | dz) == 0 || X < 0 || Y < 0 || Z < 0 || X >= nx || Y >= ny || Z >= nz)
+              continue;
+            const size_t nb = (static_cast<size_t>(Z) * static_cast<size_t>(ny) + static_cast<size_t>(Y)) *
+                                  static_cast<size_t>(nx) +
+                              static_cast<size_t>(X);
+            if (hops[nb] >= 0 || !(sdf.v[nb] < 0)) continue;
+            hops[nb] = hops[cur] + 1;
+            queue.push_back(nb);
+          }
+    }
+    return queue.back();
+  };
+  bfs(bfs(first));
+  const size_t bins = static_cast<size_t>(hops[queue.back()] / step) + 1;
+  std::vector<Vec3> sum(bins, Vec3{0, 0, 0});
+  std::vector<uint64_t> count(bins, 0);
+  for (size_t idx : queue) {
+    const size_t bin = static_cast<size_t>(hops[idx] / step);
+    const int x = static_cast<int>(idx % static_cast<size_t>(nx)) + b.lo[0];
+    const int y = static_cast<int>((idx / static_cast<size_t>(nx)) % static_cast<size_t>(ny)) + b.lo[1];
+    const int z = static_cast<int>(idx / (static_cast<size_t>(nx) * static_cast<size_t>(ny))) + b.lo[2];
+    sum[bin] += sdf.centre(x, y, z);
+    ++count[bin];
+  }
+  std::vector<Vec3> out;
+  for (size_t i = 0; i < bins; ++i)
+    if (count[i] > 0) out.push_back(sum[i] / static_cast<double>(count[i]));
+  return out;
+}
+
+void thinEvidence(const SegmentVolume& volume, double area, Evidence* e) {
+  const double h = volume.sdf.h;
+  if (!(area > 0) || volume.inside == 0) return;
+  const double v = static_cast<double>(volume.inside) * h * h * h;
+  e->tube_radius = 2.0 * v / area;  // a tube of radius R: V = pi R^2 L, A = 2 pi R L
+  // Slabs along the main axis are extent / 8 apart (D-fill-5): a part whose diameter is under
+  // 0.75 of that, or under 6 voxels (a ring's wall 1.5 t on each side leaves no hole), is cut into
+  // separate discs. Only such parts pay for the centreline.
+  const double main_spacing = std::max(e->extent_hi[0] - e->extent_lo[0], h) / 8.0;
+  const double diameter = 2.0 * e->tube_radius;
+  if (!(diameter < std::max(0.75 * main_spacing, 6.0 * h))) return;
+  const int step = std::max(2, static_cast<int>(std::lround(e->tube_radius / h)));
+  const auto line = centreline(volume.sdf, step);
+  if (line.size() < 3) return;
+  double len = step * h;  // the end bins' centroids lie half a bin inside the ends
+  for (size_t i = 0; i + 1 < line.size(); ++i) len += length(line[i + 1] - line[i]);
+  e->centreline_length = len;
+  // Tube-like: the volume is explained by a tube of radius 2V/A along the centreline (a plate of
+  // thickness T has 2V/A = T but sqrt(V / (pi L)) >> T).
+  const double r_from_length = std::sqrt(v / (std::numbers::pi * len));
+  e->thin = r_from_length <= 1.3 * e->tube_radius;
+}
+
+void forEachSlabPiece(const SegmentVolume& volume, PatternParams* params,
+                      const std::function<void(const Field&, uint32_t, uint32_t)>& fn) {
+  const Field& sdf = volume.sdf;
+  const double h = sdf.h, t = params->thickness;
+  const FrameCoords frame{params->origin, params->axes};
+  const auto& sp = params->spacing;
+  const bool crossed = params->pattern == Pattern::kCrossedPlanes;
+  const int families = crossed ? 2 : 1;
+  const float near = static_cast<float>(3.0 * h);  // meshField's clamp: farther is background
+  struct Piece {
+    int family = 0;  // 0, 1: slab families; 2: the spine
+    int64_t k = 0;
+    Box3i box;
+    bool inside = false;
+  };
+  std::vector<Piece> pieces;
+  size_t last = 0;  // consecutive voxels mostly hit the same piece
+  auto pieceFor = [&](int family, int64_t k) -> Piece& {
+    if (last < pieces.size() && pieces[last].family == family && pieces[last].k == k)
+      return pieces[last];
+    for (size_t n = 0; n < pieces.size(); ++n)
+      if (pieces[n].family == family && pieces[n].k == k) {
+        last = n;
+        return pieces[n];
+      }
+    last = pieces.size();
+    Piece p;
+    p.family = family;
+    p.k = k;
+    p.box.lo = {INT32_MAX, INT32_MAX, INT32_MAX};
+    p.box.hi = {INT32_MIN, INT32_MIN, INT32_MIN};
+    pieces.push_back(p);
+    return pieces.back();
+  };
+  auto grow = [](Box3i* b, int i, int j, int k) {
+    const int c[3] = {i, j, k};
+    for (int a = 0; a < 3; ++a) {
+      b->lo[static_cast<size_t>(a)] = std::min(b->lo[static_cast<size_t>(a)], c[a] - 1);
+      b->hi[static_cast<size_t>(a)] = std::max(b->hi[static_cast<size_t>(a)], c[a] + 2);
+    }
+  };
+  auto spine = [&](const std::array<double, 3>& u) { return std::hypot(u[1], u[2]) - 0.75 * t; };
+  // One pass: the box of voxels within `near` of each piece (and of the segment).
+  const Box3i& b = sdf.box;
+  for (int k = b.lo[2]; k < b.hi[2]; ++k)
+    for (int j = b.lo[1]; j < b.hi[1]; ++j)
+      for (int i = b.lo[0]; i < b.hi[0]; ++i) {
+        const float s = sdf.v[sdf.index(i, j, k)];
+        if (!(s < near)) continue;
+        const auto u = frame(sdf.centre(i, j, k));
+        for (int f = 0; f < families; ++f) {
+          const double uf = u[static_cast<size_t>(f)], spf = sp[static_cast<size_t>(f)];
+          const auto slab_k = static_cast<int64_t>(std::floor(uf / spf));
+          // The nearest slab centre ((k + 1/2) spacing) is slab_k's; a voxel near two slabs
+          // (spacing < 6 voxels + t) also belongs to the neighbour's box.
+          for (int64_t kk = slab_k - 1; kk <= slab_k + 1; ++kk) {
+            const double d = std::abs(uf - spf * (static_cast<double>(kk) + 0.5)) - 0.5 * t;
+            if (d < 3.0 * h) {
+              Piece& p = pieceFor(f, kk);
+              grow(&p.box, i, j, k);
+              p.inside = p.inside || (s < 0 && d < 0);
+            }
+          }
+        }
+        if (!crossed && spine(u) < 3.0 * h) {
+          Piece& p = pieceFor(2, 0);
+          grow(&p.box, i, j, k);
+          p.inside = p.inside || (s < 0 && spine(u) < 0);
+        }
+      }
+  std::erase_if(pieces, [](const Piece& p) { return !p.inside; });
+  std::sort(pieces.begin(), pieces.end(), [](const Piece& a, const Piece& c) {
+    return a.family != c.family ? a.family < c.family : a.k < c.k;
+  });
+  params->count = 0;
+  for (const auto& p : pieces) params->count += p.family < 2;
+  Field field;
+  for (size_t n = 0; n < pieces.size(); ++n) {
+    const Piece& p = pieces[n];
+    Box3i box;
+    for (int a = 0; a < 3; ++a) {
+      box.lo[static_cast<size_t>(a)] = std::max(b.lo[static_cast<size_t>(a)], p.box.lo[static_cast<size_t>(a)]);
+      box.hi[static_cast<size_t>(a)] = std::min(b.hi[static_cast<size_t>(a)], p.box.hi[static_cast<size_t>(a)]);
+    }
+    field.reset(box, h, sdf.outside);
+    for (int k = box.lo[2]; k < box.hi[2]; ++k)
+      for (int j = box.lo[1]; j < box.hi[1]; ++j)
+        for (int i = box.lo[0]; i < box.hi[0]; ++i) {
+          const float s = sdf.v[sdf.index(i, j, k)];
+          float& v = field.v[field.index(i, j, k)];
+          if (!(s < near)) {
+            v = s;
+            continue;
+          }
+          const auto u = frame(sdf.centre(i, j, k));
+          const double d = p.family == 2
+                               ? spine(u)
+                               : std::abs(u[static_cast<size_t>(p.family)] -
+                                          sp[static_cast<size_t>(p.family)] * (static_cast<double>(p.k) + 0.5)) -
+                                     0.5 * t;
+          v = std::max(s, static_cast<float>(d));
+        }
+    fn(field, static_cast<uint32_t>(n), static_cast<uint32_t>(pieces.size()));
+  }
+}
+
+std::vector<uint32_t> pieceLabels(const PatternParams& params, const std::vector<Vec3>& seeds,
+                                  const RawMesh& mesh, uint32_t max_pieces) {
+  const Pattern p = params.pattern;
+  // Parallel and crossed planes are meshed piece by piece instead (forEachSlabPiece).
+  if (p != Pattern::kRings && p != Pattern::kTubes && p != Pattern::kVoronoi) return {};
+  const FrameCoords frame{params.origin, params.axes};
+  const auto& sp = params.spacing;
+  auto slabIndex = [](double u, double spacing) { return static_cast<int64_t>(std::floor(u / spacing)); };
+  auto key = [&](const Vec3& c) -> uint64_t {
+    const auto u = frame(c);
+    switch (p) {
+      case Pattern::kRings: return static_cast<uint64_t>(slabIndex(u[0], sp[0]) + (int64_t{1} << 40));
+      case Pattern::kTubes: {
+        const double s = sp[1];
+        return (static_cast<uint64_t>(std::llround(u[1] / s) + (int64_t{1} << 20)) << 24) +
+               static_cast<uint64_t>(std::llround(u[2] / s) + (int64_t{1} << 20));
+      }
+      case Pattern::kVoronoi: {
+        size_t a = 0, b = 0;
+        double d1 = 1e300, d2 = 1e300;
+        for (size_t i = 0; i < seeds.size(); ++i) {
+          const double d = dot(c - seeds[i], c - seeds[i]);
+          if (d < d1) {
+            d2 = d1;
+            b = a;
+            d1 = d;
+            a = i;
+          } else if (d < d2) {
+            d2 = d;
+            b = i;
+          }
+        }
+        return (uint64_t(std::min(a, b)) << 32) | uint64_t(std::max(a, b));
+      }
+      default: return 0;
+    }
+  };
+  std::vector<uint32_t> out;
+  out.reserve(mesh.triangles.size());
+  std::vector<std::pair<uint64_t, uint32_t>> ids;  // key -> piece, small (slabs, walls)
+  for (const auto& tri : mesh.triangles) {
+    const Vec3 c = (mesh.vertices[tri[0]].toDouble() + mesh.vertices[tri[1]].toDouble() +
+                    mesh.vertices[tri[2]].toDouble()) /
+                   3.0;
+    const uint64_t k = key(c);
+    uint32_t id = UINT32_MAX;
+    for (const auto& [kk, v] : ids)
+      if (kk == k) {
+        id = v;
+        break;
+      }
+    if (id == UINT32_MAX) {
+      id = static_cast<uint32_t>(ids.size()) % std::max<uint32_t>(1, max_pieces);
+      ids.push_back({k, id});
+    }
+    out.push_back(id);
+  }
+  return out;
+}
+
 PatternParams deriveParams(Pattern pattern, const Evidence& e, const FillOptions& options, double h,
                            uint64_t seed) {
   PatternParams p;
@@ -224,6 +523,15 @@ PatternParams deriveParams(Pattern pattern, const Evidence& e, const FillOptions
       s = extent / n;
     }
     p.spacing[k] = std::max(s, 3.0 * p.thickness);
+  }
+  // D-fill-14: on a thin tube, splines and spirals follow its centreline; a spiral's pitch is two
+  // diameters (a coil), at least 3 thicknesses, at most the main spacing.
+  if (e.thin && (pattern == Pattern::kSplines || pattern == Pattern::kSpirals)) {
+    p.along_centreline = true;
+    p.tube_radius = e.tube_radius;
+    if (options.spacing <= 0)
+      p.spacing[0] = std::clamp(4.0 * e.tube_radius, 3.0 * p.thickness,
+                                std::max(3.0 * p.thickness, p.spacing[0]));
   }
   return p;
 }
@@ -291,6 +599,7 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
         for (size_t s = 0; s < n; ++s) seeds.push_back(centreOf(sdf, interior[rng.below(interior.size())]));
       }
       params->count = static_cast<uint32_t>(seeds.size());
+      out.seeds = seeds;
       clipped([&](const std::array<double, 3>&, float) { return 0.0; });  // placeholder values
       const Box3i& b = sdf.box;
       for (int k = b.lo[2]; k < b.hi[2]; ++k)
@@ -400,6 +709,18 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
       return out;
     }
     case Pattern::kSplines: {
+      if (params->along_centreline) {
+        // D-fill-14: one spline through the centroids of the centreline, a wire of half the part's
+        // radius (at least half a thickness).
+        const auto line = centreline(sdf, std::max(2, static_cast<int>(std::lround(params->tube_radius / h))));
+        std::vector<std::vector<Vec3>> paths;
+        if (line.size() >= 2)
+          for (auto& run : insideRuns(resample(catmullRom(line, 8), h), sdf, 0.25 * t))
+            paths.push_back(std::move(run));
+        params->count = static_cast<uint32_t>(paths.size());
+        emitPaths(paths, sdf, std::max(0.5 * t, 0.5 * params->tube_radius), volume_only, &out);
+        return out;
+      }
       // §6.1: samples within epsilon of the surface (tube centres half a thickness deeper),
       // ordered into chains by nearest neighbours and interpolated by Catmull-Rom splines.
       auto band = voxelsAtDepth(sdf, 0.5 * t, 0.5 * t + params->epsilon);
@@ -439,6 +760,33 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
       return out;
     }
     case Pattern::kSpirals: {
+      if (params->along_centreline) {
+        // D-fill-14: the helix of §6.1 about the curved centreline (parallel-transport frames), at
+        // the largest enclosed radius per base point minus half a thickness, never below zero (the
+        // coil degenerates into the centreline rather than breaking).
+        const auto line = centreline(sdf, std::max(2, static_cast<int>(std::lround(params->tube_radius / h))));
+        std::vector<std::vector<Vec3>> paths(1);
+        if (line.size() >= 2) {
+          const double pitch = params->spacing[0];
+          const auto axis = resample(catmullRom(line, 8), pitch / 32);
+          const Frames f = transportFrames(axis);
+          double arc = 0;
+          for (size_t i = 0; i < axis.size(); ++i) {
+            if (i > 0) arc += length(axis[i] - axis[i - 1]);
+            const double r = enclosedRadius(sdf, axis[i], f.normal[i], f.binormal[i],
+                                            4.0 * params->tube_radius + 2.0 * h);
+            const double radius = std::max(0.0, r - 0.5 * t);
+            const double theta = 2 * std::numbers::pi * arc / pitch;
+            paths.back().push_back(axis[i] + (f.normal[i] * std::cos(theta) + f.binormal[i] * std::sin(theta)) * radius);
+          }
+          params->count = static_cast<uint32_t>(std::ceil(arc / pitch));
+        }
+        std::vector<std::vector<Vec3>> runs;
+        for (const auto& p : paths)
+          for (auto& run : insideRuns(p, sdf, 0.25 * t)) runs.push_back(std::move(run));
+        emitPaths(runs, sdf, 0.5 * t, volume_only, &out);
+        return out;
+      }
       // §6.1: base points along the main axis; at each, the largest radius whose circle stays
       // inside the segment (grown from r_init = one voxel while at least 90% of 24 circle samples are
       // inside); the radii are interpolated into a helix of pitch spacing[0].
@@ -463,18 +811,7 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
         std::vector<std::pair<double, double>> radii;  // (u0, r)
         for (double u0 = u_lo; u0 <= u_hi; u0 += base_step) {
           const Vec3 base = params->origin + params->axes[0] * u0;
-          double r = h, best = 0;
-          while (r < max_r) {
-            int in = 0;
-            for (int s = 0; s < 24; ++s) {
-              const double phi = 2 * std::numbers::pi * s / 24;
-              const Vec3 q = base + (params->axes[1] * std::cos(phi) + params->axes[2] * std::sin(phi)) * r;
-              in += sdf.sample(q) < 0;
-            }
-            if (in < 22) break;  // under 90% inside
-            best = r;
-            r += h;
-          }
+          const double best = enclosedRadius(sdf, base, params->axes[1], params->axes[2], max_r);
           radii.push_back({u0, best});
         }
         const double turn_step = 2 * std::numbers::pi / 32;

@@ -259,7 +259,9 @@ bool closedManifold(const std::vector<std::array<uint32_t, 3>>& triangles) {
   return true;
 }
 
-RawMesh simplify(const RawMesh& in, uint32_t max_triangles, double max_error) {
+// to_error: collapse until the error bound alone stops it (max_triangles is then only a cap
+// checked by a second pass); otherwise meshoptimizer stops at max_triangles.
+RawMesh simplify(const RawMesh& in, uint32_t max_triangles, double max_error, bool to_error) {
   std::vector<uint32_t> indices;
   indices.reserve(in.triangles.size() * 3);
   for (const auto& t : in.triangles) indices.insert(indices.end(), t.begin(), t.end());
@@ -267,7 +269,8 @@ RawMesh simplify(const RawMesh& in, uint32_t max_triangles, double max_error) {
   for (const auto& v : in.vertices) box.extend(v.toDouble());
   const double extent = std::max({box.extent().x, box.extent().y, box.extent().z, max_error});
   std::vector<uint32_t> out(indices.size());
-  const size_t target = std::min<size_t>(indices.size(), size_t{max_triangles} * 3);
+  const size_t cap = std::min<size_t>(indices.size(), size_t{max_triangles} * 3);
+  const size_t target = to_error ? 0 : cap;
   float error = 0;
   const size_t count = meshopt_simplify(out.data(), indices.data(), indices.size(),
                                         &in.vertices[0].x, in.vertices.size(), sizeof(Vec3f),
@@ -289,11 +292,12 @@ RawMesh simplify(const RawMesh& in, uint32_t max_triangles, double max_error) {
 // collapses can zip two nearby sheets into a non-manifold edge (seen on thin tube and Voronoi
 // walls): the result must stay closed and manifold when the input was, else a quarter-voxel bound is
 // tried, else the undecimated mesh is kept (D-fill-9).
-RawMesh decimate(const RawMesh& in, uint32_t max_triangles, double h) {
+RawMesh decimate(const RawMesh& in, uint32_t max_triangles, double h, bool to_error = false) {
   if (in.triangles.empty()) return in;
   const bool was_manifold = closedManifold(in.triangles);
   for (double bound : {0.5 * h, 0.25 * h}) {
-    RawMesh r = simplify(in, max_triangles, bound);
+    RawMesh r = simplify(in, max_triangles, bound, to_error);
+    if (to_error && r.triangles.size() > max_triangles) r = simplify(in, max_triangles, bound, false);
     if (!was_manifold || closedManifold(r.triangles)) return r;
   }
   return in;
@@ -320,6 +324,13 @@ double patternBand(Pattern pattern, double thickness, double epsilon, double h) 
   }
   return std::ceil(std::max(1.5 * thickness, 0.5 * thickness + epsilon) / h) + 1;
 }
+
+// D-fill-15: pieces per segment drawn as separate components of the thumbnail (a segment of 16 + 16
+// crossed slabs has 32; Voronoi walls beyond this share components).
+constexpr uint32_t kMaxPieces = 96;
+// D-fill-16: OpenVDB volumeToMesh adaptivity of the slab pieces (0: one quad per cell, 1: merge
+// as far as the surface stays flat).
+constexpr double kSlabAdaptivity = 1.0;
 
 Mesh toWorld(const RawMesh& raw, const Model& model) {
   Mesh m;
@@ -436,6 +447,7 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     watch.lap("ransac");
     // Analysis (§5.1), after RANSAC: a degenerate PCA frame takes its axes from the planes (D-fill-13).
     detail::pcaOfVolume(volume, &seg.evidence);
+    if (!volume.thickened) detail::thinEvidence(volume, segment_area, &seg.evidence);
     watch.lap("pca");
     detail::classify(&seg.evidence);
     seg.ranking = detail::rankPatterns(seg.evidence);
@@ -473,6 +485,40 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
     }
 
     // Generation and clipping (§6).
+    if (!options.printable &&
+        (pattern == Pattern::kParallelPlanes || pattern == Pattern::kCrossedPlanes)) {
+      // D-fill-16: slab by slab. Each clipped slab is meshed and decimated on its own (a plate
+      // decimates to a few hundred triangles and stays manifold, where the union's crossings made
+      // the decimation fail and keep millions), and is its own piece of the thumbnail (D-fill-15).
+      watch.lap("patterns");
+      RawMesh all;
+      detail::forEachSlabPiece(volume, &seg.params, [&](const Field& f, uint32_t index, uint32_t total) {
+        watch.lap("patterns");
+        // OpenVDB's adaptive meshing first (merges the flat cells of a plate; closed and manifold
+        // in every case measured, else the plain mesh), then meshoptimizer to the error bound
+        // alone: a flat plate collapses to a few dozen triangles.
+        RawMesh raw = detail::meshField(f, options.threads, options.decimate ? kSlabAdaptivity : 0.0);
+        if (options.decimate && !closedManifold(raw.triangles)) raw = detail::meshField(f, options.threads);
+        watch.lap("meshing");
+        seg.raw_triangles += raw.triangles.size();
+        const uint32_t budget = std::max<uint32_t>(1000, options.max_triangles_per_segment / std::max(1u, total));
+        RawMesh piece = options.decimate ? decimate(raw, budget, h, true) : std::move(raw);
+        const auto base = static_cast<uint32_t>(all.vertices.size());
+        all.vertices.insert(all.vertices.end(), piece.vertices.begin(), piece.vertices.end());
+        for (const auto& t : piece.triangles) {
+          all.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+          seg.piece_of_triangle.push_back(std::min(index, kMaxPieces - 1));
+        }
+        out.pieces += detail::countPieces(piece.triangles, piece.vertices.size());
+        watch.lap("decimation");
+      });
+      seg.mesh = toWorld(all, model);
+      if (seg.evidence.thickened)
+        out.warnings.push_back("segment " + std::to_string(s) +
+                               " has no volume; its surface was thickened");
+      out.segments.push_back(std::move(seg));
+      continue;
+    }
     detail::PatternOutput generated = detail::generatePattern(volume, &seg.params, options.printable);
     watch.lap("patterns");
     if (options.printable) {
@@ -492,6 +538,8 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
       RawMesh reduced = generated.explicit_mesh || !options.decimate
                             ? std::move(raw)
                             : decimate(raw, options.max_triangles_per_segment, h);
+      if (!generated.explicit_mesh)
+        seg.piece_of_triangle = detail::pieceLabels(seg.params, generated.seeds, reduced, kMaxPieces);
       seg.mesh = toWorld(reduced, model);
       out.pieces += detail::countPieces(reduced.triangles, reduced.vertices.size());
       watch.lap("decimation");

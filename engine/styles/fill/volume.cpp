@@ -77,7 +77,7 @@ Result<Field> unsignedDistance(const SegmentGeometry& geometry, const Box3i& box
   return out;
 }
 
-RawMesh meshField(const Field& field, unsigned threads) {
+RawMesh meshField(const Field& field, unsigned threads, double adaptivity) {
   initOpenVdb();
   RawMesh mesh;
   const double h = field.h;
@@ -109,7 +109,7 @@ RawMesh meshField(const Field& field, unsigned threads) {
     std::vector<openvdb::Vec3I> triangles;
     std::vector<openvdb::Vec4I> quads;
     arenaFor(threads).execute(
-        [&] { openvdb::tools::volumeToMesh(*grid, points, triangles, quads, 0.0, 0.0, true); });
+        [&] { openvdb::tools::volumeToMesh(*grid, points, triangles, quads, 0.0, adaptivity, true); });
     mesh.vertices.reserve(points.size());
     for (const auto& p : points) mesh.vertices.push_back({p.x(), p.y(), p.z()});
     mesh.triangles.reserve(triangles.size() + 2 * quads.size());

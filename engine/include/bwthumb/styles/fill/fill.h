@@ -81,6 +81,12 @@ struct Evidence {
   std::vector<DetectedPrimitive> primitives;       // by descending coverage
   std::array<double, 4> coverage{};                // per Primitive type, summed
   ShapeClass shape = ShapeClass::kIrregular;
+  // Thin tubes (D-fill-14): tube_radius = 2 V / A (the radius of a tube of the segment's interior
+  // volume V and surface area A); centreline_length, the length of its voxel centreline (0 when
+  // not measured); thin: tube-like and too thin for slabs, which would cut it into beads.
+  double tube_radius = 0;
+  double centreline_length = 0;
+  bool thin = false;
 };
 
 struct RankedPattern {
@@ -99,6 +105,10 @@ struct PatternParams {
   double epsilon = 0;            // growth band depth below the surface, normalised units
   uint32_t count = 0;            // planes, rings, tubes, curves, cells or branch nodes generated
   uint64_t seed = 0;
+  // Thin segments (D-fill-14): splines and spirals follow the segment's curved centreline instead
+  // of the straight main axis; tube_radius is the segment's (Evidence::tube_radius).
+  bool along_centreline = false;
+  double tube_radius = 0;
 };
 
 // A triangle mesh in the input's (world) coordinates, outward winding.
@@ -115,6 +125,9 @@ struct Segment {
   std::vector<RankedPattern> ranking;  // every pattern, best first
   PatternParams params;                // the chosen pattern and how it was generated
   Mesh mesh;                           // empty when printable (see Stylized::combined)
+  // Per triangle of mesh, the pattern piece it belongs to (one slab, ring, tube or Voronoi wall),
+  // 0..pieces-1; empty: one piece. The thumbnail draws each piece as a component (D-fill-15).
+  std::vector<uint32_t> piece_of_triangle;
   uint64_t raw_triangles = 0;          // triangles before decimation
 };
 
