@@ -583,25 +583,29 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
   for (const auto& o : thumbnails)
     if (auto ok = checkRequest(o, limits); !ok) return std::move(ok).error();
 
-  auto shape = prepared->shapeAnalysis();
-  if (!shape) return std::move(shape).error();
   fill::Rendered out;
-  fill::FillOptions options = r.options;
-  options.threads = prepared->threads;  // the job's threads (one setting for every stage)
-  auto stylized = fill::stylize(prepared->model, (*shape)->shapes, options, deadline);
-  if (!stylized) return std::move(stylized).error();
-  for (const auto& t : stylized->timings) {  // stage names as tokens (Server-Timing metric names)
-    std::string name = "fill_" + t.stage;
-    std::replace(name.begin(), name.end(), ' ', '_');
-    out.timings.push_back({std::move(name), t.ms});
+  if (r.stylized) {
+    out.stylized = r.stylized;  // made by an earlier request (D-fill-17)
+  } else {
+    auto shape = prepared->shapeAnalysis();
+    if (!shape) return std::move(shape).error();
+    fill::FillOptions options = r.options;
+    options.threads = prepared->threads;  // the job's threads (one setting for every stage)
+    auto stylized = fill::stylize(prepared->model, (*shape)->shapes, options, deadline);
+    if (!stylized) return std::move(stylized).error();
+    for (const auto& t : stylized->timings) {  // stage names as tokens (Server-Timing metric names)
+      std::string name = "fill_" + t.stage;
+      std::replace(name.begin(), name.end(), ' ', '_');
+      out.timings.push_back({std::move(name), t.ms});
+    }
+    out.stylized = std::make_shared<const fill::Stylized>(std::move(stylized).value());
   }
-  const uint64_t triangles = stylizedTriangles(*stylized);
+  const uint64_t triangles = stylizedTriangles(*out.stylized);
   if (triangles > limits.max_fill_triangles)
     return makeError(ErrorCode::kTooManyTriangles,
                      "the stylized model has " + std::to_string(triangles) +
                          " triangles, more than the limit max_fill_triangles = " +
                          std::to_string(limits.max_fill_triangles));
-  out.stylized = std::make_shared<const fill::Stylized>(std::move(stylized).value());
   if (deadline.expired()) return deadlineError("fill");
   deadline.completed("fill");
 
@@ -627,11 +631,15 @@ Result<fill::Rendered> renderFill(const std::shared_ptr<const Prepared>& prepare
 
   std::vector<Output> drawn;
   if (!thumbnails.empty()) {
-    PrepareOptions po;
-    po.threads = prepared->threads;
-    auto model = Engine::prepareSoup(fill::toSoup(*out.stylized), po, deadline);
-    if (!model) return std::move(model).error();
-    out.thumbnail_model = std::move(model).value();
+    if (r.stylized && r.thumbnail_model) {
+      out.thumbnail_model = r.thumbnail_model;
+    } else {
+      PrepareOptions po;
+      po.threads = prepared->threads;
+      auto model = Engine::prepareSoup(fill::toSoup(*out.stylized), po, deadline);
+      if (!model) return std::move(model).error();
+      out.thumbnail_model = std::move(model).value();
+    }
     bw::Request view = r.view;
     view.outputs = thumbnails;
     auto analysis = Engine::analyseView(out.thumbnail_model, view, limits, deadline);

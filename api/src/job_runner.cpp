@@ -4,9 +4,11 @@
 #include "bwthumb/api/exo_json.h"
 #include "bwthumb/api/fill_json.h"
 
+#include <sstream>
 #include <type_traits>
 
 #include "bwthumb/api/json_view.h"
+#include "bwthumb/api/param_table.h"
 
 namespace bwthumb::api {
 
@@ -37,21 +39,54 @@ std::shared_ptr<const engine::Prepared> PreparedCache::get(const std::string& ke
 void PreparedCache::put(const std::string& key, std::shared_ptr<const engine::Prepared> prepared) {
   if (!prepared || !prepared->complete() || max_bytes_ == 0) return;
   const size_t bytes = prepared->memoryBytes() + key.size() + sizeof(Entry);
-  if (bytes > max_bytes_) return;
+  insert(Entry{key, std::move(prepared), {}, bytes});
+}
+
+PreparedCache::Stylized PreparedCache::getStylized(const std::string& key) {
   std::lock_guard lock(mutex_);
-  if (auto it = index_.find(key); it != index_.end()) {
+  auto it = index_.find(key);
+  if (it == index_.end() || !it->second->stylized.stylized) {
+    ++misses_;
+    return {};
+  }
+  ++hits_;
+  lru_.splice(lru_.begin(), lru_, it->second);
+  return it->second->stylized;
+}
+
+void PreparedCache::putStylized(const std::string& key, Stylized entry) {
+  if (!entry.stylized || max_bytes_ == 0) return;
+  size_t bytes = key.size() + sizeof(Entry) + sizeof(engine::fill::Stylized);
+  auto meshBytes = [](const engine::fill::Mesh& m) {
+    return m.vertices.size() * sizeof(m.vertices[0]) + m.triangles.size() * sizeof(m.triangles[0]);
+  };
+  bytes += meshBytes(entry.stylized->combined);
+  for (const auto& seg : entry.stylized->segments)
+    bytes += sizeof(seg) + meshBytes(seg.mesh) + seg.piece_of_triangle.size() * sizeof(uint32_t) +
+             seg.components.size() * sizeof(uint32_t) + seg.evidence.primitives.size() * sizeof(engine::fill::DetectedPrimitive);
+  if (entry.thumbnail_model) {
+    if (!entry.thumbnail_model->complete()) entry.thumbnail_model = nullptr;  // analysis still running
+    else bytes += entry.thumbnail_model->memoryBytes();
+  }
+  insert(Entry{key, nullptr, std::move(entry), bytes});
+}
+
+void PreparedCache::insert(Entry entry) {
+  if (entry.bytes > max_bytes_) return;
+  std::lock_guard lock(mutex_);
+  if (auto it = index_.find(entry.key); it != index_.end()) {
     bytes_ -= it->second->bytes;
     lru_.erase(it->second);
     index_.erase(it);
   }
-  while (bytes_ + bytes > max_bytes_ && !lru_.empty()) {
+  while (bytes_ + entry.bytes > max_bytes_ && !lru_.empty()) {
     bytes_ -= lru_.back().bytes;
     index_.erase(lru_.back().key);
     lru_.pop_back();
   }
-  lru_.push_front(Entry{key, std::move(prepared), bytes});
-  index_[key] = lru_.begin();
-  bytes_ += bytes;
+  bytes_ += entry.bytes;
+  lru_.push_front(std::move(entry));
+  index_[lru_.front().key] = lru_.begin();
 }
 
 PreparedCache::Stats PreparedCache::stats() const {
@@ -62,6 +97,18 @@ PreparedCache::Stats PreparedCache::stats() const {
 std::string preparedKey(std::string_view model_hash, const RenderParams& params) {
   return "prepared;" + std::string(model_hash) + ";scene=" +
          std::to_string(params.scene ? *params.scene : -1);
+}
+
+std::string fillKey(const std::string& prepared_key, const RenderParams& params) {
+  std::ostringstream os;
+  os.precision(17);
+  os << prepared_key << ";fill";
+  for (const auto& spec : paramTable()) {
+    if (spec.styles != styleBit(Style::kFill)) continue;
+    os << ';' << spec.name << '=';
+    spec.canonical(params, os);
+  }
+  return os.str();
 }
 
 engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderParams& params,
@@ -139,6 +186,11 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
         // boxes and Width policy.
         engine::fill::Request r;
         r.options = params.fill;
+        if (cacheable) {  // D-fill-17: the stylized model of an earlier request of this model
+          auto hit = options.cache->getStylized(fillKey(key, params));
+          r.stylized = std::move(hit.stylized);
+          r.thumbnail_model = std::move(hit.thumbnail_model);
+        }
         r.view = engine::bw::Request::from(analysis);
         r.view.render.threads = 0;
         r.view.patches.threads = 0;
@@ -175,6 +227,11 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
                    [&](const engine::fill::Rendered& r) {
                      job.timings = job.prepared->timings;
                      job.timings.insert(job.timings.end(), r.timings.begin(), r.timings.end());
+                     const auto* asked = std::get_if<engine::fill::Request>(&request);
+                     const bool had = asked && asked->stylized &&
+                                      (asked->thumbnail_model || !r.thumbnail_model);
+                     if (cacheable && !had)
+                       options.cache->putStylized(fillKey(key, params), {r.stylized, r.thumbnail_model});
                    },
                },
                job.result);

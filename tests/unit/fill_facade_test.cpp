@@ -130,6 +130,55 @@ TEST(FillFacade, RunJobJsonHasRankingAndEvidencePerSegment) {
   EXPECT_TRUE(stage);
 }
 
+// D-fill-17: a second request for the same upload and fill parameters (another size, another
+// format) takes the stylized model and its thumbnail preparation from the cache: no fill stage
+// runs, the GLB is the same bytes; other fill parameters (another seed) stylize again.
+TEST(FillFacade, SecondRequestReusesTheCachedStylizedModel) {
+  const auto glb = test::writeGltf(test::table(), {});
+  ModelInput input{ByteView(glb.model.data(), glb.model.size()), {}};
+  api::PreparedCache cache(256u << 20);
+  api::JobOptions options;
+  options.cache = &cache;
+  options.model_hash = "table-hash";
+  auto run = [&](std::vector<std::pair<std::string, std::string>> query) {
+    auto params = api::parseRenderParams(query);
+    EXPECT_TRUE(params.ok()) << params.error().public_message;
+    return api::runJob(input, *params, options, Limits{}, Deadline::never());
+  };
+  auto ran = [](const api::JobResult& job, const std::string& stage) {
+    for (const auto& t : job.timings)
+      if (t.name == stage) return true;
+    return false;
+  };
+  auto first = run({{"style", "fill"}, {"format", "glb,png"}, {"size", "64"}, {"voxels", "48"}});
+  ASSERT_TRUE(first.ok()) << first.error().internal_message;
+  EXPECT_TRUE(ran(*first, "fill_distance_field"));
+  auto second = run({{"style", "fill"}, {"format", "png,glb"}, {"size", "128"}, {"voxels", "48"}});
+  ASSERT_TRUE(second.ok()) << second.error().internal_message;
+  EXPECT_TRUE(second->prepared_from_cache);
+  EXPECT_FALSE(ran(*second, "fill_distance_field"));
+  EXPECT_FALSE(ran(*second, "fill_ransac"));
+  const auto& a = std::get<fill::Rendered>(first->result);
+  const auto& b = std::get<fill::Rendered>(second->result);
+  EXPECT_EQ(a.stylized.get(), b.stylized.get());
+  EXPECT_EQ(a.thumbnail_model.get(), b.thumbnail_model.get());  // its preparation came along
+  EXPECT_EQ(api::outputBody(*first, 0, -1), api::outputBody(*second, 1, -1));  // the GLB
+  const std::string png = api::outputBody(*second, 0, -1);
+  ASSERT_GT(png.size(), 8u);
+  EXPECT_EQ(png[1], 'P');
+  auto other = run({{"style", "fill"}, {"format", "glb"}, {"voxels", "48"}, {"seed", "7"}});
+  ASSERT_TRUE(other.ok());
+  EXPECT_TRUE(ran(*other, "fill_distance_field"));
+  EXPECT_NE(std::get<fill::Rendered>(other->result).stylized.get(), a.stylized.get());
+  // The key holds every fill-only parameter and nothing of the view or the outputs.
+  auto p1 = api::parseRenderParams({{"style", "fill"}, {"voxels", "48"}, {"size", "64"}});
+  auto p2 = api::parseRenderParams({{"style", "fill"}, {"voxels", "48"}, {"size", "256"}, {"view", "auto"}});
+  auto p3 = api::parseRenderParams({{"style", "fill"}, {"voxels", "64"}});
+  ASSERT_TRUE(p1.ok() && p2.ok() && p3.ok());
+  EXPECT_EQ(api::fillKey("k", *p1), api::fillKey("k", *p2));
+  EXPECT_NE(api::fillKey("k", *p1), api::fillKey("k", *p3));
+}
+
 }  // namespace
 }  // namespace bwthumb::engine
 

@@ -213,6 +213,10 @@ struct Request {
   GlbOptions glb;
   bw::Request view;                    // view and analysis resolution (its outputs are ignored)
   std::vector<OutputRequest> outputs;  // glb and json read only `format`
+  // A stylized model made earlier from the same Prepared model and `options` (a cache, D-fill-17),
+  // and its preparation for the thumbnails when that was made too; null: made here.
+  std::shared_ptr<const Stylized> stylized;
+  std::shared_ptr<const Prepared> thumbnail_model;
 };
 
 struct Output {

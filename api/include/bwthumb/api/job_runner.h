@@ -27,6 +27,14 @@ class PreparedCache {
   std::shared_ptr<const engine::Prepared> get(const std::string& key);
   // Keeps `prepared` when it is complete (its shape analysis finished) and fits the budget.
   void put(const std::string& key, std::shared_ptr<const engine::Prepared> prepared);
+  // The fill style's stylized model (and its thumbnail preparation, may be null) under the key of
+  // fillKey (D-fill-17), in the same budget and LRU order as the Prepared models.
+  struct Stylized {
+    std::shared_ptr<const engine::fill::Stylized> stylized;
+    std::shared_ptr<const engine::Prepared> thumbnail_model;
+  };
+  Stylized getStylized(const std::string& key);
+  void putStylized(const std::string& key, Stylized entry);
   struct Stats {
     uint64_t hits = 0, misses = 0, entries = 0, bytes = 0;
   };
@@ -36,8 +44,10 @@ class PreparedCache {
   struct Entry {
     std::string key;
     std::shared_ptr<const engine::Prepared> prepared;
+    Stylized stylized;
     size_t bytes = 0;
   };
+  void insert(Entry entry);
   mutable std::mutex mutex_;
   size_t max_bytes_;
   size_t bytes_ = 0;
@@ -49,6 +59,9 @@ class PreparedCache {
 // The cache key of a model: its content address and the canonical text of every parameter that
 // prepare reads (the scene index), under the engine version.
 std::string preparedKey(std::string_view model_hash, const RenderParams& params);
+// The cache key of a stylized model: the Prepared model's key and the canonical text of every
+// fill-only parameter (the stylization reads nothing else; view, sizes and formats are not in it).
+std::string fillKey(const std::string& prepared_key, const RenderParams& params);
 
 struct JobOptions {
   unsigned threads = 1;            // every stage of the job; 0: all cores
