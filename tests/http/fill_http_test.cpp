@@ -6,10 +6,12 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -89,6 +91,43 @@ TEST_F(FillHttp, GlbIsTheStylizedModelOneNodePerSegment) {
                        tableGlb(), "model/gltf-binary");
   ASSERT_TRUE(again);
   EXPECT_EQ(again->body, r->body);
+}
+
+// Issue #17 item 5: the GLB the server returns (format=glb over loopback) passes the Khronos
+// glTF-Validator with 0 errors, for a clipping pattern, a growth pattern and printable output.
+// Skips, as FillGlb.KhronosValidatorReportsNoErrors does, when node or the npm package
+// gltf-validator is missing (tests/fill/validate_glb.js exits 77).
+TEST_F(FillHttp, ServedGlbPassesTheKhronosValidator) {
+  ASSERT_TRUE(server_->ok()) << server_->startLog();
+  if (std::system("node --version > /dev/null 2>&1") != 0) GTEST_SKIP() << "node is not installed";
+  const fs::path dir = outputDir("fill-http-validator");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto c = server_->client(60);
+  std::string files;
+  for (const std::string query : {"pattern=crossed_planes", "pattern=splines", "pattern=auto&printable=true"}) {
+    auto r = c->Post("/v1/thumbnails?style=fill&format=glb&voxels=48&" + query, tableGlb(), "model/gltf-binary");
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, 200) << query << ": " << r->body;
+    expectGlb(r->body);
+    const fs::path path = dir / (std::to_string(files.size()) + ".glb");
+    std::ofstream(path, std::ios::binary).write(r->body.data(), static_cast<std::streamsize>(r->body.size()));
+    files += " '" + path.string() + "'";
+  }
+  const std::string script = std::string(BWTHUMB_SOURCE_DIR) + "/tests/fill/validate_glb.js";
+  FILE* pipe = popen(("node '" + script + "'" + files + " 2>&1").c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buf[512];
+  while (fgets(buf, sizeof buf, pipe)) output += buf;
+  const int status = pclose(pipe);
+  const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  if (code == 77) GTEST_SKIP() << output;
+  EXPECT_EQ(code, 0) << output;
+  EXPECT_EQ(std::count(output.begin(), output.end(), '\n'), 3) << output;  // one line per file
+  size_t clean = 0;
+  for (size_t at = output.find("errors=0 "); at != std::string::npos; at = output.find("errors=0 ", at + 1)) ++clean;
+  EXPECT_EQ(clean, 3u) << output;
 }
 
 TEST_F(FillHttp, PngIsABwThumbnailOfTheStylizedModel) {
@@ -216,6 +255,45 @@ TEST(FillCli, RenderWritesGlbAndPng) {
   std::string line;
   std::getline(err, line);
   EXPECT_NE(line.find("pattern"), std::string::npos) << line;
+}
+
+// `bwthumb batch INDIR OUTDIR --style fill --formats png,glb`: every model of the directory gets a
+// PNG per size and one GLB (the stylized model does not depend on the size).
+TEST(FillCli, BatchWritesPngsAndAGlbPerModel) {
+  const fs::path dir = outputDir("fill-batch");
+  fs::remove_all(dir);
+  fs::create_directories(dir / "in");
+  const auto table_glb = writeGltf(table(), {});
+  writeFileBytes(dir / "in" / "table.glb", table_glb.model);
+  const auto boxes = writeGltf(boxOnBox(), {});
+  writeFileBytes(dir / "in" / "boxes.glb", boxes.model);
+  const std::string cmd = std::string("'") + BWTHUMB_CLI_BIN + "' batch '" + (dir / "in").string() + "' '" +
+                          (dir / "out").string() +
+                          "' --style fill --voxels 32 --sizes 32,64 --formats png,glb 2>'" +
+                          (dir / "err.txt").string() + "'";
+  const int status = std::system(cmd.c_str());
+  std::ifstream err_file(dir / "err.txt");
+  const std::string err((std::istreambuf_iterator<char>(err_file)), std::istreambuf_iterator<char>());
+  ASSERT_TRUE(WIFEXITED(status)) << err;
+  ASSERT_EQ(WEXITSTATUS(status), 0) << err;
+  EXPECT_NE(err.find("batch: 2 done, 0 failed"), std::string::npos) << err;
+  for (const std::string model : {"table", "boxes"}) {
+    for (const int size : {32, 64}) {
+      cv::Mat img = cv::imread((dir / "out" / (model + "-" + std::to_string(size) + ".png")).string(),
+                               cv::IMREAD_GRAYSCALE);
+      ASSERT_FALSE(img.empty()) << model << " " << size << ": " << err;
+      EXPECT_EQ(img.cols, size);
+      EXPECT_LT(cv::countNonZero(img), img.cols * img.rows) << "no black pixel: " << model;
+    }
+    int glbs = 0;
+    for (const auto& e : fs::directory_iterator(dir / "out"))
+      if (e.path().extension() == ".glb" && e.path().filename().string().rfind(model + "-", 0) == 0) {
+        ++glbs;
+        const auto bytes = readFileBytes(e.path());
+        expectGlb(std::string(bytes.begin(), bytes.end()));
+      }
+    EXPECT_EQ(glbs, 1) << model;
+  }
 }
 
 }  // namespace
