@@ -120,10 +120,10 @@ void forEachSlabPiece(const SegmentVolume& volume, PatternParams* params,
 // D-fill-14: the thin-tube evidence of a segment with a volume (`volume.sdf` negative inside) of
 // surface area `area` (normalised units^2): fills tube_radius, centreline_length and thin.
 void thinEvidence(const SegmentVolume& volume, double area, Evidence* evidence);
-// The segment's centreline (D-fill-14): interior voxels binned by their 26-connected hop distance
-// from one end of the interior (the voxel farthest from the first interior voxel), `step` voxels
-// per bin; the centroid of every bin, in order along the part. Empty without interior voxels.
-std::vector<Vec3> centreline(const Field& sdf, int step);
+// The centrelines of the segment's interior (D-fill-14), one per 26-connected piece of it: its
+// voxels binned by hop distance from one end of the piece (the voxel farthest from its first
+// voxel), `step` hops per bin; the centroid of every bin, in order along the piece.
+std::vector<std::vector<Vec3>> centrelines(const Field& sdf, int step);
 // D-fill-15: the pattern piece of every triangle of `mesh` (by its centroid): the ring, the tube
 // of the lattice, the Voronoi wall (pair of nearest seeds); numbered
 // 0.. in first-appearance order, at most max_pieces (later ones share by index modulo). Empty for

@@ -237,24 +237,19 @@ struct FrameCoords {
 
 }  // namespace
 
-std::vector<Vec3> centreline(const Field& sdf, int step) {
+std::vector<std::vector<Vec3>> centrelines(const Field& sdf, int step) {
   const Box3i& b = sdf.box;
   const int nx = b.size(0), ny = b.size(1), nz = b.size(2);
   const size_t total = b.count();
-  size_t first = total;
-  for (size_t i = 0; i < total; ++i)
-    if (sdf.v[i] < 0) {
-      first = i;
-      break;
-    }
-  if (first == total || step < 1) return {};
-  std::vector<int32_t> hops(total, -1);
+  std::vector<std::vector<Vec3>> out;
+  if (step < 1) return out;
+  std::vector<int32_t> reached(total, -1), hops(total, -1);
   std::vector<size_t> queue;
-  // 26-connected breadth-first search over the interior; returns the last voxel reached.
-  auto bfs = [&](size_t start) {
-    std::fill(hops.begin(), hops.end(), -1);
+  // 26-connected breadth-first search over the interior, hop counts into `d`; returns the last
+  // voxel reached (one of the farthest).
+  auto bfs = [&](size_t start, std::vector<int32_t>& d) {
     queue.assign(1, start);
-    hops[start] = 0;
+    d[start] = 0;
     for (size_t q = 0; q < queue.size(); ++q) {
       const size_t cur = queue[q];
       const int x = static_cast<int>(cur % static_cast<size_t>(nx));
@@ -269,28 +264,34 @@ std::vector<Vec3> centreline(const Field& sdf, int step) {
             const size_t nb = (static_cast<size_t>(Z) * static_cast<size_t>(ny) + static_cast<size_t>(Y)) *
                                   static_cast<size_t>(nx) +
                               static_cast<size_t>(X);
-            if (hops[nb] >= 0 || !(sdf.v[nb] < 0)) continue;
-            hops[nb] = hops[cur] + 1;
+            if (d[nb] >= 0 || !(sdf.v[nb] < 0)) continue;
+            d[nb] = d[cur] + 1;
             queue.push_back(nb);
           }
     }
     return queue.back();
   };
-  bfs(bfs(first));
-  const size_t bins = static_cast<size_t>(hops[queue.back()] / step) + 1;
-  std::vector<Vec3> sum(bins, Vec3{0, 0, 0});
-  std::vector<uint64_t> count(bins, 0);
-  for (size_t idx : queue) {
-    const size_t bin = static_cast<size_t>(hops[idx] / step);
-    const int x = static_cast<int>(idx % static_cast<size_t>(nx)) + b.lo[0];
-    const int y = static_cast<int>((idx / static_cast<size_t>(nx)) % static_cast<size_t>(ny)) + b.lo[1];
-    const int z = static_cast<int>(idx / (static_cast<size_t>(nx) * static_cast<size_t>(ny))) + b.lo[2];
-    sum[bin] += sdf.centre(x, y, z);
-    ++count[bin];
+  for (size_t first = 0; first < total; ++first) {
+    if (!(sdf.v[first] < 0) || reached[first] >= 0) continue;
+    // One connected piece of the interior: from its first voxel to the farthest (one end), then
+    // hop distances from that end.
+    bfs(bfs(first, reached), hops);
+    const size_t bins = static_cast<size_t>(hops[queue.back()] / step) + 1;
+    std::vector<Vec3> sum(bins, Vec3{0, 0, 0});
+    std::vector<uint64_t> count(bins, 0);
+    for (size_t idx : queue) {
+      const size_t bin = static_cast<size_t>(hops[idx] / step);
+      const int x = static_cast<int>(idx % static_cast<size_t>(nx)) + b.lo[0];
+      const int y = static_cast<int>((idx / static_cast<size_t>(nx)) % static_cast<size_t>(ny)) + b.lo[1];
+      const int z = static_cast<int>(idx / (static_cast<size_t>(nx) * static_cast<size_t>(ny))) + b.lo[2];
+      sum[bin] += sdf.centre(x, y, z);
+      ++count[bin];
+    }
+    std::vector<Vec3> line;
+    for (size_t i = 0; i < bins; ++i)
+      if (count[i] > 0) line.push_back(sum[i] / static_cast<double>(count[i]));
+    out.push_back(std::move(line));
   }
-  std::vector<Vec3> out;
-  for (size_t i = 0; i < bins; ++i)
-    if (count[i] > 0) out.push_back(sum[i] / static_cast<double>(count[i]));
   return out;
 }
 
@@ -300,16 +301,20 @@ void thinEvidence(const SegmentVolume& volume, double area, Evidence* e) {
   const double v = static_cast<double>(volume.inside) * h * h * h;
   e->tube_radius = 2.0 * v / area;  // a tube of radius R: V = pi R^2 L, A = 2 pi R L
   // Slabs along the main axis are extent / 8 apart (D-fill-5): a part whose diameter is under
-  // 0.75 of that, or under 6 voxels (a ring's wall 1.5 t on each side leaves no hole), is cut into
+  // 1.5 times that, or under 6 voxels (a ring's wall 1.5 t on each side leaves no hole), is cut into
   // separate discs. Only such parts pay for the centreline.
   const double main_spacing = std::max(e->extent_hi[0] - e->extent_lo[0], h) / 8.0;
   const double diameter = 2.0 * e->tube_radius;
-  if (!(diameter < std::max(0.75 * main_spacing, 6.0 * h))) return;
+  if (!(diameter < std::max(1.5 * main_spacing, 6.0 * h))) return;
   const int step = std::max(2, static_cast<int>(std::lround(e->tube_radius / h)));
-  const auto line = centreline(volume.sdf, step);
-  if (line.size() < 3) return;
-  double len = step * h;  // the end bins' centroids lie half a bin inside the ends
-  for (size_t i = 0; i + 1 < line.size(); ++i) len += length(line[i + 1] - line[i]);
+  double len = 0;
+  size_t points = 0;
+  for (const auto& line : centrelines(volume.sdf, step)) {
+    len += step * h;  // the end bins' centroids lie half a bin inside the ends
+    for (size_t i = 0; i + 1 < line.size(); ++i) len += length(line[i + 1] - line[i]);
+    points += line.size();
+  }
+  if (points < 3) return;
   e->centreline_length = len;
   // Tube-like: the volume is explained by a tube of radius 2V/A along the centreline (a plate of
   // thickness T has 2V/A = T but sqrt(V / (pi L)) >> T).
@@ -712,11 +717,11 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
       if (params->along_centreline) {
         // D-fill-14: one spline through the centroids of the centreline, a wire of half the part's
         // radius (at least half a thickness).
-        const auto line = centreline(sdf, std::max(2, static_cast<int>(std::lround(params->tube_radius / h))));
         std::vector<std::vector<Vec3>> paths;
-        if (line.size() >= 2)
-          for (auto& run : insideRuns(resample(catmullRom(line, 8), h), sdf, 0.25 * t))
-            paths.push_back(std::move(run));
+        for (const auto& line : centrelines(sdf, std::max(2, static_cast<int>(std::lround(params->tube_radius / h)))))
+          if (line.size() >= 2)
+            for (auto& run : insideRuns(resample(catmullRom(line, 8), h), sdf, 0.25 * t))
+              paths.push_back(std::move(run));
         params->count = static_cast<uint32_t>(paths.size());
         emitPaths(paths, sdf, std::max(0.5 * t, 0.5 * params->tube_radius), volume_only, &out);
         return out;
@@ -764,13 +769,15 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
         // D-fill-14: the helix of §6.1 about the curved centreline (parallel-transport frames), at
         // the largest enclosed radius per base point minus half a thickness, never below zero (the
         // coil degenerates into the centreline rather than breaking).
-        const auto line = centreline(sdf, std::max(2, static_cast<int>(std::lround(params->tube_radius / h))));
-        std::vector<std::vector<Vec3>> paths(1);
-        if (line.size() >= 2) {
-          const double pitch = params->spacing[0];
+        std::vector<std::vector<Vec3>> paths;
+        const double pitch = params->spacing[0];
+        double turns = 0;
+        for (const auto& line : centrelines(sdf, std::max(2, static_cast<int>(std::lround(params->tube_radius / h))))) {
+          if (line.size() < 2) continue;
           const auto axis = resample(catmullRom(line, 8), pitch / 32);
           const Frames f = transportFrames(axis);
           double arc = 0;
+          paths.emplace_back();
           for (size_t i = 0; i < axis.size(); ++i) {
             if (i > 0) arc += length(axis[i] - axis[i - 1]);
             const double r = enclosedRadius(sdf, axis[i], f.normal[i], f.binormal[i],
@@ -779,8 +786,9 @@ PatternOutput generatePattern(const SegmentVolume& volume, PatternParams* params
             const double theta = 2 * std::numbers::pi * arc / pitch;
             paths.back().push_back(axis[i] + (f.normal[i] * std::cos(theta) + f.binormal[i] * std::sin(theta)) * radius);
           }
-          params->count = static_cast<uint32_t>(std::ceil(arc / pitch));
+          turns += arc / pitch;
         }
+        params->count = static_cast<uint32_t>(std::ceil(turns));
         std::vector<std::vector<Vec3>> runs;
         for (const auto& p : paths)
           for (auto& run : insideRuns(p, sdf, 0.25 * t)) runs.push_back(std::move(run));
