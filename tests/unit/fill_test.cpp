@@ -309,6 +309,20 @@ TEST(Fill, SlabPiecesOnASphereStayWithinAVoxelOfIt) {
   const double voxel_world = run.result->voxel / run.model.world_scale;
   for (const auto& v : seg.mesh.vertices) ASSERT_LE(length(v.toDouble()), 1.0 + voxel_world);
   EXPECT_LT(seg.mesh.triangles.size(), seg.raw_triangles);
+  // A sheet without volume (thickened, D-fill-2; ToyCar's ground): slabs across it are thin
+  // ribbons, which must not come out as spikes.
+  SceneMesh sheet;
+  sheet.name = "sheet";
+  sheet.positions = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};
+  sheet.triangles = {{0, 1, 2}, {0, 2, 3}};
+  auto flat = stylizeScene(single(sheet), o);
+  ASSERT_TRUE(flat.result.ok());
+  const Segment& plate = flat.result->segments[0];
+  ASSERT_TRUE(plate.evidence.thickened);
+  ASSERT_FALSE(plate.mesh.triangles.empty());
+  const double h_world = flat.result->voxel / flat.model.world_scale;
+  const double half_wall = std::max(1.5 * h_world, 0.75 * plate.params.thickness / flat.model.world_scale);
+  for (const auto& v : plate.mesh.vertices) ASSERT_LE(std::abs(v.z), half_wall + h_world);
 }
 
 // Issue #17: a cone is classified cone-like (RANSAC, §5.1) and gets rings first (§5.3).

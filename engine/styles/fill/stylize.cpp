@@ -497,12 +497,26 @@ Result<Stylized> stylize(const Model& model, const ShapeGraph& shapes, const Fil
         // OpenVDB's adaptive meshing first (merges the flat cells of a plate; closed and manifold
         // in every case measured, else the plain mesh), then meshoptimizer to the error bound
         // alone: a flat plate collapses to a few dozen triangles.
+        // Both are checked: every vertex within one voxel of the piece's level set (the field
+        // sampled there), else the plain mesh and the capped decimation of D-fill-9 (thin ribbons,
+        // a slab across a thickened sheet, came out as spikes).
+        auto faithful = [&](const RawMesh& m) {
+          for (const auto& v : m.vertices)
+            if (!(std::abs(f.sample(v.toDouble())) <= h)) return false;
+          return true;
+        };
         RawMesh raw = detail::meshField(f, options.threads, options.decimate ? kSlabAdaptivity : 0.0);
-        if (options.decimate && !closedManifold(raw.triangles)) raw = detail::meshField(f, options.threads);
+        const bool adaptive_ok = !options.decimate || (closedManifold(raw.triangles) && faithful(raw));
+        if (!adaptive_ok) raw = detail::meshField(f, options.threads);
         watch.lap("meshing");
         seg.raw_triangles += raw.triangles.size();
         const uint32_t budget = std::max<uint32_t>(1000, options.max_triangles_per_segment / std::max(1u, total));
         RawMesh piece = options.decimate ? decimate(raw, budget, h, true) : std::move(raw);
+        if (options.decimate && !faithful(piece)) {
+          if (adaptive_ok) raw = detail::meshField(f, options.threads);
+          piece = decimate(raw, budget, h);
+          if (!faithful(piece)) piece = std::move(raw);
+        }
         const auto base = static_cast<uint32_t>(all.vertices.size());
         all.vertices.insert(all.vertices.end(), piece.vertices.begin(), piece.vertices.end());
         for (const auto& t : piece.triangles) {
