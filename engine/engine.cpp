@@ -424,6 +424,8 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
                  r.lines};
       if (flo.alike_congruent) keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     }
+    if (req.alike_halo_tolerance > 0)  // D-quality-10
+      sideCongruentHalos(a.graph, a.shapes(), req.width_px, req.alike_halo_tolerance, &r.labels);
     r.image = realiseLayout(a.graph, r.labels, r.lines,
                             RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
     return Ok{};
@@ -522,6 +524,7 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
       if (done[j] || requests[j].width_px != requests[i].width_px ||
           requests[j].outline_px != requests[i].outline_px ||
           requests[j].separate_bases != requests[i].separate_bases ||
+          requests[j].alike_halo_tolerance != requests[i].alike_halo_tolerance ||
           requests[j].fixed != requests[i].fixed)
         continue;
       Output& out = outputs[j];

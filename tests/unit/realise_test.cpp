@@ -466,6 +466,70 @@ TEST(Realise, FeatureLineIsClippedToItsPatch) {
 
 // D-quality-2: the closed outline turns white pixels within outline_px of the background black and
 // leaves everything farther in alone; 0 is the paper's realisation.
+// D-quality-10: two congruent squares (components 0 and 1, 400 px each); square 0 lies behind an
+// occluder (component 2, 600 px; with `twin`, a congruent unoccluded copy, component 3). A halo of
+// 6 px into square 0 takes 30% of it while square 1 keeps all.
+PatchGraph congruentBehindOccluder(bool twin) {
+  PatchGraph g = makeGraph(130, 40, twin ? 4 : 3, [&](int x, int y) -> int32_t {
+    if (y >= 10 && y < 30 && x >= 10 && x < 30) return 0;
+    if (y >= 10 && y < 30 && x >= 60 && x < 80) return 1;
+    if (y >= 5 && y < 35 && x >= 30 && x < 50) return 2;
+    if (twin && y >= 5 && y < 35 && x >= 100 && x < 120) return 3;
+    return kBackground;
+  });
+  for (uint32_t p = 0; p < g.patches.size(); ++p) g.patches[p].component = p;
+  g.boundaries.push_back(Boundary{2, 0, 20, 0.25, 0.5});
+  return g;
+}
+
+ShapeGraph twoClasses(bool twin) {
+  ShapeGraph s;
+  s.component_class = twin ? std::vector<uint32_t>{0, 0, 1, 1} : std::vector<uint32_t>{0, 0, 1};
+  s.classes = twin ? std::vector<std::vector<uint32_t>>{{0, 1}, {2, 3}}
+                   : std::vector<std::vector<uint32_t>>{{0, 1}, {2}};
+  return s;
+}
+
+TEST(Realise, CongruentMembersHaloMovesToTheOccluderWhenItWouldSetThemApart) {
+  const PatchGraph g = congruentBehindOccluder(false);
+  Labels l = makeLabels(g, {kBlack, kBlack, kBlack}, {1});
+  sideCongruentHalos(g, twoClasses(false), 6.0, 0.2, &l);
+  ASSERT_EQ(l.halo_side, std::vector<uint8_t>{1});
+  const LayoutImage img = realiseLayout(g, l, {}, 6.0);
+  dump(img, "halo_congruent_front");
+  EXPECT_EQ(img.halos_drawn, 1u);
+  for (int y = 10; y < 30; ++y)
+    for (int x = 10; x < 30; ++x) ASSERT_EQ(at(img, x, y), kPixBlack) << x << "," << y;
+  for (int y = 12; y < 28; ++y) {  // the band runs along the occluder's side of the boundary
+    for (int x = 30; x < 36; ++x) EXPECT_EQ(at(img, x, y), kPixWhite) << x << "," << y;
+    EXPECT_EQ(at(img, 36, y), kPixBlack);
+  }
+  // A looser tolerance leaves the halo where §6.2 puts it: in the occluded square.
+  Labels loose = makeLabels(g, {kBlack, kBlack, kBlack}, {1});
+  sideCongruentHalos(g, twoClasses(false), 6.0, 0.35, &loose);
+  EXPECT_EQ(loose.halo_side, std::vector<uint8_t>{0});
+  const LayoutImage paper = realiseLayout(g, loose, {}, 6.0);
+  for (int y = 10; y < 30; ++y) {
+    EXPECT_EQ(at(paper, 24, y), kPixWhite);
+    EXPECT_EQ(at(paper, 23, y), kPixBlack);
+    EXPECT_EQ(at(paper, 30, y), kPixBlack);
+  }
+}
+
+TEST(Realise, CongruentHaloStaysWhenMovingItWouldSetTheOccludersClassApart) {
+  // A 9-px halo takes 45% of square 0; in the occluder it would take 258 of 600 px (43%), which
+  // its unoccluded twin (component 3) does not lose: refused.
+  const PatchGraph g = congruentBehindOccluder(true);
+  Labels l = makeLabels(g, {kBlack, kBlack, kBlack, kBlack}, {1});
+  sideCongruentHalos(g, twoClasses(true), 9.0, 0.2, &l);
+  EXPECT_EQ(l.halo_side, std::vector<uint8_t>{0});
+  // Without the twin the same halo moves.
+  const PatchGraph single = congruentBehindOccluder(false);
+  Labels m = makeLabels(single, {kBlack, kBlack, kBlack}, {1});
+  sideCongruentHalos(single, twoClasses(false), 9.0, 0.2, &m);
+  EXPECT_EQ(m.halo_side, std::vector<uint8_t>{1});
+}
+
 TEST(Realise, OutlineClosesTheSilhouetteOfWhitePatches) {
   PatchGraph g = sideBySide();
   const Labels labels = makeLabels(g, {kWhite, kBlack}, {0});

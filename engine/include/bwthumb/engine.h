@@ -155,6 +155,9 @@ struct OutputRequest {
   double outline_px = 0;           // closed black outline, analysis px (RealiseOptions; 0: paper)
   // D-quality-5: bases (findBases) are constrained white (§6.4), unless `fixed` names them.
   bool separate_bases = false;
+  // D-quality-10: congruent components lose alike shares to halos (sideCongruentHalos with this
+  // tolerance; 0: the paper, every halo in the occluded patch).
+  double alike_halo_tolerance = 0;
   // D-quality-9: the 1-bit PNG's strokes made at least this many output px wide (EncodeOptions::
   // clean_stroke_px; 0: the paper's plain threshold).
   double clean_stroke_px = 0;

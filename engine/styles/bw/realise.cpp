@@ -6,6 +6,7 @@
 #include <cassert>
 #include <cmath>
 #include <numeric>
+#include <tuple>
 #include <opencv2/imgproc.hpp>
 
 #include "core/bands.h"
@@ -186,6 +187,67 @@ void chainFeatureLines(const PatchGraph& g, const std::vector<uint32_t>& line_pi
     (*lines)[l].chain_length_px = total[chains.find(l)];
     (*lines)[l].chain = first[chains.find(l)];
   }
+}
+
+// Pixels of patch `from` 4-adjacent to patch `to` (the centres of a halo's disks, §6.2), and their
+// bounding box.
+void haloSources(const PatchGraph& graph, uint32_t from, uint32_t to, const std::vector<Box>& boxes,
+                 std::vector<cv::Point>* sources, Box* sources_box) {
+  const Box image{0, 0, graph.width - 1, graph.height - 1};
+  const int32_t f = static_cast<int32_t>(from), t = static_cast<int32_t>(to);
+  const Box scan = boxes[from].clipped(boxes[to].grown(1)).clipped(image);
+  sources->clear();
+  *sources_box = Box{};
+  for (int y = scan.y0; y <= scan.y1 && !scan.empty(); ++y) {
+    const size_t row = static_cast<size_t>(y) * graph.width;
+    for (int x = scan.x0; x <= scan.x1; ++x) {
+      if (graph.labels[row + x] != f) continue;
+      const bool touches = (x > 0 && graph.labels[row + x - 1] == t) ||
+                           (x + 1 < graph.width && graph.labels[row + x + 1] == t) ||
+                           (y > 0 && graph.labels[row + x - graph.width] == t) ||
+                           (y + 1 < graph.height && graph.labels[row + x + graph.width] == t);
+      if (!touches) continue;
+      sources->emplace_back(x, y);
+      sources_box->extend(x, y);
+    }
+  }
+}
+
+// Bounding box of every patch, measured on the label image.
+std::vector<Box> patchBoxes(const PatchGraph& graph) {
+  std::vector<Box> boxes(graph.patches.size());
+  for (int y = 0; y < graph.height; ++y) {
+    const size_t row = static_cast<size_t>(y) * graph.width;
+    for (int x = 0; x < graph.width; ++x) {
+      const int32_t l = graph.labels[row + x];
+      if (l != kBackground) boxes[static_cast<size_t>(l)].extend(x, y);
+    }
+  }
+  return boxes;
+}
+
+// Pixels of patch `cut` that a halo of `width_px` along its boundary with `other` covers.
+// `scratch` (one byte per pixel, all 0) is left all 0.
+uint64_t haloBandPixels(const PatchGraph& graph, uint32_t other, uint32_t cut, double width_px,
+                        const std::vector<Box>& boxes, std::vector<cv::Point>* sources,
+                        std::vector<uint8_t>* scratch) {
+  Box sources_box;
+  haloSources(graph, other, cut, boxes, sources, &sources_box);
+  if (sculpt(graph, static_cast<int32_t>(cut), *sources, sources_box, boxes[cut], width_px, 1,
+             scratch) == 0)
+    return 0;
+  const Box image{0, 0, graph.width - 1, graph.height - 1};
+  const Box band =
+      sources_box.grown(static_cast<int>(std::ceil(width_px))).clipped(boxes[cut]).clipped(image);
+  uint64_t n = 0;
+  for (int y = band.y0; y <= band.y1; ++y) {
+    uint8_t* px = scratch->data() + static_cast<size_t>(y) * graph.width;
+    for (int x = band.x0; x <= band.x1; ++x) {
+      n += px[x];
+      px[x] = 0;
+    }
+  }
+  return n;
 }
 
 }  // namespace
@@ -437,25 +499,13 @@ LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
     if (!labels.halo[b]) continue;
     const Boundary& bd = graph.boundaries[b];
     assert(bd.front < graph.patches.size() && bd.back < graph.patches.size());
-    const int32_t front = static_cast<int32_t>(bd.front), back = static_cast<int32_t>(bd.back);
-    const Box scan = boxes[bd.front].clipped(boxes[bd.back].grown(1)).clipped(image);
-    sources.clear();
+    // D-quality-10: halo_side 1 cuts the band into the occluding patch instead.
+    const bool into_front = !labels.halo_side.empty() && labels.halo_side[b];
+    const uint32_t cut = into_front ? bd.front : bd.back, other = into_front ? bd.back : bd.front;
     Box sources_box;
-    for (int y = scan.y0; y <= scan.y1 && !scan.empty(); ++y) {
-      const size_t row = static_cast<size_t>(y) * graph.width;
-      for (int x = scan.x0; x <= scan.x1; ++x) {
-        if (graph.labels[row + x] != front) continue;
-        const bool touches = (x > 0 && graph.labels[row + x - 1] == back) ||
-                             (x + 1 < graph.width && graph.labels[row + x + 1] == back) ||
-                             (y > 0 && graph.labels[row + x - graph.width] == back) ||
-                             (y + 1 < graph.height && graph.labels[row + x + graph.width] == back);
-        if (!touches) continue;
-        sources.emplace_back(x, y);
-        sources_box.extend(x, y);
-      }
-    }
-    if (sculpt(graph, back, sources, sources_box, boxes[bd.back], width_px, opposite(bd.back),
-               &out.pixels) > 0) {
+    haloSources(graph, other, cut, boxes, &sources, &sources_box);
+    if (sculpt(graph, static_cast<int32_t>(cut), sources, sources_box, boxes[cut], width_px,
+               opposite(cut), &out.pixels) > 0) {
       ++out.halos_drawn;
     }
   }
@@ -523,6 +573,105 @@ LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
     }
   }
   return out;
+}
+
+void sideCongruentHalos(const PatchGraph& graph, const ShapeGraph& shapes, double width_px,
+                        double tolerance, Labels* labels) {
+  assert(labels->halo.size() == graph.boundaries.size());
+  labels->halo_side.assign(graph.boundaries.size(), 0);
+  if (graph.patches.empty() || graph.labels.empty()) return;
+  // Visible pixels per component; classes by component (a component without a class entry is
+  // its own class, like layoutEnergy).
+  uint32_t nc = 0;
+  for (const Patch& p : graph.patches) nc = std::max(nc, p.component + 1);
+  std::vector<uint64_t> px(nc, 0);
+  for (const Patch& p : graph.patches) px[p.component] += p.pixels;
+  auto classOf = [&](uint32_t c) -> int64_t {
+    return c < shapes.component_class.size() ? static_cast<int64_t>(shapes.component_class[c])
+                                              : int64_t{-1};
+  };
+  // Visible members per class (components with pixels).
+  std::vector<std::vector<uint32_t>> members(shapes.classes.size());
+  for (uint32_t c = 0; c < nc; ++c) {
+    const int64_t k = classOf(c);
+    if (px[c] > 0 && k >= 0 && static_cast<size_t>(k) < members.size()) members[k].push_back(c);
+  }
+  auto multi = [&](uint32_t c) {
+    const int64_t k = classOf(c);
+    return k >= 0 && static_cast<size_t>(k) < members.size() && members[k].size() >= 2;
+  };
+  // Bands of the enabled halos that touch a class with >= 2 visible members, on either side.
+  const std::vector<Box> boxes = patchBoxes(graph);
+  std::vector<uint8_t> scratch(graph.labels.size(), 0);
+  std::vector<cv::Point> sources;
+  std::vector<uint64_t> cut_back(graph.boundaries.size(), 0), cut_front(graph.boundaries.size(), 0);
+  std::vector<uint64_t> lost(nc, 0);  // pixels of each component inside halo bands (overlaps twice)
+  std::vector<std::vector<uint32_t>> into(nc);  // halos cut into each component
+  for (uint32_t b = 0; b < graph.boundaries.size(); ++b) {
+    if (!labels->halo[b]) continue;
+    const Boundary& bd = graph.boundaries[b];
+    const uint32_t cb = graph.patches[bd.back].component;
+    if (!multi(cb)) continue;
+    cut_back[b] = haloBandPixels(graph, bd.front, bd.back, width_px, boxes, &sources, &scratch);
+    if (cut_back[b] == 0) continue;
+    cut_front[b] = haloBandPixels(graph, bd.back, bd.front, width_px, boxes, &sources, &scratch);
+    lost[cb] += cut_back[b];
+    into[cb].push_back(b);
+  }
+  auto share = [&](uint32_t c) {
+    return 1.0 - std::min(1.0, static_cast<double>(lost[c]) / static_cast<double>(px[c]));
+  };
+  auto spread = [&](const std::vector<uint32_t>& m) {
+    double lo = 1, hi = 0;
+    for (uint32_t c : m) {
+      lo = std::min(lo, share(c));
+      hi = std::max(hi, share(c));
+    }
+    return hi - lo;
+  };
+  for (const std::vector<uint32_t>& m : members) {
+    if (m.size() < 2) continue;
+    for (uint32_t c : m)  // largest band first
+      std::sort(into[c].begin(), into[c].end(), [&](uint32_t a, uint32_t b) {
+        return std::tie(cut_back[b], a) < std::tie(cut_back[a], b);
+      });
+    std::vector<size_t> next(m.size(), 0);
+    for (;;) {
+      const double before = spread(m);
+      if (before <= tolerance) break;
+      // The member that lost most, and its next halo not tried yet.
+      size_t worst = m.size();
+      for (size_t k = 0; k < m.size(); ++k)
+        if (next[k] < into[m[k]].size() && (worst == m.size() || share(m[k]) < share(m[worst])))
+          worst = k;
+      if (worst == m.size()) break;
+      double lowest = 1;
+      for (uint32_t c : m) lowest = std::min(lowest, share(c));
+      if (share(m[worst]) > lowest) break;  // the member that lost most has nothing left to move
+      const uint32_t b = into[m[worst]][next[worst]++];
+      const Boundary& bd = graph.boundaries[b];
+      const uint32_t cf = graph.patches[bd.front].component, cb = m[worst];
+      // The occluder must keep most of its own patch and stay consistent with its own class.
+      if (cut_front[b] == 0 || 2 * cut_front[b] > graph.patches[bd.front].pixels) continue;
+      const int64_t kf = classOf(cf);
+      const bool front_multi = multi(cf);
+      const double front_before = front_multi ? spread(members[kf]) : 0;
+      lost[cb] -= cut_back[b];
+      lost[cf] += cut_front[b];
+      bool accept = true;
+      if (kf == classOf(cb)) {
+        accept = spread(m) < before;
+      } else if (front_multi) {
+        accept = spread(members[kf]) <= std::max(tolerance, front_before);
+      }
+      if (!accept) {
+        lost[cb] += cut_back[b];
+        lost[cf] -= cut_front[b];
+        continue;
+      }
+      labels->halo_side[b] = 1;
+    }
+  }
 }
 
 }  // namespace bwthumb::engine

@@ -62,6 +62,9 @@ struct SolverStats {
 struct Labels {
   std::vector<uint8_t> color;  // per patch: kBlack / kWhite
   std::vector<uint8_t> halo;   // per boundary: 1 = halo enabled (Table 1)
+  // Per boundary: 1 = the halo is cut into the front patch (D-quality-10, sideCongruentHalos);
+  // empty or 0: into the occluded (back) patch, as §6.2.
+  std::vector<uint8_t> halo_side;
   double energy = 0;           // f of Eq. 1
   // Unweighted f_n, f_c, f_b (Eq. 10, 12, 13): energy = w_n*f_n + w_c*f_c + w_b*f_b.
   double energy_neighbor = 0, energy_consistency = 0, energy_background = 0;

@@ -104,9 +104,18 @@ struct LayoutImage {
   uint32_t lines_drawn = 0;
 };
 
+// D-quality-10: sets labels->halo_side so that congruent components lose alike shares of their
+// colour to halos. For every congruence class with >= 2 visible members whose members' shares of
+// their own pixels outside halo bands differ by more than `tolerance`, the halos cut into the
+// member that lost most are moved, largest band first, to the occluding patch, when the occluder
+// keeps at least half of its patch and its own class stays within `tolerance` (or, in the same
+// class, the spread shrinks). Bands are measured as realiseLayout draws them (radius width_px).
+void sideCongruentHalos(const PatchGraph& graph, const ShapeGraph& shapes, double width_px,
+                        double tolerance, Labels* labels);
+
 // Colours patches by their labels, sculpts halos (disk of radius Width on the occluded patch along
-// each enabled boundary) and feature lines (disk of radius Width/2), each in the colour opposite to
-// the patch they cut (§6.2).
+// each enabled boundary; on the front patch where Labels::halo_side says so, D-quality-10) and
+// feature lines (disk of radius Width/2), each in the colour opposite to the patch they cut (§6.2).
 // Halo: the union of closed disks of radius Width centred at the `front` pixels 4-adjacent to the
 // `back` patch, restricted to the back patch; across a straight boundary the band is floor(Width)
 // pixels wide. Feature line: closed disks of radius Width/2 at the kept line's pixels, restricted
