@@ -388,6 +388,7 @@ struct TracedLines {
   double depth_tolerance_px = 0;
   int boundary_clearance_px = 0;
   int chain_gap_px = 0;
+  bool non_manifold_edges = false;
   std::vector<FeatureLine> lines;
 };
 
@@ -414,14 +415,15 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
     flo.threads = a.threads;
     if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
         traced->boundary_clearance_px == flo.boundary_clearance_px &&
-        traced->chain_gap_px == flo.chain_gap_px) {
+        traced->chain_gap_px == flo.chain_gap_px &&
+        traced->non_manifold_edges == flo.non_manifold_edges) {
       r.lines = traced->lines;
       keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     } else {
       r.lines = traceFeatureLines(a.model(), a.camera, a.buffers, a.graph, a.sharpEdges(),
                                   req.width_px, flo);
       *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px,
-                 r.lines};
+                 flo.non_manifold_edges, r.lines};
       if (flo.alike_congruent) keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     }
     if (req.alike_halo_tolerance > 0)  // D-quality-10

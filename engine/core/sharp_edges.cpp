@@ -7,12 +7,62 @@
 #include <numbers>
 #include <numeric>
 #include <tuple>
+#include <vector>
 
 namespace bwthumb::engine {
+
+namespace {
+
+struct EdgeUse {
+  uint32_t v1, triangle;
+  bool forward;  // the triangle traverses the edge v0 -> v1 (smaller to larger vertex)
+};
+
+// D-sharp-2: an edge with three or more faces is the §6.1 edge of a surface stored twice
+// (duplicated faces, either winding) when its faces lie on exactly two distinct half-planes from
+// the edge; it is sharp when those two meet at an interior angle below 180° -
+// min_normal_angle_deg (the manifold rule, D-sharp-1, without winding). Each face is the
+// half-plane from the edge towards its third vertex; faces whose half-planes are within
+// coincident_deg are the same surface. Three or more distinct half-planes (fins, T-junctions of
+// walls, whose crease may be hidden inside the part) are not sharp.
+bool nonManifoldSharp(const Model& model, uint32_t v0, uint32_t v1,
+                      std::vector<EdgeUse>::const_iterator first,
+                      std::vector<EdgeUse>::const_iterator last, double cos_limit,
+                      double cos_coincident) {
+  const Vec3 a = model.vertices[v0].toDouble(), b = model.vertices[v1].toDouble();
+  const Vec3 e = b - a;
+  const double el = length(e);
+  if (!(el > 0) || !isFinite(e)) return false;
+  const Vec3 dir = e / el;
+  std::vector<Vec3> sides;  // distinct half-plane directions
+  for (auto it = first; it != last; ++it) {
+    const auto& tri = model.triangles[it->triangle];
+    uint32_t third = tri[0];
+    for (uint32_t v : tri)
+      if (v != v0 && v != v1) third = v;
+    const Vec3 q = model.vertices[third].toDouble() - a;
+    const Vec3 u = q - dir * dot(q, dir);
+    const double ul = length(u);
+    if (!(ul > 1e-10 * el) || !isFinite(u)) return false;  // a degenerate face: not sharp
+    const Vec3 n = u / ul;
+    if (std::none_of(sides.begin(), sides.end(),
+                     [&](const Vec3& s) { return dot(s, n) >= cos_coincident; }))
+      sides.push_back(n);
+    if (sides.size() > 2) return false;
+  }
+  // Interior angle below 180° - limit: its cosine above cos(180° - limit) = -cos_limit.
+  return sides.size() == 2 && dot(sides[0], sides[1]) > -cos_limit;
+}
+
+}  // namespace
 
 // §6.1 sharp edges with the D-sharp-1 reading of the 80° threshold (angle between face normals).
 std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions& options) {
   const double cos_limit = std::cos(options.min_normal_angle_deg * std::numbers::pi / 180);
+  const double cos_coincident = std::cos(options.coincident_deg * std::numbers::pi / 180);
+  auto componentOf = [&](uint32_t t) {
+    return t < model.triangle_component.size() ? model.triangle_component[t] : 0u;
+  };
   const size_t tri_count = model.triangles.size();
   std::vector<Vec3> normals(tri_count);
   std::vector<bool> valid(tri_count, false);
@@ -34,10 +84,6 @@ std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions
   // short insertion sort by the larger vertex puts the faces of one edge next to each other. An
   // edge cannot be shared across components (components are edge-connected), so the component is
   // not part of the key.
-  struct EdgeUse {
-    uint32_t v1, triangle;
-    bool forward;  // the triangle traverses the edge v0 -> v1 (smaller to larger vertex)
-  };
   const size_t vertex_count = model.vertices.size();
   std::vector<uint32_t> start(vertex_count + 1, 0);
   for (const auto& tri : model.triangles)
@@ -65,16 +111,17 @@ std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions
     for (auto it = first; it < last;) {
       auto end = it + 1;
       while (end < last && end->v1 == it->v1) ++end;
-      if (end - it == 2 && valid[it->triangle] && valid[(it + 1)->triangle]) {
+      if (end - it > 2 && options.non_manifold) {
+        if (nonManifoldSharp(model, v0, it->v1, it, end, cos_limit, cos_coincident)) {
+          out.push_back({v0, it->v1, componentOf(it->triangle), true});
+        }
+      } else if (end - it == 2 && valid[it->triangle] && valid[(it + 1)->triangle]) {
         const EdgeUse& e0 = *it;
         const EdgeUse& e1 = *(it + 1);
         Vec3 n0 = normals[e0.triangle], n1 = normals[e1.triangle];
         if (e0.forward == e1.forward) n1 = -n1;  // inconsistent winding
         if (dot(n0, n1) < cos_limit) {
-          const uint32_t comp = e0.triangle < model.triangle_component.size()
-                                    ? model.triangle_component[e0.triangle]
-                                    : 0;
-          out.push_back({v0, e0.v1, comp});
+          out.push_back({v0, e0.v1, componentOf(e0.triangle)});
         }
       }
       it = end;

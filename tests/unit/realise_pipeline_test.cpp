@@ -117,6 +117,30 @@ TEST(FeatureLinesPipeline, CubeShowsItsThreeInnerEdgesAsOneLine) {
     }
 }
 
+TEST(FeatureLinesPipeline, BoxWithFacesStoredTwiceShowsItsInnerEdgesOnlyWhenAsked) {
+  // D-sharp-2: BoxAnimated's outer box is non-manifold (duplicated faces). The paper's path
+  // (FeatureLineOptions::non_manifold_edges false) traces only manifold edges, so no line; the
+  // size policy's option traces the flagged edges: the cube's three inner edges as one line.
+  test::SceneDesc scene = test::unitCube();
+  auto& tris = scene.meshes[0].triangles;
+  const size_t n = tris.size();
+  for (size_t t = 0; t < n; ++t) tris.push_back({tris[t][0], tris[t][2], tris[t][1]});
+  const Pipeline p = run(scene, 400, 5.0, "pipeline_cube_twice_w5");
+  ASSERT_EQ(p.edges.size(), 12u);
+  EXPECT_TRUE(p.lines.empty());
+  FeatureLineOptions o;
+  o.non_manifold_edges = true;
+  const auto lines = traceFeatureLines(p.model, p.camera, p.buffers, p.graph, p.edges, 5.0, o);
+  size_t kept = 0;
+  double longest = 0;
+  for (const auto& l : lines) {
+    kept += l.kept;
+    longest = std::max(longest, l.length_px);
+  }
+  EXPECT_EQ(kept, 1u);
+  EXPECT_GT(longest, 200.0);
+}
+
 TEST(FeatureLinesPipeline, HiddenEdgesAreNotTraced) {
   const Pipeline p = run(test::unitCube(), 400, 5.0, "pipeline_cube_hidden");
   // The cube has 12 sharp edges; from a three-quarter view 3 are hidden, 6 on the silhouette,

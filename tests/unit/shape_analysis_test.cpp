@@ -579,12 +579,56 @@ TEST(SharpEdges, BoundaryAndNonManifoldEdgesAreNotSharp) {
   box.triangles.erase(box.triangles.begin() + 6, box.triangles.begin() + 8);  // +y face
   EXPECT_EQ(findSharpEdges(build(single(box)), {}).size(), 8u);
 
-  // Three perpendicular fins on one edge: non-manifold, not sharp; their other edges are boundary.
+  // Three perpendicular fins on one edge: non-manifold with three distinct half-planes, not sharp
+  // (D-sharp-2); their other edges are boundary.
   SceneMesh fins;
   fins.name = "fins";
   fins.positions = {{0, 0, 0}, {0, 0, 1}, {1, 0, 0.5}, {0, 1, 0.5}, {-1, 0, 0.5}};
   fins.triangles = {{0, 1, 2}, {0, 1, 3}, {0, 1, 4}};
   EXPECT_TRUE(findSharpEdges(build(single(fins)), {}).empty());
+}
+
+TEST(SharpEdges, FacesStoredTwiceKeepTheBoxEdgesFlaggedNonManifold) {
+  // D-sharp-2 (BoxAnimated's outer_box): every face stored twice, in the same or the opposite
+  // winding, gives every edge four faces on two half-planes: the 12 box edges are sharp and
+  // flagged, the face diagonals (two half-planes 180° apart) are not.
+  for (bool reversed : {false, true}) {
+    SceneMesh box = test::boxMesh("b", {-1, -1, -1}, {1, 1, 1});
+    const size_t n = box.triangles.size();
+    for (size_t t = 0; t < n; ++t) {
+      auto tri = box.triangles[t];
+      if (reversed) std::swap(tri[1], tri[2]);
+      box.triangles.push_back(tri);
+    }
+    const Model model = build(single(box));
+    const auto edges = findSharpEdges(model, {});
+    ASSERT_EQ(edges.size(), 12u) << reversed;
+    for (const SharpEdge& e : edges) EXPECT_TRUE(e.non_manifold);
+    SharpEdgeOptions manifold_only;
+    manifold_only.non_manifold = false;
+    EXPECT_TRUE(findSharpEdges(model, manifold_only).empty()) << reversed;
+    SharpEdgeOptions right_angles_not_sharp;
+    right_angles_not_sharp.min_normal_angle_deg = 95;
+    EXPECT_TRUE(findSharpEdges(model, right_angles_not_sharp).empty()) << reversed;
+  }
+  // One face (2 triangles) stored twice: its 4 edges have 3 faces (flagged), the other 8 are
+  // manifold.
+  SceneMesh box = test::boxMesh("b", {-1, -1, -1}, {1, 1, 1});
+  box.triangles.push_back(box.triangles[0]);
+  box.triangles.push_back(box.triangles[1]);
+  const auto edges = findSharpEdges(build(single(box)), {});
+  ASSERT_EQ(edges.size(), 12u);
+  EXPECT_EQ(std::count_if(edges.begin(), edges.end(), [](const SharpEdge& e) { return e.non_manifold; }), 4);
+  // A flat quad stored twice (opposite windings): its diagonal has four faces on two half-planes
+  // 180° apart, not sharp. (Its rim edges have two faces folded onto each other, which D-sharp-1
+  // calls sharp; they are manifold and not flagged.)
+  SceneMesh plane;
+  plane.name = "plane";
+  plane.positions = {{0, 0, 0}, {1, 0, 0}, {1, 0, 1}, {0, 0, 1}};
+  plane.triangles = {{0, 1, 2}, {0, 2, 3}, {0, 2, 1}, {0, 3, 2}};
+  const auto flat = findSharpEdges(build(single(plane)), {});
+  EXPECT_EQ(flat.size(), 4u);
+  for (const SharpEdge& e : flat) EXPECT_FALSE(e.non_manifold);
 }
 
 TEST(SharpEdges, ThresholdIsTheAngleBetweenNormals) {

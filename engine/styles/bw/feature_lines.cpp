@@ -14,6 +14,7 @@ std::vector<FeatureLine> traceFeatureLines(const Model& model, const Camera& cam
   std::vector<ProjectedEdge> projected;
   projected.reserve(edges.size());
   for (const SharpEdge& e : edges) {
+    if (e.non_manifold && !options.non_manifold_edges) continue;  // D-sharp-2
     assert(e.v0 < model.vertices.size() && e.v1 < model.vertices.size());
     const Vec3 p0 = model.vertices[e.v0].toDouble();
     const Vec3 p1 = model.vertices[e.v1].toDouble();

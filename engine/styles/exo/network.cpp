@@ -498,6 +498,7 @@ NetworkMeasures measureNetwork(const Network& network, const Model& model,
         near.insert(tri[(k + 2) % 3]);
       }
   for (const SharpEdge& e : sharp_edges) {
+    if (e.non_manifold) continue;  // D-sharp-2: the §6.1 (manifold) edges only
     const double len = length(pos(e.v0) - pos(e.v1));
     m.sharp_length += len;
     if (curve_edges.count(edgeKey(e.v0, e.v1)) || (near.count(e.v0) && near.count(e.v1)))

@@ -19,16 +19,27 @@ namespace bwthumb::engine {
 // Decision D-sharp-1 in docs/decisions/sharp-edges.md.
 struct SharpEdgeOptions {
   double min_normal_angle_deg = 80.0;
+  // D-sharp-2: edges with three or more faces on two distinct half-planes (a surface stored
+  // twice) are tested too, and flagged SharpEdge::non_manifold.
+  bool non_manifold = true;
+  // D-sharp-2: two faces of a non-manifold edge whose half-planes are within this angle are the
+  // same surface twice (duplicated faces).
+  double coincident_deg = 1.0;
 };
 
 // A sharp edge of the welded mesh: two vertices and the component it belongs to.
 struct SharpEdge {
   uint32_t v0 = 0, v1 = 0;
   uint32_t component = 0;
+  bool non_manifold = false;  // three or more faces (D-sharp-2); §6.1's edges have two
 };
 
-// Sharp edges of every component: manifold edges (exactly two faces) meeting at a sharp angle.
-// Boundary and non-manifold edges are not sharp. Sorted by (component, v0, v1), v0 < v1.
+// Sharp edges of every component: manifold edges (exactly two faces) meeting at a sharp angle,
+// and (SharpEdgeOptions::non_manifold) edges with three or more faces that lie on exactly two
+// distinct half-planes meeting at an interior angle below 180° - min_normal_angle_deg (a surface
+// stored twice, D-sharp-2; flagged non_manifold, so that the paper's path can leave them out).
+// Other non-manifold edges and boundary edges are not sharp. Sorted by (component, v0, v1),
+// v0 < v1.
 // An edge with a degenerate face (normal not computable) is not sharp; when the two faces traverse
 // the edge in the same direction (inconsistent winding) one normal is flipped before comparing.
 // Vertex indices are Model::vertices indices (the welded mesh). Thread-safe.

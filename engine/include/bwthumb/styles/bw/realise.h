@@ -34,6 +34,9 @@ struct FeatureLineOptions {
   // the k-th chain of every member passes the length test when the k-th chain of some member does
   // (D(P_L) > Width stays per run). False: every chain on its own (the paper).
   bool alike_congruent = false;
+  // D-sharp-2: also trace sharp edges with three or more faces (SharpEdge::non_manifold). False:
+  // only the manifold edges of §6.1 (the paper).
+  bool non_manifold_edges = false;
   // Threads that rasterise the projected edges (0: hardware concurrency); the lines do not depend
   // on it. Engine::renderAll uses the analysis's thread count (AnalysisOptions::render.threads).
   unsigned threads = 1;
