@@ -42,5 +42,17 @@ TEST(Bases, TallStandPedestalAndSideBySidePartsAreNot) {
   EXPECT_TRUE(basesOf(side).empty());
 }
 
+TEST(Bases, ThinPartsReachingTheRimStillLeaveTheCityItsPlate) {
+  // VC: a city on a ground plate with bridges out to the plate's rim. The parts' joint footprint
+  // box covers ~90% of the plate, but no single part is as wide as the plate: a base (D-quality-5
+  // as revised: the widest single part is compared).
+  test::SceneDesc s = plateWithBox(2.0, 0.1, 0.3);
+  s.meshes.push_back(test::boxMesh("bridge_x", {-1.9, 0.1, -0.05}, {1.9, 0.2, 0.05}));
+  s.meshes.push_back(test::boxMesh("bridge_z", {0.95, 0.1, -1.9}, {1.05, 0.2, 1.9}));
+  s.nodes.push_back({"bridge_x", 2, Mat4::identity()});
+  s.nodes.push_back({"bridge_z", 3, Mat4::identity()});
+  EXPECT_EQ(basesOf(s), std::vector<uint32_t>{0});
+}
+
 }  // namespace
 }  // namespace bwthumb::engine

@@ -46,6 +46,7 @@ std::vector<uint32_t> findBases(const Model& model, const PatchGraph& graph, con
     if (!(height <= options.max_height_ratio * wide)) continue;
     const double middle = 0.5 * (base.lo[0] + base.hi[0]);
     Aabb parts;  // footprint of what stands on it (h0, h1 in x, y)
+    double largest_part = 0;  // largest footprint box area of one part standing on it
     double supported = 0;
     for (uint32_t o = 0; o < nc; ++o) {
       if (o == c || share[o] < options.min_part_share || model.components[o].bounds.empty()) continue;
@@ -55,11 +56,12 @@ std::vector<uint32_t> findBases(const Model& model, const PatchGraph& graph, con
         supported += share[o];
         parts.extend({part.lo[1], part.lo[2], 0});
         parts.extend({part.hi[1], part.hi[2], 0});
+        largest_part = std::max(largest_part, (part.hi[1] - part.lo[1]) * (part.hi[2] - part.lo[2]));
       }
     }
     // Wider than what stands on it (a plate, not a pedestal of equal size).
     const double base_area = (base.hi[1] - base.lo[1]) * (base.hi[2] - base.lo[2]);
-    const bool wider = !parts.empty() && parts.extent().x * parts.extent().y <= options.max_parts_footprint * base_area;
+    const bool wider = !parts.empty() && largest_part <= options.max_parts_footprint * base_area;
     if (supported >= options.min_supported_share && wider) bases.push_back(c);
   }
   return bases;

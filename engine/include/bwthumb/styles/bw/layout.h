@@ -104,14 +104,15 @@ Labels solveExact(const PatchGraph& graph, const ShapeGraph& shapes, const Layou
 // together stand on it: each with its bottom (along `up`, normalised model space) above the middle
 // of the base's height and the centre of its footprint inside the base's footprint; the base must
 // be flat (height <= max_height_ratio of its wider horizontal side) and wider than what stands on it
-// (their footprint box <= max_parts_footprint of its own). Returns
+// (the largest footprint box of one part <= max_parts_footprint of its own; parts of any size
+// count, D-quality-11). Returns
 // component indices, ascending. Pure function.
 struct BaseOptions {
   double min_share = 0.15;            // base's share of the foreground pixels
-  double min_supported_share = 0.05;  // summed share of the parts standing on it
-  double min_part_share = 0.002;      // parts smaller than this are ignored
+  double min_supported_share = 0.01;  // summed share of the parts standing on it
+  double min_part_share = 0.0;        // parts smaller than this are ignored
   double max_height_ratio = 0.5;      // base height / its wider horizontal side (flat)
-  double max_parts_footprint = 0.8;   // parts' footprint box area / the base's footprint area
+  double max_parts_footprint = 0.8;   // one part's footprint box area / the base's footprint area
 };
 std::vector<uint32_t> findBases(const Model& model, const PatchGraph& graph, const Vec3& up,
                                 const BaseOptions& options = {});
