@@ -600,8 +600,24 @@ void sideCongruentHalos(const PatchGraph& graph, const ShapeGraph& shapes, doubl
     const int64_t k = classOf(c);
     return k >= 0 && static_cast<size_t>(k) < members.size() && members[k].size() >= 2;
   };
-  // Bands of the enabled halos that touch a class with >= 2 visible members, on either side.
-  const std::vector<Box> boxes = patchBoxes(graph);
+  // Only halos cut into a member of a class with >= 2 visible members can be moved.
+  if (std::none_of(graph.boundaries.begin(), graph.boundaries.end(), [&](const Boundary& bd) {
+        return labels->halo[&bd - graph.boundaries.data()] &&
+               multi(graph.patches[bd.back].component);
+      }))
+    return;
+  // Patch boxes: the patch graph's own, unless one is missing or outside the image (hand-built
+  // graphs); then measured.
+  std::vector<Box> boxes(graph.patches.size());
+  bool boxes_valid = true;
+  for (size_t p = 0; p < graph.patches.size() && boxes_valid; ++p) {
+    const auto& b = graph.patches[p].bbox;
+    boxes[p] = Box{b[0], b[1], b[2], b[3]};
+    boxes_valid = graph.patches[p].pixels == 0 ||
+                  (b[0] >= 0 && b[1] >= 0 && b[0] <= b[2] && b[1] <= b[3] && b[2] < graph.width &&
+                   b[3] < graph.height);
+  }
+  if (!boxes_valid) boxes = patchBoxes(graph);
   std::vector<uint8_t> scratch(graph.labels.size(), 0);
   std::vector<cv::Point> sources;
   std::vector<uint64_t> cut_back(graph.boundaries.size(), 0), cut_front(graph.boundaries.size(), 0);
