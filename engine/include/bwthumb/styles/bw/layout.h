@@ -62,6 +62,9 @@ struct SolverStats {
 struct Labels {
   std::vector<uint8_t> color;  // per patch: kBlack / kWhite
   std::vector<uint8_t> halo;   // per boundary: 1 = halo enabled (Table 1)
+  // Per boundary: 1 = the halo is cut into the front patch (D-quality-10, sideCongruentHalos);
+  // empty or 0: into the occluded (back) patch, as §6.2.
+  std::vector<uint8_t> halo_side;
   double energy = 0;           // f of Eq. 1
   // Unweighted f_n, f_c, f_b (Eq. 10, 12, 13): energy = w_n*f_n + w_c*f_c + w_b*f_b.
   double energy_neighbor = 0, energy_consistency = 0, energy_background = 0;
@@ -101,14 +104,15 @@ Labels solveExact(const PatchGraph& graph, const ShapeGraph& shapes, const Layou
 // together stand on it: each with its bottom (along `up`, normalised model space) above the middle
 // of the base's height and the centre of its footprint inside the base's footprint; the base must
 // be flat (height <= max_height_ratio of its wider horizontal side) and wider than what stands on it
-// (their footprint box <= max_parts_footprint of its own). Returns
+// (the largest footprint box of one part <= max_parts_footprint of its own; parts of any size
+// count, D-quality-11). Returns
 // component indices, ascending. Pure function.
 struct BaseOptions {
   double min_share = 0.15;            // base's share of the foreground pixels
-  double min_supported_share = 0.05;  // summed share of the parts standing on it
-  double min_part_share = 0.002;      // parts smaller than this are ignored
+  double min_supported_share = 0.01;  // summed share of the parts standing on it
+  double min_part_share = 0.0;        // parts smaller than this are ignored
   double max_height_ratio = 0.5;      // base height / its wider horizontal side (flat)
-  double max_parts_footprint = 0.8;   // parts' footprint box area / the base's footprint area
+  double max_parts_footprint = 0.8;   // one part's footprint box area / the base's footprint area
 };
 std::vector<uint32_t> findBases(const Model& model, const PatchGraph& graph, const Vec3& up,
                                 const BaseOptions& options = {});
