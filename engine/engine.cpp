@@ -202,7 +202,9 @@ Result<std::shared_ptr<const Prepared>> Engine::finishPrepare(std::shared_ptr<Pr
   auto shapeWork = [&p, &state, options, deadline] {
     const auto t0 = std::chrono::steady_clock::now();
     ShapeAnalysis shape;
-    shape.shapes = findCongruentComponents(p.model, options.congruence, deadline);
+    CongruenceOptions congruence = options.congruence;
+    congruence.threads = p.threads;
+    shape.shapes = findCongruentComponents(p.model, congruence, deadline);
     const auto t1 = std::chrono::steady_clock::now();
     if (shape.shapes.complete && !deadline.expired())
       shape.sharp_edges = findSharpEdges(p.model, options.sharp_edges);

@@ -2,16 +2,19 @@
 // Stage `congruence` (§5.1, after Yang et al. 2015). Decisions: docs/decisions/congruence.md
 // (D-congruence-1..7).
 #include "bwthumb/core/congruence.h"
-#include "bwthumb/core/closest_point.h"
-#include "disjoint_sets.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <memory>
 #include <numbers>
 #include <numeric>
 #include <tuple>
 #include <utility>
+
+#include "bands.h"
+#include "bwthumb/core/closest_point.h"
+#include "disjoint_sets.h"
 
 namespace bwthumb::engine {
 
@@ -900,10 +903,29 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
     std::erase_if(order, [&](uint32_t c) { return !keep[c]; });
     graph.without_partner = by_area.size() - order.size();
   }
+  // The heads' congruence frames, independent per component: on up to options.threads threads,
+  // each taking the next chunk of heads; every frame depends only on its component, so the
+  // result is the same for any thread count.
   std::vector<Obb> frames(n);
-  for (size_t i = 0; i < order.size(); ++i) {
-    if ((i & 255) == 255 && deadline.expired()) return expired();
-    frames[order[i]] = congruenceFrame(model, model.components[order[i]]);
+  {
+    constexpr size_t kChunk = 16;
+    constexpr size_t kMinHeadsPerThread = 64;
+    const int threads = static_cast<int>(std::min<size_t>(
+        resolveThreads(options.threads), std::max<size_t>(1, order.size() / kMinHeadsPerThread)));
+    std::atomic<size_t> next{0};
+    std::atomic<bool> frames_expired{false};
+    forEachBand(threads, threads, [&](int, int, int) {
+      for (size_t begin;
+           (begin = next.fetch_add(kChunk, std::memory_order_relaxed)) < order.size();) {
+        if (frames_expired.load(std::memory_order_relaxed) || deadline.expired()) {
+          frames_expired.store(true, std::memory_order_relaxed);
+          return;
+        }
+        for (size_t i = begin; i < std::min(begin + kChunk, order.size()); ++i)
+          frames[order[i]] = congruenceFrame(model, model.components[order[i]]);
+      }
+    });
+    if (frames_expired.load()) return expired();
   }
   auto longest = [&](uint32_t c) { return frames[c].half_extents[0]; };
   std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {

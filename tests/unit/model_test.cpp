@@ -90,6 +90,38 @@ TEST(Model, ThreadCountDoesNotChangeTheModel) {
   }
 }
 
+TEST(Model, JitteredCornersOfALargeGridWeldAcrossCellFaces) {
+  // One mesh of 64 x 64 grid vertices, each triangle corner its own loader vertex moved by up to
+  // a quarter of the weld tolerance: 23814 distinct positions (the sorted-cells path of the grid
+  // search), many of them near a cell face. Every grid vertex welds to one vertex, the first
+  // corner's position, and no two grid vertices weld.
+  constexpr int kSide = 64;
+  std::mt19937 rng(17);
+  const double tol = 1e-5 * std::sqrt(2.0);  // weld_tolerance * the grid's diagonal, about
+  std::uniform_real_distribution<double> jitter(-0.25 * tol / std::sqrt(3.0),
+                                                0.25 * tol / std::sqrt(3.0));
+  test::SceneMesh mesh;
+  mesh.name = "grid";
+  auto corner = [&](int i, int j) {
+    mesh.positions.push_back(
+        {i / (kSide - 1.0) + jitter(rng), j / (kSide - 1.0) + jitter(rng), jitter(rng)});
+    return static_cast<uint32_t>(mesh.positions.size() - 1);
+  };
+  for (int i = 0; i + 1 < kSide; ++i)
+    for (int j = 0; j + 1 < kSide; ++j) {
+      mesh.triangles.push_back({corner(i, j), corner(i + 1, j), corner(i + 1, j + 1)});
+      mesh.triangles.push_back({corner(i, j), corner(i + 1, j + 1), corner(i, j + 1)});
+    }
+  test::SceneDesc s;
+  s.meshes.push_back(mesh);
+  s.nodes.push_back({"grid", 0, Mat4::identity()});
+  auto model = buildModel(test::toSoup(s), {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(model->vertices.size(), static_cast<size_t>(kSide * kSide));
+  EXPECT_EQ(model->triangles.size(), static_cast<size_t>(2 * (kSide - 1) * (kSide - 1)));
+  EXPECT_EQ(model->components.size(), 1u);
+}
+
 TEST(Model, ComponentsJoinBySharedEdgesNotSharedVertices) {
   // Two triangles sharing only a vertex are two components.
   MeshSoup soup;

@@ -425,6 +425,35 @@ TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
   EXPECT_LT(g.shape_tests, all_pairs / 100);
 }
 
+TEST(Congruence, ThreadCountDoesNotChangeTheGraph) {
+  // 600 separate boxes of three sizes: enough heads for the frames to be cut among 4 threads.
+  const Vec3 sizes[3] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10}};
+  std::mt19937 rng(777);
+  std::uniform_real_distribution<double> pos(-10, 10), unit(-1, 1), angle(0, 360);
+  SceneDesc s;
+  for (int i = 0; i < 600; ++i) {
+    const Vec3 h = sizes[rng() % 3] * 0.5;
+    s.meshes.push_back(test::boxMesh("b", -h, h));
+    s.nodes.push_back(
+        {"b" + std::to_string(i), i,
+         test::translation({pos(rng), pos(rng), pos(rng)}) *
+             rotationAxisAngle({unit(rng), unit(rng), unit(rng) + 1e-3}, angle(rng))});
+  }
+  const Model model = build(s);
+  const ShapeGraph one = congruence(model);
+  EXPECT_EQ(one.classes.size(), 3u);
+  for (unsigned threads : {2u, 4u}) {
+    CongruenceOptions options;
+    options.threads = threads;
+    const ShapeGraph g = congruence(model, options);
+    EXPECT_EQ(g.component_class, one.component_class) << threads;
+    EXPECT_EQ(g.classes, one.classes) << threads;
+    EXPECT_EQ(g.edges, one.edges) << threads;
+    EXPECT_EQ(g.shape_tests, one.shape_tests) << threads;
+    EXPECT_EQ(g.candidate_pairs, one.candidate_pairs) << threads;
+  }
+}
+
 TEST(Congruence, ThousandsOfReusedMeshInstancesNeedNoShapeTest) {
   SceneDesc s;
   s.meshes.push_back(test::cylinderMesh("bolt", 0.1, 0.3, 12));

@@ -29,7 +29,7 @@
 //         sharp_edges one pass over the edges: one hash insert of each triangle side
 //         render      BVH build + one primary ray per pixel (as `floor`, its own camera)
 //       Prints a Markdown table (medians, ms) with stage ÷ floor per stage, the worst stage named.
-//   bwthumb_benchtool digest MODEL...
+//   bwthumb_benchtool digest [--threads N] MODEL...
 //       Per model one line: the counts and an FNV-1a hash of the welded model (vertices,
 //       triangles, components with their OBBs) and of the congruence graph (classes, edges,
 //       counters), for checking that an optimisation of weld or congruence changes no result
@@ -100,7 +100,7 @@ int usage() {
                "usage: bwthumb_benchtool floor MODEL LONG_SIDE THREADS REPEATS\n"
                "       bwthumb_benchtool pipeline MODEL SIZE THREADS REPEATS\n"
                "       bwthumb_benchtool stages [--cpu] SIZE THREADS REPEATS MODEL...\n"
-               "       bwthumb_benchtool digest MODEL...\n"
+               "       bwthumb_benchtool digest [--threads N] MODEL...\n"
                "       bwthumb_benchtool agree A.png B.png\n"
                "       bwthumb_benchtool dog-svg NORMALS.png SIZE OUT.svg\n"
                "       bwthumb_benchtool quality PATH [--sizes 64,128,256,1024] [--only A,B] [--out DIR] [key=value ...]\n"
@@ -457,6 +457,7 @@ int cmdStages(int argc, char** argv) {
   options.render.threads = threads;
   options.patches.threads = threads;
   const unsigned resolved = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
+  options.congruence.threads = resolved;
   const char* names[] = {"load", "weld", "congruence", "sharp_edges", "render"};
   std::printf("| model | triangles | components |");
   for (const char* n : names) std::printf(" %s ms | floor | ÷ |", n);
@@ -560,9 +561,18 @@ struct Fnv {
 };
 
 int cmdDigest(int argc, char** argv) {
+  // --threads N: the weld's and the congruence frames' threads (default 1); the digest must not
+  // depend on it.
+  unsigned threads = 1;
+  if (argc > 3 && std::string(argv[2]) == "--threads") {
+    threads = static_cast<unsigned>(std::max(0, std::atoi(argv[3])));
+    argv += 2, argc -= 2;
+  }
   if (argc < 3) return usage();
   auto params = api::parseRenderParams({{"size", "256"}, {"format", "png"}});
-  const engine::AnalysisOptions options = api::analysisOptions(*params);
+  engine::AnalysisOptions options = api::analysisOptions(*params);
+  options.model.threads = threads;
+  options.congruence.threads = threads;
   engine::Limits limits;
   for (int mi = 2; mi < argc; ++mi) {
     auto files = api::readModelFiles(argv[mi], limits.max_input_bytes);

@@ -36,6 +36,8 @@ struct CongruenceOptions {
   // this many degrees (0 disables; D-congruence-2).
   double sweep_step_deg = 15.0;
   uint32_t icp_iterations = 8;  // refinement steps when no OBB alignment passes directly
+  // Threads for the congruence frames (0: hardware concurrency); the result does not depend on it.
+  unsigned threads = 1;
 };
 
 // Undirected shape graph G_s of §5.1, stored as equivalence classes (congruence is treated as
