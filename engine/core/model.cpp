@@ -165,11 +165,6 @@ struct WeldGrid {
   }
 };
 
-struct KeyedIndex {
-  uint64_t key;
-  uint32_t index;
-};
-
 // Welded vertices of a group of consecutive instances, numbered from 0 within the group, and the
 // scratch tables of one instance.
 struct WeldGroup {
@@ -177,50 +172,7 @@ struct WeldGroup {
   std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
   std::vector<uint32_t> distinct_corner, distinct_to_welded;
   std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
-  std::vector<uint64_t> cell_key;     // per distinct position, its cell's key
-  std::vector<uint8_t> near_mask;     // per distinct position, the neighbours within tol
-  std::vector<KeyedIndex> sorted, sort_scratch;  // (cell key, distinct position), by key
-  std::vector<uint64_t> unique_keys;             // the occupied cells' keys, ascending
-  std::vector<uint32_t> cell_rank;    // per distinct position, its cell's index in unique_keys
-  std::vector<uint32_t> probe_begin;  // per distinct position, its first neighbour probe
-  std::vector<uint32_t> probe_rank;   // per neighbour probe, the cell's rank or UINT32_MAX
-  std::vector<uint32_t> cell_head;    // per cell rank, the latest welded vertex or UINT32_MAX
 };
-
-// g.sorted = the pairs (cell_key[d], d) in ascending key order (ties: any order; only the ranks
-// of keys are used). LSD radix sort, 11 bits a pass over the bits the keys use; std::sort when
-// small.
-void sortCellKeys(WeldGroup& g) {
-  const size_t n = g.cell_key.size();
-  g.sorted.resize(n);
-  uint64_t all = 0;
-  for (size_t d = 0; d < n; ++d) {
-    g.sorted[d] = {g.cell_key[d], static_cast<uint32_t>(d)};
-    all |= g.cell_key[d];
-  }
-  if (n < 2048) {
-    std::sort(g.sorted.begin(), g.sorted.end(),
-              [](const KeyedIndex& a, const KeyedIndex& b) { return a.key < b.key; });
-    return;
-  }
-  constexpr int kBits = 11;
-  constexpr size_t kBuckets = size_t{1} << kBits;
-  g.sort_scratch.resize(n);
-  std::vector<uint32_t> count(kBuckets);
-  for (int shift = 0; shift < static_cast<int>(std::bit_width(all)); shift += kBits) {
-    std::fill(count.begin(), count.end(), 0u);
-    for (const KeyedIndex& e : g.sorted) ++count[(e.key >> shift) & (kBuckets - 1)];
-    uint32_t sum = 0;
-    for (uint32_t& c : count) {
-      const uint32_t here = c;
-      c = sum;
-      sum += here;
-    }
-    for (const KeyedIndex& e : g.sorted)
-      g.sort_scratch[count[(e.key >> shift) & (kBuckets - 1)]++] = e;
-    g.sorted.swap(g.sort_scratch);
-  }
-}
 
 // Welds the corners of triangles [run_begin, run_end), one mesh instance, into `g`; writes
 // `corner_vertex` of those corners (group-local ids). False when the deadline expired.
@@ -266,109 +218,52 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
   // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
   // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
   // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
-  // The occupied cells are numbered by their rank among the sorted cell keys (a radix sort, then
-  // one merge per neighbour offset), so that the greedy pass below, in distinct-position order,
-  // reads a dense array of cell heads instead of probing a hash table of cells spread over memory.
-  const size_t n = g.distinct_corner.size();
-  g.distinct_to_welded.resize(n);
-  g.cell_key.resize(n);
-  g.near_mask.resize(n);
-  for (size_t d = 0; d < n; ++d) {
+  FlatIndex<uint64_t, U64Hash> cell_head(g.distinct_corner.size() + 16);  // cell -> latest vertex
+  g.distinct_to_welded.resize(g.distinct_corner.size());
+  // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
+  auto cellOf = [&](size_t d, int64_t c[3], int64_t near[3]) {
     const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
-    int64_t c[3];
-    uint8_t mask = 0;
     for (int k = 0; k < 3; ++k) {
       const double cell_coord = (p[k] - grid.world.lo[k]) * grid.inv_cell;
       c[k] = static_cast<int64_t>(std::floor(cell_coord));
       const double f =
           (cell_coord - static_cast<double>(c[k])) * grid.cell;  // offset in the cell, world units
-      // Per axis 2 bits: 1 = the neighbour below (-1), 2 = the neighbour above (+1).
-      mask |=
-          static_cast<uint8_t>((f < grid.tol ? 1 : (grid.cell - f < grid.tol ? 2 : 0)) << (2 * k));
+      near[k] = f < grid.tol ? -1 : (grid.cell - f < grid.tol ? 1 : 0);
     }
-    g.cell_key[d] = grid.keyOf(c[0], c[1], c[2]);
-    g.near_mask[d] = mask;
-  }
-  if (deadline.expired()) return false;
-  sortCellKeys(g);
-  // Unique keys in ascending order; each distinct position's cell rank.
-  g.cell_rank.resize(n);
-  g.unique_keys.clear();
-  for (const KeyedIndex& e : g.sorted) {
-    if (g.unique_keys.empty() || g.unique_keys.back() != e.key) g.unique_keys.push_back(e.key);
-    g.cell_rank[e.index] = static_cast<uint32_t>(g.unique_keys.size() - 1);
-  }
-  // The neighbour probes of each position, in the probe order of the greedy pass (k = 1..7 with
-  // bit 0 = x, 1 = y, 2 = z): a slot per probe, the neighbour's cell rank or UINT32_MAX.
-  auto probeCount = [](uint8_t mask) {
-    const int ax = (mask & 3) ? 2 : 1, ay = ((mask >> 2) & 3) ? 2 : 1,
-              az = ((mask >> 4) & 3) ? 2 : 1;
-    return static_cast<uint32_t>(ax * ay * az - 1);
+    return p;
   };
-  g.probe_begin.resize(n + 1);
-  g.probe_begin[0] = 0;
-  for (size_t d = 0; d < n; ++d)
-    g.probe_begin[d + 1] = g.probe_begin[d] + probeCount(g.near_mask[d]);
-  g.probe_rank.assign(g.probe_begin[n], UINT32_MAX);
-  const int64_t step[3] = {static_cast<int64_t>(grid.cells[1] * grid.cells[2]),
-                           static_cast<int64_t>(grid.cells[2]), 1};
-  // Per neighbour offset (dx, dy, dz) in {-1, 0, 1}^3, a cursor into unique_keys that only moves
-  // forward: the positions are visited in ascending key order, so each offset's targets ascend.
-  size_t cursor[27] = {};
-  for (const KeyedIndex& e : g.sorted) {
-    const uint8_t mask = g.near_mask[e.index];
-    if (mask == 0) continue;
-    int near[3];
-    for (int k = 0; k < 3; ++k) {
-      const int m = (mask >> (2 * k)) & 3;
-      near[k] = m == 1 ? -1 : (m == 2 ? 1 : 0);
-    }
-    uint32_t slot = g.probe_begin[e.index];
-    for (int k = 1; k < 8; ++k) {
+  for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
+    int64_t c[3], near[3];
+    const Vec3 p = cellOf(d, c, near);
+    uint32_t found = UINT32_MAX;
+    const uint64_t own = grid.keyOf(c[0], c[1], c[2]);
+    uint32_t* own_head = cell_head.find(own);  // valid until the next insertion
+    for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
       if (((k & 1) && !near[0]) || ((k & 2) && !near[1]) || ((k & 4) && !near[2])) continue;
-      const int o[3] = {(k & 1) ? near[0] : 0, (k & 2) ? near[1] : 0, (k & 4) ? near[2] : 0};
-      const uint64_t target =
-          e.key + static_cast<uint64_t>(o[0] * step[0] + o[1] * step[1] + o[2] * step[2]);
-      size_t& at = cursor[(o[0] + 1) * 9 + (o[1] + 1) * 3 + (o[2] + 1)];
-      // Galloping search from the cursor: O(log gap) per probe, the gaps summing to the key count.
-      size_t lo = at, span = 1;
-      while (lo + span < g.unique_keys.size() && g.unique_keys[lo + span] < target) {
-        lo += span;
-        span *= 2;
-      }
-      const auto begin = g.unique_keys.begin() + static_cast<std::ptrdiff_t>(lo);
-      const auto end = g.unique_keys.begin() +
-                       static_cast<std::ptrdiff_t>(std::min(lo + span + 1, g.unique_keys.size()));
-      at = static_cast<size_t>(std::lower_bound(begin, end, target) - g.unique_keys.begin());
-      if (at < g.unique_keys.size() && g.unique_keys[at] == target)
-        g.probe_rank[slot] = static_cast<uint32_t>(at);
-      ++slot;
-    }
-  }
-  if (deadline.expired()) return false;
-  // The greedy pass: per distinct position in order, the first welded vertex within tol (own cell
-  // first, then the neighbours; in a cell the latest welded first), else a new welded vertex.
-  g.cell_head.assign(g.unique_keys.size(), UINT32_MAX);  // cell rank -> latest welded vertex
-  for (size_t d = 0; d < n; ++d) {
-    const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
-    const uint32_t own = g.cell_rank[d];
-    auto nearest = [&](uint32_t rank) {
-      if (rank != UINT32_MAX)
-        for (uint32_t v = g.cell_head[rank]; v != UINT32_MAX; v = g.next_in_cell[v]) {
-          const Vec3 delta = g.welded_world[v] - p;
-          if (dot(delta, delta) <= grid.tol2) return v;
+      const uint32_t* head = k == 0 ? own_head
+                                    : cell_head.find(grid.keyOf(c[0] + ((k & 1) ? near[0] : 0),
+                                                                c[1] + ((k & 2) ? near[1] : 0),
+                                                                c[2] + ((k & 4) ? near[2] : 0)));
+      if (head == nullptr) continue;
+      for (uint32_t v = *head; v != UINT32_MAX; v = g.next_in_cell[v]) {
+        const Vec3 delta = g.welded_world[v] - p;
+        if (dot(delta, delta) <= grid.tol2) {
+          found = v;
+          break;
         }
-      return UINT32_MAX;
-    };
-    uint32_t found = nearest(own);
-    for (uint32_t probe = g.probe_begin[d]; probe < g.probe_begin[d + 1] && found == UINT32_MAX;
-         ++probe)
-      found = nearest(g.probe_rank[probe]);
+      }
+    }
     if (found == UINT32_MAX) {
       found = static_cast<uint32_t>(g.welded_world.size());
       g.welded_world.push_back(p);
-      g.next_in_cell.push_back(g.cell_head[own]);
-      g.cell_head[own] = found;
+      if (own_head != nullptr) {
+        g.next_in_cell.push_back(*own_head);
+        *own_head = found;
+      } else {
+        bool inserted = false;
+        cell_head.findOrInsert(own, found, &inserted);
+        g.next_in_cell.push_back(UINT32_MAX);
+      }
     }
     g.distinct_to_welded[d] = found;
   }

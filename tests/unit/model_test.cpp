@@ -92,9 +92,9 @@ TEST(Model, ThreadCountDoesNotChangeTheModel) {
 
 TEST(Model, JitteredCornersOfALargeGridWeldAcrossCellFaces) {
   // One mesh of 64 x 64 grid vertices, each triangle corner its own loader vertex moved by up to
-  // a quarter of the weld tolerance: 23814 distinct positions (the sorted-cells path of the grid
-  // search), many of them near a cell face. Every grid vertex welds to one vertex, the first
-  // corner's position, and no two grid vertices weld.
+  // a quarter of the weld tolerance: 23814 distinct positions for the grid search, a few hundred
+  // of them near a cell face. Every grid vertex welds to one vertex, the
+  // first corner's position, and no two grid vertices weld.
   constexpr int kSide = 64;
   std::mt19937 rng(17);
   const double tol = 1e-5 * std::sqrt(2.0);  // weld_tolerance * the grid's diagonal, about
