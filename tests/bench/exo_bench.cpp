@@ -76,7 +76,7 @@ const Model& blob() {
   return model;
 }
 
-void run(benchmark::State& state, const Model& model) {
+void run(benchmark::State& state, const Model& model, const NetworkOptions& options = {}) {
   auto scene = RayScene::build(model, {}, Deadline::never());
   if (!scene.ok()) std::abort();
   auto camera = makeCamera(ViewParams{}, model, 256, 256);
@@ -85,7 +85,7 @@ void run(benchmark::State& state, const Model& model) {
   std::map<std::string, double> stages;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    auto net = buildNetwork(model, ShapeGraph{}, sharp, *scene, {}, Deadline::never());
+    auto net = buildNetwork(model, ShapeGraph{}, sharp, *scene, options, Deadline::never());
     const auto t1 = std::chrono::steady_clock::now();
     auto drawing = drawNetwork(*net, model, *scene, *camera, {}, Deadline::never());
     const auto t2 = std::chrono::steady_clock::now();
@@ -108,8 +108,15 @@ void run(benchmark::State& state, const Model& model) {
 
 void BM_ExoCylinders100k(benchmark::State& state) { run(state, cylinders()); }
 void BM_ExoBlob100k(benchmark::State& state) { run(state, blob()); }
+// The peer of D-exo-16: S-VSA on the triangles alone.
+void BM_ExoBlob100kTrianglesOnly(benchmark::State& state) {
+  NetworkOptions options;
+  options.svsa.coarse_triangles = 0;
+  run(state, blob(), options);
+}
 BENCHMARK(BM_ExoCylinders100k)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_ExoBlob100k)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_ExoBlob100kTrianglesOnly)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 }  // namespace
 }  // namespace bwthumb::engine::exo

@@ -360,6 +360,28 @@ TEST(ExoSvsa, NoPriorInsertionReachesTheErrorBound) {
   EXPECT_EQ(result.insertions + 1, static_cast<int>(result.patches.size()));
 }
 
+TEST(ExoSvsa, CoarseStageReachesTheEnergyOfTheTriangleSolve) {
+  // D-exo-16: a 19,200-triangle sphere, solved on clusters then refined, against the solve on
+  // triangles alone: the same patch count and an energy within 5%; every label is a patch.
+  const Model model = sphereModel(40);
+  const MeshTopology topo = buildTopology(model);
+  const SvsaRegion region = wholeRegion(model);
+  SvsaOptions fine_only;
+  fine_only.coarse_triangles = 0;
+  const SvsaResult fine = runSvsa(model, topo, region, fine_only);
+  SvsaOptions coarse;
+  coarse.coarse_triangles = 16384;
+  coarse.coarse_elements = 1024;
+  const SvsaResult two = runSvsa(model, topo, region, coarse);
+  ASSERT_FALSE(fine.energy.empty());
+  ASSERT_FALSE(two.energy.empty());
+  EXPECT_EQ(two.patches.size(), fine.patches.size());
+  EXPECT_LE(two.energy.back(), 1.05 * fine.energy.back());
+  for (uint32_t l : two.label) EXPECT_LT(l, two.patches.size());
+  // The coarse stage changes the result: with it the run is not the triangle solve.
+  EXPECT_NE(two.label, fine.label);
+}
+
 TEST(ExoSvsa, AttachmentNeverMovesATaggedTriangle) {
   // An open tube whose rims are four prior arcs (two per rim), as a barrel between two processed
   // caps with two patches each.

@@ -115,6 +115,10 @@ struct SvsaOptions {
   // merged while their union's plain L2,1 error exceeds the sum of theirs by less than
   // merge_error times the union's area. Dimensionless.
   double merge_error = 0.004;
+  // D-exo-16: a region of at least coarse_triangles triangles is partitioned on about
+  // coarse_elements clusters of its triangles first, then refined on its triangles (0: never).
+  uint32_t coarse_triangles = 16384;
+  uint32_t coarse_elements = 4096;
 };
 
 // One prior arc A_i of a region: the region's boundary edges (vertex pairs) it consists of.
