@@ -545,6 +545,70 @@ TEST(ExoNetwork, CoreOrderPinsTheSinglePriorOfAnExtremity) {
     }
 }
 
+TEST(ExoNetwork, CurveBudgetKeepsTheLargestStructure) {
+  // D-exo-17: fourteen small cubes of growing size and a large one side by side, 12 curves each
+  // (180). Under a budget of 100 the smallest cubes lose their curves first; the largest keeps its
+  // 12 edges (the per-component decay of the scores does not reach its 12th edge).
+  std::vector<SceneMesh> cubes;
+  double x = 0;
+  for (int i = 0; i < 15; ++i) {
+    const double side = i < 14 ? 0.2 + 0.01 * i : 5.0;
+    cubes.push_back(gridBox({x, 0, 0}, {x + side, side, side}, 2));
+    x += side + 0.5;
+  }
+  const Model model = modelOf(cubes);
+  ASSERT_EQ(model.components.size(), 15u);
+  const uint32_t largest = model.triangle_component.back();
+  auto curvesOf = [&](const Network& net, uint32_t component) {
+    return std::count_if(net.curves.begin(), net.curves.end(), [&](const Curve& c) { return c.component == component; });
+  };
+  NetworkOptions unlimited;
+  unlimited.max_curves = 0;
+  auto all = networkOf(model, unlimited);
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all->curves.size(), 180u);
+  NetworkOptions options;
+  options.max_curves = 100;
+  auto net = networkOf(model, options);
+  ASSERT_TRUE(net.ok());
+  EXPECT_LE(net->curves.size(), 100u);
+  EXPECT_GE(net->curves.size(), 60u);  // merging stops near the budget, it does not wipe the model
+  EXPECT_EQ(curvesOf(*net, largest), 12);
+  EXPECT_LT(curvesOf(*net, model.triangle_component.front()), 12);
+  // Parts and patches stay consistent: every patch lies in one part, part areas add up.
+  double area = 0;
+  for (const PartInfo& part : net->parts) area += part.area;
+  double patch_area = 0;
+  for (const PatchInfo& patch : net->patches) patch_area += patch.area;
+  EXPECT_NEAR(area, patch_area, 1e-9 * area);
+  for (uint32_t t = 0; t < model.triangles.size(); ++t)
+    EXPECT_EQ(net->patches[net->triangle_patch[t]].part, net->triangle_part[t]);
+}
+
+TEST(ExoNetwork, NormalBasedCurvesEndOnPerceptualCurves) {
+  // D-exo-18: on a sphere (one part, several S-VSA patches) plain insertion leaves junctions of
+  // three patches; joined, every normal-based curve is closed or ends on a perceptual curve.
+  const Model model = sphereModel(12);
+  NetworkOptions raw;
+  raw.join_fragments = false;
+  raw.max_curves = 0;
+  auto before = networkOf(model, raw);
+  ASSERT_TRUE(before.ok());
+  const NetworkMeasures m0 = measureNetwork(*before, model, {});
+  EXPECT_GT(m0.fragmented_ends, 0u);
+  auto after = networkOf(model);
+  ASSERT_TRUE(after.ok());
+  const NetworkMeasures m1 = measureNetwork(*after, model, {});
+  EXPECT_EQ(m1.fragmented_ends, 0u);
+  EXPECT_GE(after->patches.size(), 2u);  // joined, not collapsed into one patch
+  EXPECT_GE(m1.normal_based, 1u);
+  // A capped cylinder: the barrel's curves run from rim to rim or around it.
+  const Model cylinder = modelOf({gridCylinder(0.5, 2.0, 32, 8, true)});
+  auto net = networkOf(cylinder);
+  ASSERT_TRUE(net.ok());
+  EXPECT_EQ(measureNetwork(*net, cylinder, {}).fragmented_ends, 0u);
+}
+
 TEST(ExoNetwork, DeadlineStopsTheBuild) {
   const Model model = sphereModel(6);
   auto net = buildNetwork(model, ShapeGraph{}, {}, RayScene{}, {}, Deadline::after(std::chrono::milliseconds(-1)));

@@ -128,7 +128,8 @@ std::vector<BezierPiece> fitBeziers(const std::vector<Vec3>& points, double tole
 
 std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
                                  const std::vector<uint32_t>& triangle_part,
-                                 const std::vector<uint32_t>& triangle_patch, double tolerance) {
+                                 const std::vector<uint32_t>& triangle_patch, double tolerance,
+                                 bool fit) {
   struct NetEdge {
     uint32_t a, b;
     uint32_t p0, p1;  // patches (p0 <= p1; kNone sorts last)
@@ -234,10 +235,12 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
       e = nxt;
     }
     c.sharpness = angle_sum / static_cast<double>(c.vertices.size() - 1);
-    std::vector<Vec3> pts;
-    pts.reserve(c.vertices.size());
-    for (uint32_t vv : c.vertices) pts.push_back(model.vertices[vv].toDouble());
-    c.beziers = fitBeziers(pts, tolerance);
+    if (fit) {
+      std::vector<Vec3> pts;
+      pts.reserve(c.vertices.size());
+      for (uint32_t vv : c.vertices) pts.push_back(model.vertices[vv].toDouble());
+      c.beziers = fitBeziers(pts, tolerance);
+    }
     curves.push_back(std::move(c));
   };
   for (const auto& [v, inc] : incident) {

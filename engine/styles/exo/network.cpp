@@ -246,6 +246,269 @@ uint32_t farthestVertex(const Model& model, const std::vector<uint32_t>& triangl
   return best;
 }
 
+// D-exo-17: how much a curve matters to the abstraction (the drawing's ranking without the view,
+// D-exo-9): its length, its mean dihedral angle, perceptual curves twice.
+double curveImportance(const Curve& c) {
+  return c.length * (0.5 + c.sharpness) * (c.type == CurveType::kPerceptual ? 2.0 : 1.0);
+}
+
+// Applies unions of patches (and of parts) to `net`: every triangle takes its patch's root and the
+// root of its part; patch ids are compacted in order of first appearance over the triangles, part
+// ids in ascending order of their root; patch normals, areas and distortions and part areas and
+// neighbours are recomputed. A patch's other fields are its root's; a part's order is the least
+// of its members', its priors their sum.
+void applyUnions(Network* net, const MeshTopology& topo, UnionFind& patch_uf, UnionFind& part_uf) {
+  const size_t n = net->triangle_patch.size();
+  std::vector<uint32_t> part_id(net->parts.size(), kNone);
+  std::vector<PartInfo> parts;
+  for (uint32_t p = 0; p < net->parts.size(); ++p) {
+    const uint32_t root = part_uf.find(p);
+    if (root != p) continue;
+    part_id[p] = static_cast<uint32_t>(parts.size());
+    PartInfo info = net->parts[p];
+    info.area = 0;
+    info.priors = 0;
+    info.neighbours.clear();
+    parts.push_back(info);
+  }
+  for (uint32_t p = 0; p < net->parts.size(); ++p) {
+    PartInfo& info = parts[part_id[part_uf.find(p)]];
+    info.order = std::min(info.order, net->parts[p].order);
+    info.priors += net->parts[p].priors;
+  }
+  std::vector<MergeStats> stats(net->patches.size());
+  std::vector<uint32_t> renumber(net->patches.size(), kNone);
+  std::vector<PatchInfo> patches;
+  for (uint32_t t = 0; t < n; ++t) {
+    net->triangle_part[t] = part_id[part_uf.find(net->triangle_part[t])];
+    const uint32_t root = patch_uf.find(net->triangle_patch[t]);
+    if (renumber[root] == kNone) {
+      renumber[root] = static_cast<uint32_t>(patches.size());
+      PatchInfo info = net->patches[root];
+      info.part = net->triangle_part[t];
+      patches.push_back(info);
+    }
+    const uint32_t p = renumber[root];
+    net->triangle_patch[t] = p;
+    stats[p].s += topo.normal[t] * topo.area[t];
+    stats[p].a += topo.area[t];
+    parts[net->triangle_part[t]].area += topo.area[t];
+  }
+  for (size_t p = 0; p < patches.size(); ++p) {
+    patches[p].normal = normalize(stats[p].s);
+    patches[p].area = stats[p].a;
+    patches[p].distortion = l21(stats[p]);
+  }
+  std::vector<std::set<uint32_t>> neighbours(parts.size());
+  for (uint32_t t = 0; t < n; ++t)
+    for (uint32_t nb : topo.neighbour[t])
+      if (nb != kNone && net->triangle_part[nb] != net->triangle_part[t])
+        neighbours[net->triangle_part[t]].insert(net->triangle_part[nb]);
+  for (size_t p = 0; p < parts.size(); ++p) parts[p].neighbours.assign(neighbours[p].begin(), neighbours[p].end());
+  net->patches = std::move(patches);
+  net->parts = std::move(parts);
+}
+
+void unite(UnionFind& uf, uint32_t a, uint32_t b) {
+  a = uf.find(a);
+  b = uf.find(b);
+  if (a != b) uf.parent[std::max(a, b)] = std::min(a, b);
+}
+
+// Vertices on an open or non-manifold edge: the mesh's own boundary, part of ∂R (Eq. 1) whether
+// the budget keeps its curve or not (D-exo-11, D-exo-18).
+std::vector<uint8_t> meshBoundaryVertices(const Model& model, const MeshTopology& topo) {
+  std::vector<uint8_t> on(model.vertices.size(), 0);
+  for (uint32_t t = 0; t < model.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k)
+      if (topo.neighbour[t][k] == kNone && model.triangles[t][k] != model.triangles[t][(k + 1) % 3]) {
+        on[model.triangles[t][k]] = 1;
+        on[model.triangles[t][(k + 1) % 3]] = 1;
+      }
+  return on;
+}
+
+// D-exo-18: while a normal-based curve ends at a vertex on no perceptual curve, the least important
+// normal-based curve ending there is removed by merging its two patches (of one part). One merge per
+// patch and round (a junction whose patches changed is looked at again next round). Returns the
+// number of merges.
+constexpr int kMaxJoinRounds = 64;
+uint32_t joinFragments(Network* net, const Model& model, const MeshTopology& topo, const Deadline& deadline) {
+  uint32_t merges = 0;
+  for (int round = 0; round < kMaxJoinRounds && !deadline.expired(); ++round) {
+    const std::vector<Curve> curves =
+        extractCurves(model, topo, net->triangle_part, net->triangle_patch, 0.0, /*fit=*/false);
+    std::vector<uint8_t> on_perceptual = meshBoundaryVertices(model, topo);
+    for (const Curve& c : curves)
+      if (c.type == CurveType::kPerceptual)
+        for (uint32_t v : c.vertices) on_perceptual[v] = 1;
+    std::map<uint32_t, std::vector<uint32_t>> ends;  // vertex -> normal-based curves ending there
+    for (uint32_t i = 0; i < curves.size(); ++i) {
+      const Curve& c = curves[i];
+      if (c.type != CurveType::kNormalBased || c.closed) continue;
+      for (uint32_t v : {c.vertices.front(), c.vertices.back()})
+        if (!on_perceptual[v]) ends[v].push_back(i);
+    }
+    if (ends.empty()) break;
+    std::vector<std::tuple<double, uint32_t, uint32_t>> junctions;  // (importance, vertex, curve)
+    for (const auto& [v, list] : ends) {
+      uint32_t best = list.front();
+      for (uint32_t i : list)
+        if (curveImportance(curves[i]) < curveImportance(curves[best])) best = i;
+      junctions.emplace_back(curveImportance(curves[best]), v, best);
+    }
+    std::sort(junctions.begin(), junctions.end());
+    UnionFind patch_uf(net->patches.size()), part_uf(net->parts.size());
+    std::vector<uint8_t> touched(net->patches.size(), 0);
+    uint32_t round_merges = 0;
+    for (const auto& [importance, v, best] : junctions) {
+      bool stale = false;
+      for (uint32_t i : ends[v])
+        for (uint32_t p : curves[i].patches) stale = stale || p == kNone || touched[p];
+      if (stale) continue;
+      const auto [p, q] = curves[best].patches;
+      unite(patch_uf, p, q);
+      for (uint32_t i : ends[v])
+        for (uint32_t r : curves[i].patches) touched[r] = 1;
+      ++round_merges;
+    }
+    if (round_merges == 0) break;
+    merges += round_merges;
+    applyUnions(net, topo, patch_uf, part_uf);
+  }
+  return merges;
+}
+
+constexpr int kMaxBudgetRounds = 6;
+
+// D-exo-17: a curve's score is its importance times kComponentDecay^rank, its rank among the
+// curves of its component by importance: a large component (a cloth, a base) cannot take the whole
+// budget from the others, and within one component the order is the plain importance.
+constexpr double kComponentDecay = 0.8;
+std::vector<double> curveScores(const std::vector<Curve>& curves) {
+  std::vector<double> importance(curves.size());
+  std::map<uint32_t, std::vector<uint32_t>> by_component;
+  for (uint32_t i = 0; i < curves.size(); ++i) {
+    importance[i] = curveImportance(curves[i]);
+    by_component[curves[i].component].push_back(i);
+  }
+  std::vector<double> score(curves.size());
+  for (auto& [component, list] : by_component) {
+    std::stable_sort(list.begin(), list.end(), [&](uint32_t a, uint32_t b) { return importance[a] > importance[b]; });
+    double decay = 1.0;
+    for (uint32_t i : list) {
+      score[i] = importance[i] * decay;
+      decay *= kComponentDecay;
+    }
+  }
+  return score;
+}
+
+// The budget's last step: curves on open boundaries (which no merge removes) beyond the budget
+// are dropped, lowest score first. A normal-based curve ending on one still ends on the mesh
+// boundary (D-exo-18).
+void dropOpenCurves(std::vector<Curve>* curves, uint32_t budget) {
+  if (curves->size() <= budget) return;
+  const std::vector<double> score = curveScores(*curves);
+  std::vector<uint32_t> open;
+  for (uint32_t i = 0; i < curves->size(); ++i)
+    if ((*curves)[i].patches[0] == kNone || (*curves)[i].patches[1] == kNone) open.push_back(i);
+  std::stable_sort(open.begin(), open.end(), [&](uint32_t a, uint32_t b) { return score[a] < score[b]; });
+  std::vector<uint8_t> drop(curves->size(), 0);
+  for (size_t k = 0; k < open.size() && k < curves->size() - budget; ++k) drop[open[k]] = 1;
+  std::vector<Curve> kept;
+  for (uint32_t i = 0; i < curves->size(); ++i)
+    if (!drop[i]) kept.push_back(std::move((*curves)[i]));
+  *curves = std::move(kept);
+}
+
+// D-exo-17: greedy merging of adjacent patches (and of their parts when they differ), the pair
+// whose shared curves score least (curveScores) first, while the adjacent pairs exceed the pair
+// curves among the budget's best scores (a pair of patches is one curve, or a few); the open
+// curves outside them are dropped at the end (dropOpenCurves). The scores of the pairs a merge
+// fuses add up.
+// The curves are then counted; while they exceed the budget the merging goes on with a pair
+// target lowered by the surplus, at most kMaxBudgetRounds rounds. Returns the number of merges.
+uint32_t fitCurveBudget(Network* net, const Model& model, const MeshTopology& topo, uint32_t budget,
+                        const Deadline& deadline) {
+  uint32_t merges = 0;
+  for (int round = 0; round < kMaxBudgetRounds && !deadline.expired(); ++round) {
+    const std::vector<Curve> curves =
+        extractCurves(model, topo, net->triangle_part, net->triangle_patch, 0.0, /*fit=*/false);
+    if (curves.size() <= budget) break;
+    const std::vector<double> score = curveScores(curves);
+    const size_t np = net->patches.size();
+    std::vector<std::map<uint32_t, double>> adj(np);
+    size_t open = 0;
+    for (uint32_t i = 0; i < curves.size(); ++i) {
+      const auto [p, q] = curves[i].patches;
+      if (p == kNone || q == kNone) {
+        ++open;
+        continue;
+      }
+      adj[p][q] += score[i];
+      adj[q][p] += score[i];
+    }
+    const size_t open_before = open;
+    size_t pairs = 0;
+    for (const auto& a : adj) pairs += a.size();
+    pairs /= 2;
+    // Curves per adjacent pair (a pair's boundary can be cut into several chains by junctions).
+    const double per_pair =
+        pairs > 0 ? std::max(1.0, static_cast<double>(curves.size() - open_before) / static_cast<double>(pairs)) : 1.0;
+    // The budget's slots go to the best scores; those of open curves beyond it are dropped at the
+    // end (dropOpenCurves), the pairs merge down to the rest.
+    std::vector<std::pair<double, uint8_t>> ranked;  // (score, is a pair)
+    for (uint32_t i = 0; i < curves.size(); ++i)
+      ranked.emplace_back(score[i], curves[i].patches[0] != kNone && curves[i].patches[1] != kNone);
+    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    size_t pair_slots = 0;
+    for (size_t k = 0; k < budget && k < ranked.size(); ++k) pair_slots += ranked[k].second;
+    const auto target = static_cast<size_t>(std::floor(static_cast<double>(pair_slots) / per_pair));
+    if (pairs <= target) break;
+    UnionFind patch_uf(np), part_uf(net->parts.size());
+    std::vector<uint32_t> version(np, 0);
+    using Item = std::tuple<double, uint32_t, uint32_t, uint32_t, uint32_t>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+    for (uint32_t p = 0; p < np; ++p)
+      for (const auto& [q, sc] : adj[p])
+        if (p < q) queue.emplace(sc, p, q, 0u, 0u);
+    uint32_t done = 0;
+    while (pairs > target && !queue.empty()) {
+      const auto [sc, i, j, vi, vj] = queue.top();
+      queue.pop();
+      if (patch_uf.find(i) != i || patch_uf.find(j) != j || version[i] != vi || version[j] != vj) continue;
+      uint32_t keep = i, gone = j;
+      if (adj[keep].size() < adj[gone].size()) std::swap(keep, gone);
+      patch_uf.parent[gone] = keep;
+      unite(part_uf, net->patches[keep].part, net->patches[gone].part);
+      adj[keep].erase(gone);
+      --pairs;
+      for (const auto& [r, rs] : adj[gone]) {
+        if (r == keep) continue;
+        adj[r].erase(gone);
+        auto [it, fresh] = adj[keep].emplace(r, rs);
+        if (!fresh) {
+          it->second += rs;  // the two curves to r fuse
+          --pairs;
+        }
+        adj[r][keep] = it->second;
+      }
+      adj[gone].clear();
+      ++version[keep];
+      ++done;
+      for (const auto& [r, rs] : adj[keep]) {
+        const uint32_t a = std::min(keep, r), b = std::max(keep, r);
+        queue.emplace(rs, a, b, version[a], version[b]);
+      }
+    }
+    if (done == 0) break;
+    merges += done;
+    applyUnions(net, topo, patch_uf, part_uf);
+  }
+  return merges;
+}
+
 }  // namespace
 
 Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
@@ -441,9 +704,21 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
     net.patches = std::move(patches);
   }
   net.timings.push_back({"merge", msSince(t0)});
+  // The network's scale (D-exo-17) and its continuity (D-exo-18): fragments are joined before the
+  // budget (so that it counts the curves that stay) and after it (merged parts leave their
+  // curves' ends inside the union).
+  t0 = Clock::now();
+  if (options.join_fragments) net.merges += joinFragments(&net, model, topo, deadline);
+  if (options.max_curves > 0) {
+    net.merges += fitCurveBudget(&net, model, topo, options.max_curves, deadline);
+    if (options.join_fragments) net.merges += joinFragments(&net, model, topo, deadline);
+  }
+  if (deadline.expired()) return makeError(ErrorCode::kDeadlineExceeded, "deadline exceeded");
+  net.timings.push_back({"scale", msSince(t0)});
   t0 = Clock::now();
   net.curves = extractCurves(model, topo, net.triangle_part, net.triangle_patch,
                              options.bezier_tolerance * net.diagonal);
+  if (options.max_curves > 0) dropOpenCurves(&net.curves, options.max_curves);
   net.timings.push_back({"curves", msSince(t0)});
   (void)edgeKey;
   return net;
@@ -466,6 +741,7 @@ NetworkMeasures measureNetwork(const Network& network, const Model& model,
     }
   }
   auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
+  const std::vector<uint8_t> on_boundary = meshBoundaryVertices(model, buildTopology(model));
   for (const Curve& curve : network.curves) {
     if (curve.type != CurveType::kNormalBased || curve.closed) continue;
     for (int end = 0; end < 2; ++end) {
@@ -475,7 +751,7 @@ NetworkMeasures measureNetwork(const Network& network, const Model& model,
       const uint32_t w = end == 0 ? curve.vertices[std::min<size_t>(nv - 1, 2)] : curve.vertices[nv >= 3 ? nv - 3 : 0];
       auto it = perceptual_at.find(v);
       if (it == perceptual_at.end()) {
-        ++m.fragmented_ends;
+        if (!on_boundary[v]) ++m.fragmented_ends;  // an end on the mesh boundary meets ∂R
         continue;
       }
       // Crossing angle with the perceptual curve's local direction at v.

@@ -212,6 +212,16 @@ struct NetworkOptions {
   // Greedy merging to this many patches over the whole model (0: no merging). Patches containing
   // a prior are never merged with each other (D-exo-6).
   uint32_t patch_budget = 0;
+  // D-exo-17: the network's scale. While it has more than max_curves curves, the adjacent patches
+  // whose shared curves score least (length × (0.5 + sharpness), perceptual curves twice, decayed
+  // by their rank within their component) are merged, across parts too (the parts merge with
+  // them); open-boundary curves beyond the budget are dropped, lowest score first. 0: no budget.
+  // The paper's abstractions have 10–100 curves (§6).
+  uint32_t max_curves = 100;
+  // D-exo-18: a normal-based curve that ends away from every perceptual curve and from the mesh
+  // boundary (a junction of three patches inside a part) is fragmentation (§4.3, Fig. 6B); the least important curve at such a
+  // junction is removed by merging its two patches until none is left. false: keep S-VSA's junctions.
+  bool join_fragments = true;
   // Prior arcs (§4.2) shorter than this share of the region's boundary length are dropped, and a
   // region keeps at most max_priors of the longest (D-exo-10).
   double min_prior_share = 0.08;
