@@ -635,6 +635,39 @@ std::vector<Vec3> positions(const Model& m) {
   return out;
 }
 
+TEST(ExoSimplify, ATinyIslandPatchIsNotAHole) {
+  // D-exo-19: a flat 100 x 100 grid whose central square (two triangles) is a patch of its own. Its
+  // four corners are all on its boundary, the closed chain gets two anchors (diagonal corners) and
+  // the other two lie closer to that chord than the tolerance: only two labels, no coarse
+  // triangle, a hole in the glb. Now a third anchor covers the square.
+  const int n = 100;
+  SceneMesh grid;
+  grid.name = "grid";
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) grid.positions.push_back({double(i), double(j), 0});
+  uint32_t island_a = 0, island_b = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const auto a = static_cast<uint32_t>(i * (n + 1) + j), b = a + static_cast<uint32_t>(n + 1);
+      if (i == n / 2 && j == n / 2) island_a = static_cast<uint32_t>(grid.triangles.size());
+      grid.triangles.push_back({a, b, b + 1});
+      grid.triangles.push_back({a, b + 1, a + 1});
+      if (i == n / 2 && j == n / 2) island_b = static_cast<uint32_t>(grid.triangles.size() - 1);
+    }
+  const Model model = modelOf({grid});
+  ASSERT_EQ(model.triangles.size(), grid.triangles.size());
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  ASSERT_EQ(net->patches.size(), 1u);
+  Network islands = *net;
+  islands.patches.push_back(islands.patches[0]);
+  islands.triangle_patch[island_a] = islands.triangle_patch[island_b] = 1;
+  auto mesh = simplifyNetwork(islands, model, {}, Deadline::never());
+  ASSERT_TRUE(mesh.ok());
+  EXPECT_EQ(mesh->empty_patches, 0u);
+  EXPECT_TRUE(std::count(mesh->triangle_patch.begin(), mesh->triangle_patch.end(), 1u) > 0);
+}
+
 TEST(ExoSimplify, CubeBecomesItsEightCornersAndTwelveTriangles) {
   const Model model = modelOf({gridBox({-1, -1, -1}, {1, 1, 1}, 6)});
   auto net = networkOf(model);

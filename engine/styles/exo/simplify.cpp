@@ -24,6 +24,7 @@ double msSince(Clock::time_point t0) {
 }
 
 constexpr uint32_t kOpen = 0xFFFFFFFEu;  // the "side" beyond an open or non-manifold edge
+constexpr int kHoleAnchors = 3;           // D-exo-19
 
 Vec3 pos(const Model& m, uint32_t v) { return m.vertices[v].toDouble(); }
 
@@ -103,15 +104,18 @@ struct PointScene {
 };
 
 // Vertices, centroids, then area-proportional points (R2 low-discrepancy sequence folded into each
-// triangle), `budget` in all.
+// triangle), `budget` in all. More vertices than the budget: every ceil(n / budget)-th (D-exo-19).
 std::vector<Vec3> surfaceSamples(const std::vector<Vec3>& v, const std::vector<std::array<uint32_t, 3>>& t,
                                  uint32_t budget) {
   std::vector<Vec3> out;
   out.reserve(budget);
-  for (const auto& p : v) {
-    if (out.size() >= budget) return out;
-    out.push_back(p);
+  if (budget == 0) return out;
+  if (v.size() > budget) {
+    const size_t stride = (v.size() + budget - 1) / budget;
+    for (size_t i = 0; i < v.size(); i += stride) out.push_back(v[i]);
+    return out;
   }
+  for (const auto& p : v) out.push_back(p);
   for (const auto& tri : t) {
     if (out.size() >= budget) return out;
     out.push_back((v[tri[0]] + v[tri[1]] + v[tri[2]]) / 3.0);
@@ -440,6 +444,34 @@ Result<SimplifiedMesh> simplifyNetwork(const Network& network, const Model& mode
         label[verts[i]] = addAnchor(verts[i]);
         sources.push_back(i);
       }
+      triangulate();
+    }
+    // D-exo-19: a patch whose labels never meet three at a triangle (a sliver between two chains)
+    // gets its interior vertex farthest from the labels as an anchor, up to kHoleAnchors times.
+    for (int k = 0; k < kHoleAnchors && coarse.empty(); ++k) {
+      uint32_t pick = kNone;
+      double best = 0;
+      for (uint32_t i = 0; i < verts.size(); ++i)
+        if (label[verts[i]] == kNone && std::isfinite(dist[i]) && dist[i] > best) {
+          best = dist[i];
+          pick = i;
+        }
+      if (pick == kNone) {
+        // Every vertex is on the boundary (a ribbon): the boundary vertex farthest from its
+        // label's anchor becomes one (a neighbour triangulated before keeps the old label there:
+        // at worst a sliver crack instead of the hole).
+        for (uint32_t i = 0; i < verts.size(); ++i) {
+          if (flood[i] == kNone) continue;
+          const double d = length(pos(model, verts[i]) - out.vertices[flood[i]]);
+          if (d > best) {
+            best = d;
+            pick = i;
+          }
+        }
+        if (pick == kNone) break;
+      }
+      label[verts[pick]] = addAnchor(verts[pick]);
+      sources.push_back(pick);
       triangulate();
     }
     if (coarse.empty()) ++out.empty_patches;

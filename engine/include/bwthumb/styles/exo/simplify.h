@@ -31,9 +31,10 @@ struct SimplifyOptions {
   // the patch's coarse triangles exceeds the chord tolerance gets that vertex as an anchor.
   int interior_rounds = 4;
   // Most surface samples per mesh for the Hausdorff distance (each way; vertices and triangle
-  // centroids first, then area-proportional points); compareSimplification takes four per input
-  // triangle, at least 20k.
-  uint32_t hausdorff_samples = 100000;
+  // centroids first, then area-proportional points; a mesh with more vertices takes an even
+  // stride of them); compareSimplification takes four per input triangle, at least 20k. D-exo-19:
+  // 20k bounds the comparison, which dominated a glb request (100k: 11 s of 12 on ToyCar).
+  uint32_t hausdorff_samples = 20000;
   // Run meshoptimizer and the Hausdorff distances (compareSimplification) for the GLB's report.
   bool compare = true;
 };
