@@ -120,6 +120,7 @@ engine::Result<JobResult> runJob(const engine::ModelInput& input, const RenderPa
         r.network.order = params.exo.order;
         r.network.svsa.max_patches = static_cast<int>(params.exo.part_patches);
         r.network.patch_budget = params.exo.patch_budget;
+        r.network.max_curves = params.exo.network_curves;
         if (options.render_outputs)
           for (const auto& o : outputRequests(params, analysis.internal_long_side)) {
             engine::exo::OutputRequest e;

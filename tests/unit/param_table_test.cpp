@@ -154,6 +154,7 @@ TEST(ParamTable, EveryRowReachesTheCanonicalForm) {
       {"part_patches", {{"style", "exoskeleton"}, {"part_patches", "2"}}},
       {"patch_budget", {{"style", "exoskeleton"}, {"patch_budget", "40"}}},
       {"max_curves", {{"style", "exoskeleton"}, {"max_curves", "30"}}},
+      {"network_curves", {{"style", "exoskeleton"}, {"network_curves", "100"}}},
       {"pattern", {{"style", "fill"}, {"pattern", "rings"}}},
       {"segment_pattern", {{"style", "fill"}, {"segment_pattern", "2=voronoi"}}},
       {"seed", {{"style", "fill"}, {"seed", "7"}}},

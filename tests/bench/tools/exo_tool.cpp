@@ -85,6 +85,7 @@ int main(int argc, char** argv) {
     else if (a == "--large") large = split(v);
     else if (a == "--part-patches") nopt.svsa.max_patches = std::stoi(v);
     else if (a == "--max-curves") max_curves = static_cast<uint32_t>(std::stoul(v));
+    else if (a == "--network-curves") nopt.max_curves = static_cast<uint32_t>(std::stoul(v));
     else if (a == "--simplify") simplify_table = v;
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());

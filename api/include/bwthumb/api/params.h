@@ -44,6 +44,7 @@ struct RenderParams {
     uint32_t part_patches = 6;                                    // SvsaOptions::max_patches
     uint32_t patch_budget = 0;                                    // NetworkOptions::patch_budget
     uint32_t max_curves = 0;                                      // DrawOptions::max_curves
+    uint32_t network_curves = 0;                                  // NetworkOptions::max_curves
   } exo;
   engine::fill::FillOptions fill;         // style=fill: pattern, segment_pattern, seed, ...
 };

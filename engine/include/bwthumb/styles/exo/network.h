@@ -216,8 +216,9 @@ struct NetworkOptions {
   // whose shared curves score least (length × (0.5 + sharpness), perceptual curves twice, decayed
   // by their rank within their component) are merged, across parts too (the parts merge with
   // them); open-boundary curves beyond the budget are dropped, lowest score first. 0: no budget.
-  // The paper's abstractions have 10–100 curves (§6).
-  uint32_t max_curves = 100;
+  // The paper's abstractions have 10–100 curves (§6). Default 0 (D-exo-20): on CAD models the
+  // merging took the creases with it and left outlines (sharp-edge coverage 99% -> 14%).
+  uint32_t max_curves = 0;
   // D-exo-18: a normal-based curve that ends away from every perceptual curve and from the mesh
   // boundary (a junction of three patches inside a part) is fragmentation (§4.3, Fig. 6B); the least important curve at such a
   // junction is removed by merging its two patches until none is left. false: keep S-VSA's junctions.
