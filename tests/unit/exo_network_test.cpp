@@ -360,6 +360,28 @@ TEST(ExoSvsa, NoPriorInsertionReachesTheErrorBound) {
   EXPECT_EQ(result.insertions + 1, static_cast<int>(result.patches.size()));
 }
 
+TEST(ExoSvsa, CoarseStageReachesTheEnergyOfTheTriangleSolve) {
+  // D-exo-16: a 19,200-triangle sphere, solved on clusters then refined, against the solve on
+  // triangles alone: the same patch count and an energy within 5%; every label is a patch.
+  const Model model = sphereModel(40);
+  const MeshTopology topo = buildTopology(model);
+  const SvsaRegion region = wholeRegion(model);
+  SvsaOptions fine_only;
+  fine_only.coarse_triangles = 0;
+  const SvsaResult fine = runSvsa(model, topo, region, fine_only);
+  SvsaOptions coarse;
+  coarse.coarse_triangles = 16384;
+  coarse.coarse_elements = 1024;
+  const SvsaResult two = runSvsa(model, topo, region, coarse);
+  ASSERT_FALSE(fine.energy.empty());
+  ASSERT_FALSE(two.energy.empty());
+  EXPECT_EQ(two.patches.size(), fine.patches.size());
+  EXPECT_LE(two.energy.back(), 1.05 * fine.energy.back());
+  for (uint32_t l : two.label) EXPECT_LT(l, two.patches.size());
+  // The coarse stage changes the result: with it the run is not the triangle solve.
+  EXPECT_NE(two.label, fine.label);
+}
+
 TEST(ExoSvsa, AttachmentNeverMovesATaggedTriangle) {
   // An open tube whose rims are four prior arcs (two per rim), as a barrel between two processed
   // caps with two patches each.
@@ -523,6 +545,70 @@ TEST(ExoNetwork, CoreOrderPinsTheSinglePriorOfAnExtremity) {
     }
 }
 
+TEST(ExoNetwork, CurveBudgetKeepsTheLargestStructure) {
+  // D-exo-17: fourteen small cubes of growing size and a large one side by side, 12 curves each
+  // (180). Under a budget of 100 the smallest cubes lose their curves first; the largest keeps its
+  // 12 edges (the per-component decay of the scores does not reach its 12th edge).
+  std::vector<SceneMesh> cubes;
+  double x = 0;
+  for (int i = 0; i < 15; ++i) {
+    const double side = i < 14 ? 0.2 + 0.01 * i : 5.0;
+    cubes.push_back(gridBox({x, 0, 0}, {x + side, side, side}, 2));
+    x += side + 0.5;
+  }
+  const Model model = modelOf(cubes);
+  ASSERT_EQ(model.components.size(), 15u);
+  const uint32_t largest = model.triangle_component.back();
+  auto curvesOf = [&](const Network& net, uint32_t component) {
+    return std::count_if(net.curves.begin(), net.curves.end(), [&](const Curve& c) { return c.component == component; });
+  };
+  NetworkOptions unlimited;
+  unlimited.max_curves = 0;
+  auto all = networkOf(model, unlimited);
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all->curves.size(), 180u);
+  NetworkOptions options;
+  options.max_curves = 100;
+  auto net = networkOf(model, options);
+  ASSERT_TRUE(net.ok());
+  EXPECT_LE(net->curves.size(), 100u);
+  EXPECT_GE(net->curves.size(), 60u);  // merging stops near the budget, it does not wipe the model
+  EXPECT_EQ(curvesOf(*net, largest), 12);
+  EXPECT_LT(curvesOf(*net, model.triangle_component.front()), 12);
+  // Parts and patches stay consistent: every patch lies in one part, part areas add up.
+  double area = 0;
+  for (const PartInfo& part : net->parts) area += part.area;
+  double patch_area = 0;
+  for (const PatchInfo& patch : net->patches) patch_area += patch.area;
+  EXPECT_NEAR(area, patch_area, 1e-9 * area);
+  for (uint32_t t = 0; t < model.triangles.size(); ++t)
+    EXPECT_EQ(net->patches[net->triangle_patch[t]].part, net->triangle_part[t]);
+}
+
+TEST(ExoNetwork, NormalBasedCurvesEndOnPerceptualCurves) {
+  // D-exo-18: on a sphere (one part, several S-VSA patches) plain insertion leaves junctions of
+  // three patches; joined, every normal-based curve is closed or ends on a perceptual curve.
+  const Model model = sphereModel(12);
+  NetworkOptions raw;
+  raw.join_fragments = false;
+  raw.max_curves = 0;
+  auto before = networkOf(model, raw);
+  ASSERT_TRUE(before.ok());
+  const NetworkMeasures m0 = measureNetwork(*before, model, {});
+  EXPECT_GT(m0.fragmented_ends, 0u);
+  auto after = networkOf(model);
+  ASSERT_TRUE(after.ok());
+  const NetworkMeasures m1 = measureNetwork(*after, model, {});
+  EXPECT_EQ(m1.fragmented_ends, 0u);
+  EXPECT_GE(after->patches.size(), 2u);  // joined, not collapsed into one patch
+  EXPECT_GE(m1.normal_based, 1u);
+  // A capped cylinder: the barrel's curves run from rim to rim or around it.
+  const Model cylinder = modelOf({gridCylinder(0.5, 2.0, 32, 8, true)});
+  auto net = networkOf(cylinder);
+  ASSERT_TRUE(net.ok());
+  EXPECT_EQ(measureNetwork(*net, cylinder, {}).fragmented_ends, 0u);
+}
+
 TEST(ExoNetwork, DeadlineStopsTheBuild) {
   const Model model = sphereModel(6);
   auto net = buildNetwork(model, ShapeGraph{}, {}, RayScene{}, {}, Deadline::after(std::chrono::milliseconds(-1)));
@@ -547,6 +633,39 @@ std::vector<Vec3> positions(const Model& m) {
   std::vector<Vec3> out;
   for (const auto& v : m.vertices) out.push_back(v.toDouble());
   return out;
+}
+
+TEST(ExoSimplify, ATinyIslandPatchIsNotAHole) {
+  // D-exo-19: a flat 100 x 100 grid whose central square (two triangles) is a patch of its own. Its
+  // four corners are all on its boundary, the closed chain gets two anchors (diagonal corners) and
+  // the other two lie closer to that chord than the tolerance: only two labels, no coarse
+  // triangle, a hole in the glb. Now a third anchor covers the square.
+  const int n = 100;
+  SceneMesh grid;
+  grid.name = "grid";
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) grid.positions.push_back({double(i), double(j), 0});
+  uint32_t island_a = 0, island_b = 0;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const auto a = static_cast<uint32_t>(i * (n + 1) + j), b = a + static_cast<uint32_t>(n + 1);
+      if (i == n / 2 && j == n / 2) island_a = static_cast<uint32_t>(grid.triangles.size());
+      grid.triangles.push_back({a, b, b + 1});
+      grid.triangles.push_back({a, b + 1, a + 1});
+      if (i == n / 2 && j == n / 2) island_b = static_cast<uint32_t>(grid.triangles.size() - 1);
+    }
+  const Model model = modelOf({grid});
+  ASSERT_EQ(model.triangles.size(), grid.triangles.size());
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  ASSERT_EQ(net->patches.size(), 1u);
+  Network islands = *net;
+  islands.patches.push_back(islands.patches[0]);
+  islands.triangle_patch[island_a] = islands.triangle_patch[island_b] = 1;
+  auto mesh = simplifyNetwork(islands, model, {}, Deadline::never());
+  ASSERT_TRUE(mesh.ok());
+  EXPECT_EQ(mesh->empty_patches, 0u);
+  EXPECT_TRUE(std::count(mesh->triangle_patch.begin(), mesh->triangle_patch.end(), 1u) > 0);
 }
 
 TEST(ExoSimplify, CubeBecomesItsEightCornersAndTwelveTriangles) {

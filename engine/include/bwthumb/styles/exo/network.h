@@ -115,6 +115,10 @@ struct SvsaOptions {
   // merged while their union's plain L2,1 error exceeds the sum of theirs by less than
   // merge_error times the union's area. Dimensionless.
   double merge_error = 0.004;
+  // D-exo-16: a region of at least coarse_triangles triangles is partitioned on about
+  // coarse_elements clusters of its triangles first, then refined on its triangles (0: never).
+  uint32_t coarse_triangles = 16384;
+  uint32_t coarse_elements = 4096;
 };
 
 // One prior arc A_i of a region: the region's boundary edges (vertex pairs) it consists of.
@@ -208,6 +212,17 @@ struct NetworkOptions {
   // Greedy merging to this many patches over the whole model (0: no merging). Patches containing
   // a prior are never merged with each other (D-exo-6).
   uint32_t patch_budget = 0;
+  // D-exo-17: the network's scale. While it has more than max_curves curves, the adjacent patches
+  // whose shared curves score least (length × (0.5 + sharpness), perceptual curves twice, decayed
+  // by their rank within their component) are merged, across parts too (the parts merge with
+  // them); open-boundary curves beyond the budget are dropped, lowest score first. 0: no budget.
+  // The paper's abstractions have 10–100 curves (§6). Default 0 (D-exo-20): on CAD models the
+  // merging took the creases with it and left outlines (sharp-edge coverage 99% -> 14%).
+  uint32_t max_curves = 0;
+  // D-exo-18: a normal-based curve that ends away from every perceptual curve and from the mesh
+  // boundary (a junction of three patches inside a part) is fragmentation (§4.3, Fig. 6B); the least important curve at such a
+  // junction is removed by merging its two patches until none is left. false: keep S-VSA's junctions.
+  bool join_fragments = true;
   // Prior arcs (§4.2) shorter than this share of the region's boundary length are dropped, and a
   // region keeps at most max_priors of the longest (D-exo-10).
   double min_prior_share = 0.08;
