@@ -489,7 +489,6 @@ LayoutImage realiseLayout(const PatchGraph& graph, const Labels& labels,
   auto opposite = [&](uint32_t patch) -> uint8_t {
     return labels.color[patch] == kBlack ? kPixWhite : kPixBlack;
   };
-  const Box image{0, 0, graph.width - 1, graph.height - 1};
 
   // §6.2 step 2: halos, disks of radius Width centred on the boundary, cut into the occluded patch.
   // Every edit is restricted to the patch it cuts and coloured by that patch's label, so the
