@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "gltf_validator.h"
 #include "scenes.h"
 #include "server_process.h"
 #include "synthetic_gltf.h"
@@ -104,7 +105,7 @@ TEST_F(FillHttp, ServedGlbPassesTheKhronosValidator) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   auto c = server_->client(60);
-  std::string files;
+  std::vector<fs::path> files;
   for (const std::string query : {"pattern=crossed_planes", "pattern=splines", "pattern=auto&printable=true"}) {
     auto r = c->Post("/v1/thumbnails?style=fill&format=glb&voxels=48&" + query, tableGlb(), "model/gltf-binary");
     ASSERT_TRUE(r);
@@ -112,16 +113,9 @@ TEST_F(FillHttp, ServedGlbPassesTheKhronosValidator) {
     expectGlb(r->body);
     const fs::path path = dir / (std::to_string(files.size()) + ".glb");
     std::ofstream(path, std::ios::binary).write(r->body.data(), static_cast<std::streamsize>(r->body.size()));
-    files += " '" + path.string() + "'";
+    files.push_back(path);
   }
-  const std::string script = std::string(BWTHUMB_SOURCE_DIR) + "/tests/fill/validate_glb.js";
-  FILE* pipe = popen(("node '" + script + "'" + files + " 2>&1").c_str(), "r");
-  ASSERT_NE(pipe, nullptr);
-  std::string output;
-  char buf[512];
-  while (fgets(buf, sizeof buf, pipe)) output += buf;
-  const int status = pclose(pipe);
-  const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  const auto [code, output] = bwthumb::test::runGltfValidator(files);
   if (code == 77) GTEST_SKIP() << output;
   EXPECT_EQ(code, 0) << output;
   EXPECT_EQ(std::count(output.begin(), output.end(), '\n'), 3) << output;  // one line per file

@@ -13,6 +13,7 @@
 
 #include "bwthumb/engine.h"
 #include "bwthumb/styles/fill/fill.h"
+#include "gltf_validator.h"
 #include "scenes.h"
 #include "test_paths.h"
 
@@ -539,7 +540,7 @@ TEST(FillGlb, KhronosValidatorReportsNoErrors) {
   const std::filesystem::path dir = std::filesystem::temp_directory_path() /
                                     ("bwthumb-fill-glb-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
-  std::string files;
+  std::vector<std::filesystem::path> files;
   auto scene = single(sphereMesh(1, 16, 24));
   for (int printable = 0; printable < 2; ++printable)
     for (Pattern p : kAllPatterns) {
@@ -554,17 +555,10 @@ TEST(FillGlb, KhronosValidatorReportsNoErrors) {
       const auto path = dir / (std::string(patternName(p)) + (printable ? "-printable" : "") + ".glb");
       std::ofstream(path, std::ios::binary)
           .write(reinterpret_cast<const char*>(glb->data()), static_cast<std::streamsize>(glb->size()));
-      files += " '" + path.string() + "'";
+      files.push_back(path);
     }
-  const std::string script = std::string(BWTHUMB_SOURCE_DIR) + "/tests/fill/validate_glb.js";
-  FILE* pipe = popen(("node '" + script + "'" + files + " 2>&1").c_str(), "r");
-  ASSERT_NE(pipe, nullptr);
-  std::string output;
-  char buf[512];
-  while (fgets(buf, sizeof buf, pipe)) output += buf;
-  const int status = pclose(pipe);
+  const auto [code, output] = bwthumb::test::runGltfValidator(files);
   std::filesystem::remove_all(dir);
-  const int code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   if (code == 77) GTEST_SKIP() << output;
   EXPECT_EQ(code, 0) << output;
 }
