@@ -720,7 +720,6 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
                              options.bezier_tolerance * net.diagonal);
   if (options.max_curves > 0) dropOpenCurves(&net.curves, options.max_curves);
   net.timings.push_back({"curves", msSince(t0)});
-  (void)edgeKey;
   return net;
 }
 
