@@ -14,6 +14,7 @@
 
 #include "bwthumb/core/closest_point.h"
 #include "bwthumb/styles/exo/simplify.h"
+#include "core/gltf_write.h"
 
 namespace bwthumb::engine::exo {
 namespace {
@@ -584,16 +585,7 @@ Result<std::vector<uint8_t>> writeSimplifiedGlb(const SimplifiedMesh& mesh, cons
       }
     }
     auto append = [&](const void* data, size_t bytes, int target) {
-      tinygltf::BufferView view;
-      view.buffer = 0;
-      view.byteOffset = buffer.data.size();
-      view.byteLength = bytes;
-      view.target = target;
-      const auto* p = static_cast<const unsigned char*>(data);
-      buffer.data.insert(buffer.data.end(), p, p + bytes);
-      while (buffer.data.size() % 4) buffer.data.push_back(0);
-      gltf.bufferViews.push_back(view);
-      return static_cast<int>(gltf.bufferViews.size() - 1);
+      return appendBufferView(&gltf, &buffer, data, bytes, target);
     };
     tinygltf::Accessor position;
     position.bufferView = append(positions.data(), positions.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);

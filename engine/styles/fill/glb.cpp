@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "bwthumb/styles/fill/fill.h"
+#include "core/gltf_write.h"
 
 namespace bwthumb::engine::fill {
 namespace {
@@ -28,12 +29,6 @@ std::vector<NamedMesh> meshesOf(const Stylized& s) {
                        std::string(patternName(s.segments[i].params.pattern)),
                    &s.segments[i].mesh});
   return out;
-}
-
-void appendBytes(std::vector<unsigned char>* buffer, const void* data, size_t size) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  buffer->insert(buffer->end(), p, p + size);
-  while (buffer->size() % 4 != 0) buffer->push_back(0);
 }
 
 // Area-weighted vertex normals, unit length; a vertex without area gets +Z (the validator requires
@@ -72,14 +67,7 @@ Result<std::vector<uint8_t>> writeGlb(const Stylized& stylized, const GlbOptions
   scene.name = "stylized";
 
   auto addView = [&](const void* data, size_t bytes, int target) {
-    tinygltf::BufferView view;
-    view.buffer = 0;
-    view.byteOffset = buffer.data.size();
-    view.byteLength = bytes;
-    view.target = target;
-    appendBytes(&buffer.data, data, bytes);
-    gltf.bufferViews.push_back(view);
-    return static_cast<int>(gltf.bufferViews.size() - 1);
+    return appendBufferView(&gltf, &buffer, data, bytes, target);
   };
 
   for (const auto& named : meshesOf(stylized)) {
