@@ -88,9 +88,10 @@ int cmdRender(int argc, char** argv) {
     else if (auto f = formatFromPath(args->output)) params->formats.push_back(*f);
     else return fail("cannot tell the format from '" + args->output + "': use --format png|gray|svg|json|glb");
   }
-  if (params->style != api::Style::kFill &&
+  // The same rule as the format parameter's (api/src/param_table.cpp), for a format taken from -o.
+  if (params->style != api::Style::kFill && params->style != api::Style::kExoskeleton &&
       std::find(params->formats.begin(), params->formats.end(), engine::Format::kGlb) != params->formats.end())
-    return fail("a .glb output is made only by --style fill");
+    return fail("a .glb output is made only by --style fill and --style exoskeleton");
   Job job;
   job.model = args->positional[0];
   if (!args->output.empty()) {

@@ -244,6 +244,12 @@ TEST(FillCli, RenderWritesGlbAndPng) {
   cv::Mat img = cv::imread((dir / "out.png").string(), cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(img.empty());
   EXPECT_EQ(img.cols, 64);
+  // A .glb path: the exoskeleton's coarse mesh too (as format=glb on the server); B&W has none.
+  ASSERT_EQ(run("--style exoskeleton -o '" + (dir / "exo.glb").string() + "'"), 0);
+  const auto exo = readFileBytes(dir / "exo.glb");
+  expectGlb(std::string(exo.begin(), exo.end()));
+  EXPECT_EQ(run("-o '" + (dir / "bw.glb").string() + "'"), 2);
+  EXPECT_FALSE(fs::exists(dir / "bw.glb"));
   EXPECT_EQ(run("--style fill --pattern cubes -o '" + (dir / "bad.glb").string() + "'"), 2);
   std::ifstream err(dir / "err.txt");
   std::string line;
