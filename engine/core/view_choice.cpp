@@ -16,12 +16,15 @@ namespace bwthumb::engine {
 namespace {
 
 constexpr double kDegToRad = std::numbers::pi / 180.0;
+// Below this standardised third moment a horizontal axis has no usable skew for its sign.
+constexpr double kNoSkew = 1e-3;
 
 // Surface moments: area, centroid, covariance (exact triangle integrals), and triangle data.
 struct Surface {
   double area = 0;
   Vec3 centroid;
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  Vec3 oriented;  // Σ of the triangles' area vectors (zero for a closed surface)
 };
 
 Surface surfaceMoments(const Model& model) {
@@ -34,6 +37,7 @@ Surface surfaceMoments(const Model& model) {
     const double area = 0.5 * length(cross(b - a, c - a));
     if (!(area > 0)) continue;
     s.area += area;
+    s.oriented += cross(b - a, c - a) * 0.5;
     const Vec3 sum = a + b + c;
     first += sum * (area / 3.0);
     // ∫_T x xᵀ dA = A/12 (Σ vᵢ vᵢᵀ + (Σ vᵢ)(Σ vᵢ)ᵀ).
@@ -156,15 +160,20 @@ Result<UprightReport> detectUpright(const Model& model, const UprightOptions& o)
       if (dot(c, u) > o.planar_cos) return;
     candidates.push_back(u);
   };
+  // An open sheet (a leaf, a sign, one or two triangles) rests equally well on either side, and
+  // the eigen-solver's sign of an axis depends on how the file is rotated: the side its faces face
+  // goes first, so that the tie goes to the same side under any rotation (D-camera-10).
+  const bool sheet = length(s.oriented) > 0.5 * s.area;
+  auto facing = [&](Vec3 u) { return sheet && dot(u, s.oriented) < 0 ? -u : u; };
   for (int k = 0; k < 3; ++k) {
-    const Vec3 e = normalize(toVec(eig.eigenvectors().col(k)));
+    const Vec3 e = facing(normalize(toVec(eig.eigenvectors().col(k))));
     add(e);
     add(-e);
   }
   const std::vector<Planar> planar = planarFaces(model, s.area, o);
   for (const Planar& p : planar) {
-    add(p.normal);
-    add(-p.normal);
+    add(facing(p.normal));
+    add(-facing(p.normal));
   }
 
   Aabb box;
@@ -198,12 +207,27 @@ Result<UprightReport> detectUpright(const Model& model, const UprightOptions& o)
   Vec3 right = normalize(a * major.x() + b * major.y());
   const double lmin = std::max(eig2.eigenvalues()(0), 1e-300), lmax = eig2.eigenvalues()(1);
   if (!(lmax > lmin * o.distinct_variance)) {
-    // A footprint without a longer side: the largest vertical planar face gives the axes.
+    // A footprint without a longer side: the largest vertical planar face gives the axes; a flat
+    // model (one plane holds 99% of the area) without one takes the ground-plane direction to its
+    // vertex farthest from the centroid (a square: a diagonal; any of the equal ones shows the
+    // same picture). D-camera-10.
+    bool found = false;
     for (const Planar& p : planar)
       if (std::abs(dot(p.normal, up)) < 0.035) {
         right = normalize(p.normal - up * dot(p.normal, up));
+        found = true;
         break;
       }
+    const bool flat = !planar.empty() && planar.front().area >= 0.99 * s.area;
+    if (!found && flat) {
+      double farthest = 0;
+      for (const Vec3f& vf : model.vertices) {
+        Vec3 d = vf.toDouble() - s.centroid;
+        d = d - up * dot(d, up);
+        const double l = length(d);
+        if (l > farthest * (1 + 1e-9)) farthest = l, right = d / l;
+      }
+    }
   }
   // Sign: of the horizontal axis along which the surface is the more skewed (third moment over
   // variance^1.5; surface samples: the triangle centroids, area-weighted), the third moment is made
@@ -222,8 +246,32 @@ Result<UprightReport> detectUpright(const Model& model, const UprightOptions& o)
     m3r += area * x * x * x;
     m3f += area * z * z * z;
   }
-  const double skew_r = m2r > 0 ? m3r / std::pow(m2r / s.area, 1.5) / s.area : 0;
-  const double skew_f = m2f > 0 ? m3f / std::pow(m2f / s.area, 1.5) / s.area : 0;
+  double skew_r = m2r > 0 ? m3r / std::pow(m2r / s.area, 1.5) / s.area : 0;
+  double skew_f = m2f > 0 ? m3f / std::pow(m2f / s.area, 1.5) / s.area : 0;
+  const bool unsampled = m2r + m2f < 1e-6 * c2.trace() * s.area;  // samples at the centroid
+  if (unsampled || (std::abs(skew_r) < kNoSkew && std::abs(skew_f) < kNoSkew)) {
+    // Too few triangles for centroid samples to show a skew (one triangle: none at all): the
+    // exact surface integrals, ∫x² dA = A/6 h₂(x₀,x₁,x₂) and ∫x³ dA = A/10 h₃(x₀,x₁,x₂) with hₖ
+    // the complete homogeneous polynomials of the corners' coordinates (D-camera-10).
+    m2r = m2f = m3r = m3f = 0;
+    for (const auto& t : model.triangles) {
+      const Vec3 p0 = model.vertices[t[0]].toDouble(), p1 = model.vertices[t[1]].toDouble(),
+                 p2 = model.vertices[t[2]].toDouble();
+      const double area = 0.5 * length(cross(p1 - p0, p2 - p0));
+      auto moments = [&](const Vec3& axis, double& m2, double& m3) {
+        const double x0 = dot(p0 - s.centroid, axis), x1 = dot(p1 - s.centroid, axis),
+                     x2 = dot(p2 - s.centroid, axis);
+        const double h2 = x0 * x0 + x1 * x1 + x2 * x2 + x0 * x1 + x1 * x2 + x0 * x2;
+        m2 += area / 6.0 * h2;
+        m3 += area / 10.0 * ((x0 + x1 + x2) * h2 - (x0 * x1 * (x0 + x1) + x1 * x2 * (x1 + x2) +
+                                                    x0 * x2 * (x0 + x2)) - 2 * x0 * x1 * x2);
+      };
+      moments(right, m2r, m3r);
+      moments(front, m2f, m3f);
+    }
+    skew_r = m2r > 0 ? m3r / std::pow(m2r / s.area, 1.5) / s.area : 0;
+    skew_f = m2f > 0 ? m3f / std::pow(m2f / s.area, 1.5) / s.area : 0;
+  }
   if ((std::abs(skew_r) >= std::abs(skew_f) ? skew_r : skew_f) < 0) right = -right;
 
   UprightFrame& f = report.frame;

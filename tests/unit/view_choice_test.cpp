@@ -257,6 +257,31 @@ TEST(ViewAuto, RotatedChairGivesTheSameThumbnail) {
   }
 }
 
+// Flat sheets rest equally on either side and a square has no longer side: the side the faces
+// face and the farthest corner give the frame (D-camera-10), so a rotated sheet looks the same.
+TEST(ViewAuto, RotatedFlatSheetsGiveTheSameThumbnail) {
+  SceneDesc triangle, square;
+  triangle.meshes.push_back({"triangle", {{0, 0, 0}, {1, 0, 0}, {0.2, 0, -0.6}}, {{0, 1, 2}}});
+  triangle.nodes.push_back({"triangle", 0, Mat4::identity()});
+  square.meshes.push_back({"square", {{0, 0, 0}, {1, 0, 0}, {1, 0, -1}, {0, 0, -1}}, {{0, 1, 2}, {0, 2, 3}}});
+  square.nodes.push_back({"square", 0, Mat4::identity()});
+  std::mt19937_64 rng(11);
+  for (const SceneDesc* scene : {&triangle, &square}) {
+    auto base_file = test::writeGltf(*scene, {});
+    auto base = thumbnail(base_file.input(), kAuto);
+    ASSERT_TRUE(base.ok()) << base.error().internal_message;
+    EXPECT_GT(cv::countNonZero(base->image < 128), 200);
+    for (int i = 0; i < 4; ++i) {
+      auto file = test::writeGltf(rotated(*scene, rotationOf(randomQuaternion(rng))), {});
+      auto t = thumbnail(file.input(), kAuto);
+      ASSERT_TRUE(t.ok());
+      EXPECT_GE(agreement(base->image, t->image), 0.95)
+          << scene->meshes[0].name << " rotation " << i << ": " << api::viewHeader(base->view) << " vs "
+          << api::viewHeader(t->view);
+    }
+  }
+}
+
 // The glTF of `files` with every scene's roots under one new node rotated by q.
 Result<api::ModelFiles> wrapInRotatedRoot(const api::ModelFiles& files, const std::array<double, 4>& q) {
   const auto& m = files.model;
