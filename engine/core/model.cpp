@@ -165,11 +165,89 @@ struct WeldGrid {
   }
 };
 
+// Weld grid cell -> its latest welded vertex (the head of the cell's list): open addressing with
+// linear probing, load <= 1/2 (sized for `max_cells`, never grows), and beside it a filter of one
+// bit per hashed cell (16 bits per expected cell, at most 512 KiB) that rules out most empty cells
+// without a probe into the table (a neighbour cell of a point is usually empty, and the table of a
+// large instance is larger than the cache). Not thread-safe.
+class CellTable {
+ public:
+  struct Lookup {
+    uint32_t head = UINT32_MAX;  // UINT32_MAX: the cell is empty
+    uint64_t hash = 0;
+    size_t slot =
+        SIZE_MAX;  // the cell's slot, or the free slot it would take; SIZE_MAX: not probed
+  };
+
+  // `cell_of_vertex`: the cell key of every welded vertex (the table stores only vertex ids and 32
+  // bits of the key's hash; a match is confirmed there).
+  CellTable(size_t max_cells, const std::vector<uint64_t>& cell_of_vertex)
+      : cell_of_(cell_of_vertex) {
+    size_t capacity = 64;
+    while (capacity < 2 * max_cells) capacity *= 2;
+    slots_.assign(capacity, Slot{});
+    mask_ = capacity - 1;
+    filter_bits_log2_ = 12;
+    while (filter_bits_log2_ < 22 && (size_t{1} << filter_bits_log2_) < 16 * max_cells)
+      ++filter_bits_log2_;
+    filter_.assign((size_t{1} << filter_bits_log2_) / 64, 0);
+  }
+
+  Lookup lookup(uint64_t key) const {
+    Lookup r;
+    r.hash = mix64(key);
+    const uint64_t bit = r.hash >> (64 - filter_bits_log2_);
+    if ((filter_[bit >> 6] >> (bit & 63) & 1) == 0) return r;
+    const auto check = static_cast<uint32_t>(r.hash >> 32);
+    for (size_t i = r.hash & mask_;; i = (i + 1) & mask_) {
+      const Slot& s = slots_[i];
+      if (s.head == UINT32_MAX || (s.check == check && cell_of_[s.head] == key)) {
+        r.head = s.head;
+        r.slot = i;
+        return r;
+      }
+    }
+  }
+
+  // Starts loading the table slot (and filter word) that a later lookup or setHead of `key` reads
+  // first: the cells of consecutive positions are far apart in the table.
+  void prefetch(uint64_t key) const {
+    const uint64_t hash = mix64(key);
+    const uint64_t bit = hash >> (64 - filter_bits_log2_);
+    __builtin_prefetch(&filter_[bit >> 6]);
+    __builtin_prefetch(&slots_[hash & mask_], 1);
+  }
+
+  // Makes `head` the head of the cell of `at` (a lookup done after the last setHead).
+  void setHead(const Lookup& at, uint32_t head) {
+    size_t i = at.slot;
+    if (i == SIZE_MAX) {
+      i = at.hash & mask_;
+      while (slots_[i].head != UINT32_MAX) i = (i + 1) & mask_;
+    }
+    slots_[i] = {head, static_cast<uint32_t>(at.hash >> 32)};
+    const uint64_t bit = at.hash >> (64 - filter_bits_log2_);
+    filter_[bit >> 6] |= uint64_t{1} << (bit & 63);
+  }
+
+ private:
+  struct Slot {
+    uint32_t head = UINT32_MAX;
+    uint32_t check = 0;
+  };
+  const std::vector<uint64_t>& cell_of_;
+  std::vector<Slot> slots_;
+  std::vector<uint64_t> filter_;
+  size_t mask_ = 0;
+  int filter_bits_log2_ = 12;
+};
+
 // Welded vertices of a group of consecutive instances, numbered from 0 within the group, and the
 // scratch tables of one instance.
 struct WeldGroup {
   std::vector<Vec3> welded_world;
   std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
+  std::vector<uint64_t> welded_cell;   // per welded vertex, its cell key
   std::vector<uint32_t> distinct_corner, distinct_to_welded;
   std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
 };
@@ -217,8 +295,9 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
   }
   // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
   // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
-  // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid.
-  FlatIndex<uint64_t, U64Hash> cell_head(g.distinct_corner.size() + 16);  // cell -> latest vertex
+  // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid;
+  // CellTable's filter answers most probes of empty cells without touching the table.
+  CellTable cell_head(g.distinct_corner.size(), g.welded_cell);  // cell -> latest vertex
   g.distinct_to_welded.resize(g.distinct_corner.size());
   // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
   auto cellOf = [&](size_t d, int64_t c[3], int64_t near[3]) {
@@ -232,20 +311,31 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
     }
     return p;
   };
-  for (size_t d = 0; d < g.distinct_corner.size(); ++d) {
+  const size_t distinct = g.distinct_corner.size();
+  constexpr size_t kPrefetchAhead = 16;  // positions
+  auto ownKey = [&](size_t d) {
+    const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
+    int64_t c[3];
+    for (int k = 0; k < 3; ++k)
+      c[k] = static_cast<int64_t>(std::floor((p[k] - grid.world.lo[k]) * grid.inv_cell));
+    return grid.keyOf(c[0], c[1], c[2]);
+  };
+  for (size_t d = 0; d < distinct; ++d) {
+    if (d + kPrefetchAhead < distinct) cell_head.prefetch(ownKey(d + kPrefetchAhead));
     int64_t c[3], near[3];
     const Vec3 p = cellOf(d, c, near);
     uint32_t found = UINT32_MAX;
     const uint64_t own = grid.keyOf(c[0], c[1], c[2]);
-    uint32_t* own_head = cell_head.find(own);  // valid until the next insertion
+    const CellTable::Lookup own_cell = cell_head.lookup(own);  // valid until the next insertion
     for (int k = 0; k < 8 && found == UINT32_MAX; ++k) {
       if (((k & 1) && !near[0]) || ((k & 2) && !near[1]) || ((k & 4) && !near[2])) continue;
-      const uint32_t* head = k == 0 ? own_head
-                                    : cell_head.find(grid.keyOf(c[0] + ((k & 1) ? near[0] : 0),
-                                                                c[1] + ((k & 2) ? near[1] : 0),
-                                                                c[2] + ((k & 4) ? near[2] : 0)));
-      if (head == nullptr) continue;
-      for (uint32_t v = *head; v != UINT32_MAX; v = g.next_in_cell[v]) {
+      const uint32_t head = k == 0 ? own_cell.head
+                                   : cell_head
+                                         .lookup(grid.keyOf(c[0] + ((k & 1) ? near[0] : 0),
+                                                            c[1] + ((k & 2) ? near[1] : 0),
+                                                            c[2] + ((k & 4) ? near[2] : 0)))
+                                         .head;
+      for (uint32_t v = head; v != UINT32_MAX; v = g.next_in_cell[v]) {
         const Vec3 delta = g.welded_world[v] - p;
         if (dot(delta, delta) <= grid.tol2) {
           found = v;
@@ -256,14 +346,9 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
     if (found == UINT32_MAX) {
       found = static_cast<uint32_t>(g.welded_world.size());
       g.welded_world.push_back(p);
-      if (own_head != nullptr) {
-        g.next_in_cell.push_back(*own_head);
-        *own_head = found;
-      } else {
-        bool inserted = false;
-        cell_head.findOrInsert(own, found, &inserted);
-        g.next_in_cell.push_back(UINT32_MAX);
-      }
+      g.next_in_cell.push_back(own_cell.head);
+      g.welded_cell.push_back(own);
+      cell_head.setHead(own_cell, found);
     }
     g.distinct_to_welded[d] = found;
   }
