@@ -61,20 +61,14 @@ void jacobiEigen(double a[3][3], double values[3], double vectors[3][3]) {
   for (int i = 0; i < 3; ++i) values[i] = a[i][i];
 }
 
-Obb fitToAxes(const std::vector<Vec3>& points, const std::array<Vec3, 3>& axes) {
-  Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
-  for (const Vec3& p : points)
-    for (int k = 0; k < 3; ++k) {
-      double d = dot(p, axes[k]);
-      lo[k] = std::min(lo[k], d);
-      hi[k] = std::max(hi[k], d);
-    }
+// The box of the extents [lo, hi] along `axes`: axes sorted by decreasing extent, then the frame
+// made right-handed.
+Obb boxOnAxes(const Vec3& lo, const Vec3& hi, const std::array<Vec3, 3>& axes) {
   Obb box;
   Vec3 mid = (lo + hi) * 0.5;
   box.center = axes[0] * mid.x + axes[1] * mid.y + axes[2] * mid.z;
   box.axes = axes;
   box.half_extents = (hi - lo) * 0.5;
-  // Sort axes by decreasing extent, then make the frame right-handed.
   std::array<int, 3> order{0, 1, 2};
   std::sort(order.begin(), order.end(),
             [&](int a, int b) { return box.half_extents[a] > box.half_extents[b]; });
@@ -87,17 +81,29 @@ Obb fitToAxes(const std::vector<Vec3>& points, const std::array<Vec3, 3>& axes) 
   return sorted;
 }
 
+// The points' boxes along two frames, `a` and `b`, in one pass over them.
+std::array<Obb, 2> fitToAxes(const std::vector<Vec3>& points, const std::array<Vec3, 3>& a,
+                             const std::array<Vec3, 3>& b) {
+  Vec3 lo_a{1e300, 1e300, 1e300}, hi_a{-1e300, -1e300, -1e300}, lo_b = lo_a, hi_b = hi_a;
+  for (const Vec3& p : points)
+    for (int k = 0; k < 3; ++k) {
+      const double da = dot(p, a[k]), db = dot(p, b[k]);
+      lo_a[k] = std::min(lo_a[k], da);
+      hi_a[k] = std::max(hi_a[k], da);
+      lo_b[k] = std::min(lo_b[k], db);
+      hi_b[k] = std::max(hi_b[k], db);
+    }
+  return {boxOnAxes(lo_a, hi_a, a), boxOnAxes(lo_b, hi_b, b)};
+}
+
 double obbMeasure(const Obb& b, double eps) {
   return (b.half_extents.x + eps) * (b.half_extents.y + eps) * (b.half_extents.z + eps);
 }
 
-}  // namespace
-
-Obb computeObb(const std::vector<Vec3>& points) {
+// computeObb of `points`, whose sum (in order) is `sum`.
+Obb obbOf(const std::vector<Vec3>& points, const Vec3& sum) {
   if (points.empty()) return Obb{};
-  Vec3 mean;
-  for (const Vec3& p : points) mean += p;
-  mean = mean / static_cast<double>(points.size());
+  const Vec3 mean = sum / static_cast<double>(points.size());
   double cov[3][3] = {};
   for (const Vec3& p : points) {
     Vec3 d = p - mean;
@@ -109,11 +115,18 @@ Obb computeObb(const std::vector<Vec3>& points) {
   std::array<Vec3, 3> pca{Vec3{vec[0][0], vec[1][0], vec[2][0]}, Vec3{vec[0][1], vec[1][1], vec[2][1]},
                           Vec3{vec[0][2], vec[1][2], vec[2][2]}};
   for (auto& a : pca) a = normalize(a);
-  Obb by_pca = fitToAxes(points, pca);
-  Obb by_axes = fitToAxes(points, {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}});
+  const auto [by_pca, by_axes] = fitToAxes(points, pca, {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}});
   double eps = 1e-6 * (by_axes.half_extents.x + by_axes.half_extents.y + by_axes.half_extents.z + 1e-30);
   // Prefer the axis-aligned frame on ties: CAD parts are usually modelled aligned.
   return obbMeasure(by_pca, eps) < obbMeasure(by_axes, eps) * (1 - 1e-6) ? by_pca : by_axes;
+}
+
+}  // namespace
+
+Obb computeObb(const std::vector<Vec3>& points) {
+  Vec3 sum;
+  for (const Vec3& p : points) sum += p;
+  return obbOf(points, sum);
 }
 
 namespace {
@@ -567,11 +580,13 @@ void measureComponents(const VertexTriangles& csr, Model* model) {
       comp.area += 0.5 * length(cross(b - a, c - a));
     }
     points.clear();
+    Vec3 sum;
     for (uint32_t v : comp.vertices) {
       points.push_back(model->vertices[v].toDouble());
       comp.bounds.extend(points.back());
+      sum += points.back();
     }
-    comp.obb = computeObb(points);
+    comp.obb = obbOf(points, sum);
   }
 }
 
