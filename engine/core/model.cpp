@@ -140,15 +140,10 @@ Error deadlineInWeld() {
                    "deadline passed in stage weld");
 }
 
-// World-space bounds of the soup: kInvalidGeometry for non-finite positions or zero extent.
-Result<Aabb> worldBounds(const MeshSoup& soup) {
-  Aabb world;
-  for (const Vec3f& p : soup.positions) {
-    Vec3 d = p.toDouble();
-    if (!isFinite(d))
-      return makeError(ErrorCode::kInvalidGeometry, "the model has non-finite vertex positions");
-    world.extend(d);
-  }
+// The soup's world-space bounds, from the bounds of its distinct positions (every corner is
+// bit-identical to one of them): kInvalidGeometry for non-finite positions or zero extent.
+Result<Aabb> checkWorldBounds(const Aabb& world, bool finite) {
+  if (!finite) return makeError(ErrorCode::kInvalidGeometry, "the model has non-finite vertex positions");
   const Vec3 extent = world.extent();
   const double longest = std::max({extent.x, extent.y, extent.z});
   if (!(longest > 0) || !std::isfinite(longest))
@@ -255,26 +250,34 @@ class CellTable {
   int filter_bits_log2_ = 12;
 };
 
-// Welded vertices of a group of consecutive instances, numbered from 0 within the group, and the
-// scratch tables of one instance.
+// Welded vertices of a group of consecutive instances, numbered from 0 within the group, the
+// distinct positions of each of its instances, and the scratch tables of one instance.
 struct WeldGroup {
   std::vector<Vec3> welded_world;
   std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
   std::vector<uint64_t> welded_cell;   // per welded vertex, its cell key
-  std::vector<uint32_t> distinct_corner, distinct_to_welded;
+  // The first corner of each distinct position, instance after instance; the group's r-th
+  // instance has those in [run_distinct[r], run_distinct[r + 1]).
+  std::vector<uint32_t> distinct_corner;
+  std::vector<size_t> run_distinct{0};
+  std::vector<uint32_t> distinct_to_welded;
   std::vector<uint32_t> id_distinct;  // loader vertex id - id_lo -> distinct position
+  Aabb bounds;                        // of the distinct positions
+  bool finite = true;                 // every distinct position is finite
 };
 
-// Welds the corners of triangles [run_begin, run_end), one mesh instance, into `g`; writes
-// `corner_vertex` of those corners (group-local ids). False when the deadline expired.
-bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, size_t run_end,
-                  const Deadline& deadline, WeldGroup& g, std::vector<uint32_t>& corner_vertex) {
+// The bit-identical corners of triangles [run_begin, run_end), one mesh instance: appends the
+// first corner of each distinct position to g.distinct_corner (and a run to g.run_distinct),
+// extends g.bounds by them, and writes `corner_vertex` of those corners (the instance's distinct
+// position). False when the deadline expired.
+bool findDistinctPositions(const MeshSoup& soup, size_t run_begin, size_t run_end,
+                           const Deadline& deadline, WeldGroup& g, std::vector<uint32_t>& corner_vertex) {
   const uint32_t inst = soup.triangles[run_begin].instance;
   const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
-  // Bit-identical corners first (indexed primitives flattened into the soup). With the loader's
-  // vertex ids, corners of one accessor vertex are found by a direct table over the instance's id
-  // range; otherwise by hashing the position bits.
-  g.distinct_corner.clear();
+  const size_t first = g.distinct_corner.size();
+  // Indexed primitives flattened into the soup: with the loader's vertex ids, corners of one
+  // accessor vertex are found by a direct table over the instance's id range; otherwise by hashing
+  // the position bits.
   if (deadline.expired()) return false;
   uint32_t id_lo = UINT32_MAX, id_hi = 0;
   if (soup.corner_ids.size() == soup.positions.size())
@@ -287,7 +290,7 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
     for (size_t c = c_begin; c < c_end; ++c) {
       uint32_t& d = g.id_distinct[soup.corner_ids[c] - id_lo];
       if (d == UINT32_MAX) {
-        d = static_cast<uint32_t>(g.distinct_corner.size());
+        d = static_cast<uint32_t>(g.distinct_corner.size() - first);
         g.distinct_corner.push_back(static_cast<uint32_t>(c));
       }
       corner_vertex[c] = d;
@@ -301,20 +304,37 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
       const ExactKey key{inst, std::bit_cast<uint32_t>(p.x), std::bit_cast<uint32_t>(p.y),
                          std::bit_cast<uint32_t>(p.z)};
       bool inserted = false;
-      corner_vertex[c] =
-          exact.findOrInsert(key, static_cast<uint32_t>(g.distinct_corner.size()), &inserted);
+      corner_vertex[c] = exact.findOrInsert(
+          key, static_cast<uint32_t>(g.distinct_corner.size() - first), &inserted);
       if (inserted) g.distinct_corner.push_back(static_cast<uint32_t>(c));
     }
   }
+  for (size_t d = first; d < g.distinct_corner.size(); ++d) {
+    const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
+    g.finite = g.finite && isFinite(p);
+    g.bounds.extend(p);
+  }
+  g.run_distinct.push_back(g.distinct_corner.size());
+  return true;
+}
+
+// Welds the distinct positions of the group's `run`-th instance, triangles [run_begin, run_end),
+// into `g` and rewrites `corner_vertex` of its corners from distinct positions to welded vertices
+// (group-local ids).
+void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, size_t run, size_t run_begin,
+                           size_t run_end, WeldGroup& g, std::vector<uint32_t>& corner_vertex) {
+  const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
+  const uint32_t* distinct_corner = g.distinct_corner.data() + g.run_distinct[run];
+  const size_t distinct = g.run_distinct[run + 1] - g.run_distinct[run];
   // Then the distinct positions on a grid of cells at least 4*tol wide: a point within tol of p
   // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
   // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid;
   // CellTable's filter answers most probes of empty cells without touching the table.
-  CellTable cell_head(g.distinct_corner.size(), g.welded_cell);  // cell -> latest vertex
-  g.distinct_to_welded.resize(g.distinct_corner.size());
+  CellTable cell_head(distinct, g.welded_cell);  // cell -> latest vertex
+  g.distinct_to_welded.resize(distinct);
   // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
   auto cellOf = [&](size_t d, int64_t c[3], int64_t near[3]) {
-    const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
+    const Vec3 p = soup.positions[distinct_corner[d]].toDouble();
     for (int k = 0; k < 3; ++k) {
       const double cell_coord = (p[k] - grid.world.lo[k]) * grid.inv_cell;
       c[k] = static_cast<int64_t>(std::floor(cell_coord));
@@ -324,10 +344,9 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
     }
     return p;
   };
-  const size_t distinct = g.distinct_corner.size();
   constexpr size_t kPrefetchAhead = 16;  // positions
   auto ownKey = [&](size_t d) {
-    const Vec3 p = soup.positions[g.distinct_corner[d]].toDouble();
+    const Vec3 p = soup.positions[distinct_corner[d]].toDouble();
     int64_t c[3];
     for (int k = 0; k < 3; ++k)
       c[k] = static_cast<int64_t>(std::floor((p[k] - grid.world.lo[k]) * grid.inv_cell));
@@ -367,7 +386,6 @@ bool weldInstance(const MeshSoup& soup, const WeldGrid& grid, size_t run_begin, 
   }
   for (size_t c = c_begin; c < c_end; ++c)
     corner_vertex[c] = g.distinct_to_welded[corner_vertex[c]];
-  return true;
 }
 
 // The weld's output before normalisation: per group of instances its welded world positions, and
@@ -384,10 +402,11 @@ struct Welded {
 // the hash tables stay the size of one instance (mostly in cache). Instances are cut into
 // contiguous groups of about equal triangle counts, welded on `options.threads` threads; each group
 // numbers its welded vertices from 0 and the groups are concatenated in order (normaliseInto),
-// which gives exactly the numbering of one pass over all instances. False when the deadline
-// expired.
-bool weldInstances(const MeshSoup& soup, const WeldGrid& grid, const ModelOptions& options,
-                   const Deadline& deadline, Welded* out) {
+// which gives exactly the numbering of one pass over all instances. The world bounds, which the
+// weld grid needs, are those of the distinct positions, found between the two passes (checked as
+// checkWorldBounds). Fails with kDeadlineExceeded or kInvalidGeometry.
+Result<Aabb> weldInstances(const MeshSoup& soup, const ModelOptions& options,
+                           const Deadline& deadline, Welded* out) {
   const size_t tri_count = soup.triangles.size();
   out->corner_vertex.resize(soup.positions.size());
   std::vector<size_t>& run_starts = out->run_starts;
@@ -416,14 +435,36 @@ bool weldInstances(const MeshSoup& soup, const WeldGrid& grid, const ModelOption
     const auto g = static_cast<size_t>(gi);
     for (size_t r = group_first_run[g]; r < group_first_run[g + 1]; ++r) {
       if (weld_expired.load(std::memory_order_relaxed) ||
-          !weldInstance(soup, grid, run_starts[r], run_starts[r + 1], deadline, out->groups[g],
-                        out->corner_vertex)) {
+          !findDistinctPositions(soup, run_starts[r], run_starts[r + 1], deadline, out->groups[g],
+                                 out->corner_vertex)) {
         weld_expired.store(true, std::memory_order_relaxed);
         return;
       }
     }
   });
-  return !weld_expired.load();
+  if (weld_expired.load()) return deadlineInWeld();
+  // The groups' bounds in group order, axis by axis: the same values, signed zeros included, as
+  // one pass over the corners in soup order.
+  Aabb bounds;
+  bool finite = true;
+  for (const WeldGroup& g : out->groups) {
+    finite = finite && g.finite;
+    for (int k = 0; k < 3; ++k) {
+      bounds.lo[k] = std::min(bounds.lo[k], g.bounds.lo[k]);
+      bounds.hi[k] = std::max(bounds.hi[k], g.bounds.hi[k]);
+    }
+  }
+  auto world = checkWorldBounds(bounds, finite);
+  if (!world) return world;
+  if (deadline.expired()) return deadlineInWeld();
+  const WeldGrid grid(*world, options.weld_tolerance);
+  forEachBand(groups, groups, [&](int gi, int, int) {
+    const auto g = static_cast<size_t>(gi);
+    for (size_t r = group_first_run[g]; r < group_first_run[g + 1]; ++r)
+      weldDistinctPositions(soup, grid, r - group_first_run[g], run_starts[r], run_starts[r + 1],
+                            out->groups[g], out->corner_vertex);
+  });
+  return world;
 }
 
 // Step 2, normalise (D-model-2): concatenates the groups in order into model->vertices, centred on
@@ -597,7 +638,8 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
   const size_t tri_count = soup.triangles.size();
   if (tri_count == 0) return makeError(ErrorCode::kEmptyScene, "the scene contains no triangles");
   assert(soup.positions.size() == 3 * tri_count);
-  auto world = worldBounds(soup);
+  Welded welded;
+  auto world = weldInstances(soup, options, deadline, &welded);
   if (!world) return std::move(world).error();
   const Vec3 extent = world->extent();
 
@@ -605,10 +647,6 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
   model.instances = soup.instances;
   model.world_center = world->center();
   model.world_scale = 2.0 / std::max({extent.x, extent.y, extent.z});
-
-  Welded welded;
-  if (!weldInstances(soup, WeldGrid(*world, options.weld_tolerance), options, deadline, &welded))
-    return deadlineInWeld();
   normaliseInto(welded, &model);
   if (auto st = dropDegenerates(welded.corner_vertex, tri_count, options, &model); !st)
     return std::move(st).error();
