@@ -254,6 +254,7 @@ class CellTable {
 // distinct positions of each of its instances, and the scratch tables of one instance.
 struct WeldGroup {
   std::vector<Vec3> welded_world;
+  std::vector<Vec3f> welded_normalised;  // the model's vertex of each welded vertex (D-model-2)
   std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
   std::vector<uint64_t> welded_cell;   // per welded vertex, its cell key
   // The first corner of each distinct position, instance after instance; the group's r-th
@@ -318,11 +319,23 @@ bool findDistinctPositions(const MeshSoup& soup, size_t run_begin, size_t run_en
   return true;
 }
 
+// What the weld's second pass needs besides the grid: the normalisation (D-model-2) and the
+// degenerate-triangle threshold.
+struct WeldFrame {
+  Vec3 center;
+  double scale = 1;
+  double min_area2 = 0;  // twice the smallest kept area, normalised
+};
+constexpr uint32_t kDroppedTriangle = UINT32_MAX;  // corner_vertex of a degenerate triangle's first corner
+
 // Welds the distinct positions of the group's `run`-th instance, triangles [run_begin, run_end),
-// into `g` and rewrites `corner_vertex` of its corners from distinct positions to welded vertices
-// (group-local ids).
-void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, size_t run, size_t run_begin,
-                           size_t run_end, WeldGroup& g, std::vector<uint32_t>& corner_vertex) {
+// into `g` (world and normalised positions) and rewrites `corner_vertex` of its corners from
+// distinct positions to welded vertices (group-local ids). Step 3, drop degenerates, happens here
+// too: a triangle whose welded corners coincide or whose normalised area is not above
+// frame.min_area2 / 2 gets kDroppedTriangle as its first corner.
+void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, const WeldFrame& frame,
+                           size_t run, size_t run_begin, size_t run_end, WeldGroup& g,
+                           std::vector<uint32_t>& corner_vertex) {
   const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
   const uint32_t* distinct_corner = g.distinct_corner.data() + g.run_distinct[run];
   const size_t distinct = g.run_distinct[run + 1] - g.run_distinct[run];
@@ -378,18 +391,32 @@ void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, size_t ru
     if (found == UINT32_MAX) {
       found = static_cast<uint32_t>(g.welded_world.size());
       g.welded_world.push_back(p);
+      g.welded_normalised.push_back(Vec3f::from((p - frame.center) * frame.scale));
       g.next_in_cell.push_back(own_cell.head);
       g.welded_cell.push_back(own);
       cell_head.setHead(own_cell, found);
     }
     g.distinct_to_welded[d] = found;
   }
-  for (size_t c = c_begin; c < c_end; ++c)
-    corner_vertex[c] = g.distinct_to_welded[corner_vertex[c]];
+  for (size_t c = c_begin; c < c_end; c += 3) {
+    const std::array<uint32_t, 3> tri{g.distinct_to_welded[corner_vertex[c]],
+                                      g.distinct_to_welded[corner_vertex[c + 1]],
+                                      g.distinct_to_welded[corner_vertex[c + 2]]};
+    bool keep = tri[0] != tri[1] && tri[1] != tri[2] && tri[0] != tri[2];
+    if (keep) {
+      const Vec3 a = g.welded_normalised[tri[0]].toDouble(), b = g.welded_normalised[tri[1]].toDouble(),
+                 d = g.welded_normalised[tri[2]].toDouble();
+      const double area2 = length(cross(b - a, d - a));
+      keep = area2 > frame.min_area2;
+    }
+    corner_vertex[c] = keep ? tri[0] : kDroppedTriangle;
+    corner_vertex[c + 1] = tri[1];
+    corner_vertex[c + 2] = tri[2];
+  }
 }
 
 // The weld's output before normalisation: per group of instances its welded world positions, and
-// per soup corner its welded vertex (group-local until normaliseInto offsets it).
+// per soup corner its welded vertex (group-local until collectModel offsets it).
 struct Welded {
   std::vector<size_t> run_starts;  // first triangle of each instance run, plus the soup's count
   std::vector<size_t> group_first_run;  // first run of each group, plus the run count
@@ -401,7 +428,7 @@ struct Welded {
 // closer than tol. The soup groups triangles by instance, and welding never crosses instances, so
 // the hash tables stay the size of one instance (mostly in cache). Instances are cut into
 // contiguous groups of about equal triangle counts, welded on `options.threads` threads; each group
-// numbers its welded vertices from 0 and the groups are concatenated in order (normaliseInto),
+// numbers its welded vertices from 0 and the groups are concatenated in order (collectModel),
 // which gives exactly the numbering of one pass over all instances. The world bounds, which the
 // weld grid needs, are those of the distinct positions, found between the two passes (checked as
 // checkWorldBounds). Fails with kDeadlineExceeded or kInvalidGeometry.
@@ -458,58 +485,46 @@ Result<Aabb> weldInstances(const MeshSoup& soup, const ModelOptions& options,
   if (!world) return world;
   if (deadline.expired()) return deadlineInWeld();
   const WeldGrid grid(*world, options.weld_tolerance);
+  const Vec3 extent = world->extent();
+  WeldFrame frame;
+  frame.center = world->center();
+  frame.scale = 2.0 / std::max({extent.x, extent.y, extent.z});
+  frame.min_area2 = options.degenerate_area * 4.0;  // normalised diag^2 is ~4..12
   forEachBand(groups, groups, [&](int gi, int, int) {
     const auto g = static_cast<size_t>(gi);
     for (size_t r = group_first_run[g]; r < group_first_run[g + 1]; ++r)
-      weldDistinctPositions(soup, grid, r - group_first_run[g], run_starts[r], run_starts[r + 1],
-                            out->groups[g], out->corner_vertex);
+      weldDistinctPositions(soup, grid, frame, r - group_first_run[g], run_starts[r],
+                            run_starts[r + 1], out->groups[g], out->corner_vertex);
   });
   return world;
 }
 
-// Step 2, normalise (D-model-2): concatenates the groups in order into model->vertices, centred on
-// model->world_center and scaled by model->world_scale, and offsets each corner's vertex by the
-// vertices of the groups before. Frees each group once copied (no concatenated world copy).
-void normaliseInto(Welded& welded, Model* model) {
+// Steps 2 and 3, normalise (D-model-2) and drop degenerates, put together: concatenates the
+// groups' normalised vertices in order into model->vertices and keeps the triangles that
+// weldDistinctPositions did not drop, their corners offset by the vertices of the groups before;
+// counts the others. Frees each group once copied. kEmptyScene when no triangle is left.
+Status collectModel(Welded& welded, size_t tri_count, Model* model) {
   size_t count = 0;
-  for (const WeldGroup& g : welded.groups) count += g.welded_world.size();
+  for (const WeldGroup& g : welded.groups) count += g.welded_normalised.size();
   model->vertices.reserve(count);
-  for (size_t g = 0; g < welded.groups.size(); ++g) {
-    const auto offset = static_cast<uint32_t>(model->vertices.size());
-    if (offset > 0)
-      for (size_t c = 3 * welded.run_starts[welded.group_first_run[g]];
-           c < 3 * welded.run_starts[welded.group_first_run[g + 1]]; ++c)
-        welded.corner_vertex[c] += offset;
-    for (const Vec3& w : welded.groups[g].welded_world)
-      model->vertices.push_back(Vec3f::from((w - model->world_center) * model->world_scale));
-    welded.groups[g] = {};
-  }
-}
-
-// Step 3, drop degenerates: keeps the triangles whose welded corners are distinct and whose
-// normalised area is above options.degenerate_area; counts the others. kEmptyScene when none is
-// left.
-Status dropDegenerates(const std::vector<uint32_t>& corner_vertex, size_t tri_count,
-                       const ModelOptions& options, Model* model) {
-  const double min_area2 = options.degenerate_area * 4.0;  // normalised diag^2 is ~4..12
   model->triangles.reserve(tri_count);
   model->triangle_source.reserve(tri_count);
-  for (size_t t = 0; t < tri_count; ++t) {
-    std::array<uint32_t, 3> tri{corner_vertex[3 * t], corner_vertex[3 * t + 1],
-                                corner_vertex[3 * t + 2]};
-    if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
-      ++model->degenerate_dropped;
-      continue;
+  const std::vector<uint32_t>& corner_vertex = welded.corner_vertex;
+  for (size_t g = 0; g < welded.groups.size(); ++g) {
+    const auto offset = static_cast<uint32_t>(model->vertices.size());
+    const std::vector<Vec3f>& vertices = welded.groups[g].welded_normalised;
+    model->vertices.insert(model->vertices.end(), vertices.begin(), vertices.end());
+    welded.groups[g] = {};
+    for (size_t t = welded.run_starts[welded.group_first_run[g]];
+         t < welded.run_starts[welded.group_first_run[g + 1]]; ++t) {
+      if (corner_vertex[3 * t] == kDroppedTriangle) {
+        ++model->degenerate_dropped;
+        continue;
+      }
+      model->triangles.push_back({corner_vertex[3 * t] + offset, corner_vertex[3 * t + 1] + offset,
+                                  corner_vertex[3 * t + 2] + offset});
+      model->triangle_source.push_back(static_cast<uint32_t>(t));
     }
-    Vec3 a = model->vertices[tri[0]].toDouble(), b = model->vertices[tri[1]].toDouble(),
-         c = model->vertices[tri[2]].toDouble();
-    double area2 = length(cross(b - a, c - a));
-    if (!(area2 > min_area2)) {
-      ++model->degenerate_dropped;
-      continue;
-    }
-    model->triangles.push_back(tri);
-    model->triangle_source.push_back(static_cast<uint32_t>(t));
   }
   if (model->triangles.empty())
     return makeError(ErrorCode::kEmptyScene, "every triangle of the model is degenerate");
@@ -647,9 +662,7 @@ Result<Model> buildModel(const MeshSoup& soup, const ModelOptions& options,
   model.instances = soup.instances;
   model.world_center = world->center();
   model.world_scale = 2.0 / std::max({extent.x, extent.y, extent.z});
-  normaliseInto(welded, &model);
-  if (auto st = dropDegenerates(welded.corner_vertex, tri_count, options, &model); !st)
-    return std::move(st).error();
+  if (auto st = collectModel(welded, tri_count, &model); !st) return std::move(st).error();
   welded = {};
   VertexTriangles csr;
   if (!findComponents(soup, deadline, &model, &csr)) return deadlineInWeld();

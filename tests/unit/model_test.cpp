@@ -174,6 +174,59 @@ TEST(Model, DegenerateTrianglesAreDroppedAndCounted) {
   EXPECT_EQ(model->degenerate_dropped, 1u);
 }
 
+TEST(Model, DegeneratesAreDroppedTheSameWayByEveryWeldGroup) {
+  // 40 instances of a mesh with one kept triangle, one whose corners weld into one vertex (a
+  // corner 1e-7 away) and one of zero area (collinear corners): over the 32k triangles from which
+  // instances are welded side by side, with and without loader vertex ids.
+  test::SceneMesh mesh;
+  mesh.name = "slivers";
+  mesh.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1e-7, 0, 0}, {0.5, 0, 0}, {2, 0, 0}};
+  mesh.triangles = {{0, 1, 2}, {0, 3, 2}, {0, 4, 5}};
+  test::SceneDesc s;
+  s.meshes.push_back(mesh);
+  s.meshes.push_back(test::cylinderMesh("c", 0.2, 0.5, 96));
+  for (int i = 0; i < 160; ++i)
+    s.nodes.push_back({"n" + std::to_string(i), i % 4 == 0 ? 0 : 1,
+                       test::translation({3.0 * (i % 13), 2.0 * (i / 13), 0.5 * (i % 3)})});
+  MeshSoup soup = test::toSoup(s);
+  ASSERT_GE(soup.triangles.size(), 32768u);
+  for (bool with_ids : {true, false}) {
+    if (!with_ids) soup.corner_ids.clear();
+    ModelOptions one;
+    auto reference = buildModel(soup, one, Deadline::never());
+    ASSERT_TRUE(reference.ok());
+    EXPECT_EQ(reference->degenerate_dropped, 80u);
+    for (uint32_t t = 0; t < reference->triangles.size(); ++t) {
+      const auto& tri = reference->triangles[t];
+      EXPECT_TRUE(tri[0] != tri[1] && tri[1] != tri[2] && tri[0] != tri[2]);
+    }
+    for (unsigned threads : {2u, 3u}) {
+      ModelOptions o;
+      o.threads = threads;
+      auto m = buildModel(soup, o, Deadline::never());
+      ASSERT_TRUE(m.ok());
+      EXPECT_EQ(m->degenerate_dropped, reference->degenerate_dropped);
+      EXPECT_EQ(m->vertices, reference->vertices) << threads;
+      EXPECT_EQ(m->triangles, reference->triangles) << threads;
+      EXPECT_EQ(m->triangle_source, reference->triangle_source);
+    }
+  }
+}
+
+TEST(Model, WorldBoundsComeFromEveryCorner) {
+  // The weld takes the bounds from the distinct positions: a far corner used once, by the last
+  // triangle of the second instance, still sets the normalisation.
+  MeshSoup soup;
+  soup.instances.resize(2);
+  soup.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {1, 0, 0}, {0, 0, 4}};
+  soup.triangles = {{0, 0}, {1, 0}};
+  auto model = buildModel(soup, {});
+  ASSERT_TRUE(model.ok());
+  EXPECT_DOUBLE_EQ(model->world_scale, 0.5);
+  EXPECT_DOUBLE_EQ(model->world_center.z, 2.0);
+  EXPECT_FLOAT_EQ(model->vertices.back().z, 1.0f);
+}
+
 TEST(Model, RejectsNonFiniteAndZeroExtent) {
   MeshSoup soup;
   soup.instances.push_back({});
