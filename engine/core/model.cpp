@@ -566,12 +566,17 @@ bool findComponents(const MeshSoup& soup, const Deadline& deadline, Model* model
     // for their corners w > v, sorted, so that the triangles sharing (v, w) are adjacent and are
     // united in a chain. One pass over the incidence lists, each triangle read three times.
     std::vector<uint64_t> around;  // w << 32 | t
+    constexpr size_t kGatherAhead = 24;  // incidences
     const auto vertex_count = static_cast<uint32_t>(model->vertices.size());
     for (uint32_t v = 0; v < vertex_count; ++v) {
       if ((v & 0xFFFF) == 0xFFFF && deadline.expired()) return false;
       if (start[v + 1] - start[v] < 2) continue;
       around.clear();
       for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+        // The triangles around later vertices, ahead of their turn: in soup order they are
+        // scattered over the triangle array.
+        if (i + kGatherAhead < incident.size())
+          __builtin_prefetch(&model->triangles[incident[i + kGatherAhead]]);
         const uint32_t t = incident[i];
         for (uint32_t w : model->triangles[t])
           if (w > v) around.push_back(uint64_t{w} << 32 | t);
