@@ -253,10 +253,12 @@ class CellTable {
 // Welded vertices of a group of consecutive instances, numbered from 0 within the group, the
 // distinct positions of each of its instances, and the scratch tables of one instance.
 struct WeldGroup {
-  std::vector<Vec3> welded_world;
   std::vector<Vec3f> welded_normalised;  // the model's vertex of each welded vertex (D-model-2)
-  std::vector<uint32_t> next_in_cell;  // per welded vertex, the previous one in its cell
-  std::vector<uint64_t> welded_cell;   // per welded vertex, its cell key
+  // Per welded vertex of the instance being welded (instance-local ids): its world position, the
+  // previous vertex in its cell and its cell key.
+  std::vector<Vec3> welded_world;
+  std::vector<uint32_t> next_in_cell;
+  std::vector<uint64_t> welded_cell;
   // The first corner of each distinct position, instance after instance; the group's r-th
   // instance has those in [run_distinct[r], run_distinct[r + 1]).
   std::vector<uint32_t> distinct_corner;
@@ -343,7 +345,18 @@ void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, const Wel
   // lies in p's cell or, on each axis where p is closer than tol to a face, in the neighbour
   // beyond that face (on average 3.4 cells probed, not 8). Only welded vertices enter the grid;
   // CellTable's filter answers most probes of empty cells without touching the table.
-  CellTable cell_head(distinct, g.welded_cell);  // cell -> latest vertex
+  // The instance's welded vertices: world position, previous vertex in its cell and cell key by
+  // instance-local id (scratch reused by the group's next instance), normalised position by
+  // group-local id, `base` + the local id.
+  const auto base = static_cast<uint32_t>(g.welded_normalised.size());
+  g.welded_world.clear();
+  g.next_in_cell.clear();
+  g.welded_cell.clear();
+  g.welded_world.reserve(distinct);
+  g.next_in_cell.reserve(distinct);
+  g.welded_cell.reserve(distinct);
+  g.welded_normalised.reserve(base + distinct);
+  CellTable cell_head(distinct, g.welded_cell);  // cell -> latest vertex (local id)
   g.distinct_to_welded.resize(distinct);
   // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
   auto cellOf = [&](size_t d, int64_t c[3], int64_t near[3]) {
@@ -396,7 +409,7 @@ void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, const Wel
       g.welded_cell.push_back(own);
       cell_head.setHead(own_cell, found);
     }
-    g.distinct_to_welded[d] = found;
+    g.distinct_to_welded[d] = base + found;
   }
   for (size_t c = c_begin; c < c_end; c += 3) {
     const std::array<uint32_t, 3> tri{g.distinct_to_welded[corner_vertex[c]],
@@ -492,9 +505,17 @@ Result<Aabb> weldInstances(const MeshSoup& soup, const ModelOptions& options,
   frame.min_area2 = options.degenerate_area * 4.0;  // normalised diag^2 is ~4..12
   forEachBand(groups, groups, [&](int gi, int, int) {
     const auto g = static_cast<size_t>(gi);
+    WeldGroup& group = out->groups[g];
     for (size_t r = group_first_run[g]; r < group_first_run[g + 1]; ++r)
       weldDistinctPositions(soup, grid, frame, r - group_first_run[g], run_starts[r],
-                            run_starts[r + 1], out->groups[g], out->corner_vertex);
+                            run_starts[r + 1], group, out->corner_vertex);
+    // Only the normalised vertices are kept: the scratch goes before the model is allocated.
+    group.welded_world = {};
+    group.next_in_cell = {};
+    group.welded_cell = {};
+    group.distinct_corner = {};
+    group.distinct_to_welded = {};
+    group.id_distinct = {};
   });
   return world;
 }
@@ -504,17 +525,30 @@ Result<Aabb> weldInstances(const MeshSoup& soup, const ModelOptions& options,
 // weldDistinctPositions did not drop, their corners offset by the vertices of the groups before;
 // counts the others. Frees each group once copied. kEmptyScene when no triangle is left.
 Status collectModel(Welded& welded, size_t tri_count, Model* model) {
+  // The vertices first, freeing each group once copied, so that the groups and the triangles are
+  // never held at once.
+  std::vector<uint32_t> offsets;
   size_t count = 0;
-  for (const WeldGroup& g : welded.groups) count += g.welded_normalised.size();
-  model->vertices.reserve(count);
+  for (const WeldGroup& g : welded.groups) {
+    offsets.push_back(static_cast<uint32_t>(count));
+    count += g.welded_normalised.size();
+  }
+  if (welded.groups.size() == 1) {
+    model->vertices = std::move(welded.groups[0].welded_normalised);
+  } else {
+    model->vertices.reserve(count);
+    for (WeldGroup& g : welded.groups) {
+      model->vertices.insert(model->vertices.end(), g.welded_normalised.begin(),
+                             g.welded_normalised.end());
+      g = {};
+    }
+  }
+  welded.groups = {};
   model->triangles.reserve(tri_count);
   model->triangle_source.reserve(tri_count);
   const std::vector<uint32_t>& corner_vertex = welded.corner_vertex;
-  for (size_t g = 0; g < welded.groups.size(); ++g) {
-    const auto offset = static_cast<uint32_t>(model->vertices.size());
-    const std::vector<Vec3f>& vertices = welded.groups[g].welded_normalised;
-    model->vertices.insert(model->vertices.end(), vertices.begin(), vertices.end());
-    welded.groups[g] = {};
+  for (size_t g = 0; g < offsets.size(); ++g) {
+    const uint32_t offset = offsets[g];
     for (size_t t = welded.run_starts[welded.group_first_run[g]];
          t < welded.run_starts[welded.group_first_run[g + 1]]; ++t) {
       if (corner_vertex[3 * t] == kDroppedTriangle) {
