@@ -355,7 +355,8 @@ void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, const Wel
   g.welded_world.reserve(distinct);
   g.next_in_cell.reserve(distinct);
   g.welded_cell.reserve(distinct);
-  g.welded_normalised.reserve(base + distinct);
+  if (base + distinct > g.welded_normalised.capacity())  // geometric growth over the instances
+    g.welded_normalised.reserve(std::max<size_t>(base + distinct, 2 * g.welded_normalised.capacity()));
   CellTable cell_head(distinct, g.welded_cell);  // cell -> latest vertex (local id)
   g.distinct_to_welded.resize(distinct);
   // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
