@@ -542,38 +542,46 @@ def bench_growth(bw, tmp, quick, reps):
     for n in tri_counts:
         p = os.path.join(tmp, f"torus-{n}.glb")
         files[n] = (p, write_glb(p, n) if n < 4000000 else write_glb(p, 1000000, copies=4))
+    # Rows: (x, wall ms, peak RSS MB, CPU ms of the process, user + system): on a shared machine
+    # the CPU time is the figure that does not depend on the load.
     by_tris, by_size = [], []
     for n, (p, real) in files.items():
-        w, m = [], []
+        w, m, c = [], [], []
         for _ in range(reps):
             wall, rss, rc, info, err = bw.render(p, os.path.join(tmp, "g.png"), 256)
             if rc == 0:
                 w.append(wall)
                 m.append(rss)
+                c.append(bw.last_cpu)
             else:
                 log(f"  growth {n}: {err.strip()[:100]}")
         if w:
-            by_tris.append((real, med(w) * 1e3, med(m) / 1024))
-            log(f"  growth {real} tris @256: {med(w)*1e3:.0f} ms, {med(m)/1024:.0f} MB")
+            by_tris.append((real, med(w) * 1e3, med(m) / 1024, med(c) * 1e3))
+            log(f"  growth {real} tris @256: {med(w)*1e3:.0f} ms, {med(c)*1e3:.0f} ms CPU, {med(m)/1024:.0f} MB")
     p, real = files[1000000 if 1000000 in files else max(files)]
     for s in sizes:
-        w, m = [], []
+        w, m, c = [], [], []
         for _ in range(reps):
             wall, rss, rc, info, err = bw.render(p, os.path.join(tmp, "g.png"), s)
             if rc == 0:
                 w.append(wall)
                 m.append(rss)
+                c.append(bw.last_cpu)
         if w:
-            by_size.append((s, med(w) * 1e3, med(m) / 1024))
-            log(f"  growth {real} tris @{s}: {med(w)*1e3:.0f} ms, {med(m)/1024:.0f} MB")
+            by_size.append((s, med(w) * 1e3, med(m) / 1024, med(c) * 1e3))
+            log(f"  growth {real} tris @{s}: {med(w)*1e3:.0f} ms, {med(c)*1e3:.0f} ms CPU, {med(m)/1024:.0f} MB")
     return {"by_tris": by_tris, "by_size": by_size, "size_model_tris": real}
 
 
+def growth_cpu(row):
+    return fmt(row[3], 0) if len(row) > 3 else "–"  # rows of runs before the CPU column
+
+
 def growth_table(g):
-    t1 = md_table(["triangles", "process ms @256", "peak RSS MB @256"],
-                  [[str(a), fmt(b, 0), fmt(c, 1)] for a, b, c in g["by_tris"]])
-    t2 = md_table(["size px", f"process ms ({g['size_model_tris']} tris)", "peak RSS MB"],
-                  [[str(a), fmt(b, 0), fmt(c, 1)] for a, b, c in g["by_size"]])
+    t1 = md_table(["triangles", "process ms @256", "process CPU ms @256", "peak RSS MB @256"],
+                  [[str(r[0]), fmt(r[1], 0), growth_cpu(r), fmt(r[2], 1)] for r in g["by_tris"]])
+    t2 = md_table(["size px", f"process ms ({g['size_model_tris']} tris)", "process CPU ms", "peak RSS MB"],
+                  [[str(r[0]), fmt(r[1], 0), growth_cpu(r), fmt(r[2], 1)] for r in g["by_size"]])
     return t1 + "\n" + t2
 
 
@@ -582,8 +590,10 @@ def plot_growth(g, outdir, title):
         return None
     d1 = os.path.join(outdir, "growth_tris.dat")
     d2 = os.path.join(outdir, "growth_size.dat")
-    open(d1, "w").write("".join(f"{a} {b} {c}\n" for a, b, c in g["by_tris"]))
-    open(d2, "w").write("".join(f"{a} {b} {c}\n" for a, b, c in g["by_size"]))
+    def rows(v):
+        return "".join(f"{r[0]} {r[1]} {r[2]} {r[3] if len(r) > 3 else 'NaN'}\n" for r in v)
+    open(d1, "w").write(rows(g["by_tris"]))
+    open(d2, "w").write(rows(g["by_size"]))
     png = os.path.join(outdir, "growth.png")
     script = f"""
 set terminal pngcairo size 1400,620 font "DejaVu Sans,12" noenhanced
@@ -598,10 +608,11 @@ set ytics nomirror
 set y2tics
 set format x "%.0s%c"
 set xlabel "triangles (output 256 px)"
-set ylabel "wall time per process (ms)"
+set ylabel "time per process (ms)"
 set y2label "peak RSS (MB)"
 set title "growth with triangles"
 plot "{d1}" using 1:2 with linespoints lw 2 pt 7 title "time (ms)", \\
+     "{d1}" using 1:4 with linespoints lw 2 pt 9 title "CPU time (ms)", \\
      "{d1}" using 1:3 axes x1y2 with linespoints lw 2 pt 5 dt 2 title "peak RSS (MB)", \\
      300 axes x1y2 with lines lc rgb "red" lw 1.5 dt 3 title "300 MB"
 set logscale x 2
@@ -609,6 +620,7 @@ set format x "%g"
 set xlabel "output size (px, {g['size_model_tris']} triangles)"
 set title "growth with output size"
 plot "{d2}" using 1:2 with linespoints lw 2 pt 7 title "time (ms)", \\
+     "{d2}" using 1:4 with linespoints lw 2 pt 9 title "CPU time (ms)", \\
      "{d2}" using 1:3 axes x1y2 with linespoints lw 2 pt 5 dt 2 title "peak RSS (MB)"
 unset multiplot
 """
@@ -747,7 +759,7 @@ def main():
             results["growth"] = g
             md["growth"] = growth_table(g)
             png = plot_growth(g, args.out, f"bwthumb render, whole process — {results['date']}")
-            one_m = [c for a, b, c in g["by_tris"] if 900000 <= a <= 1100000]
+            one_m = [r[2] for r in g["by_tris"] if 900000 <= r[0] <= 1100000]
             if one_m:
                 summary.append(("peak RSS, 1M triangles at 256 px", "< 300 MB", f"{one_m[0]:.0f} MB",
                                 "met" if one_m[0] < 300 else f"missed by {one_m[0] - 300:.0f} MB"))

@@ -115,7 +115,8 @@ Obb obbOf(const std::vector<Vec3>& points, const Vec3& sum) {
   std::array<Vec3, 3> pca{Vec3{vec[0][0], vec[1][0], vec[2][0]}, Vec3{vec[0][1], vec[1][1], vec[2][1]},
                           Vec3{vec[0][2], vec[1][2], vec[2][2]}};
   for (auto& a : pca) a = normalize(a);
-  const auto [by_pca, by_axes] = fitToAxes(points, pca, {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}});
+  const auto [by_pca, by_axes] =
+      fitToAxes(points, pca, {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}});
   double eps = 1e-6 * (by_axes.half_extents.x + by_axes.half_extents.y + by_axes.half_extents.z + 1e-30);
   // Prefer the axis-aligned frame on ties: CAD parts are usually modelled aligned.
   return obbMeasure(by_pca, eps) < obbMeasure(by_axes, eps) * (1 - 1e-6) ? by_pca : by_axes;
@@ -143,7 +144,8 @@ Error deadlineInWeld() {
 // The soup's world-space bounds, from the bounds of its distinct positions (every corner is
 // bit-identical to one of them): kInvalidGeometry for non-finite positions or zero extent.
 Result<Aabb> checkWorldBounds(const Aabb& world, bool finite) {
-  if (!finite) return makeError(ErrorCode::kInvalidGeometry, "the model has non-finite vertex positions");
+  if (!finite)
+    return makeError(ErrorCode::kInvalidGeometry, "the model has non-finite vertex positions");
   const Vec3 extent = world.extent();
   const double longest = std::max({extent.x, extent.y, extent.z});
   if (!(longest > 0) || !std::isfinite(longest))
@@ -274,7 +276,8 @@ struct WeldGroup {
 // extends g.bounds by them, and writes `corner_vertex` of those corners (the instance's distinct
 // position). False when the deadline expired.
 bool findDistinctPositions(const MeshSoup& soup, size_t run_begin, size_t run_end,
-                           const Deadline& deadline, WeldGroup& g, std::vector<uint32_t>& corner_vertex) {
+                           const Deadline& deadline, WeldGroup& g,
+                           std::vector<uint32_t>& corner_vertex) {
   const uint32_t inst = soup.triangles[run_begin].instance;
   const size_t c_begin = 3 * run_begin, c_end = 3 * run_end;
   const size_t first = g.distinct_corner.size();
@@ -328,7 +331,8 @@ struct WeldFrame {
   double scale = 1;
   double min_area2 = 0;  // twice the smallest kept area, normalised
 };
-constexpr uint32_t kDroppedTriangle = UINT32_MAX;  // corner_vertex of a degenerate triangle's first corner
+// corner_vertex of a degenerate triangle's first corner.
+constexpr uint32_t kDroppedTriangle = UINT32_MAX;
 
 // Welds the distinct positions of the group's `run`-th instance, triangles [run_begin, run_end),
 // into `g` (world and normalised positions) and rewrites `corner_vertex` of its corners from
@@ -356,7 +360,8 @@ void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, const Wel
   g.next_in_cell.reserve(distinct);
   g.welded_cell.reserve(distinct);
   if (base + distinct > g.welded_normalised.capacity())  // geometric growth over the instances
-    g.welded_normalised.reserve(std::max<size_t>(base + distinct, 2 * g.welded_normalised.capacity()));
+    g.welded_normalised.reserve(
+        std::max<size_t>(base + distinct, 2 * g.welded_normalised.capacity()));
   CellTable cell_head(distinct, g.welded_cell);  // cell -> latest vertex (local id)
   g.distinct_to_welded.resize(distinct);
   // The cell of distinct position d and, per axis, the neighbour within tol of a face (-1, 0, 1).
@@ -418,7 +423,8 @@ void weldDistinctPositions(const MeshSoup& soup, const WeldGrid& grid, const Wel
                                       g.distinct_to_welded[corner_vertex[c + 2]]};
     bool keep = tri[0] != tri[1] && tri[1] != tri[2] && tri[0] != tri[2];
     if (keep) {
-      const Vec3 a = g.welded_normalised[tri[0]].toDouble(), b = g.welded_normalised[tri[1]].toDouble(),
+      const Vec3 a = g.welded_normalised[tri[0]].toDouble(),
+                 b = g.welded_normalised[tri[1]].toDouble(),
                  d = g.welded_normalised[tri[2]].toDouble();
       const double area2 = length(cross(b - a, d - a));
       keep = area2 > frame.min_area2;
