@@ -2,6 +2,8 @@
 // JSON of an exoskeleton network and drawing (api/include/bwthumb/api/exo_json.h).
 #include "bwthumb/api/exo_json.h"
 
+#include <algorithm>
+
 namespace bwthumb::api {
 namespace {
 
@@ -43,11 +45,28 @@ json exoJson(const engine::Model& model, const exo::Network& network, const exo:
       for (const auto& p : b.curve.p) cp.push_back(point(model, p));
       beziers.push_back(std::move(cp));
     }
-    json sides = json::array();
-    for (uint32_t p : c.patches) sides.push_back(p == exo::kNone ? json(nullptr) : json(p));
+    auto sidesOf = [](const std::array<uint32_t, 2>& pair) {
+      json sides = json::array();
+      for (uint32_t p : pair) sides.push_back(p == exo::kNone ? json(nullptr) : json(p));
+      return sides;
+    };
+    // D-exo-21: a curve is a stroke through tangent-continuous junctions; each span between two
+    // junctions keeps its own patches and lists the Bézier pieces covering it (first, last).
+    json spans = json::array();
+    for (const auto& span : c.spans) {
+      size_t first = c.beziers.size(), last = 0;
+      for (size_t k = 0; k < c.beziers.size(); ++k)
+        if (c.beziers[k].first_sample >= span.first_vertex && c.beziers[k].last_sample <= span.last_vertex) {
+          first = std::min(first, k);
+          last = k;
+        }
+      spans.push_back({{"patches", sidesOf(span.patches)},
+                       {"beziers", first <= last ? json::array({first, last}) : json::array()}});
+    }
     curves.push_back({{"type", typeName(c.type)},
                       {"closed", c.closed},
-                      {"patches", std::move(sides)},
+                      {"patches", sidesOf(c.patches)},
+                      {"spans", std::move(spans)},
                       {"component", c.component},
                       {"length", c.length / model.world_scale},
                       {"beziers", std::move(beziers)}});

@@ -16,6 +16,7 @@
 #include "bwthumb/styles/exo/network.h"
 #include "bwthumb/styles/exo/simplify.h"
 #include "scenes.h"
+#include "../../engine/styles/exo/curves_internal.h"
 
 namespace bwthumb::engine::exo {
 namespace {
@@ -526,6 +527,37 @@ TEST(ExoNetwork, AnUnweldedSeamIsNotACurve) {
   EXPECT_NEAR(total, 8.0, 1e-6);  // normalised: the quad spans [-1, 1]^2
 }
 
+TEST(ExoNetwork, OverlappingCoplanarTrianglesGiveNoDiagonal) {
+  // D-exo-23 (BoxAnimated's faces): a quad a b c d stored as (a, b, c), (b, c, d), (c, d, a), a strip
+  // written as a list. (b, c, d) overlaps the other two; its edge b-d is open but lies inside the
+  // quad. The curves are the four sides only.
+  SceneMesh quad{"quad", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}, {{0, 1, 2}, {1, 2, 3}, {2, 3, 0}}};
+  const Model model = modelOf({quad});
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  double total = 0;
+  for (const Curve& c : net->curves) {
+    total += c.length;
+    for (size_t i = 1; i < c.vertices.size(); ++i) {
+      const Vec3 d = pos(model, c.vertices[i]) - pos(model, c.vertices[i - 1]);
+      EXPECT_TRUE(std::abs(d.x) < 1e-9 || std::abs(d.y) < 1e-9) << "a diagonal edge is drawn";
+    }
+  }
+  EXPECT_NEAR(total, 8.0, 1e-6);
+  // The same open edge with the third triangle tilted out of the plane is a boundary again.
+  SceneMesh folded{"folded", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0.5}}, {{0, 1, 2}, {1, 2, 3}, {2, 3, 0}}};
+  const Model fmodel = modelOf({folded});
+  auto fnet = networkOf(fmodel);
+  ASSERT_TRUE(fnet.ok());
+  bool diagonal = false;  // b-d runs against the x = y direction
+  for (const Curve& c : fnet->curves)
+    for (size_t i = 1; i < c.vertices.size(); ++i) {
+      const Vec3 d = pos(fmodel, c.vertices[i]) - pos(fmodel, c.vertices[i - 1]);
+      diagonal = diagonal || d.x * d.y < -1e-6;
+    }
+  EXPECT_TRUE(diagonal);
+}
+
 TEST(ExoNetwork, CoreOrderPinsTheSinglePriorOfAnExtremity) {
   // Core order on a capped cylinder: the barrel first, the caps last, each with one prior arc when
   // the barrel has one patch along the rim; the run must finish with the rims as curves.
@@ -607,6 +639,106 @@ TEST(ExoNetwork, NormalBasedCurvesEndOnPerceptualCurves) {
   auto net = networkOf(cylinder);
   ASSERT_TRUE(net.ok());
   EXPECT_EQ(measureNetwork(*net, cylinder, {}).fragmented_ends, 0u);
+}
+
+// A flat n x n grid sheet in z = 0 (one piece, open boundary).
+SceneMesh gridSheet(int n) {
+  SceneMesh m;
+  m.name = "sheet";
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) m.positions.push_back({static_cast<double>(i), static_cast<double>(j), 0.0});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const auto a = static_cast<uint32_t>(i * (n + 1) + j), b = a + static_cast<uint32_t>(n + 1);
+      m.triangles.push_back({a, b, b + 1});
+      m.triangles.push_back({a, b + 1, a + 1});
+    }
+  return m;
+}
+
+TEST(ExoStrokes, AChainThroughAG1JunctionIsOneCurveATJunctionIsNot) {
+  // D-exo-21: one part, three patches: the left half (0), the right half's top (1) and bottom (2).
+  // The vertical boundary (0|1 above the centre, 0|2 below) runs straight through the junction at
+  // the centre, where the horizontal 1|2 boundary ends: a T. The open outline changes patch at
+  // the middle of the top, right and bottom sides, always straight on.
+  const int n = 8;
+  const Model model = modelOf({gridSheet(n)});
+  const MeshTopology topo = buildTopology(model);
+  std::vector<uint32_t> part(model.triangles.size(), 0), patch(model.triangles.size(), 0);
+  for (uint32_t t = 0; t < model.triangles.size(); ++t) {
+    Vec3 c;
+    for (uint32_t v : model.triangles[t]) c = c + pos(model, v) / 3.0;
+    patch[t] = c.x < 0 ? 0u : c.y > 0 ? 1u : 2u;
+  }
+  const std::vector<Curve> chains = extractCurves(model, topo, part, patch, 1e-3);
+  ASSERT_EQ(chains.size(), 6u);  // 3 normal-based chains from the centre, 3 outline chains
+  const std::vector<Curve> strokes = linkStrokes(model, chains, 30.0);
+  ASSERT_EQ(strokes.size(), 3u);
+  int vertical = 0, stem = 0, outline = 0;
+  for (const Curve& c : strokes) {
+    if (c.type == CurveType::kPerceptual) {
+      ++outline;
+      EXPECT_TRUE(c.closed);
+      EXPECT_EQ(c.spans.size(), 3u);
+      EXPECT_NEAR(c.length, 8.0, 1e-6);  // normalised: the sheet spans [-1, 1]^2
+      EXPECT_EQ(c.vertices.front(), c.vertices.back());
+      continue;
+    }
+    EXPECT_FALSE(c.closed);
+    if (c.spans.size() == 2) {
+      ++vertical;  // x = 0 from y = -1 to 1, through the junction
+      EXPECT_NEAR(c.length, 2.0, 1e-6);
+      for (uint32_t v : c.vertices) EXPECT_NEAR(pos(model, v).x, 0.0, 1e-6);
+      EXPECT_NEAR(std::abs(pos(model, c.vertices.front()).y), 1.0, 1e-6);
+      EXPECT_NEAR(pos(model, c.vertices.front()).y, -pos(model, c.vertices.back()).y, 1e-6);
+      // Spans cover the chain and keep their own patches; the Bézier pieces follow the vertices.
+      EXPECT_EQ(c.spans.front().first_vertex, 0u);
+      EXPECT_EQ(c.spans.back().last_vertex, c.vertices.size() - 1);
+      EXPECT_EQ(c.spans[0].last_vertex, c.spans[1].first_vertex);
+      EXPECT_NE(c.spans[0].patches, c.spans[1].patches);
+      for (const BezierPiece& b : c.beziers) {
+        EXPECT_LT(b.last_sample, c.vertices.size());
+        EXPECT_NEAR(length(b.curve.p[0] - pos(model, c.vertices[b.first_sample])), 0.0, 1e-9);
+        EXPECT_NEAR(length(b.curve.p[3] - pos(model, c.vertices[b.last_sample])), 0.0, 1e-9);
+      }
+    } else {
+      ++stem;  // the T's stem: y = 0 from the centre to x = 1, ends at the junction
+      EXPECT_EQ(c.spans.size(), 1u);
+      EXPECT_NEAR(c.length, 1.0, 1e-6);
+      const Vec3 a = pos(model, c.vertices.front()), b = pos(model, c.vertices.back());
+      EXPECT_NEAR(std::min(length(a), length(b)), 0.0, 1e-6);
+    }
+  }
+  EXPECT_EQ(vertical, 1);
+  EXPECT_EQ(stem, 1);
+  EXPECT_EQ(outline, 1);
+  // A corner is not a continuation: at 30° an L (90°) stays two curves; turn 0 keeps the chains.
+  EXPECT_EQ(linkStrokes(model, chains, 0.0).size(), 6u);
+}
+
+TEST(ExoStrokes, CylinderRimsAreTwoClosedCurves) {
+  // The barrel's S-VSA patches cut each rim into chains at their junctions; the rim runs on
+  // tangent-continuously through them (D-exo-21), the barrel's normal-based curves end there.
+  const Model model = modelOf({gridCylinder(0.5, 2.0, 32, 8, true)});
+  NetworkOptions chains_only;
+  chains_only.stroke_turn_deg = 0;
+  auto before = networkOf(model, chains_only);
+  ASSERT_TRUE(before.ok());
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  int rims = 0;
+  for (const Curve& c : net->curves) {
+    if (c.type != CurveType::kPerceptual) continue;
+    ++rims;
+    EXPECT_TRUE(c.closed);
+    EXPECT_EQ(c.vertices.size(), 33u);
+    EXPECT_NEAR(c.length, 32 * 2 * 0.5 * std::sin(std::numbers::pi / 32), 1e-6);
+  }
+  EXPECT_EQ(rims, 2);
+  size_t perceptual_chains = 0;
+  for (const Curve& c : before->curves) perceptual_chains += c.type == CurveType::kPerceptual;
+  EXPECT_GE(perceptual_chains, 2u);
+  EXPECT_LE(net->curves.size(), before->curves.size());
 }
 
 TEST(ExoNetwork, DeadlineStopsTheBuild) {

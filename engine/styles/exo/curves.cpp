@@ -11,6 +11,12 @@
 namespace bwthumb::engine::exo {
 namespace {
 
+// D-exo-23: coplanar means normals within 2° and the point within 1e-6 normalised units of the
+// plane; strictly inside means every barycentric coordinate above 1e-4.
+constexpr double kCoplanarCos = 0.99939;
+constexpr double kCoplanarDistance = 1e-6;
+constexpr double kInsideMargin = 1e-4;
+
 struct Fit {
   Bezier curve;
   double error = 0;
@@ -138,6 +144,21 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
     uint32_t component;
   };
   std::map<std::pair<uint32_t, uint32_t>, NetEdge> edges;
+  // D-exo-23: two coplanar triangles with the same normal on the same side of their shared edge
+  // fold over each other there (overlapping triangles of one surface); the surface ends at the edge
+  // unless a third triangle continues across it (the coverage test below).
+  auto folded = [&](uint32_t t, int k) {
+    const uint32_t nb = topo.neighbour[t][k];
+    if (nb == kNone || dot(topo.normal[t], topo.normal[nb]) < kCoplanarCos) return false;
+    const auto& tri = model.triangles[t];
+    const uint32_t a = tri[k], b = tri[(k + 1) % 3], c = tri[(k + 2) % 3];
+    uint32_t d = kNone;
+    for (uint32_t v : model.triangles[nb])
+      if (v != a && v != b) d = v;
+    if (d == kNone) return false;
+    const Vec3 pa = model.vertices[a].toDouble(), e = model.vertices[b].toDouble() - pa;
+    return dot(cross(e, model.vertices[c].toDouble() - pa), cross(e, model.vertices[d].toDouble() - pa)) > 0;
+  };
   for (uint32_t t = 0; t < model.triangles.size(); ++t) {
     const auto& tri = model.triangles[t];
     for (int k = 0; k < 3; ++k) {
@@ -146,7 +167,10 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
       if (a > b) std::swap(a, b);
       const uint32_t nb = topo.neighbour[t][k];
       NetEdge e{a, b, triangle_patch[t], kNone, CurveType::kPerceptual, 0.0, model.triangle_component[t]};
-      if (nb != kNone) {
+      if (nb != kNone && folded(t, k)) {
+        if (nb < t) continue;
+        e.p0 = triangle_patch[t];  // a fold: the surface's boundary, like an open edge
+      } else if (nb != kNone) {
         if (nb < t || triangle_patch[nb] == triangle_patch[t]) continue;
         e.p0 = std::min(triangle_patch[t], triangle_patch[nb]);
         e.p1 = std::max(triangle_patch[t], triangle_patch[nb]);
@@ -189,6 +213,51 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
         edges.erase({open[i + 1].a, open[i + 1].b});
       }
       i = j;
+    }
+  }
+  // D-exo-23: an open edge over which a coplanar triangle of its component continues (overlapping
+  // triangles of one surface: strips stored as lists, doubled fans) is inside the surface, not its
+  // boundary: at a quarter and three quarters of its length the surface lies on both sides.
+  {
+    std::map<uint32_t, std::vector<uint32_t>> around;  // open-edge vertex -> incident triangles
+    std::vector<std::tuple<uint32_t, uint32_t, uint32_t>> open_edges;  // (a, b, triangle)
+    for (uint32_t t = 0; t < model.triangles.size(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = model.triangles[t][k], b = model.triangles[t][(k + 1) % 3];
+        if ((topo.neighbour[t][k] != kNone && !folded(t, k)) || a == b) continue;
+        open_edges.emplace_back(a, b, t);
+        around[a];
+        around[b];
+      }
+    if (!open_edges.empty()) {
+      for (uint32_t t = 0; t < model.triangles.size(); ++t)
+        for (uint32_t v : model.triangles[t])
+          if (auto it = around.find(v); it != around.end()) it->second.push_back(t);
+      auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
+      // p strictly inside triangle u (in its plane within plane_eps, barycentrics above bary_eps).
+      auto inside = [&](const Vec3& p, uint32_t u) {
+        const auto& tri = model.triangles[u];
+        const Vec3 a = pos(tri[0]), b = pos(tri[1]), c = pos(tri[2]);
+        const Vec3 n = cross(b - a, c - a);
+        const double n2 = dot(n, n);
+        if (n2 <= 0) return false;
+        if (std::abs(dot(p - a, n)) > kCoplanarDistance * std::sqrt(n2)) return false;
+        const double w0 = dot(cross(c - b, p - b), n) / n2, w1 = dot(cross(a - c, p - c), n) / n2,
+                     w2 = dot(cross(b - a, p - a), n) / n2;
+        return w0 > kInsideMargin && w1 > kInsideMargin && w2 > kInsideMargin;
+      };
+      for (const auto& [a, b, t] : open_edges) {
+        auto covered = [&](double f) {
+          const Vec3 p = pos(a) + (pos(b) - pos(a)) * f;
+          for (uint32_t v : {a, b})
+            for (uint32_t u : around[v])
+              if (u != t && model.triangle_component[u] == model.triangle_component[t] &&
+                  dot(topo.normal[u], topo.normal[t]) >= kCoplanarCos && inside(p, u))
+                return true;
+          return false;
+        };
+        if (covered(0.25) && covered(0.75)) edges.erase({std::min(a, b), std::max(a, b)});
+      }
     }
   }
   std::vector<NetEdge> list;
@@ -235,6 +304,7 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
       e = nxt;
     }
     c.sharpness = angle_sum / static_cast<double>(c.vertices.size() - 1);
+    c.spans.push_back(CurveSpan{0, static_cast<uint32_t>(c.vertices.size() - 1), c.patches});
     if (fit) {
       std::vector<Vec3> pts;
       pts.reserve(c.vertices.size());
@@ -251,6 +321,135 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
   for (uint32_t i = 0; i < list.size(); ++i)  // loops without a junction
     if (!used[i]) walk(std::min(list[i].a, list[i].b), i);
   return curves;
+}
+
+namespace {
+
+// Unit tangent of a fitted chain at one end, pointing into the chain: the first non-degenerate
+// control polygon leg of its end piece, the chord when the fit is missing.
+Vec3 endTangent(const Model& model, const Curve& c, int end) {
+  if (!c.beziers.empty()) {
+    const Bezier& b = end == 0 ? c.beziers.front().curve : c.beziers.back().curve;
+    const Vec3 p0 = end == 0 ? b.p[0] : b.p[3];
+    for (int k = 1; k <= 3; ++k) {
+      const Vec3 d = (end == 0 ? b.p[static_cast<size_t>(k)] : b.p[static_cast<size_t>(3 - k)]) - p0;
+      if (length(d) > 1e-12) return normalize(d);
+    }
+  }
+  const size_t n = c.vertices.size();
+  const Vec3 a = model.vertices[end == 0 ? c.vertices[0] : c.vertices[n - 1]].toDouble();
+  const Vec3 b = model.vertices[end == 0 ? c.vertices[1] : c.vertices[n - 2]].toDouble();
+  return normalize(b - a);
+}
+
+// The chain reversed: vertices, Bézier pieces (control points and sample ranges) and spans.
+void reverseChain(Curve* c) {
+  const auto last = static_cast<uint32_t>(c->vertices.size() - 1);
+  std::reverse(c->vertices.begin(), c->vertices.end());
+  std::reverse(c->beziers.begin(), c->beziers.end());
+  for (BezierPiece& b : c->beziers) {
+    std::reverse(b.curve.p.begin(), b.curve.p.end());
+    const uint32_t f = b.first_sample;
+    b.first_sample = last - b.last_sample;
+    b.last_sample = last - f;
+  }
+  std::reverse(c->spans.begin(), c->spans.end());
+  for (CurveSpan& s : c->spans) {
+    const uint32_t f = s.first_vertex;
+    s.first_vertex = last - s.last_vertex;
+    s.last_vertex = last - f;
+  }
+}
+
+}  // namespace
+
+std::vector<Curve> linkStrokes(const Model& model, std::vector<Curve> chains, double turn_deg) {
+  if (turn_deg <= 0 || chains.empty()) return chains;
+  const double min_cos = std::cos(std::min(turn_deg, 90.0) * 3.14159265358979323846 / 180.0);
+  const auto nc = static_cast<uint32_t>(chains.size());
+  // Ends of open chains per vertex: end id = 2 * chain + (0 front, 1 back).
+  std::map<uint32_t, std::vector<uint32_t>> at;
+  for (uint32_t i = 0; i < nc; ++i) {
+    const Curve& c = chains[i];
+    if (c.closed || c.vertices.size() < 2) continue;
+    at[c.vertices.front()].push_back(2 * i);
+    at[c.vertices.back()].push_back(2 * i + 1);
+  }
+  std::vector<uint32_t> mate(2 * size_t{nc}, kNone);
+  for (const auto& [v, ends] : at) {
+    if (ends.size() < 2) continue;
+    std::vector<std::tuple<double, uint32_t, uint32_t>> pairs;  // (cos of the tangents, end, end)
+    for (size_t a = 0; a < ends.size(); ++a)
+      for (size_t b = a + 1; b < ends.size(); ++b) {
+        const Curve &ca = chains[ends[a] / 2], &cb = chains[ends[b] / 2];
+        if (ca.type != cb.type || ca.component != cb.component) continue;
+        const double d = dot(endTangent(model, ca, static_cast<int>(ends[a] % 2)),
+                             endTangent(model, cb, static_cast<int>(ends[b] % 2)));
+        if (-d >= min_cos) pairs.emplace_back(d, ends[a], ends[b]);
+      }
+    std::sort(pairs.begin(), pairs.end());
+    for (const auto& [d, ea, eb] : pairs)
+      if (mate[ea] == kNone && mate[eb] == kNone) {
+        mate[ea] = eb;
+        mate[eb] = ea;
+      }
+  }
+  std::vector<uint8_t> used(nc, 0);
+  std::vector<Curve> strokes;
+  // Appends chain i entered at end `entry` (oriented to start there) to `s`.
+  auto append = [&](Curve* s, uint32_t i, uint32_t entry) {
+    Curve c = std::move(chains[i]);
+    used[i] = 1;
+    if (entry == 1) reverseChain(&c);
+    if (s->vertices.empty()) {
+      *s = std::move(c);
+      return;
+    }
+    const auto offset = static_cast<uint32_t>(s->vertices.size() - 1);
+    const double edges_s = static_cast<double>(s->vertices.size() - 1), edges_c = static_cast<double>(c.vertices.size() - 1);
+    s->sharpness = (s->sharpness * edges_s + c.sharpness * edges_c) / (edges_s + edges_c);
+    s->length += c.length;
+    s->vertices.insert(s->vertices.end(), c.vertices.begin() + 1, c.vertices.end());
+    for (BezierPiece b : c.beziers) {
+      b.first_sample += offset;
+      b.last_sample += offset;
+      s->beziers.push_back(b);
+    }
+    for (CurveSpan sp : c.spans) {
+      sp.first_vertex += offset;
+      sp.last_vertex += offset;
+      s->spans.push_back(sp);
+    }
+  };
+  auto walk = [&](uint32_t i, uint32_t entry) {
+    Curve s;
+    const uint32_t start = 2 * i + entry;
+    for (;;) {
+      append(&s, i, entry);
+      const uint32_t next = mate[2 * i + (1 - entry)];
+      if (next == kNone || used[next / 2]) {
+        if (next == start) s.closed = true;  // a cycle of joined chains
+        break;
+      }
+      i = next / 2;
+      entry = next % 2;
+    }
+    // The stroke's patches: those of its longest span.
+    size_t best = 0;
+    for (size_t k = 1; k < s.spans.size(); ++k)
+      if (s.spans[k].last_vertex - s.spans[k].first_vertex > s.spans[best].last_vertex - s.spans[best].first_vertex) best = k;
+    s.patches = s.spans[best].patches;
+    strokes.push_back(std::move(s));
+  };
+  // Open strokes from their free ends first, then the cycles of joined chains.
+  for (uint32_t i = 0; i < nc; ++i) {
+    if (used[i]) continue;
+    if (chains[i].closed || mate[2 * i] == kNone) walk(i, 0);
+    else if (mate[2 * i + 1] == kNone) walk(i, 1);
+  }
+  for (uint32_t i = 0; i < nc; ++i)
+    if (!used[i]) walk(i, 0);
+  return strokes;
 }
 
 }  // namespace bwthumb::engine::exo

@@ -17,4 +17,11 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
                                  const std::vector<uint32_t>& triangle_patch, double tolerance,
                                  bool fit = true);
 
+// D-exo-21: joins the fitted chains of extractCurves into strokes. At every vertex where chain ends
+// meet, pairs of ends of one type and one component whose Bézier end tangents are within
+// turn_deg of straight continuation are joined, the straightest pair first, each end at most once;
+// a vertex where an end stays unpaired is a junction. Each chain becomes one span of its stroke.
+// turn_deg <= 0 returns the chains unchanged. Deterministic.
+std::vector<Curve> linkStrokes(const Model& model, std::vector<Curve> chains, double turn_deg);
+
 }  // namespace bwthumb::engine::exo

@@ -719,6 +719,7 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
   net.curves = extractCurves(model, topo, net.triangle_part, net.triangle_patch,
                              options.bezier_tolerance * net.diagonal);
   if (options.max_curves > 0) dropOpenCurves(&net.curves, options.max_curves);
+  net.curves = linkStrokes(model, std::move(net.curves), options.stroke_turn_deg);
   net.timings.push_back({"curves", msSince(t0)});
   return net;
 }
@@ -741,26 +742,56 @@ NetworkMeasures measureNetwork(const Network& network, const Model& model,
   }
   auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
   const std::vector<uint8_t> on_boundary = meshBoundaryVertices(model, buildTopology(model));
+  for (const Curve& curve : network.curves) m.chains += static_cast<uint32_t>(std::max<size_t>(1, curve.spans.size()));
+  // Unit tangent of a curve's fitted Bézier at its k-th vertex (chord-length parameter within the
+  // piece covering it); the polyline chord when there is no fit.
+  auto tangentAt = [&](const Curve& c, size_t k) {
+    for (const BezierPiece& piece : c.beziers) {
+      if (k < piece.first_sample || k > piece.last_sample) continue;
+      double total = 0, upto = 0;
+      for (size_t i = piece.first_sample; i < piece.last_sample; ++i) {
+        const double len = length(pos(c.vertices[i + 1]) - pos(c.vertices[i]));
+        total += len;
+        if (i < k) upto += len;
+      }
+      const double t = total > 0 ? upto / total : 0.0, u = 1 - t;
+      const auto& p = piece.curve.p;
+      const Vec3 d = (p[1] - p[0]) * (3 * u * u) + (p[2] - p[1]) * (6 * u * t) + (p[3] - p[2]) * (3 * t * t);
+      if (length(d) > 1e-12) return normalize(d);
+      return normalize(p[3] - p[0]);
+    }
+    const size_t a = k > 0 ? k - 1 : k, b = k + 1 < c.vertices.size() ? k + 1 : k;
+    return normalize(pos(c.vertices[b]) - pos(c.vertices[a]));
+  };
+  auto degrees = [](const Vec3& a, const Vec3& b) {
+    return std::acos(std::clamp(std::abs(dot(a, b)), 0.0, 1.0)) * 180.0 / 3.14159265358979323846;
+  };
   for (const Curve& curve : network.curves) {
-    if (curve.type != CurveType::kNormalBased || curve.closed) continue;
-    for (int end = 0; end < 2; ++end) {
-      ++m.normal_ends;
-      const size_t nv = curve.vertices.size();
-      const uint32_t v = end == 0 ? curve.vertices[0] : curve.vertices[nv - 1];
-      const uint32_t w = end == 0 ? curve.vertices[std::min<size_t>(nv - 1, 2)] : curve.vertices[nv >= 3 ? nv - 3 : 0];
+    if (curve.type != CurveType::kNormalBased) continue;
+    const size_t nv = curve.vertices.size();
+    // The meetings: the ends of an open curve and the junctions between its spans.
+    std::vector<size_t> meets;
+    if (!curve.closed) meets = {0, nv - 1};
+    for (size_t s = 1; s < curve.spans.size(); ++s) meets.push_back(curve.spans[s].first_vertex);
+    for (size_t k : meets) {
+      const uint32_t v = curve.vertices[k];
+      const bool end = !curve.closed && (k == 0 || k == nv - 1);
+      if (end) ++m.normal_ends;
       auto it = perceptual_at.find(v);
       if (it == perceptual_at.end()) {
-        if (!on_boundary[v]) ++m.fragmented_ends;  // an end on the mesh boundary meets ∂R
+        if (end && !on_boundary[v]) ++m.fragmented_ends;  // an end on the mesh boundary meets ∂R
         continue;
       }
-      // Crossing angle with the perceptual curve's local direction at v.
       const Curve& p = network.curves[it->second.front()];
-      size_t k = 0;
-      while (k < p.vertices.size() && p.vertices[k] != v) ++k;
-      const uint32_t a = p.vertices[k > 0 ? k - 1 : k], b = p.vertices[k + 1 < p.vertices.size() ? k + 1 : k];
-      const Vec3 tp = normalize(pos(b) - pos(a)), tn = normalize(pos(w) - pos(v));
-      const double c = std::abs(dot(tp, tn));
-      m.crossing_deg.push_back(std::acos(std::clamp(c, 0.0, 1.0)) * 180.0 / 3.14159265358979323846);
+      size_t j = 0;
+      while (j < p.vertices.size() && p.vertices[j] != v) ++j;
+      m.crossing_deg.push_back(degrees(tangentAt(p, j), tangentAt(curve, k)));
+      // The polyline measure: the perceptual curve over one edge each side, the normal-based one
+      // over two edges away from the meeting.
+      const uint32_t a = p.vertices[j > 0 ? j - 1 : j], b = p.vertices[j + 1 < p.vertices.size() ? j + 1 : j];
+      const uint32_t w = k == 0 ? curve.vertices[std::min<size_t>(nv - 1, 2)]
+                                : curve.vertices[k >= 2 ? k - 2 : 0];
+      m.crossing_polyline_deg.push_back(degrees(normalize(pos(b) - pos(a)), normalize(pos(w) - pos(v))));
     }
   }
   // Sharp-edge coverage: an edge counts when it is a curve edge or both its ends are within one

@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -55,6 +56,179 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v[v.size() / 2];
 }
+// Diagnostics of the curve count (issue #16 item 1): printed to stdout with --stats.
+void printCurveStats(const std::string& name, const exo::Network& net, const Model& model) {
+  const double diag = net.diagonal;
+  auto px = [&](double len) { return len / diag * 256.0; };
+  const size_t nc = net.curves.size();
+  // Per vertex: curve end incidences (with the curve and the end) and interior passes.
+  std::map<uint32_t, std::vector<std::pair<uint32_t, int>>> ends;
+  std::map<uint32_t, int> passes;
+  for (uint32_t i = 0; i < nc; ++i) {
+    const auto& c = net.curves[i];
+    if (c.closed) continue;
+    ends[c.vertices.front()].push_back({i, 0});
+    ends[c.vertices.back()].push_back({i, 1});
+    for (size_t k = 1; k + 1 < c.vertices.size(); ++k) passes[c.vertices[k]]++;
+  }
+  auto tangent = [&](uint32_t i, int end) {  // direction away from the end over up to 4 edges
+    const auto& v = net.curves[i].vertices;
+    const size_t n = v.size();
+    const size_t k = std::min<size_t>(4, n - 1);
+    const Vec3 a = model.vertices[end == 0 ? v[0] : v[n - 1]].toDouble();
+    const Vec3 b = model.vertices[end == 0 ? v[k] : v[n - 1 - k]].toDouble();
+    return normalize(b - a);
+  };
+  uint32_t val_hist[5] = {0, 0, 0, 0, 0};
+  uint32_t g1_ends = 0, ends_total = 0;
+  for (const auto& [v, list] : ends) {
+    const int val = static_cast<int>(list.size()) + 2 * passes[v];
+    for (size_t a = 0; a < list.size(); ++a) {
+      ++ends_total;
+      ++val_hist[std::min(val, 4)];
+      bool g1 = false;
+      for (size_t b = 0; b < list.size(); ++b)
+        if (b != a && dot(tangent(list[a].first, list[a].second), tangent(list[b].first, list[b].second)) < -0.866) g1 = true;
+      g1_ends += g1;
+    }
+  }
+  uint32_t closed = 0, open_curves = 0, normal = 0, perc_pair = 0;
+  uint32_t len_hist[5] = {0, 0, 0, 0, 0};
+  for (const auto& c : net.curves) {
+    closed += c.closed;
+    if (c.type == exo::CurveType::kNormalBased) ++normal;
+    else if (c.patches[0] == exo::kNone || c.patches[1] == exo::kNone) ++open_curves;
+    else ++perc_pair;
+    const double p = px(c.length);
+    ++len_hist[p < 1 ? 0 : p < 4 ? 1 : p < 16 ? 2 : p < 64 ? 3 : 4];
+  }
+  // Components: curves per component, by component size at 256 px.
+  std::map<uint32_t, uint32_t> per_comp;
+  for (const auto& c : net.curves) per_comp[c.component]++;
+  uint32_t comp_hist[4] = {0, 0, 0, 0}, curves_small[3] = {0, 0, 0};
+  for (const auto& [comp, k] : per_comp) {
+    ++comp_hist[k <= 1 ? 0 : k <= 6 ? 1 : k <= 20 ? 2 : 3];
+    const double s = px(model.components[comp].bounds.diagonal());
+    if (s < 2) curves_small[0] += k;
+    else if (s < 6) curves_small[1] += k;
+    else if (s < 16) curves_small[2] += k;
+  }
+  // Open curves lying along another open curve of another component (crack twins): share of the
+  // open curve's vertices within 0.2% of the diagonal of a vertex of another open curve.
+  const double eps = 2e-3 * diag;
+  std::map<std::array<int64_t, 3>, std::vector<std::pair<uint32_t, uint32_t>>> grid;  // cell -> (curve, vertex)
+  auto cell = [&](const Vec3& p) {
+    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x / eps)), static_cast<int64_t>(std::floor(p.y / eps)),
+                                  static_cast<int64_t>(std::floor(p.z / eps))};
+  };
+  std::vector<uint32_t> open_ids;
+  for (uint32_t i = 0; i < nc; ++i) {
+    const auto& c = net.curves[i];
+    if (c.type != exo::CurveType::kPerceptual || (c.patches[0] != exo::kNone && c.patches[1] != exo::kNone)) continue;
+    open_ids.push_back(i);
+    for (uint32_t v : c.vertices) grid[cell(model.vertices[v].toDouble())].push_back({i, v});
+  }
+  uint32_t twinned = 0, twinned_same_comp = 0;
+  for (uint32_t i : open_ids) {
+    const auto& c = net.curves[i];
+    uint32_t near_other = 0, near_same = 0;
+    for (uint32_t v : c.vertices) {
+      const Vec3 p = model.vertices[v].toDouble();
+      const auto k = cell(p);
+      bool other = false, same = false;
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
+            if (it == grid.end()) continue;
+            for (const auto& [j, w] : it->second)
+              if (j != i && length(model.vertices[w].toDouble() - p) < eps) {
+                if (net.curves[j].component != c.component) other = true;
+                else if (w != v) same = true;
+              }
+          }
+      near_other += other;
+      near_same += same;
+    }
+    if (2 * near_other > c.vertices.size()) ++twinned;
+    else if (2 * near_same > c.vertices.size()) ++twinned_same_comp;
+  }
+  std::printf("STATS %s curves=%zu components=%zu with_curves=%zu | closed=%u normal=%u perc_pair=%u open=%u | "
+              "len256 <1:%u 1-4:%u 4-16:%u 16-64:%u >64:%u | ends=%u valence 1:%u 2:%u 3:%u 4+:%u G1=%u | "
+              "curves/comp 1:%u 2-6:%u 7-20:%u >20:%u | curves in comps <2px:%u 2-6px:%u 6-16px:%u | "
+              "open twinned(other comp)=%u (same comp)=%u\n",
+              name.c_str(), nc, model.components.size(), per_comp.size(), closed, normal, perc_pair, open_curves,
+              len_hist[0], len_hist[1], len_hist[2], len_hist[3], len_hist[4], ends_total, val_hist[1], val_hist[2],
+              val_hist[3], val_hist[4], g1_ends, comp_hist[0], comp_hist[1], comp_hist[2], comp_hist[3], curves_small[0],
+              curves_small[1], curves_small[2], twinned, twinned_same_comp);
+}
+// Lower bound: sharp edges chained into G1 strokes; strokes (longest first) needed to cover a share.
+// The curve-count floor of a network that keeps the sharp edges (D-exo-22): the manifold sharp edges
+// chained into strokes by the rule of D-exo-21 (straightest pairs within 45° at each vertex; the
+// polyline directions stand in for fitted tangents), and how many of them, longest first, a
+// network needs to cover 90% of the sharp length. Printed with --stats.
+struct SharpFloor {
+  size_t strokes = 0, for90 = 0;
+};
+SharpFloor sharpStrokeFloor(const std::string& name, const Model& model, const std::vector<SharpEdge>& sharp,
+                            double diag, bool print) {
+  std::map<uint32_t, std::vector<uint32_t>> inc;
+  for (uint32_t i = 0; i < sharp.size(); ++i) {
+    if (sharp[i].non_manifold) continue;
+    inc[sharp[i].v0].push_back(i);
+    inc[sharp[i].v1].push_back(i);
+  }
+  std::vector<uint32_t> parent(sharp.size());
+  for (uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  auto dir = [&](uint32_t e, uint32_t from) {
+    const uint32_t to = sharp[e].v0 == from ? sharp[e].v1 : sharp[e].v0;
+    return normalize(model.vertices[to].toDouble() - model.vertices[from].toDouble());
+  };
+  for (const auto& [v, list] : inc) {
+    std::vector<std::tuple<double, size_t, size_t>> pairs;
+    for (size_t a = 0; a < list.size(); ++a)
+      for (size_t b = a + 1; b < list.size(); ++b) {
+        const double d = dot(dir(list[a], v), dir(list[b], v));
+        if (d < -0.7) pairs.emplace_back(d, a, b);
+      }
+    std::sort(pairs.begin(), pairs.end());
+    std::vector<uint8_t> used(list.size(), 0);
+    for (const auto& [d, a, b] : pairs) {
+      if (used[a] || used[b]) continue;
+      used[a] = used[b] = 1;
+      parent[find(list[a])] = find(list[b]);
+    }
+  }
+  std::map<uint32_t, double> len;
+  double total = 0;
+  for (uint32_t i = 0; i < sharp.size(); ++i) {
+    if (sharp[i].non_manifold) continue;
+    const double l = length(model.vertices[sharp[i].v0].toDouble() - model.vertices[sharp[i].v1].toDouble());
+    len[find(i)] += l;
+    total += l;
+  }
+  std::vector<double> ls;
+  for (auto& [k, l] : len) ls.push_back(l);
+  std::sort(ls.rbegin(), ls.rend());
+  double run = 0;
+  size_t n50 = 0, n90 = 0, n95 = 0;
+  for (size_t i = 0; i < ls.size(); ++i) {
+    run += ls[i];
+    if (!n50 && run >= 0.5 * total) n50 = i + 1;
+    if (!n90 && run >= 0.9 * total) n90 = i + 1;
+    if (!n95 && run >= 0.95 * total) n95 = i + 1;
+  }
+  size_t ge4 = 0;
+  for (double l : ls) ge4 += l / diag * 256 >= 4;
+  if (print)
+    std::printf("SHARP %s sharp strokes=%zu (>=4px@256: %zu) needed for 50%%: %zu 90%%: %zu 95%%: %zu\n", name.c_str(),
+                ls.size(), ge4, n50, n90, n95);
+  return {ls.size(), n90};
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -67,6 +241,7 @@ int main(int argc, char** argv) {
   bool hidden = false;
   uint32_t max_curves = 0;
   std::string simplify_table;
+  bool stats = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
     if (a == "--corpus") corpus = v;
@@ -87,6 +262,7 @@ int main(int argc, char** argv) {
     else if (a == "--max-curves") max_curves = static_cast<uint32_t>(std::stoul(v));
     else if (a == "--network-curves") nopt.max_curves = static_cast<uint32_t>(std::stoul(v));
     else if (a == "--simplify") simplify_table = v;
+    else if (a == "--stats") stats = v == "1";
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -94,9 +270,10 @@ int main(int argc, char** argv) {
   }
   fs::create_directories(out);
   std::ostringstream md;
-  md << "| model | triangles | parts | patches | curves (perc./normal) | fragmented ends | crossing median ° | "
+  md << "| model | triangles | parts | patches | curves (perc./normal) | chains | curves once per congruence class | "
+        "sharp strokes for 90% | fragmented ends | crossing median ° (Bézier / polyline) | "
         "sharp covered | S-VSA iterations | BVH ms | parts ms | harmonic ms | S-VSA ms | curves ms | network ms | draw 256 ms |\n"
-        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   struct Cell {
     std::string name;
     std::vector<cv::Mat> images;  // per size
@@ -133,6 +310,13 @@ int main(int argc, char** argv) {
       continue;
     }
     const auto m = exo::measureNetwork(*net, *model, sharp);
+    if (stats) printCurveStats(name, *net, *model);
+    const SharpFloor floor = sharpStrokeFloor(name, *model, sharp, net->diagonal, stats);
+    // Curves of one representative component per congruence class (D-exo-22).
+    const auto shapes = findCongruentComponents(*model, {}, Deadline::never());
+    uint32_t distinct = 0;
+    for (const auto& c : net->curves)
+      distinct += shapes.component_class.empty() || shapes.classes[shapes.component_class[c.component]].front() == c.component;
     auto stage = [&](const char* s) {
       for (const auto& t : net->timings)
         if (t.name == s) return t.ms;
@@ -185,11 +369,12 @@ int main(int argc, char** argv) {
         std::fputs(srow, stdout);
       }
     }
-    char row[512];
+    char row[768];
     std::snprintf(row, sizeof row,
-                  "| %s | %zu | %zu | %zu | %u (%u/%u) | %u/%u | %.0f | %.0f%% | %d | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
+                  "| %s | %zu | %zu | %zu | %u (%u/%u) | %u | %u | %zu | %u/%u | %.0f / %.0f | %.0f%% | %d | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
                   name.c_str(), model->triangles.size(), net->parts.size(), net->patches.size(), m.curves, m.perceptual,
-                  m.normal_based, m.fragmented_ends, m.normal_ends, median(m.crossing_deg),
+                  m.normal_based, m.chains, distinct, floor.for90, m.fragmented_ends, m.normal_ends, median(m.crossing_deg),
+                  median(m.crossing_polyline_deg),
                   m.sharp_length > 0 ? 100.0 * m.sharp_covered / m.sharp_length : 100.0, net->svsa_iterations, bvh_ms, stage("parts"),
                   stage("harmonic"), stage("svsa"), stage("curves"), net_ms, draw256);
     md << row;

@@ -187,11 +187,23 @@ enum class CurveType : uint8_t {
   kNormalBased,  // between two patches of one part (§4.2)
 };
 
+// A run of a curve between two junctions of the patch boundaries: vertices[first_vertex ..
+// last_vertex] of its curve, with the patches on either side (kNone: none, an open edge).
+struct CurveSpan {
+  uint32_t first_vertex = 0, last_vertex = 0;
+  std::array<uint32_t, 2> patches{kNone, kNone};
+};
+
+// A curve of the network is a stroke (D-exo-21): a maximal chain of patch-boundary edges of one
+// type that continues through every junction where two of its chains meet tangent-continuously
+// (G1: the fitted Béziers' end tangents within NetworkOptions::stroke_turn_deg of straight).
 struct Curve {
   CurveType type = CurveType::kPerceptual;
   std::vector<uint32_t> vertices;  // Model vertex chain (closed: front == back)
   std::vector<BezierPiece> beziers;
-  std::array<uint32_t, 2> patches{kNone, kNone};  // the patches on either side (kNone: none)
+  // The patches on either side of its longest span (kNone: none); every span: `spans`.
+  std::array<uint32_t, 2> patches{kNone, kNone};
+  std::vector<CurveSpan> spans;    // in vertex order, covering the chain; at least one
   uint32_t component = 0;
   double length = 0;               // polyline length, normalised units
   double sharpness = 0;            // mean |ΔN| angle across the chain's edges, radians
@@ -231,6 +243,9 @@ struct NetworkOptions {
   // 1.2% smooths the staircase of patch boundaries on coarse meshes (§5.2: the fit "removes minor
   // artifacts (e.g., jagged edges)"; D-exo-7).
   double bezier_tolerance = 0.012;
+  // D-exo-21: chains of one type meeting at a junction continue as one curve (stroke) when their
+  // fitted end tangents turn by at most this angle (degrees; 0: every junction ends a curve).
+  double stroke_turn_deg = 30.0;
 };
 
 struct StageTiming {
@@ -279,8 +294,13 @@ struct NetworkMeasures {
   uint32_t curves = 0, perceptual = 0, normal_based = 0;
   // Normal-based curve end points that are not on a perceptual curve (paper's fragmentation).
   uint32_t fragmented_ends = 0, normal_ends = 0;
-  // Crossing angles (degrees, 0..90) where a normal-based curve ends on a perceptual one.
+  // Crossing angles (degrees, 0..90) where a normal-based curve ends on or passes through a
+  // perceptual one, between the tangents of their fitted Béziers (D-exo-22), and the same meetings
+  // measured on the mesh polylines over two edges (the measure of sessions 7-8, for comparison).
   std::vector<double> crossing_deg;
+  std::vector<double> crossing_polyline_deg;
+  // Chains between junctions (the curves before D-exo-21 joined them into strokes).
+  uint32_t chains = 0;
   double sharp_length = 0, sharp_covered = 0;  // sharp-edge length, share within one edge of a curve
 };
 NetworkMeasures measureNetwork(const Network& network, const Model& model,
