@@ -121,6 +121,21 @@ SceneMesh gridCylinder(double r, double h, int segments, int rings, bool caps, i
   return m;
 }
 
+// A flat n x n grid sheet in z = 0 (one piece, open boundary).
+SceneMesh gridSheet(int n) {
+  SceneMesh m;
+  m.name = "sheet";
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) m.positions.push_back({static_cast<double>(i), static_cast<double>(j), 0.0});
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const auto a = static_cast<uint32_t>(i * (n + 1) + j), b = a + static_cast<uint32_t>(n + 1);
+      m.triangles.push_back({a, b, b + 1});
+      m.triangles.push_back({a, b + 1, a + 1});
+    }
+  return m;
+}
+
 RayScene sceneOf(const Model& model) {
   auto s = RayScene::build(model, {}, Deadline::never());
   EXPECT_TRUE(s.ok());
@@ -641,19 +656,42 @@ TEST(ExoNetwork, NormalBasedCurvesEndOnPerceptualCurves) {
   EXPECT_EQ(measureNetwork(*net, cylinder, {}).fragmented_ends, 0u);
 }
 
-// A flat n x n grid sheet in z = 0 (one piece, open boundary).
-SceneMesh gridSheet(int n) {
-  SceneMesh m;
-  m.name = "sheet";
-  for (int i = 0; i <= n; ++i)
-    for (int j = 0; j <= n; ++j) m.positions.push_back({static_cast<double>(i), static_cast<double>(j), 0.0});
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) {
-      const auto a = static_cast<uint32_t>(i * (n + 1) + j), b = a + static_cast<uint32_t>(n + 1);
-      m.triangles.push_back({a, b, b + 1});
-      m.triangles.push_back({a, b + 1, a + 1});
+TEST(ExoNetwork, CrossingAnglesAreMeasuredInsidePerceptualCurves) {
+  // D-exo-22 on hand-made curves over a flat grid: a perceptual curve along y = 0, a normal-based
+  // one leaving its inside at 90°, one at 45°, and one from its end (a corner: no angle).
+  const int n = 8;
+  const Model model = modelOf({gridSheet(n)});
+  std::map<std::pair<long, long>, uint32_t> at;  // grid position (normalised x, y in quarters) -> vertex
+  for (uint32_t v = 0; v < model.vertices.size(); ++v)
+    at[{std::lround(pos(model, v).x * 4), std::lround(pos(model, v).y * 4)}] = v;
+  auto chain = [&](CurveType type, std::vector<std::pair<long, long>> grid) {
+    Curve c;
+    c.type = type;
+    std::vector<Vec3> pts;
+    for (const auto& g : grid) {
+      c.vertices.push_back(at.at(g));
+      pts.push_back(pos(model, c.vertices.back()));
     }
-  return m;
+    c.beziers = fitBeziers(pts, 1e-3);
+    c.spans.push_back({0, static_cast<uint32_t>(c.vertices.size() - 1), {0, 1}});
+    return c;
+  };
+  Network net;
+  net.diagonal = 2 * std::sqrt(2.0);
+  net.curves.push_back(chain(CurveType::kPerceptual, {{-4, 0}, {-3, 0}, {-2, 0}, {-1, 0}, {0, 0}, {1, 0}, {2, 0}}));
+  net.curves.push_back(chain(CurveType::kNormalBased, {{0, 0}, {0, 1}, {0, 2}, {0, 3}}));
+  net.curves.push_back(chain(CurveType::kNormalBased, {{-2, 0}, {-3, 1}, {-4, 2}}));
+  net.curves.push_back(chain(CurveType::kNormalBased, {{2, 0}, {2, 1}, {2, 2}}));
+  const NetworkMeasures m = measureNetwork(net, model, {});
+  EXPECT_EQ(m.corner_meetings, 1u);
+  ASSERT_EQ(m.crossing_deg.size(), 2u);
+  ASSERT_EQ(m.crossing_polyline_deg.size(), 2u);
+  std::vector<double> angles = m.crossing_deg;
+  std::sort(angles.begin(), angles.end());
+  EXPECT_NEAR(angles[0], 45.0, 1e-6);
+  EXPECT_NEAR(angles[1], 90.0, 1e-6);
+  EXPECT_EQ(m.chains, 4u);
+  EXPECT_EQ(m.normal_ends, 6u);
 }
 
 TEST(ExoStrokes, AChainThroughAG1JunctionIsOneCurveATJunctionIsNot) {

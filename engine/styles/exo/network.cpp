@@ -782,9 +782,24 @@ NetworkMeasures measureNetwork(const Network& network, const Model& model,
         if (end && !on_boundary[v]) ++m.fragmented_ends;  // an end on the mesh boundary meets ∂R
         continue;
       }
-      const Curve& p = network.curves[it->second.front()];
+      // The perceptual curve the meeting lies inside (a closed one, or away from its ends).
+      const Curve* inside = nullptr;
       size_t j = 0;
-      while (j < p.vertices.size() && p.vertices[j] != v) ++j;
+      for (size_t pc : it->second) {
+        const Curve& p = network.curves[pc];
+        size_t i = 0;
+        while (i < p.vertices.size() && p.vertices[i] != v) ++i;
+        if (p.closed || (i > 0 && i + 1 < p.vertices.size())) {
+          inside = &p;
+          j = i;
+          break;
+        }
+      }
+      if (inside == nullptr) {
+        ++m.corner_meetings;
+        continue;
+      }
+      const Curve& p = *inside;
       m.crossing_deg.push_back(degrees(tangentAt(p, j), tangentAt(curve, k)));
       // The polyline measure: the perceptual curve over one edge each side, the normal-based one
       // over two edges away from the meeting.

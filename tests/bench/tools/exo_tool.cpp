@@ -229,6 +229,49 @@ SharpFloor sharpStrokeFloor(const std::string& name, const Model& model, const s
                 ls.size(), ge4, n50, n90, n95);
   return {ls.size(), n90};
 }
+// Orthogonality diagnostic: crossing angles (polyline, over 3 edges) split by whether the meeting
+// vertex is interior to a perceptual curve or only an end of perceptual curves (a corner).
+void printCrossingStats(const std::string& name, const exo::Network& net, const Model& model) {
+  std::map<uint32_t, std::vector<std::pair<uint32_t, size_t>>> perc;  // vertex -> (curve, index)
+  for (uint32_t i = 0; i < net.curves.size(); ++i)
+    if (net.curves[i].type == exo::CurveType::kPerceptual)
+      for (size_t k = 0; k < net.curves[i].vertices.size(); ++k) perc[net.curves[i].vertices[k]].push_back({i, k});
+  auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
+  std::vector<double> interior, corner;
+  uint32_t hist[9] = {0};
+  for (const auto& c : net.curves) {
+    if (c.type != exo::CurveType::kNormalBased || c.closed) continue;
+    const size_t n = c.vertices.size();
+    for (int end = 0; end < 2; ++end) {
+      const uint32_t v = end == 0 ? c.vertices[0] : c.vertices[n - 1];
+      auto it = perc.find(v);
+      if (it == perc.end()) continue;
+      const uint32_t w = end == 0 ? c.vertices[std::min<size_t>(n - 1, 3)] : c.vertices[n >= 4 ? n - 4 : 0];
+      bool inner = false;
+      double best = 0;
+      for (const auto& [pi, k] : it->second) {
+        const auto& pv = net.curves[pi].vertices;
+        const bool closed = net.curves[pi].closed;
+        if (k == 0 || k + 1 == pv.size()) {
+          if (!closed) continue;
+        }
+        inner = true;
+        const size_t a = k >= 3 ? k - 3 : 0, b = std::min(pv.size() - 1, k + 3);
+        const double d = std::abs(dot(normalize(pos(pv[b]) - pos(pv[a])), normalize(pos(w) - pos(v))));
+        best = std::max(best, std::acos(std::clamp(d, 0.0, 1.0)) * 180 / 3.14159265358979);
+      }
+      if (inner) {
+        interior.push_back(best);
+        ++hist[std::min(8, static_cast<int>(best / 10))];
+      } else corner.push_back(0);
+    }
+  }
+  std::sort(interior.begin(), interior.end());
+  std::printf("CROSS %s interior meetings=%zu median=%.0f corner meetings=%zu | hist10:", name.c_str(), interior.size(),
+              interior.empty() ? 0.0 : interior[interior.size() / 2], corner.size());
+  for (uint32_t h : hist) std::printf(" %u", h);
+  std::printf("\n");
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -271,7 +314,7 @@ int main(int argc, char** argv) {
   fs::create_directories(out);
   std::ostringstream md;
   md << "| model | triangles | parts | patches | curves (perc./normal) | chains | curves once per congruence class | "
-        "sharp strokes for 90% | fragmented ends | crossing median ° (Bézier / polyline) | "
+        "sharp strokes for 90% | fragmented ends | crossing median ° (Bézier / polyline; corner meetings) | "
         "sharp covered | S-VSA iterations | BVH ms | parts ms | harmonic ms | S-VSA ms | curves ms | network ms | draw 256 ms |\n"
         "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
   struct Cell {
@@ -310,7 +353,10 @@ int main(int argc, char** argv) {
       continue;
     }
     const auto m = exo::measureNetwork(*net, *model, sharp);
-    if (stats) printCurveStats(name, *net, *model);
+    if (stats) {
+      printCurveStats(name, *net, *model);
+      printCrossingStats(name, *net, *model);
+    }
     const SharpFloor floor = sharpStrokeFloor(name, *model, sharp, net->diagonal, stats);
     // Curves of one representative component per congruence class (D-exo-22).
     const auto shapes = findCongruentComponents(*model, {}, Deadline::never());
@@ -371,10 +417,10 @@ int main(int argc, char** argv) {
     }
     char row[768];
     std::snprintf(row, sizeof row,
-                  "| %s | %zu | %zu | %zu | %u (%u/%u) | %u | %u | %zu | %u/%u | %.0f / %.0f | %.0f%% | %d | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
+                  "| %s | %zu | %zu | %zu | %u (%u/%u) | %u | %u | %zu | %u/%u | %.0f / %.0f; %u | %.0f%% | %d | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f | %.0f |\n",
                   name.c_str(), model->triangles.size(), net->parts.size(), net->patches.size(), m.curves, m.perceptual,
                   m.normal_based, m.chains, distinct, floor.for90, m.fragmented_ends, m.normal_ends, median(m.crossing_deg),
-                  median(m.crossing_polyline_deg),
+                  median(m.crossing_polyline_deg), m.corner_meetings,
                   m.sharp_length > 0 ? 100.0 * m.sharp_covered / m.sharp_length : 100.0, net->svsa_iterations, bvh_ms, stage("parts"),
                   stage("harmonic"), stage("svsa"), stage("curves"), net_ms, draw256);
     md << row;

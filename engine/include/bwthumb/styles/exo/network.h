@@ -294,11 +294,14 @@ struct NetworkMeasures {
   uint32_t curves = 0, perceptual = 0, normal_based = 0;
   // Normal-based curve end points that are not on a perceptual curve (paper's fragmentation).
   uint32_t fragmented_ends = 0, normal_ends = 0;
-  // Crossing angles (degrees, 0..90) where a normal-based curve ends on or passes through a
-  // perceptual one, between the tangents of their fitted Béziers (D-exo-22), and the same meetings
-  // measured on the mesh polylines over two edges (the measure of sessions 7-8, for comparison).
+  // Crossing angles (degrees, 0..90) where a normal-based curve ends on or passes through the
+  // inside of a perceptual one, between the tangents of their fitted Béziers (D-exo-22), and the
+  // same meetings measured on the mesh polylines over two edges (the measure of sessions 7-8).
+  // Meetings at a vertex where perceptual curves only end (a corner: no crossing direction) are
+  // counted in corner_meetings and have no angle.
   std::vector<double> crossing_deg;
   std::vector<double> crossing_polyline_deg;
+  uint32_t corner_meetings = 0;
   // Chains between junctions (the curves before D-exo-21 joined them into strokes).
   uint32_t chains = 0;
   double sharp_length = 0, sharp_covered = 0;  // sharp-edge length, share within one edge of a curve
