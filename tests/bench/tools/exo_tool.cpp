@@ -7,7 +7,8 @@
 //                   [--order extremities|core] [--budget N] [--only NAME] [--table FILE.md]
 //                   [--sheet FILE.png] [--sheet-large FILE.png] [--large NAME,...]
 //                   [--formats png,svg,gray] [--hidden omit|dashed] [--part-patches N]
-//                   [--max-curves N] [--simplify FILE.md] [--glb DIR]
+//                   [--max-curves N] [--network-curves N] [--simplify FILE.md] [--glb DIR]
+//                   [--stats 1]   (diagnostics of the curve count and the crossings, D-exo-22)
 // Inward-facing shells (sky boxes) are removed as Engine::prepare does (D-quality-3).
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
