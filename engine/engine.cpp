@@ -438,10 +438,30 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
   return r;
 }
 
-Status encodeInto(const LayoutImage& image, const OutputRequest& req, Output* out,
-                  std::vector<StageTime>* timings) {
+// D-quality-12: the component shown at each analysis pixel (EncodeOptions::member), -1 on the
+// background.
+std::vector<int32_t> pixelComponents(const PatchGraph& g) {
+  std::vector<int32_t> member(g.labels.size(), -1);
+  for (size_t i = 0; i < g.labels.size(); ++i) {
+    const int32_t l = g.labels[i];
+    if (l != kBackground) member[i] = static_cast<int32_t>(g.patches[static_cast<size_t>(l)].component);
+  }
+  return member;
+}
+
+Status encodeInto(const Analysis& a, const LayoutImage& image, const OutputRequest& req,
+                  Output* out, std::vector<StageTime>* timings) {
   StageClock clock(timings);
   EncodeOptions eo;
+  std::vector<int32_t> member;
+  eo.clean_keep_parts = req.clean_keep_parts;
+  if (req.format == Format::kPng && req.clean_keep_parts && req.clean_stroke_px >= 2 &&
+      req.background == Background::kWhite &&
+      image.width == a.graph.width && image.height == a.graph.height) {
+    member = pixelComponents(a.graph);
+    eo.member = &member;
+    eo.member_class = &a.shapes().component_class;
+  }
   eo.width = req.width;
   eo.height = req.height;
   eo.background = req.background;
@@ -538,7 +558,7 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
       out.halos_drawn = realised->image.halos_drawn;
       out.lines_drawn = realised->image.lines_drawn;
       if (j == i) out.timings = shared_timings;
-      auto ok = encodeInto(realised->image, requests[j], &out, &out.timings);
+      auto ok = encodeInto(analysis, realised->image, requests[j], &out, &out.timings);
       if (!ok) return std::move(ok).error();
       done[j] = true;
     }

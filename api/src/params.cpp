@@ -165,8 +165,10 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         // patch boundary, junctions, small breaks) are one line for the length test.
         r.feature_lines.chain_gap_px = 3;
         r.feature_lines.alike_congruent = true;  // D-quality-8
-        // D-quality-9: up to 3-px strokes (sizes <= 384 px); wider disks cost ~90 ms at 1024 px.
-        r.clean_stroke_px = mf < 4 ? mf : 0;
+        // D-quality-9 up to 3-px strokes (sizes <= 384 px); wider strokes (min_feature >= 4, a
+        // 12-px disk or more) with D-quality-12's guards, which keep thin parts and classes alike.
+        r.clean_stroke_px = mf;
+        r.clean_keep_parts = mf >= 4;
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6
         r.alike_halo_tolerance = 0.2;   // D-quality-10

@@ -362,6 +362,84 @@ TEST(Encode, CleanStrokesWidensThinStrokesAndDropsSpecks) {
   EXPECT_EQ(at(21, 5), 0);
 }
 
+// D-quality-12: the contract of cleanStrokes evaluated directly (every disk re-summed, the residue
+// over the whole picture each sweep), for comparison with its cached disk costs and regions.
+std::vector<uint8_t> cleanStrokesDirect(int w, int h, double diameter, const std::vector<uint8_t>& share,
+                                        std::vector<uint8_t> black, int passes) {
+  const int n = static_cast<int>(std::floor(diameter));
+  const double c0 = (n - 1) / 2.0;
+  std::vector<std::pair<int, int>> disk;
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x)
+      if ((x - c0) * (x - c0) + (y - c0) * (y - c0) <= diameter * diameter / 4 + 1e-9) disk.emplace_back(x, y);
+  const int64_t inf = int64_t{1} << 40;
+  auto cost = [&](int x, int y, uint8_t c) -> int64_t {
+    if (x < 0 || y < 0 || x >= w || y >= h) return c ? inf : 0;
+    const size_t i = static_cast<size_t>(y) * w + x;
+    return black[i] == c ? 0 : std::abs(2 * int64_t{share[i]} - 255) * 1000 + 255;
+  };
+  for (int pass = 0; pass < passes; ++pass)
+    for (uint8_t c : {uint8_t{0}, uint8_t{1}}) {
+      std::vector<size_t> residue;
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          if (black[static_cast<size_t>(y) * w + x] != c) continue;
+          bool held = false;
+          for (const auto& s : disk) {
+            bool all = true;
+            for (const auto& q : disk) all = all && cost(x - s.first + q.first, y - s.second + q.second, c) == 0;
+            held = held || all;
+          }
+          if (!held) residue.push_back(static_cast<size_t>(y) * w + x);
+        }
+      for (size_t i : residue) {
+        const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+        if (black[i] != c) continue;
+        int64_t best = inf;
+        int bx = 0, by = 0;
+        for (const auto& s : disk) {
+          int64_t k = 0;
+          for (const auto& q : disk) k += cost(x - s.first + q.first, y - s.second + q.second, c);
+          if (k < best) best = k, bx = x - s.first, by = y - s.second;
+        }
+        if (best == 0) continue;
+        const int64_t drop = cost(x, y, c ? 0 : 1);
+        if (best < inf && (c == 0 || best <= drop + 255000)) {
+          for (const auto& q : disk) {
+            const int qx = bx + q.first, qy = by + q.second;
+            if (qx >= 0 && qy >= 0 && qx < w && qy < h) black[static_cast<size_t>(qy) * w + qx] = c;
+          }
+        } else {
+          black[i] = c ? 0 : 1;
+        }
+      }
+    }
+  return black;
+}
+
+// D-quality-12: cleanStrokes (disk costs cached and updated as pixels change, work restricted to a
+// region around the changes) gives exactly the pixels of its contract evaluated directly, on noisy
+// pictures with blobs, thin strokes and specks, for the size policy's diameters 2, 2.5, 3 and 5.
+TEST(Encode, CleanStrokesCachedCostsMatchTheDirectEvaluation) {
+  std::mt19937 rng(12);
+  for (double diameter : {2.0, 2.5, 3.0, 5.0})
+    for (int trial = 0; trial < 6; ++trial) {
+      const int w = 37 + trial * 3, h = 29 + trial;
+      std::vector<uint8_t> share(static_cast<size_t>(w) * h, 0);
+      std::uniform_int_distribution<int> px(0, w - 1), py(0, h - 1), rad(0, 4), v(0, 255);
+      cv::Mat m(h, w, CV_8U, share.data());
+      for (int k = 0; k < 8; ++k) cv::circle(m, {px(rng), py(rng)}, rad(rng), cv::Scalar(v(rng)), -1);
+      for (int k = 0; k < 5; ++k) cv::line(m, {px(rng), py(rng)}, {px(rng), py(rng)}, cv::Scalar(v(rng)), 1);
+      for (int k = 0; k < 40; ++k) share[static_cast<size_t>(py(rng)) * w + px(rng)] = static_cast<uint8_t>(v(rng));
+      std::vector<uint8_t> black(share.size());
+      for (size_t i = 0; i < share.size(); ++i) black[i] = share[i] >= 128;
+      const std::vector<uint8_t> direct = cleanStrokesDirect(w, h, diameter, share, black, 2);
+      const uint64_t changed = cleanStrokes(w, h, diameter, share, &black, 2);
+      EXPECT_EQ(black, direct) << "diameter " << diameter << " trial " << trial;
+      EXPECT_GT(changed, 0u) << "diameter " << diameter << " trial " << trial;
+    }
+}
+
 TEST(Encode, GrayPngIsEightBitAntiAliased) {
   const LayoutImage img = sampleLayout();
   for (const auto& s : kSizes) {

@@ -161,6 +161,8 @@ struct OutputRequest {
   // D-quality-9: the 1-bit PNG's strokes made at least this many output px wide (EncodeOptions::
   // clean_stroke_px; 0: the paper's plain threshold).
   double clean_stroke_px = 0;
+  // D-quality-12: the cleaning keeps parts (EncodeOptions::clean_keep_parts).
+  bool clean_keep_parts = false;
   Background background = Background::kWhite;
   bool invert = false;
   std::map<uint32_t, Color> fixed; // §6.4 colour constraints by component index

@@ -5,6 +5,7 @@
 #include <potracelib.h>
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
 #include <cstdio>
@@ -101,27 +102,142 @@ std::vector<cv::Point> digitalDisk(double diameter) {
   return disk;
 }
 
+// D-quality-12: marks in `fixed` the output pixels of the components that the cleaning (`before`
+// -> `after`) must leave alone: the members of a class it set apart, and large parts (>= 1% of the
+// foreground) whose black share it changed by more than half. Returns whether it marked any new.
+bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const EncodeOptions& options,
+                    const std::vector<uint8_t>& before, const std::vector<uint8_t>& after,
+                    std::vector<int32_t>* at, std::vector<uint8_t>* fixed) {
+  const std::vector<int32_t>& member = *options.member;
+  const std::vector<uint32_t>& member_class = *options.member_class;
+  if (at->empty()) {  // the component at each output pixel's centre
+    at->assign(static_cast<size_t>(d.width) * d.height, -1);
+    const FitRect fit = fitLayout(layout.width, layout.height, d.width, d.height);
+    for (int y = 0; y < fit.height; ++y) {
+      const int ly = std::min(layout.height - 1, static_cast<int>((y + 0.5) * layout.height / fit.height));
+      for (int x = 0; x < fit.width; ++x) {
+        const int lx = std::min(layout.width - 1, static_cast<int>((x + 0.5) * layout.width / fit.width));
+        const int32_t m = member[static_cast<size_t>(ly) * layout.width + lx];
+        if (m >= 0 && static_cast<size_t>(m) < member_class.size())
+          (*at)[static_cast<size_t>(y + fit.y) * d.width + x + fit.x] = m;
+      }
+    }
+  }
+  struct Count {
+    uint32_t px = 0, before = 0, after = 0;
+  };
+  std::vector<Count> count(member_class.size());
+  uint64_t foreground = 0;
+  for (size_t i = 0; i < at->size(); ++i) {
+    const int32_t m = (*at)[i];
+    if (m < 0) continue;
+    Count& c = count[static_cast<size_t>(m)];
+    ++c.px, c.before += before[i], c.after += after[i], ++foreground;
+  }
+  struct Spread {
+    double lo_b = 2, hi_b = -1, lo_a = 2, hi_a = -1;
+  };
+  std::vector<Spread> spread;
+  std::vector<uint8_t> keep(count.size(), 0);
+  for (size_t m = 0; m < count.size(); ++m) {
+    const Count& c = count[m];
+    if (c.px < 4) continue;
+    const double b = static_cast<double>(c.before) / c.px, a = static_cast<double>(c.after) / c.px;
+    if (100 * static_cast<uint64_t>(c.px) >= foreground && std::abs(a - b) > 0.5) keep[m] = 1;
+    const uint32_t k = member_class[m];
+    if (k >= spread.size()) spread.resize(k + 1);
+    Spread& s = spread[k];
+    s.lo_b = std::min(s.lo_b, b), s.hi_b = std::max(s.hi_b, b);
+    s.lo_a = std::min(s.lo_a, a), s.hi_a = std::max(s.hi_a, a);
+  }
+  for (size_t m = 0; m < count.size(); ++m) {
+    const uint32_t k = member_class[m];
+    if (k >= spread.size() || spread[k].hi_a < 0) continue;
+    const Spread& s = spread[k];
+    const double sa = s.hi_a - s.lo_a, sb = s.hi_b - s.lo_b;
+    if (sa > options.alike_tolerance && sa > sb + 1e-9) keep[m] = 1;
+  }
+  // Large parts that were distinct (at least half of their boundary pixels see a colour change
+  // across the boundary within 1 px, as in scripts/quality.py) and are not any more.
+  std::vector<std::array<uint32_t, 3>> edge(count.size(), {0, 0, 0});  // boundary, seen before, after
+  const int w = d.width, h = d.height;
+  auto comp = [&](int x, int y) { return x < 0 || y < 0 || x >= w || y >= h ? -1 : (*at)[static_cast<size_t>(y) * w + x]; };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int32_t m = comp(x, y);
+      if (m < 0 || 100 * static_cast<uint64_t>(count[static_cast<size_t>(m)].px) < foreground) continue;
+      if (comp(x - 1, y) == m && comp(x + 1, y) == m && comp(x, y - 1) == m && comp(x, y + 1) == m) continue;
+      bool in[2] = {false, false}, out[2] = {false, false}, in_a[2] = {false, false}, out_a[2] = {false, false};
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int qx = x + dx, qy = y + dy;
+          const bool inside = comp(qx, qy) == m;
+          const bool valid = qx >= 0 && qy >= 0 && qx < w && qy < h;
+          const size_t q = valid ? static_cast<size_t>(qy) * w + qx : 0;
+          const int cb = valid ? before[q] : 0, ca = valid ? after[q] : 0;
+          (inside ? in : out)[cb] = true;
+          (inside ? in_a : out_a)[ca] = true;
+        }
+      auto change = [](const bool* i, const bool* o) { return (i[0] && o[1]) || (i[1] && o[0]); };
+      auto& e = edge[static_cast<size_t>(m)];
+      ++e[0], e[1] += change(in, out), e[2] += change(in_a, out_a);
+    }
+  for (size_t m = 0; m < count.size(); ++m)
+    if (edge[m][0] && 2 * edge[m][1] >= edge[m][0] && 2 * edge[m][2] < edge[m][0]) keep[m] = 1;
+  bool marked = false;
+  if (fixed->empty()) fixed->assign(at->size(), 0);
+  for (size_t i = 0; i < at->size(); ++i) {
+    const int32_t m = (*at)[i];
+    if (m < 0 || !keep[static_cast<size_t>(m)] || (*fixed)[i]) continue;
+    (*fixed)[i] = 1, marked = true;
+  }
+  return marked;
+}
+
 }  // namespace
 
 uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
-                      std::vector<uint8_t>* black, int max_passes) {
+                      std::vector<uint8_t>* black, int max_passes, const std::vector<uint8_t>* fixed,
+                      bool drop_black) {
   assert(black->size() == static_cast<size_t>(width) * height && share.size() == black->size());
-  if (!(diameter >= 2) || width <= 0 || height <= 0) return 0;
+  assert(!fixed || fixed->size() == black->size());
+  if (!(diameter >= 2) || !(diameter <= 64) || width <= 0 || height <= 0) return 0;
   const std::vector<cv::Point> disk = digitalDisk(diameter);
   const int n = static_cast<int>(std::floor(diameter));
   cv::Mat kernel(n, n, CV_8U, cv::Scalar(0)), reflected;
   for (const cv::Point& q : disk) kernel.at<uint8_t>(q.y, q.x) = 1;
   cv::flip(kernel, reflected, -1);
   const int a = n / 2;
-  constexpr double kInf = 1e30;
-  // Evidence lost by giving pixel (x, y) colour c (1 black, 0 white); 0 when it has c already.
-  auto flipCost = [&](int x, int y, uint8_t c) -> double {
-    if (x < 0 || y < 0 || x >= width || y >= height) return c ? kInf : 0.0;  // outside: white
-    const size_t i = static_cast<size_t>(y) * width + x;
-    if ((*black)[i] == c) return 0.0;
-    return std::abs(share[i] - 127.5) / 127.5 + 1e-3;
+  // Evidence in integer units (exact sums in any order): |share - 127.5| / 127.5 + 1e-3 per
+  // changed pixel, times 255000 (a disk of up to 64 x 64 px sums below 2^31).
+  constexpr int32_t kUnit = 255000;
+  constexpr int32_t kUnknown = -1, kBlocked = -2;  // disk cost cache states
+  uint8_t* const bits_data = black->data();
+  auto evidence = [&](size_t i) -> int32_t {
+    return std::abs(2 * int32_t{share[i]} - 255) * 1000 + 255;
   };
-  cv::Mat bits(height, width, CV_8U, black->data());  // wraps *black
+  // Every disk spans its full n x n block (its middle row and column are complete), so it lies in
+  // the picture exactly when its block does; a disk reaching outside cannot be completed in black
+  // (outside counts as white) and costs nothing outside for white.
+  auto blockInside = [&](int ox, int oy) {
+    return ox >= 0 && oy >= 0 && ox + n <= width && oy + n <= height;
+  };
+  // Cost of completing the disk at origin (ox, oy) in colour c over its pixels in the picture;
+  // kBlocked when a fixed pixel of the other colour lies in it.
+  auto diskCost = [&](int ox, int oy, uint8_t c) -> int32_t {
+    int32_t cost = 0;
+    const bool inside = blockInside(ox, oy);
+    for (const cv::Point& q : disk) {
+      const int x = ox + q.x, y = oy + q.y;
+      if (!inside && (x < 0 || y < 0 || x >= width || y >= height)) continue;
+      const size_t i = static_cast<size_t>(y) * width + x;
+      if (bits_data[i] == c) continue;
+      if (fixed && (*fixed)[i]) return kBlocked;
+      cost += evidence(i);
+    }
+    return cost;
+  };
+  cv::Mat bits(height, width, CV_8U, bits_data);  // wraps *black
 
   // Work inside a region of interest: residue lies within n px of black pixels at first, and
   // within 2n px of the pixels changed by the previous pass after it.
@@ -130,6 +246,13 @@ uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<
   cv::Rect roi = cv::boundingRect(bits);
   int grow = n + 1;
   const cv::Rect image(0, 0, width, height);
+  // Disk costs by origin (origins range over the picture and n px around it) for the colour being
+  // swept, computed when first asked and kept exact as pixels change. Entries set in a sweep are
+  // reset after it.
+  const int cw = width + 2 * n;
+  std::vector<int32_t> disk_cost;
+  std::vector<size_t> touched;
+  auto slot = [&](int ox, int oy) { return static_cast<size_t>(oy + n) * cw + (ox + n); };
   for (int pass = 0; pass < max_passes && !roi.empty(); ++pass) {
     roi = cv::Rect(roi.x - grow, roi.y - grow, roi.width + 2 * grow, roi.height + 2 * grow) & image;
     const cv::Rect padded(roi.x - pad, roi.y - pad, roi.width + 2 * pad, roi.height + 2 * pad);
@@ -137,10 +260,6 @@ uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<
     const int top = inside.y - padded.y, left = inside.x - padded.x;
     const int bottom = padded.br().y - inside.br().y, right = padded.br().x - inside.br().x;
     int cx0 = width, cy0 = height, cx1 = -1, cy1 = -1;  // pixels changed in this pass
-    auto mark = [&](int x, int y) {
-      cx0 = std::min(cx0, x), cx1 = std::max(cx1, x);
-      cy0 = std::min(cy0, y), cy1 = std::max(cy1, y);
-    };
     for (uint8_t c : {uint8_t{0}, uint8_t{1}}) {
       // Pixels of colour c outside every disk of colour c: the residue of an opening, over the
       // region and pad pixels around it (outside the picture: white).
@@ -155,38 +274,54 @@ uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<
       std::vector<cv::Point> points;
       cv::findNonZero(residue(core), points);
       if (points.empty()) continue;
+      if (disk_cost.empty()) disk_cost.assign(static_cast<size_t>(cw) * (height + 2 * n), kUnknown);
+      auto set = [&](int qx, int qy, uint8_t v) {
+        uint8_t& b = bits_data[static_cast<size_t>(qy) * width + qx];
+        if (b == v) return;
+        const int32_t e = evidence(static_cast<size_t>(qy) * width + qx);
+        const int32_t delta = v == c ? -e : e;
+        b = v;
+        ++changed;
+        cx0 = std::min(cx0, qx), cx1 = std::max(cx1, qx);
+        cy0 = std::min(cy0, qy), cy1 = std::max(cy1, qy);
+        for (const cv::Point& s : disk) {
+          int32_t& k = disk_cost[slot(qx - s.x, qy - s.y)];
+          if (k >= 0) k += delta;
+        }
+      };
       for (const cv::Point& pt : points) {
         const int x = pt.x + roi.x, y = pt.y + roi.y;
         const size_t i = static_cast<size_t>(y) * width + x;
-        if ((*black)[i] != c) continue;  // changed earlier in this sweep
-        // The cheapest disk through (x, y) to complete.
+        if (bits_data[i] != c) continue;  // changed earlier in this sweep
+        if (fixed && (*fixed)[i]) continue;
+        // The cheapest disk through (x, y) to complete (the first of the cheapest, in disk order).
         cv::Point origin;
-        double complete = kInf;
+        bool found = false;
+        int32_t complete = 0;
         for (const cv::Point& s : disk) {
           const int ox = x - s.x, oy = y - s.y;
-          double cost = 0;
-          for (const cv::Point& q : disk) {
-            cost += flipCost(ox + q.x, oy + q.y, c);
-            if (cost >= complete) break;
-          }
-          if (cost < complete) complete = cost, origin = {ox, oy};
+          if (c && !blockInside(ox, oy)) continue;  // black cannot reach outside
+          const size_t at = slot(ox, oy);
+          int32_t& k = disk_cost[at];
+          if (k == kUnknown) k = diskCost(ox, oy, c), touched.push_back(at);
+          if (k == kBlocked) continue;
+          if (!found || k < complete) complete = k, origin = {ox, oy}, found = true;
         }
-        if (complete == 0) continue;  // supported by now
-        const double drop = flipCost(x, y, c ? 0 : 1);
+        if (found && complete == 0) continue;  // supported by now
         // White strokes (halos, lines, gaps between parts) are widened whenever possible; black
         // ones are widened up to one pixel of evidence more than removing them costs.
-        if (complete < kInf && (c == 0 || complete <= drop + 1.0)) {
+        if (found && (c == 0 || complete <= evidence(i) + kUnit)) {
           for (const cv::Point& q : disk) {
             const int qx = origin.x + q.x, qy = origin.y + q.y;
             if (qx < 0 || qy < 0 || qx >= width || qy >= height) continue;
-            uint8_t& v = (*black)[static_cast<size_t>(qy) * width + qx];
-            if (v != c) v = c, ++changed, mark(qx, qy);
+            set(qx, qy, c);
           }
-        } else if (drop < kInf) {
-          (*black)[i] = c ? 0 : 1;
-          ++changed, mark(x, y);
+        } else if (c == 0 || drop_black) {
+          set(x, y, c ? 0 : 1);
         }
       }
+      for (size_t at : touched) disk_cost[at] = kUnknown;
+      touched.clear();
     }
     roi = cx1 < 0 ? cv::Rect() : cv::Rect(cx0, cy0, cx1 - cx0 + 1, cy1 - cy0 + 1);
     grow = 2 * n;
@@ -279,7 +414,20 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
         share[i] = blackShare(d, i, options.invert);
         black[i] = share[i] >= 128;
       }
-      cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black);
+      const bool keep = options.clean_keep_parts && options.member && options.member_class;
+      const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
+      cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
+                   !options.clean_keep_parts);
+      if (!thresholded.empty()) {  // D-quality-12: at most two more runs
+        std::vector<int32_t> at;
+        std::vector<uint8_t> fixed;
+        for (int run = 0; run < 4 && keepApartParts(layout, d, options, thresholded, black, &at, &fixed);
+             ++run) {
+          black = thresholded;
+          cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, &fixed,
+                       !options.clean_keep_parts);
+        }
+      }
       auto covered = [&](int x, int y) {
         return x >= 0 && y >= 0 && x < d.width && y < d.height &&
                d.cover[static_cast<size_t>(y) * d.width + x] >= 128;

@@ -24,6 +24,19 @@ struct EncodeOptions {
   // stroke is made at least this many output pixels wide where the ink allows (cleanStrokes);
   // 0: off (the paper's plain 50% threshold).
   double clean_stroke_px = 0;
+  // D-quality-12 (with clean_stroke_px): the cleaning keeps parts. Black pixels without a disk
+  // are widened where completing costs at most one pixel of evidence more than removing them, and
+  // otherwise left, never removed; then the pixels of large parts (>= 1% of the foreground) whose
+  // black share the cleaning changed by more than half or whose boundary no longer shows a colour
+  // change (as scripts/quality.py's "not distinct"), and of the members (>= 4 output px) of a
+  // class whose black shares it spread by more than `alike_tolerance` and more than before, keep
+  // their thresholded colour in a new run (at most four more). `member` gives per layout pixel
+  // (row-major, the layout's size) the component it shows, -1 on the background; `member_class`
+  // the congruence class per component (both required for the second part).
+  bool clean_keep_parts = false;
+  const std::vector<int32_t>* member = nullptr;
+  const std::vector<uint32_t>* member_class = nullptr;
+  double alike_tolerance = 0.2;
 };
 
 // Output sizes accepted by every encoder (each side); outside this range: kInvalidParameter.
@@ -61,9 +74,12 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
 // pixel, `share` the black share 0..255 per pixel); completing is preferred up to one pixel of
 // evidence, so thin features widen rather than vanish; white strokes (halos, lines, gaps between
 // parts) are always widened when a disk through them can be completed inside the picture. At most
-// `max_passes` passes; returns the pixels changed. diameter < 2: nothing changes.
+// `max_passes` passes; returns the pixels changed. diameter < 2 or > 64: nothing changes. Pixels
+// where `fixed` (same size as `black`, may be null) is non-zero keep their colour; with
+// `drop_black` false a black pixel is widened or left, never removed (D-quality-12).
 uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
-                      std::vector<uint8_t>* black, int max_passes = 2);
+                      std::vector<uint8_t>* black, int max_passes = 2,
+                      const std::vector<uint8_t>* fixed = nullptr, bool drop_black = true);
 
 // All encoders fail with kInvalidParameter for an output side outside [kMinOutputSide,
 // kMaxOutputSide] or an empty layout, and with kInternal when the codec fails.
