@@ -440,6 +440,59 @@ TEST(Encode, CleanStrokesCachedCostsMatchTheDirectEvaluation) {
     }
 }
 
+// D-quality-12: fixed pixels keep their colour; without drop_black a thin black stroke that
+// cannot be widened cheaply is left instead of removed.
+TEST(Encode, CleanStrokesKeepsFixedPixelsAndBlackWhenAsked) {
+  const int w = 30, h = 20;
+  std::vector<uint8_t> share(static_cast<size_t>(w) * h, 0);
+  for (int y = 3; y < 17; ++y) share[static_cast<size_t>(y) * w + 10] = 255;  // a 1-px black line
+  share[5 * w + 22] = 200;                                                   // a black speck
+  std::vector<uint8_t> black(share.size());
+  for (size_t i = 0; i < share.size(); ++i) black[i] = share[i] >= 128;
+  std::vector<uint8_t> dropped = black;
+  cleanStrokes(w, h, 3.0, share, &dropped);
+  EXPECT_EQ(dropped[5 * w + 22], 0);  // removed by default
+  for (int y = 3; y < 17; ++y) EXPECT_EQ(dropped[static_cast<size_t>(y) * w + 10], 0) << y;
+  std::vector<uint8_t> kept = black;
+  cleanStrokes(w, h, 3.0, share, &kept, 2, nullptr, /*drop_black=*/false);
+  EXPECT_EQ(kept[5 * w + 22], 1);
+  for (int y = 3; y < 17; ++y) EXPECT_EQ(kept[static_cast<size_t>(y) * w + 10], 1) << y;
+  std::vector<uint8_t> fixed(share.size(), 0), part = black;
+  for (int y = 3; y < 17; ++y) fixed[static_cast<size_t>(y) * w + 10] = 1;
+  cleanStrokes(w, h, 3.0, share, &part, 2, &fixed);
+  for (int y = 3; y < 17; ++y) EXPECT_EQ(part[static_cast<size_t>(y) * w + 10], 1) << y;
+  EXPECT_EQ(part[5 * w + 22], 0);  // not fixed: removed
+}
+
+// D-quality-12: at a 5-px stroke the plain cleaning (D-quality-9) removes two 3-px black bars
+// (components 1 and 2, one congruence class) from a white plate; with clean_keep_parts they stay.
+TEST(Encode, CleanKeepPartsLeavesThinBarsAtFivePx) {
+  const int w = 60, h = 40;
+  LayoutImage img;
+  img.width = w;
+  img.height = h;
+  img.pixels.assign(static_cast<size_t>(w) * h, kPixWhite);
+  std::vector<int32_t> member(img.pixels.size(), 0);
+  for (int y = 8; y < 32; ++y)
+    for (int x : {14, 15, 16, 40, 41, 42}) {
+      img.pixels[static_cast<size_t>(y) * w + x] = kPixBlack;
+      member[static_cast<size_t>(y) * w + x] = x < 30 ? 1 : 2;
+    }
+  const std::vector<uint32_t> member_class = {0, 1, 1};
+  EncodeOptions o = opts(w, h);
+  o.clean_stroke_px = 5;
+  auto black_at = [&](const EncodeOptions& eo, int x, int y) {
+    const cv::Mat m = decode(*encodePng(img, eo));
+    return m.at<uint8_t>(y, x) == 0;
+  };
+  EXPECT_FALSE(black_at(o, 15, 20));
+  EXPECT_FALSE(black_at(o, 41, 20));
+  o.clean_keep_parts = true;
+  o.member = &member;
+  o.member_class = &member_class;
+  for (int x : {14, 15, 16, 40, 41, 42}) EXPECT_TRUE(black_at(o, x, 20)) << x;
+}
+
 TEST(Encode, GrayPngIsEightBitAntiAliased) {
   const LayoutImage img = sampleLayout();
   for (const auto& s : kSizes) {
