@@ -165,9 +165,10 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         // patch boundary, junctions, small breaks) are one line for the length test.
         r.feature_lines.chain_gap_px = 3;
         r.feature_lines.alike_congruent = true;  // D-quality-8
-        // D-quality-9 up to 3-px strokes (sizes <= 384 px); wider strokes (min_feature >= 4, a
-        // 12-px disk or more) with D-quality-12's guards, which keep thin parts and classes alike.
-        r.clean_stroke_px = mf;
+        // D-quality-9 up to 3-px strokes (the default at sizes <= 384 px); wider strokes only for
+        // an explicit min_feature, with D-quality-12's guards (at the default 1024 px they cost
+        // +10-30% CPU per thumbnail).
+        r.clean_stroke_px = mf < 4 || p.min_feature_given ? mf : 0;
         r.clean_keep_parts = mf >= 4;
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6
