@@ -444,7 +444,8 @@ std::vector<int32_t> pixelComponents(const PatchGraph& g) {
   std::vector<int32_t> member(g.labels.size(), -1);
   for (size_t i = 0; i < g.labels.size(); ++i) {
     const int32_t l = g.labels[i];
-    if (l != kBackground) member[i] = static_cast<int32_t>(g.patches[static_cast<size_t>(l)].component);
+    if (l != kBackground)
+      member[i] = static_cast<int32_t>(g.patches[static_cast<size_t>(l)].component);
   }
   return member;
 }
@@ -456,8 +457,8 @@ Status encodeInto(const Analysis& a, const LayoutImage& image, const OutputReque
   std::vector<int32_t> member;
   eo.clean_keep_parts = req.clean_keep_parts;
   if (req.format == Format::kPng && req.clean_keep_parts && req.clean_stroke_px >= 2 &&
-      req.background == Background::kWhite &&
-      image.width == a.graph.width && image.height == a.graph.height) {
+      req.background == Background::kWhite && image.width == a.graph.width &&
+      image.height == a.graph.height) {
     member = pixelComponents(a.graph);
     eo.member = &member;
     eo.member_class = &a.shapes().component_class;

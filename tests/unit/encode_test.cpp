@@ -364,14 +364,16 @@ TEST(Encode, CleanStrokesWidensThinStrokesAndDropsSpecks) {
 
 // D-quality-12: the contract of cleanStrokes evaluated directly (every disk re-summed, the residue
 // over the whole picture each sweep), for comparison with its cached disk costs and regions.
-std::vector<uint8_t> cleanStrokesDirect(int w, int h, double diameter, const std::vector<uint8_t>& share,
+std::vector<uint8_t> cleanStrokesDirect(int w, int h, double diameter,
+                                        const std::vector<uint8_t>& share,
                                         std::vector<uint8_t> black, int passes) {
   const int n = static_cast<int>(std::floor(diameter));
   const double c0 = (n - 1) / 2.0;
   std::vector<std::pair<int, int>> disk;
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x)
-      if ((x - c0) * (x - c0) + (y - c0) * (y - c0) <= diameter * diameter / 4 + 1e-9) disk.emplace_back(x, y);
+      if ((x - c0) * (x - c0) + (y - c0) * (y - c0) <= diameter * diameter / 4 + 1e-9)
+        disk.emplace_back(x, y);
   const int64_t inf = int64_t{1} << 40;
   auto cost = [&](int x, int y, uint8_t c) -> int64_t {
     if (x < 0 || y < 0 || x >= w || y >= h) return c ? inf : 0;
@@ -387,7 +389,8 @@ std::vector<uint8_t> cleanStrokesDirect(int w, int h, double diameter, const std
           bool held = false;
           for (const auto& s : disk) {
             bool all = true;
-            for (const auto& q : disk) all = all && cost(x - s.first + q.first, y - s.second + q.second, c) == 0;
+            for (const auto& q : disk)
+              all = all && cost(x - s.first + q.first, y - s.second + q.second, c) == 0;
             held = held || all;
           }
           if (!held) residue.push_back(static_cast<size_t>(y) * w + x);
@@ -428,9 +431,12 @@ TEST(Encode, CleanStrokesCachedCostsMatchTheDirectEvaluation) {
       std::vector<uint8_t> share(static_cast<size_t>(w) * h, 0);
       std::uniform_int_distribution<int> px(0, w - 1), py(0, h - 1), rad(0, 4), v(0, 255);
       cv::Mat m(h, w, CV_8U, share.data());
-      for (int k = 0; k < 8; ++k) cv::circle(m, {px(rng), py(rng)}, rad(rng), cv::Scalar(v(rng)), -1);
-      for (int k = 0; k < 5; ++k) cv::line(m, {px(rng), py(rng)}, {px(rng), py(rng)}, cv::Scalar(v(rng)), 1);
-      for (int k = 0; k < 40; ++k) share[static_cast<size_t>(py(rng)) * w + px(rng)] = static_cast<uint8_t>(v(rng));
+      for (int k = 0; k < 8; ++k)
+        cv::circle(m, {px(rng), py(rng)}, rad(rng), cv::Scalar(v(rng)), -1);
+      for (int k = 0; k < 5; ++k)
+        cv::line(m, {px(rng), py(rng)}, {px(rng), py(rng)}, cv::Scalar(v(rng)), 1);
+      for (int k = 0; k < 40; ++k)
+        share[static_cast<size_t>(py(rng)) * w + px(rng)] = static_cast<uint8_t>(v(rng));
       std::vector<uint8_t> black(share.size());
       for (size_t i = 0; i < share.size(); ++i) black[i] = share[i] >= 128;
       const std::vector<uint8_t> direct = cleanStrokesDirect(w, h, diameter, share, black, 2);
@@ -446,7 +452,7 @@ TEST(Encode, CleanStrokesKeepsFixedPixelsAndBlackWhenAsked) {
   const int w = 30, h = 20;
   std::vector<uint8_t> share(static_cast<size_t>(w) * h, 0);
   for (int y = 3; y < 17; ++y) share[static_cast<size_t>(y) * w + 10] = 255;  // a 1-px black line
-  share[5 * w + 22] = 200;                                                   // a black speck
+  share[5 * w + 22] = 200;                                                    // a black speck
   std::vector<uint8_t> black(share.size());
   for (size_t i = 0; i < share.size(); ++i) black[i] = share[i] >= 128;
   std::vector<uint8_t> dropped = black;

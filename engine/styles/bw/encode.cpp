@@ -103,8 +103,10 @@ std::vector<cv::Point> digitalDisk(double diameter) {
 }
 
 // D-quality-12: marks in `fixed` the output pixels of the components that the cleaning (`before`
-// -> `after`) must leave alone: the members of a class it set apart, and large parts (>= 1% of the
-// foreground) whose black share it changed by more than half. Returns whether it marked any new.
+// -> `after`) must leave alone (EncodeOptions::clean_keep_parts): the members of a class it set
+// apart, and large parts (>= 1% of the foreground) whose black share it changed by more than half
+// or that it made not distinct. `at` caches the component per output pixel. Returns whether it
+// marked any new pixel.
 bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const EncodeOptions& options,
                     const std::vector<uint8_t>& before, const std::vector<uint8_t>& after,
                     std::vector<int32_t>* at, std::vector<uint8_t>* fixed) {
@@ -114,9 +116,11 @@ bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const Encod
     at->assign(static_cast<size_t>(d.width) * d.height, -1);
     const FitRect fit = fitLayout(layout.width, layout.height, d.width, d.height);
     for (int y = 0; y < fit.height; ++y) {
-      const int ly = std::min(layout.height - 1, static_cast<int>((y + 0.5) * layout.height / fit.height));
+      const int ly =
+          std::min(layout.height - 1, static_cast<int>((y + 0.5) * layout.height / fit.height));
       for (int x = 0; x < fit.width; ++x) {
-        const int lx = std::min(layout.width - 1, static_cast<int>((x + 0.5) * layout.width / fit.width));
+        const int lx =
+            std::min(layout.width - 1, static_cast<int>((x + 0.5) * layout.width / fit.width));
         const int32_t m = member[static_cast<size_t>(ly) * layout.width + lx];
         if (m >= 0 && static_cast<size_t>(m) < member_class.size())
           (*at)[static_cast<size_t>(y + fit.y) * d.width + x + fit.x] = m;
@@ -159,15 +163,21 @@ bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const Encod
   }
   // Large parts that were distinct (at least half of their boundary pixels see a colour change
   // across the boundary within 1 px, as in scripts/quality.py) and are not any more.
-  std::vector<std::array<uint32_t, 3>> edge(count.size(), {0, 0, 0});  // boundary, seen before, after
+  std::vector<std::array<uint32_t, 3>> edge(count.size(),
+                                            {0, 0, 0});  // boundary, seen before, after
   const int w = d.width, h = d.height;
-  auto comp = [&](int x, int y) { return x < 0 || y < 0 || x >= w || y >= h ? -1 : (*at)[static_cast<size_t>(y) * w + x]; };
+  auto comp = [&](int x, int y) {
+    return x < 0 || y < 0 || x >= w || y >= h ? -1 : (*at)[static_cast<size_t>(y) * w + x];
+  };
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       const int32_t m = comp(x, y);
-      if (m < 0 || 100 * static_cast<uint64_t>(count[static_cast<size_t>(m)].px) < foreground) continue;
-      if (comp(x - 1, y) == m && comp(x + 1, y) == m && comp(x, y - 1) == m && comp(x, y + 1) == m) continue;
-      bool in[2] = {false, false}, out[2] = {false, false}, in_a[2] = {false, false}, out_a[2] = {false, false};
+      if (m < 0 || 100 * static_cast<uint64_t>(count[static_cast<size_t>(m)].px) < foreground)
+        continue;
+      if (comp(x - 1, y) == m && comp(x + 1, y) == m && comp(x, y - 1) == m && comp(x, y + 1) == m)
+        continue;
+      bool in[2] = {false, false}, out[2] = {false, false}, in_a[2] = {false, false},
+           out_a[2] = {false, false};
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const int qx = x + dx, qy = y + dy;
@@ -197,8 +207,8 @@ bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const Encod
 }  // namespace
 
 uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
-                      std::vector<uint8_t>* black, int max_passes, const std::vector<uint8_t>* fixed,
-                      bool drop_black) {
+                      std::vector<uint8_t>* black, int max_passes,
+                      const std::vector<uint8_t>* fixed, bool drop_black) {
   assert(black->size() == static_cast<size_t>(width) * height && share.size() == black->size());
   assert(!fixed || fixed->size() == black->size());
   if (!(diameter >= 2) || !(diameter <= 64) || width <= 0 || height <= 0) return 0;
@@ -418,10 +428,11 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
       const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
       cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
                    !options.clean_keep_parts);
-      if (!thresholded.empty()) {  // D-quality-12: at most two more runs
+      if (!thresholded.empty()) {  // D-quality-12: at most four more runs
         std::vector<int32_t> at;
         std::vector<uint8_t> fixed;
-        for (int run = 0; run < 4 && keepApartParts(layout, d, options, thresholded, black, &at, &fixed);
+        for (int run = 0;
+             run < 4 && keepApartParts(layout, d, options, thresholded, black, &at, &fixed);
              ++run) {
           black = thresholded;
           cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, &fixed,

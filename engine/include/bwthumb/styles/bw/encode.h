@@ -67,15 +67,15 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
 
 // D-quality-9: strokes of at least `diameter` output pixels in a 1-bit picture. `black` (1 =
 // black, row-major width x height) is changed so that, where possible, every pixel of either
-// colour lies in a digital disk of that diameter (the pixels of an n x n block, n = floor(diameter),
-// whose centres lie within diameter / 2 of its centre) of its own colour; outside the picture
-// counts as white. A pixel without such a disk either changes colour or has the cheapest disk
-// through it completed, whichever costs less ink evidence (|share - 127.5| / 127.5 per changed
-// pixel, `share` the black share 0..255 per pixel); completing is preferred up to one pixel of
-// evidence, so thin features widen rather than vanish; white strokes (halos, lines, gaps between
-// parts) are always widened when a disk through them can be completed inside the picture. At most
-// `max_passes` passes; returns the pixels changed. diameter < 2 or > 64: nothing changes. Pixels
-// where `fixed` (same size as `black`, may be null) is non-zero keep their colour; with
+// colour lies in a digital disk of that diameter (the pixels of an n x n block, n =
+// floor(diameter), whose centres lie within diameter / 2 of its centre) of its own colour; outside
+// the picture counts as white. A pixel without such a disk either changes colour or has the
+// cheapest disk through it completed, whichever costs less ink evidence (|share - 127.5| / 127.5
+// per changed pixel, `share` the black share 0..255 per pixel); completing is preferred up to one
+// pixel of evidence, so thin features widen rather than vanish; white strokes (halos, lines, gaps
+// between parts) are always widened when a disk through them can be completed inside the picture.
+// At most `max_passes` passes; returns the pixels changed. diameter < 2 or > 64: nothing changes.
+// Pixels where `fixed` (same size as `black`, may be null) is non-zero keep their colour; with
 // `drop_black` false a black pixel is widened or left, never removed (D-quality-12).
 uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
                       std::vector<uint8_t>* black, int max_passes = 2,
