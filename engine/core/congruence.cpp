@@ -9,6 +9,7 @@
 #include <memory>
 #include <numbers>
 #include <numeric>
+#include <optional>
 #include <tuple>
 #include <utility>
 
@@ -324,11 +325,101 @@ Obb boxInFrame(const std::vector<Vec3>& points, std::array<Vec3, 3> axes) {
   return box;
 }
 
+// The points of `points` that can matter to any box or projected hull of the frame fit, in their
+// order (D-congruence-9): a point whose ball of radius `margin` lies inside the convex hull P of
+// the extreme points in 14 directions (the axes of `axes` and their 8 diagonals) is dropped. Such
+// a point is at least `margin` below P's support, hence the hull's, in every direction, so it is
+// never the minimum or maximum of a projection on a unit axis (boxInFrame) nor an extreme or a
+// vertex of a projected hull; the margin (1e-6 of the extent, at least 1e-12 in normalised
+// space) is far above the rounding of those dot products (~1e-15), so the computed extremes are
+// the same values. P is the intersection of the supporting planes through triples of its points
+// (each facet of P is one); points are tested against them, first failing plane ends the test.
+// Below this many points the 14 extremes and their planes cost more than they save.
+constexpr size_t kMinHullCandidatePoints = 512;
+
+std::vector<Vec3> hullCandidates(const std::vector<Vec3>& points, const std::array<Vec3, 3>& axes) {
+  if (points.size() < kMinHullCandidatePoints) return points;
+  std::array<Vec3, 14> dirs;
+  for (int k = 0; k < 3; ++k) dirs[2 * k] = axes[k], dirs[2 * k + 1] = -axes[k];
+  for (int s = 0; s < 8; ++s)
+    dirs[6 + s] = axes[0] * (s & 1 ? -1.0 : 1.0) + axes[1] * (s & 2 ? -1.0 : 1.0) +
+                  axes[2] * (s & 4 ? -1.0 : 1.0);
+  std::array<double, 14> best;
+  std::array<size_t, 14> arg{};
+  best.fill(-std::numeric_limits<double>::infinity());
+  for (size_t i = 0; i < points.size(); ++i)
+    for (int d = 0; d < 14; ++d) {
+      const double v = dot(points[i], dirs[d]);
+      if (v > best[d]) best[d] = v, arg[d] = i;
+    }
+  // Planes and tests relative to one extreme point, so that every tolerance scales with the
+  // component's extent, not with its distance from the origin.
+  const Vec3 origin = points[arg[0]];
+  std::vector<Vec3> ext;
+  {
+    std::vector<size_t> ids(arg.begin(), arg.end());
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    for (size_t i : ids) ext.push_back(points[i] - origin);
+  }
+  double scale = 0;
+  for (const Vec3& e : ext) scale = std::max(scale, length(e));
+  if (!(scale > 0)) return points;
+  const double margin = 1e-6 * scale + 1e-12, slack = 1e-9 * scale;
+  struct Plane {
+    Vec3 n;
+    double d;
+  };
+  std::vector<Plane> planes;
+  // Any unit normal with the support of P as offset bounds a half-space containing P, so noisy
+  // normals of near-collinear triples are harmless; every facet of P is the plane of a triple of
+  // its points, so the intersection of the planes kept (those through their triple) is P.
+  auto add = [&](const Vec3& normal, double support) {
+    for (const Plane& p : planes)
+      if (std::abs(p.d - support) <= slack && length(p.n - normal) <= 1e-9) return;
+    planes.push_back({normal, support});
+  };
+  for (size_t i = 0; i < ext.size(); ++i)
+    for (size_t j = i + 1; j < ext.size(); ++j)
+      for (size_t k = j + 1; k < ext.size(); ++k) {
+        const Vec3 n = cross(ext[j] - ext[i], ext[k] - ext[i]);
+        const double len = length(n);
+        if (!(len > 0)) continue;
+        const Vec3 u = n / len;
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (const Vec3& e : ext) {
+          const double v = dot(u, e);
+          lo = std::min(lo, v);
+          hi = std::max(hi, v);
+        }
+        const double on = dot(u, ext[i]);
+        if (on >= hi - slack) add(u, hi);
+        if (on <= lo + slack) add(-u, -lo);
+      }
+  if (planes.size() < 4) return points;  // P is flat: no point is strictly inside it
+  auto deep = [&](const Vec3& p) {
+    const Vec3 q = p - origin;
+    for (const Plane& pl : planes)
+      if (!(dot(pl.n, q) < pl.d - margin)) return false;
+    return true;
+  };
+  // Parts whose vertices nearly all lie on their hull (cylinders, thin shells) gain nothing from
+  // the test: when a strided probe of 64 points finds fewer than 16 deep ones, keep all points.
+  size_t probe_deep = 0;
+  for (size_t i = 0; i < 64; ++i) probe_deep += deep(points[i * points.size() / 64]);
+  if (probe_deep < 16) return points;
+  std::vector<Vec3> kept;
+  for (const Vec3& p : points)
+    if (!deep(p)) kept.push_back(p);
+  return kept;
+}
+
 Obb congruenceFrame(const Model& model, const Component& comp) {
   std::vector<Vec3> points;
   points.reserve(comp.vertices.size());
   for (uint32_t v : comp.vertices) points.push_back(model.vertices[v].toDouble());
   if (points.size() < 3) return comp.obb;
+  points = hullCandidates(points, comp.obb.axes);
   Obb box = boxInFrame(points, comp.obb.axes);
   auto volume = [](const Obb& b) {
     const double s = 1e-9 * (b.half_extents[0] + 1e-300);  // flat parts: compare areas
@@ -385,8 +476,12 @@ class ShapeData {
   const std::vector<Vec3>& samples() const { return samples_; }
 
   // Distance from local point p to the surface, or +inf when farther than `radius`. When
-  // `closest` is given it receives the closest surface point found.
-  double distance(const Vec3& p, double radius, Vec3* closest = nullptr) {
+  // `closest` is given it receives the closest surface point found. With `good_enough` > 0 the
+  // search stops at the first surface point within that distance and returns its distance, an
+  // upper bound of the full search's answer; when no such point exists the answer is the full
+  // search's (the same cells in the same order, only an extra stopping rule; D-congruence-9).
+  double distance(const Vec3& p, double radius, Vec3* closest = nullptr,
+                  double good_enough = 0) {
     int lo[3], hi[3];
     for (int k = 0; k < 3; ++k) {
       lo[k] = cellOf(p[k] - radius, k);
@@ -399,7 +494,7 @@ class ShapeData {
     }
     double best2 = radius * radius;
     // A hit this close cannot change the RMS or max tests measurably: stop searching.
-    const double exact2 = 1e-8 * best2;
+    const double exact2 = std::max(1e-8 * best2, good_enough * good_enough);
     bool found = false;
     auto scan = [&](size_t cell) {
       for (uint32_t i = cell_start_[cell]; i < cell_start_[cell + 1]; ++i) {
@@ -613,8 +708,55 @@ bool fitsOneWay(const std::vector<Vec3>& from, ShapeData& to, const Mat3& rot, c
   return true;
 }
 
+// fitsOneWay with every query stopped at the first surface point within the RMS threshold
+// (D-congruence-9). Such a distance bounds the full query's answer from above, and a query
+// without such a point gives the full answer, so: a sample beyond th.max fails as in fitsOneWay;
+// when the bounds pass the RMS test (with a margin of 1e-9 for the order of the sums), the exact
+// distances pass it too; otherwise the answer is unknown and fitsOneWay must decide.
+enum class Verdict { kFits, kFails, kUnknown };
+
+Verdict fitsOneWayBounded(const std::vector<Vec3>& from, ShapeData& to, const Mat3& rot,
+                          const Vec3& trans, const Thresholds& th) {
+  const double good_enough = th.rms * (1 - 1e-6);
+  const size_t stride = std::max<size_t>(1, from.size() / 32);
+  std::array<double, 64> pre;
+  size_t kept = 0;
+  if (stride > 1)
+    for (size_t i = 0; i < from.size(); i += stride) {
+      const double d = to.distance(rot * from[i] + trans, th.max, nullptr, good_enough);
+      if (!(d <= th.max)) return Verdict::kFails;
+      if (kept < pre.size()) pre[kept++] = d;
+    }
+  double sum2 = 0;
+  for (size_t i = 0; i < from.size(); ++i) {
+    const bool cached = stride > 1 && i % stride == 0 && i / stride < kept;
+    const double d =
+        cached ? pre[i / stride] : to.distance(rot * from[i] + trans, th.max, nullptr, good_enough);
+    if (!(d <= th.max)) return Verdict::kFails;
+    sum2 += d * d;
+  }
+  return sum2 <= (1 - 1e-9) * th.rms * th.rms * static_cast<double>(from.size()) ? Verdict::kFits
+                                                                                : Verdict::kUnknown;
+}
+
+bool fitsBothWaysExact(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans,
+                       const Thresholds& th);
+
+// The two-way test of fitsBothWaysExact, decided by the bounded queries where they can.
 bool fitsBothWays(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans,
                   const Thresholds& th) {
+  const Verdict ab = fitsOneWayBounded(a.samples(), b, rot, trans, th);
+  if (ab == Verdict::kFails) return false;
+  const Mat3 inv = rot.transposed();
+  const Vec3 inv_trans = -(inv * trans);
+  const Verdict ba = fitsOneWayBounded(b.samples(), a, inv, inv_trans, th);
+  if (ba == Verdict::kFails) return false;
+  if (ab == Verdict::kFits && ba == Verdict::kFits) return true;
+  return fitsBothWaysExact(a, b, rot, trans, th);
+}
+
+bool fitsBothWaysExact(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans,
+                       const Thresholds& th) {
   double sum_ab = 0, sum_ba = 0;
   if (!fitsOneWay(a.samples(), b, rot, trans, th, &sum_ab)) return false;
   if (sum_ab > th.rms * th.rms * static_cast<double>(a.samples().size())) return false;
@@ -708,7 +850,7 @@ double coverage(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans, 
   const size_t stride = std::max<size_t>(1, samples.size() / 64);
   size_t hits = 0, tried = 0;
   for (size_t i = 0; i < samples.size(); i += stride, ++tried)
-    hits += b.distance(rot * samples[i] + trans, radius) <= radius;
+    hits += b.distance(rot * samples[i] + trans, radius, nullptr, radius) <= radius;
   return static_cast<double>(hits) / std::max<size_t>(tried, 1);
 }
 
@@ -795,6 +937,131 @@ bool rigidlyRelated(const Mat4& wa, const Mat4& wb) {
     diff = std::max(diff, std::abs(ga.m[i] - gb.m[i]));
   }
   return diff <= 1e-5 * scale;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Copies are matched within kCopyTolerance * shape_tolerance * the OBB diagonal, and only when
+// their areas agree within kCopyAreaTolerance (relative; a cheap first check).
+constexpr double kCopyTolerance = 0.05;
+constexpr double kCopyAreaTolerance = 1e-3;
+
+// Rigid copies (D-congruence-8): a component whose k-th triangle is, corner by corner, the image
+// of the k-th triangle of another component under one proper rigid motion, within a deviation far
+// below the shape tolerance. Found through the index structure in O(corners), without frames.
+
+struct RigidMotion {
+  Mat3 rot;          // proper (det +1) by construction
+  Vec3 trans;
+  double deviation = 0;  // max |rot * from + trans - to| over corresponding corners
+};
+
+class CopyFinder {
+ public:
+  explicit CopyFinder(const Model& model) : model_(model) {}
+
+  // Three corners of `comp` spanning it (the first corner, the one farthest from it, the one
+  // farthest from their line), as corner ordinals 3 * k + j; false when its corners are collinear.
+  bool basisCorners(uint32_t comp, std::array<uint32_t, 3>* out) const {
+    const Component& c = model_.components[comp];
+    const size_t corners = 3 * c.triangles.size();
+    if (corners < 3) return false;
+    const Vec3 p0 = corner(c, 0);
+    uint32_t i1 = 0;
+    double d1 = 0;
+    for (size_t i = 1; i < corners; ++i) {
+      const Vec3 d = corner(c, i) - p0;
+      const double l = dot(d, d);
+      if (l > d1) d1 = l, i1 = static_cast<uint32_t>(i);
+    }
+    if (!(d1 > 0)) return false;
+    const Vec3 u = normalize(corner(c, i1) - p0);
+    uint32_t i2 = 0;
+    double d2 = 0;
+    for (size_t i = 1; i < corners; ++i) {
+      const Vec3 w = cross(corner(c, i) - p0, u);
+      const double l = dot(w, w);
+      if (l > d2) d2 = l, i2 = static_cast<uint32_t>(i);
+    }
+    // Collinear within rounding: no reliable rotation from three points.
+    if (!(d2 > 1e-12 * d1)) return false;
+    *out = {0, i1, i2};
+    return true;
+  }
+
+  // The proper rigid motion mapping `from` onto `to` corner by corner (triangle k of each, corner
+  // j), when every corner lands within `tolerance`; nullopt otherwise (different counts, another
+  // triangle order, another shape, a reflection of a chiral part, a scale). `basis` comes from
+  // basisCorners(from).
+  std::optional<RigidMotion> match(uint32_t from, uint32_t to, const std::array<uint32_t, 3>& basis,
+                                   double tolerance) const {
+    const Component& a = model_.components[from];
+    const Component& b = model_.components[to];
+    if (a.triangles.size() != b.triangles.size() || a.vertices.size() != b.vertices.size())
+      return std::nullopt;
+    const Mat3 fa = frameOf(corner(a, basis[0]), corner(a, basis[1]), corner(a, basis[2]));
+    const Mat3 fb = frameOf(corner(b, basis[0]), corner(b, basis[1]), corner(b, basis[2]));
+    RigidMotion m;
+    m.rot = fb * fa.transposed();
+    m.trans = corner(b, basis[0]) - m.rot * corner(a, basis[0]);
+    const double tol2 = tolerance * tolerance;
+    double worst2 = 0;
+    for (size_t k = 0; k < a.triangles.size(); ++k) {
+      const auto& ta = model_.triangles[a.triangles[k]];
+      const auto& tb = model_.triangles[b.triangles[k]];
+      for (int j = 0; j < 3; ++j) {
+        const Vec3 d = m.rot * model_.vertices[ta[j]].toDouble() + m.trans -
+                       model_.vertices[tb[j]].toDouble();
+        const double d2 = dot(d, d);
+        if (!(d2 <= tol2)) return std::nullopt;
+        worst2 = std::max(worst2, d2);
+      }
+    }
+    m.deviation = std::sqrt(worst2);
+    return m;
+  }
+
+ private:
+  Vec3 corner(const Component& c, size_t i) const {
+    return model_.vertices[model_.triangles[c.triangles[i / 3]][i % 3]].toDouble();
+  }
+  // Right-handed orthonormal frame (columns) of three non-collinear points.
+  static Mat3 frameOf(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+    const Vec3 e1 = normalize(p1 - p0);
+    const Vec3 e3 = normalize(cross(e1, p2 - p0));
+    const Vec3 e2 = cross(e3, e1);
+    Mat3 f;
+    for (int r = 0; r < 3; ++r) {
+      f(r, 0) = e1[r];
+      f(r, 1) = e2[r];
+      f(r, 2) = e3[r];
+    }
+    return f;
+  }
+  const Model& model_;
+};
+
+// Whether the shape test of §5.1 between rigid copies A and B (points of B = motion(points of A)
+// within `deviation`) is certain to accept, given their congruence frames: the map from A's frame
+// coordinates to B's is x -> q_rot * x + q_trans; when some candidate rotation C (tried by the
+// test with zero translation) is within `bound` of it on every point of both boxes, each sample's
+// distance is at most bound, below the RMS threshold (D-congruence-8).
+bool copyCertainlyFits(const Obb& fa, const Obb& fb, const RigidMotion& a_to_b,
+                       const std::vector<Mat3>& rotations, double rms_threshold) {
+  // Frame coordinates x of A: world = fa.center + sum x_k fa.axes[k]; world_B = rot * world +
+  // trans; B's coordinates: dot(world_B - fb.center, fb.axes[k]).
+  Mat3 q;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) q(r, c) = dot(fb.axes[r], a_to_b.rot * fa.axes[c]);
+  const Vec3 moved = a_to_b.rot * fa.center + a_to_b.trans - fb.center;
+  const Vec3 qt{dot(fb.axes[0], moved), dot(fb.axes[1], moved), dot(fb.axes[2], moved)};
+  const double reach = std::max(length(fa.half_extents), length(fb.half_extents));
+  const double fixed = length(qt) + a_to_b.deviation;
+  for (const Mat3& c : rotations) {
+    double frob2 = 0;
+    for (int i = 0; i < 9; ++i) frob2 += (c.m[i] - q.m[i]) * (c.m[i] - q.m[i]);
+    if (std::sqrt(frob2) * reach + fixed <= 0.5 * rms_threshold) return true;
+  }
+  return false;
 }
 
 }  // namespace
@@ -903,10 +1170,70 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
     std::erase_if(order, [&](uint32_t c) { return !keep[c]; });
     graph.without_partner = by_area.size() - order.size();
   }
+  // Rigid copies among the remaining heads (D-congruence-8): heads with the same triangle and
+  // vertex counts are matched corner by corner against up to kMaxOriginals earlier heads of those
+  // counts; a match records the proper rigid motion from the group's original to the copy.
+  std::vector<uint32_t> copy_root(n, UINT32_MAX);
+  std::vector<RigidMotion> from_root(n);
+  std::vector<Obb> frames(n);
+  {
+    constexpr size_t kMaxOriginals = 8;
+    const CopyFinder finder(model);
+    std::vector<uint32_t> by_counts = order;
+    auto counts = [&](uint32_t c) {
+      return std::make_tuple(model.components[c].triangles.size(),
+                             model.components[c].vertices.size(), c);
+    };
+    std::sort(by_counts.begin(), by_counts.end(),
+              [&](uint32_t a, uint32_t b) { return counts(a) < counts(b); });
+    struct Original {
+      uint32_t component;
+      int basis_state;  // 0 not computed yet, 1 valid, -1 collinear (matches nothing)
+      std::array<uint32_t, 3> basis;
+    };
+    std::vector<Original> originals;
+    for (size_t i = 0; i < by_counts.size(); ++i) {
+      const uint32_t c = by_counts[i];
+      const Component& comp = model.components[c];
+      if (i == 0 || std::get<0>(counts(by_counts[i - 1])) != comp.triangles.size() ||
+          std::get<1>(counts(by_counts[i - 1])) != comp.vertices.size())
+        originals.clear();
+      copy_root[c] = c;
+      for (Original& o : originals) {
+        const Component& orig = model.components[o.component];
+        if (std::abs(orig.area - comp.area) > kCopyAreaTolerance * std::max(orig.area, comp.area))
+          continue;
+        if (o.basis_state == 0) o.basis_state = finder.basisCorners(o.component, &o.basis) ? 1 : -1;
+        if (o.basis_state < 0) continue;
+        const double tolerance =
+            kCopyTolerance * options.shape_tolerance * 2 * length(orig.obb.half_extents);
+        if (auto motion = finder.match(o.component, c, o.basis, tolerance)) {
+          copy_root[c] = o.component;
+          from_root[c] = *motion;
+          break;
+        }
+      }
+      if (copy_root[c] == c && originals.size() < kMaxOriginals) originals.push_back({c, 0, {}});
+    }
+  }
+  // Whether the shape test between heads a and b, rigid copies of one original, certainly accepts
+  // (D-congruence-8): the motion a -> b composed from the original's motions to each.
+  auto copiesCertainlyFit = [&](uint32_t a, uint32_t b, const Vec3& ha, const Vec3& hb) {
+    if (copy_root[a] == UINT32_MAX || copy_root[a] != copy_root[b]) return false;
+    const RigidMotion &ma = from_root[a], &mb = from_root[b];
+    RigidMotion a_to_b;
+    a_to_b.rot = mb.rot * ma.rot.transposed();
+    a_to_b.trans = mb.trans - a_to_b.rot * ma.trans;
+    a_to_b.deviation = ma.deviation + mb.deviation;
+    const double diag = 2 * std::max(length(ha), length(hb));
+    return copyCertainlyFits(
+        frames[a], frames[b], a_to_b,
+        candidateRotations(ha, hb, 2 * options.extent_tolerance, options.sweep_step_deg),
+        options.shape_tolerance * diag);
+  };
   // The heads' congruence frames, independent per component: on up to options.threads threads,
   // each taking the next chunk of heads; every frame depends only on its component, so the
   // result is the same for any thread count.
-  std::vector<Obb> frames(n);
   {
     constexpr size_t kChunk = 16;
     constexpr size_t kMinHeadsPerThread = 64;
@@ -960,7 +1287,9 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
       ++graph.candidate_pairs;
       ++graph.shape_tests;
       if ((graph.shape_tests & 15) == 0 && deadline.expired()) return expired();
-      const Alignment alignment = shapesAlign(shapeOf(c), shapeOf(r), hc, hr, options);
+      const Alignment alignment = copiesCertainlyFit(c, r, hc, hr)
+                                      ? Alignment::kCongruent
+                                      : shapesAlign(shapeOf(c), shapeOf(r), hc, hr, options);
       graph.mirror_images += alignment == Alignment::kMirrorImage;
       if (alignment == Alignment::kCongruent) {
         sets.unite(c, r);
@@ -975,8 +1304,6 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
     }
   }
   if (deadline.expired()) return expired();
-
-  // 3. Classes numbered by their smallest component.
   graph.component_class.assign(n, UINT32_MAX);
   std::vector<uint32_t> root_class(n, UINT32_MAX);
   for (uint32_t c = 0; c < n; ++c) {
