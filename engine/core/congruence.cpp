@@ -414,12 +414,12 @@ std::vector<Vec3> hullCandidates(const std::vector<Vec3>& points, const std::arr
   return kept;
 }
 
-Obb congruenceFrame(const Model& model, const Component& comp) {
+Obb congruenceFrame(const Model& model, const Component& comp, bool reduce) {
   std::vector<Vec3> points;
   points.reserve(comp.vertices.size());
   for (uint32_t v : comp.vertices) points.push_back(model.vertices[v].toDouble());
   if (points.size() < 3) return comp.obb;
-  points = hullCandidates(points, comp.obb.axes);
+  if (reduce) points = hullCandidates(points, comp.obb.axes);
   Obb box = boxInFrame(points, comp.obb.axes);
   auto volume = [](const Obb& b) {
     const double s = 1e-9 * (b.half_extents[0] + 1e-300);  // flat parts: compare areas
@@ -678,6 +678,7 @@ class ShapeData {
 struct Thresholds {
   double rms = 0;  // absolute, normalised space
   double max = 0;
+  bool bounded = true;  // decide by bounded queries where they can (D-congruence-9)
 };
 
 // One-directional fit of `from` samples, mapped by x -> rot * x + trans, onto `to`. Returns
@@ -745,6 +746,7 @@ bool fitsBothWaysExact(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& 
 // The two-way test of fitsBothWaysExact, decided by the bounded queries where they can.
 bool fitsBothWays(ShapeData& a, ShapeData& b, const Mat3& rot, const Vec3& trans,
                   const Thresholds& th) {
+  if (!th.bounded) return fitsBothWaysExact(a, b, rot, trans, th);
   const Verdict ab = fitsOneWayBounded(a.samples(), b, rot, trans, th);
   if (ab == Verdict::kFails) return false;
   const Mat3 inv = rot.transposed();
@@ -862,6 +864,7 @@ Alignment shapesAlign(ShapeData& a, ShapeData& b, const Vec3& ha, const Vec3& hb
   Thresholds th;
   th.rms = options.shape_tolerance * diag;
   th.max = 3 * options.shape_tolerance * diag;
+  th.bounded = options.shortcuts;
   const std::vector<Mat3> rotations =
       candidateRotations(ha, hb, 2 * options.extent_tolerance, options.sweep_step_deg);
   const Vec3 zero;
@@ -1219,7 +1222,8 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
   // Whether the shape test between heads a and b, rigid copies of one original, certainly accepts
   // (D-congruence-8): the motion a -> b composed from the original's motions to each.
   auto copiesCertainlyFit = [&](uint32_t a, uint32_t b, const Vec3& ha, const Vec3& hb) {
-    if (copy_root[a] == UINT32_MAX || copy_root[a] != copy_root[b]) return false;
+    if (!options.shortcuts || copy_root[a] == UINT32_MAX || copy_root[a] != copy_root[b])
+      return false;
     const RigidMotion &ma = from_root[a], &mb = from_root[b];
     RigidMotion a_to_b;
     a_to_b.rot = mb.rot * ma.rot.transposed();
@@ -1249,7 +1253,7 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
           return;
         }
         for (size_t i = begin; i < std::min(begin + kChunk, order.size()); ++i)
-          frames[order[i]] = congruenceFrame(model, model.components[order[i]]);
+          frames[order[i]] = congruenceFrame(model, model.components[order[i]], options.shortcuts);
       }
     });
     if (frames_expired.load()) return expired();
@@ -1287,7 +1291,9 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
       ++graph.candidate_pairs;
       ++graph.shape_tests;
       if ((graph.shape_tests & 15) == 0 && deadline.expired()) return expired();
-      const Alignment alignment = copiesCertainlyFit(c, r, hc, hr)
+      const bool certified = copiesCertainlyFit(c, r, hc, hr);
+      graph.certified_copies += certified;
+      const Alignment alignment = certified
                                       ? Alignment::kCongruent
                                       : shapesAlign(shapeOf(c), shapeOf(r), hc, hr, options);
       graph.mirror_images += alignment == Alignment::kMirrorImage;

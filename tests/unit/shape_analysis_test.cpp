@@ -141,6 +141,7 @@ SceneDesc pair(const SceneMesh& a, const SceneMesh& b, const Mat4& world_b) {
 }
 
 void expectSortedUnique(const std::vector<SharpEdge>& edges);
+void expectSameGraph(const Model& model, const char* what);
 
 // ------------------------------------------------------------------------------------------------
 
@@ -496,6 +497,7 @@ TEST(Congruence, RandomSoupKeepsInvariants) {
   ASSERT_TRUE(model.ok());
   const ShapeGraph g = congruence(*model);
   expectConsistent(g, model->components.size());
+  expectSameGraph(*model, "random soup");
   const auto edges = findSharpEdges(*model, {});
   expectSortedUnique(edges);
   for (const auto& e : edges) {
@@ -522,6 +524,175 @@ TEST(Congruence, DeterministicAcrossRuns) {
   EXPECT_EQ(a.component_class, b.component_class);
   EXPECT_EQ(a.edges, b.edges);
   EXPECT_EQ(a.shape_tests, b.shape_tests);
+}
+
+// D-congruence-8, -9: the shortcuts must give the graph the full computation gives.
+void expectSameGraph(const Model& model, const char* what) {
+  CongruenceOptions full;
+  full.shortcuts = false;
+  const ShapeGraph a = congruence(model), b = congruence(model, full);
+  EXPECT_EQ(a.component_class, b.component_class) << what;
+  EXPECT_EQ(a.classes, b.classes) << what;
+  EXPECT_EQ(a.edges, b.edges) << what;
+  EXPECT_EQ(a.shape_tests, b.shape_tests) << what;
+  EXPECT_EQ(a.candidate_pairs, b.candidate_pairs) << what;
+  EXPECT_EQ(a.instanced, b.instanced) << what;
+  EXPECT_EQ(a.mirror_images, b.mirror_images) << what;
+  EXPECT_EQ(a.without_partner, b.without_partner) << what;
+  EXPECT_EQ(b.certified_copies, 0u) << what;
+}
+
+// A bumpy sphere of about 1000 vertices (radii 0.7..1 from a seeded generator): many vertices lie
+// inside its hull, so the frame fit's hull candidates (D-congruence-9) drop some.
+SceneMesh bumpySphere(uint32_t seed) {
+  SceneMesh m;
+  m.name = "bumpy";
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> radius(0.7, 1.0);
+  constexpr int kRings = 30, kSegments = 34;
+  m.positions.push_back({0, 0.9, 0});
+  for (int r = 1; r < kRings; ++r)
+    for (int k = 0; k < kSegments; ++k) {
+      const double th = std::numbers::pi * r / kRings, ph = 2 * std::numbers::pi * k / kSegments;
+      const double f = radius(rng);
+      m.positions.push_back({f * 0.5 * std::sin(th) * std::cos(ph), f * 0.9 * std::cos(th),
+                             f * 0.3 * std::sin(th) * std::sin(ph)});
+    }
+  m.positions.push_back({0, -0.9, 0});
+  const auto last = static_cast<uint32_t>(m.positions.size() - 1);
+  auto at = [](int r, int k) { return static_cast<uint32_t>(1 + (r - 1) * kSegments + k % kSegments); };
+  for (int k = 0; k < kSegments; ++k) m.triangles.push_back({0, at(1, k + 1), at(1, k)});
+  for (int r = 1; r + 1 < kRings; ++r)
+    for (int k = 0; k < kSegments; ++k) {
+      m.triangles.push_back({at(r, k), at(r, k + 1), at(r + 1, k + 1)});
+      m.triangles.push_back({at(r, k), at(r + 1, k + 1), at(r + 1, k)});
+    }
+  for (int k = 0; k < kSegments; ++k)
+    m.triangles.push_back({last, at(kRings - 1, k), at(kRings - 1, k + 1)});
+  return m;
+}
+
+// Copies of one mesh stored as separate meshes (so not the reused-mesh rule, D-congruence-4),
+// placed by `worlds`; mesh i is `meshes[i]`.
+SceneDesc placed(const std::vector<SceneMesh>& meshes, const std::vector<Mat4>& worlds) {
+  SceneDesc s;
+  for (size_t i = 0; i < meshes.size(); ++i) {
+    s.meshes.push_back(meshes[i]);
+    s.meshes.back().name = meshes[i].name + std::to_string(i);
+    s.nodes.push_back({"n" + std::to_string(i), static_cast<int>(i),
+                       test::translation({3.0 * static_cast<double>(i), 0, 0}) * worlds[i]});
+  }
+  return s;
+}
+
+TEST(Congruence, RigidCopiesAsSeparateMeshesAreCertifiedWithoutAShapeTest) {
+  // D-congruence-8: the same chiral block (distinct extents, so the frames correspond) copied into
+  // four meshes and turned arbitrarily: one class, every test decided by the certificate.
+  const SceneMesh block = chiralBlock();
+  const Model model = build(placed({block, block, block, block},
+                                   {Mat4::identity(), rotationAxisAngle({1, 2, 3}, 70),
+                                    rotationAxisAngle({-2, 1, 0.5}, 155), test::rotationY(90)}));
+  ASSERT_EQ(model.components.size(), 4u);
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 4);
+  EXPECT_EQ(g.classes.size(), 1u);
+  EXPECT_EQ(g.instanced, 0u);
+  EXPECT_EQ(g.shape_tests, 3u);
+  EXPECT_EQ(g.certified_copies, 3u);
+  expectSameGraph(model, "rigid copies");
+}
+
+TEST(Congruence, MirroredCopyIsNotCertified) {
+  // D-congruence-7, -8: a mirror image of a chiral part has the same index structure, but no
+  // proper motion maps its corners onto the original's: the full test runs and rejects it.
+  const SceneMesh block = chiralBlock();
+  const Model model =
+      build(placed({block, block, block},
+                   {Mat4::identity(), test::scaling({-1, 1, 1}), rotationAxisAngle({0, 1, 1}, 40)}));
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 3);
+  EXPECT_EQ(g.classes.size(), 2u);
+  EXPECT_GE(g.mirror_images, 1u);
+  EXPECT_FALSE(sameClass(g, 0, 1));
+  EXPECT_TRUE(sameClass(g, 0, 2));
+  EXPECT_EQ(g.certified_copies, 1u) << "only the turned copy";
+  expectSameGraph(model, "mirrored copy");
+}
+
+TEST(Congruence, ScaledAndNearCopiesFallBackToTheShapeTest) {
+  // D-congruence-8: a copy stretched 1.3x along one axis is neither certified nor congruent; one
+  // scaled uniformly by 1.004 (0.4%: corners up to 0.2% of the diagonal off, above the
+  // certificate's 0.1%) and one with a corner nudged by 1% of the extent are congruent within the
+  // 2% tolerance, but only by the full test.
+  const SceneMesh block = chiralBlock();
+  SceneMesh nudged = block;
+  nudged.positions[0].x += 0.006;
+  SceneMesh uniform = block;
+  for (auto& p : uniform.positions) p = p * 1.004;
+  const Model model = build(placed({block, block, uniform, nudged},
+                                   {Mat4::identity(), test::scaling({1.3, 1, 1}),
+                                    rotationAxisAngle({1, 0, 1}, 30), test::rotationY(180)}));
+  const ShapeGraph g = congruence(model);
+  expectConsistent(g, 4);
+  EXPECT_EQ(g.classes.size(), 2u);
+  EXPECT_FALSE(sameClass(g, 0, 1));
+  EXPECT_TRUE(sameClass(g, 0, 2));
+  EXPECT_TRUE(sameClass(g, 0, 3));
+  EXPECT_EQ(g.certified_copies, 0u);
+  EXPECT_GE(g.shape_tests, 2u);
+  expectSameGraph(model, "scaled and near copies");
+}
+
+TEST(Congruence, ShortcutsGiveTheSameGraphAsTheFullComputation) {
+  // D-congruence-8, -9 on scenes that exercise each shortcut: boxes as separate meshes (rigid
+  // copies), turned dented drums and separate wheels (bounded queries, the sweep), bumpy spheres
+  // of ~1000 vertices (hull candidates; their noisy outlines give frames that need not correspond,
+  // so the certificate may decline), a random soup (failing tests, mirrors).
+  expectSameGraph(build(separateLegs()), "separate legs");
+  expectSameGraph(build(turnedDrums({0, 11, 23, 37, 52})), "turned drums");
+  {
+    SceneDesc s = test::wheels(4);
+    const SceneMesh wheel = s.meshes[1];
+    for (int i = 0; i < 4; ++i) {
+      s.meshes.push_back(i == 3 ? shuffled(wheel, 11) : wheel);
+      s.nodes[1 + i].mesh = 2 + i;
+      s.nodes[1 + i].world = s.nodes[1 + i].world * test::rotationY(13.0 * i);
+    }
+    expectSameGraph(build(s), "wheels");
+  }
+  {
+    const SceneMesh a = bumpySphere(1);
+    SceneMesh stretched = a;
+    for (auto& p : stretched.positions) p.x *= 1.3;
+    const Model model =
+        build(placed({a, a, shuffled(a, 5), stretched},
+                     {Mat4::identity(), rotationAxisAngle({1, 1, 0}, 50), test::rotationY(120),
+                      Mat4::identity()}));
+    const ShapeGraph g = congruence(model);
+    EXPECT_TRUE(sameClass(g, 0, 1));
+    EXPECT_TRUE(sameClass(g, 0, 2));
+    EXPECT_FALSE(sameClass(g, 0, 3));
+    expectSameGraph(model, "bumpy spheres");
+  }
+  {
+    const Vec3 sizes[3] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10}};
+    std::mt19937 rng(4242);
+    std::uniform_real_distribution<double> pos(-10, 10), unit(-1, 1), angle(0, 360);
+    SceneDesc s;
+    for (int i = 0; i < 120; ++i) {
+      const Vec3 h = sizes[rng() % 3] * 0.5;
+      s.meshes.push_back(test::boxMesh("b", -h, h));
+      s.nodes.push_back(
+          {"b" + std::to_string(i), i,
+           test::translation({pos(rng), pos(rng), pos(rng)}) *
+               rotationAxisAngle({unit(rng), unit(rng), unit(rng) + 1e-3}, angle(rng))});
+    }
+    const Model model = build(s);
+    const ShapeGraph g = congruence(model);
+    EXPECT_EQ(g.classes.size(), 3u);
+    EXPECT_GT(g.certified_copies, 0u);
+    expectSameGraph(model, "boxes");
+  }
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -38,6 +38,12 @@ struct CongruenceOptions {
   uint32_t icp_iterations = 8;  // refinement steps when no OBB alignment passes directly
   // Threads for the congruence frames (0: hardware concurrency); the result does not depend on it.
   unsigned threads = 1;
+  // Shortcuts that reach the same verdicts at less cost: a shape test between rigid copies that
+  // their frames certify is skipped (D-congruence-8); distance queries stop at the first surface
+  // point within the RMS threshold where that decides the test, and the frame fit drops points
+  // deep inside the hull (D-congruence-9). False runs the full computation everywhere; the graph
+  // is the same either way (tests compare the two).
+  bool shortcuts = true;
 };
 
 // Undirected shape graph G_s of §5.1, stored as equivalence classes (congruence is treated as
@@ -51,6 +57,7 @@ struct ShapeGraph {
   uint64_t instanced = 0;        // components joined by the reused-mesh rule (statistics)
   uint64_t mirror_images = 0;    // shape tests that found a mirror image (D-congruence-7)
   uint64_t without_partner = 0;  // components no other passes the count/area pre-filter with
+  uint64_t certified_copies = 0;  // shape tests decided by the rigid-copy certificate (D-congruence-8)
   // False when the deadline expired during the stage: then component_class, classes and edges are
   // empty (never a partial answer) and the caller must abandon the job (D-congruence-5).
   bool complete = true;
@@ -60,7 +67,9 @@ struct ShapeGraph {
 //  - components that are the same local component of the same glTF mesh, placed by transforms
 //    that differ by a rigid motion (no mirroring, no scaling), are congruent without a test; the
 //    class lists them as a chain of edges (D-congruence-4);
-//  - other components are compared by OBB extents, counts and area, then by the shape test above,
+//  - other components are compared by OBB extents, counts and area, then by the shape test above
+//    (decided by a certificate instead between rigid copies found through their index structure,
+//    with the same verdict; D-congruence-8),
 //    against one representative per existing class (greedy leader clustering over components
 //    sorted by extent; D-congruence-3), so the number of shape tests grows with n times the number
 //    of classes of similar size, not with n^2.
