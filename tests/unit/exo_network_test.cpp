@@ -522,6 +522,20 @@ TEST(ExoNetwork, HostileMeshesGiveANetworkOrAClearError) {
   }
 }
 
+// Total length of the network's curves in a quad of the xy plane, each edge checked to be
+// axis-aligned (no diagonal drawn).
+double axisAlignedCurveLength(const Model& model, const Network& net) {
+  double total = 0;
+  for (const Curve& c : net.curves) {
+    total += c.length;
+    for (size_t i = 1; i < c.vertices.size(); ++i) {
+      const Vec3 d = pos(model, c.vertices[i]) - pos(model, c.vertices[i - 1]);
+      EXPECT_TRUE(std::abs(d.x) < 1e-9 || std::abs(d.y) < 1e-9) << "a diagonal edge is drawn";
+    }
+  }
+  return total;
+}
+
 TEST(ExoNetwork, AnUnweldedSeamIsNotACurve) {
   // A quad as two meshes of one triangle each: the shared diagonal is a seam (D-exo-8), the four
   // outer edges are curves.
@@ -531,15 +545,7 @@ TEST(ExoNetwork, AnUnweldedSeamIsNotACurve) {
   ASSERT_EQ(model.components.size(), 2u);
   auto net = networkOf(model);
   ASSERT_TRUE(net.ok());
-  double total = 0;
-  for (const Curve& c : net->curves) {
-    total += c.length;
-    for (size_t i = 1; i < c.vertices.size(); ++i) {
-      const Vec3 d = pos(model, c.vertices[i]) - pos(model, c.vertices[i - 1]);
-      EXPECT_TRUE(std::abs(d.x) < 1e-9 || std::abs(d.y) < 1e-9) << "a diagonal edge is drawn";
-    }
-  }
-  EXPECT_NEAR(total, 8.0, 1e-6);  // normalised: the quad spans [-1, 1]^2
+  EXPECT_NEAR(axisAlignedCurveLength(model, *net), 8.0, 1e-6);  // normalised: the quad spans [-1, 1]^2
 }
 
 TEST(ExoNetwork, OverlappingCoplanarTrianglesGiveNoDiagonal) {
@@ -550,15 +556,7 @@ TEST(ExoNetwork, OverlappingCoplanarTrianglesGiveNoDiagonal) {
   const Model model = modelOf({quad});
   auto net = networkOf(model);
   ASSERT_TRUE(net.ok());
-  double total = 0;
-  for (const Curve& c : net->curves) {
-    total += c.length;
-    for (size_t i = 1; i < c.vertices.size(); ++i) {
-      const Vec3 d = pos(model, c.vertices[i]) - pos(model, c.vertices[i - 1]);
-      EXPECT_TRUE(std::abs(d.x) < 1e-9 || std::abs(d.y) < 1e-9) << "a diagonal edge is drawn";
-    }
-  }
-  EXPECT_NEAR(total, 8.0, 1e-6);
+  EXPECT_NEAR(axisAlignedCurveLength(model, *net), 8.0, 1e-6);
   // The same open edge with the third triangle tilted out of the plane is a boundary again.
   SceneMesh folded{"folded", {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0.5}}, {{0, 1, 2}, {1, 2, 3}, {2, 3, 0}}};
   const Model fmodel = modelOf({folded});

@@ -426,13 +426,13 @@ TEST(Congruence, TwoThousandBoxesOfFiveSizesGiveFiveClasses) {
   EXPECT_LT(g.shape_tests, all_pairs / 100);
 }
 
-TEST(Congruence, ThreadCountDoesNotChangeTheGraph) {
-  // 600 separate boxes of three sizes: enough heads for the frames to be cut among 4 threads.
+// `count` separate boxes of three sizes at seeded random places and rotations, one mesh each.
+SceneDesc boxesOfThreeSizes(int count, unsigned seed) {
   const Vec3 sizes[3] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10}};
-  std::mt19937 rng(777);
+  std::mt19937 rng(seed);
   std::uniform_real_distribution<double> pos(-10, 10), unit(-1, 1), angle(0, 360);
   SceneDesc s;
-  for (int i = 0; i < 600; ++i) {
+  for (int i = 0; i < count; ++i) {
     const Vec3 h = sizes[rng() % 3] * 0.5;
     s.meshes.push_back(test::boxMesh("b", -h, h));
     s.nodes.push_back(
@@ -440,7 +440,12 @@ TEST(Congruence, ThreadCountDoesNotChangeTheGraph) {
          test::translation({pos(rng), pos(rng), pos(rng)}) *
              rotationAxisAngle({unit(rng), unit(rng), unit(rng) + 1e-3}, angle(rng))});
   }
-  const Model model = build(s);
+  return s;
+}
+
+TEST(Congruence, ThreadCountDoesNotChangeTheGraph) {
+  // 600 separate boxes of three sizes: enough heads for the frames to be cut among 4 threads.
+  const Model model = build(boxesOfThreeSizes(600, 777));
   const ShapeGraph one = congruence(model);
   EXPECT_EQ(one.classes.size(), 3u);
   for (unsigned threads : {2u, 4u}) {
@@ -675,19 +680,7 @@ TEST(Congruence, ShortcutsGiveTheSameGraphAsTheFullComputation) {
     expectSameGraph(model, "bumpy spheres");
   }
   {
-    const Vec3 sizes[3] = {{0.30, 0.20, 0.10}, {0.40, 0.20, 0.10}, {0.30, 0.25, 0.10}};
-    std::mt19937 rng(4242);
-    std::uniform_real_distribution<double> pos(-10, 10), unit(-1, 1), angle(0, 360);
-    SceneDesc s;
-    for (int i = 0; i < 120; ++i) {
-      const Vec3 h = sizes[rng() % 3] * 0.5;
-      s.meshes.push_back(test::boxMesh("b", -h, h));
-      s.nodes.push_back(
-          {"b" + std::to_string(i), i,
-           test::translation({pos(rng), pos(rng), pos(rng)}) *
-               rotationAxisAngle({unit(rng), unit(rng), unit(rng) + 1e-3}, angle(rng))});
-    }
-    const Model model = build(s);
+    const Model model = build(boxesOfThreeSizes(120, 4242));
     const ShapeGraph g = congruence(model);
     EXPECT_EQ(g.classes.size(), 3u);
     EXPECT_GT(g.certified_copies, 0u);
