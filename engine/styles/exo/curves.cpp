@@ -246,7 +246,10 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
                      w2 = dot(cross(b - a, p - a), n) / n2;
         return w0 > kInsideMargin && w1 > kInsideMargin && w2 > kInsideMargin;
       };
-      for (const auto& [a, b, t] : open_edges) {
+      for (const auto& open_edge : open_edges) {
+        // Plain copies: clang before 16 cannot capture structured bindings in a lambda.
+        const auto a = std::get<0>(open_edge), b = std::get<1>(open_edge);
+        const auto t = std::get<2>(open_edge);
         auto covered = [&](double f) {
           const Vec3 p = pos(a) + (pos(b) - pos(a)) * f;
           for (uint32_t v : {a, b})
