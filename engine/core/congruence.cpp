@@ -180,33 +180,77 @@ double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
 }
 
 // Drops points strictly inside the polygon of the extreme points in 8 directions (Akl-Toussaint):
-// exact for the hull, and removes most points of dense meshes before the O(n log n) sort.
-void dropInteriorPoints(std::vector<Vec2>& pts) {
+// exact for the hull, and removes most points of dense meshes before the O(n log n) sort. With
+// `pockets`, also the points strictly inside the triangle that each octagon edge forms with the
+// point farthest outside it (the first level of quickhull; D-congruence-10): its corners are
+// input points, so such a point is inside the hull and no hull vertex either.
+void dropInteriorPoints(std::vector<Vec2>& pts, bool pockets) {
   if (pts.size() < 64) return;
-  static constexpr double kDirs[8][2] = {{1, 0},  {1, 1},   {0, 1},  {-1, 1},
-                                         {-1, 0}, {-1, -1}, {0, -1}, {1, -1}};
   // One pass for the 8 extremes: per direction the first point of largest value, as 8 passes.
+  // The directions are (1, 0), (1, 1), (0, 1), (-1, 1) and their negations. x * 1 + y * 0 is x up
+  // to the sign of a zero, which no comparison sees, and negation is exact, so the first largest
+  // value along a negated direction is the first smallest along the direction: 4 values, their
+  // first maxima and first minima.
   std::array<Vec2, 8> poly;
-  std::array<double, 8> best;
-  best.fill(-std::numeric_limits<double>::infinity());
-  for (const Vec2& p : pts)
-    for (int d = 0; d < 8; ++d) {
-      const double v = p[0] * kDirs[d][0] + p[1] * kDirs[d][1];
-      if (v > best[d]) {
-        best[d] = v;
-        poly[d] = p;
-      }
+  std::array<double, 4> hi, lo;
+  hi.fill(-std::numeric_limits<double>::infinity());
+  lo.fill(std::numeric_limits<double>::infinity());
+  for (const Vec2& p : pts) {
+    const double x = p[0], y = p[1];
+    const double v[4] = {x, x + y, y, y - x};
+    for (int d = 0; d < 4; ++d) {
+      if (v[d] > hi[d]) hi[d] = v[d], poly[d] = p;
+      if (v[d] < lo[d]) lo[d] = v[d], poly[d + 4] = p;
     }
+  }
   // cross2(poly[d], poly[d + 1], p) with the edge's differences computed once.
   std::array<Vec2, 8> edge;
   for (int d = 0; d < 8; ++d)
     edge[d] = {poly[(d + 1) % 8][0] - poly[d][0], poly[(d + 1) % 8][1] - poly[d][1]};
-  auto inside = [&](const Vec2& p) {
-    for (int d = 0; d < 8; ++d)
-      if (!(edge[d][0] * (p[1] - poly[d][1]) - edge[d][1] * (p[0] - poly[d][0]) > 0)) return false;
-    return true;
+  auto side = [&](int d, const Vec2& p) {
+    return edge[d][0] * (p[1] - poly[d][1]) - edge[d][1] * (p[0] - poly[d][0]);
   };
-  pts.erase(std::remove_if(pts.begin(), pts.end(), inside), pts.end());
+  if (!pockets) {
+    auto inside = [&](const Vec2& p) {
+      for (int d = 0; d < 8; ++d)
+        if (!(side(d, p) > 0)) return false;
+      return true;
+    };
+    pts.erase(std::remove_if(pts.begin(), pts.end(), inside), pts.end());
+    return;
+  }
+  // The same survivors in the same order, each with its pocket: the first edge it is not
+  // strictly inside of; per pocket the point farthest outside its edge.
+  std::vector<uint8_t> pocket;
+  pocket.reserve(pts.size());
+  std::array<double, 8> far_side;
+  far_side.fill(0);
+  std::array<Vec2, 8> far{};
+  size_t kept = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const Vec2 p = pts[i];
+    int d = 0;
+    double s = 0;
+    for (; d < 8; ++d)
+      if (!((s = side(d, p)) > 0)) break;
+    if (d == 8) continue;
+    if (s < far_side[d]) far_side[d] = s, far[d] = p;
+    pts[kept++] = p;
+    pocket.push_back(static_cast<uint8_t>(d));
+  }
+  pts.resize(kept);
+  // Strictly inside triangle (poly[d], far[d], poly[d + 1]) (counter-clockwise: far[d] lies
+  // strictly right of the CCW edge d): strictly right of edge d and strictly left of both edges
+  // through far[d].
+  kept = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const Vec2 p = pts[i];
+    const int d = pocket[i];
+    const bool drop = far_side[d] < 0 && side(d, p) < 0 &&
+                      cross2(poly[d], far[d], p) > 0 && cross2(far[d], poly[(d + 1) % 8], p) > 0;
+    if (!drop) pts[kept++] = p;
+  }
+  pts.resize(kept);
 }
 
 // For very large point sets: keep, per 1024 bins along each axis, the points with the smallest
@@ -238,11 +282,23 @@ void keepBinExtremes(std::vector<Vec2>& pts) {
   pts = std::move(kept);
 }
 
-// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
-std::vector<Vec2> convexHull(std::vector<Vec2> pts) {
-  dropInteriorPoints(pts);
+// std::array's operator< on two doubles (lexicographic through operator<=>), spelt out: the same
+// answer for every pair, NaN included (unordered compares false), so std::sort makes the same
+// comparisons and moves and gives the same sequence.
+struct LexicographicLess {
+  bool operator()(const Vec2& a, const Vec2& b) const {
+    if (a[0] < b[0]) return true;
+    if (a[0] == b[0]) return a[1] < b[1];
+    return false;
+  }
+};
+
+// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain). `pts` is
+// scratch: it is filtered and sorted in place.
+std::vector<Vec2> convexHull(std::vector<Vec2>& pts, bool pockets) {
+  dropInteriorPoints(pts, pockets);
   keepBinExtremes(pts);
-  std::sort(pts.begin(), pts.end());
+  std::sort(pts.begin(), pts.end(), LexicographicLess{});
   pts.erase(std::unique(pts.begin(), pts.end()), pts.end());
   if (pts.size() < 3) return pts;
   std::vector<Vec2> hull(2 * pts.size());
@@ -425,14 +481,22 @@ Obb congruenceFrame(const Model& model, const Component& comp, bool reduce) {
     const double s = 1e-9 * (b.half_extents[0] + 1e-300);  // flat parts: compare areas
     return (b.half_extents[0] + s) * (b.half_extents[1] + s) * (b.half_extents[2] + s);
   };
-  std::vector<Vec2> projected(points.size());
+  std::vector<Vec2> projected;
+  projected.reserve(points.size());
+  // Steps since the box last changed. A step is a function of (points, box, k) only, so once the
+  // three steps before it left the box unchanged, step k repeats the one three steps earlier,
+  // which left the box unchanged too: it is skipped, with the same result (D-congruence-10).
+  int steps_unchanged = 0;
   for (int round = 0; round < 2; ++round) {
     bool improved = false;
     for (int k = 0; k < 3; ++k) {
+      if (steps_unchanged >= 3) continue;
+      ++steps_unchanged;
       const Vec3 ai = box.axes[(k + 1) % 3], aj = box.axes[(k + 2) % 3];
+      projected.resize(points.size());
       for (size_t p = 0; p < points.size(); ++p)
         projected[p] = {dot(points[p], ai), dot(points[p], aj)};
-      const auto [dir, area] = minAreaRectangle(convexHull(projected));
+      const auto [dir, area] = minAreaRectangle(convexHull(projected, reduce));
       if (!(area > 0)) continue;
       std::array<Vec3, 3> axes = box.axes;
       axes[(k + 1) % 3] = normalize(ai * dir[0] + aj * dir[1]);
@@ -441,6 +505,7 @@ Obb congruenceFrame(const Model& model, const Component& comp, bool reduce) {
       if (volume(candidate) < volume(box) * (1 - 1e-9)) {
         box = candidate;
         improved = true;
+        steps_unchanged = 0;
       }
     }
     if (!improved) break;

@@ -688,6 +688,69 @@ TEST(Congruence, ShortcutsGiveTheSameGraphAsTheFullComputation) {
   }
 }
 
+// A smooth ellipsoid (semi-axes 0.5, 0.9, 0.3) of `rings` x `segments` quads, turned by `phase`
+// of a segment about its long axis: the same surface tessellated differently.
+SceneMesh ellipsoid(int rings, int segments, double phase) {
+  SceneMesh m;
+  m.name = "ellipsoid";
+  m.positions.push_back({0, 0.9, 0});
+  for (int r = 1; r < rings; ++r)
+    for (int k = 0; k < segments; ++k) {
+      const double th = std::numbers::pi * r / rings;
+      const double ph = 2 * std::numbers::pi * (k + phase) / segments;
+      m.positions.push_back({0.5 * std::sin(th) * std::cos(ph), 0.9 * std::cos(th),
+                             0.3 * std::sin(th) * std::sin(ph)});
+    }
+  m.positions.push_back({0, -0.9, 0});
+  const auto last = static_cast<uint32_t>(m.positions.size() - 1);
+  auto at = [segments](int r, int k) {
+    return static_cast<uint32_t>(1 + (r - 1) * segments + k % segments);
+  };
+  for (int k = 0; k < segments; ++k) m.triangles.push_back({0, at(1, k + 1), at(1, k)});
+  for (int r = 1; r + 1 < rings; ++r)
+    for (int k = 0; k < segments; ++k) {
+      m.triangles.push_back({at(r, k), at(r, k + 1), at(r + 1, k + 1)});
+      m.triangles.push_back({at(r, k), at(r + 1, k + 1), at(r + 1, k)});
+    }
+  for (int k = 0; k < segments; ++k)
+    m.triangles.push_back({last, at(rings - 1, k), at(rings - 1, k + 1)});
+  return m;
+}
+
+TEST(Congruence, ReTessellatedCopiesAreCongruentWithAndWithoutShortcuts) {
+  // §5.1 compares shapes, not meshes: the same cylinder with 48, 56 and 64 sides, and the same
+  // ellipsoid in three tessellations of 750-1400 vertices, are one class each (no rigid copy, so
+  // every pair takes the full shape test), while a cylinder 30% longer and an ellipsoid stretched
+  // 30% are not. The frames of the dense parts go through the hull candidates and the pocket
+  // filter (D-congruence-9, -10): the graph must be the one of the full computation.
+  const Model cylinders = build(placed(
+      {test::cylinderMesh("c", 0.3, 1.0, 48), test::cylinderMesh("c", 0.3, 1.0, 56),
+       test::cylinderMesh("c", 0.3, 1.0, 64), test::cylinderMesh("c", 0.3, 1.3, 56)},
+      {Mat4::identity(), rotationAxisAngle({1, 0, 0}, 90), rotationAxisAngle({1, 2, 3}, 40),
+       Mat4::identity()}));
+  const ShapeGraph gc = congruence(cylinders);
+  expectConsistent(gc, 4);
+  EXPECT_EQ(gc.certified_copies, 0u);
+  EXPECT_TRUE(sameClass(gc, 0, 1));
+  EXPECT_TRUE(sameClass(gc, 0, 2));
+  EXPECT_FALSE(sameClass(gc, 0, 3));
+  expectSameGraph(cylinders, "re-tessellated cylinders");
+
+  SceneMesh stretched = ellipsoid(30, 36, 0);
+  for (auto& p : stretched.positions) p.x *= 1.3;
+  const Model ellipsoids = build(placed(
+      {ellipsoid(30, 36, 0), ellipsoid(26, 30, 0.5), ellipsoid(36, 40, 0.25), stretched},
+      {Mat4::identity(), rotationAxisAngle({0, 1, 0}, 70), rotationAxisAngle({-1, 2, 0.5}, 125),
+       Mat4::identity()}));
+  const ShapeGraph ge = congruence(ellipsoids);
+  expectConsistent(ge, 4);
+  EXPECT_EQ(ge.certified_copies, 0u);
+  EXPECT_TRUE(sameClass(ge, 0, 1));
+  EXPECT_TRUE(sameClass(ge, 0, 2));
+  EXPECT_FALSE(sameClass(ge, 0, 3));
+  expectSameGraph(ellipsoids, "re-tessellated ellipsoids");
+}
+
 // ------------------------------------------------------------------------------------------------
 
 void expectSortedUnique(const std::vector<SharpEdge>& edges) {
