@@ -246,8 +246,8 @@ void dropInteriorPoints(std::vector<Vec2>& pts, bool pockets) {
   for (size_t i = 0; i < pts.size(); ++i) {
     const Vec2 p = pts[i];
     const int d = pocket[i];
-    const bool drop = far_side[d] < 0 && side(d, p) < 0 &&
-                      cross2(poly[d], far[d], p) > 0 && cross2(far[d], poly[(d + 1) % 8], p) > 0;
+    const bool drop = far_side[d] < 0 && side(d, p) < 0 && cross2(poly[d], far[d], p) > 0 &&
+                      cross2(far[d], poly[(d + 1) % 8], p) > 0;
     if (!drop) pts[kept++] = p;
   }
   pts.resize(kept);

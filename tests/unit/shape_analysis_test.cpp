@@ -723,11 +723,11 @@ TEST(Congruence, ReTessellatedCopiesAreCongruentWithAndWithoutShortcuts) {
   // every pair takes the full shape test), while a cylinder 30% longer and an ellipsoid stretched
   // 30% are not. The frames of the dense parts go through the hull candidates and the pocket
   // filter (D-congruence-9, -10): the graph must be the one of the full computation.
-  const Model cylinders = build(placed(
-      {test::cylinderMesh("c", 0.3, 1.0, 48), test::cylinderMesh("c", 0.3, 1.0, 56),
-       test::cylinderMesh("c", 0.3, 1.0, 64), test::cylinderMesh("c", 0.3, 1.3, 56)},
-      {Mat4::identity(), rotationAxisAngle({1, 0, 0}, 90), rotationAxisAngle({1, 2, 3}, 40),
-       Mat4::identity()}));
+  const Model cylinders =
+      build(placed({test::cylinderMesh("c", 0.3, 1.0, 48), test::cylinderMesh("c", 0.3, 1.0, 56),
+                    test::cylinderMesh("c", 0.3, 1.0, 64), test::cylinderMesh("c", 0.3, 1.3, 56)},
+                   {Mat4::identity(), rotationAxisAngle({1, 0, 0}, 90),
+                    rotationAxisAngle({1, 2, 3}, 40), Mat4::identity()}));
   const ShapeGraph gc = congruence(cylinders);
   expectConsistent(gc, 4);
   EXPECT_EQ(gc.certified_copies, 0u);
@@ -738,10 +738,10 @@ TEST(Congruence, ReTessellatedCopiesAreCongruentWithAndWithoutShortcuts) {
 
   SceneMesh stretched = ellipsoid(30, 36, 0);
   for (auto& p : stretched.positions) p.x *= 1.3;
-  const Model ellipsoids = build(placed(
-      {ellipsoid(30, 36, 0), ellipsoid(26, 30, 0.5), ellipsoid(36, 40, 0.25), stretched},
-      {Mat4::identity(), rotationAxisAngle({0, 1, 0}, 70), rotationAxisAngle({-1, 2, 0.5}, 125),
-       Mat4::identity()}));
+  const Model ellipsoids = build(
+      placed({ellipsoid(30, 36, 0), ellipsoid(26, 30, 0.5), ellipsoid(36, 40, 0.25), stretched},
+             {Mat4::identity(), rotationAxisAngle({0, 1, 0}, 70),
+              rotationAxisAngle({-1, 2, 0.5}, 125), Mat4::identity()}));
   const ShapeGraph ge = congruence(ellipsoids);
   expectConsistent(ge, 4);
   EXPECT_EQ(ge.certified_copies, 0u);
