@@ -1056,6 +1056,24 @@ class CopyFinder {
     return true;
   }
 
+  // False when `to` cannot be a copy that match() accepts at `tolerance`: a rigid motion keeps
+  // the distance between two corners, so corners of `to` each within `tolerance` of their image
+  // are as far apart as those of `from` up to 2 * tolerance (the slack covers rounding). Probes
+  // the first corner against a few others, without the basis (D-congruence-10).
+  bool mayMatch(uint32_t from, uint32_t to, double tolerance) const {
+    const Component& a = model_.components[from];
+    const Component& b = model_.components[to];
+    const size_t corners = 3 * a.triangles.size();
+    if (corners < 2 || 3 * b.triangles.size() != corners) return true;
+    const Vec3 a0 = corner(a, 0), b0 = corner(b, 0);
+    for (const size_t i : {size_t{1}, size_t{2}, corners / 3, corners / 2, corners - 1}) {
+      if (i == 0 || i >= corners) continue;
+      const double da = length(corner(a, i) - a0), db = length(corner(b, i) - b0);
+      if (std::abs(da - db) > 2 * tolerance * (1 + 1e-6) + 1e-9 * (da + db) + 1e-300) return false;
+    }
+    return true;
+  }
+
   // The proper rigid motion mapping `from` onto `to` corner by corner (triangle k of each, corner
   // j), when every corner lands within `tolerance`; nullopt otherwise (different counts, another
   // triangle order, another shape, a reflection of a chiral part, a scale). `basis` comes from
@@ -1271,10 +1289,11 @@ ShapeGraph findCongruentComponents(const Model& model, const CongruenceOptions& 
         const Component& orig = model.components[o.component];
         if (std::abs(orig.area - comp.area) > kCopyAreaTolerance * std::max(orig.area, comp.area))
           continue;
-        if (o.basis_state == 0) o.basis_state = finder.basisCorners(o.component, &o.basis) ? 1 : -1;
-        if (o.basis_state < 0) continue;
         const double tolerance =
             kCopyTolerance * options.shape_tolerance * 2 * length(orig.obb.half_extents);
+        if (!finder.mayMatch(o.component, c, tolerance)) continue;
+        if (o.basis_state == 0) o.basis_state = finder.basisCorners(o.component, &o.basis) ? 1 : -1;
+        if (o.basis_state < 0) continue;
         if (auto motion = finder.match(o.component, c, o.basis, tolerance)) {
           copy_root[c] = o.component;
           from_root[c] = *motion;
