@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 // Stage `congruence` (§5.1, after Yang et al. 2015). Decisions: docs/decisions/congruence.md
-// (D-congruence-1..7).
+// (D-congruence-1..12).
 #include "bwthumb/core/congruence.h"
 
 #include <algorithm>
