@@ -450,18 +450,40 @@ std::vector<int32_t> pixelComponents(const PatchGraph& g) {
   return member;
 }
 
+// D-quality-13: per component, 1 when most of its visible analysis pixels lie in black patches.
+std::vector<uint8_t> componentColors(const PatchGraph& g, const Labels& labels, size_t components) {
+  std::vector<std::array<uint32_t, 2>> count(components, {0, 0});
+  for (const int32_t l : g.labels) {
+    if (l == kBackground) continue;
+    const size_t p = static_cast<size_t>(l);
+    const uint32_t c = g.patches[p].component;
+    if (c < components && p < labels.color.size()) ++count[c][labels.color[p] == kBlack];
+  }
+  std::vector<uint8_t> color(components, 0);
+  for (size_t c = 0; c < components; ++c) color[c] = count[c][1] >= count[c][0] && count[c][1] > 0;
+  return color;
+}
+
 Status encodeInto(const Analysis& a, const LayoutImage& image, const OutputRequest& req,
                   Output* out, std::vector<StageTime>* timings) {
   StageClock clock(timings);
   EncodeOptions eo;
   std::vector<int32_t> member;
+  std::vector<uint8_t> member_color;
   eo.clean_keep_parts = req.clean_keep_parts;
-  if (req.format == Format::kPng && req.clean_keep_parts && req.clean_stroke_px >= 2 &&
-      req.background == Background::kWhite && image.width == a.graph.width &&
-      image.height == a.graph.height) {
+  const bool keep = req.clean_keep_parts && req.clean_stroke_px >= 2;
+  const bool equalise = req.alike_pixels_tolerance > 0;
+  if (req.format == Format::kPng && (keep || equalise) && req.background == Background::kWhite &&
+      image.width == a.graph.width && image.height == a.graph.height) {
     member = pixelComponents(a.graph);
     eo.member = &member;
     eo.member_class = &a.shapes().component_class;
+    if (equalise) {
+      member_color = componentColors(a.graph, out->labels, a.shapes().component_class.size());
+      eo.member_color = &member_color;
+      eo.equalise_classes = true;
+      eo.alike_tolerance = req.alike_pixels_tolerance;
+    }
   }
   eo.width = req.width;
   eo.height = req.height;

@@ -499,6 +499,82 @@ TEST(Encode, CleanKeepPartsLeavesThinBarsAtFivePx) {
   for (int x : {14, 15, 16, 40, 41, 42}) EXPECT_TRUE(black_at(o, x, 20)) << x;
 }
 
+// D-quality-13: two congruent black boxes, one crossed by a white line (a crease visible on one
+// member only): the line inside the outlying member takes the class's colour.
+TEST(Encode, EqualiseClassesDropsStrokesOfTheOutlyingMember) {
+  const int w = 60, h = 40;
+  LayoutImage img;
+  img.width = w;
+  img.height = h;
+  img.pixels.assign(static_cast<size_t>(w) * h, kPixBackground);
+  std::vector<int32_t> member(img.pixels.size(), -1);
+  for (int y = 10; y < 30; ++y)
+    for (int x = 5; x < 55; ++x) {
+      if (x >= 25 && x < 35) continue;
+      const size_t i = static_cast<size_t>(y) * w + x;
+      const bool cross = x >= 35 && ((x >= 43 && x < 47) || (y >= 18 && y < 22));
+      img.pixels[i] = cross ? kPixWhite : kPixBlack;
+      member[i] = x < 25 ? 0 : 1;
+    }
+  const std::vector<uint32_t> member_class = {0, 0};
+  const std::vector<uint8_t> member_color = {1, 1};
+  EncodeOptions o = opts(w, h);
+  auto black_at = [&](const EncodeOptions& eo, int x, int y) {
+    const cv::Mat m = decode(*encodePng(img, eo));
+    return m.at<uint8_t>(y, x) == 0;
+  };
+  EXPECT_FALSE(black_at(o, 44, 12));
+  EXPECT_FALSE(black_at(o, 40, 19));
+  o.member = &member;
+  o.member_class = &member_class;
+  o.member_color = &member_color;
+  o.equalise_classes = true;
+  EXPECT_TRUE(black_at(o, 44, 12));
+  EXPECT_TRUE(black_at(o, 40, 19));
+  EXPECT_TRUE(black_at(o, 10, 12));
+  // Within the tolerance nothing changes: a short notch of 4 x 4 px (4% of the member).
+  for (size_t i = 0; i < img.pixels.size(); ++i)
+    if (img.pixels[i] == kPixWhite) img.pixels[i] = kPixBlack;
+  for (int y = 10; y < 14; ++y)
+    for (int x = 43; x < 47; ++x) img.pixels[static_cast<size_t>(y) * w + x] = kPixWhite;
+  EXPECT_FALSE(black_at(o, 44, 11));
+}
+
+// D-quality-13: the white band that sets a small part apart from the large part around it stays
+// even though its congruent twin (on the background) has none: taking it would merge the parts.
+TEST(Encode, EqualiseClassesKeepsTheBandThatSetsALargePartApart) {
+  const int w = 80, h = 40;
+  LayoutImage img;
+  img.width = w;
+  img.height = h;
+  img.pixels.assign(static_cast<size_t>(w) * h, kPixBackground);
+  std::vector<int32_t> member(img.pixels.size(), -1);
+  auto put = [&](int x, int y, uint8_t v, int32_t m) {
+    img.pixels[static_cast<size_t>(y) * w + x] = v;
+    member[static_cast<size_t>(y) * w + x] = m;
+  };
+  for (int y = 2; y < 38; ++y)
+    for (int x = 2; x < 38; ++x) put(x, y, kPixBlack, 0);
+  for (int y = 12; y < 28; ++y)
+    for (int x = 12; x < 28; ++x) {
+      const bool ring = x < 15 || x >= 25 || y < 15 || y >= 25;
+      put(x, y, ring ? kPixWhite : kPixBlack, 1);
+      put(x + 38, y, kPixBlack, 2);
+    }
+  const std::vector<uint32_t> member_class = {0, 1, 1};
+  const std::vector<uint8_t> member_color = {1, 1, 1};
+  EncodeOptions o = opts(w, h);
+  o.member = &member;
+  o.member_class = &member_class;
+  o.member_color = &member_color;
+  o.equalise_classes = true;
+  const cv::Mat m = decode(*encodePng(img, o));
+  EXPECT_EQ(m.at<uint8_t>(13, 13), 255);
+  EXPECT_EQ(m.at<uint8_t>(20, 13), 255);
+  EXPECT_EQ(m.at<uint8_t>(20, 20), 0);
+  EXPECT_EQ(m.at<uint8_t>(5, 5), 0);
+}
+
 TEST(Encode, GrayPngIsEightBitAntiAliased) {
   const LayoutImage img = sampleLayout();
   for (const auto& s : kSizes) {

@@ -163,6 +163,9 @@ struct OutputRequest {
   double clean_stroke_px = 0;
   // D-quality-12: the cleaning keeps parts (EncodeOptions::clean_keep_parts).
   bool clean_keep_parts = false;
+  // D-quality-13: congruent members' black shares in the 1-bit PNG brought within this tolerance
+  // (EncodeOptions::alike_tolerance with equalise_classes; 0: off, the paper).
+  double alike_pixels_tolerance = 0;
   Background background = Background::kWhite;
   bool invert = false;
   std::map<uint32_t, Color> fixed; // §6.4 colour constraints by component index

@@ -9,6 +9,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <memory>
 #include <opencv2/imgproc.hpp>
 
@@ -102,41 +103,105 @@ std::vector<cv::Point> digitalDisk(double diameter) {
   return disk;
 }
 
+// The output pixels of each component (the member masks of scripts/quality.py): the component
+// covering at least half of an output pixel's footprint in the layout, -1 where none does.
+struct OutputParts {
+  std::vector<int32_t> at;   // per output pixel
+  std::vector<uint32_t> px;  // per component
+  uint64_t foreground = 0;   // output pixels with a component
+};
+
+OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vector<int32_t>& member,
+                        size_t components) {
+  OutputParts p;
+  p.at.assign(static_cast<size_t>(w) * h, -1);
+  p.px.assign(components, 0);
+  const FitRect fit = fitLayout(layout.width, layout.height, w, h);
+  struct Tally {
+    int32_t m;
+    uint32_t n;
+  };
+  std::vector<Tally> tally;
+  auto span = [](int i, int from, int to) {  // [first, last) layout pixels under output pixel i
+    const int a = static_cast<int>(static_cast<int64_t>(i) * from / to);
+    const int b = static_cast<int>((static_cast<int64_t>(i + 1) * from + to - 1) / to);
+    return std::pair<int, int>(a, std::max(a + 1, std::min(b, from)));
+  };
+  for (int y = 0; y < fit.height; ++y) {
+    const auto [y0, y1] = span(y, layout.height, fit.height);
+    for (int x = 0; x < fit.width; ++x) {
+      const auto [x0, x1] = span(x, layout.width, fit.width);
+      tally.clear();
+      uint32_t total = 0;
+      for (int ly = y0; ly < y1; ++ly)
+        for (int lx = x0; lx < x1; ++lx) {
+          ++total;
+          const int32_t m = member[static_cast<size_t>(ly) * layout.width + lx];
+          if (m < 0 || static_cast<size_t>(m) >= components) continue;
+          auto it = std::find_if(tally.begin(), tally.end(), [m](const Tally& t) { return t.m == m; });
+          if (it == tally.end()) tally.push_back({m, 1});
+          else ++it->n;
+        }
+      for (const Tally& t : tally)
+        if (2 * t.n >= total) {
+          p.at[static_cast<size_t>(y + fit.y) * w + x + fit.x] = t.m;
+          ++p.px[static_cast<size_t>(t.m)], ++p.foreground;
+          break;
+        }
+    }
+  }
+  return p;
+}
+
+bool largePart(const OutputParts& p, size_t m) {
+  return p.px[m] > 0 && 100 * static_cast<uint64_t>(p.px[m]) >= p.foreground;
+}
+
+// Per component: {boundary pixels, boundary pixels that see a colour change across the boundary
+// within 1 px} of the large parts (scripts/quality.py's "not distinct" test; outside the picture
+// white), zero for the others.
+std::vector<std::array<uint32_t, 2>> boundaryChanges(const OutputParts& p, int w, int h,
+                                                     const std::vector<uint8_t>& black) {
+  std::vector<std::array<uint32_t, 2>> edge(p.px.size(), {0, 0});
+  auto comp = [&](int x, int y) {
+    return x < 0 || y < 0 || x >= w || y >= h ? -1 : p.at[static_cast<size_t>(y) * w + x];
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int32_t m = comp(x, y);
+      if (m < 0 || !largePart(p, static_cast<size_t>(m))) continue;
+      if (comp(x - 1, y) == m && comp(x + 1, y) == m && comp(x, y - 1) == m && comp(x, y + 1) == m)
+        continue;
+      bool in[2] = {false, false}, out[2] = {false, false};
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int qx = x + dx, qy = y + dy;
+          const bool valid = qx >= 0 && qy >= 0 && qx < w && qy < h;
+          const int c = valid ? black[static_cast<size_t>(qy) * w + qx] : 0;
+          (comp(qx, qy) == m ? in : out)[c] = true;
+        }
+      auto& e = edge[static_cast<size_t>(m)];
+      ++e[0], e[1] += (in[0] && out[1]) || (in[1] && out[0]);
+    }
+  return edge;
+}
+
+bool distinct(const std::array<uint32_t, 2>& e) { return !e[0] || 2 * e[1] >= e[0]; }
+
 // D-quality-12: marks in `fixed` the output pixels of the components that the cleaning (`before`
 // -> `after`) must leave alone (EncodeOptions::clean_keep_parts): the members of a class it set
 // apart, and large parts (>= 1% of the foreground) whose black share it changed by more than half
-// or that it made not distinct. `at` caches the component per output pixel. Returns whether it
-// marked any new pixel.
-bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const EncodeOptions& options,
+// or that it made not distinct. Returns whether it marked any new pixel.
+bool keepApartParts(const OutputParts& parts, int w, int h, const EncodeOptions& options,
                     const std::vector<uint8_t>& before, const std::vector<uint8_t>& after,
-                    std::vector<int32_t>* at, std::vector<uint8_t>* fixed) {
-  const std::vector<int32_t>& member = *options.member;
+                    std::vector<uint8_t>* fixed) {
   const std::vector<uint32_t>& member_class = *options.member_class;
-  if (at->empty()) {  // the component at each output pixel's centre
-    at->assign(static_cast<size_t>(d.width) * d.height, -1);
-    const FitRect fit = fitLayout(layout.width, layout.height, d.width, d.height);
-    for (int y = 0; y < fit.height; ++y) {
-      const int ly =
-          std::min(layout.height - 1, static_cast<int>((y + 0.5) * layout.height / fit.height));
-      for (int x = 0; x < fit.width; ++x) {
-        const int lx =
-            std::min(layout.width - 1, static_cast<int>((x + 0.5) * layout.width / fit.width));
-        const int32_t m = member[static_cast<size_t>(ly) * layout.width + lx];
-        if (m >= 0 && static_cast<size_t>(m) < member_class.size())
-          (*at)[static_cast<size_t>(y + fit.y) * d.width + x + fit.x] = m;
-      }
-    }
-  }
-  struct Count {
-    uint32_t px = 0, before = 0, after = 0;
-  };
-  std::vector<Count> count(member_class.size());
-  uint64_t foreground = 0;
-  for (size_t i = 0; i < at->size(); ++i) {
-    const int32_t m = (*at)[i];
-    if (m < 0) continue;
-    Count& c = count[static_cast<size_t>(m)];
-    ++c.px, c.before += before[i], c.after += after[i], ++foreground;
+  const std::vector<int32_t>& at = parts.at;
+  std::vector<std::array<uint32_t, 2>> count(member_class.size(), {0, 0});  // before, after
+  for (size_t i = 0; i < at.size(); ++i) {
+    if (at[i] < 0) continue;
+    auto& c = count[static_cast<size_t>(at[i])];
+    c[0] += before[i], c[1] += after[i];
   }
   struct Spread {
     double lo_b = 2, hi_b = -1, lo_a = 2, hi_a = -1;
@@ -144,10 +209,10 @@ bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const Encod
   std::vector<Spread> spread;
   std::vector<uint8_t> keep(count.size(), 0);
   for (size_t m = 0; m < count.size(); ++m) {
-    const Count& c = count[m];
-    if (c.px < 4) continue;
-    const double b = static_cast<double>(c.before) / c.px, a = static_cast<double>(c.after) / c.px;
-    if (100 * static_cast<uint64_t>(c.px) >= foreground && std::abs(a - b) > 0.5) keep[m] = 1;
+    const uint32_t px = parts.px[m];
+    if (px < 4) continue;
+    const double b = static_cast<double>(count[m][0]) / px, a = static_cast<double>(count[m][1]) / px;
+    if (largePart(parts, m) && std::abs(a - b) > 0.5) keep[m] = 1;
     const uint32_t k = member_class[m];
     if (k >= spread.size()) spread.resize(k + 1);
     Spread& s = spread[k];
@@ -161,54 +226,191 @@ bool keepApartParts(const LayoutImage& layout, const Downsampled& d, const Encod
     const double sa = s.hi_a - s.lo_a, sb = s.hi_b - s.lo_b;
     if (sa > options.alike_tolerance && sa > sb + 1e-9) keep[m] = 1;
   }
-  // Large parts that were distinct (at least half of their boundary pixels see a colour change
-  // across the boundary within 1 px, as in scripts/quality.py) and are not any more.
-  std::vector<std::array<uint32_t, 3>> edge(count.size(),
-                                            {0, 0, 0});  // boundary, seen before, after
-  const int w = d.width, h = d.height;
-  auto comp = [&](int x, int y) {
-    return x < 0 || y < 0 || x >= w || y >= h ? -1 : (*at)[static_cast<size_t>(y) * w + x];
-  };
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const int32_t m = comp(x, y);
-      if (m < 0 || 100 * static_cast<uint64_t>(count[static_cast<size_t>(m)].px) < foreground)
-        continue;
-      if (comp(x - 1, y) == m && comp(x + 1, y) == m && comp(x, y - 1) == m && comp(x, y + 1) == m)
-        continue;
-      bool in[2] = {false, false}, out[2] = {false, false}, in_a[2] = {false, false},
-           out_a[2] = {false, false};
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int qx = x + dx, qy = y + dy;
-          const bool inside = comp(qx, qy) == m;
-          const bool valid = qx >= 0 && qy >= 0 && qx < w && qy < h;
-          const size_t q = valid ? static_cast<size_t>(qy) * w + qx : 0;
-          const int cb = valid ? before[q] : 0, ca = valid ? after[q] : 0;
-          (inside ? in : out)[cb] = true;
-          (inside ? in_a : out_a)[ca] = true;
-        }
-      auto change = [](const bool* i, const bool* o) { return (i[0] && o[1]) || (i[1] && o[0]); };
-      auto& e = edge[static_cast<size_t>(m)];
-      ++e[0], e[1] += change(in, out), e[2] += change(in_a, out_a);
-    }
+  // Large parts that were distinct and are not any more.
+  const auto edge_before = boundaryChanges(parts, w, h, before);
+  const auto edge_after = boundaryChanges(parts, w, h, after);
   for (size_t m = 0; m < count.size(); ++m)
-    if (edge[m][0] && 2 * edge[m][1] >= edge[m][0] && 2 * edge[m][2] < edge[m][0]) keep[m] = 1;
+    if (distinct(edge_before[m]) && !distinct(edge_after[m])) keep[m] = 1;
   bool marked = false;
-  if (fixed->empty()) fixed->assign(at->size(), 0);
-  for (size_t i = 0; i < at->size(); ++i) {
-    const int32_t m = (*at)[i];
+  if (fixed->empty()) fixed->assign(at.size(), 0);
+  for (size_t i = 0; i < at.size(); ++i) {
+    const int32_t m = at[i];
     if (m < 0 || !keep[static_cast<size_t>(m)] || (*fixed)[i]) continue;
     (*fixed)[i] = 1, marked = true;
   }
   return marked;
 }
 
+// D-quality-13 (EncodeOptions::equalise_classes): see encode.h. `cover` is the foreground share
+// per output pixel; black pixels within `band` px of the background stay (the outline keeps the
+// width of a stroke). Returns the pixels changed; marks in `changed_members` (resized to the
+// picture) the pixels of the members it changed, and sets `changed_box` to their bounding box.
+uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOptions& options,
+                         const std::vector<uint8_t>& cover, int band, std::vector<uint8_t>* black,
+                         std::vector<uint8_t>* changed_members, cv::Rect* changed_box) {
+  const std::vector<uint32_t>& member_class = *options.member_class;
+  const std::vector<uint8_t>& member_color = *options.member_color;
+  const size_t nc = std::min(member_class.size(), member_color.size());
+  const double tolerance = options.alike_tolerance;
+  std::vector<uint32_t> ink(nc, 0);
+  for (size_t i = 0; i < parts.at.size(); ++i)
+    if (parts.at[i] >= 0 && static_cast<size_t>(parts.at[i]) < nc)
+      ink[static_cast<size_t>(parts.at[i])] += (*black)[i];
+  std::map<uint32_t, std::vector<uint32_t>> classes;  // visible members by class
+  for (size_t m = 0; m < nc; ++m)
+    if (parts.px[m] >= 4) classes[member_class[m]].push_back(static_cast<uint32_t>(m));
+  auto share = [&](uint32_t m) { return static_cast<double>(ink[m]) / parts.px[m]; };
+  auto spreadOf = [&](const std::vector<uint32_t>& ms) {
+    double lo = 2, hi = -1;
+    for (uint32_t m : ms) lo = std::min(lo, share(m)), hi = std::max(hi, share(m));
+    return std::pair<double, double>(lo, hi);
+  };
+  std::vector<const std::vector<uint32_t>*> apart;
+  for (const auto& [k, ms] : classes) {
+    if (ms.size() < 2) continue;
+    const auto [lo, hi] = spreadOf(ms);
+    if (hi - lo > tolerance) apart.push_back(&ms);
+  }
+  if (apart.empty()) return 0;
+  // Pixels by component (counting sort), the silhouette's boundary, the parts' boundaries.
+  std::vector<uint32_t> start(nc + 1, 0), order(parts.foreground);
+  for (int32_t m : parts.at)
+    if (m >= 0 && static_cast<size_t>(m) < nc) ++start[static_cast<size_t>(m) + 1];
+  for (size_t m = 0; m < nc; ++m) start[m + 1] += start[m];
+  {
+    std::vector<uint32_t> next(start.begin(), start.end() - 1);
+    for (size_t i = 0; i < parts.at.size(); ++i)
+      if (parts.at[i] >= 0 && static_cast<size_t>(parts.at[i]) < nc)
+        order[next[static_cast<size_t>(parts.at[i])]++] = static_cast<uint32_t>(i);
+  }
+  // The outline's band: pixels within `band` px (Chebyshev) of the background or the border.
+  cv::Mat inner;
+  {
+    cv::Mat covered(h, w, CV_8U);
+    for (size_t i = 0; i < cover.size(); ++i) covered.data[i] = cover[i] >= 128 ? 255 : 0;
+    const int side = 2 * band + 1;
+    cv::erode(covered, inner, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(side, side)),
+              cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  }
+  auto rim = [&](size_t i) { return inner.data[i] == 0; };
+  const auto edge_before = boundaryChanges(parts, w, h, *black);
+  struct Piece {
+    uint8_t colour;  // the colour it had
+    std::vector<uint32_t> px;
+  };
+  std::vector<Piece> taken;
+  std::vector<uint8_t> seen(parts.at.size(), 0), blocked(parts.at.size(), 0);
+  auto classPass = [&](const std::vector<uint32_t>& ms) {
+    uint32_t black_px = 0, px = 0;  // the class's colour: its members' colour by pixels
+    for (uint32_t m : ms) px += parts.px[m], black_px += member_color[m] ? parts.px[m] : 0;
+    const uint8_t base = 2 * black_px >= px ? 1 : 0;
+    for (size_t round = 0; round < ms.size(); ++round) {
+      const auto [lo, hi] = spreadOf(ms);
+      if (hi - lo <= tolerance) return;
+      uint32_t m = ms[0];  // the member farthest from the class's colour
+      for (uint32_t q : ms)
+        if (base ? share(q) < share(m) : share(q) > share(m)) m = q;
+      const double want = base ? hi - tolerance : lo + tolerance;
+      // Pieces of the other colour inside m (4-connected), smallest first.
+      std::vector<std::vector<uint32_t>> pieces;
+      std::vector<uint32_t> stack;
+      for (uint32_t s = start[m]; s < start[m + 1]; ++s) {
+        const uint32_t i0 = order[s];
+        if ((*black)[i0] == base || seen[i0] || blocked[i0] || (!base && rim(i0))) continue;
+        pieces.emplace_back();
+        stack.assign(1, i0);
+        seen[i0] = 1;
+        while (!stack.empty()) {
+          const uint32_t i = stack.back();
+          stack.pop_back();
+          pieces.back().push_back(i);
+          const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+          const int nx[4] = {x - 1, x + 1, x, x}, ny[4] = {y, y, y - 1, y + 1};
+          for (int k = 0; k < 4; ++k) {
+            if (nx[k] < 0 || ny[k] < 0 || nx[k] >= w || ny[k] >= h) continue;
+            const uint32_t j = static_cast<uint32_t>(ny[k]) * w + nx[k];
+            if (seen[j] || blocked[j] || parts.at[j] != static_cast<int32_t>(m) ||
+                (*black)[j] == base || (!base && rim(j)))
+              continue;
+            seen[j] = 1;
+            stack.push_back(j);
+          }
+        }
+      }
+      for (const auto& piece : pieces)
+        for (uint32_t i : piece) seen[i] = 0;
+      std::stable_sort(pieces.begin(), pieces.end(),
+                       [](const auto& a, const auto& b) { return a.size() < b.size(); });
+      for (auto& piece : pieces) {
+        if (base ? share(m) >= want : share(m) <= want) break;
+        for (uint32_t i : piece) (*black)[i] = base;
+        ink[m] = base ? ink[m] + static_cast<uint32_t>(piece.size())
+                      : ink[m] - static_cast<uint32_t>(piece.size());
+        taken.push_back({static_cast<uint8_t>(1 - base), std::move(piece)});
+      }
+      if (base ? share(m) < want : share(m) > want) return;  // nothing more to take in m
+    }
+  };
+  for (const auto* ms : apart) classPass(*ms);
+  // Put back the pieces next to a large part that the pass left without a visible boundary.
+  for (int guard = 0; guard < 3 && !taken.empty(); ++guard) {
+    const auto edge_after = boundaryChanges(parts, w, h, *black);
+    std::vector<uint8_t> lost(nc, 0);
+    bool any = false;
+    for (size_t m = 0; m < nc; ++m)
+      if (distinct(edge_before[m]) && !distinct(edge_after[m])) lost[m] = 1, any = true;
+    if (!any) break;
+    auto touches = [&](const Piece& piece) {
+      for (uint32_t i : piece.px) {
+        const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int qx = x + dx, qy = y + dy;
+            if (qx < 0 || qy < 0 || qx >= w || qy >= h) continue;
+            const int32_t q = parts.at[static_cast<size_t>(qy) * w + qx];
+            if (q >= 0 && static_cast<size_t>(q) < nc && lost[static_cast<size_t>(q)]) return true;
+          }
+      }
+      return false;
+    };
+    std::vector<Piece> kept;
+    for (Piece& piece : taken) {
+      if (!touches(piece)) {
+        kept.push_back(std::move(piece));
+        continue;
+      }
+      for (uint32_t i : piece.px) (*black)[i] = piece.colour, blocked[i] = 1;
+    }
+    taken = std::move(kept);
+  }
+  uint64_t changed = 0;
+  std::vector<uint8_t> members(nc, 0);
+  int x0 = w, y0 = h, x1 = -1, y1 = -1;
+  for (const Piece& piece : taken) {
+    changed += piece.px.size();
+    for (uint32_t i : piece.px) {
+      members[static_cast<size_t>(parts.at[i])] = 1;
+      const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+      x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    }
+  }
+  changed_members->assign(parts.at.size(), 0);
+  for (size_t i = 0; i < parts.at.size(); ++i)
+    if (parts.at[i] >= 0 && static_cast<size_t>(parts.at[i]) < nc)
+      (*changed_members)[i] = members[static_cast<size_t>(parts.at[i])];
+  *changed_box = x1 < 0 ? cv::Rect() : cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+  return changed;
+}
+
 }  // namespace
 
-uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
-                      std::vector<uint8_t>* black, int max_passes,
-                      const std::vector<uint8_t>* fixed, bool drop_black) {
+namespace {
+
+// cleanStrokes with the residue looked for first in `start` (grown by a disk; the whole picture:
+// the bounding box of its black pixels).
+uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vector<uint8_t>& share,
+                        std::vector<uint8_t>* black, int max_passes,
+                        const std::vector<uint8_t>* fixed, bool drop_black, const cv::Rect* start) {
   assert(black->size() == static_cast<size_t>(width) * height && share.size() == black->size());
   assert(!fixed || fixed->size() == black->size());
   if (!(diameter >= 2) || !(diameter <= 64) || width <= 0 || height <= 0) return 0;
@@ -253,7 +455,7 @@ uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<
   // within 2n px of the pixels changed by the previous pass after it.
   uint64_t changed = 0;
   const int pad = n;
-  cv::Rect roi = cv::boundingRect(bits);
+  cv::Rect roi = start ? *start : cv::boundingRect(bits);
   int grow = n + 1;
   const cv::Rect image(0, 0, width, height);
   // Disk costs by origin (origins range over the picture and n px around it) for the colour being
@@ -339,6 +541,15 @@ uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<
   return changed;
 }
 
+}  // namespace
+
+uint64_t cleanStrokes(int width, int height, double diameter, const std::vector<uint8_t>& share,
+                      std::vector<uint8_t>* black, int max_passes,
+                      const std::vector<uint8_t>* fixed, bool drop_black) {
+  return cleanStrokesIn(width, height, diameter, share, black, max_passes, fixed, drop_black,
+                        nullptr);
+}
+
 FitRect fitLayout(int layout_width, int layout_height, int out_width, int out_height) {
   assert(layout_width > 0 && layout_height > 0 && out_width > 0 && out_height > 0);
   const double s = std::min(static_cast<double>(out_width) / layout_width,
@@ -408,55 +619,118 @@ Downsampled downsampleLayout(const LayoutImage& layout, int out_width, int out_h
   return d;
 }
 
+namespace {
+
+// The closed outline of D-quality-2 again: a silhouette pixel (covered, with an uncovered
+// 4-neighbour or on the border) without black in its 3 x 3 turns black.
+void closeOutline(const Downsampled& d, std::vector<uint8_t>* black) {
+  auto covered = [&](int x, int y) {
+    return x >= 0 && y >= 0 && x < d.width && y < d.height &&
+           d.cover[static_cast<size_t>(y) * d.width + x] >= 128;
+  };
+  auto blackAt = [&](int x, int y) {
+    return x >= 0 && y >= 0 && x < d.width && y < d.height &&
+           (*black)[static_cast<size_t>(y) * d.width + x];
+  };
+  for (int y = 0; y < d.height; ++y)
+    for (int x = 0; x < d.width; ++x) {
+      if (!covered(x, y) ||
+          (covered(x - 1, y) && covered(x + 1, y) && covered(x, y - 1) && covered(x, y + 1)))
+        continue;
+      bool near = false;
+      for (int dy = -1; dy <= 1 && !near; ++dy)
+        for (int dx = -1; dx <= 1 && !near; ++dx) near = blackAt(x + dx, y + dy);
+      if (!near) (*black)[static_cast<size_t>(y) * d.width + x] = 1;
+    }
+}
+
+}  // namespace
+
 Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOptions& options) {
   if (Status s = validate(layout, options); !s) return Error(s.error());
-  const bool clean = options.clean_stroke_px >= 2 && options.background == Background::kWhite;
-  const bool with_cover = options.invert || options.background != Background::kWhite || clean;
+  const bool white = options.background == Background::kWhite;
+  const bool clean = options.clean_stroke_px >= 2 && white;
+  const bool equalise = white && options.equalise_classes && options.member &&
+                        options.member_class && options.member_color;
+  const bool with_cover = options.invert || !white || clean || equalise;
   const Downsampled d = downsampleLayout(layout, options.width, options.height, with_cover);
-  if (options.background == Background::kWhite) {
+  if (white) {
     cv::Mat grey(d.height, d.width, CV_8U);
-    if (clean) {
-      // D-quality-9, then the closed outline of D-quality-2 again: a silhouette pixel (covered,
-      // with an uncovered 4-neighbour or on the border) without black in its 3 x 3 turns black.
+    if (clean || equalise) {
+      // D-quality-9 (with D-quality-12's guards) and the closed outline again, then D-quality-13
+      // and the cleaning of what it cut, its members' pixels kept.
       const size_t count = static_cast<size_t>(d.width) * d.height;
       std::vector<uint8_t> share(count), black(count);
       for (size_t i = 0; i < count; ++i) {
         share[i] = blackShare(d, i, options.invert);
         black[i] = share[i] >= 128;
       }
-      const bool keep = options.clean_keep_parts && options.member && options.member_class;
-      const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
-      cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
-                   !options.clean_keep_parts);
-      if (!thresholded.empty()) {  // D-quality-12: at most four more runs
-        std::vector<int32_t> at;
-        std::vector<uint8_t> fixed;
-        for (int run = 0;
-             run < 4 && keepApartParts(layout, d, options, thresholded, black, &at, &fixed);
-             ++run) {
-          black = thresholded;
-          cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, &fixed,
-                       !options.clean_keep_parts);
+      const bool keep = clean && options.clean_keep_parts && options.member && options.member_class;
+      OutputParts parts;
+      if (keep || equalise)
+        parts = outputParts(layout, d.width, d.height, *options.member, options.member_class->size());
+      if (clean) {
+        const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
+        cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
+                     !options.clean_keep_parts);
+        if (keep) {  // D-quality-12: at most four more runs
+          std::vector<uint8_t> fixed;
+          for (int run = 0;
+               run < 4 && keepApartParts(parts, d.width, d.height, options, thresholded, black, &fixed);
+               ++run) {
+            black = thresholded;
+            cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, &fixed,
+                         !options.clean_keep_parts);
+          }
+        }
+        closeOutline(d, &black);
+      }
+      if (equalise) {
+        const int band = clean ? static_cast<int>(std::floor(options.clean_stroke_px)) : 1;
+        std::vector<uint8_t> members;
+        cv::Rect box;
+        const std::vector<uint8_t> before = black;
+        if (equaliseClasses(parts, d.width, d.height, options, d.cover, band, &black, &members,
+                            &box) &&
+            clean) {
+          // The stubs of the strokes cut at the members' boundaries are cleaned, the members'
+          // pixels kept; unless that leaves a large part without a visible boundary; then the
+          // classes that the cleaning set apart once more.
+          std::vector<uint8_t> recleaned = black;
+          cleanStrokesIn(d.width, d.height, options.clean_stroke_px, share, &recleaned, 2,
+                         &members, !options.clean_keep_parts, &box);
+          closeOutline(d, &recleaned);
+          // Where it does, the cleaning's changes within 2 px of that part are undone.
+          const auto edge_before = boundaryChanges(parts, d.width, d.height, before);
+          bool lost = true;
+          for (int round = 0; round < 3 && lost; ++round) {
+            const auto edge_after = boundaryChanges(parts, d.width, d.height, recleaned);
+            std::vector<uint8_t> gone(edge_before.size(), 0);
+            lost = false;
+            for (size_t m = 0; m < edge_before.size(); ++m)
+              if (distinct(edge_before[m]) && !distinct(edge_after[m])) gone[m] = 1, lost = true;
+            if (!lost) break;
+            for (int y = 0; y < d.height; ++y)
+              for (int x = 0; x < d.width; ++x) {
+                const size_t i = static_cast<size_t>(y) * d.width + x;
+                if (recleaned[i] == black[i]) continue;
+                bool near = false;
+                for (int dy = -2; dy <= 2 && !near; ++dy)
+                  for (int dx = -2; dx <= 2 && !near; ++dx) {
+                    const int qx = x + dx, qy = y + dy;
+                    if (qx < 0 || qy < 0 || qx >= d.width || qy >= d.height) continue;
+                    const int32_t q = parts.at[static_cast<size_t>(qy) * d.width + qx];
+                    near = q >= 0 && gone[static_cast<size_t>(q)];
+                  }
+                if (near) recleaned[i] = black[i];
+              }
+          }
+          if (!lost) {
+            black = std::move(recleaned);
+            equaliseClasses(parts, d.width, d.height, options, d.cover, band, &black, &members, &box);
+          }
         }
       }
-      auto covered = [&](int x, int y) {
-        return x >= 0 && y >= 0 && x < d.width && y < d.height &&
-               d.cover[static_cast<size_t>(y) * d.width + x] >= 128;
-      };
-      auto blackAt = [&](int x, int y) {
-        return x >= 0 && y >= 0 && x < d.width && y < d.height &&
-               black[static_cast<size_t>(y) * d.width + x];
-      };
-      for (int y = 0; y < d.height; ++y)
-        for (int x = 0; x < d.width; ++x) {
-          if (!covered(x, y) ||
-              (covered(x - 1, y) && covered(x + 1, y) && covered(x, y - 1) && covered(x, y + 1)))
-            continue;
-          bool near = false;
-          for (int dy = -1; dy <= 1 && !near; ++dy)
-            for (int dx = -1; dx <= 1 && !near; ++dx) near = blackAt(x + dx, y + dy);
-          if (!near) black[static_cast<size_t>(y) * d.width + x] = 1;
-        }
       for (int y = 0; y < d.height; ++y) {
         uint8_t* row = grey.ptr<uint8_t>(y);
         for (int x = 0; x < d.width; ++x) row[x] = black[static_cast<size_t>(y) * d.width + x] ? 0 : 255;

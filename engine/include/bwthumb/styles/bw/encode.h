@@ -37,6 +37,16 @@ struct EncodeOptions {
   const std::vector<int32_t>* member = nullptr;
   const std::vector<uint32_t>* member_class = nullptr;
   double alike_tolerance = 0.2;
+  // D-quality-13 (1-bit PNG on a white background, with `member`, `member_class` and
+  // `member_color`, the colour per component, 1 = black): after the cleaning and the outline, for
+  // each congruence class whose members' black shares (over each member's output mask, >= 4 px)
+  // differ by more than `alike_tolerance`, the strokes of the other colour inside the outlying
+  // members (connected pieces within the member, smallest first) take the class's colour until
+  // the shares lie within it. Black pixels on the silhouette's boundary stay (the outline), and
+  // pieces whose change leaves a large part (>= 1% of the foreground) without a visible boundary
+  // are put back.
+  bool equalise_classes = false;
+  const std::vector<uint8_t>* member_color = nullptr;
 };
 
 // Output sizes accepted by every encoder (each side); outside this range: kInvalidParameter.
