@@ -161,13 +161,15 @@ TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
   auto given = parseRenderParams({{"size", "64"}, {"min_feature", "5"}, {"format", "png"}});
   ASSERT_TRUE(given.ok());
   EXPECT_DOUBLE_EQ(outputRequests(*given, 320)[0].width_px, 25.0);
-  // D-quality-9/-12: the stroke cleaning by default up to 3-px strokes; an explicit min_feature
-  // of 4 px or more cleans with the part-keeping guards.
+  // D-quality-9/-12/-14: the stroke cleaning at every size, strokes of 4 px and more with the
+  // part-keeping guards; D-quality-13: congruent members alike in pixels.
   EXPECT_DOUBLE_EQ(r[0].clean_stroke_px, 2.0);
   EXPECT_FALSE(r[0].clean_keep_parts);
   auto big = parseRenderParams({{"size", "1024"}, {"format", "png"}});
   ASSERT_TRUE(big.ok());
-  EXPECT_DOUBLE_EQ(outputRequests(*big, 1024)[0].clean_stroke_px, 0.0);
+  EXPECT_DOUBLE_EQ(outputRequests(*big, 1024)[0].clean_stroke_px, 5.0);
+  EXPECT_TRUE(outputRequests(*big, 1024)[0].clean_keep_parts);
+  EXPECT_DOUBLE_EQ(r[0].alike_pixels_tolerance, 0.2);
   EXPECT_DOUBLE_EQ(outputRequests(*given, 320)[0].clean_stroke_px, 5.0);
   EXPECT_TRUE(outputRequests(*given, 320)[0].clean_keep_parts);
   EXPECT_NE(canonicalParams(*given), canonicalParams(*parseRenderParams({{"size", "64"}, {"format", "png"}})));
@@ -178,10 +180,12 @@ TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
   EXPECT_FALSE(outputRequests(*scale, 1600)[0].separate_bases);
   EXPECT_DOUBLE_EQ(outputRequests(*scale, 1600)[0].clean_stroke_px, 0.0);
   EXPECT_FALSE(outputRequests(*scale, 1600)[0].clean_keep_parts);
+  EXPECT_DOUBLE_EQ(outputRequests(*scale, 1600)[0].alike_pixels_tolerance, 0.0);
   auto res = parseRenderParams({{"size", "256"}, {"resolution", "1600"}, {"format", "png"}});
   ASSERT_TRUE(res.ok());
   EXPECT_DOUBLE_EQ(outputRequests(*res, 1600)[0].width_px, 5.0 * 1600 / 256);
   EXPECT_DOUBLE_EQ(outputRequests(*res, 1600)[0].outline_px, 0.0);
+  EXPECT_DOUBLE_EQ(outputRequests(*res, 1600)[0].alike_pixels_tolerance, 0.0);
 }
 
 }  // namespace

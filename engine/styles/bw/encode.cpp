@@ -109,7 +109,12 @@ struct OutputParts {
   std::vector<int32_t> at;   // per output pixel
   std::vector<uint32_t> px;  // per component
   uint64_t foreground = 0;   // output pixels with a component
+  std::vector<uint32_t> edge;  // boundary pixels of the large parts (largePart)
 };
+
+bool largePart(const OutputParts& p, size_t m) {
+  return p.px[m] > 0 && 100 * static_cast<uint64_t>(p.px[m]) >= p.foreground;
+}
 
 OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vector<int32_t>& member,
                         size_t components) {
@@ -127,10 +132,24 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
     const int b = static_cast<int>((static_cast<int64_t>(i + 1) * from + to - 1) / to);
     return std::pair<int, int>(a, std::max(a + 1, std::min(b, from)));
   };
+  std::vector<std::pair<int, int>> columns(static_cast<size_t>(fit.width));
+  for (int x = 0; x < fit.width; ++x) columns[static_cast<size_t>(x)] = span(x, layout.width, fit.width);
+  const bool same = fit.width == layout.width && fit.height == layout.height;
   for (int y = 0; y < fit.height; ++y) {
+    if (same) {  // one layout pixel per output pixel
+      const int32_t* src = member.data() + static_cast<size_t>(y) * layout.width;
+      int32_t* dst = p.at.data() + static_cast<size_t>(y + fit.y) * w + fit.x;
+      for (int x = 0; x < fit.width; ++x) {
+        const int32_t m = src[x];
+        if (m < 0 || static_cast<size_t>(m) >= components) continue;
+        dst[x] = m;
+        ++p.px[static_cast<size_t>(m)], ++p.foreground;
+      }
+      continue;
+    }
     const auto [y0, y1] = span(y, layout.height, fit.height);
     for (int x = 0; x < fit.width; ++x) {
-      const auto [x0, x1] = span(x, layout.width, fit.width);
+      const auto [x0, x1] = columns[static_cast<size_t>(x)];
       tally.clear();
       uint32_t total = 0;
       for (int ly = y0; ly < y1; ++ly)
@@ -150,11 +169,16 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
         }
     }
   }
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t i = static_cast<size_t>(y) * w + x;
+      const int32_t m = p.at[i];
+      if (m < 0 || !largePart(p, static_cast<size_t>(m))) continue;
+      const bool inner = x > 0 && y > 0 && x + 1 < w && y + 1 < h && p.at[i - 1] == m &&
+                         p.at[i + 1] == m && p.at[i - w] == m && p.at[i + w] == m;
+      if (!inner) p.edge.push_back(static_cast<uint32_t>(i));
+    }
   return p;
-}
-
-bool largePart(const OutputParts& p, size_t m) {
-  return p.px[m] > 0 && 100 * static_cast<uint64_t>(p.px[m]) >= p.foreground;
 }
 
 // Per component: {boundary pixels, boundary pixels that see a colour change across the boundary
@@ -166,23 +190,20 @@ std::vector<std::array<uint32_t, 2>> boundaryChanges(const OutputParts& p, int w
   auto comp = [&](int x, int y) {
     return x < 0 || y < 0 || x >= w || y >= h ? -1 : p.at[static_cast<size_t>(y) * w + x];
   };
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const int32_t m = comp(x, y);
-      if (m < 0 || !largePart(p, static_cast<size_t>(m))) continue;
-      if (comp(x - 1, y) == m && comp(x + 1, y) == m && comp(x, y - 1) == m && comp(x, y + 1) == m)
-        continue;
-      bool in[2] = {false, false}, out[2] = {false, false};
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int qx = x + dx, qy = y + dy;
-          const bool valid = qx >= 0 && qy >= 0 && qx < w && qy < h;
-          const int c = valid ? black[static_cast<size_t>(qy) * w + qx] : 0;
-          (comp(qx, qy) == m ? in : out)[c] = true;
-        }
-      auto& e = edge[static_cast<size_t>(m)];
-      ++e[0], e[1] += (in[0] && out[1]) || (in[1] && out[0]);
-    }
+  for (const uint32_t i : p.edge) {
+    const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+    const int32_t m = p.at[i];
+    bool in[2] = {false, false}, out[2] = {false, false};
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int qx = x + dx, qy = y + dy;
+        const bool valid = qx >= 0 && qy >= 0 && qx < w && qy < h;
+        const int c = valid ? black[static_cast<size_t>(qy) * w + qx] : 0;
+        (comp(qx, qy) == m ? in : out)[c] = true;
+      }
+    auto& e = edge[static_cast<size_t>(m)];
+    ++e[0], e[1] += (in[0] && out[1]) || (in[1] && out[0]);
+  }
   return edge;
 }
 
@@ -191,8 +212,9 @@ bool distinct(const std::array<uint32_t, 2>& e) { return !e[0] || 2 * e[1] >= e[
 // D-quality-12: marks in `fixed` the output pixels of the components that the cleaning (`before`
 // -> `after`) must leave alone (EncodeOptions::clean_keep_parts): the members of a class it set
 // apart, and large parts (>= 1% of the foreground) whose black share it changed by more than half
-// or that it made not distinct. Returns whether it marked any new pixel.
-bool keepApartParts(const OutputParts& parts, int w, int h, const EncodeOptions& options,
+// or that it made not distinct. Returns the bounding box of the pixels it newly marked (empty:
+// none).
+cv::Rect keepApartParts(const OutputParts& parts, int w, int h, const EncodeOptions& options,
                     const std::vector<uint8_t>& before, const std::vector<uint8_t>& after,
                     std::vector<uint8_t>* fixed) {
   const std::vector<uint32_t>& member_class = *options.member_class;
@@ -231,23 +253,25 @@ bool keepApartParts(const OutputParts& parts, int w, int h, const EncodeOptions&
   const auto edge_after = boundaryChanges(parts, w, h, after);
   for (size_t m = 0; m < count.size(); ++m)
     if (distinct(edge_before[m]) && !distinct(edge_after[m])) keep[m] = 1;
-  bool marked = false;
   if (fixed->empty()) fixed->assign(at.size(), 0);
+  int x0 = w, y0 = h, x1 = -1, y1 = -1;
   for (size_t i = 0; i < at.size(); ++i) {
     const int32_t m = at[i];
     if (m < 0 || !keep[static_cast<size_t>(m)] || (*fixed)[i]) continue;
-    (*fixed)[i] = 1, marked = true;
+    (*fixed)[i] = 1;
+    const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+    x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
   }
-  return marked;
+  return x1 < 0 ? cv::Rect() : cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
 }
 
 // D-quality-13 (EncodeOptions::equalise_classes): see encode.h. `cover` is the foreground share
 // per output pixel; black pixels within `band` px of the background stay (the outline keeps the
 // width of a stroke). Returns the pixels changed; marks in `changed_members` (resized to the
-// picture) the pixels of the members it changed, and sets `changed_box` to their bounding box.
+// picture) the pixels of the members it changed and in `changed_px` (CV_8U) the pixels it changed.
 uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOptions& options,
                          const std::vector<uint8_t>& cover, int band, std::vector<uint8_t>* black,
-                         std::vector<uint8_t>* changed_members, cv::Rect* changed_box) {
+                         std::vector<uint8_t>* changed_members, cv::Mat* changed_px) {
   const std::vector<uint32_t>& member_class = *options.member_class;
   const std::vector<uint8_t>& member_color = *options.member_color;
   const size_t nc = std::min(member_class.size(), member_color.size());
@@ -385,20 +409,18 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
   }
   uint64_t changed = 0;
   std::vector<uint8_t> members(nc, 0);
-  int x0 = w, y0 = h, x1 = -1, y1 = -1;
+  *changed_px = cv::Mat(h, w, CV_8U, cv::Scalar(0));
   for (const Piece& piece : taken) {
     changed += piece.px.size();
     for (uint32_t i : piece.px) {
       members[static_cast<size_t>(parts.at[i])] = 1;
-      const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
-      x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+      changed_px->data[i] = 255;
     }
   }
   changed_members->assign(parts.at.size(), 0);
   for (size_t i = 0; i < parts.at.size(); ++i)
     if (parts.at[i] >= 0 && static_cast<size_t>(parts.at[i]) < nc)
       (*changed_members)[i] = members[static_cast<size_t>(parts.at[i])];
-  *changed_box = x1 < 0 ? cv::Rect() : cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
   return changed;
 }
 
@@ -406,11 +428,13 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
 
 namespace {
 
-// cleanStrokes with the residue looked for first in `start` (grown by a disk; the whole picture:
-// the bounding box of its black pixels).
+// cleanStrokes where only the residue within 2 disk diameters of the pixels changed since the
+// picture was last cleaned can differ from what a cleaning left: `start` (CV_8U, non-zero at the
+// changed pixels; null: the whole picture is new). Each later pass looks again only near the
+// pixels the previous one changed (D-quality-14: what a pass left unchanged it would leave again).
 uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vector<uint8_t>& share,
                         std::vector<uint8_t>* black, int max_passes,
-                        const std::vector<uint8_t>* fixed, bool drop_black, const cv::Rect* start) {
+                        const std::vector<uint8_t>* fixed, bool drop_black, const cv::Mat* start) {
   assert(black->size() == static_cast<size_t>(width) * height && share.size() == black->size());
   assert(!fixed || fixed->size() == black->size());
   if (!(diameter >= 2) || !(diameter <= 64) || width <= 0 || height <= 0) return 0;
@@ -455,8 +479,10 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
   // within 2n px of the pixels changed by the previous pass after it.
   uint64_t changed = 0;
   const int pad = n;
-  cv::Rect roi = start ? *start : cv::boundingRect(bits);
-  int grow = n + 1;
+  cv::Rect roi = start ? cv::boundingRect(*start) : cv::boundingRect(bits);
+  int grow = start ? 2 * n : n + 1;
+  cv::Mat moved = start ? *start : cv::Mat();  // changed before this pass (empty: everything)
+  const cv::Mat near_kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(4 * n + 1, 4 * n + 1));
   const cv::Rect image(0, 0, width, height);
   // Disk costs by origin (origins range over the picture and n px around it) for the colour being
   // swept, computed when first asked and kept exact as pixels change. Entries set in a sweep are
@@ -472,6 +498,11 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
     const int top = inside.y - padded.y, left = inside.x - padded.x;
     const int bottom = padded.br().y - inside.br().y, right = padded.br().x - inside.br().x;
     int cx0 = width, cy0 = height, cx1 = -1, cy1 = -1;  // pixels changed in this pass
+    cv::Mat near;  // within 2n px of the pixels changed before this pass, over roi
+    if (!moved.empty())
+      cv::dilate(moved(padded & image), near, near_kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
+                 cv::Scalar(0));
+    cv::Mat moving(height, width, CV_8U, cv::Scalar(0));
     for (uint8_t c : {uint8_t{0}, uint8_t{1}}) {
       // Pixels of colour c outside every disk of colour c: the residue of an opening, over the
       // region and pad pixels around it (outside the picture: white).
@@ -484,7 +515,12 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
       cv::Mat residue = mask & ~opened;
       const cv::Rect core(roi.x - padded.x, roi.y - padded.y, roi.width, roi.height);
       std::vector<cv::Point> points;
-      cv::findNonZero(residue(core), points);
+      if (near.empty()) {
+        cv::findNonZero(residue(core), points);
+      } else {
+        const cv::Rect in_near(roi.x - inside.x, roi.y - inside.y, roi.width, roi.height);
+        cv::findNonZero(residue(core) & near(in_near), points);
+      }
       if (points.empty()) continue;
       if (disk_cost.empty()) disk_cost.assign(static_cast<size_t>(cw) * (height + 2 * n), kUnknown);
       auto set = [&](int qx, int qy, uint8_t v) {
@@ -494,6 +530,7 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
         const int32_t delta = v == c ? -e : e;
         b = v;
         ++changed;
+        moving.at<uint8_t>(qy, qx) = 255;
         cx0 = std::min(cx0, qx), cx1 = std::max(cx1, qx);
         cy0 = std::min(cy0, qy), cy1 = std::max(cy1, qy);
         for (const cv::Point& s : disk) {
@@ -537,6 +574,7 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
     }
     roi = cx1 < 0 ? cv::Rect() : cv::Rect(cx0, cy0, cx1 - cx0 + 1, cy1 - cy0 + 1);
     grow = 2 * n;
+    moved = moving;
   }
   return changed;
 }
@@ -624,24 +662,25 @@ namespace {
 // The closed outline of D-quality-2 again: a silhouette pixel (covered, with an uncovered
 // 4-neighbour or on the border) without black in its 3 x 3 turns black.
 void closeOutline(const Downsampled& d, std::vector<uint8_t>* black) {
-  auto covered = [&](int x, int y) {
-    return x >= 0 && y >= 0 && x < d.width && y < d.height &&
-           d.cover[static_cast<size_t>(y) * d.width + x] >= 128;
-  };
+  const int w = d.width, h = d.height;
   auto blackAt = [&](int x, int y) {
-    return x >= 0 && y >= 0 && x < d.width && y < d.height &&
-           (*black)[static_cast<size_t>(y) * d.width + x];
+    return x >= 0 && y >= 0 && x < w && y < h && (*black)[static_cast<size_t>(y) * w + x];
   };
-  for (int y = 0; y < d.height; ++y)
-    for (int x = 0; x < d.width; ++x) {
-      if (!covered(x, y) ||
-          (covered(x - 1, y) && covered(x + 1, y) && covered(x, y - 1) && covered(x, y + 1)))
-        continue;
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* c = d.cover.data() + static_cast<size_t>(y) * w;
+    const uint8_t* up = y > 0 ? c - w : nullptr;
+    const uint8_t* down = y + 1 < h ? c + w : nullptr;
+    for (int x = 0; x < w; ++x) {
+      if (c[x] < 128) continue;
+      const bool rim = x == 0 || x + 1 == w || !up || !down || c[x - 1] < 128 || c[x + 1] < 128 ||
+                       up[x] < 128 || down[x] < 128;
+      if (!rim) continue;
       bool near = false;
       for (int dy = -1; dy <= 1 && !near; ++dy)
         for (int dx = -1; dx <= 1 && !near; ++dx) near = blackAt(x + dx, y + dy);
-      if (!near) (*black)[static_cast<size_t>(y) * d.width + x] = 1;
+      if (!near) (*black)[static_cast<size_t>(y) * w + x] = 1;
     }
+  }
 }
 
 }  // namespace
@@ -673,14 +712,24 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
         const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
         cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
                      !options.clean_keep_parts);
-        if (keep) {  // D-quality-12: at most four more runs
+        if (keep) {
+          // D-quality-12: at most four more runs; D-quality-14: each one restores the parts it
+          // keeps and cleans again around them only.
           std::vector<uint8_t> fixed;
-          for (int run = 0;
-               run < 4 && keepApartParts(parts, d.width, d.height, options, thresholded, black, &fixed);
-               ++run) {
-            black = thresholded;
-            cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, &fixed,
-                         !options.clean_keep_parts);
+          for (int run = 0; run < 4; ++run) {
+            const cv::Rect box =
+                keepApartParts(parts, d.width, d.height, options, thresholded, black, &fixed);
+            if (box.empty()) break;
+            cv::Mat restored(d.height, d.width, CV_8U, cv::Scalar(0));
+            for (int y = box.y; y < box.br().y; ++y)
+              for (int x = box.x; x < box.br().x; ++x) {
+                const size_t i = static_cast<size_t>(y) * d.width + x;
+                if (fixed[i] && black[i] != thresholded[i])
+                  black[i] = thresholded[i], restored.at<uint8_t>(y, x) = 255;
+              }
+            if (cv::countNonZero(restored(box)) == 0) continue;
+            cleanStrokesIn(d.width, d.height, options.clean_stroke_px, share, &black, 2, &fixed,
+                           !options.clean_keep_parts, &restored);
           }
         }
         closeOutline(d, &black);
@@ -688,7 +737,7 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
       if (equalise) {
         const int band = clean ? static_cast<int>(std::floor(options.clean_stroke_px)) : 1;
         std::vector<uint8_t> members;
-        cv::Rect box;
+        cv::Mat box;
         const std::vector<uint8_t> before = black;
         if (equaliseClasses(parts, d.width, d.height, options, d.cover, band, &black, &members,
                             &box) &&
