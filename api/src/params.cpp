@@ -165,9 +165,10 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         // patch boundary, junctions, small breaks) are one line for the length test.
         r.feature_lines.chain_gap_px = 3;
         r.feature_lines.alike_congruent = true;  // D-quality-8
-        // D-quality-9; strokes of 4 px and more with D-quality-12's guards, made cheap enough
-        // for every size by D-quality-14.
-        r.clean_stroke_px = mf;
+        // D-quality-9 up to 3-px strokes (the default at sizes <= 384 px); wider strokes only for
+        // an explicit min_feature, with D-quality-12's guards (at the default 1024 px they cost
+        // +6-21% CPU per thumbnail even after D-quality-14).
+        r.clean_stroke_px = mf < 4 || p.min_feature_given ? mf : 0;
         r.clean_keep_parts = mf >= 4;
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6

@@ -161,14 +161,15 @@ TEST(Params, SizePolicyChoosesMinFeatureAndOutline) {
   auto given = parseRenderParams({{"size", "64"}, {"min_feature", "5"}, {"format", "png"}});
   ASSERT_TRUE(given.ok());
   EXPECT_DOUBLE_EQ(outputRequests(*given, 320)[0].width_px, 25.0);
-  // D-quality-9/-12/-14: the stroke cleaning at every size, strokes of 4 px and more with the
-  // part-keeping guards; D-quality-13: congruent members alike in pixels.
+  // D-quality-9/-12/-14: the stroke cleaning by default up to 3-px strokes; an explicit
+  // min_feature of 4 px or more cleans with the part-keeping guards; D-quality-13: congruent
+  // members alike in pixels at every size.
   EXPECT_DOUBLE_EQ(r[0].clean_stroke_px, 2.0);
   EXPECT_FALSE(r[0].clean_keep_parts);
   auto big = parseRenderParams({{"size", "1024"}, {"format", "png"}});
   ASSERT_TRUE(big.ok());
-  EXPECT_DOUBLE_EQ(outputRequests(*big, 1024)[0].clean_stroke_px, 5.0);
-  EXPECT_TRUE(outputRequests(*big, 1024)[0].clean_keep_parts);
+  EXPECT_DOUBLE_EQ(outputRequests(*big, 1024)[0].clean_stroke_px, 0.0);
+  EXPECT_DOUBLE_EQ(outputRequests(*big, 1024)[0].alike_pixels_tolerance, 0.2);
   EXPECT_DOUBLE_EQ(r[0].alike_pixels_tolerance, 0.2);
   EXPECT_DOUBLE_EQ(outputRequests(*given, 320)[0].clean_stroke_px, 5.0);
   EXPECT_TRUE(outputRequests(*given, 320)[0].clean_keep_parts);

@@ -109,12 +109,11 @@ struct OutputParts {
   std::vector<int32_t> at;   // per output pixel
   std::vector<uint32_t> px;  // per component
   uint64_t foreground = 0;   // output pixels with a component
-  std::vector<uint32_t> edge;  // boundary pixels of the large parts (largePart)
+  std::vector<uint8_t> large;  // per component: covers >= 1% of the foreground
+  std::vector<uint32_t> edge;  // boundary pixels of the large parts
 };
 
-bool largePart(const OutputParts& p, size_t m) {
-  return p.px[m] > 0 && 100 * static_cast<uint64_t>(p.px[m]) >= p.foreground;
-}
+bool largePart(const OutputParts& p, size_t m) { return p.large[m] != 0; }
 
 OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vector<int32_t>& member,
                         size_t components) {
@@ -169,11 +168,14 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
         }
     }
   }
+  p.large.assign(components, 0);
+  for (size_t m = 0; m < components; ++m)
+    p.large[m] = p.px[m] > 0 && 100 * static_cast<uint64_t>(p.px[m]) >= p.foreground;
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
       const size_t i = static_cast<size_t>(y) * w + x;
       const int32_t m = p.at[i];
-      if (m < 0 || !largePart(p, static_cast<size_t>(m))) continue;
+      if (m < 0 || !p.large[static_cast<size_t>(m)]) continue;
       const bool inner = x > 0 && y > 0 && x + 1 < w && y + 1 < h && p.at[i - 1] == m &&
                          p.at[i + 1] == m && p.at[i - w] == m && p.at[i + w] == m;
       if (!inner) p.edge.push_back(static_cast<uint32_t>(i));
@@ -254,6 +256,7 @@ cv::Rect keepApartParts(const OutputParts& parts, int w, int h, const EncodeOpti
   for (size_t m = 0; m < count.size(); ++m)
     if (distinct(edge_before[m]) && !distinct(edge_after[m])) keep[m] = 1;
   if (fixed->empty()) fixed->assign(at.size(), 0);
+  if (std::find(keep.begin(), keep.end(), 1) == keep.end()) return cv::Rect();
   int x0 = w, y0 = h, x1 = -1, y1 = -1;
   for (size_t i = 0; i < at.size(); ++i) {
     const int32_t m = at[i];
