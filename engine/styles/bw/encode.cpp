@@ -185,14 +185,15 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
 
 // Per component: {boundary pixels, boundary pixels that see a colour change across the boundary
 // within 1 px} of the large parts (scripts/quality.py's "not distinct" test; outside the picture
-// white), zero for the others.
+// white), zero for the others; or of the components whose boundary pixels `pixels` lists.
 std::vector<std::array<uint32_t, 2>> boundaryChanges(const OutputParts& p, int w, int h,
-                                                     const std::vector<uint8_t>& black) {
+                                                     const std::vector<uint8_t>& black,
+                                                     const std::vector<uint32_t>* pixels = nullptr) {
   std::vector<std::array<uint32_t, 2>> edge(p.px.size(), {0, 0});
   auto comp = [&](int x, int y) {
     return x < 0 || y < 0 || x >= w || y >= h ? -1 : p.at[static_cast<size_t>(y) * w + x];
   };
-  for (const uint32_t i : p.edge) {
+  for (const uint32_t i : pixels ? *pixels : p.edge) {
     const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
     const int32_t m = p.at[i];
     bool in[2] = {false, false}, out[2] = {false, false};
@@ -320,7 +321,20 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
               cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   }
   auto rim = [&](size_t i) { return inner.data[i] == 0; };
-  const auto edge_before = boundaryChanges(parts, w, h, *black);
+  // Watched: every part of at least kWatchPx output pixels (small parts set apart by a gap, e.g.
+  // twins side by side, must not merge either), by their boundary pixels.
+  constexpr uint32_t kWatchPx = 16;
+  std::vector<uint32_t> watched;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t i = static_cast<size_t>(y) * w + x;
+      const int32_t m = parts.at[i];
+      if (m < 0 || parts.px[static_cast<size_t>(m)] < kWatchPx) continue;
+      const bool inner = x > 0 && y > 0 && x + 1 < w && y + 1 < h && parts.at[i - 1] == m &&
+                         parts.at[i + 1] == m && parts.at[i - w] == m && parts.at[i + w] == m;
+      if (!inner) watched.push_back(static_cast<uint32_t>(i));
+    }
+  const auto edge_before = boundaryChanges(parts, w, h, *black, &watched);
   struct Piece {
     uint8_t colour;  // the colour it had
     std::vector<uint32_t> px;
@@ -379,9 +393,9 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
     }
   };
   for (const auto* ms : apart) classPass(*ms);
-  // Put back the pieces next to a large part that the pass left without a visible boundary.
-  for (int guard = 0; guard < 3 && !taken.empty(); ++guard) {
-    const auto edge_after = boundaryChanges(parts, w, h, *black);
+  // Put back the pieces next to a watched part that the pass left without a visible boundary.
+  for (int guard = 0; guard < 4 && !taken.empty(); ++guard) {
+    const auto edge_after = boundaryChanges(parts, w, h, *black, &watched);
     std::vector<uint8_t> lost(nc, 0);
     bool any = false;
     for (size_t m = 0; m < nc; ++m)
