@@ -294,10 +294,11 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
     return std::pair<double, double>(lo, hi);
   };
   std::vector<const std::vector<uint32_t>*> apart;
+  std::vector<double> apart_spread;  // before the pass
   for (const auto& [k, ms] : classes) {
     if (ms.size() < 2) continue;
     const auto [lo, hi] = spreadOf(ms);
-    if (hi - lo > tolerance) apart.push_back(&ms);
+    if (hi - lo > tolerance) apart.push_back(&ms), apart_spread.push_back(hi - lo);
   }
   if (apart.empty()) return 0;
   // Pixels by component (counting sort), the silhouette's boundary, the parts' boundaries.
@@ -330,14 +331,15 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
       const size_t i = static_cast<size_t>(y) * w + x;
       const int32_t m = parts.at[i];
       if (m < 0 || parts.px[static_cast<size_t>(m)] < kWatchPx) continue;
-      const bool inner = x > 0 && y > 0 && x + 1 < w && y + 1 < h && parts.at[i - 1] == m &&
-                         parts.at[i + 1] == m && parts.at[i - w] == m && parts.at[i + w] == m;
-      if (!inner) watched.push_back(static_cast<uint32_t>(i));
+      const bool interior = x > 0 && y > 0 && x + 1 < w && y + 1 < h && parts.at[i - 1] == m &&
+                            parts.at[i + 1] == m && parts.at[i - w] == m && parts.at[i + w] == m;
+      if (!interior) watched.push_back(static_cast<uint32_t>(i));
     }
   const auto edge_before = boundaryChanges(parts, w, h, *black, &watched);
   struct Piece {
     uint8_t colour;  // the colour it had
     std::vector<uint32_t> px;
+    uint32_t member;
   };
   std::vector<Piece> taken;
   std::vector<uint8_t> seen(parts.at.size(), 0), blocked(parts.at.size(), 0);
@@ -387,7 +389,7 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
         for (uint32_t i : piece) (*black)[i] = base;
         ink[m] = base ? ink[m] + static_cast<uint32_t>(piece.size())
                       : ink[m] - static_cast<uint32_t>(piece.size());
-        taken.push_back({static_cast<uint8_t>(1 - base), std::move(piece)});
+        taken.push_back({static_cast<uint8_t>(1 - base), std::move(piece), m});
       }
       if (base ? share(m) < want : share(m) > want) return;  // nothing more to take in m
     }
@@ -423,6 +425,29 @@ uint64_t equaliseClasses(const OutputParts& parts, int w, int h, const EncodeOpt
       for (uint32_t i : piece.px) (*black)[i] = piece.colour, blocked[i] = 1;
     }
     taken = std::move(kept);
+  }
+  // A class that the put-back pieces left further apart than before gets all of its pieces back.
+  if (!taken.empty()) {
+    std::fill(ink.begin(), ink.end(), 0);
+    for (size_t i = 0; i < parts.at.size(); ++i)
+      if (parts.at[i] >= 0 && static_cast<size_t>(parts.at[i]) < nc)
+        ink[static_cast<size_t>(parts.at[i])] += (*black)[i];
+    std::map<uint32_t, uint8_t> worse;
+    for (size_t k = 0; k < apart.size(); ++k) {
+      const auto [lo, hi] = spreadOf(*apart[k]);
+      if (hi - lo > apart_spread[k] + 1e-9) worse[member_class[(*apart[k])[0]]] = 1;
+    }
+    if (!worse.empty()) {
+      std::vector<Piece> kept;
+      for (Piece& piece : taken) {
+        if (!worse.count(member_class[piece.member])) {
+          kept.push_back(std::move(piece));
+          continue;
+        }
+        for (uint32_t i : piece.px) (*black)[i] = piece.colour;
+      }
+      taken = std::move(kept);
+    }
   }
   uint64_t changed = 0;
   std::vector<uint8_t> members(nc, 0);
