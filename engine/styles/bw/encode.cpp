@@ -110,13 +110,13 @@ struct OutputParts {
   std::vector<uint32_t> px;  // per component
   uint64_t foreground = 0;   // output pixels with a component
   std::vector<uint8_t> large;  // per component: covers >= 1% of the foreground
-  std::vector<uint32_t> edge;  // boundary pixels of the large parts
+  std::vector<uint32_t> edge;  // boundary pixels of the large parts (when asked for)
 };
 
 bool largePart(const OutputParts& p, size_t m) { return p.large[m] != 0; }
 
 OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vector<int32_t>& member,
-                        size_t components) {
+                        size_t components, bool with_edge) {
   OutputParts p;
   p.at.assign(static_cast<size_t>(w) * h, -1);
   p.px.assign(components, 0);
@@ -171,7 +171,7 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
   p.large.assign(components, 0);
   for (size_t m = 0; m < components; ++m)
     p.large[m] = p.px[m] > 0 && 100 * static_cast<uint64_t>(p.px[m]) >= p.foreground;
-  for (int y = 0; y < h; ++y)
+  for (int y = 0; y < h && with_edge; ++y)
     for (int x = 0; x < w; ++x) {
       const size_t i = static_cast<size_t>(y) * w + x;
       const int32_t m = p.at[i];
@@ -749,7 +749,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
       const bool keep = clean && options.clean_keep_parts && options.member && options.member_class;
       OutputParts parts;
       if (keep || equalise)
-        parts = outputParts(layout, d.width, d.height, *options.member, options.member_class->size());
+        parts = outputParts(layout, d.width, d.height, *options.member, options.member_class->size(),
+                            clean);
       if (clean) {
         const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
         cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
