@@ -173,7 +173,7 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6
         r.alike_halo_tolerance = 0.2;   // D-quality-10
-        r.alike_pixels_tolerance = 0.2;  // D-quality-13
+        r.alike_pixels_tolerance = 0.2;             // D-quality-13
         r.feature_lines.non_manifold_edges = true;  // D-sharp-2
       }
       r.background = p.background;

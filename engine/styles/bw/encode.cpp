@@ -106,14 +106,16 @@ std::vector<cv::Point> digitalDisk(double diameter) {
 // The output pixels of each component (the member masks of scripts/quality.py): the component
 // covering at least half of an output pixel's footprint in the layout, -1 where none does.
 struct OutputParts {
-  std::vector<int32_t> at;   // per output pixel
-  std::vector<uint32_t> px;  // per component
-  uint64_t foreground = 0;   // output pixels with a component
+  std::vector<int32_t> at;     // per output pixel
+  std::vector<uint32_t> px;    // per component
+  uint64_t foreground = 0;     // output pixels with a component
   std::vector<uint8_t> large;  // per component: covers >= 1% of the foreground
   std::vector<uint32_t> edge;  // boundary pixels of the large parts (when asked for)
 };
 
-bool largePart(const OutputParts& p, size_t m) { return p.large[m] != 0; }
+bool largePart(const OutputParts& p, size_t m) {
+  return p.large[m] != 0;
+}
 
 OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vector<int32_t>& member,
                         size_t components, bool with_edge) {
@@ -132,7 +134,8 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
     return std::pair<int, int>(a, std::max(a + 1, std::min(b, from)));
   };
   std::vector<std::pair<int, int>> columns(static_cast<size_t>(fit.width));
-  for (int x = 0; x < fit.width; ++x) columns[static_cast<size_t>(x)] = span(x, layout.width, fit.width);
+  for (int x = 0; x < fit.width; ++x)
+    columns[static_cast<size_t>(x)] = span(x, layout.width, fit.width);
   const bool same = fit.width == layout.width && fit.height == layout.height;
   for (int y = 0; y < fit.height; ++y) {
     if (same) {  // one layout pixel per output pixel
@@ -156,9 +159,12 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
           ++total;
           const int32_t m = member[static_cast<size_t>(ly) * layout.width + lx];
           if (m < 0 || static_cast<size_t>(m) >= components) continue;
-          auto it = std::find_if(tally.begin(), tally.end(), [m](const Tally& t) { return t.m == m; });
-          if (it == tally.end()) tally.push_back({m, 1});
-          else ++it->n;
+          auto it =
+              std::find_if(tally.begin(), tally.end(), [m](const Tally& t) { return t.m == m; });
+          if (it == tally.end())
+            tally.push_back({m, 1});
+          else
+            ++it->n;
         }
       for (const Tally& t : tally)
         if (2 * t.n >= total) {
@@ -186,9 +192,9 @@ OutputParts outputParts(const LayoutImage& layout, int w, int h, const std::vect
 // Per component: {boundary pixels, boundary pixels that see a colour change across the boundary
 // within 1 px} of the large parts (scripts/quality.py's "not distinct" test; outside the picture
 // white), zero for the others; or of the components whose boundary pixels `pixels` lists.
-std::vector<std::array<uint32_t, 2>> boundaryChanges(const OutputParts& p, int w, int h,
-                                                     const std::vector<uint8_t>& black,
-                                                     const std::vector<uint32_t>* pixels = nullptr) {
+std::vector<std::array<uint32_t, 2>> boundaryChanges(
+    const OutputParts& p, int w, int h, const std::vector<uint8_t>& black,
+    const std::vector<uint32_t>* pixels = nullptr) {
   std::vector<std::array<uint32_t, 2>> edge(p.px.size(), {0, 0});
   auto comp = [&](int x, int y) {
     return x < 0 || y < 0 || x >= w || y >= h ? -1 : p.at[static_cast<size_t>(y) * w + x];
@@ -210,7 +216,9 @@ std::vector<std::array<uint32_t, 2>> boundaryChanges(const OutputParts& p, int w
   return edge;
 }
 
-bool distinct(const std::array<uint32_t, 2>& e) { return !e[0] || 2 * e[1] >= e[0]; }
+bool distinct(const std::array<uint32_t, 2>& e) {
+  return !e[0] || 2 * e[1] >= e[0];
+}
 
 // D-quality-12: marks in `fixed` the output pixels of the components that the cleaning (`before`
 // -> `after`) must leave alone (EncodeOptions::clean_keep_parts): the members of a class it set
@@ -218,8 +226,8 @@ bool distinct(const std::array<uint32_t, 2>& e) { return !e[0] || 2 * e[1] >= e[
 // or that it made not distinct. Returns the bounding box of the pixels it newly marked (empty:
 // none).
 cv::Rect keepApartParts(const OutputParts& parts, int w, int h, const EncodeOptions& options,
-                    const std::vector<uint8_t>& before, const std::vector<uint8_t>& after,
-                    std::vector<uint8_t>* fixed) {
+                        const std::vector<uint8_t>& before, const std::vector<uint8_t>& after,
+                        std::vector<uint8_t>* fixed) {
   const std::vector<uint32_t>& member_class = *options.member_class;
   const std::vector<int32_t>& at = parts.at;
   std::vector<std::array<uint32_t, 2>> count(member_class.size(), {0, 0});  // before, after
@@ -236,7 +244,8 @@ cv::Rect keepApartParts(const OutputParts& parts, int w, int h, const EncodeOpti
   for (size_t m = 0; m < count.size(); ++m) {
     const uint32_t px = parts.px[m];
     if (px < 4) continue;
-    const double b = static_cast<double>(count[m][0]) / px, a = static_cast<double>(count[m][1]) / px;
+    const double b = static_cast<double>(count[m][0]) / px,
+                 a = static_cast<double>(count[m][1]) / px;
     if (largePart(parts, m) && std::abs(a - b) > 0.5) keep[m] = 1;
     const uint32_t k = member_class[m];
     if (k >= spread.size()) spread.resize(k + 1);
@@ -524,7 +533,8 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
   cv::Rect roi = start ? cv::boundingRect(*start) : cv::boundingRect(bits);
   int grow = start ? 2 * n : n + 1;
   cv::Mat moved = start ? *start : cv::Mat();  // changed before this pass (empty: everything)
-  const cv::Mat near_kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(4 * n + 1, 4 * n + 1));
+  const cv::Mat near_kernel =
+      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(4 * n + 1, 4 * n + 1));
   const cv::Rect image(0, 0, width, height);
   // Disk costs by origin (origins range over the picture and n px around it) for the colour being
   // swept, computed when first asked and kept exact as pixels change. Entries set in a sweep are
@@ -542,8 +552,8 @@ uint64_t cleanStrokesIn(int width, int height, double diameter, const std::vecto
     int cx0 = width, cy0 = height, cx1 = -1, cy1 = -1;  // pixels changed in this pass
     cv::Mat near;  // within 2n px of the pixels changed before this pass, over roi
     if (!moved.empty())
-      cv::dilate(moved(padded & image), near, near_kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT,
-                 cv::Scalar(0));
+      cv::dilate(moved(padded & image), near, near_kernel, cv::Point(-1, -1), 1,
+                 cv::BORDER_CONSTANT, cv::Scalar(0));
     cv::Mat moving(height, width, CV_8U, cv::Scalar(0));
     for (uint8_t c : {uint8_t{0}, uint8_t{1}}) {
       // Pixels of colour c outside every disk of colour c: the residue of an opening, over the
@@ -749,8 +759,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
       const bool keep = clean && options.clean_keep_parts && options.member && options.member_class;
       OutputParts parts;
       if (keep || equalise)
-        parts = outputParts(layout, d.width, d.height, *options.member, options.member_class->size(),
-                            clean);
+        parts = outputParts(layout, d.width, d.height, *options.member,
+                            options.member_class->size(), clean);
       if (clean) {
         const std::vector<uint8_t> thresholded = keep ? black : std::vector<uint8_t>();
         cleanStrokes(d.width, d.height, options.clean_stroke_px, share, &black, 2, nullptr,
@@ -789,8 +799,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
           // pixels kept; unless that leaves a large part without a visible boundary; then the
           // classes that the cleaning set apart once more.
           std::vector<uint8_t> recleaned = black;
-          cleanStrokesIn(d.width, d.height, options.clean_stroke_px, share, &recleaned, 2,
-                         &members, !options.clean_keep_parts, &box);
+          cleanStrokesIn(d.width, d.height, options.clean_stroke_px, share, &recleaned, 2, &members,
+                         !options.clean_keep_parts, &box);
           closeOutline(d, &recleaned);
           // Where it does, the cleaning's changes within 2 px of that part are undone.
           const auto edge_before = boundaryChanges(parts, d.width, d.height, before);
@@ -819,7 +829,8 @@ Result<std::vector<uint8_t>> encodePng(const LayoutImage& layout, const EncodeOp
           }
           if (!lost) {
             black = std::move(recleaned);
-            equaliseClasses(parts, d.width, d.height, options, d.cover, band, &black, &members, &box);
+            equaliseClasses(parts, d.width, d.height, options, d.cover, band, &black, &members,
+                            &box);
           }
         }
       }
