@@ -167,12 +167,13 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         r.feature_lines.alike_congruent = true;  // D-quality-8
         // D-quality-9 up to 3-px strokes (the default at sizes <= 384 px); wider strokes only for
         // an explicit min_feature, with D-quality-12's guards (at the default 1024 px they cost
-        // +10-30% CPU per thumbnail).
+        // +6-21% CPU per thumbnail even after D-quality-14).
         r.clean_stroke_px = mf < 4 || p.min_feature_given ? mf : 0;
         r.clean_keep_parts = mf >= 4;
         r.separate_bases = true;       // D-quality-5
         r.layout.tie_congruent = true;  // D-quality-6
         r.alike_halo_tolerance = 0.2;   // D-quality-10
+        r.alike_pixels_tolerance = 0.2;             // D-quality-13
         r.feature_lines.non_manifold_edges = true;  // D-sharp-2
       }
       r.background = p.background;
