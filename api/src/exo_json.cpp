@@ -72,6 +72,11 @@ json exoJson(const engine::Model& model, const exo::Network& network, const exo:
                       {"beziers", std::move(beziers)}});
   }
   out["curves"] = std::move(curves);
+  // D-exo-24: which level of the network this is: the full network (curve_budget 0) or the one cut
+  // to network_curves, with the curve count of the full one.
+  out["level"] = {{"curve_budget", network.curve_budget},
+                  {"full_curves", network.full_curves},
+                  {"curves", network.curves.size()}};
   json timings = json::array();
   for (const auto& t : network.timings) timings.push_back({{"stage", t.name}, {"ms", t.ms}});
   out["timings"] = std::move(timings);

@@ -557,9 +557,11 @@ std::vector<ParamSpec> makeTable() {
   t.push_back({
       .name = "network_curves", .type = ParamType::kInteger, .min = 0, .max = 100000,
       .default_value = "0", .styles = styleBit(Style::kExoskeleton), .metavar = "N",
-      .doc = "Most curves in the network itself (D-exo-17: the weakest adjacent patches merged until it "
-             "has at most N; the paper's abstractions have 10-100); 0: no network budget, only "
-             "max_curves' drawing budget (the default, D-exo-20).",
+      .doc = "Most curves in the network itself (D-exo-24: adjacent patches merged in the paper's greedy "
+             "order, boundaries without sharp edges first, then the cut that loses the least sharp and "
+             "boundary length; the paper's abstractions have 10-100); the json's level states the budget "
+             "and the full network's curve count; 0: the full network, only max_curves' drawing budget "
+             "(the default, D-exo-20).",
       .apply = [](RenderParams& p, const ParamSpec& s, const std::string& v) {
         return withInteger(s, v, [&](long long n) { p.exo.network_curves = static_cast<uint32_t>(n); });
       },

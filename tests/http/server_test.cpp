@@ -120,6 +120,33 @@ TEST_F(Http, ExoskeletonGlbAndItsParameters) {
   EXPECT_NE(other->body.find("does not apply to style"), std::string::npos) << other->body;
 }
 
+// D-exo-24: network_curves cuts the network to a curve budget; the json states its level.
+TEST_F(Http, ExoskeletonNetworkCurvesBudgetAndItsLevel) {
+  auto c = server_->client();
+  auto full = c->Post("/v1/thumbnails?style=exoskeleton&size=64&format=json", cubeGlb(), "model/gltf-binary");
+  ASSERT_TRUE(full);
+  ASSERT_EQ(full->status, 200) << full->body;
+  const auto f = nlohmann::json::parse(full->body);
+  EXPECT_EQ(f["level"]["curve_budget"], 0);
+  EXPECT_EQ(f["level"]["full_curves"], f["curves"].size());
+  auto cut = c->Post("/v1/thumbnails?style=exoskeleton&size=64&format=json&network_curves=11", cubeGlb(),
+                     "model/gltf-binary");
+  ASSERT_TRUE(cut);
+  ASSERT_EQ(cut->status, 200) << cut->body;
+  const auto j = nlohmann::json::parse(cut->body);
+  EXPECT_EQ(j["level"]["curve_budget"], 11);
+  EXPECT_EQ(j["level"]["full_curves"], f["curves"].size());
+  EXPECT_LE(j["curves"].size(), 11u);
+  EXPECT_EQ(j["level"]["curves"], j["curves"].size());
+  for (const char* bad : {"network_curves=-1", "network_curves=many", "network_curves=100001"}) {
+    auto r = c->Post(std::string("/v1/thumbnails?style=exoskeleton&size=64&format=json&") + bad, cubeGlb(),
+                     "model/gltf-binary");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 400) << bad;
+    EXPECT_NE(r->body.find("network_curves"), std::string::npos) << r->body;
+  }
+}
+
 // Issue #14: STL, OBJ, PLY, OFF and 3MF bodies, raw under their media types (or octet-stream: the
 // engine sniffs) and as the multipart `model` part. OBJ and 3MF keep the two boxes as instances and
 // give the glTF output byte for byte; STL/PLY/OFF fuse them into one mesh (docs/perf/formats.md).

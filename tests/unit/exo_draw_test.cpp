@@ -178,6 +178,10 @@ TEST(ExoDraw, FormatsAndSizePolicy) {
     ASSERT_TRUE(d.ok());
     const auto j = api::exoJson(b.model, b.network, &*d);
     EXPECT_EQ(j["curves"].size(), b.network.curves.size());
+    // D-exo-24: the level (the full network here) is stated.
+    EXPECT_EQ(j["level"]["curve_budget"], 0);
+    EXPECT_EQ(j["level"]["curves"], b.network.curves.size());
+    EXPECT_EQ(j["level"]["full_curves"], b.network.curves.size());
     EXPECT_EQ(j["parts"].size(), b.network.parts.size());
     EXPECT_EQ(j["drawing"]["curves"].size(), d->curves.size());
     // A Bézier end point is a model vertex mapped back to world space.

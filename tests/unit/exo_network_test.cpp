@@ -591,9 +591,9 @@ TEST(ExoNetwork, CoreOrderPinsTheSinglePriorOfAnExtremity) {
 }
 
 TEST(ExoNetwork, CurveBudgetKeepsTheLargestStructure) {
-  // D-exo-17: fourteen small cubes of growing size and a large one side by side, 12 curves each
-  // (180). Under a budget of 100 the smallest cubes lose their curves first; the largest keeps its
-  // 12 edges (the per-component decay of the scores does not reach its 12th edge).
+  // D-exo-24: fourteen small cubes of growing size and a large one side by side, 12 curves each
+  // (180). Under a budget of 100 the smallest cubes lose their curves first (their merges lose the
+  // least sharp length); the largest keeps its 12 edges.
   std::vector<SceneMesh> cubes;
   double x = 0;
   for (int i = 0; i < 15; ++i) {
@@ -628,6 +628,90 @@ TEST(ExoNetwork, CurveBudgetKeepsTheLargestStructure) {
   EXPECT_NEAR(area, patch_area, 1e-9 * area);
   for (uint32_t t = 0; t < model.triangles.size(); ++t)
     EXPECT_EQ(net->patches[net->triangle_patch[t]].part, net->triangle_part[t]);
+}
+
+SceneMesh shifted(SceneMesh m, Vec3 d) {
+  for (Vec3& p : m.positions) p = p + d;
+  return m;
+}
+
+double sharpCoverage(const Network& net, const Model& model) {
+  const NetworkMeasures m = measureNetwork(net, model, findSharpEdges(model, {}));
+  return m.sharp_length > 0 ? m.sharp_covered / m.sharp_length : 1.0;
+}
+
+TEST(ExoBudget, ACubeWithABudgetOfTwelveKeepsItsTwelveEdges) {
+  const Model model = modelOf({gridBox({-1, -1, -1}, {1, 1, 1}, 6)});
+  NetworkOptions options;
+  options.max_curves = 12;
+  auto net = networkOf(model, options);
+  ASSERT_TRUE(net.ok());
+  EXPECT_EQ(net->curves.size(), 12u);
+  EXPECT_EQ(net->curve_budget, 12u);
+  EXPECT_EQ(net->full_curves, 12u);
+  EXPECT_EQ(net->patches.size(), 6u);
+  EXPECT_DOUBLE_EQ(sharpCoverage(*net, model), 1.0);
+  // One fewer: a sharp merge is unavoidable, and it takes some edges, never all.
+  options.max_curves = 11;
+  auto fewer = networkOf(model, options);
+  ASSERT_TRUE(fewer.ok());
+  EXPECT_LE(fewer->curves.size(), 11u);
+  EXPECT_GE(fewer->curves.size(), 4u);
+  EXPECT_EQ(fewer->full_curves, 12u);
+}
+
+TEST(ExoBudget, ASmoothCylindersPatchBoundariesMergeAwayBeforeItsRims) {
+  // D-exo-24: the barrel's S-VSA boundaries are smooth (no sharp edge), the rims are sharp; a budget
+  // of two leaves exactly the rims, all sharp length covered.
+  const Model model = modelOf({gridCylinder(0.5, 2.0, 32, 8, true)});
+  auto full = networkOf(model);
+  ASSERT_TRUE(full.ok());
+  const NetworkMeasures m = measureNetwork(*full, model, {});
+  ASSERT_GE(m.normal_based, 1u);
+  ASSERT_GT(full->curves.size(), 2u);
+  for (uint32_t budget : {2u, 3u}) {
+    NetworkOptions options;
+    options.max_curves = budget;
+    auto net = networkOf(model, options);
+    ASSERT_TRUE(net.ok());
+    EXPECT_LE(net->curves.size(), budget);
+    uint32_t rims = 0;
+    for (const Curve& c : net->curves) {
+      if (c.type != CurveType::kPerceptual) continue;
+      ++rims;
+      EXPECT_TRUE(c.closed);
+      for (uint32_t v : c.vertices) EXPECT_NEAR(std::abs(pos(model, v).y), 1.0, 1e-6);
+    }
+    EXPECT_EQ(rims, 2u) << budget;  // with 3, one barrel boundary may stay beside them
+    EXPECT_EQ(net->full_curves, full->curves.size());
+    EXPECT_DOUBLE_EQ(sharpCoverage(*net, model), 1.0);
+  }
+}
+
+TEST(ExoBudget, CurvesAndSharpCoverageFallWithTheBudget) {
+  // Three boxes and two capped cylinders of different sizes: every budget is met, and a smaller
+  // budget never keeps more curves or more sharp length than a larger one.
+  const Model model = modelOf({gridBox({0, 0, 0}, {2, 2, 2}, 4), gridBox({3, 0, 0}, {4, 1, 1}, 3),
+                               gridBox({5, 0, 0}, {5.5, 0.5, 0.5}, 2),
+                               shifted(gridCylinder(0.8, 2.0, 32, 8, true), {7, 1, 0}),
+                               shifted(gridCylinder(0.3, 1.0, 16, 4, true), {9, 0.5, 0})});
+  size_t last_curves = 1u << 30;
+  double last_coverage = 2;
+  for (uint32_t budget : {0u, 40u, 30u, 20u, 12u, 6u, 3u}) {
+    NetworkOptions options;
+    options.max_curves = budget;
+    auto net = networkOf(model, options);
+    ASSERT_TRUE(net.ok());
+    if (budget > 0) EXPECT_LE(net->curves.size(), budget);
+    EXPECT_LE(net->curves.size(), last_curves) << budget;
+    const double coverage = sharpCoverage(*net, model);
+    EXPECT_LE(coverage, last_coverage + 1e-12) << budget;
+    if (budget >= 20) EXPECT_GT(coverage, 0.9) << budget;  // the smooth merges come first
+    last_curves = net->curves.size();
+    last_coverage = coverage;
+    for (uint32_t t = 0; t < model.triangles.size(); ++t)
+      ASSERT_EQ(net->patches[net->triangle_patch[t]].part, net->triangle_part[t]);
+  }
 }
 
 TEST(ExoNetwork, NormalBasedCurvesEndOnPerceptualCurves) {

@@ -132,17 +132,9 @@ std::vector<BezierPiece> fitBeziers(const std::vector<Vec3>& points, double tole
   return out;
 }
 
-std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
-                                 const std::vector<uint32_t>& triangle_part,
-                                 const std::vector<uint32_t>& triangle_patch, double tolerance,
-                                 bool fit) {
-  struct NetEdge {
-    uint32_t a, b;
-    uint32_t p0, p1;  // patches (p0 <= p1; kNone sorts last)
-    CurveType type;
-    double angle;
-    uint32_t component;
-  };
+std::vector<NetEdge> networkEdges(const Model& model, const MeshTopology& topo,
+                                  const std::vector<uint32_t>& triangle_part,
+                                  const std::vector<uint32_t>& triangle_patch) {
   std::map<std::pair<uint32_t, uint32_t>, NetEdge> edges;
   // D-exo-23: two coplanar triangles with the same normal on the same side of their shared edge
   // fold over each other there (overlapping triangles of one surface); the surface ends at the edge
@@ -166,7 +158,8 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
       if (a == b) continue;
       if (a > b) std::swap(a, b);
       const uint32_t nb = topo.neighbour[t][k];
-      NetEdge e{a, b, triangle_patch[t], kNone, CurveType::kPerceptual, 0.0, model.triangle_component[t]};
+      NetEdge e{a, b, triangle_patch[t], kNone, triangle_part[t], kNone, CurveType::kPerceptual, 0.0,
+                model.triangle_component[t]};
       if (nb != kNone && folded(t, k)) {
         if (nb < t) continue;
         e.p0 = triangle_patch[t];  // a fold: the surface's boundary, like an open edge
@@ -174,6 +167,8 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
         if (nb < t || triangle_patch[nb] == triangle_patch[t]) continue;
         e.p0 = std::min(triangle_patch[t], triangle_patch[nb]);
         e.p1 = std::max(triangle_patch[t], triangle_patch[nb]);
+        e.part0 = triangle_patch[t] < triangle_patch[nb] ? triangle_part[t] : triangle_part[nb];
+        e.part1 = triangle_patch[t] < triangle_patch[nb] ? triangle_part[nb] : triangle_part[t];
         e.type = triangle_part[t] == triangle_part[nb] ? CurveType::kNormalBased : CurveType::kPerceptual;
         e.angle = std::acos(std::clamp(dot(topo.normal[t], topo.normal[nb]), -1.0, 1.0));
       }
@@ -266,6 +261,32 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
   std::vector<NetEdge> list;
   list.reserve(edges.size());
   for (auto& [key, e] : edges) list.push_back(e);
+  return list;
+}
+
+std::vector<NetEdge> mergedEdges(const std::vector<NetEdge>& edges, const std::vector<uint32_t>& patch_root,
+                                 const std::vector<uint32_t>& part_root) {
+  std::vector<NetEdge> out;
+  out.reserve(edges.size());
+  for (NetEdge e : edges) {
+    e.p0 = patch_root[e.p0];
+    e.part0 = part_root[e.part0];
+    if (e.p1 != kNone) {
+      e.p1 = patch_root[e.p1];
+      e.part1 = part_root[e.part1];
+      if (e.p0 == e.p1) continue;
+      if (e.p0 > e.p1) {
+        std::swap(e.p0, e.p1);
+        std::swap(e.part0, e.part1);
+      }
+      e.type = e.part0 == e.part1 ? CurveType::kNormalBased : CurveType::kPerceptual;
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+
+std::vector<Curve> chainEdges(const Model& model, const std::vector<NetEdge>& list, double tolerance, bool fit) {
   // Vertex -> incident network edges.
   std::map<uint32_t, std::vector<uint32_t>> incident;
   for (uint32_t i = 0; i < list.size(); ++i) {
@@ -324,6 +345,13 @@ std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
   for (uint32_t i = 0; i < list.size(); ++i)  // loops without a junction
     if (!used[i]) walk(std::min(list[i].a, list[i].b), i);
   return curves;
+}
+
+std::vector<Curve> extractCurves(const Model& model, const MeshTopology& topo,
+                                 const std::vector<uint32_t>& triangle_part,
+                                 const std::vector<uint32_t>& triangle_patch, double tolerance,
+                                 bool fit) {
+  return chainEdges(model, networkEdges(model, topo, triangle_part, triangle_patch), tolerance, fit);
 }
 
 namespace {

@@ -379,8 +379,6 @@ uint32_t joinFragments(Network* net, const Model& model, const MeshTopology& top
   return merges;
 }
 
-constexpr int kMaxBudgetRounds = 6;
-
 // D-exo-17: a curve's score is its importance times kComponentDecay^rank, its rank among the
 // curves of its component by importance: a large component (a cloth, a base) cannot take the whole
 // budget from the others, and within one component the order is the plain importance.
@@ -404,109 +402,201 @@ std::vector<double> curveScores(const std::vector<Curve>& curves) {
   return score;
 }
 
-// The budget's last step: curves on open boundaries (which no merge removes) beyond the budget
-// are dropped, lowest score first. A normal-based curve ending on one still ends on the mesh
-// boundary (D-exo-18).
-void dropOpenCurves(std::vector<Curve>* curves, uint32_t budget) {
-  if (curves->size() <= budget) return;
-  const std::vector<double> score = curveScores(*curves);
+// A stroke every span of which lies on the surface's boundary (no merge removes it).
+bool onBoundaryOnly(const Curve& c) {
+  for (const CurveSpan& s : c.spans)
+    if (s.patches[0] != kNone && s.patches[1] != kNone) return false;
+  return true;
+}
+
+// D-exo-24: the boundary strokes to drop so that `curves` has at most `budget` (lowest score first,
+// D-exo-17's scores); false when there are not enough of them. `lost` gets their length.
+bool boundaryStrokesToDrop(const std::vector<Curve>& curves, uint32_t budget, std::vector<uint8_t>* drop,
+                           double* lost) {
+  drop->assign(curves.size(), 0);
+  *lost = 0;
+  if (curves.size() <= budget) return true;
+  const std::vector<double> score = curveScores(curves);
   std::vector<uint32_t> open;
-  for (uint32_t i = 0; i < curves->size(); ++i)
-    if ((*curves)[i].patches[0] == kNone || (*curves)[i].patches[1] == kNone) open.push_back(i);
+  for (uint32_t i = 0; i < curves.size(); ++i)
+    if (onBoundaryOnly(curves[i])) open.push_back(i);
+  const size_t excess = curves.size() - budget;
+  if (open.size() < excess) return false;
   std::stable_sort(open.begin(), open.end(), [&](uint32_t a, uint32_t b) { return score[a] < score[b]; });
-  std::vector<uint8_t> drop(curves->size(), 0);
-  for (size_t k = 0; k < open.size() && k < curves->size() - budget; ++k) drop[open[k]] = 1;
+  for (size_t k = 0; k < excess; ++k) {
+    (*drop)[open[k]] = 1;
+    *lost += curves[open[k]].length;
+  }
+  return true;
+}
+
+void dropBoundaryStrokes(std::vector<Curve>* curves, uint32_t budget) {
+  std::vector<uint8_t> drop;
+  double lost = 0;
+  boundaryStrokesToDrop(*curves, budget, &drop, &lost);
   std::vector<Curve> kept;
   for (uint32_t i = 0; i < curves->size(); ++i)
     if (!drop[i]) kept.push_back(std::move((*curves)[i]));
   *curves = std::move(kept);
 }
 
-// D-exo-17: greedy merging of adjacent patches (and of their parts when they differ), the pair
-// whose shared curves score least (curveScores) first, while the adjacent pairs exceed the pair
-// curves among the budget's best scores (a pair of patches is one curve, or a few); the open
-// curves outside them are dropped at the end (dropOpenCurves). The scores of the pairs a merge
-// fuses add up.
-// The curves are then counted; while they exceed the budget the merging goes on with a pair
-// target lowered by the surplus, at most kMaxBudgetRounds rounds. Returns the number of merges.
-uint32_t fitCurveBudget(Network* net, const Model& model, const MeshTopology& topo, uint32_t budget,
-                        const Deadline& deadline) {
-  uint32_t merges = 0;
-  for (int round = 0; round < kMaxBudgetRounds && !deadline.expired(); ++round) {
-    const std::vector<Curve> curves =
-        extractCurves(model, topo, net->triangle_part, net->triangle_patch, 0.0, /*fit=*/false);
-    if (curves.size() <= budget) break;
-    const std::vector<double> score = curveScores(curves);
-    const size_t np = net->patches.size();
-    std::vector<std::map<uint32_t, double>> adj(np);
-    size_t open = 0;
-    for (uint32_t i = 0; i < curves.size(); ++i) {
-      const auto [p, q] = curves[i].patches;
-      if (p == kNone || q == kNone) {
-        ++open;
-        continue;
-      }
-      adj[p][q] += score[i];
-      adj[q][p] += score[i];
-    }
-    const size_t open_before = open;
-    size_t pairs = 0;
-    for (const auto& a : adj) pairs += a.size();
-    pairs /= 2;
-    // Curves per adjacent pair (a pair's boundary can be cut into several chains by junctions).
-    const double per_pair =
-        pairs > 0 ? std::max(1.0, static_cast<double>(curves.size() - open_before) / static_cast<double>(pairs)) : 1.0;
-    // The budget's slots go to the best scores; those of open curves beyond it are dropped at the
-    // end (dropOpenCurves), the pairs merge down to the rest.
-    std::vector<std::pair<double, uint8_t>> ranked;  // (score, is a pair)
-    for (uint32_t i = 0; i < curves.size(); ++i)
-      ranked.emplace_back(score[i], curves[i].patches[0] != kNone && curves[i].patches[1] != kNone);
-    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-    size_t pair_slots = 0;
-    for (size_t k = 0; k < budget && k < ranked.size(); ++k) pair_slots += ranked[k].second;
-    const auto target = static_cast<size_t>(std::floor(static_cast<double>(pair_slots) / per_pair));
-    if (pairs <= target) break;
-    UnionFind patch_uf(np), part_uf(net->parts.size());
-    std::vector<uint32_t> version(np, 0);
-    using Item = std::tuple<double, uint32_t, uint32_t, uint32_t, uint32_t>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
-    for (uint32_t p = 0; p < np; ++p)
-      for (const auto& [q, sc] : adj[p])
-        if (p < q) queue.emplace(sc, p, q, 0u, 0u);
-    uint32_t done = 0;
-    while (pairs > target && !queue.empty()) {
-      const auto [sc, i, j, vi, vj] = queue.top();
-      queue.pop();
-      if (patch_uf.find(i) != i || patch_uf.find(j) != j || version[i] != vi || version[j] != vj) continue;
-      uint32_t keep = i, gone = j;
-      if (adj[keep].size() < adj[gone].size()) std::swap(keep, gone);
-      patch_uf.parent[gone] = keep;
-      unite(part_uf, net->patches[keep].part, net->patches[gone].part);
-      adj[keep].erase(gone);
-      --pairs;
-      for (const auto& [r, rs] : adj[gone]) {
-        if (r == keep) continue;
-        adj[r].erase(gone);
-        auto [it, fresh] = adj[keep].emplace(r, rs);
-        if (!fresh) {
-          it->second += rs;  // the two curves to r fuse
-          --pairs;
-        }
-        adj[r][keep] = it->second;
-      }
-      adj[gone].clear();
-      ++version[keep];
-      ++done;
-      for (const auto& [r, rs] : adj[keep]) {
-        const uint32_t a = std::min(keep, r), b = std::max(keep, r);
-        queue.emplace(rs, a, b, version[a], version[b]);
-      }
-    }
-    if (done == 0) break;
-    merges += done;
-    applyUnions(net, topo, patch_uf, part_uf);
+// One step of the merge hierarchy of D-exo-24: patch `gone` joins `keep` (ids of the network
+// before the budget, roots at that step); `sharp` is the sharp length of their shared boundary.
+struct MergeStep {
+  uint32_t keep, gone;
+  double sharp;
+};
+
+// D-exo-24: the greedy merge order of §4.3 ("simulate a merging of the two regions and compute the
+// resulting average error ... merge the pair with the smallest error") over all adjacent patches of
+// the model, across parts, with the sharp length of the shared boundary as the first key: pairs with
+// no sharp edge between them (smooth boundaries) by the rise of the plain L2,1 error per union area,
+// then the pair sharing the least sharp length. To a single patch per piece.
+std::vector<MergeStep> mergeSequence(const Network& net, const MeshTopology& topo, const Model& model,
+                                     const std::vector<NetEdge>& edges, double crease_rad) {
+  const size_t np = net.patches.size();
+  std::vector<MergeStats> stats(np);
+  for (uint32_t t = 0; t < net.triangle_patch.size(); ++t) {
+    stats[net.triangle_patch[t]].s += topo.normal[t] * topo.area[t];
+    stats[net.triangle_patch[t]].a += topo.area[t];
   }
-  return merges;
+  struct Shared {
+    double length = 0, sharp = 0;
+  };
+  std::vector<std::map<uint32_t, Shared>> adj(np);
+  for (const NetEdge& e : edges) {
+    if (e.p1 == kNone) continue;
+    const double len = length(model.vertices[e.a].toDouble() - model.vertices[e.b].toDouble());
+    const double sharp = e.angle > crease_rad ? len : 0.0;
+    for (auto [p, q] : {std::pair{e.p0, e.p1}, std::pair{e.p1, e.p0}}) {
+      Shared& s = adj[p][q];
+      s.length += len;
+      s.sharp += sharp;
+    }
+  }
+  std::vector<uint32_t> version(np, 0);
+  std::vector<uint8_t> alive(np, 1);
+  using Item = std::tuple<double, double, uint32_t, uint32_t, uint32_t, uint32_t>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  auto push = [&](uint32_t i, uint32_t j) {
+    const MergeStats &x = stats[i], &y = stats[j];
+    const MergeStats u{x.s + y.s, x.a + y.a};
+    const double rise = u.a > 0 ? (l21(u) - l21(x) - l21(y)) / u.a : 0.0;
+    const uint32_t a = std::min(i, j), b = std::max(i, j);
+    queue.emplace(adj[a].at(b).sharp, rise, a, b, version[a], version[b]);
+  };
+  for (uint32_t p = 0; p < np; ++p)
+    for (const auto& entry : adj[p])
+      if (p < entry.first) push(p, entry.first);
+  std::vector<MergeStep> steps;
+  while (!queue.empty()) {
+    const auto [sharp, rise, i, j, vi, vj] = queue.top();
+    queue.pop();
+    if (!alive[i] || !alive[j] || version[i] != vi || version[j] != vj) continue;
+    uint32_t keep = i, gone = j;
+    if (adj[keep].size() < adj[gone].size()) std::swap(keep, gone);
+    steps.push_back({keep, gone, sharp});
+    alive[gone] = 0;
+    stats[keep].s += stats[gone].s;
+    stats[keep].a += stats[gone].a;
+    adj[keep].erase(gone);
+    for (const auto& [r, shared] : adj[gone]) {
+      if (r == keep) continue;
+      adj[r].erase(gone);
+      Shared& s = adj[keep][r];
+      s.length += shared.length;
+      s.sharp += shared.sharp;
+      adj[r][keep] = s;
+    }
+    adj[gone].clear();
+    ++version[keep];
+    for (const auto& entry : adj[keep]) push(keep, entry.first);
+  }
+  return steps;
+}
+
+// D-exo-24: the network's scale. The merge hierarchy (mergeSequence) is cut after the fewest steps
+// that bring the strokes (D-exo-21) to at most `budget`, smooth boundaries first; when even the
+// merges of all smooth boundaries leave too many, the cut lies among the sharp merges, where each
+// step loses its shared sharp length and every boundary stroke dropped to fit the budget (lowest
+// score first) loses its length: the cut losing the least feature length wins (the smallest
+// feasible cut and five more up to the end of the hierarchy are compared). Returns the merges; the
+// boundary strokes are dropped after the final extraction (dropBoundaryStrokes).
+uint32_t fitCurveBudget(Network* net, const Model& model, const MeshTopology& topo, const NetworkOptions& options,
+                        const Deadline& deadline) {
+  const uint32_t budget = options.max_curves;
+  const std::vector<NetEdge> edges = networkEdges(model, topo, net->triangle_part, net->triangle_patch);
+  const double crease = options.parts.crease_angle_deg * 3.14159265358979323846 / 180.0;
+  const std::vector<MergeStep> steps = mergeSequence(*net, topo, model, edges, crease);
+  const size_t np = net->patches.size(), nparts = net->parts.size();
+  std::vector<double> lost_before(steps.size() + 1, 0.0);
+  size_t first_sharp = steps.size();
+  for (size_t k = 0; k < steps.size(); ++k) {
+    lost_before[k + 1] = lost_before[k] + steps[k].sharp;
+    if (steps[k].sharp > 0 && first_sharp == steps.size()) first_sharp = k;
+  }
+  auto unionsUpTo = [&](size_t k, UnionFind* patch_uf, UnionFind* part_uf) {
+    for (size_t i = 0; i < k; ++i) {
+      unite(*patch_uf, steps[i].keep, steps[i].gone);
+      unite(*part_uf, net->patches[steps[i].keep].part, net->patches[steps[i].gone].part);
+    }
+  };
+  struct Cut {
+    size_t strokes = 0;
+    bool feasible = false;  // at most `budget` once boundary strokes are dropped
+    double lost = 0;
+  };
+  std::map<size_t, Cut> cache;
+  auto evaluate = [&](size_t k) {
+    if (auto it = cache.find(k); it != cache.end()) return it->second;
+    UnionFind patch_uf(np), part_uf(nparts);
+    unionsUpTo(k, &patch_uf, &part_uf);
+    std::vector<uint32_t> patch_root(np), part_root(nparts);
+    for (uint32_t p = 0; p < np; ++p) patch_root[p] = patch_uf.find(p);
+    for (uint32_t p = 0; p < nparts; ++p) part_root[p] = part_uf.find(p);
+    const std::vector<Curve> strokes =
+        linkStrokes(model,
+                    chainEdges(model, mergedEdges(edges, patch_root, part_root),
+                               options.bezier_tolerance * net->diagonal, true),
+                    options.stroke_turn_deg);
+    Cut cut;
+    cut.strokes = strokes.size();
+    std::vector<uint8_t> drop;
+    double dropped = 0;
+    cut.feasible = boundaryStrokesToDrop(strokes, budget, &drop, &dropped);
+    cut.lost = lost_before[k] + dropped;
+    cache[k] = cut;
+    return cut;
+  };
+  // Smallest k in (lo, hi] with pred(k), pred(hi) true (the counts fall with k).
+  auto smallest = [&](size_t lo, size_t hi, auto pred) {
+    while (hi - lo > 1 && !deadline.expired()) {
+      const size_t mid = lo + (hi - lo) / 2;
+      (pred(evaluate(mid)) ? hi : lo) = mid;
+    }
+    return hi;
+  };
+  size_t cut = 0;
+  net->full_curves = static_cast<uint32_t>(evaluate(0).strokes);
+  if (evaluate(0).strokes <= budget) return 0;
+  if (evaluate(first_sharp).strokes <= budget) {
+    cut = smallest(0, first_sharp, [&](const Cut& c) { return c.strokes <= budget; });
+  } else {
+    const size_t end = steps.size();
+    size_t lo = first_sharp;
+    if (!evaluate(end).feasible) lo = end;  // only boundary strokes: none left to drop
+    else if (!evaluate(lo).feasible) lo = smallest(lo, end, [](const Cut& c) { return c.feasible; });
+    cut = lo;
+    for (int i = 1; i <= 5 && !deadline.expired(); ++i) {
+      const size_t k = lo + (end - lo) * static_cast<size_t>(i) / 5;
+      const Cut c = evaluate(k);
+      if (c.feasible && c.lost < cache[cut].lost) cut = k;
+    }
+  }
+  UnionFind patch_uf(np), part_uf(nparts);
+  unionsUpTo(cut, &patch_uf, &part_uf);
+  applyUnions(net, topo, patch_uf, part_uf);
+  return static_cast<uint32_t>(cut);
 }
 
 }  // namespace
@@ -710,7 +800,7 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
   t0 = Clock::now();
   if (options.join_fragments) net.merges += joinFragments(&net, model, topo, deadline);
   if (options.max_curves > 0) {
-    net.merges += fitCurveBudget(&net, model, topo, options.max_curves, deadline);
+    net.merges += fitCurveBudget(&net, model, topo, options, deadline);
     if (options.join_fragments) net.merges += joinFragments(&net, model, topo, deadline);
   }
   if (deadline.expired()) return makeError(ErrorCode::kDeadlineExceeded, "deadline exceeded");
@@ -718,8 +808,10 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
   t0 = Clock::now();
   net.curves = extractCurves(model, topo, net.triangle_part, net.triangle_patch,
                              options.bezier_tolerance * net.diagonal);
-  if (options.max_curves > 0) dropOpenCurves(&net.curves, options.max_curves);
   net.curves = linkStrokes(model, std::move(net.curves), options.stroke_turn_deg);
+  if (options.max_curves > 0) dropBoundaryStrokes(&net.curves, options.max_curves);
+  net.curve_budget = options.max_curves;
+  if (options.max_curves == 0) net.full_curves = static_cast<uint32_t>(net.curves.size());
   net.timings.push_back({"curves", msSince(t0)});
   return net;
 }

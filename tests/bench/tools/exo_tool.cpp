@@ -9,6 +9,9 @@
 //                   [--formats png,svg,gray] [--hidden omit|dashed] [--part-patches N]
 //                   [--max-curves N] [--network-curves N] [--simplify FILE.md] [--glb DIR]
 //                   [--stats 1]   (diagnostics of the curve count and the crossings, D-exo-22)
+//                   [--budget-table FILE.md] [--budgets 10,25,50,100,0]   (D-exo-24: curves and
+//                   sharp-edge coverage per network budget, and of the unbudgeted network's curves
+//                   at least 6 px long at 64 / 256 / 1024 px; no drawings)
 // Inward-facing shells (sky boxes) are removed as Engine::prepare does (D-quality-3).
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -20,6 +23,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -286,6 +290,9 @@ int main(int argc, char** argv) {
   uint32_t max_curves = 0;
   std::string simplify_table;
   bool stats = false;
+  std::string budget_table;
+  bool hist = false;
+  std::vector<uint32_t> budgets{10, 25, 50, 100, 0};
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
     if (a == "--corpus") corpus = v;
@@ -307,6 +314,15 @@ int main(int argc, char** argv) {
     else if (a == "--network-curves") nopt.max_curves = static_cast<uint32_t>(std::stoul(v));
     else if (a == "--simplify") simplify_table = v;
     else if (a == "--stats") stats = v == "1";
+    else if (a == "--budget-table") budget_table = v;
+    else if (a == "--alpha") nopt.svsa.alpha = std::stod(v);
+    else if (a == "--min-prior-share") nopt.min_prior_share = std::stod(v);
+    else if (a == "--max-priors") nopt.max_priors = static_cast<uint32_t>(std::stoul(v));
+    else if (a == "--hist") hist = v == "1";
+    else if (a == "--budgets") {
+      budgets.clear();
+      for (const auto& b : split(v)) budgets.push_back(static_cast<uint32_t>(std::stoul(b)));
+    }
     else {
       std::fprintf(stderr, "unknown option %s\n", a.c_str());
       return 2;
@@ -327,6 +343,12 @@ int main(int argc, char** argv) {
   sd << "| model | input triangles | exoskeleton triangles | anchors | empty patches | Hausdorff | "
         "meshopt_simplify triangles | its Hausdorff | meshopt sloppy triangles | its Hausdorff | simplify ms | "
         "Hausdorff ms |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  std::ostringstream bd;
+  bd << "| model | sharp strokes for 90% |";
+  for (uint32_t b : budgets) bd << (b == 0 ? std::string(" unbounded") : " budget " + std::to_string(b)) << " |";
+  bd << " ≥ 6 px at 64 | at 256 | at 1024 | budget ms (100) |\n|---|---:|";
+  for (size_t k = 0; k < budgets.size() + 4; ++k) bd << "---:|";
+  bd << "\n";
   for (const auto& path : api::pickModelVariants(corpus)) {
     const std::string name = path.parent_path().parent_path().filename().string();
     if (!only.empty() && name != only) continue;
@@ -346,6 +368,50 @@ int main(int argc, char** argv) {
     auto scene = RayScene::build(*model, {}, Deadline::never());
     const double bvh_ms = msSince(t0);
     if (!scene) continue;
+    if (!budget_table.empty()) {
+      // D-exo-24: one network per budget; cells "curves (sharp coverage)".
+      char cellbuf[96];
+      std::string row = "| " + name + " | " + std::to_string(sharpStrokeFloor(name, *model, sharp, 1.0, false).for90) + " |";
+      std::optional<exo::Network> full;
+      double ms100 = 0, ms0 = 0;
+      for (uint32_t b : budgets) {
+        exo::NetworkOptions o = nopt;
+        o.max_curves = b;
+        t0 = Clock::now();
+        auto n = exo::buildNetwork(*model, ShapeGraph{}, sharp, *scene, o, Deadline::never());
+        const double ms = msSince(t0);
+        if (!n) continue;
+        if (b == 100) ms100 = ms;
+        if (b == 0) ms0 = ms;
+        const auto mb = exo::measureNetwork(*n, *model, sharp);
+        std::snprintf(cellbuf, sizeof cellbuf, " %u (%.0f%%) |", mb.curves,
+                      mb.sharp_length > 0 ? 100.0 * mb.sharp_covered / mb.sharp_length : 100.0);
+        row += cellbuf;
+        if (b == 0) full = std::move(*n);
+      }
+      // Scale-aware drop (D-exo-25): the full network's curves at least 6 px long when the bounding
+      // box diagonal spans the output side.
+      for (int side : {64, 256, 1024}) {
+        if (!full) {
+          row += " |";
+          continue;
+        }
+        exo::Network kept = *full;
+        kept.curves.clear();
+        for (const auto& c : full->curves)
+          if (c.length / full->diagonal * side >= 6.0) kept.curves.push_back(c);
+        const auto mk = exo::measureNetwork(kept, *model, sharp);
+        std::snprintf(cellbuf, sizeof cellbuf, " %u (%.0f%%) |", mk.curves,
+                      mk.sharp_length > 0 ? 100.0 * mk.sharp_covered / mk.sharp_length : 100.0);
+        row += cellbuf;
+      }
+      std::snprintf(cellbuf, sizeof cellbuf, " %.0f (unbounded %.0f) |\n", ms100, ms0);
+      row += cellbuf;
+      bd << row;
+      std::fputs(row.c_str(), stdout);
+      std::fflush(stdout);
+      continue;
+    }
     t0 = Clock::now();
     auto net = exo::buildNetwork(*model, ShapeGraph{}, sharp, *scene, nopt, Deadline::never());
     const double net_ms = msSince(t0);
@@ -357,6 +423,16 @@ int main(int argc, char** argv) {
     if (stats) {
       printCurveStats(name, *net, *model);
       printCrossingStats(name, *net, *model);
+    }
+    if (hist) {  // crossing angles (D-exo-22) in 10° bins from 0°: fitted Béziers, then polylines
+      for (const auto* angles : {&m.crossing_deg, &m.crossing_polyline_deg}) {
+        uint32_t bins[9] = {0};
+        for (double d : *angles) ++bins[std::min(8, static_cast<int>(d / 10))];
+        std::printf("HIST %s %s median=%.0f n=%zu |", name.c_str(), angles == &m.crossing_deg ? "bezier" : "polyline",
+                    median(*angles), angles->size());
+        for (uint32_t b : bins) std::printf(" %u", b);
+        std::printf("\n");
+      }
     }
     const SharpFloor floor = sharpStrokeFloor(name, *model, sharp, net->diagonal, stats);
     // Curves of one representative component per congruence class (D-exo-22).
@@ -427,6 +503,10 @@ int main(int argc, char** argv) {
     md << row;
     std::fputs(row, stdout);
     std::fflush(stdout);
+  }
+  if (!budget_table.empty()) {
+    std::ofstream(budget_table) << bd.str();
+    return 0;
   }
   if (!table.empty()) std::ofstream(table) << md.str();
   if (!simplify_table.empty()) std::ofstream(simplify_table) << sd.str();

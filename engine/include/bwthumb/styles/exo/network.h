@@ -224,12 +224,12 @@ struct NetworkOptions {
   // Greedy merging to this many patches over the whole model (0: no merging). Patches containing
   // a prior are never merged with each other (D-exo-6).
   uint32_t patch_budget = 0;
-  // D-exo-17: the network's scale. While it has more than max_curves curves, the adjacent patches
-  // whose shared curves score least (length × (0.5 + sharpness), perceptual curves twice, decayed
-  // by their rank within their component) are merged, across parts too (the parts merge with
-  // them); open-boundary curves beyond the budget are dropped, lowest score first. 0: no budget.
-  // The paper's abstractions have 10–100 curves (§6). Default 0 (D-exo-20): on CAD models the
-  // merging took the creases with it and left outlines (sharp-edge coverage 99% -> 14%).
+  // D-exo-24: the network's scale, at most max_curves curves (strokes). Adjacent patches are merged
+  // in §4.3's greedy order over the whole model, across parts, with the sharp length (normals more
+  // than parts.crease_angle_deg apart) of the shared boundary as the first key: smooth boundaries
+  // go first, by the rise of the L2,1 error; then sharp merges and dropped boundary strokes
+  // compete by the feature length they lose. 0: no budget (the default, D-exo-20). The paper's
+  // abstractions have 10–100 curves (§6).
   uint32_t max_curves = 0;
   // D-exo-18: a normal-based curve that ends away from every perceptual curve and from the mesh
   // boundary (a junction of three patches inside a part) is fragmentation (§4.3, Fig. 6B); the least important curve at such a
@@ -279,6 +279,10 @@ struct Network {
   double diagonal = 0;                  // model bounding-box diagonal (normalised units)
   int svsa_iterations = 0;
   uint32_t merges = 0;
+  // The level of the network (D-exo-24): the curve budget it was cut to (NetworkOptions::max_curves,
+  // 0: the full network) and the curve count of the full network.
+  uint32_t curve_budget = 0;
+  uint32_t full_curves = 0;
 };
 
 // The whole view-independent pipeline. Fails with kEmptyScene (no triangle), kDeadlineExceeded.
