@@ -244,6 +244,9 @@ void printCrossingStats(const std::string& name, const exo::Network& net, const 
   auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
   std::vector<double> interior, corner;
   uint32_t hist[9] = {0};
+  // The same histogram split by the perceptual curve met: a crease (mean normal angle over 40°) or
+  // a smooth part boundary (shape-diameter clusters, D-exo-1).
+  uint32_t hist_crease[9] = {0}, hist_smooth[9] = {0};
   for (const auto& c : net.curves) {
     if (c.type != exo::CurveType::kNormalBased || c.closed) continue;
     const size_t n = c.vertices.size();
@@ -252,7 +255,7 @@ void printCrossingStats(const std::string& name, const exo::Network& net, const 
       auto it = perc.find(v);
       if (it == perc.end()) continue;
       const uint32_t w = end == 0 ? c.vertices[std::min<size_t>(n - 1, 3)] : c.vertices[n >= 4 ? n - 4 : 0];
-      bool inner = false;
+      bool inner = false, crease = false;
       double best = 0;
       for (const auto& [pi, k] : it->second) {
         const auto& pv = net.curves[pi].vertices;
@@ -263,11 +266,16 @@ void printCrossingStats(const std::string& name, const exo::Network& net, const 
         inner = true;
         const size_t a = k >= 3 ? k - 3 : 0, b = std::min(pv.size() - 1, k + 3);
         const double d = std::abs(dot(normalize(pos(pv[b]) - pos(pv[a])), normalize(pos(w) - pos(v))));
-        best = std::max(best, std::acos(std::clamp(d, 0.0, 1.0)) * 180 / 3.14159265358979);
+        const double angle = std::acos(std::clamp(d, 0.0, 1.0)) * 180 / 3.14159265358979;
+        if (angle >= best) crease = net.curves[pi].sharpness > 40 * 3.14159265358979 / 180;
+        best = std::max(best, angle);
       }
       if (inner) {
         interior.push_back(best);
         ++hist[std::min(8, static_cast<int>(best / 10))];
+        const int bin = std::min(8, static_cast<int>(best / 10));
+        if (crease) ++hist_crease[bin];
+        else ++hist_smooth[bin];
       } else corner.push_back(0);
     }
   }
@@ -275,6 +283,10 @@ void printCrossingStats(const std::string& name, const exo::Network& net, const 
   std::printf("CROSS %s interior meetings=%zu median=%.0f corner meetings=%zu | hist10:", name.c_str(), interior.size(),
               interior.empty() ? 0.0 : interior[interior.size() / 2], corner.size());
   for (uint32_t h : hist) std::printf(" %u", h);
+  std::printf(" | at creases:");
+  for (uint32_t h : hist_crease) std::printf(" %u", h);
+  std::printf(" | at smooth part boundaries:");
+  for (uint32_t h : hist_smooth) std::printf(" %u", h);
   std::printf("\n");
 }
 }  // namespace
