@@ -714,6 +714,44 @@ TEST(ExoBudget, CurvesAndSharpCoverageFallWithTheBudget) {
   }
 }
 
+TEST(ExoNetwork, TheTwoSidesOfACrackAreOneCurve) {
+  // D-exo-27: two open tubes stacked with a gap of 0.1% of the diagonal: the lower tube's top rim
+  // and the upper tube's bottom rim are the two sides of one crack, drawn once; the far rims stay.
+  const Model model = modelOf({gridCylinder(0.5, 2.0, 32, 4, false),
+                               shifted(gridCylinder(0.5, 2.0, 32, 4, false), {0, 2.004, 0})});
+  ASSERT_EQ(model.components.size(), 2u);
+  auto rimsOf = [&](const Network& net) {
+    std::vector<double> heights;
+    for (const Curve& c : net.curves)
+      if (c.type == CurveType::kPerceptual) {
+        EXPECT_TRUE(c.closed);
+        heights.push_back(pos(model, c.vertices[0]).y);
+      }
+    std::sort(heights.begin(), heights.end());
+    return heights;
+  };
+  NetworkOptions both;
+  both.crack_twin_distance = 0;
+  auto before = networkOf(model, both);
+  ASSERT_TRUE(before.ok());
+  EXPECT_EQ(rimsOf(*before).size(), 4u);
+  auto net = networkOf(model);
+  ASSERT_TRUE(net.ok());
+  const std::vector<double> rims = rimsOf(*net);
+  ASSERT_EQ(rims.size(), 3u);
+  EXPECT_NEAR(rims[0], -1.0, 0.01);  // normalised: the stack spans y in [-1, 1]
+  EXPECT_NEAR(rims[1], 0.0, 0.01);   // one rim at the crack
+  EXPECT_NEAR(rims[2], 1.0, 0.01);
+  // Two rims 10% of the diagonal apart are no crack.
+  const Model apart = modelOf({gridCylinder(0.5, 2.0, 32, 4, false),
+                               shifted(gridCylinder(0.5, 2.0, 32, 4, false), {0, 2.4, 0})});
+  auto far = networkOf(apart);
+  ASSERT_TRUE(far.ok());
+  size_t perceptual = 0;
+  for (const Curve& c : far->curves) perceptual += c.type == CurveType::kPerceptual;
+  EXPECT_EQ(perceptual, 4u);
+}
+
 TEST(ExoNetwork, NormalBasedCurvesEndOnPerceptualCurves) {
   // D-exo-18: on a sphere (one part, several S-VSA patches) plain insertion leaves junctions of
   // three patches; joined, every normal-based curve is closed or ends on a perceptual curve.

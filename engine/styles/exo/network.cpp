@@ -440,6 +440,72 @@ void dropBoundaryStrokes(std::vector<Curve>* curves, uint32_t budget) {
   *curves = std::move(kept);
 }
 
+// D-exo-27: the two sides of a crack drawn once. A stroke lying on the surface's boundary whose
+// vertices lie, for at least kTwinShare of them, within `eps` of another boundary stroke at least as
+// long (samples at most eps / 2 apart along it) is dropped, shortest first; a dropped stroke is no
+// twin for the others.
+constexpr double kTwinShare = 0.8;
+void dropCrackTwins(std::vector<Curve>* curves, const Model& model, double eps) {
+  if (eps <= 0) return;
+  auto pos = [&](uint32_t v) { return model.vertices[v].toDouble(); };
+  auto cell = [&](const Vec3& p) {
+    return std::array<int64_t, 3>{static_cast<int64_t>(std::floor(p.x / eps)), static_cast<int64_t>(std::floor(p.y / eps)),
+                                  static_cast<int64_t>(std::floor(p.z / eps))};
+  };
+  struct Sample {
+    Vec3 p;
+    uint32_t curve;
+  };
+  std::map<std::array<int64_t, 3>, std::vector<Sample>> grid;
+  std::vector<uint32_t> boundary;
+  for (uint32_t i = 0; i < curves->size(); ++i) {
+    const Curve& c = (*curves)[i];
+    if (!onBoundaryOnly(c)) continue;
+    boundary.push_back(i);
+    for (size_t k = 0; k + 1 < c.vertices.size(); ++k) {
+      const Vec3 a = pos(c.vertices[k]), b = pos(c.vertices[k + 1]);
+      const int steps = std::min(4096, static_cast<int>(std::ceil(length(b - a) / (0.5 * eps))));
+      for (int s = 0; s < std::max(1, steps); ++s) {
+        const Vec3 p = a + (b - a) * (static_cast<double>(s) / std::max(1, steps));
+        grid[cell(p)].push_back({p, i});
+      }
+    }
+    if (!c.vertices.empty()) grid[cell(pos(c.vertices.back()))].push_back({pos(c.vertices.back()), i});
+  }
+  if (boundary.size() < 2) return;
+  std::stable_sort(boundary.begin(), boundary.end(),
+                   [&](uint32_t a, uint32_t b) { return (*curves)[a].length < (*curves)[b].length; });
+  std::vector<uint8_t> drop(curves->size(), 0);
+  for (uint32_t i : boundary) {
+    const Curve& c = (*curves)[i];
+    std::map<uint32_t, uint32_t> hits;  // other stroke -> vertices of c near it
+    for (uint32_t v : c.vertices) {
+      const Vec3 p = pos(v);
+      const auto k = cell(p);
+      std::set<uint32_t> near;
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
+            if (it == grid.end()) continue;
+            for (const Sample& sample : it->second)
+              if (sample.curve != i && !drop[sample.curve] && length(sample.p - p) < eps) near.insert(sample.curve);
+          }
+      for (uint32_t j : near) ++hits[j];
+    }
+    for (const auto& [j, n] : hits)
+      if (static_cast<double>(n) >= kTwinShare * static_cast<double>(c.vertices.size()) &&
+          (*curves)[j].length >= c.length) {
+        drop[i] = 1;
+        break;
+      }
+  }
+  std::vector<Curve> kept;
+  for (uint32_t i = 0; i < curves->size(); ++i)
+    if (!drop[i]) kept.push_back(std::move((*curves)[i]));
+  *curves = std::move(kept);
+}
+
 // One step of the merge hierarchy of D-exo-24: patch `gone` joins `keep` (ids of the network
 // before the budget, roots at that step); `sharp` is the sharp length of their shared boundary.
 struct MergeStep {
@@ -809,6 +875,7 @@ Result<Network> buildNetwork(const Model& model, const ShapeGraph& /*shapes*/,
   net.curves = extractCurves(model, topo, net.triangle_part, net.triangle_patch,
                              options.bezier_tolerance * net.diagonal);
   net.curves = linkStrokes(model, std::move(net.curves), options.stroke_turn_deg);
+  dropCrackTwins(&net.curves, model, options.crack_twin_distance * net.diagonal);
   if (options.max_curves > 0) dropBoundaryStrokes(&net.curves, options.max_curves);
   net.curve_budget = options.max_curves;
   if (options.max_curves == 0) net.full_curves = static_cast<uint32_t>(net.curves.size());

@@ -328,6 +328,7 @@ int main(int argc, char** argv) {
     else if (a == "--stats") stats = v == "1";
     else if (a == "--budget-table") budget_table = v;
     else if (a == "--alpha") nopt.svsa.alpha = std::stod(v);
+    else if (a == "--crack-twin") nopt.crack_twin_distance = std::stod(v);
     else if (a == "--min-prior-share") nopt.min_prior_share = std::stod(v);
     else if (a == "--max-priors") nopt.max_priors = static_cast<uint32_t>(std::stoul(v));
     else if (a == "--hist") hist = v == "1";

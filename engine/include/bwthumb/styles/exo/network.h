@@ -246,6 +246,10 @@ struct NetworkOptions {
   // D-exo-21: chains of one type meeting at a junction continue as one curve (stroke) when their
   // fitted end tangents turn by at most this angle (degrees; 0: every junction ends a curve).
   double stroke_turn_deg = 30.0;
+  // D-exo-27: a boundary stroke (open, non-manifold or folded edges) lying for 80% of its vertices
+  // within this distance (fraction of the bounding-box diagonal) of a longer boundary stroke is the
+  // other side of a crack and is dropped (0: keep both sides).
+  double crack_twin_distance = 0.002;
 };
 
 struct StageTiming {
