@@ -702,11 +702,15 @@ TEST(ExoBudget, CurvesAndSharpCoverageFallWithTheBudget) {
     options.max_curves = budget;
     auto net = networkOf(model, options);
     ASSERT_TRUE(net.ok());
-    if (budget > 0) EXPECT_LE(net->curves.size(), budget);
+    if (budget > 0) {
+      EXPECT_LE(net->curves.size(), budget);
+    }
     EXPECT_LE(net->curves.size(), last_curves) << budget;
     const double coverage = sharpCoverage(*net, model);
     EXPECT_LE(coverage, last_coverage + 1e-12) << budget;
-    if (budget >= 20) EXPECT_GT(coverage, 0.9) << budget;  // the smooth merges come first
+    if (budget >= 20) {
+      EXPECT_GT(coverage, 0.9) << budget;  // the smooth merges come first
+    }
     last_curves = net->curves.size();
     last_coverage = coverage;
     for (uint32_t t = 0; t < model.triangles.size(); ++t)
