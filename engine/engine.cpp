@@ -15,6 +15,7 @@
 #include <type_traits>
 
 #include "bwthumb/core/load_model.h"
+#include "bwthumb/styles/bw/masses.h"
 #include "core/bands.h"
 #include "steps.h"
 
@@ -110,7 +111,9 @@ size_t Prepared::memoryBytes() const {
                  model.triangles.size() * (sizeof(model.triangles[0]) + 2 * sizeof(uint32_t));
   for (const auto& c : model.components)
     bytes += sizeof(c) + (c.triangles.size() + c.vertices.size()) * sizeof(uint32_t);
-  if (complete()) bytes += state_->shape.sharp_edges.size() * sizeof(SharpEdge);
+  if (complete())
+    bytes += (state_->shape.sharp_edges.size() + state_->shape.bevel_edges.size()) *
+             sizeof(SharpEdge);
   std::lock_guard lock(state_->scene_mutex);
   for (const auto& scene : state_->scenes)
     if (!scene.empty())
@@ -206,8 +209,10 @@ Result<std::shared_ptr<const Prepared>> Engine::finishPrepare(std::shared_ptr<Pr
     congruence.threads = p.threads;
     shape.shapes = findCongruentComponents(p.model, congruence, deadline);
     const auto t1 = std::chrono::steady_clock::now();
-    if (shape.shapes.complete && !deadline.expired())
+    if (shape.shapes.complete && !deadline.expired()) {
       shape.sharp_edges = findSharpEdges(p.model, options.sharp_edges);
+      shape.bevel_edges = findBevelEdges(p.model, options.sharp_edges);  // D-sharp-3
+    }
     shape.congruence_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     shape.sharp_edges_ms = msSince(t1);
     const bool ok = shape.shapes.complete && !deadline.expired();
@@ -381,6 +386,7 @@ struct Realised {
   Labels labels;
   std::vector<FeatureLine> lines;
   LayoutImage image;
+  std::shared_ptr<const PatchGraph> graph;  // masses formed (D-quality-20); null: Analysis::graph
 };
 
 // Feature lines traced for one request, reused by later requests with the same tracing options:
@@ -391,8 +397,17 @@ struct TracedLines {
   int boundary_clearance_px = 0;
   int chain_gap_px = 0;
   bool non_manifold_edges = false;
+  double bevel_px = 0;
   std::vector<FeatureLine> lines;
 };
+
+// The sharp edges traced for a request: §6.1's, and with FeatureLineOptions::bevel_px the bevels
+// (D-sharp-3; traceFeatureLines keeps those narrower than bevel_px at their depth).
+std::vector<SharpEdge> tracedEdges(const Analysis& a, const FeatureLineOptions& flo) {
+  std::vector<SharpEdge> edges = a.sharpEdges();
+  if (flo.bevel_px > 0) edges.insert(edges.end(), a.bevelEdges().begin(), a.bevelEdges().end());
+  return edges;
+}
 
 Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLines* traced,
                          std::vector<StageTime>* timings, const Deadline& deadline) {
@@ -405,9 +420,33 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
     // World up: the view's upright frame (the up axis or up=auto's frame).
     for (uint32_t c : findBases(a.model(), a.graph, a.camera.world_up)) lo.fixed.emplace(c, kWhite);
   }
+  if (req.masses) {  // D-quality-20
+    if (auto ok = steps.run("masses",
+                            [&]() -> Status {
+                              std::vector<uint8_t> fixed(a.model().components.size(), 0);
+                              for (const auto& kv : lo.fixed)
+                                if (kv.first < fixed.size()) fixed[kv.first] = 1;
+                              MassOptions mo;
+                              mo.width_px = req.width_px;
+                              PatchOptions po;
+                              po.threads = a.threads;
+                              auto masses = formMasses(
+                                  a.graph, a.buffers, fixed,
+                                  static_cast<uint32_t>(a.model().components.size()), mo, po,
+                                  deadline);
+                              if (!masses) return std::move(masses).error();
+                              if (*masses)
+                                r.graph = std::make_shared<const PatchGraph>(
+                                    std::move((*masses)->graph));
+                              return Ok{};
+                            });
+        !ok)
+      return std::move(ok).error();
+  }
+  const PatchGraph& graph = r.graph ? *r.graph : a.graph;
   if (auto ok = steps.run("optimise",
                           [&]() -> Status {
-                            r.labels = optimizeLayout(a.graph, a.shapes(), lo);
+                            r.labels = optimizeLayout(graph, a.shapes(), lo);
                             return Ok{};
                           });
       !ok)
@@ -415,22 +454,30 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
   auto realised = steps.run("realise", [&]() -> Status {
     FeatureLineOptions flo = req.feature_lines;
     flo.threads = a.threads;
-    if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
-        traced->boundary_clearance_px == flo.boundary_clearance_px &&
-        traced->chain_gap_px == flo.chain_gap_px &&
-        traced->non_manifold_edges == flo.non_manifold_edges) {
+    if (r.graph) {
+      // Traced on the regrouped graph; no line is drawn inside a mass (its members are below
+      // Width, D-quality-20).
+      r.lines = traceFeatureLines(a.model(), a.camera, a.buffers, graph, tracedEdges(a, flo),
+                                  req.width_px, flo);
+      std::erase_if(r.lines, [&](const FeatureLine& l) { return graph.patches[l.patch].mass; });
+      if (flo.alike_congruent) keepFeatureLines(graph, req.width_px, flo, &r.lines, &a.shapes());
+    } else if (traced->valid && traced->depth_tolerance_px == flo.depth_tolerance_px &&
+               traced->boundary_clearance_px == flo.boundary_clearance_px &&
+               traced->chain_gap_px == flo.chain_gap_px &&
+               traced->non_manifold_edges == flo.non_manifold_edges &&
+               traced->bevel_px == flo.bevel_px) {
       r.lines = traced->lines;
       keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     } else {
-      r.lines = traceFeatureLines(a.model(), a.camera, a.buffers, a.graph, a.sharpEdges(),
+      r.lines = traceFeatureLines(a.model(), a.camera, a.buffers, a.graph, tracedEdges(a, flo),
                                   req.width_px, flo);
-      *traced = {true, flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px,
-                 flo.non_manifold_edges, r.lines};
+      *traced = {true,          flo.depth_tolerance_px, flo.boundary_clearance_px, flo.chain_gap_px,
+                 flo.non_manifold_edges, flo.bevel_px, r.lines};
       if (flo.alike_congruent) keepFeatureLines(a.graph, req.width_px, flo, &r.lines, &a.shapes());
     }
     if (req.alike_halo_tolerance > 0)  // D-quality-10
-      sideCongruentHalos(a.graph, a.shapes(), req.width_px, req.alike_halo_tolerance, &r.labels);
-    r.image = realiseLayout(a.graph, r.labels, r.lines,
+      sideCongruentHalos(graph, a.shapes(), req.width_px, req.alike_halo_tolerance, &r.labels);
+    r.image = realiseLayout(graph, r.labels, r.lines,
                             RealiseOptions{.width_px = req.width_px, .outline_px = req.outline_px});
     return Ok{};
   });
@@ -550,12 +597,13 @@ Result<std::vector<Output>> Engine::renderAll(const Analysis& analysis,
           requests[j].outline_px != requests[i].outline_px ||
           requests[j].separate_bases != requests[i].separate_bases ||
           requests[j].alike_halo_tolerance != requests[i].alike_halo_tolerance ||
-          requests[j].fixed != requests[i].fixed)
+          requests[j].masses != requests[i].masses || requests[j].fixed != requests[i].fixed)
         continue;
       Output& out = outputs[j];
       out.request = requests[j];
       out.labels = realised->labels;
       out.feature_lines = realised->lines;
+      out.graph = realised->graph;
       out.halos_drawn = realised->image.halos_drawn;
       out.lines_drawn = realised->image.lines_drawn;
       if (j == i) out.timings = shared_timings;

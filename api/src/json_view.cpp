@@ -95,7 +95,7 @@ nlohmann::json inspectJson(const engine::LoadReport& report, const engine::Model
 
 nlohmann::json layoutJson(const engine::Analysis& a, const engine::Output& out) {
   json j;
-  const auto& g = a.graph;
+  const auto& g = out.layoutGraph(a);  // with masses (D-quality-20), the regrouped graph
   const auto& labels = out.labels;
   j["analysis"] = {{"width", g.width},
                    {"height", g.height},
@@ -126,6 +126,7 @@ nlohmann::json layoutJson(const engine::Analysis& a, const engine::Output& out) 
             {"background_px", p.background_px},
             {"bbox", p.bbox}};
     if (i < labels.color.size()) pj["color"] = labels.color[i] == engine::kBlack ? "black" : "white";
+    if (p.mass) pj["mass"] = true;
     if (p.component < a.shapes().component_class.size()) pj["congruence_class"] = a.shapes().component_class[p.component];
     patches.push_back(std::move(pj));
   }

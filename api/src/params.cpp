@@ -174,6 +174,9 @@ std::vector<engine::OutputRequest> outputRequests(const RenderParams& p, uint32_
         r.layout.tie_congruent = true;  // D-quality-6
         r.alike_halo_tolerance = 0.2;   // D-quality-10
         r.feature_lines.non_manifold_edges = true;  // D-sharp-2
+        r.masses = true;                            // D-quality-20
+        // D-sharp-3: a bevel narrower than one output pixel is a sharp edge at this size.
+        r.feature_lines.bevel_px = engine::widthForSize(long_side, internal_long_side, 1.0);
       }
       r.background = p.background;
       r.invert = p.invert;

@@ -63,6 +63,7 @@ struct PrepareOptions {
 struct ShapeAnalysis {
   ShapeGraph shapes;
   std::vector<SharpEdge> sharp_edges;
+  std::vector<SharpEdge> bevel_edges;  // D-sharp-3 (findBevelEdges); used by the size policy only
   double congruence_ms = 0, sharp_edges_ms = 0;
 };
 
@@ -119,6 +120,7 @@ struct Analysis {
   const Model& model() const { return prepared->model; }
   const ShapeGraph& shapes() const { return shape->shapes; }
   const std::vector<SharpEdge>& sharpEdges() const { return shape->sharp_edges; }
+  const std::vector<SharpEdge>& bevelEdges() const { return shape->bevel_edges; }
 };
 
 // Every option of prepare and of the B&W view analysis, as one struct (CLI and tools).
@@ -163,6 +165,9 @@ struct OutputRequest {
   double clean_stroke_px = 0;
   // D-quality-12: the cleaning keeps parts (EncodeOptions::clean_keep_parts).
   bool clean_keep_parts = false;
+  // D-quality-20: clusters of sub-Width patches become one mass patch (formMasses) before the
+  // layout. false: the paper's patch graph.
+  bool masses = false;
   Background background = Background::kWhite;
   bool invert = false;
   std::map<uint32_t, Color> fixed; // §6.4 colour constraints by component index
@@ -178,6 +183,12 @@ struct Output {
   std::vector<FeatureLine> feature_lines;
   uint32_t halos_drawn = 0, lines_drawn = 0;
   std::vector<StageTime> timings;
+  // The patch graph that labels and feature_lines refer to when it is not Analysis::graph (masses
+  // formed, D-quality-20); null: Analysis::graph.
+  std::shared_ptr<const PatchGraph> graph;
+  const PatchGraph& layoutGraph(const Analysis& analysis) const {
+    return graph ? *graph : analysis.graph;
+  }
 };
 
 namespace bw {

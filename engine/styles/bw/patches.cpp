@@ -393,7 +393,8 @@ bool measureRaw(const RenderBuffers& buffers, unsigned threads, const Deadline& 
 // the same component (D-patch-2). Sets, per raw region, the root region it now belongs to.
 // Returns false when the deadline expired (checked every 16384 steps).
 bool mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
-                    const Deadline& deadline, std::vector<uint32_t>* root, uint64_t* merged) {
+                    const std::vector<uint8_t>* mergeable, const Deadline& deadline,
+                    std::vector<uint32_t>* root, uint64_t* merged) {
   const size_t n = raw.regions.size();
   // CSR adjacency between raw regions.
   std::vector<uint32_t> offset(n + 1, 0);
@@ -428,6 +429,7 @@ bool mergeFragments(const RawAnalysis& raw, double min_px, double max_sliver_px,
     return a;
   };
   auto toMerge = [&](uint32_t r) {
+    if (mergeable && !(*mergeable)[r]) return false;
     const double s = static_cast<double>(size[r]);
     return s < min_px || (sliver[r] && s < max_sliver_px);
   };
@@ -665,29 +667,21 @@ std::vector<std::array<uint32_t, 2>> findInclusions(
   return inclusions;
 }
 
-}  // namespace
-
-Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
-                                   const PatchOptions& options, const Deadline& deadline) {
+// Measures, fragment merging and the graph of resolved raw regions (buildPatchGraph after the
+// flooding; regroupPatchGraph). `component`: per raw region, replaces the component read from the
+// buffers; `mergeable`: per raw region, whether it may be merged as a tiny fragment or sliver
+// (nullptr: all). `merged_before` is added to PatchGraph::fragments_merged.
+Result<PatchGraph> finishGraph(RawAnalysis raw, const RenderBuffers& buffers,
+                               const PatchOptions& options, const std::vector<uint32_t>* component,
+                               const std::vector<uint8_t>* mergeable, uint64_t merged_before,
+                               const Deadline& deadline) {
   const int w = buffers.width, h = buffers.height;
-  if (w <= 0 || h <= 0) return mismatchError("non-positive buffer size");
   const size_t npx = static_cast<size_t>(w) * static_cast<size_t>(h);
-  if (buffers.triangle.size() != npx || buffers.component.size() != npx ||
-      buffers.depth.size() != npx)
-    return mismatchError("buffer sizes differ from width * height");
-  if (model.triangle_component.size() != model.triangles.size())
-    return mismatchError("model without per-triangle components");
-  if (deadline.expired()) return deadlineError("flooding");
-
-  RawAnalysis raw;
-  if (auto flooded = flood(model, buffers, options.threads, deadline, &raw); !flooded)
-    return std::move(flooded).error();
-  if (raw.regions.empty())
-    return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
-                     "buildPatchGraph: no pixel hit the model");
   if (deadline.expired()) return deadlineError("measuring");
   if (!measureRaw(buffers, options.threads, deadline, &raw) || deadline.expired())
     return deadlineError("fragment merging");
+  if (component)
+    for (size_t r = 0; r < raw.regions.size(); ++r) raw.regions[r].component = (*component)[r];
 
   PatchGraph graph;
   graph.width = w;
@@ -703,7 +697,9 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   const double min_px = std::max(options.min_fragment_px_at_1600 * area_scale, 1.5);
   const double max_sliver_px = options.max_sliver_px_at_1600 * std::sqrt(area_scale);
   std::vector<uint32_t> root;
-  if (!mergeFragments(raw, min_px, max_sliver_px, deadline, &root, &graph.fragments_merged) ||
+  graph.fragments_merged = merged_before;
+  if (!mergeFragments(raw, min_px, max_sliver_px, mergeable, deadline, &root,
+                      &graph.fragments_merged) ||
       deadline.expired())
     return deadlineError("patch measures");
 
@@ -811,5 +807,67 @@ Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buff
   graph.inclusions = findInclusions(neighbours, patches, graph.boundaries);
   return graph;
 }
+
+}  // namespace
+
+Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
+                                   const PatchOptions& options, const Deadline& deadline) {
+  const int w = buffers.width, h = buffers.height;
+  if (w <= 0 || h <= 0) return mismatchError("non-positive buffer size");
+  const size_t npx = static_cast<size_t>(w) * static_cast<size_t>(h);
+  if (buffers.triangle.size() != npx || buffers.component.size() != npx ||
+      buffers.depth.size() != npx)
+    return mismatchError("buffer sizes differ from width * height");
+  if (model.triangle_component.size() != model.triangles.size())
+    return mismatchError("model without per-triangle components");
+  if (deadline.expired()) return deadlineError("flooding");
+
+  RawAnalysis raw;
+  if (auto flooded = flood(model, buffers, options.threads, deadline, &raw); !flooded)
+    return std::move(flooded).error();
+  if (raw.regions.empty())
+    return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
+                     "buildPatchGraph: no pixel hit the model");
+  return finishGraph(std::move(raw), buffers, options, nullptr, nullptr, 0, deadline);
+}
+
+Result<PatchGraph> regroupPatchGraph(const PatchGraph& graph, const RenderBuffers& buffers,
+                                     const std::vector<int32_t>& labels,
+                                     const std::vector<uint32_t>& region_component,
+                                     const std::vector<uint8_t>& region_mergeable,
+                                     const PatchOptions& options, const Deadline& deadline) {
+  const size_t npx = static_cast<size_t>(graph.width) * static_cast<size_t>(graph.height);
+  if (buffers.width != graph.width || buffers.height != graph.height || labels.size() != npx ||
+      buffers.depth.size() != npx || region_mergeable.size() != region_component.size())
+    return mismatchError("regroupPatchGraph: sizes differ");
+  // Regions renumbered in raster order of their first pixel (the order buildPatchGraph gives).
+  RawAnalysis raw;
+  raw.labels.resize(npx);
+  std::vector<int32_t> renumber(region_component.size(), -1);
+  std::vector<uint32_t> component;
+  std::vector<uint8_t> mergeable;
+  for (size_t i = 0; i < npx; ++i) {
+    const int32_t l = labels[i];
+    if (l < 0) {
+      raw.labels[i] = kBackground;
+      continue;
+    }
+    if (static_cast<size_t>(l) >= region_component.size())
+      return mismatchError("regroupPatchGraph: region id out of range");
+    if (renumber[l] < 0) {
+      renumber[l] = static_cast<int32_t>(component.size());
+      component.push_back(region_component[l]);
+      mergeable.push_back(region_mergeable[l]);
+    }
+    raw.labels[i] = renumber[l];
+  }
+  if (component.empty())
+    return makeError(ErrorCode::kEmptyScene, "the model is not visible from this view",
+                     "regroupPatchGraph: no foreground pixel");
+  raw.regions.assign(component.size(), RegionStats{});
+  return finishGraph(std::move(raw), buffers, options, &component, &mergeable,
+                     graph.fragments_merged, deadline);
+}
+
 
 }  // namespace bwthumb::engine

@@ -162,6 +162,7 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
     const engine::Output& out = outputs->front();
     const engine::Analysis& a = *analysis;
     const engine::PatchGraph& g = a.graph;
+    const engine::PatchGraph& lg = out.layoutGraph(a);  // the graph of out.labels (D-quality-20)
     cv::Mat png = cv::imdecode(out.bytes, cv::IMREAD_GRAYSCALE);
     const int W = png.cols, H = png.rows;
     cv::Mat black = png == 0;
@@ -197,7 +198,7 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
       if (l == engine::kBackground) continue;
       const uint32_t c = g.patches[static_cast<size_t>(l)].component;
       ++comp_px[c];
-      comp_black_px[c] += out.labels.color[static_cast<size_t>(l)] == engine::kBlack;
+      comp_black_px[c] += out.labels.color[static_cast<size_t>(lg.labels[i])] == engine::kBlack;
     }
     std::map<uint32_t, cv::Mat> masks;
     auto maskOf = [&](uint32_t c) -> const cv::Mat& {
@@ -228,9 +229,9 @@ int qualityOne(const fs::path& path, const std::string& name, const std::vector<
       std::fill(no_halo.halo.begin(), no_halo.halo.end(), 0);
       std::vector<engine::FeatureLine> no_lines;
       const engine::LayoutImage imgs[3] = {
-          engine::realiseLayout(g, no_halo, no_lines, out.request.width_px),
-          engine::realiseLayout(g, out.labels, no_lines, out.request.width_px),
-          engine::realiseLayout(g, out.labels, out.feature_lines, out.request.width_px)};
+          engine::realiseLayout(lg, no_halo, no_lines, out.request.width_px),
+          engine::realiseLayout(lg, out.labels, no_lines, out.request.width_px),
+          engine::realiseLayout(lg, out.labels, out.feature_lines, out.request.width_px)};
       for (const engine::LayoutImage& l : imgs) {
         const engine::Downsampled d = engine::downsampleLayout(l, W, H, false);
         cv::Mat m(H, W, CV_8U);
@@ -342,8 +343,8 @@ int whyOne(const fs::path& path, const std::string& name, int size, const api::K
   if (!analysis) return 1;
   auto outputs = engine::Engine::renderAll(*analysis, requests, limits, engine::Deadline::never());
   if (!outputs) return 1;
-  const engine::PatchGraph& g = analysis->graph;
   const engine::Output& out = outputs->front();
+  const engine::PatchGraph& g = out.layoutGraph(*analysis);  // with masses, the regrouped graph
   engine::LayoutOptions lo = out.request.layout;
   lo.width_px = out.request.width_px;
   std::map<std::string, int> count;

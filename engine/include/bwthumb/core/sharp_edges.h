@@ -25,6 +25,13 @@ struct SharpEdgeOptions {
   // D-sharp-2: two faces of a non-manifold edge whose half-planes are within this angle are the
   // same surface twice (duplicated faces).
   double coincident_deg = 1.0;
+  // D-sharp-3: bevels (findBevelEdges). Edges whose faces turn by at least bevel_min_step_deg
+  // (and less than min_normal_angle_deg) are followed across the surface, perpendicular to the
+  // edge, on both sides, for at most bevel_max_width (normalised model units: the longest side
+  // spans 2) and bevel_max_crossings faces per side. 0 width: no bevel search.
+  double bevel_max_width = 0.1;
+  double bevel_min_step_deg = 15.0;
+  uint32_t bevel_max_crossings = 32;
 };
 
 // A sharp edge of the welded mesh: two vertices and the component it belongs to.
@@ -32,6 +39,10 @@ struct SharpEdge {
   uint32_t v0 = 0, v1 = 0;
   uint32_t component = 0;
   bool non_manifold = false;  // three or more faces (D-sharp-2); §6.1's edges have two
+  // D-sharp-3 (findBevelEdges only): the bevel's width, normalised model units: the surface
+  // distance from the edge's midpoint, perpendicular to it, at which the faces reached on its two
+  // sides differ by min_normal_angle_deg. 0: a sharp edge of §6.1.
+  double bevel_width = 0;
 };
 
 // Sharp edges of every component: manifold edges (exactly two faces) meeting at a sharp angle,
@@ -44,5 +55,19 @@ struct SharpEdge {
 // the edge in the same direction (inconsistent winding) one normal is flipped before comparing.
 // Vertex indices are Model::vertices indices (the welded mesh). Thread-safe.
 std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions& options);
+
+// D-sharp-3: the edges of bevels, i.e. strips of faces that together turn the surface by
+// min_normal_angle_deg (the §6.1 threshold) within bevel_max_width although no single edge does.
+// For every edge on exactly two distinct half-planes (manifold, or faces stored twice as in
+// D-sharp-2) whose faces turn by at least bevel_min_step_deg and less than min_normal_angle_deg,
+// the surface is walked from the edge's midpoint, perpendicular to the edge, on both sides
+// (straightest path: across each face, then unfolded over the next edge; a boundary edge or one
+// with three or more half-planes ends the walk on that side); the edge is returned with
+// bevel_width = the smallest distance w, walked on both sides, at which the faces reached differ
+// by more than min_normal_angle_deg (normals oriented along the walk, so winding and duplicated
+// faces play no part). Edges without such a w up to bevel_max_width are not returned. A bevel is
+// a sharp edge only at scales where w is below a pixel (FeatureLineOptions::bevel_px); at 1600 px
+// (the paper) they are not used. Sorted by (component, v0, v1), v0 < v1. Thread-safe.
+std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions& options);
 
 }  // namespace bwthumb::engine

@@ -45,6 +45,9 @@ struct Patch {
   double border_px = 0;         // of those, pixel edges on the image border
   double mean_depth = 0;        // mean linear depth of its pixels
   std::array<int, 4> bbox{0, 0, 0, 0};  // x0, y0, x1, y1 (inclusive) in analysis pixels
+  // D-quality-20: a mass of sub-Width parts (formMasses); `component` is then a number past the
+  // model's components, one per mass.
+  bool mass = false;
 };
 
 // Boundary node B_ij between two neighbouring patches. `front` occludes `back` (smaller depth on
@@ -84,5 +87,18 @@ struct PatchGraph {
 // 1600 x 1600 buffers: ~20 ms for a handful of patches, ~60 ms for ~500 (tests/bench).
 Result<PatchGraph> buildPatchGraph(const Model& model, const RenderBuffers& buffers,
                                    const PatchOptions& options, const Deadline& deadline);
+
+// The graph of a new grouping of `graph`'s foreground pixels: `labels` holds a region id per pixel
+// (kBackground exactly where graph.labels has it), region r belongs to component
+// region_component[r] and may be merged into a neighbour as a tiny fragment or sliver (D-patch-2)
+// only when region_mergeable[r]. Regions become patches numbered in raster order of their first
+// pixel and are measured as buildPatchGraph measures them (same depth buffer, same options), so a
+// region equal to a patch of `graph` gets that patch's measures. Fails with kInvalidParameter when
+// sizes or ids do not match, kDeadlineExceeded as buildPatchGraph.
+Result<PatchGraph> regroupPatchGraph(const PatchGraph& graph, const RenderBuffers& buffers,
+                                     const std::vector<int32_t>& labels,
+                                     const std::vector<uint32_t>& region_component,
+                                     const std::vector<uint8_t>& region_mergeable,
+                                     const PatchOptions& options, const Deadline& deadline);
 
 }  // namespace bwthumb::engine

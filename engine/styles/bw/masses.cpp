@@ -1,0 +1,138 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+// Stage `masses` (D-quality-20): clusters of sub-Width patches merged into one patch.
+#include "bwthumb/styles/bw/masses.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace bwthumb::engine {
+
+Result<std::optional<Masses>> formMasses(const PatchGraph& graph, const RenderBuffers& buffers,
+                                         const std::vector<uint8_t>& fixed_component,
+                                         uint32_t first_mass_component, const MassOptions& options,
+                                         const PatchOptions& patch_options,
+                                         const Deadline& deadline) {
+  const int w = graph.width, h = graph.height;
+  const uint32_t np = static_cast<uint32_t>(graph.patches.size());
+  if (!(options.width_px > 0) || !std::isfinite(options.width_px) || w <= 0 || h <= 0 ||
+      graph.labels.size() != static_cast<size_t>(w) * static_cast<size_t>(h))
+    return std::optional<Masses>{};
+  auto isFixed = [&](uint32_t c) { return c < fixed_component.size() && fixed_component[c]; };
+  std::vector<uint8_t> member(np, 0);
+  uint32_t members = 0;
+  int x0 = w, y0 = h, x1 = -1, y1 = -1;
+  for (uint32_t p = 0; p < np; ++p) {
+    const Patch& patch = graph.patches[p];
+    if (isFixed(patch.component) || !(patch.max_dt_px < options.member_max_d * options.width_px))
+      continue;
+    member[p] = 1;
+    ++members;
+    x0 = std::min(x0, patch.bbox[0]);
+    y0 = std::min(y0, patch.bbox[1]);
+    x1 = std::max(x1, patch.bbox[2]);
+    y1 = std::max(y1, patch.bbox[3]);
+  }
+  if (members < std::max(options.min_members, 2u)) return std::optional<Masses>{};
+
+  // The closing's window: the members' box grown by the disk radius and one pixel of zero rim
+  // (the image border counts as outside, as for D(P)).
+  const int pad = static_cast<int>(std::ceil(options.width_px / 2)) + 1;
+  const int wx0 = x0 - pad, wy0 = y0 - pad;
+  const int ww = x1 - x0 + 1 + 2 * pad, wh = y1 - y0 + 1 + 2 * pad;
+  cv::Mat mask(wh, ww, CV_8U, cv::Scalar(0)), foreground(wh, ww, CV_8U, cv::Scalar(0));
+  for (int y = std::max(0, wy0); y < std::min(h, wy0 + wh); ++y) {
+    const int32_t* row = graph.labels.data() + static_cast<size_t>(y) * w;
+    uint8_t* m = mask.ptr<uint8_t>(y - wy0);
+    uint8_t* f = foreground.ptr<uint8_t>(y - wy0);
+    for (int x = std::max(0, wx0); x < std::min(w, wx0 + ww); ++x) {
+      const int32_t l = row[x];
+      if (l == kBackground) continue;
+      f[x - wx0] = 1;
+      m[x - wx0] = member[static_cast<size_t>(l)];
+    }
+  }
+  if (deadline.expired())
+    return makeError(ErrorCode::kDeadlineExceeded, "the job took too long",
+                     "deadline expired in formMasses");
+  // Closing by the disk of diameter Width, by two exact Euclidean distance transforms (the cost
+  // does not grow with Width): dilated = within Width / 2 of a member pixel; closed = pixels whose
+  // distance to the outside of `dilated` exceeds Width / 2.
+  const double radius = options.width_px / 2;
+  cv::Mat not_member = mask == 0, to_member, dilated, to_outside, closed;
+  cv::distanceTransform(not_member, to_member, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  dilated = to_member <= radius;
+  cv::distanceTransform(dilated, to_outside, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  closed = (to_outside > radius) & foreground;  // 0 / 1: foreground holds 0 / 1
+  // The window's rim is zero: outside it no pixel is closed (members lie >= pad inside).
+  closed.row(0).setTo(0);
+  closed.row(wh - 1).setTo(0);
+  closed.col(0).setTo(0);
+  closed.col(ww - 1).setTo(0);
+  for (int y = 0; y < wh; ++y)  // the image border is outside
+    for (int x = 0; x < ww; ++x)
+      if (wx0 + x < 0 || wy0 + y < 0 || wx0 + x >= w || wy0 + y >= h) closed.at<uint8_t>(y, x) = 0;
+
+  cv::Mat cluster;
+  const int nclusters = cv::connectedComponents(closed, cluster, 4, CV_32S);
+  cv::Mat dist;
+  cv::distanceTransform(closed, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  std::vector<float> max_d(static_cast<size_t>(nclusters), 0.f);
+  std::vector<std::vector<uint32_t>> cluster_members(static_cast<size_t>(nclusters));
+  std::vector<int32_t> last_member(static_cast<size_t>(nclusters), -1);
+  for (int y = 0; y < wh; ++y) {
+    const int32_t* c = cluster.ptr<int32_t>(y);
+    const float* d = dist.ptr<float>(y);
+    for (int x = 0; x < ww; ++x) {
+      const int32_t k = c[x];
+      if (k <= 0) continue;
+      max_d[k] = std::max(max_d[k], d[x]);
+      const int32_t l = graph.labels[static_cast<size_t>(wy0 + y) * w + (wx0 + x)];
+      if (member[static_cast<size_t>(l)] && last_member[k] != l) {
+        cluster_members[k].push_back(static_cast<uint32_t>(l));
+        last_member[k] = l;
+      }
+    }
+  }
+  // Masses in cluster order (raster order of the clusters' first pixels).
+  std::vector<int32_t> mass_of(static_cast<size_t>(nclusters), -1);
+  Masses out;
+  for (int k = 1; k < nclusters; ++k) {
+    auto& m = cluster_members[k];
+    std::sort(m.begin(), m.end());
+    m.erase(std::unique(m.begin(), m.end()), m.end());
+    if (m.size() < options.min_members || !(max_d[k] >= options.mass_min_d * options.width_px))
+      continue;
+    mass_of[k] = static_cast<int32_t>(out.count++);
+    out.members += static_cast<uint32_t>(m.size());
+  }
+  if (out.count == 0) return std::optional<Masses>{};
+
+  std::vector<int32_t> labels = graph.labels;
+  std::vector<uint32_t> component(np + out.count);
+  std::vector<uint8_t> mergeable(np + out.count, 0);
+  for (uint32_t p = 0; p < np; ++p) component[p] = graph.patches[p].component;
+  for (uint32_t k = 0; k < out.count; ++k) component[np + k] = first_mass_component + k;
+  for (int y = 0; y < wh; ++y) {
+    const int32_t* c = cluster.ptr<int32_t>(y);
+    for (int x = 0; x < ww; ++x) {
+      if (c[x] <= 0 || mass_of[c[x]] < 0) continue;
+      int32_t& l = labels[static_cast<size_t>(wy0 + y) * w + (wx0 + x)];
+      if (!member[static_cast<size_t>(l)]) {
+        mergeable[static_cast<size_t>(l)] = 1;  // a remnant: may be a tiny fragment now
+        ++out.gap_px;
+      }
+      l = static_cast<int32_t>(np) + mass_of[c[x]];
+    }
+  }
+  auto regrouped =
+      regroupPatchGraph(graph, buffers, labels, component, mergeable, patch_options, deadline);
+  if (!regrouped) return std::move(regrouped).error();
+  out.graph = std::move(regrouped).value();
+  for (Patch& p : out.graph.patches) p.mass = p.component >= first_mass_component;
+  return std::optional<Masses>(std::move(out));
+}
+
+}  // namespace bwthumb::engine
