@@ -227,9 +227,11 @@ struct WalkEvent {
 // Straightest walk over the surface from point p on edge (a, b) of face `face`, direction d (unit,
 // in the face's plane), with the face's normal n oriented along the walk: the normal of every face
 // entered and the distance at which it is entered, up to max_width or max_crossings.
-void walk(const Model& model, const EdgeFaces& index, uint32_t face, uint32_t a, uint32_t b, Vec3 p,
-          Vec3 d, Vec3 n, double max_width, uint32_t max_crossings, double cos_coincident,
-          std::vector<WalkEvent>* events) {
+// Returns the distance at which the walk ended (max_width, or where it met a boundary, a junction
+// or the crossing limit).
+double walk(const Model& model, const EdgeFaces& index, uint32_t face, uint32_t a, uint32_t b,
+            Vec3 p, Vec3 d, Vec3 n, double max_width, uint32_t max_crossings,
+            double cos_coincident, std::vector<WalkEvent>* events) {
   double travelled = 0;
   for (uint32_t crossing = 0; crossing < max_crossings; ++crossing) {
     const auto& tri = model.triangles[face];
@@ -251,12 +253,14 @@ void walk(const Model& model, const EdgeFaces& index, uint32_t face, uint32_t a,
         eb = vb;
       }
     }
-    if (!std::isfinite(best_t) || travelled + best_t >= max_width) return;
+    if (!std::isfinite(best_t)) return travelled;
+    if (travelled + best_t >= max_width) return max_width;
     Vec3 h_from;
-    if (!halfPlane(model, face, ea, eb, &h_from)) return;
+    if (!halfPlane(model, face, ea, eb, &h_from)) return travelled + best_t;
     uint32_t next;
     Vec3 h_to;
-    if (!across(model, index, ea, eb, h_from, cos_coincident, &next, &h_to)) return;
+    if (!across(model, index, ea, eb, h_from, cos_coincident, &next, &h_to))
+      return travelled + best_t;
     Vec3 e = normalize(model.vertices[eb].toDouble() - model.vertices[ea].toDouble());
     if (dot(cross(e, h_from), n) < 0) e = -e;  // n = e x h_from: the surface's side
     const Vec3 n_next = normalize(cross(e, -h_to));  // unfolded: a flat continuation keeps n
@@ -270,6 +274,7 @@ void walk(const Model& model, const EdgeFaces& index, uint32_t face, uint32_t a,
     b = eb;
     n = n_next;
   }
+  return travelled;
 }
 
 }  // namespace
@@ -282,6 +287,7 @@ std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions
   const double cos_coincident = std::cos(options.coincident_deg * std::numbers::pi / 180);
   const EdgeFaces index(model);
   std::vector<WalkEvent> side[2];
+  double end[2];
   for (uint32_t v0 = 0; v0 + 1 < index.start.size(); ++v0) {
     for (size_t i = index.start[v0], e = index.start[v0 + 1]; i < e;) {
       const uint32_t v1 = index.uses[i].v1;
@@ -308,15 +314,28 @@ std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions
         side[s].clear();
         side[s].push_back({0.0, s == 0 ? n0 : n1});
         // Walking away from the edge on side s, the surface's normal oriented as n0 / n1.
-        walk(model, index, f[s], v0, v1, mid, h[s], s == 0 ? n0 : n1, options.bevel_max_width,
-             options.bevel_max_crossings, cos_coincident, &side[s]);
+        end[s] = walk(model, index, f[s], v0, v1, mid, h[s], s == 0 ? n0 : n1,
+                      options.bevel_max_width, options.bevel_max_crossings, cos_coincident,
+                      &side[s]);
       }
       // Smallest distance at which the faces reached on the two sides turn by the §6.1 angle.
       size_t a = 0, b = 0;
-      double width = -1;
+      double width = -1, extent = 0;
       while (true) {
         if (dot(side[0][a].normal, side[1][b].normal) < cos_limit) {
           width = std::max(side[0][a].distance, side[1][b].distance);
+          // How far the two surfaces the bevel joins go on beyond it without a further step.
+          extent = std::numeric_limits<double>::infinity();
+          for (int s = 0; s < 2; ++s) {
+            const size_t k = s == 0 ? a : b;
+            double flat_end = end[s];
+            for (size_t q = k + 1; q < side[s].size(); ++q)
+              if (dot(side[s][q].normal, side[s][k].normal) < cos_step) {
+                flat_end = side[s][q].distance;
+                break;
+              }
+            extent = std::min(extent, flat_end - width);
+          }
           break;
         }
         const bool more_a = a + 1 < side[0].size(), more_b = b + 1 < side[1].size();
@@ -329,7 +348,7 @@ std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions
       if (width > 0 && width <= options.bevel_max_width) {
         const uint32_t c =
             first < model.triangle_component.size() ? model.triangle_component[first] : 0u;
-        out.push_back({v0, v1, c, faces > 2, width});
+        out.push_back({v0, v1, c, faces > 2, width, std::max(0.0, extent)});
       }
     }
   }

@@ -75,26 +75,30 @@ std::set<uint32_t> visibleParts(const Rendered& r) {
   return out;
 }
 
-// Components (model indices) whose every pixel lies in a mass patch of colour `c`.
-std::set<uint32_t> componentsInMasses(const Rendered& r, Color c) {
+// Share of the parts' (components other than the plate) visible pixels in mass patches of colour
+// `c`, and the parts with at least one pixel in such a mass.
+std::pair<double, std::set<uint32_t>> partsInMasses(const Rendered& r, Color c) {
   const PatchGraph& g = r.analysis.graph;
   const PatchGraph& lg = r.output.layoutGraph(r.analysis);
-  std::set<uint32_t> seen, outside;
+  uint64_t parts = 0, in = 0;
+  std::set<uint32_t> touching;
   for (size_t i = 0; i < g.labels.size(); ++i) {
     if (g.labels[i] == kBackground) continue;
     const uint32_t comp = g.patches[static_cast<size_t>(g.labels[i])].component;
+    if (comp == 0) continue;
     const auto l = static_cast<size_t>(lg.labels[i]);
-    (lg.patches[l].mass && r.output.labels.color[l] == c ? seen : outside).insert(comp);
+    ++parts;
+    if (lg.patches[l].mass && r.output.labels.color[l] == c) {
+      ++in;
+      touching.insert(comp);
+    }
   }
-  std::set<uint32_t> all;
-  for (uint32_t comp : seen)
-    if (!outside.count(comp)) all.insert(comp);
-  return all;
+  return {parts ? static_cast<double>(in) / static_cast<double>(parts) : 0.0, touching};
 }
 
 TEST(Masses, GridOfSubWidthBoxesOnAPlateIsOneBlackMassOnTheWhitePlate) {
   // 36 boxes of 0.04 (about an output pixel at 64 and 128 px) with gaps of 0.04 (under Width):
-  // one mass, black, holding every visible box; the plate (a base, D-quality-5) stays white around it.
+  // one mass, black, holding the boxes; the plate (a base, D-quality-5) stays white around it.
   test::SceneDesc s = plate();
   addGrid(&s, 6, 0.04, 0.08, 0.0);
   for (int size : {64, 128}) {
@@ -104,7 +108,11 @@ TEST(Masses, GridOfSubWidthBoxesOnAPlateIsOneBlackMassOnTheWhitePlate) {
     ASSERT_EQ(m.size(), 1u) << size;
     EXPECT_GE(2 * m[0]->max_dt_px, r.output.request.width_px) << size;
     EXPECT_GE(visibleParts(r).size(), 18u) << size;  // the others are hidden behind them
-    EXPECT_EQ(componentsInMasses(r, kBlack), visibleParts(r)) << size;
+    // Most of the boxes' pixels are the mass (64 px: 83%, 128 px: 98%); what is left are tips
+    // narrower than Width (the mass is the closing's opening), which stay as they were.
+    const auto [share, touching] = partsInMasses(r, kBlack);
+    EXPECT_GE(share, size == 64 ? 0.8 : 0.95) << size;
+    EXPECT_GE(touching.size(), visibleParts(r).size() * 8 / 10) << size;
     // The plate's patches outside the mass are white.
     const PatchGraph& lg = r.output.layoutGraph(r.analysis);
     for (size_t p = 0; p < lg.patches.size(); ++p) {
@@ -125,7 +133,11 @@ TEST(Masses, StreetsWiderThanWidthKeepTwoMassesApartAndLargeBoxesAreNoMass) {
   addGrid(&s, 5, 0.04, 0.08, 0.9);
   const Rendered r = renderWith(s, {{"size", "64"}}, "two_grids_64");
   ASSERT_EQ(masses(r).size(), 2u);
-  EXPECT_EQ(componentsInMasses(r, kBlack), visibleParts(r));
+  EXPECT_GE(partsInMasses(r, kBlack).first, 0.7);  // 75%: 5 x 5 boxes have more tips
+  const PatchGraph& lg = r.output.layoutGraph(r.analysis);
+  for (size_t p = 0; p < lg.patches.size(); ++p) {
+    if (lg.patches[p].component == 0) EXPECT_EQ(r.output.labels.color[p], kWhite);
+  }
   // At 1024 px the same boxes are ~9 px wide: recognisable (2 D(P) >= Width), no mass.
   const Rendered big = renderWith(s, {{"size", "1024"}}, "two_grids_1024");
   EXPECT_TRUE(masses(big).empty());

@@ -30,7 +30,10 @@ std::vector<FeatureLine> traceFeatureLines(const Model& model, const Camera& cam
     if (e.bevel_width > 0) {  // D-sharp-3: a bevel is an edge where it is below bevel_px pixels
       const double footprint =
           info.pixel_size * (info.perspective ? 0.5 * (pe.depth0 + pe.depth1) : 1.0);
-      if (!(e.bevel_width <= options.bevel_px * footprint)) continue;
+      // Narrower than bevel_px pixels, between surfaces that are wider.
+      if (!(e.bevel_width <= options.bevel_px * footprint) ||
+          !(e.bevel_extent >= options.bevel_px * footprint))
+        continue;
     }
     pe.component = e.component;
     projected.push_back(pe);

@@ -75,10 +75,18 @@ Result<std::optional<Masses>> formMasses(const PatchGraph& graph, const RenderBu
     for (int x = 0; x < ww; ++x)
       if (wx0 + x < 0 || wy0 + y < 0 || wx0 + x >= w || wy0 + y >= h) closed.at<uint8_t>(y, x) = 0;
 
+  // The mass is the part of the closing at least Width wide: its opening by the same disk (the
+  // pixels within Width / 2 of a pixel whose distance to the outside exceeds Width / 2). Thinner
+  // arms (a bridge, a single rod) stay with their own patches.
+  cv::Mat in_closed, to_eroded, core;
+  cv::distanceTransform(closed, in_closed, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  const cv::Mat not_eroded = in_closed <= radius;
+  cv::distanceTransform(not_eroded, to_eroded, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  core = (to_eroded <= radius) & closed;
   cv::Mat cluster;
-  const int nclusters = cv::connectedComponents(closed, cluster, 4, CV_32S);
+  const int nclusters = cv::connectedComponents(core, cluster, 4, CV_32S);
   cv::Mat dist;
-  cv::distanceTransform(closed, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  cv::distanceTransform(core, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
   std::vector<float> max_d(static_cast<size_t>(nclusters), 0.f);
   std::vector<std::vector<uint32_t>> cluster_members(static_cast<size_t>(nclusters));
   std::vector<int32_t> last_member(static_cast<size_t>(nclusters), -1);
@@ -120,10 +128,8 @@ Result<std::optional<Masses>> formMasses(const PatchGraph& graph, const RenderBu
     for (int x = 0; x < ww; ++x) {
       if (c[x] <= 0 || mass_of[c[x]] < 0) continue;
       int32_t& l = labels[static_cast<size_t>(wy0 + y) * w + (wx0 + x)];
-      if (!member[static_cast<size_t>(l)]) {
-        mergeable[static_cast<size_t>(l)] = 1;  // a remnant: may be a tiny fragment now
-        ++out.gap_px;
-      }
+      mergeable[static_cast<size_t>(l)] = 1;  // what is left of it may be a tiny fragment now
+      out.gap_px += !member[static_cast<size_t>(l)];
       l = static_cast<int32_t>(np) + mass_of[c[x]];
     }
   }

@@ -43,6 +43,9 @@ struct SharpEdge {
   // distance from the edge's midpoint, perpendicular to it, at which the faces reached on its two
   // sides differ by min_normal_angle_deg. 0: a sharp edge of §6.1.
   double bevel_width = 0;
+  // D-sharp-3: how far (normalised model units, up to the walk's end) the surfaces on both sides
+  // go on beyond the bevel without a step of bevel_min_step_deg: the smaller of the two.
+  double bevel_extent = 0;
 };
 
 // Sharp edges of every component: manifold edges (exactly two faces) meeting at a sharp angle,
@@ -65,9 +68,11 @@ std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions
 // with three or more half-planes ends the walk on that side); the edge is returned with
 // bevel_width = the smallest distance w, walked on both sides, at which the faces reached differ
 // by more than min_normal_angle_deg (normals oriented along the walk, so winding and duplicated
-// faces play no part). Edges without such a w up to bevel_max_width are not returned. A bevel is
-// a sharp edge only at scales where w is below a pixel (FeatureLineOptions::bevel_px); at 1600 px
-// (the paper) they are not used. Sorted by (component, v0, v1), v0 < v1. Thread-safe.
+// faces play no part), and bevel_extent = how far the two surfaces it joins go on beyond w
+// without a step of bevel_min_step_deg (the smaller side; around a tube thinner than w the walk keeps turning and
+// the extent is small). Edges without such a w up to bevel_max_width are not returned. A bevel is
+// a sharp edge only at scales where w is below a pixel and the extent is not
+// (FeatureLineOptions::bevel_px); the paper's path does not use them. Sorted by (component, v0, v1), v0 < v1. Thread-safe.
 std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions& options);
 
 }  // namespace bwthumb::engine

@@ -38,7 +38,8 @@ struct FeatureLineOptions {
   // only the manifold edges of §6.1 (the paper).
   bool non_manifold_edges = false;
   // D-sharp-3: a bevel edge (SharpEdge::bevel_width > 0) is traced when its width is at most this
-  // many analysis-pixel footprints at its midpoint's depth; the size policy sets one output pixel.
+  // many analysis-pixel footprints at its midpoint's depth and the surfaces it joins go on for at
+  // least as many (SharpEdge::bevel_extent); the size policy sets one output pixel.
   // 0: bevel edges are not traced (the paper).
   double bevel_px = 0;
   // Threads that rasterise the projected edges (0: hardware concurrency); the lines do not depend
