@@ -431,7 +431,7 @@ Result<Realised> realise(const Analysis& a, const OutputRequest& req, TracedLine
                               PatchOptions po;
                               po.threads = a.threads;
                               auto masses = formMasses(
-                                  a.graph, a.buffers, fixed,
+                                  a.graph, a.buffers, fixed, a.shapes().component_class,
                                   static_cast<uint32_t>(a.model().components.size()), mo, po,
                                   deadline);
                               if (!masses) return std::move(masses).error();

@@ -286,6 +286,21 @@ std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions
   const double cos_step = std::cos(options.bevel_min_step_deg * std::numbers::pi / 180);
   const double cos_coincident = std::cos(options.coincident_deg * std::numbers::pi / 180);
   const EdgeFaces index(model);
+  // Unit face normals for the cheap pre-test of manifold edges (as findSharpEdges).
+  std::vector<Vec3> normals(model.triangles.size());
+  std::vector<uint8_t> valid(model.triangles.size(), 0);
+  for (size_t t = 0; t < model.triangles.size(); ++t) {
+    const auto& tri = model.triangles[t];
+    const Vec3 a = model.vertices[tri[0]].toDouble(), b = model.vertices[tri[1]].toDouble(),
+               c = model.vertices[tri[2]].toDouble();
+    const Vec3 nrm = cross(b - a, c - a);
+    const double len = length(nrm);
+    const double scale = std::max(dot(b - a, b - a), dot(c - a, c - a));
+    if (isFinite(nrm) && len > 1e-10 * scale && len > 0) {
+      normals[t] = nrm / len;
+      valid[t] = 1;
+    }
+  }
   std::vector<WalkEvent> side[2];
   double end[2];
   for (uint32_t v0 = 0; v0 + 1 < index.start.size(); ++v0) {
@@ -297,6 +312,14 @@ std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions
       const uint32_t first = index.uses[i].triangle;
       i = j;
       if (faces < 2) continue;
+      if (faces == 2) {  // turn between the normals (winding-corrected) outside [step, limit)
+        const EdgeUse& e0 = index.uses[j - 2];
+        const EdgeUse& e1 = index.uses[j - 1];
+        if (!valid[e0.triangle] || !valid[e1.triangle]) continue;
+        const double c = dot(normals[e0.triangle], normals[e1.triangle]) *
+                         (e0.forward == e1.forward ? -1.0 : 1.0);
+        if (c > cos_step || c < cos_limit) continue;
+      }
       // The two distinct half-planes of the edge.
       Vec3 h[2];
       uint32_t f[2] = {first, first};

@@ -20,9 +20,11 @@ struct MassOptions {
   // Eq. 7 give a member neither contrast nor halo with any neighbour: the layout can only merge it.
   double member_max_d = 0.5;
   // A cluster becomes a mass when its own D is at least mass_min_d * Width (at 0.5 the mass can
-  // contrast with its neighbours, Eq. 3) and it holds at least min_members member patches.
+  // contrast with its neighbours, Eq. 3) and it holds at least min_members member patches (a
+  // city, a grille: with 2 the masses also took pairs of bolts and rods apart from their twins,
+  // D-quality-20).
   double mass_min_d = 0.5;
-  uint32_t min_members = 2;
+  uint32_t min_members = 8;
 };
 
 struct Masses {
@@ -39,9 +41,13 @@ struct Masses {
 // transform maximum >= mass_min_d * Width becomes one patch (Patch::mass, component
 // first_mass_component + k); patches that lost gap pixels keep the rest (tiny remnants merge into
 // a neighbour, D-patch-2); every other patch keeps its pixels and measures. Returns nullopt when
-// no mass forms (the graph is then used as it is). Deterministic; pure.
+// no mass forms (the graph is then used as it is). With `component_class` (congruence class per
+// component; empty: none), a class of which fewer visible members would lie mostly in masses
+// than mostly outside is taken out of the members and the masses are formed again (at most three
+// more rounds), so that congruent parts look alike. Deterministic; pure.
 Result<std::optional<Masses>> formMasses(const PatchGraph& graph, const RenderBuffers& buffers,
                                          const std::vector<uint8_t>& fixed_component,
+                                         const std::vector<uint32_t>& component_class,
                                          uint32_t first_mass_component, const MassOptions& options,
                                          const PatchOptions& patch_options,
                                          const Deadline& deadline);
