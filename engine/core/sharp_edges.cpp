@@ -329,6 +329,15 @@ std::vector<SharpEdge> findBevelEdges(const Model& model, const SharpEdgeOptions
       const double cos_turn = -dot(h[0], h[1]);
       if (cos_turn > cos_step || cos_turn < cos_limit) continue;  // too flat, or sharp already
       const Vec3 pa = model.vertices[v0].toDouble(), pb = model.vertices[v1].toDouble();
+      {  // a bevel has a face narrower than bevel_max_width across the edge on one side at least
+        const Vec3 dir = normalize(pb - pa);
+        auto height = [&](uint32_t t) {
+          const Vec3 q = model.vertices[thirdVertex(model.triangles[t], v0, v1)].toDouble() - pa;
+          return length(q - dir * dot(q, dir));
+        };
+        if (height(f[0]) >= options.bevel_max_width && height(f[1]) >= options.bevel_max_width)
+          continue;
+      }
       const Vec3 u = normalize(pb - pa);
       const Vec3 mid = (pa + pb) * 0.5;
       const Vec3 n0 = normalize(cross(u, h[0]));

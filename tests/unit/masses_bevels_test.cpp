@@ -116,7 +116,9 @@ TEST(Masses, GridOfSubWidthBoxesOnAPlateIsOneBlackMassOnTheWhitePlate) {
     // The plate's patches outside the mass are white.
     const PatchGraph& lg = r.output.layoutGraph(r.analysis);
     for (size_t p = 0; p < lg.patches.size(); ++p) {
-      if (lg.patches[p].component == 0) EXPECT_EQ(r.output.labels.color[p], kWhite) << size;
+      if (lg.patches[p].component == 0) {
+        EXPECT_EQ(r.output.labels.color[p], kWhite) << size;
+      }
     }
     // The paper's path at the same analysis resolution forms no mass.
     const Rendered paper =
@@ -136,7 +138,9 @@ TEST(Masses, StreetsWiderThanWidthKeepTwoMassesApartAndLargeBoxesAreNoMass) {
   EXPECT_GE(partsInMasses(r, kBlack).first, 0.7);  // 75%: 5 x 5 boxes have more tips
   const PatchGraph& lg = r.output.layoutGraph(r.analysis);
   for (size_t p = 0; p < lg.patches.size(); ++p) {
-    if (lg.patches[p].component == 0) EXPECT_EQ(r.output.labels.color[p], kWhite);
+    if (lg.patches[p].component == 0) {
+      EXPECT_EQ(r.output.labels.color[p], kWhite);
+    }
   }
   // At 1024 px the same boxes are ~9 px wide: recognisable (2 D(P) >= Width), no mass.
   const Rendered big = renderWith(s, {{"size", "1024"}}, "two_grids_1024");

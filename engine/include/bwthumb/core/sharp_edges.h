@@ -31,7 +31,7 @@ struct SharpEdgeOptions {
   // spans 2) and bevel_max_crossings faces per side. 0 width: no bevel search.
   double bevel_max_width = 0.1;
   double bevel_min_step_deg = 15.0;
-  uint32_t bevel_max_crossings = 32;
+  uint32_t bevel_max_crossings = 12;
 };
 
 // A sharp edge of the welded mesh: two vertices and the component it belongs to.
@@ -63,7 +63,8 @@ std::vector<SharpEdge> findSharpEdges(const Model& model, const SharpEdgeOptions
 // min_normal_angle_deg (the §6.1 threshold) within bevel_max_width although no single edge does.
 // For every edge on exactly two distinct half-planes (manifold, or faces stored twice as in
 // D-sharp-2) whose faces turn by at least bevel_min_step_deg and less than min_normal_angle_deg,
-// the surface is walked from the edge's midpoint, perpendicular to the edge, on both sides
+// and of which one face at least is narrower than bevel_max_width across the edge, the surface is
+// walked from the edge's midpoint, perpendicular to the edge, on both sides
 // (straightest path: across each face, then unfolded over the next edge; a boundary edge or one
 // with three or more half-planes ends the walk on that side); the edge is returned with
 // bevel_width = the smallest distance w, walked on both sides, at which the faces reached differ
