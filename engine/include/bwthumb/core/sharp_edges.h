@@ -31,7 +31,7 @@ struct SharpEdgeOptions {
   // spans 2) and bevel_max_crossings faces per side. 0 width: no bevel search.
   double bevel_max_width = 0.1;
   double bevel_min_step_deg = 15.0;
-  uint32_t bevel_max_crossings = 12;
+  uint32_t bevel_max_crossings = 8;
 };
 
 // A sharp edge of the welded mesh: two vertices and the component it belongs to.
