@@ -133,9 +133,9 @@ Result<std::optional<Masses>> formMasses(const PatchGraph& graph, const RenderBu
     }
     if (out.count == 0) break;
 
-    // D-quality-20, congruent parts alike: a class whose members would end up fewer in masses
-    // than outside loses its members, and the masses are formed again.
-    if (component_class.empty() || round >= 3) break;
+    // D-quality-20, congruent parts alike: a class of which fewer than three in four members would
+    // end up in masses loses its members, and the masses are formed once more.
+    if (component_class.empty() || round >= 1) break;
     const size_t nc = component_class.size();
     std::vector<uint64_t> px(nc, 0), in(nc, 0);
     for (const Patch& p : graph.patches)

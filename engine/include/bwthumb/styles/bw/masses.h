@@ -43,8 +43,8 @@ struct Masses {
 // a neighbour, D-patch-2); every other patch keeps its pixels and measures. Returns nullopt when
 // no mass forms (the graph is then used as it is). With `component_class` (congruence class per
 // component; empty: none), a class of which fewer visible members would lie mostly in masses
-// than mostly outside is taken out of the members and the masses are formed again (at most three
-// more rounds), so that congruent parts look alike. Deterministic; pure.
+// than mostly outside is taken out of the members and the masses are formed once more, so that
+// congruent parts look alike (more rounds cascade: VC's city lost its mass at 64 px). Deterministic; pure.
 Result<std::optional<Masses>> formMasses(const PatchGraph& graph, const RenderBuffers& buffers,
                                          const std::vector<uint8_t>& fixed_component,
                                          const std::vector<uint32_t>& component_class,
