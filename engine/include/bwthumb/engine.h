@@ -63,6 +63,7 @@ struct PrepareOptions {
 struct ShapeAnalysis {
   ShapeGraph shapes;
   std::vector<SharpEdge> sharp_edges;
+  std::vector<SharpEdge> bevel_edges;  // D-sharp-3 (findBevelEdges); used by the size policy only
   double congruence_ms = 0, sharp_edges_ms = 0;
 };
 
@@ -119,6 +120,7 @@ struct Analysis {
   const Model& model() const { return prepared->model; }
   const ShapeGraph& shapes() const { return shape->shapes; }
   const std::vector<SharpEdge>& sharpEdges() const { return shape->sharp_edges; }
+  const std::vector<SharpEdge>& bevelEdges() const { return shape->bevel_edges; }
 };
 
 // Every option of prepare and of the B&W view analysis, as one struct (CLI and tools).
@@ -166,6 +168,9 @@ struct OutputRequest {
   // D-quality-13: congruent members' black shares in the 1-bit PNG brought within this tolerance
   // (EncodeOptions::alike_tolerance with equalise_classes; 0: off, the paper).
   double alike_pixels_tolerance = 0;
+  // D-quality-20: clusters of sub-Width patches become one mass patch (formMasses) before the
+  // layout. false: the paper's patch graph.
+  bool masses = false;
   Background background = Background::kWhite;
   bool invert = false;
   std::map<uint32_t, Color> fixed; // §6.4 colour constraints by component index
@@ -181,6 +186,12 @@ struct Output {
   std::vector<FeatureLine> feature_lines;
   uint32_t halos_drawn = 0, lines_drawn = 0;
   std::vector<StageTime> timings;
+  // The patch graph that labels and feature_lines refer to when it is not Analysis::graph (masses
+  // formed, D-quality-20); null: Analysis::graph.
+  std::shared_ptr<const PatchGraph> graph;
+  const PatchGraph& layoutGraph(const Analysis& analysis) const {
+    return graph ? *graph : analysis.graph;
+  }
 };
 
 namespace bw {
