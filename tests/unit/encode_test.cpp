@@ -18,6 +18,15 @@
 namespace bwthumb::engine {
 namespace {
 
+// A w x h layout of one pixel value.
+LayoutImage filledLayout(int w, int h, uint8_t value) {
+  LayoutImage img;
+  img.width = w;
+  img.height = h;
+  img.pixels.assign(static_cast<size_t>(w) * h, value);
+  return img;
+}
+
 // A sample layout, 800 x 600: a black back body with a white halo cut around a black front disk,
 // a white panel with a black feature-line-like bar, a white block near the top-left corner (so that
 // flips show), and background margins.
@@ -474,10 +483,7 @@ TEST(Encode, CleanStrokesKeepsFixedPixelsAndBlackWhenAsked) {
 // (components 1 and 2, one congruence class) from a white plate; with clean_keep_parts they stay.
 TEST(Encode, CleanKeepPartsLeavesThinBarsAtFivePx) {
   const int w = 60, h = 40;
-  LayoutImage img;
-  img.width = w;
-  img.height = h;
-  img.pixels.assign(static_cast<size_t>(w) * h, kPixWhite);
+  LayoutImage img = filledLayout(w, h, kPixWhite);
   std::vector<int32_t> member(img.pixels.size(), 0);
   for (int y = 8; y < 32; ++y)
     for (int x : {14, 15, 16, 40, 41, 42}) {
@@ -503,10 +509,7 @@ TEST(Encode, CleanKeepPartsLeavesThinBarsAtFivePx) {
 // member only): the line inside the outlying member takes the class's colour.
 TEST(Encode, EqualiseClassesDropsStrokesOfTheOutlyingMember) {
   const int w = 60, h = 40;
-  LayoutImage img;
-  img.width = w;
-  img.height = h;
-  img.pixels.assign(static_cast<size_t>(w) * h, kPixBackground);
+  LayoutImage img = filledLayout(w, h, kPixBackground);
   std::vector<int32_t> member(img.pixels.size(), -1);
   for (int y = 10; y < 30; ++y)
     for (int x = 5; x < 55; ++x) {
@@ -544,10 +547,7 @@ TEST(Encode, EqualiseClassesDropsStrokesOfTheOutlyingMember) {
 // even though its congruent twin (on the background) has none: taking it would merge the parts.
 TEST(Encode, EqualiseClassesKeepsTheBandThatSetsALargePartApart) {
   const int w = 80, h = 40;
-  LayoutImage img;
-  img.width = w;
-  img.height = h;
-  img.pixels.assign(static_cast<size_t>(w) * h, kPixBackground);
+  LayoutImage img = filledLayout(w, h, kPixBackground);
   std::vector<int32_t> member(img.pixels.size(), -1);
   auto put = [&](int x, int y, uint8_t v, int32_t m) {
     img.pixels[static_cast<size_t>(y) * w + x] = v;

@@ -547,34 +547,43 @@ void expectSameGraph(const Model& model, const char* what) {
   EXPECT_EQ(b.certified_copies, 0u) << what;
 }
 
-// A bumpy sphere of about 1000 vertices (radii 0.7..1 from a seeded generator): many vertices lie
-// inside its hull, so the frame fit's hull candidates (D-congruence-9) drop some.
-SceneMesh bumpySphere(uint32_t seed) {
+// An ellipsoid (semi-axes 0.5, 0.9, 0.3) of `rings` x `segments` quads, turned by `phase` of a
+// segment about its long axis; each ring vertex is scaled by `scale()`, called in ring order.
+template <typename Scale>
+SceneMesh ellipsoidGrid(const char* name, int rings, int segments, double phase, Scale scale) {
   SceneMesh m;
-  m.name = "bumpy";
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> radius(0.7, 1.0);
-  constexpr int kRings = 30, kSegments = 34;
+  m.name = name;
   m.positions.push_back({0, 0.9, 0});
-  for (int r = 1; r < kRings; ++r)
-    for (int k = 0; k < kSegments; ++k) {
-      const double th = std::numbers::pi * r / kRings, ph = 2 * std::numbers::pi * k / kSegments;
-      const double f = radius(rng);
+  for (int r = 1; r < rings; ++r)
+    for (int k = 0; k < segments; ++k) {
+      const double th = std::numbers::pi * r / rings;
+      const double ph = 2 * std::numbers::pi * (k + phase) / segments;
+      const double f = scale();
       m.positions.push_back({f * 0.5 * std::sin(th) * std::cos(ph), f * 0.9 * std::cos(th),
                              f * 0.3 * std::sin(th) * std::sin(ph)});
     }
   m.positions.push_back({0, -0.9, 0});
   const auto last = static_cast<uint32_t>(m.positions.size() - 1);
-  auto at = [](int r, int k) { return static_cast<uint32_t>(1 + (r - 1) * kSegments + k % kSegments); };
-  for (int k = 0; k < kSegments; ++k) m.triangles.push_back({0, at(1, k + 1), at(1, k)});
-  for (int r = 1; r + 1 < kRings; ++r)
-    for (int k = 0; k < kSegments; ++k) {
+  auto at = [segments](int r, int k) {
+    return static_cast<uint32_t>(1 + (r - 1) * segments + k % segments);
+  };
+  for (int k = 0; k < segments; ++k) m.triangles.push_back({0, at(1, k + 1), at(1, k)});
+  for (int r = 1; r + 1 < rings; ++r)
+    for (int k = 0; k < segments; ++k) {
       m.triangles.push_back({at(r, k), at(r, k + 1), at(r + 1, k + 1)});
       m.triangles.push_back({at(r, k), at(r + 1, k + 1), at(r + 1, k)});
     }
-  for (int k = 0; k < kSegments; ++k)
-    m.triangles.push_back({last, at(kRings - 1, k), at(kRings - 1, k + 1)});
+  for (int k = 0; k < segments; ++k)
+    m.triangles.push_back({last, at(rings - 1, k), at(rings - 1, k + 1)});
   return m;
+}
+
+// A bumpy sphere of about 1000 vertices (radii 0.7..1 from a seeded generator): many vertices lie
+// inside its hull, so the frame fit's hull candidates (D-congruence-9) drop some.
+SceneMesh bumpySphere(uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> radius(0.7, 1.0);
+  return ellipsoidGrid("bumpy", 30, 34, 0, [&] { return radius(rng); });
 }
 
 // Copies of one mesh stored as separate meshes (so not the reused-mesh rule, D-congruence-4),
@@ -688,33 +697,9 @@ TEST(Congruence, ShortcutsGiveTheSameGraphAsTheFullComputation) {
   }
 }
 
-// A smooth ellipsoid (semi-axes 0.5, 0.9, 0.3) of `rings` x `segments` quads, turned by `phase`
-// of a segment about its long axis: the same surface tessellated differently.
+// A smooth ellipsoid: the same surface tessellated differently by `rings`, `segments`, `phase`.
 SceneMesh ellipsoid(int rings, int segments, double phase) {
-  SceneMesh m;
-  m.name = "ellipsoid";
-  m.positions.push_back({0, 0.9, 0});
-  for (int r = 1; r < rings; ++r)
-    for (int k = 0; k < segments; ++k) {
-      const double th = std::numbers::pi * r / rings;
-      const double ph = 2 * std::numbers::pi * (k + phase) / segments;
-      m.positions.push_back({0.5 * std::sin(th) * std::cos(ph), 0.9 * std::cos(th),
-                             0.3 * std::sin(th) * std::sin(ph)});
-    }
-  m.positions.push_back({0, -0.9, 0});
-  const auto last = static_cast<uint32_t>(m.positions.size() - 1);
-  auto at = [segments](int r, int k) {
-    return static_cast<uint32_t>(1 + (r - 1) * segments + k % segments);
-  };
-  for (int k = 0; k < segments; ++k) m.triangles.push_back({0, at(1, k + 1), at(1, k)});
-  for (int r = 1; r + 1 < rings; ++r)
-    for (int k = 0; k < segments; ++k) {
-      m.triangles.push_back({at(r, k), at(r, k + 1), at(r + 1, k + 1)});
-      m.triangles.push_back({at(r, k), at(r + 1, k + 1), at(r + 1, k)});
-    }
-  for (int k = 0; k < segments; ++k)
-    m.triangles.push_back({last, at(rings - 1, k), at(rings - 1, k + 1)});
-  return m;
+  return ellipsoidGrid("ellipsoid", rings, segments, phase, [] { return 1.0; });
 }
 
 TEST(Congruence, ReTessellatedCopiesAreCongruentWithAndWithoutShortcuts) {
